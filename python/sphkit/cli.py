@@ -1,0 +1,24 @@
+"""The ``sphkit`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="sphkit", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    kern = sub.add_parser("kernels", help="plot every kernel and its derivatives; write the constants table")
+    kern.add_argument("--out", default="sphkit-kernels", help="output folder (default: sphkit-kernels)")
+    args = parser.parse_args(argv)
+    if args.command == "kernels":
+        from .figures.kernels import write_kernel_report
+
+        for path in write_kernel_report(args.out):
+            print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

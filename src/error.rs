@@ -1,0 +1,35 @@
+//! The crate's one error type. Bindings map each variant to a Python exception in one place.
+
+use std::fmt;
+
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum SphError {
+    /// A bad argument: names the argument and says what was wrong (Python: ValueError).
+    InvalidArgument { argument: &'static str, message: String },
+    /// A request too large to allocate (Python: MemoryError).
+    OutOfMemory { what: String },
+    /// A linear system without a usable solution (Python: sphkit.SingularSystemError).
+    Singular { message: String },
+    /// Too few neighbours for a requested correction (Python: sphkit.InsufficientNeighboursError).
+    InsufficientNeighbours { particle: usize, message: String },
+}
+
+impl SphError {
+    pub fn invalid(argument: &'static str, message: impl Into<String>) -> SphError {
+        SphError::InvalidArgument { argument, message: message.into() }
+    }
+}
+
+impl fmt::Display for SphError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SphError::InvalidArgument { argument, message } => write!(f, "{argument}: {message}"),
+            SphError::OutOfMemory { what } => write!(f, "not enough memory for {what}"),
+            SphError::Singular { message } => write!(f, "{message}"),
+            SphError::InsufficientNeighbours { particle, message } => write!(f, "particle {particle}: {message}"),
+        }
+    }
+}
+
+impl std::error::Error for SphError {}

@@ -1,0 +1,88 @@
+//! Batch evaluation over slices: validated, parallel over chunks, no allocation per element.
+
+use rayon::prelude::*;
+
+use super::{check_h, check_order, with_profile, Family, Kernel, Profile};
+use crate::error::SphError;
+
+/// Elements per parallel task: large enough that scheduling costs nothing next to the work.
+pub(crate) const CHUNK: usize = 1 << 14;
+
+impl Kernel {
+    /// Fill `out[i] = d^order W / dr^order (r[i], h)`.
+    ///
+    /// Fails on an invalid `h` or `order`, a length mismatch, or any `r[i]` that is negative or
+    /// not finite (the error names the first such index). Parallel when `r` is large; each
+    /// output depends on its input alone, so results do not depend on the thread count.
+    pub fn eval_many(&self, r: &[f64], h: f64, order: usize, out: &mut [f64]) -> Result<(), SphError> {
+        check_h(h)?;
+        check_order(order)?;
+        if r.len() != out.len() {
+            return Err(SphError::invalid("out", format!("length {} differs from r's {}", out.len(), r.len())));
+        }
+        let scale = self.scale(h, order);
+        let inv_h = 1.0 / h;
+        let bad = with_profile!(&self.family, p => fill(p, r, inv_h, scale, order, out));
+        match bad {
+            None => Ok(()),
+            Some(i) => Err(SphError::invalid("r", format!("r[{i}] = {} is not a finite distance >= 0", r[i]))),
+        }
+    }
+
+    /// Gradients of W at displacement vectors `dx` (row-major, `dim` per row): W'(r) dx / r.
+    pub fn gradient_many(&self, dx: &[f64], h: f64, out: &mut [f64]) -> Result<(), SphError> {
+        check_h(h)?;
+        let dim = self.dim;
+        if dx.len() % dim != 0 || out.len() != dx.len() {
+            return Err(SphError::invalid("dx", format!("needs shape (N, {dim})")));
+        }
+        let scale = self.scale(h, 1);
+        let inv_h = 1.0 / h;
+        let bad = with_profile!(&self.family, p => {
+            let support = p.support();
+            first_bad(out.par_chunks_mut(CHUNK * dim).zip(dx.par_chunks(CHUNK * dim)).enumerate().map(
+                |(c, (o, x))| {
+                    let mut bad = None;
+                    for (i, (gi, xi)) in o.chunks_exact_mut(dim).zip(x.chunks_exact(dim)).enumerate() {
+                        let r2: f64 = xi.iter().map(|v| v * v).sum();
+                        if !r2.is_finite() {
+                            bad.get_or_insert(c * CHUNK + i);
+                        }
+                        let r = r2.sqrt();
+                        let q = r * inv_h;
+                        let coef = if r > 0.0 && q <= support { scale * p.derivative(q, 1) / r } else { 0.0 };
+                        for (g, v) in gi.iter_mut().zip(xi) {
+                            *g = coef * v;
+                        }
+                    }
+                    bad
+                },
+            ))
+        });
+        match bad {
+            None => Ok(()),
+            Some(i) => Err(SphError::invalid("dx", format!("row {i} is not finite"))),
+        }
+    }
+}
+
+/// The hot loop, monomorphised per profile. Returns the first invalid index, if any.
+fn fill<P: Profile>(p: &P, r: &[f64], inv_h: f64, scale: f64, order: usize, out: &mut [f64]) -> Option<usize> {
+    let support = p.support();
+    first_bad(out.par_chunks_mut(CHUNK).zip(r.par_chunks(CHUNK)).enumerate().map(|(c, (o, x))| {
+        let mut bad = false;
+        for (oi, &ri) in o.iter_mut().zip(x) {
+            // NaN fails both comparisons below, +inf fails the first: one branch-free flag.
+            bad |= !(ri >= 0.0 && ri < f64::INFINITY);
+            let q = ri * inv_h;
+            *oi = if q <= support { scale * p.derivative(q, order) } else { 0.0 };
+        }
+        // Rescan only the (rare) failing chunk to name the index.
+        bad.then(|| c * CHUNK + x.iter().position(|&ri| !(ri >= 0.0 && ri < f64::INFINITY)).unwrap_or(0))
+    }))
+}
+
+/// The smallest index reported by any chunk (deterministic whatever the scheduling).
+fn first_bad(chunks: impl ParallelIterator<Item = Option<usize>>) -> Option<usize> {
+    chunks.filter_map(|b| b).min()
+}

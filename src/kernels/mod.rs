@@ -1,0 +1,185 @@
+//! SPH kernel functions W(r, h) and their first three radial derivatives.
+//!
+//! Every kernel is a dimensionless radial profile f(q), q = r/h, times a normalisation:
+//!
+//! ```text
+//! d^k W / dr^k (r, h) = sigma * h^(-p - k) * f^(k)(r / h),     p = dim (or 0, see below)
+//! ```
+//!
+//! so one [`Profile`] per kernel family holds the shape and [`Kernel`] holds the constants for
+//! one dimension. `p = dim` for every kernel except `w_eps` with the paper's printed
+//! normalisation (`4/pi`, no `h` scaling), kept so the paper can be run as printed.
+//!
+//! ```
+//! use sphkit::kernels::{Kernel, KernelSpec};
+//! let k = Kernel::new(&KernelSpec::cubic_bspline(), 1).unwrap();
+//! assert!((k.eval(0.0, 1.0, 0) - 2.0 / 3.0).abs() < 1e-15);
+//! ```
+
+mod batch;
+mod bspline;
+mod bump;
+mod gaussian;
+mod spec;
+mod w_eps;
+mod wendland;
+
+pub use bspline::TruncatedPowers;
+pub use bump::Bump;
+pub use gaussian::Gaussian;
+pub use spec::{KernelName, KernelSpec, WEpsNormalisation, KERNEL_NAMES};
+pub use w_eps::WEps;
+pub use wendland::Wendland;
+
+use crate::error::SphError;
+
+/// Highest radial derivative every kernel provides analytically.
+pub const MAX_ORDER: usize = 3;
+
+/// A dimensionless radial profile f(q) on `0 <= q <= support()`, zero beyond.
+pub trait Profile: Send + Sync {
+    /// Support radius in units of h.
+    fn support(&self) -> f64;
+    /// `f^(order)(q)` for `0 <= q <= support()`, `order <= MAX_ORDER`. Callers handle `q > support`.
+    fn derivative(&self, q: f64, order: usize) -> f64;
+    /// `[f, f', f'', f''']` at once (shares the expensive parts, e.g. one `exp`).
+    fn derivatives(&self, q: f64) -> [f64; 4] {
+        [0, 1, 2, 3].map(|k| self.derivative(q, k))
+    }
+}
+
+/// The kernel families, each a [`Profile`]; dispatch happens once per batch, not per element.
+#[derive(Clone, Debug)]
+pub enum Family {
+    Gaussian(Gaussian),
+    TruncatedPowers(TruncatedPowers),
+    Wendland(Wendland),
+    WEps(WEps),
+    Bump(Bump),
+}
+
+/// Run `$body` with `$p` bound to the concrete profile inside `$family`.
+macro_rules! with_profile {
+    ($family:expr, $p:ident => $body:expr) => {
+        match $family {
+            Family::Gaussian($p) => $body,
+            Family::TruncatedPowers($p) => $body,
+            Family::Wendland($p) => $body,
+            Family::WEps($p) => $body,
+            Family::Bump($p) => $body,
+        }
+    };
+}
+pub(crate) use with_profile;
+
+/// A kernel in one dimension: profile plus normalisation constants.
+#[derive(Clone, Debug)]
+pub struct Kernel {
+    name: KernelName,
+    dim: usize,
+    family: Family,
+    /// Dimensionless normalisation: W = sigma h^-h_power f(q).
+    sigma: f64,
+    /// Power of h in the normalisation (dim, or 0 for the paper's printed w_eps).
+    h_power: i32,
+    /// True when the profile is continuous (value 0) at the support edge.
+    continuous_at_edge: bool,
+    /// Order k such that the kernel is C^k on R^dim (`None` = C-infinity).
+    smoothness: Option<u32>,
+}
+
+impl Kernel {
+    /// Build a kernel for `dim` = 1, 2 or 3 dimensions.
+    pub fn new(spec: &KernelSpec, dim: usize) -> Result<Kernel, SphError> {
+        if !(1..=3).contains(&dim) {
+            return Err(SphError::invalid("dim", format!("must be 1, 2 or 3, got {dim}")));
+        }
+        spec.build(dim)
+    }
+
+    pub(crate) fn from_parts(
+        name: KernelName,
+        dim: usize,
+        family: Family,
+        sigma: f64,
+        h_power: i32,
+        continuous_at_edge: bool,
+        smoothness: Option<u32>,
+    ) -> Kernel {
+        Kernel { name, dim, family, sigma, h_power, continuous_at_edge, smoothness }
+    }
+
+    pub fn name(&self) -> KernelName {
+        self.name
+    }
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+    /// Support radius in units of h.
+    pub fn support(&self) -> f64 {
+        with_profile!(&self.family, p => p.support())
+    }
+    /// Dimensionless normalisation sigma (W = sigma h^-p f(q)).
+    pub fn sigma(&self) -> f64 {
+        self.sigma
+    }
+    /// The power p of h in the normalisation.
+    pub fn h_power(&self) -> i32 {
+        self.h_power
+    }
+    pub fn continuous_at_edge(&self) -> bool {
+        self.continuous_at_edge
+    }
+    /// k such that W is C^k (None: C-infinity on its support, see `continuous_at_edge`).
+    pub fn smoothness(&self) -> Option<u32> {
+        self.smoothness
+    }
+    pub fn family(&self) -> &Family {
+        &self.family
+    }
+
+    /// The factor sigma h^(-p-k) that turns f^(k)(q) into d^k W / dr^k.
+    #[inline]
+    pub fn scale(&self, h: f64, order: usize) -> f64 {
+        self.sigma * h.powi(-self.h_power - order as i32)
+    }
+
+    /// `d^order W / dr^order (r, h)` for one distance. No validation: see [`Kernel::eval_many`].
+    pub fn eval(&self, r: f64, h: f64, order: usize) -> f64 {
+        let q = r / h;
+        with_profile!(&self.family, p => {
+            if q > p.support() { 0.0 } else { self.scale(h, order) * p.derivative(q, order) }
+        })
+    }
+
+    /// `[W, W', W'', W''']` (radial derivatives) for one distance.
+    pub fn eval_all(&self, r: f64, h: f64) -> [f64; 4] {
+        let q = r / h;
+        with_profile!(&self.family, p => {
+            if q > p.support() {
+                [0.0; 4]
+            } else {
+                let f = p.derivatives(q);
+                [0, 1, 2, 3].map(|k| self.scale(h, k) * f[k])
+            }
+        })
+    }
+}
+
+/// Check a smoothing length: finite and positive.
+pub fn check_h(h: f64) -> Result<(), SphError> {
+    if h.is_finite() && h > 0.0 {
+        Ok(())
+    } else {
+        Err(SphError::invalid("h", format!("must be finite and > 0, got {h}")))
+    }
+}
+
+/// Check a derivative order.
+pub fn check_order(order: usize) -> Result<(), SphError> {
+    if order <= MAX_ORDER {
+        Ok(())
+    } else {
+        Err(SphError::invalid("order", format!("must be 0..={MAX_ORDER}, got {order}")))
+    }
+}

@@ -1,0 +1,79 @@
+//! Wendland kernels (Wendland 1995; Dehnen & Aly 2012), support 2 in q, t = q/2:
+//! psi(t) = (1-t)^a P(t) on [0, 1], the positive definite C^2k functions for the dimension.
+//!
+//! | kernel | 1D (psi_{2,k}) | 2D, 3D (psi_{3,k}) |
+//! | --- | --- | --- |
+//! | C2 | (1-t)^3 (1+3t) | (1-t)^4 (1+4t) |
+//! | C4 | (1-t)^5 (1+5t+8t^2) | (1-t)^6 (1+6t+35/3 t^2) |
+//! | C6 | (1-t)^7 (1+7t+19t^2+21t^3) | (1-t)^8 (1+8t+25t^2+32t^3) |
+//!
+//! Derivatives by Leibniz: D^k[(1-t)^a P] = sum_j C(k,j) (-1)^j a!/(a-j)! (1-t)^(a-j) P^(k-j),
+//! which stays accurate near t = 1, where an expanded polynomial would cancel.
+
+use std::f64::consts::PI;
+
+use super::Profile;
+
+/// Support radius in units of h.
+const SUPPORT: f64 = 2.0;
+
+#[derive(Clone, Debug)]
+pub struct Wendland {
+    power: i32,
+    /// Coefficients of P, lowest degree first, padded with zeros.
+    poly: [f64; 4],
+    sigma: f64,
+}
+
+impl Wendland {
+    /// The C^(2k) Wendland function for `dim` (k = 1, 2, 3).
+    pub fn new(k: usize, dim: usize) -> Wendland {
+        let d = dim - 1;
+        // (power, P, sigma) with sigma the unit-mass constant for the profile in q (support 2):
+        // sigma = 1 / (2^d * mass of psi(t) on the unit ball); the masses are exact Beta integrals,
+        // e.g. 1D C2: 2 * (1/4 + 3/20) = 4/5, so sigma = 5/4 / 2 = 5/8 (PySPH WendlandQuinticC2_1D).
+        let (power, poly, sigma) = match (k, dim) {
+            (1, 1) => (3, [1.0, 3.0, 0.0, 0.0], 5.0 / 8.0),
+            (2, 1) => (5, [1.0, 5.0, 8.0, 0.0], 3.0 / 4.0),
+            (3, 1) => (7, [1.0, 7.0, 19.0, 21.0], 55.0 / 64.0),
+            (1, _) => (4, [1.0, 4.0, 0.0, 0.0], [0.0, 7.0 / (4.0 * PI), 21.0 / (16.0 * PI)][d]),
+            (2, _) => (6, [1.0, 6.0, 35.0 / 3.0, 0.0], [0.0, 9.0 / (4.0 * PI), 495.0 / (256.0 * PI)][d]),
+            _ => (8, [1.0, 8.0, 25.0, 32.0], [0.0, 39.0 / (14.0 * PI), 1365.0 / (512.0 * PI)][d]),
+        };
+        Wendland { power, poly, sigma }
+    }
+
+    pub fn sigma(&self) -> f64 {
+        self.sigma
+    }
+
+    /// P^(m)(t) by Horner on the differentiated coefficients.
+    fn poly_derivative(&self, t: f64, m: usize) -> f64 {
+        let mut acc = 0.0;
+        for i in (m..4).rev() {
+            let falling: f64 = (0..m).map(|j| (i - j) as f64).product();
+            acc = acc * t + falling * self.poly[i];
+        }
+        acc
+    }
+}
+
+impl Profile for Wendland {
+    fn support(&self) -> f64 {
+        SUPPORT
+    }
+    fn derivative(&self, q: f64, order: usize) -> f64 {
+        let t = q / SUPPORT;
+        let s = 1.0 - t;
+        let mut sum = 0.0;
+        let mut binom = 1.0; // C(order, j)
+        let mut falling = 1.0; // (-1)^j a!/(a-j)!
+        for j in 0..=order {
+            sum += binom * falling * s.powi(self.power - j as i32) * self.poly_derivative(t, order - j);
+            binom = binom * (order - j) as f64 / (j + 1) as f64;
+            falling *= -(self.power - j as i32) as f64;
+        }
+        // d/dq = (1/2) d/dt
+        sum * SUPPORT.powi(-(order as i32))
+    }
+}
