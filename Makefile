@@ -1,0 +1,27 @@
+# sphkit developer targets. `make help` lists them.
+.PHONY: help dev test test-rust test-python bench lint
+
+PY ?= python3
+export PYO3_BUILD_EXTENSION_MODULE = 1
+
+help:  ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | sed 's/:.*## /\t/'
+
+dev:  ## build the extension in release mode into python/sphkit (use with PYTHONPATH=python)
+	cargo build --release --features python
+	cp target/release/libsphkit.so python/sphkit/_native.abi3.so
+
+test-python: dev  ## run pytest against the in-tree build
+	PYTHONPATH=python $(PY) -m pytest -q
+
+test-rust:  ## cargo test (release profile, the one CI builds)
+	cargo test --release
+
+test: test-python test-rust  ## every test
+
+bench:  ## cargo benches
+	cargo bench
+
+lint:  ## formatting and clippy
+	cargo fmt --check
+	cargo clippy --release --all-targets --features python -- -D warnings
