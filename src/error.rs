@@ -27,7 +27,9 @@ impl fmt::Display for SphError {
             SphError::InvalidArgument { argument, message } => write!(f, "{argument}: {message}"),
             SphError::OutOfMemory { what } => write!(f, "not enough memory for {what}"),
             SphError::Singular { message } => write!(f, "{message}"),
-            SphError::InsufficientNeighbours { particle, message } => write!(f, "particle {particle}: {message}"),
+            SphError::InsufficientNeighbours { particle, message } => {
+                write!(f, "particle {particle}: {message}")
+            }
         }
     }
 }

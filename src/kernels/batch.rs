@@ -22,7 +22,12 @@ impl Kernel {
         }
         let scale = self.scale(h, order);
         let inv_h = 1.0 / h;
-        let bad = with_profile!(&self.family, p => fill(p, r, inv_h, scale, order, out));
+        let bad = with_profile!(&self.family, p => match order {
+            0 => fill::<_, 0>(p, r, inv_h, scale, out),
+            1 => fill::<_, 1>(p, r, inv_h, scale, out),
+            2 => fill::<_, 2>(p, r, inv_h, scale, out),
+            _ => fill::<_, 3>(p, r, inv_h, scale, out),
+        });
         match bad {
             None => Ok(()),
             Some(i) => Err(SphError::invalid("r", format!("r[{i}] = {} is not a finite distance >= 0", r[i]))),
@@ -48,7 +53,7 @@ impl Kernel {
                         if !r2.is_finite() {
                             bad.get_or_insert(c * CHUNK + i);
                         }
-                        let r = r2.sqrt();
+                        let r = if r2 >= f64::MIN_POSITIVE { r2.sqrt() } else { scaled_norm(xi) };
                         let q = r * inv_h;
                         let coef = if r > 0.0 && q <= support { scale * p.derivative(q, 1) / r } else { 0.0 };
                         for (g, v) in gi.iter_mut().zip(xi) {
@@ -66,8 +71,9 @@ impl Kernel {
     }
 }
 
-/// The hot loop, monomorphised per profile. Returns the first invalid index, if any.
-fn fill<P: Profile>(p: &P, r: &[f64], inv_h: f64, scale: f64, order: usize, out: &mut [f64]) -> Option<usize> {
+/// The hot loop, monomorphised per profile and derivative order (so the profile's branches on
+/// the order fold away). Returns the first invalid index, if any.
+fn fill<P: Profile, const ORDER: usize>(p: &P, r: &[f64], inv_h: f64, scale: f64, out: &mut [f64]) -> Option<usize> {
     let support = p.support();
     first_bad(out.par_chunks_mut(CHUNK).zip(r.par_chunks(CHUNK)).enumerate().map(|(c, (o, x))| {
         let mut bad = false;
@@ -75,7 +81,7 @@ fn fill<P: Profile>(p: &P, r: &[f64], inv_h: f64, scale: f64, order: usize, out:
             // NaN fails both comparisons below, +inf fails the first: one branch-free flag.
             bad |= !(ri >= 0.0 && ri < f64::INFINITY);
             let q = ri * inv_h;
-            *oi = if q <= support { scale * p.derivative(q, order) } else { 0.0 };
+            *oi = if q <= support { scale * p.derivative(q, ORDER) } else { 0.0 };
         }
         // Rescan only the (rare) failing chunk to name the index.
         bad.then(|| c * CHUNK + x.iter().position(|&ri| !(ri >= 0.0 && ri < f64::INFINITY)).unwrap_or(0))
@@ -85,4 +91,13 @@ fn fill<P: Profile>(p: &P, r: &[f64], inv_h: f64, scale: f64, order: usize, out:
 /// The smallest index reported by any chunk (deterministic whatever the scheduling).
 fn first_bad(chunks: impl ParallelIterator<Item = Option<usize>>) -> Option<usize> {
     chunks.filter_map(|b| b).min()
+}
+
+/// |x| without the precision lost when |x|^2 is subnormal.
+fn scaled_norm(x: &[f64]) -> f64 {
+    let m = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if m == 0.0 {
+        return 0.0;
+    }
+    m * x.iter().map(|v| (v / m) * (v / m)).sum::<f64>().sqrt()
 }

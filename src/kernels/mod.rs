@@ -24,7 +24,7 @@ mod spec;
 mod w_eps;
 mod wendland;
 
-pub use bspline::TruncatedPowers;
+pub use bspline::{CubicBSpline, QuinticSpline, TruncatedPowers};
 pub use bump::Bump;
 pub use gaussian::Gaussian;
 pub use spec::{KernelName, KernelSpec, WEpsNormalisation, KERNEL_NAMES};
@@ -52,7 +52,8 @@ pub trait Profile: Send + Sync {
 #[derive(Clone, Debug)]
 pub enum Family {
     Gaussian(Gaussian),
-    TruncatedPowers(TruncatedPowers),
+    CubicBSpline(CubicBSpline),
+    QuinticSpline(QuinticSpline),
     Wendland(Wendland),
     WEps(WEps),
     Bump(Bump),
@@ -63,7 +64,8 @@ macro_rules! with_profile {
     ($family:expr, $p:ident => $body:expr) => {
         match $family {
             Family::Gaussian($p) => $body,
-            Family::TruncatedPowers($p) => $body,
+            Family::CubicBSpline($p) => $body,
+            Family::QuinticSpline($p) => $body,
             Family::Wendland($p) => $body,
             Family::WEps($p) => $body,
             Family::Bump($p) => $body,
@@ -146,7 +148,7 @@ impl Kernel {
 
     /// `d^order W / dr^order (r, h)` for one distance. No validation: see [`Kernel::eval_many`].
     pub fn eval(&self, r: f64, h: f64, order: usize) -> f64 {
-        let q = r / h;
+        let q = r * (1.0 / h); // as eval_many, so single and batch results agree bit for bit
         with_profile!(&self.family, p => {
             if q > p.support() { 0.0 } else { self.scale(h, order) * p.derivative(q, order) }
         })
@@ -154,7 +156,7 @@ impl Kernel {
 
     /// `[W, W', W'', W''']` (radial derivatives) for one distance.
     pub fn eval_all(&self, r: f64, h: f64) -> [f64; 4] {
-        let q = r / h;
+        let q = r * (1.0 / h); // as eval_many, so single and batch results agree bit for bit
         with_profile!(&self.family, p => {
             if q > p.support() {
                 [0.0; 4]
@@ -181,5 +183,81 @@ pub fn check_order(order: usize) -> Result<(), SphError> {
         Ok(())
     } else {
         Err(SphError::invalid("order", format!("must be 0..={MAX_ORDER}, got {order}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn all_kernels() -> Vec<Kernel> {
+        KERNEL_NAMES
+            .iter()
+            .flat_map(|n| (1..=3).map(move |d| Kernel::new(&KernelSpec::new(n.parse().unwrap()), d).unwrap()))
+            .collect()
+    }
+
+    /// Mass over R^dim by the midpoint rule in r (smooth enough kernels converge fast).
+    fn mass(k: &Kernel, h: f64) -> f64 {
+        let n = 200_000;
+        let dr = k.support() * h / n as f64;
+        let sphere = [2.0, 2.0 * std::f64::consts::PI, 4.0 * std::f64::consts::PI][k.dim() - 1];
+        (0..n)
+            .map(|i| {
+                let r = (i as f64 + 0.5) * dr;
+                sphere * r.powi(k.dim() as i32 - 1) * k.eval(r, h, 0) * dr
+            })
+            .sum()
+    }
+
+    #[test]
+    fn unit_mass_except_the_cut_gaussian() {
+        for k in all_kernels().iter().filter(|k| k.name() != KernelName::Gaussian) {
+            let m = mass(k, 0.8);
+            // midpoint rule: w_eps's edge jump limits it to O(dr)
+            assert!((m - 1.0).abs() < 1e-7, "{} {}D mass {m}", k.name(), k.dim());
+        }
+    }
+
+    #[test]
+    fn derivatives_match_central_differences() {
+        let h = 1.3;
+        let step = 1e-5;
+        for k in all_kernels() {
+            for q in [0.13, 0.45, 0.77, 1.21, 1.55] {
+                if q >= k.support() - 0.05 || (q - 1.0f64).abs() < 0.05 {
+                    continue;
+                }
+                let r = q * h;
+                let d = k.eval_all(r, h);
+                for order in 1..=MAX_ORDER {
+                    let fd = (k.eval(r + step, h, order - 1) - k.eval(r - step, h, order - 1)) / (2.0 * step);
+                    let tol = 1e-6 * (1.0 + d[order].abs());
+                    assert!(
+                        (fd - d[order]).abs() < tol,
+                        "{} {}D order {order} q {q}: {fd} vs {}",
+                        k.name(),
+                        k.dim(),
+                        d[order]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn batch_agrees_with_scalar_and_rejects_bad_input() {
+        let k = Kernel::new(&KernelSpec::cubic_bspline(), 2).unwrap();
+        let r: Vec<f64> = (0..100_000).map(|i| i as f64 * 3e-5).collect();
+        let mut out = vec![0.0; r.len()];
+        k.eval_many(&r, 0.9, 2, &mut out).unwrap();
+        assert!(r.iter().zip(&out).all(|(&ri, &o)| o == k.eval(ri, 0.9, 2)));
+        let mut bad = r.clone();
+        bad[77_777] = f64::NAN;
+        let err = k.eval_many(&bad, 0.9, 0, &mut out).unwrap_err();
+        assert!(err.to_string().contains("r[77777]"), "{err}");
+        assert!(k.eval_many(&r, 0.0, 0, &mut out).is_err());
+        assert!(k.eval_many(&r, 1.0, 4, &mut out).is_err());
+        assert!(Kernel::new(&KernelSpec::cubic_bspline(), 4).is_err());
     }
 }

@@ -4,20 +4,12 @@ use std::f64::consts::{LN_2, PI};
 use std::fmt;
 use std::str::FromStr;
 
-use super::{Bump, Family, Gaussian, Kernel, TruncatedPowers, WEps, Wendland};
+use super::{Bump, CubicBSpline, Family, Gaussian, Kernel, QuinticSpline, WEps, Wendland};
 use crate::error::SphError;
 
 /// Every kernel name, in the order the docs list them.
-pub const KERNEL_NAMES: [&str; 8] = [
-    "gaussian",
-    "cubic_bspline",
-    "quintic_spline",
-    "wendland_c2",
-    "wendland_c4",
-    "wendland_c6",
-    "w_eps",
-    "bump",
-];
+pub const KERNEL_NAMES: [&str; 8] =
+    ["gaussian", "cubic_bspline", "quintic_spline", "wendland_c2", "wendland_c4", "wendland_c6", "w_eps", "bump"];
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum KernelName {
@@ -80,12 +72,7 @@ pub const DEFAULT_TRUNCATION: f64 = 3.0;
 
 impl KernelSpec {
     pub fn new(name: KernelName) -> KernelSpec {
-        KernelSpec {
-            name,
-            truncation: DEFAULT_TRUNCATION,
-            renormalise: false,
-            normalisation: WEpsNormalisation::Unit,
-        }
+        KernelSpec { name, truncation: DEFAULT_TRUNCATION, renormalise: false, normalisation: WEpsNormalisation::Unit }
     }
     pub fn cubic_bspline() -> KernelSpec {
         KernelSpec::new(KernelName::CubicBSpline)
@@ -111,12 +98,15 @@ impl KernelSpec {
                 kernel(Family::Gaussian(Gaussian::new(t)), sigma, false, None)
             }
             // Monaghan & Lattanzio (1985); the paper's W_B with R^3/2 restored. Equals PySPH CubicSpline.
-            N::CubicBSpline => {
-                kernel(Family::TruncatedPowers(TruncatedPowers::cubic()), [1.0, 15.0 / (7.0 * PI), 1.5 / PI][d], true, Some(2))
-            }
+            N::CubicBSpline => kernel(
+                Family::CubicBSpline(CubicBSpline::cubic()),
+                [1.0, 15.0 / (7.0 * PI), 1.5 / PI][d],
+                true,
+                Some(2),
+            ),
             // Morris, Fox & Zhu (1997): 1/120, 7/(478 pi), 1/(120 pi) (masses 120, 478 pi/7, 120 pi).
             N::QuinticSpline => kernel(
-                Family::TruncatedPowers(TruncatedPowers::quintic()),
+                Family::QuinticSpline(QuinticSpline::quintic()),
                 [1.0 / 120.0, 7.0 / (478.0 * PI), 1.0 / (120.0 * PI)][d],
                 true,
                 Some(4),
@@ -133,7 +123,9 @@ impl KernelSpec {
             N::WEps => {
                 let (sigma, h_power) = match self.normalisation {
                     // Masses of 1/(1+q^2) on the unit ball: pi/2, pi ln 2, 4 pi - pi^2 (NOTES.md).
-                    WEpsNormalisation::Unit => ([2.0 / PI, 1.0 / (PI * LN_2), 1.0 / (4.0 * PI - PI * PI)][d], dim as i32),
+                    WEpsNormalisation::Unit => {
+                        ([2.0 / PI, 1.0 / (PI * LN_2), 1.0 / (4.0 * PI - PI * PI)][d], dim as i32)
+                    }
                     WEpsNormalisation::Paper => (4.0 / PI, 0),
                 };
                 Kernel::from_parts(self.name, dim, Family::WEps(WEps), sigma, h_power, false, None)

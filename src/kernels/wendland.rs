@@ -20,8 +20,10 @@ const SUPPORT: f64 = 2.0;
 #[derive(Clone, Debug)]
 pub struct Wendland {
     power: i32,
-    /// Coefficients of P, lowest degree first, padded with zeros.
-    poly: [f64; 4],
+    /// `leibniz[k][j]` = C(k, j) (-1)^j a!/(a-j)! / 2^k: the factor of (1-t)^(a-j) P^(k-j)(t).
+    leibniz: [[f64; 4]; 4],
+    /// `poly[m]`: coefficients of P^(m), lowest degree first, padded with zeros.
+    poly: [[f64; 4]; 4],
     sigma: f64,
 }
 
@@ -32,7 +34,7 @@ impl Wendland {
         // (power, P, sigma) with sigma the unit-mass constant for the profile in q (support 2):
         // sigma = 1 / (2^d * mass of psi(t) on the unit ball); the masses are exact Beta integrals,
         // e.g. 1D C2: 2 * (1/4 + 3/20) = 4/5, so sigma = 5/4 / 2 = 5/8 (PySPH WendlandQuinticC2_1D).
-        let (power, poly, sigma) = match (k, dim) {
+        let (power, p, sigma) = match (k, dim) {
             (1, 1) => (3, [1.0, 3.0, 0.0, 0.0], 5.0 / 8.0),
             (2, 1) => (5, [1.0, 5.0, 8.0, 0.0], 3.0 / 4.0),
             (3, 1) => (7, [1.0, 7.0, 19.0, 21.0], 55.0 / 64.0),
@@ -40,40 +42,54 @@ impl Wendland {
             (2, _) => (6, [1.0, 6.0, 35.0 / 3.0, 0.0], [0.0, 9.0 / (4.0 * PI), 495.0 / (256.0 * PI)][d]),
             _ => (8, [1.0, 8.0, 25.0, 32.0], [0.0, 39.0 / (14.0 * PI), 1365.0 / (512.0 * PI)][d]),
         };
-        Wendland { power, poly, sigma }
+        let mut poly = [[0.0; 4]; 4];
+        poly[0] = p;
+        for m in 1..4 {
+            for i in 0..3 {
+                poly[m][i] = (i + 1) as f64 * poly[m - 1][i + 1];
+            }
+        }
+        let mut leibniz = [[0.0; 4]; 4];
+        for (order, row) in leibniz.iter_mut().enumerate() {
+            let mut binom = 1.0;
+            let mut falling = 1.0;
+            for (j, entry) in row.iter_mut().enumerate().take(order + 1) {
+                *entry = binom * falling * SUPPORT.powi(-(order as i32));
+                binom = binom * (order - j) as f64 / (j + 1) as f64;
+                falling *= -(power - j as i32) as f64;
+            }
+        }
+        Wendland { power, leibniz, poly, sigma }
     }
 
     pub fn sigma(&self) -> f64 {
         self.sigma
     }
+}
 
-    /// P^(m)(t) by Horner on the differentiated coefficients.
-    fn poly_derivative(&self, t: f64, m: usize) -> f64 {
-        let mut acc = 0.0;
-        for i in (m..4).rev() {
-            let falling: f64 = (0..m).map(|j| (i - j) as f64).product();
-            acc = acc * t + falling * self.poly[i];
-        }
-        acc
-    }
+#[inline(always)]
+fn horner(c: &[f64; 4], t: f64) -> f64 {
+    ((c[3] * t + c[2]) * t + c[1]) * t + c[0]
 }
 
 impl Profile for Wendland {
     fn support(&self) -> f64 {
         SUPPORT
     }
+    #[inline(always)]
     fn derivative(&self, q: f64, order: usize) -> f64 {
-        let t = q / SUPPORT;
-        let s = 1.0 - t;
-        let mut sum = 0.0;
-        let mut binom = 1.0; // C(order, j)
-        let mut falling = 1.0; // (-1)^j a!/(a-j)!
-        for j in 0..=order {
-            sum += binom * falling * s.powi(self.power - j as i32) * self.poly_derivative(t, order - j);
-            binom = binom * (order - j) as f64 / (j + 1) as f64;
-            falling *= -(self.power - j as i32) as f64;
+        let t = q * (1.0 / SUPPORT);
+        let s = (1.0 - t).max(0.0);
+        // s^(a - order), then one more factor of s per Leibniz term
+        let mut s_pow = 1.0;
+        for _ in 0..(self.power - order as i32) {
+            s_pow *= s;
         }
-        // d/dq = (1/2) d/dt
-        sum * SUPPORT.powi(-(order as i32))
+        let mut sum = 0.0;
+        for j in (0..=order).rev() {
+            sum += self.leibniz[order][j] * s_pow * horner(&self.poly[order - j], t);
+            s_pow *= s;
+        }
+        sum
     }
 }

@@ -1,6 +1,8 @@
 //! `sphkit._native.Kernel`: the Rust kernel behind `sphkit.Kernel`.
 
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 
 use super::errors::to_py;
@@ -25,7 +27,7 @@ impl PyKernel {
     ) -> PyResult<Self> {
         let kernel_name: KernelName = name.parse().map_err(to_py)?;
         let only_for = |option: &'static str, owner: KernelName| {
-            to_py(SphError::invalid(option, format!("applies only to {owner:?} kernels, not {name:?}")))
+            to_py(SphError::invalid(option, format!("applies only to the {owner} kernel, not {name:?}")))
         };
         let mut spec = KernelSpec::new(kernel_name);
         if truncation.is_some() || renormalise.is_some() {

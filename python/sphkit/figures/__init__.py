@@ -1,0 +1,1 @@
+"""Figures and tables written by the ``sphkit`` command line (matplotlib, Agg backend)."""
