@@ -7,6 +7,8 @@
 
 pub mod error;
 pub mod kernels;
+pub mod operators;
+pub mod sparse;
 
 #[cfg(feature = "python")]
 mod python;

@@ -6,14 +6,21 @@ operators as sparse matrices, and meshless solves of boundary value problems.
 
 from ._native import InsufficientNeighboursError, SingularSystemError, SphkitError
 from .kernels import KERNELS, Kernel, kernel
+from .operators import GRADIENT_FORMS, LAPLACIAN_FORMS, gradient, interpolation, laplacian, linear_operator
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "GRADIENT_FORMS",
     "KERNELS",
+    "LAPLACIAN_FORMS",
     "InsufficientNeighboursError",
     "Kernel",
     "SingularSystemError",
     "SphkitError",
+    "gradient",
+    "interpolation",
     "kernel",
+    "laplacian",
+    "linear_operator",
 ]

@@ -78,10 +78,13 @@ fn fill<P: Profile, const ORDER: usize>(p: &P, r: &[f64], inv_h: f64, scale: f64
     first_bad(out.par_chunks_mut(CHUNK).zip(r.par_chunks(CHUNK)).enumerate().map(|(c, (o, x))| {
         let mut bad = false;
         for (oi, &ri) in o.iter_mut().zip(x) {
-            // NaN fails both comparisons below, +inf fails the first: one branch-free flag.
-            bad |= !(ri >= 0.0 && ri < f64::INFINITY);
+            // NaN fails both comparisons, +inf the second: a flag, no branch.
+            bad |= !(ri >= 0.0) | !(ri < f64::INFINITY);
+            // Evaluate at a clamped q and select, so random distances cost no mispredicted branches.
             let q = ri * inv_h;
-            *oi = if q <= support { scale * p.derivative(q, ORDER) } else { 0.0 };
+            let inside = q <= support;
+            let value = scale * p.derivative(if inside { q } else { support }, ORDER);
+            *oi = if inside { value } else { 0.0 };
         }
         // Rescan only the (rare) failing chunk to name the index.
         bad.then(|| c * CHUNK + x.iter().position(|&ri| !(ri >= 0.0 && ri < f64::INFINITY)).unwrap_or(0))

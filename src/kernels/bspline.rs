@@ -42,8 +42,9 @@ impl<const K: usize, const N: i32> Profile for TruncatedPowers<K, N> {
         let falling: f64 = (0..k).map(|i| -(N - i) as f64).product();
         let mut sum = 0.0;
         for (&a, &c) in self.knots.iter().zip(&self.coefficients) {
-            let term = c * (a - q).powi(N - k);
-            sum += if q < a { term } else { 0.0 };
+            // (a - q)_+^(N-k); the zeroth power needs the indicator itself
+            let x = (a - q).max(0.0);
+            sum += c * if N == k { (q < a) as u8 as f64 } else { x.powi(N - k) };
         }
         falling * sum
     }

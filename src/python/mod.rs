@@ -2,6 +2,7 @@
 
 mod errors;
 mod kernels;
+mod operators;
 
 use pyo3::prelude::*;
 
@@ -10,6 +11,9 @@ use pyo3::prelude::*;
 fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<kernels::PyKernel>()?;
     m.add("KERNEL_NAMES", crate::kernels::KERNEL_NAMES.to_vec())?;
+    m.add_function(wrap_pyfunction!(operators::assemble_pairwise, m)?)?;
+    m.add_function(wrap_pyfunction!(operators::assemble_bonet_lok, m)?)?;
+    m.add_function(wrap_pyfunction!(operators::assemble_reproducing, m)?)?;
     errors::register(m)?;
     Ok(())
 }

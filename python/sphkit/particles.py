@@ -1,0 +1,77 @@
+"""Particle layouts on intervals and boxes, with volumes.
+
+Two placements, matching the two boundary treatments:
+
+- ``nodes="boundary"`` (boundary rows): n points per axis from lo to hi inclusive, spacing
+  L/(n-1); the points on a wall carry that wall's condition.
+- ``nodes="cell"`` (ghosts): n cell centres per axis, spacing L/n; the walls sit half a spacing
+  outside the first and last points, so mirror images of the particles are again cell centres.
+
+Layouts: ``lattice``; ``jittered`` (each interior coordinate moved by ``jitter * dx`` times a
+uniform number in [-1/2, 1/2], seeded); ``clustered`` (mapped by x -> x - alpha sin(2 pi x)/(2 pi)
+on the unit interval, alpha = 0.5, so particles crowd toward the walls three to one).
+Volumes are the products of per-axis spacings of the un-jittered lattice (midpoint widths for
+clustered axes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+LAYOUTS = ("lattice", "jittered", "clustered")
+CLUSTER_ALPHA = 0.5
+
+
+@dataclass
+class ParticleSet:
+    points: np.ndarray  # (N, d)
+    volumes: np.ndarray  # (N,)
+    spacing: float  # mean spacing: h is given in units of it
+    on_wall: np.ndarray  # (N, 2d) bool: on the lo/hi wall of each axis (boundary nodes only)
+
+
+def _axis(lo, hi, n, nodes, layout):
+    """Coordinates and per-point widths along one axis."""
+    if nodes == "boundary":
+        s = np.linspace(0.0, 1.0, n)
+    else:
+        s = (np.arange(n) + 0.5) / n
+    if layout == "clustered":
+        s = s - CLUSTER_ALPHA * np.sin(2 * np.pi * s) / (2 * np.pi)
+    x = lo + (hi - lo) * s
+    # widths: half the distance between neighbours, walls closing the end cells
+    edges = np.concatenate([[lo], 0.5 * (x[1:] + x[:-1]), [hi]])
+    widths = np.diff(edges)
+    return x, widths
+
+
+def make_particles(domain, n: int, *, nodes="boundary", layout="lattice", jitter=0.1, seed=0) -> ParticleSet:
+    """Particles on the box ``domain`` = [[lo, hi], ...] with ``n`` per axis."""
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 3:
+        raise ValueError(f"n must be an integer >= 3, got {n!r}")
+    dim = len(domain)
+    axes = [_axis(lo, hi, n, nodes, layout) for lo, hi in domain]
+    grids = np.meshgrid(*[a[0] for a in axes], indexing="ij")
+    points = np.stack([g.ravel() for g in grids], axis=1)
+    wgrids = np.meshgrid(*[a[1] for a in axes], indexing="ij")
+    volumes = np.prod(np.stack([g.ravel() for g in wgrids], axis=1), axis=1)
+    lengths = np.array([hi - lo for lo, hi in domain], dtype=float)
+    spacing = float(np.mean(lengths / ((n - 1) if nodes == "boundary" else n)))
+    lo = np.array([d[0] for d in domain], dtype=float)
+    hi = np.array([d[1] for d in domain], dtype=float)
+    tol = 1e-12 * lengths
+    on_wall = np.concatenate([np.abs(points - lo) <= tol, np.abs(points - hi) <= tol], axis=1)
+    on_wall = on_wall[:, [k for a in range(dim) for k in (a, a + dim)]]  # lo0, hi0, lo1, hi1, ...
+    if layout == "jittered" and jitter > 0:
+        rng = np.random.default_rng(seed)
+        move = jitter * spacing * rng.uniform(-0.5, 0.5, points.shape)
+        moved = points + move
+        # boundary nodes stay on their walls; nothing leaves the box
+        fixed = on_wall.reshape(len(points), dim, 2).any(axis=2)
+        moved = np.where(fixed, points, moved)
+        points = np.clip(moved, lo + 0.01 * spacing * (nodes == "cell"), hi - 0.01 * spacing * (nodes == "cell"))
+    return ParticleSet(points=np.ascontiguousarray(points), volumes=volumes, spacing=spacing, on_wall=on_wall)

@@ -1,0 +1,96 @@
+//! The corrected gradient of Bonet & Lok (1999):
+//! grad f_i = M_i^-1 sum_j V_j (f_j - f_i) grad W_ij, with M_i = sum_j V_j grad W_ij (x_j - x_i)^T,
+//! exact for every linear field on any particle layout where M_i is invertible.
+
+use nalgebra::{SMatrix, SVector};
+use rayon::prelude::*;
+
+use super::{displacement, first_error, Neighbourhood, Particles};
+use crate::error::SphError;
+use crate::kernels::{check_h, Kernel};
+use crate::sparse::CsrMatrix;
+
+/// One matrix per axis; targets must be the first sources (the diagonal is column i).
+pub fn assemble(
+    targets: &Particles,
+    sources: &Particles,
+    neighbours: &Neighbourhood,
+    kernel: &Kernel,
+    h: f64,
+) -> Result<Vec<CsrMatrix>, SphError> {
+    check_h(h)?;
+    if kernel.dim() != targets.dim || sources.len() < targets.len() {
+        return Err(SphError::invalid("sources", "must start with the targets, in the kernel's dimension"));
+    }
+    match targets.dim {
+        1 => assemble_dim::<1>(targets, sources, neighbours, kernel, h),
+        2 => assemble_dim::<2>(targets, sources, neighbours, kernel, h),
+        _ => assemble_dim::<3>(targets, sources, neighbours, kernel, h),
+    }
+}
+
+fn assemble_dim<const D: usize>(
+    targets: &Particles,
+    sources: &Particles,
+    nbr: &Neighbourhood,
+    kernel: &Kernel,
+    h: f64,
+) -> Result<Vec<CsrMatrix>, SphError> {
+    let mut mats: Vec<CsrMatrix> =
+        (0..D).map(|_| CsrMatrix::with_pattern(sources.len(), nbr.indptr.to_vec(), nbr.indices.to_vec())).collect();
+    let mut per_axis: Vec<Vec<&mut [f64]>> = mats.iter_mut().map(|m| m.rows_mut()).collect();
+    let mut per_row: Vec<Vec<&mut [f64]>> = (0..targets.len()).map(|_| Vec::with_capacity(D)).collect();
+    for axis in per_axis.iter_mut() {
+        for (i, r) in axis.drain(..).enumerate() {
+            per_row[i].push(r);
+        }
+    }
+    let errors: Vec<SphError> = per_row
+        .par_iter_mut()
+        .enumerate()
+        .filter_map(|(i, out)| {
+            let xi = targets.point(i);
+            let cols = nbr.row(i);
+            let grad = |j: usize| -> SVector<f64, D> {
+                let (d, r) = displacement::<D>(xi, sources.point(j));
+                let c = if r > 0.0 { sources.volumes[j] * kernel.eval(r, h, 1) / r } else { 0.0 };
+                SVector::<f64, D>::from_fn(|a, _| c * d[a])
+            };
+            let mut m = SMatrix::<f64, D, D>::zeros();
+            for &j in cols {
+                let (d, _) = displacement::<D>(sources.point(j), xi);
+                m += grad(j) * SVector::<f64, D>::from_fn(|a, _| d[a]).transpose();
+            }
+            let Some(inv) = m.try_inverse().filter(|inv| inv.iter().all(|v| v.is_finite())) else {
+                return Some(SphError::InsufficientNeighbours {
+                    particle: i,
+                    message: format!("its {} neighbours give a singular correction matrix: increase h", cols.len()),
+                });
+            };
+            let mut diag = [0.0; D];
+            let mut self_entry = None;
+            for (e, &j) in cols.iter().enumerate() {
+                if j == i {
+                    self_entry = Some(e);
+                    continue;
+                }
+                let g = inv * grad(j);
+                for a in 0..D {
+                    out[a][e] = g[a];
+                    diag[a] -= g[a];
+                }
+            }
+            if let Some(e) = self_entry {
+                for a in 0..D {
+                    out[a][e] = diag[a];
+                }
+            }
+            None
+        })
+        .collect();
+    drop(per_row);
+    match first_error(errors.into_iter()) {
+        Some(e) => Err(e),
+        None => Ok(mats),
+    }
+}

@@ -1,0 +1,138 @@
+//! Operators whose entries are one kernel expression per pair (i, j):
+//!
+//! | operator | entry (i, j) |
+//! | --- | --- |
+//! | interpolation | V_j W(r_ij) (Shepard: divided by the row sum) |
+//! | plain gradient, axis a | V_j dW/dx_a = V_j W'(r) (x_i - x_j)_a / r |
+//! | direct Laplacian (the paper's) | V_j lap W = V_j (W'' + (d-1) W'/r), d W''(0) at r = 0 |
+//! | Brookshaw Laplacian | 2 V_j r W'(r) / (r^2 + eta^2) on (f_i - f_j), so the row sums to 0 |
+//!
+//! Targets must be the first sources for the Brookshaw form (its diagonal is column i).
+
+use rayon::prelude::*;
+
+use super::{displacement, Neighbourhood, Particles};
+use crate::error::SphError;
+use crate::kernels::{check_h, Kernel};
+use crate::sparse::CsrMatrix;
+
+/// Which kernel-sum operator to build.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PairwiseForm {
+    Interpolation {
+        shepard: bool,
+    },
+    /// The plain gradient: one matrix per axis.
+    Gradient,
+    /// The paper's sum_j V_j f_j lap W_ij.
+    DirectLaplacian,
+    /// Brookshaw (1985): 2 sum_j V_j (f_i - f_j) (x_ij . grad W_ij) / (r^2 + eta^2), `eta` in units of h.
+    Brookshaw {
+        eta: f64,
+    },
+}
+
+/// Assemble `form`; returns one matrix, or `dim` matrices for the gradient.
+pub fn assemble(
+    form: PairwiseForm,
+    targets: &Particles,
+    sources: &Particles,
+    neighbours: &Neighbourhood,
+    kernel: &Kernel,
+    h: f64,
+) -> Result<Vec<CsrMatrix>, SphError> {
+    check_h(h)?;
+    if kernel.dim() != targets.dim || targets.dim != sources.dim {
+        return Err(SphError::invalid(
+            "kernel",
+            format!("is {}D but the particles are {}D", kernel.dim(), targets.dim),
+        ));
+    }
+    if neighbours.n_targets() != targets.len() {
+        return Err(SphError::invalid("neighbours", "must have one row per target"));
+    }
+    if matches!(form, PairwiseForm::Brookshaw { .. }) && sources.len() < targets.len() {
+        return Err(SphError::invalid("sources", "must start with the targets for the Brookshaw form"));
+    }
+    Ok(match targets.dim {
+        1 => assemble_dim::<1>(form, targets, sources, neighbours, kernel, h),
+        2 => assemble_dim::<2>(form, targets, sources, neighbours, kernel, h),
+        _ => assemble_dim::<3>(form, targets, sources, neighbours, kernel, h),
+    })
+}
+
+fn assemble_dim<const D: usize>(
+    form: PairwiseForm,
+    targets: &Particles,
+    sources: &Particles,
+    nbr: &Neighbourhood,
+    kernel: &Kernel,
+    h: f64,
+) -> Vec<CsrMatrix> {
+    let pattern = || CsrMatrix::with_pattern(sources.len(), nbr.indptr.to_vec(), nbr.indices.to_vec());
+    let n_out = if form == PairwiseForm::Gradient { D } else { 1 };
+    let mut mats: Vec<CsrMatrix> = (0..n_out).map(|_| pattern()).collect();
+    let mut rows: Vec<Vec<&mut [f64]>> = mats.iter_mut().map(|m| m.rows_mut()).collect();
+    // Transpose to one bundle of output slices per target row.
+    let mut per_row: Vec<Vec<&mut [f64]>> = (0..targets.len()).map(|_| Vec::with_capacity(n_out)).collect();
+    for m in rows.iter_mut() {
+        for (i, r) in m.drain(..).enumerate() {
+            per_row[i].push(r);
+        }
+    }
+    let eta2 = match form {
+        PairwiseForm::Brookshaw { eta } => (eta * h).powi(2),
+        _ => 0.0,
+    };
+    per_row.par_iter_mut().enumerate().for_each(|(i, out)| {
+        let xi = targets.point(i);
+        let cols = nbr.row(i);
+        for (e, &j) in cols.iter().enumerate() {
+            let (d, r) = displacement::<D>(xi, sources.point(j));
+            let vj = sources.volumes[j];
+            match form {
+                PairwiseForm::Interpolation { .. } => out[0][e] = vj * kernel.eval(r, h, 0),
+                PairwiseForm::Gradient => {
+                    let c = if r > 0.0 { vj * kernel.eval(r, h, 1) / r } else { 0.0 };
+                    for a in 0..D {
+                        out[a][e] = c * d[a];
+                    }
+                }
+                PairwiseForm::DirectLaplacian => {
+                    let w2 = kernel.eval(r, h, 2);
+                    let lap = if r > 0.0 { w2 + (D as f64 - 1.0) * kernel.eval(r, h, 1) / r } else { D as f64 * w2 };
+                    out[0][e] = vj * lap;
+                }
+                PairwiseForm::Brookshaw { .. } => {
+                    out[0][e] = -2.0 * vj * r * kernel.eval(r, h, 1) / (r * r + eta2);
+                }
+            }
+        }
+        match form {
+            PairwiseForm::Interpolation { shepard: true } => {
+                let sum: f64 = out[0].iter().sum();
+                if sum > 0.0 {
+                    out[0].iter_mut().for_each(|v| *v /= sum);
+                }
+            }
+            PairwiseForm::Brookshaw { .. } => {
+                // sum_j w_ij (f_j - f_i): the diagonal carries minus the off-diagonal sum
+                let mut off = 0.0;
+                let mut diag = None;
+                for (e, &j) in cols.iter().enumerate() {
+                    if j == i {
+                        diag = Some(e);
+                    } else {
+                        off += out[0][e];
+                    }
+                }
+                if let Some(e) = diag {
+                    out[0][e] = -off;
+                }
+            }
+            _ => {}
+        }
+    });
+    drop(per_row);
+    mats
+}
