@@ -205,7 +205,8 @@ def test_corrected_degree3_is_second_order(problem, layout):
 
 @pytest.mark.parametrize("degree,expected", [(5, 4.0), (7, 6.0)])
 def test_higher_degrees_give_higher_orders(degree, expected):
-    orders, errs = observed_order(exp_problem(), dict(kernel="wendland_c4", h=degree - 2, degree=degree), [40, 60, 90])
+    ns = [40, 60, 90] if degree == 5 else [60, 90, 135]  # past the pre-asymptotic range, short of round-off
+    orders, errs = observed_order(exp_problem(), dict(kernel="wendland_c4", h=degree - 2, degree=degree), ns)
     assert abs(orders[-1] - expected) < 0.6, (orders, errs)
 
 
