@@ -316,7 +316,8 @@ def _with_boundary_rows(L, asm, n, rhs, equation_rows, dirichlet_rows, neumann_r
         b[idx] = np.fromiter(dirichlet_rows.values(), dtype=float)
         built.append(f"boundary rows: {len(idx)} dirichlet")
     if neumann_rows:
-        degree = max(method.degree, 2)
+        # one-sided normal derivative: the operator's own degree, or second order for the pairwise forms
+        degree = method.degree if method.form == "corrected" else 2
         for rows, normal, g in neumann_rows:
             N = asm.reproducing(first=normal, degree=degree, rows=rows)
             A = A + _scatter_rows(N, rows, n)

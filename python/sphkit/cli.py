@@ -11,7 +11,15 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     kern = sub.add_parser("kernels", help="plot every kernel and its derivatives; write the constants table")
     kern.add_argument("--out", default="sphkit-kernels", help="output folder (default: sphkit-kernels)")
+    paper = sub.add_parser("paper", help="reproduce the paper's table and figures; error against run time")
+    paper.add_argument("--out", default="sphkit-report", help="output folder (default: sphkit-report)")
+    paper.add_argument("--quick", action="store_true", help="a reduced sweep (for tests), well under a minute")
     args = parser.parse_args(argv)
+    if args.command == "paper":
+        from .paper import run_paper
+
+        paths = run_paper(args.out, quick=args.quick)
+        print(f"wrote {len(paths)} files to {args.out}; start with {args.out}/report.md")
     if args.command == "kernels":
         from .figures.kernels import write_kernel_report
 

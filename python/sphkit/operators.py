@@ -109,9 +109,16 @@ class Assembly:
     def reproducing(self, *, second=(0, 0, 0), first=(0, 0, 0), value=0.0, degree=3, rows=None):
         """Rows (all, or the listed targets) of the polynomial-reproducing functional."""
         args = self._args(rows=rows)
-        triple = _native.assemble_reproducing(
-            *args, [float(v) for v in second], [float(v) for v in first], float(value), int(degree)
-        )
+        try:
+            triple = _native.assemble_reproducing(
+                *args, [float(v) for v in second], [float(v) for v in first], float(value), int(degree)
+            )
+        except _native.InsufficientNeighboursError as exc:
+            if rows is None:
+                raise
+            # the core numbers the listed rows from 0: name the caller's particle instead
+            local, _, rest = str(exc).removeprefix("particle ").partition(":")
+            raise _native.InsufficientNeighboursError(f"particle {int(np.asarray(rows)[int(local)])}:{rest}") from None
         return _csr(triple, (args[0].shape[0], self.shape[1]))
 
 

@@ -1,0 +1,105 @@
+"""Error against run time: every kernel x Laplacian form x boundary treatment x n.
+
+The smoothing length follows one rule fixed before any error was seen (not tuned): the kernel's
+support radius is 2.6 dx for the direct and Brookshaw forms (the cubic B-spline at h = 1.3 dx)
+and max(2.6, 1.25 (degree + 1)) dx for the corrected forms (5, 7.5 and 10 dx for degrees 3, 5,
+7; 10 dx is the issue's h = 5 dx for a support-2 kernel).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import KERNELS, SphkitError, kernel
+from ..bvp import Method, solve_bvp
+from .problems import PROBLEMS
+from .references import chebyshev, finite_differences
+
+FORMS = (("direct", 3), ("brookshaw", 3), ("corrected", 3), ("corrected", 5), ("corrected", 7))
+BOUNDARIES = ("rows", "ghost")
+
+
+def form_label(form: str, degree: int) -> str:
+    return form if form != "corrected" else f"corrected{degree}"
+
+
+def support_radius_over_dx(form: str, degree: int) -> float:
+    return 2.6 if form != "corrected" else max(2.6, 1.25 * (degree + 1))
+
+
+def h_over_dx(name: str, form: str, degree: int) -> float:
+    return support_radius_over_dx(form, degree) / kernel(name, 1).support
+
+
+def sweep(ns, kernels=KERNELS, forms=FORMS, boundaries=BOUNDARIES, problems=tuple(PROBLEMS), progress=None) -> list[dict]:
+    """Rows of error_vs_time.csv (failures recorded with a message, never dropped)."""
+    rows = []
+    for pname in problems:
+        prob = PROBLEMS[pname]()
+        for name in kernels:
+            for form, degree in forms:
+                for boundary in boundaries:
+                    for n in ns:
+                        h = h_over_dx(name, form, degree)
+                        method = Method(n=n, kernel=name, h=h, form=form, degree=degree, boundary=boundary)
+                        row = {"problem": pname, "kernel": name, "form": form_label(form, degree), "boundary": boundary,
+                               "n": n, "h_over_dx": round(h, 4)}
+                        try:
+                            r = solve_bvp(prob, method)
+                            row.update(error_max=r.errors["max"], error_l2=r.errors["l2"], time_total=r.times["total"],
+                                       time_neighbours=r.times["neighbours"], time_assembly=r.times["assembly"],
+                                       time_solve=r.times["factorisation"] + r.times["solve"],
+                                       residual=r.residual, condition=r.condition, status="ok", message="; ".join(r.warnings))
+                        except (ValueError, SphkitError, MemoryError) as exc:
+                            row.update(error_max=math.nan, error_l2=math.nan, time_total=math.nan, time_neighbours=math.nan,
+                                       time_assembly=math.nan, time_solve=math.nan, residual=math.nan, condition=math.nan,
+                                       status="error", message=f"{type(exc).__name__}: {exc}")
+                        rows.append(row)
+                        if progress:
+                            progress()
+    return rows
+
+
+def reference_rows(ns_fd, ns_cheb, problems=tuple(PROBLEMS)) -> list[dict]:
+    """The same columns for 3-point finite differences and Chebyshev collocation (median of 3 timings)."""
+    rows = []
+    for pname in problems:
+        prob = PROBLEMS[pname]()
+        for method, fn, ns in (("fd3", finite_differences, ns_fd), ("chebyshev", chebyshev, ns_cheb)):
+            for n in ns:
+                runs = [fn(prob, n) for _ in range(3)]
+                r = runs[0]
+                rows.append({"problem": pname, "method": method, "n": n, "error_max": r["error_max"], "error_l2": r["error_l2"],
+                             "time_total": float(np.median([x["time"] for x in runs]))})
+    return rows
+
+
+def observed_orders(rows: list[dict]) -> list[dict]:
+    """Least-squares slope of log(error_max) against log(n) per (problem, kernel, form, boundary),
+    over the points above 1e-12 (the round-off floor)."""
+    groups: dict[tuple, list] = {}
+    for r in rows:
+        if r["status"] == "ok" and np.isfinite(r["error_max"]) and r["error_max"] > 1e-12:
+            groups.setdefault((r["problem"], r["kernel"], r["form"], r["boundary"]), []).append((r["n"], r["error_max"]))
+    out = []
+    for (p, k, f, b), pts in sorted(groups.items()):
+        if len(pts) < 3:
+            continue
+        n, e = np.array(pts).T
+        slope = -np.polyfit(np.log(n), np.log(e), 1)[0]
+        out.append({"problem": p, "kernel": k, "form": f, "boundary": b, "order": float(slope), "points": len(pts),
+                    "error_at_largest_n": float(e[np.argmax(n)])})
+    return out
+
+
+def pareto(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The (time, error) points not beaten in both by any other."""
+    front, best = [], math.inf
+    for t, e in sorted(points):
+        if e < best:
+            front.append((t, e))
+            best = e
+    return front
+
