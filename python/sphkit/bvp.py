@@ -195,8 +195,11 @@ def solve_bvp(problem: Problem, method: Method) -> BvpResult:
     built.append(f"particles: {len(ps.points)} ({method.layout}, {nodes} nodes, {dim}D)")
     kernel = _kernels.kernel(method.kernel, dim, **method.kernel_options)
     h = method.h * ps.spacing
-    if method.h < 1.0:
-        warnings.append(f"h = {method.h} dx is below the particle spacing: expect an inaccurate or singular operator")
+    if kernel.support * method.h < 2.0:
+        warnings.append(
+            f"the kernel reaches {kernel.support * method.h:.3g} particle spacings (h = {method.h} dx): fewer than 2 "
+            "neighbours a side; expect an inaccurate or singular operator: increase h"
+        )
     n = len(ps.points)
     rhs = _evaluate(problem.rhs, ps.points, "rhs")
 

@@ -125,10 +125,12 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta) -> Pa
             f" {g(c250['corrected7'])}, against the paper's 1.249e-8 for W_eps on the easier sin x."
         )
     lines += ["", "## 3. Observed orders of convergence", "",
-              "Slope of log(max error) against log(n), from `convergence_orders.csv` (points above 1e-12 only):", ""]
+              "Slope of log(max error) against log(n) from `convergence_orders.csv`, fitted from the smallest n up to",
+              "the n of smallest error: past it, round-off grows with n (the high-degree operators' condition",
+              "numbers grow like n^2), and `error_at_largest_n` shows how far.", ""]
     key = [o for o in orders if o["kernel"] == "wendland_c4" and o["boundary"] == "rows"]
     if key:
-        lines.append(markdown([{k: o[k] for k in ("problem", "form", "order", "error_at_largest_n")} for o in key], floatfmt=g))
+        lines.append(markdown([{k: o[k] for k in ("problem", "form", "order", "n_from", "n_to", "smallest_error", "error_at_largest_n")} for o in key], floatfmt=g))
     ghost_orders = [o for o in orders if o["kernel"] == "wendland_c4" and o["boundary"] == "ghost" and o["form"].startswith("corrected")]
     if ghost_orders:
         lines.append(

@@ -73,7 +73,7 @@ def run_paper(out: str | Path = "sphkit-report", quick: bool = False) -> list[Pa
     paths.append(figures.fig3_eps_sensitivity(out / "fig3_eps_sensitivity.png", sweep_rows=eps_rows))
     paths.append(figures.fig4_pointwise_error(out / "fig4_pointwise_error.png"))
 
-    ns_sweep = [100, 200, 400] if quick else [250, 500, 1000, 2000, 4000, 8000]
+    ns_sweep = [50, 100, 200, 400] if quick else [60, 125, 250, 500, 1000, 2000, 4000, 8000]
     kernels = ("cubic_bspline", "wendland_c4", "w_eps") if quick else KERNELS
     total = len(kernels) * len(sweep.FORMS) * len(sweep.BOUNDARIES) * len(ns_sweep) * len(sweep.PROBLEMS)
     rows = sweep.sweep(ns_sweep, kernels=kernels, progress=Progress(total, "error vs time sweep"))

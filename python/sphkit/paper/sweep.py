@@ -78,19 +78,24 @@ def reference_rows(ns_fd, ns_cheb, problems=tuple(PROBLEMS)) -> list[dict]:
 
 def observed_orders(rows: list[dict]) -> list[dict]:
     """Least-squares slope of log(error_max) against log(n) per (problem, kernel, form, boundary),
-    over the points above 1e-12 (the round-off floor)."""
+    over the truncation-dominated range: the n up to the one with the smallest error (beyond it
+    round-off grows with n and the slope says nothing about the method's order)."""
     groups: dict[tuple, list] = {}
     for r in rows:
-        if r["status"] == "ok" and np.isfinite(r["error_max"]) and r["error_max"] > 1e-12:
+        if r["status"] == "ok" and np.isfinite(r["error_max"]) and r["error_max"] > 0:
             groups.setdefault((r["problem"], r["kernel"], r["form"], r["boundary"]), []).append((r["n"], r["error_max"]))
     out = []
     for (p, k, f, b), pts in sorted(groups.items()):
-        if len(pts) < 3:
-            continue
+        pts.sort()
         n, e = np.array(pts).T
-        slope = -np.polyfit(np.log(n), np.log(e), 1)[0]
-        out.append({"problem": p, "kernel": k, "form": f, "boundary": b, "order": float(slope), "points": len(pts),
-                    "error_at_largest_n": float(e[np.argmax(n)])})
+        stop = int(np.argmin(e)) + 1
+        if stop < 2:
+            stop = len(n)  # error grows from the first n: report the slope over the whole range
+        n_fit, e_fit = n[:stop], e[:stop]
+        slope = -np.polyfit(np.log(n_fit), np.log(e_fit), 1)[0] if len(n_fit) >= 2 else math.nan
+        out.append({"problem": p, "kernel": k, "form": f, "boundary": b, "order": float(slope),
+                    "n_from": int(n_fit[0]), "n_to": int(n_fit[-1]), "smallest_error": float(e.min()),
+                    "error_at_largest_n": float(e[-1])})
     return out
 
 
