@@ -1,12 +1,14 @@
 //! sphkit: the numerics of smoothed particle hydrodynamics in pure Rust.
 //!
 //! - [`kernels`]: kernel functions and their first three radial derivatives.
+//! - [`solve`]: sparse and dense linear solves with condition estimates and typed errors.
 //!
 //! The Python bindings live in `python` behind the `python` cargo feature (maturin enables it),
 //! so `cargo test` and `cargo bench` need no Python.
 
 pub mod error;
 pub mod kernels;
+pub mod solve;
 
 #[cfg(feature = "python")]
 mod python;

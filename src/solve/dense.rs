@@ -1,0 +1,64 @@
+//! Dense LU with partial pivoting (faer's `partial_piv_lu`), for small systems where the
+//! sparse machinery (ordering, symbolic analysis) costs more than it saves.
+
+use faer::prelude::*;
+use faer::{Mat, MatMut};
+
+use super::csr::CscMatrix;
+use super::singular;
+use crate::error::SphError;
+
+/// Peak number of `f64` values held while factorising an `n x n` matrix densely: the copy that
+/// is factorised in place plus the separate `L` and `U` faer returns.
+fn peak_values(n: usize) -> Option<usize> {
+    n.checked_mul(n)?.checked_mul(3)
+}
+
+/// A dense `PA = LU` factorisation.
+#[derive(Debug)]
+pub struct DenseLu {
+    lu: faer::linalg::solvers::PartialPivLu<f64>,
+}
+
+impl DenseLu {
+    /// Densifies `a` and factorises it. Fails with `OutOfMemory` when `3 n^2` doubles cannot be
+    /// reserved, and with `Singular` on an exactly zero or non-finite pivot.
+    pub(crate) fn factorise(a: &CscMatrix) -> Result<DenseLu, SphError> {
+        let n = a.n;
+        let what = || format!("a dense {n} x {n} LU factorisation (use the sparse LU instead)");
+        let values = peak_values(n).ok_or_else(|| SphError::OutOfMemory { what: what() })?;
+        // Probe the allocation first: faer aborts on allocation failure, we report it instead.
+        let mut probe: Vec<f64> = Vec::new();
+        probe
+            .try_reserve_exact(values)
+            .map_err(|_| SphError::OutOfMemory { what: what() })?;
+        drop(probe);
+        let mut dense = Mat::<f64>::zeros(n, n);
+        for j in 0..n {
+            for q in a.col_ptr[j]..a.col_ptr[j + 1] {
+                dense[(a.row_idx[q], j)] = a.values[q];
+            }
+        }
+        let lu = dense.partial_piv_lu();
+        let u = lu.U();
+        if let Some(k) = (0..n).find(|&k| {
+            let d = u[(k, k)];
+            d == 0.0 || !d.is_finite()
+        }) {
+            return Err(singular(format!(
+                "dense LU found a zero pivot in column {k}"
+            )));
+        }
+        Ok(DenseLu { lu })
+    }
+
+    /// Solves `A X = B` in place; `rhs` holds `B` column by column.
+    pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
+        self.lu.solve_in_place(rhs);
+    }
+
+    /// Solves `A^T X = B` in place.
+    pub fn solve_transpose_in_place(&self, rhs: MatMut<'_, f64>) {
+        self.lu.solve_transpose_in_place(rhs);
+    }
+}

@@ -1,0 +1,267 @@
+//! [`Factorisation`]: one factorised matrix that solves many right-hand sides and refactorises
+//! new values on the same pattern without redoing the symbolic analysis.
+
+use faer::MatMut;
+
+use super::condition::{estimate_inverse_norm_1, InverseOperator};
+use super::csr::{CscMatrix, CsrMatrix};
+use super::dense::DenseLu;
+use super::sparse::{LuKernel, SparseCholesky, SparseLu};
+use super::SolveMethod;
+use crate::error::SphError;
+
+/// Relative tolerance of the symmetry check before a Cholesky factorisation:
+/// `|a_ij - a_ji| <= SYMMETRY_TOLERANCE * max |a|`.
+pub const SYMMETRY_TOLERANCE: f64 = 1e-12;
+
+#[derive(Debug)]
+enum Kind {
+    Dense(DenseLu),
+    SparseLu(SparseLu),
+    Cholesky(SparseCholesky),
+}
+
+/// A factorised square matrix `A` (dense LU, sparse LU or sparse Cholesky).
+///
+/// ```
+/// use sphkit::solve::{CsrMatrix, Factorisation, SolveMethod};
+/// // the 1D Dirichlet Laplacian [[2,-1,0],[-1,2,-1],[0,-1,2]]
+/// let indptr = [0, 2, 5, 7];
+/// let indices = [0, 1, 0, 1, 2, 1, 2];
+/// let data = [2.0, -1.0, -1.0, 2.0, -1.0, -1.0, 2.0];
+/// let a = CsrMatrix::try_new(3, &indptr, &indices, &data).unwrap();
+/// let f = Factorisation::new(&a, SolveMethod::SparseLu).unwrap();
+/// let x = f.solve(&[1.0, 0.0, 1.0], 1).unwrap();
+/// assert!(x.iter().all(|v| (v - 1.0).abs() < 1e-14));
+/// ```
+#[derive(Debug)]
+pub struct Factorisation {
+    method: SolveMethod,
+    kernel: LuKernel,
+    csr_indptr: Vec<usize>,
+    csr_indices: Vec<usize>,
+    csc: CscMatrix,
+    kind: Kind,
+}
+
+impl Factorisation {
+    /// Factorises `matrix` with `method` (`Auto`: dense LU for `n <= DENSE_MAX_N`, else sparse LU).
+    ///
+    /// Errors: `Singular` for a structurally singular matrix or a zero pivot (dense);
+    /// `InvalidArgument` (argument `method`) for Cholesky on a matrix that is not symmetric or
+    /// not positive definite; `OutOfMemory` when the factors do not fit.
+    pub fn new(matrix: &CsrMatrix<'_>, method: SolveMethod) -> Result<Factorisation, SphError> {
+        Self::with_kernel(matrix, method, LuKernel::Auto)
+    }
+
+    /// As [`Factorisation::new`], choosing faer's sparse LU kernel (only used by `SparseLu`).
+    pub fn with_kernel(
+        matrix: &CsrMatrix<'_>,
+        method: SolveMethod,
+        kernel: LuKernel,
+    ) -> Result<Factorisation, SphError> {
+        let method = method.resolve(matrix.n());
+        let csc = CscMatrix::from_csr(matrix);
+        let kind = match method {
+            SolveMethod::DenseLu => Kind::Dense(DenseLu::factorise(&csc)?),
+            SolveMethod::SparseLu => Kind::SparseLu(SparseLu::factorise(csc.as_faer(), kernel)?),
+            SolveMethod::Cholesky => {
+                check_symmetric(&csc)?;
+                Kind::Cholesky(SparseCholesky::factorise(csc.as_faer())?)
+            }
+            SolveMethod::Auto => unreachable!("resolved above"),
+        };
+        Ok(Factorisation {
+            method,
+            kernel,
+            csr_indptr: matrix.indptr().to_vec(),
+            csr_indices: matrix.indices().to_vec(),
+            csc,
+            kind,
+        })
+    }
+
+    /// Refactorises a matrix with exactly the same CSR pattern (`indptr` and `indices`) as the
+    /// one this was built from, reusing the ordering and symbolic analysis.
+    pub fn refactorise(&mut self, matrix: &CsrMatrix<'_>) -> Result<(), SphError> {
+        if matrix.indptr() != self.csr_indptr.as_slice()
+            || matrix.indices() != self.csr_indices.as_slice()
+        {
+            return Err(SphError::invalid(
+                "matrix",
+                "refactorise needs the same sparsity pattern (indptr and indices) as the original matrix; \
+                 build a new Factorisation for a new pattern",
+            ));
+        }
+        let mut csc = self.csc.clone();
+        csc.set_values(matrix.data());
+        match &mut self.kind {
+            Kind::Dense(lu) => *lu = DenseLu::factorise(&csc)?,
+            Kind::SparseLu(lu) => lu.refactorise(csc.as_faer())?,
+            Kind::Cholesky(llt) => {
+                check_symmetric(&csc)?;
+                llt.refactorise(csc.as_faer())?;
+            }
+        }
+        self.csc = csc;
+        Ok(())
+    }
+
+    /// The order of `A`.
+    pub fn n(&self) -> usize {
+        self.csc.n
+    }
+
+    /// The method actually used (never `Auto`).
+    pub fn method(&self) -> SolveMethod {
+        self.method
+    }
+
+    /// The sparse LU kernel requested (meaningful for `SparseLu` only).
+    pub fn lu_kernel(&self) -> LuKernel {
+        self.kernel
+    }
+
+    /// `||A||_1`, the largest absolute column sum.
+    pub fn norm_1(&self) -> f64 {
+        self.csc.norm_1()
+    }
+
+    /// `||A||_inf`, the largest absolute row sum.
+    pub fn norm_inf(&self) -> f64 {
+        self.csc.norm_inf()
+    }
+
+    /// Solves `A X = B` for `nrhs` right-hand sides stored column after column in `rhs`
+    /// (length `n * nrhs`), returning `X` in the same layout. The solution is not checked here:
+    /// [`super::solve`] checks it (finite, condition estimate, residual).
+    pub fn solve(&self, rhs: &[f64], nrhs: usize) -> Result<Vec<f64>, SphError> {
+        let mut x = self.check_rhs(rhs, nrhs)?;
+        self.solve_in_place(&mut x, nrhs, false);
+        Ok(x)
+    }
+
+    /// Solves `A^T X = B`, layout as in [`Factorisation::solve`].
+    pub fn solve_transpose(&self, rhs: &[f64], nrhs: usize) -> Result<Vec<f64>, SphError> {
+        let mut x = self.check_rhs(rhs, nrhs)?;
+        self.solve_in_place(&mut x, nrhs, true);
+        Ok(x)
+    }
+
+    fn check_rhs(&self, rhs: &[f64], nrhs: usize) -> Result<Vec<f64>, SphError> {
+        let n = self.n();
+        if nrhs == 0 || Some(rhs.len()) != n.checked_mul(nrhs) {
+            return Err(SphError::invalid(
+                "rhs",
+                format!(
+                    "must hold n * nrhs = {n} * {nrhs} values, got {}",
+                    rhs.len()
+                ),
+            ));
+        }
+        if let Some(p) = rhs.iter().position(|v| !v.is_finite()) {
+            return Err(SphError::invalid(
+                "rhs",
+                format!(
+                    "entry {} of column {} is {}: must be finite",
+                    p % n,
+                    p / n,
+                    rhs[p]
+                ),
+            ));
+        }
+        Ok(rhs.to_vec())
+    }
+
+    fn solve_in_place(&self, x: &mut [f64], nrhs: usize, transpose: bool) {
+        let n = self.n();
+        let view = MatMut::from_column_major_slice_mut(x, n, nrhs);
+        match (&self.kind, transpose) {
+            (Kind::Dense(lu), false) => lu.solve_in_place(view),
+            (Kind::Dense(lu), true) => lu.solve_transpose_in_place(view),
+            (Kind::SparseLu(lu), false) => lu.solve_in_place(view),
+            (Kind::SparseLu(lu), true) => lu.solve_transpose_in_place(view),
+            (Kind::Cholesky(llt), _) => llt.solve_in_place(view),
+        }
+    }
+
+    /// Hager/Higham estimate of `||A^-1||_1` (a lower bound, usually within a factor of 3).
+    /// `f64::INFINITY` when a solve meets a zero pivot.
+    pub fn inverse_norm_1_estimate(&self) -> f64 {
+        estimate_inverse_norm_1(self)
+    }
+
+    /// Estimate of the 1-norm condition number `||A||_1 ||A^-1||_1` (a lower bound).
+    pub fn condition_estimate(&self) -> f64 {
+        let inv = self.inverse_norm_1_estimate();
+        if !inv.is_finite() {
+            return f64::INFINITY;
+        }
+        self.norm_1() * inv
+    }
+
+    /// `max_k ||b_k - A x_k||_inf / (||A||_inf ||x_k||_inf + ||b_k||_inf)` over the columns: the
+    /// normwise backward error (Rigal & Gaches 1967). 0 when both `b` and `x` are zero.
+    pub fn backward_error(&self, x: &[f64], rhs: &[f64], nrhs: usize) -> f64 {
+        let n = self.n();
+        let norm_a = self.norm_inf();
+        let mut ax = vec![0.0; n];
+        let mut worst: f64 = 0.0;
+        for k in 0..nrhs {
+            let (xk, bk) = (&x[k * n..(k + 1) * n], &rhs[k * n..(k + 1) * n]);
+            self.csc.matvec(xk, &mut ax);
+            let r = ax
+                .iter()
+                .zip(bk)
+                .fold(0.0f64, |m, (a, b)| m.max((b - a).abs()));
+            let inf = |v: &[f64]| v.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+            let denom = norm_a * inf(xk) + inf(bk);
+            let eta = if r == 0.0 { 0.0 } else { r / denom };
+            worst = worst.max(if eta.is_nan() { f64::INFINITY } else { eta });
+        }
+        worst
+    }
+}
+
+impl InverseOperator for Factorisation {
+    fn dim(&self) -> usize {
+        self.n()
+    }
+    fn solve_in_place(&self, x: &mut [f64]) {
+        Factorisation::solve_in_place(self, x, 1, false);
+    }
+    fn solve_transpose_in_place(&self, x: &mut [f64]) {
+        Factorisation::solve_in_place(self, x, 1, true);
+    }
+}
+
+fn check_symmetric(a: &CscMatrix) -> Result<(), SphError> {
+    let tol = SYMMETRY_TOLERANCE * a.max_abs();
+    for j in 0..a.n {
+        for q in a.col_ptr[j]..a.col_ptr[j + 1] {
+            let i = a.row_idx[q];
+            if i > j && (a.values[q] - a.get(j, i)).abs() > tol {
+                return Err(SphError::invalid(
+                    "method",
+                    format!(
+                        "Cholesky needs a symmetric matrix, but A[{i}, {j}] = {} and A[{j}, {i}] = {}; \
+                         use the sparse LU instead",
+                        a.values[q],
+                        a.get(j, i)
+                    ),
+                ));
+            }
+        }
+        // Entries stored only above the diagonal have an implicit zero partner below it.
+        for q in a.col_ptr[j]..a.col_ptr[j + 1] {
+            let i = a.row_idx[q];
+            if i < j && a.values[q].abs() > tol && a.get(j, i) == 0.0 {
+                return Err(SphError::invalid(
+                    "method",
+                    format!("Cholesky needs a symmetric matrix, but A[{i}, {j}] = {} and A[{j}, {i}] = 0; use the sparse LU instead", a.values[q]),
+                ));
+            }
+        }
+    }
+    Ok(())
+}

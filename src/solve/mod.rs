@@ -1,0 +1,245 @@
+//! Linear solves `A x = b` for the sparse systems the particle operators produce: faer's sparse
+//! LU and Cholesky, dense LU for small systems, a 1-norm condition estimate and typed errors.
+//!
+//! - [`CsrMatrix`]: the input, a validated borrowed CSR matrix (what the operators assemble).
+//! - [`solve`]: factorise, solve, check, report ([`SolveReport`]).
+//! - [`Factorisation`]: keep a factorisation to solve many right-hand sides, or refactorise new
+//!   values on the same pattern reusing the symbolic analysis.
+//! - [`condition`]: Hager/Higham estimate of `||A^-1||_1`.
+//!
+//! A solve fails with [`SphError::Singular`] when the matrix is structurally singular, when a
+//! pivot is zero, when the solution is not finite, or when the condition estimate exceeds
+//! [`SolveOptions::max_condition`] (default `1/eps`): the answer would carry no correct digits.
+//!
+//! ```
+//! use sphkit::solve::{solve, CsrMatrix, SolveMethod, SolveOptions};
+//! let indptr = [0, 2, 5, 7];
+//! let indices = [0, 1, 0, 1, 2, 1, 2];
+//! let data = [2.0, -1.0, -1.0, 2.0, -1.0, -1.0, 2.0];
+//! let a = CsrMatrix::try_new(3, &indptr, &indices, &data).unwrap();
+//! let report = solve(&a, &[1.0, 0.0, 1.0], 1, &SolveOptions::default()).unwrap();
+//! assert_eq!(report.method_used, SolveMethod::DenseLu); // n <= DENSE_MAX_N
+//! assert!(report.relative_residual < 1e-15);
+//! assert!((report.condition_estimate - 8.0).abs() < 1e-12); // ||A||_1 ||A^-1||_1 = 4 * 2
+//! ```
+
+pub mod condition;
+mod csr;
+mod dense;
+mod factorisation;
+mod sparse;
+
+use std::time::Instant;
+
+pub use csr::{indices_from_i64, CsrMatrix};
+pub use dense::DenseLu;
+pub use factorisation::{Factorisation, SYMMETRY_TOLERANCE};
+pub use sparse::{LuKernel, SparseCholesky, SparseLu};
+
+use crate::error::SphError;
+
+/// Largest order solved densely by [`SolveMethod::Auto`]. Measured on the development machine
+/// (2-core AMD EPYC, see docs/solve.md) on 1D/2D particle-Laplacian-like matrices: dense LU
+/// (with densification) wins below this size, faer's sparse LU above it.
+pub const DENSE_MAX_N: usize = 200;
+
+/// What [`SolveOptions::max_condition`] defaults to: `1 / f64::EPSILON` (about 4.5e15).
+pub const DEFAULT_MAX_CONDITION: f64 = 1.0 / f64::EPSILON;
+
+/// How to factorise.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum SolveMethod {
+    /// Dense LU for `n <= DENSE_MAX_N`, sparse LU otherwise.
+    #[default]
+    Auto,
+    /// faer's sparse LU with partial pivoting (COLAMD column ordering).
+    SparseLu,
+    /// faer's dense LU with partial pivoting.
+    DenseLu,
+    /// faer's sparse Cholesky (AMD ordering); the matrix must be symmetric positive definite.
+    Cholesky,
+}
+
+impl SolveMethod {
+    /// Every method name, as accepted by [`SolveMethod::from_str`](std::str::FromStr).
+    pub const NAMES: [&'static str; 4] = ["auto", "sparse_lu", "dense_lu", "cholesky"];
+
+    /// The lower-case name (`"auto"`, `"sparse_lu"`, `"dense_lu"`, `"cholesky"`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SolveMethod::Auto => "auto",
+            SolveMethod::SparseLu => "sparse_lu",
+            SolveMethod::DenseLu => "dense_lu",
+            SolveMethod::Cholesky => "cholesky",
+        }
+    }
+
+    /// The concrete method `Auto` stands for at order `n`; other methods are returned unchanged.
+    pub fn resolve(self, n: usize) -> SolveMethod {
+        match self {
+            SolveMethod::Auto if n <= DENSE_MAX_N => SolveMethod::DenseLu,
+            SolveMethod::Auto => SolveMethod::SparseLu,
+            other => other,
+        }
+    }
+}
+
+impl std::str::FromStr for SolveMethod {
+    type Err = SphError;
+    fn from_str(s: &str) -> Result<Self, SphError> {
+        match s {
+            "auto" => Ok(SolveMethod::Auto),
+            "sparse_lu" => Ok(SolveMethod::SparseLu),
+            "dense_lu" => Ok(SolveMethod::DenseLu),
+            "cholesky" => Ok(SolveMethod::Cholesky),
+            other => Err(SphError::invalid(
+                "method",
+                format!(
+                    "unknown solve method {other:?}; choose one of {:?}",
+                    SolveMethod::NAMES
+                ),
+            )),
+        }
+    }
+}
+
+/// Knobs of [`solve`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveOptions {
+    /// The factorisation.
+    pub method: SolveMethod,
+    /// faer's sparse LU kernel (simplicial / supernodal / its own choice).
+    pub lu_kernel: LuKernel,
+    /// Estimate the condition number (a few extra solves). Without it only non-finite
+    /// solutions and zero pivots are reported as singular.
+    pub estimate_condition: bool,
+    /// Condition estimates above this are reported as [`SphError::Singular`].
+    pub max_condition: f64,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        SolveOptions {
+            method: SolveMethod::Auto,
+            lu_kernel: LuKernel::Auto,
+            estimate_condition: true,
+            max_condition: DEFAULT_MAX_CONDITION,
+        }
+    }
+}
+
+/// Wall-clock seconds per stage of [`solve`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolveTimings {
+    /// CSR to CSC conversion, ordering, symbolic analysis and numeric factorisation.
+    pub factorise: f64,
+    /// The triangular solves for every right-hand side.
+    pub solve: f64,
+    /// The condition estimate (0 when not requested).
+    pub condition: f64,
+    /// The residual check.
+    pub residual: f64,
+}
+
+/// The outcome of [`solve`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolveReport {
+    /// `x`, column after column (`n * nrhs` values).
+    pub solution: Vec<f64>,
+    /// Number of right-hand sides.
+    pub nrhs: usize,
+    /// The normwise backward error `||b - A x||_inf / (||A||_inf ||x||_inf + ||b||_inf)`,
+    /// worst over the columns: about `eps` for a stable solve whatever the conditioning.
+    /// (The forward error is bounded by about `condition_estimate * relative_residual`.)
+    pub relative_residual: f64,
+    /// Estimate of `kappa_1(A) = ||A||_1 ||A^-1||_1` (Hager/Higham, a lower bound);
+    /// NaN when not requested.
+    pub condition_estimate: f64,
+    /// The method used (never `Auto`).
+    pub method_used: SolveMethod,
+    /// Time per stage.
+    pub timings: SolveTimings,
+}
+
+/// The advice every singular-system error ends with.
+pub const SINGULAR_ADVICE: &str = "check the boundary conditions (a pure Neumann problem needs a \
+     constraint, e.g. fix one value or add a mean-zero condition) and that every particle has neighbours";
+
+pub(crate) fn singular(what: String) -> SphError {
+    SphError::Singular {
+        message: format!("the system is singular: {what}; {SINGULAR_ADVICE}"),
+    }
+}
+
+/// Solves `A X = B` for `nrhs` right-hand sides stored column after column in `rhs`.
+///
+/// Errors: `InvalidArgument` for a wrong `rhs` length or non-finite `rhs` entries, and for
+/// Cholesky on a non-symmetric or indefinite matrix; `Singular` as described in the module
+/// docs; `OutOfMemory` when the factors do not fit.
+pub fn solve(
+    matrix: &CsrMatrix<'_>,
+    rhs: &[f64],
+    nrhs: usize,
+    options: &SolveOptions,
+) -> Result<SolveReport, SphError> {
+    let n = matrix.n();
+    if nrhs == 0 || Some(rhs.len()) != n.checked_mul(nrhs) {
+        return Err(SphError::invalid(
+            "rhs",
+            format!(
+                "must hold n * nrhs = {n} * {nrhs} values, got {}",
+                rhs.len()
+            ),
+        ));
+    }
+    if !(options.max_condition > 0.0) {
+        return Err(SphError::invalid(
+            "max_condition",
+            format!("must be > 0, got {}", options.max_condition),
+        ));
+    }
+    let t0 = Instant::now();
+    let factorisation = Factorisation::with_kernel(matrix, options.method, options.lu_kernel)?;
+    let t1 = Instant::now();
+    let solution = factorisation.solve(rhs, nrhs)?;
+    let t2 = Instant::now();
+    let condition_estimate = if options.estimate_condition {
+        factorisation.condition_estimate()
+    } else {
+        f64::NAN
+    };
+    let t3 = Instant::now();
+    if let Some(p) = solution.iter().position(|v| !v.is_finite()) {
+        return Err(singular(format!(
+            "the solution has a non-finite entry ({}) at row {}",
+            solution[p],
+            p % n
+        )));
+    }
+    if options.estimate_condition && !(condition_estimate <= options.max_condition) {
+        return Err(singular(format!(
+            "the 1-norm condition number is about {condition_estimate:.3e}, above the limit {:.3e}, \
+             so the solution would have no correct digits",
+            options.max_condition
+        )));
+    }
+    let relative_residual = factorisation.backward_error(&solution, rhs, nrhs);
+    let t4 = Instant::now();
+    Ok(SolveReport {
+        solution,
+        nrhs,
+        relative_residual,
+        condition_estimate,
+        method_used: factorisation.method(),
+        timings: SolveTimings {
+            factorise: (t1 - t0).as_secs_f64(),
+            solve: (t2 - t1).as_secs_f64(),
+            condition: (t3 - t2).as_secs_f64(),
+            residual: (t4 - t3).as_secs_f64(),
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests;

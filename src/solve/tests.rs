@@ -1,0 +1,346 @@
+//! Tests of the solve layer against known solutions and dense references.
+
+use faer::linalg::solvers::DenseSolveCore;
+use faer::prelude::*;
+use faer::Mat;
+use rand::{Rng, SeedableRng};
+
+use super::*;
+
+/// An owned CSR matrix for tests.
+struct Owned {
+    n: usize,
+    indptr: Vec<usize>,
+    indices: Vec<usize>,
+    data: Vec<f64>,
+}
+
+impl Owned {
+    fn from_rows(n: usize, rows: impl Fn(usize) -> Vec<(usize, f64)>) -> Owned {
+        let mut indptr = vec![0];
+        let (mut indices, mut data) = (vec![], vec![]);
+        for i in 0..n {
+            for (j, v) in rows(i) {
+                indices.push(j);
+                data.push(v);
+            }
+            indptr.push(indices.len());
+        }
+        Owned {
+            n,
+            indptr,
+            indices,
+            data,
+        }
+    }
+    fn csr(&self) -> CsrMatrix<'_> {
+        CsrMatrix::try_new(self.n, &self.indptr, &self.indices, &self.data).unwrap()
+    }
+    fn dense(&self) -> Mat<f64> {
+        let mut m = Mat::<f64>::zeros(self.n, self.n);
+        for i in 0..self.n {
+            for p in self.indptr[i]..self.indptr[i + 1] {
+                m[(i, self.indices[p])] += self.data[p];
+            }
+        }
+        m
+    }
+}
+
+/// The 1D Dirichlet Laplacian tridiag(-1, 2, -1).
+fn laplacian(n: usize) -> Owned {
+    Owned::from_rows(n, |i| {
+        let mut row = vec![(i, 2.0)];
+        if i > 0 {
+            row.push((i - 1, -1.0));
+        }
+        if i + 1 < n {
+            row.push((i + 1, -1.0));
+        }
+        row
+    })
+}
+
+/// A random non-symmetric, strictly diagonally dominant sparse matrix.
+fn random_dominant(n: usize, per_row: usize, seed: u64) -> Owned {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let rows: Vec<Vec<(usize, f64)>> = (0..n)
+        .map(|i| {
+            let mut row: Vec<(usize, f64)> = (0..per_row)
+                .map(|_| (rng.random_range(0..n), rng.random_range(-1.0..1.0)))
+                .collect();
+            let off: f64 = row.iter().map(|(_, v)| f64::abs(*v)).sum();
+            row.push((i, off + rng.random_range(0.5..2.0)));
+            row
+        })
+        .collect();
+    Owned::from_rows(n, |i| rows[i].clone())
+}
+
+fn options(method: SolveMethod) -> SolveOptions {
+    SolveOptions {
+        method,
+        ..SolveOptions::default()
+    }
+}
+
+fn exact_condition_1(m: &Mat<f64>) -> f64 {
+    let norm = |m: &Mat<f64>| {
+        (0..m.ncols())
+            .map(|j| (0..m.nrows()).map(|i| m[(i, j)].abs()).sum::<f64>())
+            .fold(0.0, f64::max)
+    };
+    norm(m) * norm(&m.partial_piv_lu().inverse())
+}
+
+const ALL: [SolveMethod; 3] = [
+    SolveMethod::SparseLu,
+    SolveMethod::DenseLu,
+    SolveMethod::Auto,
+];
+
+#[test]
+fn laplacian_recovers_a_known_solution_with_every_method() {
+    let n = 300;
+    let a = laplacian(n);
+    let x_true: Vec<f64> = (0..n).map(|i| (i as f64 * 0.1).sin() + 1.0).collect();
+    let mut b = vec![0.0; n];
+    a.csr().matvec(&x_true, &mut b);
+    for method in [
+        SolveMethod::SparseLu,
+        SolveMethod::DenseLu,
+        SolveMethod::Cholesky,
+        SolveMethod::Auto,
+    ] {
+        let r = solve(&a.csr(), &b, 1, &options(method)).unwrap();
+        let err = r
+            .solution
+            .iter()
+            .zip(&x_true)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        // kappa ~ 4 n^2 / pi^2 ~ 4e4: the forward error is at most kappa * eps-ish.
+        assert!(err < 1e-9, "{method:?}: error {err}");
+        assert!(
+            r.relative_residual < 1e-14,
+            "{method:?}: residual {}",
+            r.relative_residual
+        );
+        let expected = if method == SolveMethod::Auto {
+            SolveMethod::SparseLu
+        } else {
+            method
+        };
+        assert_eq!(r.method_used, expected);
+        // kappa_1 of tridiag(-1,2,-1): ||A||_1 = 4, ||A^-1||_1 = max row sum of the Green's function.
+        let exact = exact_condition_1(&a.dense());
+        assert!(
+            r.condition_estimate <= exact * (1.0 + 1e-8) && r.condition_estimate >= exact / 3.0
+        );
+    }
+}
+
+#[test]
+fn small_systems_match_a_dense_reference_and_condition_is_tight() {
+    for (seed, n) in [(1u64, 1usize), (2, 2), (3, 7), (4, 40), (5, 250)] {
+        let a = random_dominant(n, 4, seed);
+        let b: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
+        let dense = a.dense();
+        let reference = dense
+            .partial_piv_lu()
+            .solve(Mat::<f64>::from_fn(n, 1, |i, _| b[i]));
+        let exact = exact_condition_1(&dense);
+        for method in ALL {
+            let r = solve(&a.csr(), &b, 1, &options(method)).unwrap();
+            for i in 0..n {
+                assert!(
+                    (r.solution[i] - reference[(i, 0)]).abs()
+                        <= 1e-12 * (1.0 + reference[(i, 0)].abs())
+                );
+            }
+            assert!(
+                r.condition_estimate <= exact * (1.0 + 1e-8),
+                "{method:?} n={n}: estimate above exact"
+            );
+            assert!(
+                r.condition_estimate >= exact / 10.0,
+                "{method:?} n={n}: estimate too low"
+            );
+        }
+    }
+}
+
+#[test]
+fn several_right_hand_sides_and_transpose() {
+    let n = 50;
+    let a = random_dominant(n, 3, 9);
+    let f = Factorisation::new(&a.csr(), SolveMethod::SparseLu).unwrap();
+    let b: Vec<f64> = (0..3 * n).map(|p| (p as f64).cos()).collect();
+    let x = f.solve(&b, 3).unwrap();
+    assert!(f.backward_error(&x, &b, 3) < 1e-14);
+    let xt = f.solve_transpose(&b[..n], 1).unwrap();
+    let dense = a.dense();
+    for i in 0..n {
+        let s: f64 = (0..n).map(|j| dense[(j, i)] * xt[j]).sum();
+        assert!((s - b[i]).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn refactorise_reuses_the_pattern() {
+    let n = 400;
+    let mut a = random_dominant(n, 5, 11);
+    let mut f = Factorisation::new(&a.csr(), SolveMethod::SparseLu).unwrap();
+    a.data
+        .iter_mut()
+        .enumerate()
+        .for_each(|(p, v)| *v *= 1.0 + 0.1 * (p % 3) as f64);
+    f.refactorise(&a.csr()).unwrap();
+    let b = vec![1.0; n];
+    let x = f.solve(&b, 1).unwrap();
+    let mut ax = vec![0.0; n];
+    a.csr().matvec(&x, &mut ax);
+    assert!(ax.iter().all(|v| (v - 1.0).abs() < 1e-12));
+    let other = random_dominant(n, 5, 12);
+    assert!(matches!(
+        f.refactorise(&other.csr()),
+        Err(SphError::InvalidArgument {
+            argument: "matrix",
+            ..
+        })
+    ));
+}
+
+#[test]
+fn singular_systems_are_errors_not_nan() {
+    let n = 20;
+    // a zero row (structurally singular)
+    let zero_row = Owned::from_rows(n, |i| {
+        if i == 5 {
+            vec![]
+        } else {
+            vec![(i, 1.0), ((i + 1) % n, 0.5)]
+        }
+    });
+    // two equal rows (numerically singular)
+    let duplicate = Owned::from_rows(n, |i| {
+        if i == 3 {
+            laplacian(n).csr_row(2)
+        } else {
+            laplacian(n).csr_row(i)
+        }
+    });
+    // the pure Neumann Laplacian (rows sum to zero)
+    let neumann = Owned::from_rows(n, |i| {
+        let mut row = laplacian(n).csr_row(i);
+        if i == 0 || i == n - 1 {
+            row[0].1 = 1.0;
+        }
+        row
+    });
+    for (name, a) in [
+        ("zero row", &zero_row),
+        ("duplicate", &duplicate),
+        ("neumann", &neumann),
+    ] {
+        for method in [SolveMethod::SparseLu, SolveMethod::DenseLu] {
+            let r = solve(&a.csr(), &vec![1.0; n], 1, &options(method));
+            match r {
+                Err(SphError::Singular { message }) => {
+                    assert!(message.contains("boundary conditions"), "{message}")
+                }
+                other => panic!("{name} {method:?}: expected Singular, got {other:?}"),
+            }
+        }
+    }
+    // Cholesky on the singular semi-definite Neumann matrix fails too, with a clear message.
+    let r = solve(
+        &neumann.csr(),
+        &vec![1.0; n],
+        1,
+        &options(SolveMethod::Cholesky),
+    );
+    assert!(
+        matches!(
+            r,
+            Err(SphError::InvalidArgument { .. }) | Err(SphError::Singular { .. })
+        ),
+        "{r:?}"
+    );
+}
+
+#[test]
+fn cholesky_rejects_non_spd() {
+    let n = 10;
+    let indefinite = Owned::from_rows(n, |i| {
+        let mut row = laplacian(n).csr_row(i);
+        row[0].1 = if i == 4 { -2.0 } else { 2.0 };
+        row
+    });
+    match solve(
+        &indefinite.csr(),
+        &vec![1.0; n],
+        1,
+        &options(SolveMethod::Cholesky),
+    ) {
+        Err(SphError::InvalidArgument {
+            argument: "method",
+            message,
+        }) => assert!(message.contains("positive definite")),
+        other => panic!("{other:?}"),
+    }
+    let nonsymmetric = random_dominant(n, 3, 5);
+    match solve(
+        &nonsymmetric.csr(),
+        &vec![1.0; n],
+        1,
+        &options(SolveMethod::Cholesky),
+    ) {
+        Err(SphError::InvalidArgument {
+            argument: "method",
+            message,
+        }) => assert!(message.contains("symmetric")),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn bad_right_hand_sides_are_rejected() {
+    let a = laplacian(5);
+    assert!(matches!(
+        solve(&a.csr(), &[1.0; 4], 1, &SolveOptions::default()),
+        Err(SphError::InvalidArgument {
+            argument: "rhs",
+            ..
+        })
+    ));
+    let mut b = vec![1.0; 5];
+    b[2] = f64::INFINITY;
+    assert!(matches!(
+        solve(&a.csr(), &b, 1, &SolveOptions::default()),
+        Err(SphError::InvalidArgument {
+            argument: "rhs",
+            ..
+        })
+    ));
+    assert!("lu".parse::<SolveMethod>().is_err());
+    for name in SolveMethod::NAMES {
+        assert_eq!(name.parse::<SolveMethod>().unwrap().as_str(), name);
+    }
+}
+
+#[test]
+fn zero_rhs_gives_zero_solution_and_zero_residual() {
+    let a = laplacian(8);
+    let r = solve(&a.csr(), &[0.0; 8], 1, &SolveOptions::default()).unwrap();
+    assert!(r.solution.iter().all(|&v| v == 0.0));
+    assert_eq!(r.relative_residual, 0.0);
+}
+
+impl Owned {
+    fn csr_row(&self, i: usize) -> Vec<(usize, f64)> {
+        (self.indptr[i]..self.indptr[i + 1])
+            .map(|p| (self.indices[p], self.data[p]))
+            .collect()
+    }
+}
