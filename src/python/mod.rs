@@ -2,6 +2,7 @@
 
 mod errors;
 mod kernels;
+mod solve;
 
 use pyo3::prelude::*;
 
@@ -10,6 +11,7 @@ use pyo3::prelude::*;
 fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<kernels::PyKernel>()?;
     m.add("KERNEL_NAMES", crate::kernels::KERNEL_NAMES.to_vec())?;
+    solve::register(m)?;
     errors::register(m)?;
     Ok(())
 }

@@ -38,10 +38,13 @@ pub use sparse::{LuKernel, SparseCholesky, SparseLu};
 
 use crate::error::SphError;
 
-/// Largest order solved densely by [`SolveMethod::Auto`]. Measured on the development machine
-/// (2-core AMD EPYC, see docs/solve.md) on 1D/2D particle-Laplacian-like matrices: dense LU
-/// (with densification) wins below this size, faer's sparse LU above it.
-pub const DENSE_MAX_N: usize = 200;
+/// Largest order solved densely by [`SolveMethod::Auto`]. Measured with `sphkit.solve` on the
+/// development machine (2-core AMD EPYC; median of 7, including the condition estimate) on a
+/// width-11 band matrix and the 2D 5-point Laplacian: dense and sparse LU tie near n = 60-100
+/// (n = 50: dense 0.13 ms vs sparse 0.16 ms; n = 100: 0.41 vs 0.24 ms on the band, 0.28 vs
+/// 0.27 ms in 2D; n = 200: 1.2 vs 0.39 ms). Particle operators have more entries per row than
+/// these, which favours dense, but 64 keeps the `3 n^2` dense memory trivial either way.
+pub const DENSE_MAX_N: usize = 64;
 
 /// What [`SolveOptions::max_condition`] defaults to: `1 / f64::EPSILON` (about 4.5e15).
 pub const DEFAULT_MAX_CONDITION: f64 = 1.0 / f64::EPSILON;

@@ -1,0 +1,198 @@
+//! `sphkit._native.solve_csr` and `sphkit._native.Factorisation`: the Rust solves behind
+//! `sphkit.solve` and `sphkit.factorise`. Right-hand sides travel as (k, n) C-contiguous arrays,
+//! which is the column-major (n, k) layout the core takes.
+
+use numpy::{
+    IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
+};
+use pyo3::prelude::*;
+
+use super::errors::to_py;
+use crate::solve::{
+    self, indices_from_i64, CsrMatrix, Factorisation, LuKernel, SolveMethod, SolveOptions,
+};
+use crate::SphError;
+
+fn parse_kernel(name: &str) -> Result<LuKernel, SphError> {
+    match name {
+        "auto" => Ok(LuKernel::Auto),
+        "simplicial" => Ok(LuKernel::Simplicial),
+        "supernodal" => Ok(LuKernel::Supernodal),
+        other => Err(SphError::invalid(
+            "lu_kernel",
+            format!("unknown LU kernel {other:?}; choose one of [\"auto\", \"simplicial\", \"supernodal\"]"),
+        )),
+    }
+}
+
+/// The CSR pattern converted to `usize` (the only copy the binding makes of the matrix).
+struct Pattern {
+    indptr: Vec<usize>,
+    indices: Vec<usize>,
+}
+
+impl Pattern {
+    fn new(
+        indptr: &PyReadonlyArray1<'_, i64>,
+        indices: &PyReadonlyArray1<'_, i64>,
+    ) -> PyResult<Pattern> {
+        Ok(Pattern {
+            indptr: indices_from_i64(indptr.as_slice()?, "indptr").map_err(to_py)?,
+            indices: indices_from_i64(indices.as_slice()?, "indices").map_err(to_py)?,
+        })
+    }
+    fn csr<'a>(&'a self, n: usize, data: &'a [f64]) -> Result<CsrMatrix<'a>, SphError> {
+        CsrMatrix::try_new(n, &self.indptr, &self.indices, data)
+    }
+}
+
+fn rhs_parts<'a>(rhs: &'a PyReadonlyArray2<'_, f64>) -> PyResult<(&'a [f64], usize)> {
+    let nrhs = rhs.shape()[0];
+    Ok((rhs.as_slice()?, nrhs))
+}
+
+/// Solves A X = B for A in CSR form (int64 `indptr`, `indices`; float64 `data`) and `rhs` of
+/// shape (k, n). Returns (X of shape (k, n), backward error, condition estimate, method used,
+/// (factorise, solve, condition, residual) seconds).
+#[pyfunction]
+#[pyo3(signature = (n, indptr, indices, data, rhs, method, *, estimate_condition=true, lu_kernel="auto"))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+pub fn solve_csr<'py>(
+    py: Python<'py>,
+    n: usize,
+    indptr: PyReadonlyArray1<'py, i64>,
+    indices: PyReadonlyArray1<'py, i64>,
+    data: PyReadonlyArray1<'py, f64>,
+    rhs: PyReadonlyArray2<'py, f64>,
+    method: &str,
+    estimate_condition: bool,
+    lu_kernel: &str,
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    f64,
+    f64,
+    &'static str,
+    (f64, f64, f64, f64),
+)> {
+    let options = SolveOptions {
+        method: method.parse().map_err(to_py)?,
+        lu_kernel: parse_kernel(lu_kernel).map_err(to_py)?,
+        estimate_condition,
+        ..SolveOptions::default()
+    };
+    let pattern = Pattern::new(&indptr, &indices)?;
+    let data = data.as_slice()?;
+    let (b, nrhs) = rhs_parts(&rhs)?;
+    let report = py
+        .detach(|| {
+            let a = pattern.csr(n, data)?;
+            solve::solve(&a, b, nrhs, &options)
+        })
+        .map_err(to_py)?;
+    let t = report.timings;
+    let x = report.solution.into_pyarray(py).reshape([nrhs, n])?;
+    Ok((
+        x,
+        report.relative_residual,
+        report.condition_estimate,
+        report.method_used.as_str(),
+        (t.factorise, t.solve, t.condition, t.residual),
+    ))
+}
+
+/// A kept factorisation: solve many right-hand sides, refactorise on the same pattern.
+#[pyclass(name = "Factorisation", module = "sphkit._native")]
+pub struct PyFactorisation {
+    inner: Factorisation,
+}
+
+#[pymethods]
+impl PyFactorisation {
+    #[new]
+    #[pyo3(signature = (n, indptr, indices, data, method, *, lu_kernel="auto"))]
+    fn new(
+        py: Python<'_>,
+        n: usize,
+        indptr: PyReadonlyArray1<'_, i64>,
+        indices: PyReadonlyArray1<'_, i64>,
+        data: PyReadonlyArray1<'_, f64>,
+        method: &str,
+        lu_kernel: &str,
+    ) -> PyResult<Self> {
+        let method: SolveMethod = method.parse().map_err(to_py)?;
+        let kernel = parse_kernel(lu_kernel).map_err(to_py)?;
+        let pattern = Pattern::new(&indptr, &indices)?;
+        let data = data.as_slice()?;
+        let inner = py
+            .detach(|| Factorisation::with_kernel(&pattern.csr(n, data)?, method, kernel))
+            .map_err(to_py)?;
+        Ok(PyFactorisation { inner })
+    }
+
+    /// Refactorise new values on the same CSR pattern (the symbolic analysis is reused).
+    fn refactorise(
+        &mut self,
+        py: Python<'_>,
+        indptr: PyReadonlyArray1<'_, i64>,
+        indices: PyReadonlyArray1<'_, i64>,
+        data: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<()> {
+        let pattern = Pattern::new(&indptr, &indices)?;
+        let data = data.as_slice()?;
+        let n = self.inner.n();
+        let inner = &mut self.inner;
+        py.detach(|| inner.refactorise(&pattern.csr(n, data)?))
+            .map_err(to_py)
+    }
+
+    /// X for `rhs` of shape (k, n) (no checks of the solution: the Python wrapper does them).
+    fn solve<'py>(
+        &self,
+        py: Python<'py>,
+        rhs: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (b, nrhs) = rhs_parts(&rhs)?;
+        let x = py.detach(|| self.inner.solve(b, nrhs)).map_err(to_py)?;
+        Ok(x.into_pyarray(py).reshape([nrhs, self.inner.n()])?)
+    }
+
+    /// The normwise backward error of X for B, both of shape (k, n).
+    fn backward_error(
+        &self,
+        py: Python<'_>,
+        x: PyReadonlyArray2<'_, f64>,
+        rhs: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<f64> {
+        let (b, nrhs) = rhs_parts(&rhs)?;
+        let x = x.as_slice()?;
+        if x.len() != b.len() {
+            return Err(to_py(SphError::invalid("x", "must have the shape of rhs")));
+        }
+        Ok(py.detach(|| self.inner.backward_error(x, b, nrhs)))
+    }
+
+    /// Hager/Higham estimate of the 1-norm condition number (inf on a zero pivot).
+    fn condition_estimate(&self, py: Python<'_>) -> f64 {
+        py.detach(|| self.inner.condition_estimate())
+    }
+
+    #[getter]
+    fn method(&self) -> &'static str {
+        self.inner.method().as_str()
+    }
+
+    #[getter]
+    fn n(&self) -> usize {
+        self.inner.n()
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(solve_csr, m)?)?;
+    m.add_class::<PyFactorisation>()?;
+    m.add("SOLVE_METHODS", SolveMethod::NAMES.to_vec())?;
+    m.add("DENSE_MAX_N", solve::DENSE_MAX_N)?;
+    m.add("SINGULAR_ADVICE", solve::SINGULAR_ADVICE)?;
+    Ok(())
+}

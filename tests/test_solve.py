@@ -1,0 +1,262 @@
+"""sphkit.solve and sphkit.factorise against scipy.sparse.linalg.spsolve and numpy.linalg."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from hypothesis import given
+from hypothesis import strategies as st
+
+import sphkit
+from sphkit.solve import DENSE_MAX_N, METHODS
+
+CONCRETE = ("sparse_lu", "dense_lu")
+
+
+def dominant(n: int, density: float, seed: int, symmetric: bool = False) -> sp.csr_array:
+    """A random strictly diagonally dominant sparse matrix (well conditioned), optionally SPD."""
+    rng = np.random.default_rng(seed)
+    off = sp.random_array((n, n), density=density, rng=rng, data_sampler=lambda size: rng.uniform(-1, 1, size))
+    if symmetric:
+        off = off + off.T
+    off = sp.csr_array(off)
+    off.setdiag(0)
+    off.eliminate_zeros()
+    row_sums = np.asarray(abs(off).sum(axis=1)).ravel()
+    return sp.csr_array(off + sp.diags_array(row_sums + rng.uniform(0.5, 2.0, n)))
+
+
+def laplacian_1d(n: int) -> sp.csr_array:
+    return sp.csr_array(sp.diags_array([-np.ones(n - 1), 2 * np.ones(n), -np.ones(n - 1)], offsets=[-1, 0, 1]))
+
+
+def exact_condition(A) -> float:
+    return float(np.linalg.cond(A.toarray() if sp.issparse(A) else A, 1))
+
+
+@given(
+    n=st.integers(1, 120),
+    density=st.floats(0.0, 0.2),
+    seed=st.integers(0, 2**32 - 1),
+    method=st.sampled_from(METHODS[:3]),
+)
+def test_matches_spsolve_on_random_dominant_systems(n, density, seed, method):
+    A = dominant(n, density, seed)
+    b = np.random.default_rng(seed + 1).normal(size=n)
+    got = sphkit.solve(A, b, method=method)
+    ref = spla.spsolve(sp.csc_array(A), b)
+    np.testing.assert_allclose(got.x, np.atleast_1d(ref), rtol=1e-10, atol=1e-12)
+    assert got.residual < 1e-13
+    assert got.method == (method if method != "auto" else ("dense_lu" if n <= DENSE_MAX_N else "sparse_lu"))
+    exact = exact_condition(A)
+    assert exact / 10 <= got.condition <= exact * (1 + 1e-8)
+
+
+@given(n=st.integers(2, 80), density=st.floats(0.0, 0.2), seed=st.integers(0, 2**32 - 1))
+def test_cholesky_on_spd_matches_numpy(n, density, seed):
+    A = dominant(n, density, seed, symmetric=True)  # symmetric + diagonally dominant => SPD
+    b = np.random.default_rng(seed).normal(size=n)
+    got = sphkit.solve(A, b, method="cholesky")
+    np.testing.assert_allclose(got.x, np.linalg.solve(A.toarray(), b), rtol=1e-10, atol=1e-12)
+    assert got.method == "cholesky"
+    exact = exact_condition(A)
+    assert exact / 10 <= got.condition <= exact * (1 + 1e-8)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_large_laplacian_every_method(method):
+    n = 2000
+    A = laplacian_1d(n)
+    x_true = np.sin(np.linspace(0, 3, n)) + 1
+    got = sphkit.solve(A, A @ x_true, method=method)
+    # kappa_1 ~ n^2 / 2 = 2e6, so about 10 digits survive
+    np.testing.assert_allclose(got.x, x_true, rtol=1e-8)
+    exact = exact_condition(A)
+    assert exact / 3 <= got.condition <= exact * (1 + 1e-8)
+    assert set(got.timings) == {"factorise", "solve", "condition", "residual"}
+    assert all(t >= 0 for t in got.timings.values())
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_several_right_hand_sides(method):
+    A = dominant(150, 0.05, 3, symmetric=True)
+    B = np.random.default_rng(0).normal(size=(150, 4))
+    got = sphkit.solve(A, B, method=method)
+    assert got.x.shape == (150, 4)
+    np.testing.assert_allclose(got.x, np.linalg.solve(A.toarray(), B), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("fmt", ["csr", "csc", "coo", "lil", "dense", "matrix"])
+def test_every_input_format(fmt):
+    A = dominant(40, 0.1, 5)
+    b = np.arange(40.0)
+    ref = np.linalg.solve(A.toarray(), b)
+    if fmt == "dense":
+        M = A.toarray()
+    elif fmt == "matrix":
+        M = sp.csr_matrix(A).astype(np.float32)
+    else:
+        M = A.asformat(fmt)
+    np.testing.assert_allclose(sphkit.solve(M, b).x, ref, rtol=1e-5 if fmt == "matrix" else 1e-12)
+
+
+def test_duplicates_and_unsorted_indices_are_summed():
+    # COO with duplicate (0, 0) entries and rows given out of order
+    rows = np.array([1, 0, 0, 1, 0])
+    cols = np.array([1, 0, 1, 0, 0])
+    vals = np.array([3.0, 1.0, 1.0, 1.0, 2.0])
+    A = sp.coo_array((vals, (rows, cols)), shape=(2, 2))
+    dense = np.array([[3.0, 1.0], [1.0, 3.0]])
+    for method in METHODS:
+        np.testing.assert_allclose(sphkit.solve(A, [1.0, 2.0], method=method).x, np.linalg.solve(dense, [1.0, 2.0]))
+
+
+def test_int32_indices_and_unsorted_csr():
+    A = dominant(30, 0.2, 8)
+    A.indices = A.indices.astype(np.int32)
+    A.indptr = A.indptr.astype(np.int32)
+    # reverse each row's entries
+    for i in range(30):
+        s = slice(A.indptr[i], A.indptr[i + 1])
+        A.indices[s] = A.indices[s][::-1].copy()
+        A.data[s] = A.data[s][::-1].copy()
+    A.has_sorted_indices = False
+    b = np.ones(30)
+    np.testing.assert_allclose(sphkit.solve(A, b, method="sparse_lu").x, np.linalg.solve(A.toarray(), b))
+
+
+def test_cholesky_rejects_non_spd_with_a_clear_error():
+    indefinite = laplacian_1d(10).tolil()
+    indefinite[4, 4] = -2.0
+    with pytest.raises(ValueError, match="positive definite"):
+        sphkit.solve(indefinite, np.ones(10), method="cholesky")
+    nonsymmetric = dominant(10, 0.3, 1)
+    with pytest.raises(ValueError, match="symmetric"):
+        sphkit.solve(nonsymmetric, np.ones(10), method="cholesky")
+
+
+def _zero_row(n):
+    A = laplacian_1d(n).tolil()
+    A[3, :] = 0
+    return A
+
+
+def _duplicate_rows(n):
+    A = laplacian_1d(n).tolil()
+    A[4, :] = A[3, :]
+    return A
+
+
+def _neumann(n):
+    A = laplacian_1d(n).tolil()
+    A[0, 0] = A[n - 1, n - 1] = 1.0  # rows sum to zero: constants are in the null space
+    return A
+
+
+def _structural(n):
+    # columns 0 and 1 are only non-zero in row 0: structurally rank-deficient
+    A = sp.lil_array((n, n))
+    A[0, 0] = A[0, 1] = 1.0
+    for i in range(1, n):
+        A[i, i] = 1.0
+    A[1, 1] = 0.0
+    A[1, 2] = 1.0
+    return A
+
+
+@pytest.mark.parametrize("make", [_zero_row, _duplicate_rows, _neumann, _structural])
+@pytest.mark.parametrize("method", METHODS[:3])
+@pytest.mark.parametrize("n", [10, 300])
+def test_singular_systems_raise(make, method, n):
+    with pytest.raises(sphkit.SingularSystemError, match="boundary conditions"):
+        sphkit.solve(make(n), np.ones(n), method=method)
+
+
+def test_singular_system_error_is_a_sphkit_error():
+    assert issubclass(sphkit.SingularSystemError, sphkit.SphkitError)
+
+
+def test_nearly_singular_is_reported_by_the_condition_limit():
+    n = 50
+    A = laplacian_1d(n).toarray()
+    A[4] = A[3] * (1 + 1e-17) + 1e-18  # equal up to rounding
+    with pytest.raises(sphkit.SingularSystemError, match="condition|non-finite|pivot"):
+        sphkit.solve(A, np.ones(n))
+
+
+@pytest.mark.parametrize(
+    ("A", "b", "error", "match"),
+    [
+        (np.ones((3, 4)), np.ones(3), ValueError, "square"),
+        (sp.csr_array(np.eye(3)), np.ones(4), ValueError, "3 rows"),
+        (np.eye(3), np.ones((3, 0)), ValueError, "at least one column"),
+        (np.eye(3), np.ones((3, 1, 1)), ValueError, "shape"),
+        (np.array([[1.0, np.nan], [0.0, 1.0]]), np.ones(2), ValueError, "A has non-finite"),
+        (sp.csr_array(np.array([[1.0, np.inf], [0.0, 1.0]])), np.ones(2), ValueError, "A has non-finite"),
+        (np.eye(2), np.array([1.0, np.nan]), ValueError, "b has non-finite"),
+        (np.eye(2) + 0j, np.ones(2), TypeError, "real"),
+        (np.ones(3), np.ones(3), ValueError, "2-D"),
+        (np.zeros((0, 0)), np.ones(0), ValueError, "at least one row"),
+        ("matrix", np.ones(2), TypeError, "A must"),
+        (np.eye(2), ["a", "b"], TypeError, "b must"),
+    ],
+)
+def test_bad_input(A, b, error, match):
+    with pytest.raises(error, match=match):
+        sphkit.solve(A, b)
+
+
+def test_unknown_method_lists_the_choices():
+    with pytest.raises(ValueError, match="sparse_lu"):
+        sphkit.solve(np.eye(2), np.ones(2), method="qr")
+    with pytest.raises(TypeError, match="method"):
+        sphkit.solve(np.eye(2), np.ones(2), method=1)
+
+
+def test_native_rejects_bad_csr_without_panicking():
+    from sphkit import _native
+
+    b = np.ones((1, 2))
+    with pytest.raises(ValueError, match="indices"):
+        _native.solve_csr(2, np.array([0, 1, 2]), np.array([0, 5]), np.ones(2), b, "auto")
+    with pytest.raises(ValueError, match="indptr"):
+        _native.solve_csr(2, np.array([0, -1, 2]), np.array([0, 1]), np.ones(2), b, "auto")
+    with pytest.raises(ValueError, match="indptr"):
+        _native.solve_csr(2, np.array([0, 2]), np.array([0, 1]), np.ones(2), b, "auto")
+    with pytest.raises(ValueError, match="rhs"):
+        _native.solve_csr(2, np.array([0, 1, 2]), np.array([0, 1]), np.ones(2), np.ones((1, 3)), "auto")
+
+
+def test_factorisation_reuse_and_refactorise():
+    A = dominant(500, 0.01, 2)
+    f = sphkit.factorise(A, method="sparse_lu")
+    assert f.method == "sparse_lu" and f.n == 500
+    B = np.random.default_rng(1).normal(size=(500, 3))
+    np.testing.assert_allclose(f.solve(B), spla.spsolve(sp.csc_array(A), B), rtol=1e-10, atol=1e-12)
+    exact = exact_condition(A)
+    assert exact / 10 <= f.condition() <= exact * (1 + 1e-8)
+    A2 = A.copy()
+    A2.data = A2.data * np.linspace(1, 2, A2.nnz)
+    f.refactorise(A2)
+    np.testing.assert_allclose(f.solve(B[:, 0]), np.linalg.solve(A2.toarray(), B[:, 0]), rtol=1e-10, atol=1e-12)
+    with pytest.raises(ValueError, match="pattern"):
+        f.refactorise(dominant(500, 0.01, 3))
+    with pytest.raises(ValueError, match="order"):
+        f.refactorise(dominant(400, 0.01, 3))
+
+
+@pytest.mark.parametrize("kernel", ["auto", "simplicial", "supernodal"])
+def test_lu_kernels_agree(kernel):
+    m = 30
+    T = sp.diags_array([-np.ones(m - 1), 2 * np.ones(m), -np.ones(m - 1)], offsets=[-1, 0, 1])
+    A = sp.csr_array(sp.kron(T, sp.eye_array(m)) + sp.kron(sp.eye_array(m), T) + sp.diags_array(np.linspace(0, 1, m * m)))
+    b = np.ones(m * m)
+    f = sphkit.factorise(A, method="sparse_lu", lu_kernel=kernel)
+    np.testing.assert_allclose(f.solve(b), spla.spsolve(sp.csc_array(A), b), rtol=1e-10)
+
+
+def test_factorisation_on_singular_dense_raises():
+    with pytest.raises(sphkit.SingularSystemError):
+        sphkit.factorise(np.ones((3, 3)), method="dense_lu")
