@@ -154,7 +154,7 @@ impl PyFactorisation {
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (b, nrhs) = rhs_parts(&rhs)?;
         let x = py.detach(|| self.inner.solve(b, nrhs)).map_err(to_py)?;
-        Ok(x.into_pyarray(py).reshape([nrhs, self.inner.n()])?)
+        x.into_pyarray(py).reshape([nrhs, self.inner.n()])
     }
 
     /// The normwise backward error of X for B, both of shape (k, n).
@@ -188,8 +188,20 @@ impl PyFactorisation {
     }
 }
 
+/// Sets faer's global parallelism: `threads == 1` sequential, `threads == 0` all of rayon's
+/// threads, otherwise that many (developer knob used by bench/solve.py; process-wide).
+#[pyfunction]
+pub fn set_faer_threads(threads: usize) {
+    let par = match threads {
+        1 => faer::Par::Seq,
+        n => faer::Par::rayon(n),
+    };
+    faer::set_global_parallelism(par);
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(solve_csr, m)?)?;
+    m.add_function(wrap_pyfunction!(set_faer_threads, m)?)?;
     m.add_class::<PyFactorisation>()?;
     m.add("SOLVE_METHODS", SolveMethod::NAMES.to_vec())?;
     m.add("DENSE_MAX_N", solve::DENSE_MAX_N)?;

@@ -200,6 +200,35 @@ impl CscMatrix {
             count[j + 1] += count[j];
         }
         // Rows come out non-decreasing within each column because rows are visited in order.
+        let canonical = (0..n).all(|i| {
+            a.indices[a.indptr[i]..a.indptr[i + 1]]
+                .windows(2)
+                .all(|w| w[0] < w[1])
+        });
+        if canonical {
+            // Fast path (scipy's canonical form, the usual assembly output): no duplicates, so
+            // every CSR entry gets its own CSC slot and no merge pass is needed.
+            let mut next = count.clone();
+            let mut row_idx = vec![0usize; nnz];
+            let mut values = vec![0.0; nnz];
+            let mut csr_to_csc = vec![0usize; nnz];
+            for i in 0..n {
+                for p in a.indptr[i]..a.indptr[i + 1] {
+                    let slot = &mut next[a.indices[p]];
+                    row_idx[*slot] = i;
+                    values[*slot] = a.data[p];
+                    csr_to_csc[p] = *slot;
+                    *slot += 1;
+                }
+            }
+            return CscMatrix {
+                n,
+                col_ptr: count,
+                row_idx,
+                values,
+                csr_to_csc,
+            };
+        }
         let mut next = count.clone();
         let mut rows = vec![0usize; nnz];
         let mut source = vec![0usize; nnz];
@@ -224,11 +253,12 @@ impl CscMatrix {
             }
             col_ptr[j + 1] = row_idx.len();
         }
+        let values = vec![0.0; row_idx.len()];
         let mut csc = CscMatrix {
             n,
             col_ptr,
-            row_idx: row_idx.clone(),
-            values: vec![0.0; row_idx.len()],
+            row_idx,
+            values,
             csr_to_csc,
         };
         csc.set_values(a.data);
@@ -293,8 +323,7 @@ impl CscMatrix {
     /// `y = A x`.
     pub fn matvec(&self, x: &[f64], y: &mut [f64]) {
         y.iter_mut().for_each(|v| *v = 0.0);
-        for j in 0..self.n {
-            let xj = x[j];
+        for (j, &xj) in x.iter().enumerate().take(self.n) {
             if xj == 0.0 {
                 continue;
             }

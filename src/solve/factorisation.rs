@@ -17,8 +17,8 @@ pub const SYMMETRY_TOLERANCE: f64 = 1e-12;
 #[derive(Debug)]
 enum Kind {
     Dense(DenseLu),
-    SparseLu(SparseLu),
-    Cholesky(SparseCholesky),
+    SparseLu(Box<SparseLu>),
+    Cholesky(Box<SparseCholesky>),
 }
 
 /// A factorised square matrix `A` (dense LU, sparse LU or sparse Cholesky).
@@ -64,10 +64,12 @@ impl Factorisation {
         let csc = CscMatrix::from_csr(matrix);
         let kind = match method {
             SolveMethod::DenseLu => Kind::Dense(DenseLu::factorise(&csc)?),
-            SolveMethod::SparseLu => Kind::SparseLu(SparseLu::factorise(csc.as_faer(), kernel)?),
+            SolveMethod::SparseLu => {
+                Kind::SparseLu(Box::new(SparseLu::factorise(csc.as_faer(), kernel)?))
+            }
             SolveMethod::Cholesky => {
                 check_symmetric(&csc)?;
-                Kind::Cholesky(SparseCholesky::factorise(csc.as_faer())?)
+                Kind::Cholesky(Box::new(SparseCholesky::factorise(csc.as_faer())?))
             }
             SolveMethod::Auto => unreachable!("resolved above"),
         };

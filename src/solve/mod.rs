@@ -196,7 +196,7 @@ pub fn solve(
             ),
         ));
     }
-    if !(options.max_condition > 0.0) {
+    if options.max_condition.is_nan() || options.max_condition <= 0.0 {
         return Err(SphError::invalid(
             "max_condition",
             format!("must be > 0, got {}", options.max_condition),
@@ -220,7 +220,9 @@ pub fn solve(
             p % n
         )));
     }
-    if options.estimate_condition && !(condition_estimate <= options.max_condition) {
+    if options.estimate_condition
+        && (condition_estimate.is_nan() || condition_estimate > options.max_condition)
+    {
         return Err(singular(format!(
             "the 1-norm condition number is about {condition_estimate:.3e}, above the limit {:.3e}, \
              so the solution would have no correct digits",

@@ -344,3 +344,39 @@ impl Owned {
             .collect()
     }
 }
+
+#[test]
+#[ignore]
+fn timing_breakdown_band() {
+    let n = 1_000_000;
+    let a = Owned::from_rows(n, |i| {
+        let lo = i.saturating_sub(5);
+        let hi = (i + 5).min(n - 1);
+        (lo..=hi)
+            .map(|j| {
+                (
+                    j,
+                    if i == j {
+                        11.0
+                    } else {
+                        ((i * 7 + j * 3) % 13) as f64 / 13.0 - 0.5
+                    },
+                )
+            })
+            .collect()
+    });
+    let t = std::time::Instant::now();
+    let csc = super::csr::CscMatrix::from_csr(&a.csr());
+    eprintln!("csr->csc {:?}", t.elapsed());
+    let t = std::time::Instant::now();
+    let sym = faer::sparse::linalg::lu::factorize_symbolic_lu(
+        csc.as_faer().symbolic(),
+        Default::default(),
+    )
+    .unwrap();
+    eprintln!("symbolic {:?}", t.elapsed());
+    let _ = sym;
+    let t = std::time::Instant::now();
+    let _lu = SparseLu::factorise(csc.as_faer(), LuKernel::Simplicial).unwrap();
+    eprintln!("symbolic+numeric simplicial {:?}", t.elapsed());
+}
