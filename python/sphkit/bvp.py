@@ -27,7 +27,7 @@ import scipy.sparse as sp
 from . import kernels as _kernels
 from .operators import LAPLACIAN_FORMS, Assembly
 from .particles import LAYOUTS, make_particles
-from .solve import solve as linear_solve
+from .linalg import solve as linear_solve
 
 SIDES = (("left", "right"), ("bottom", "top"), ("back", "front"))
 BOUNDARY_TREATMENTS = ("rows", "ghost")

@@ -3,6 +3,7 @@
 mod errors;
 mod kernels;
 mod operators;
+mod solve;
 
 use pyo3::prelude::*;
 
@@ -14,6 +15,7 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(operators::assemble_pairwise, m)?)?;
     m.add_function(wrap_pyfunction!(operators::assemble_bonet_lok, m)?)?;
     m.add_function(wrap_pyfunction!(operators::assemble_reproducing, m)?)?;
+    solve::register(m)?;
     errors::register(m)?;
     Ok(())
 }

@@ -24,7 +24,7 @@ import numpy as np
 from .. import kernel as make_kernel
 from ..bvp import Method, solve_bvp
 from ..operators import Assembly
-from ..solve import solve as linear_solve
+from ..linalg import solve as linear_solve
 from .problems import paper_problem
 
 # The paper's Table 1: n -> (eps coefficient, W_eps error, W_G error, W_B error)
