@@ -9,8 +9,8 @@
 pub mod error;
 pub mod kernels;
 pub mod operators;
-pub mod sparse;
 pub mod solve;
+pub mod sparse;
 
 #[cfg(feature = "python")]
 mod python;

@@ -38,7 +38,7 @@ impl Kernel {
     pub fn gradient_many(&self, dx: &[f64], h: f64, out: &mut [f64]) -> Result<(), SphError> {
         check_h(h)?;
         let dim = self.dim;
-        if dx.len() % dim != 0 || out.len() != dx.len() {
+        if !dx.len().is_multiple_of(dim) || out.len() != dx.len() {
             return Err(SphError::invalid("dx", format!("needs shape (N, {dim})")));
         }
         let scale = self.scale(h, 1);
@@ -78,8 +78,8 @@ fn fill<P: Profile, const ORDER: usize>(p: &P, r: &[f64], inv_h: f64, scale: f64
     first_bad(out.par_chunks_mut(CHUNK).zip(r.par_chunks(CHUNK)).enumerate().map(|(c, (o, x))| {
         let mut bad = false;
         for (oi, &ri) in o.iter_mut().zip(x) {
-            // NaN fails both comparisons, +inf the second: a flag, no branch.
-            bad |= !(ri >= 0.0) | !(ri < f64::INFINITY);
+            // NaN and +inf fall outside the range: a flag, no branch.
+            bad |= !is_distance(ri);
             // Evaluate at a clamped q and select, so random distances cost no mispredicted branches.
             let q = ri * inv_h;
             let inside = q <= support;
@@ -87,8 +87,14 @@ fn fill<P: Profile, const ORDER: usize>(p: &P, r: &[f64], inv_h: f64, scale: f64
             *oi = if inside { value } else { 0.0 };
         }
         // Rescan only the (rare) failing chunk to name the index.
-        bad.then(|| c * CHUNK + x.iter().position(|&ri| !(ri >= 0.0 && ri < f64::INFINITY)).unwrap_or(0))
+        bad.then(|| c * CHUNK + x.iter().position(|&ri| !is_distance(ri)).unwrap_or(0))
     }))
+}
+
+/// A finite distance >= 0.
+#[inline(always)]
+fn is_distance(r: f64) -> bool {
+    (0.0..f64::INFINITY).contains(&r)
 }
 
 /// The smallest index reported by any chunk (deterministic whatever the scheduling).

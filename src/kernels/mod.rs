@@ -49,6 +49,8 @@ pub trait Profile: Send + Sync {
 }
 
 /// The kernel families, each a [`Profile`]; dispatch happens once per batch, not per element.
+// Wendland's precomputed tables make it the largest variant; kernels are built once, so no Box.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 pub enum Family {
     Gaussian(Gaussian),
@@ -230,16 +232,10 @@ mod tests {
                 }
                 let r = q * h;
                 let d = k.eval_all(r, h);
-                for order in 1..=MAX_ORDER {
+                for (order, &exact) in d.iter().enumerate().skip(1) {
                     let fd = (k.eval(r + step, h, order - 1) - k.eval(r - step, h, order - 1)) / (2.0 * step);
-                    let tol = 1e-6 * (1.0 + d[order].abs());
-                    assert!(
-                        (fd - d[order]).abs() < tol,
-                        "{} {}D order {order} q {q}: {fd} vs {}",
-                        k.name(),
-                        k.dim(),
-                        d[order]
-                    );
+                    let tol = 1e-6 * (1.0 + exact.abs());
+                    assert!((fd - exact).abs() < tol, "{} {}D order {order} q {q}: {fd} vs {exact}", k.name(), k.dim());
                 }
             }
         }

@@ -34,15 +34,10 @@ pub struct Particles<'a> {
 impl<'a> Particles<'a> {
     /// Check shapes and values once, at the boundary.
     pub fn new(points: &'a [f64], volumes: &'a [f64], dim: usize) -> Result<Particles<'a>, SphError> {
-        if !(1..=3).contains(&dim) || points.len() % dim != 0 {
-            return Err(SphError::invalid("points", format!("must have shape (N, d) with d in 1..=3, got dim {dim}")));
-        }
-        let n = points.len() / dim;
+        let targets = Particles::points_only(points, dim)?;
+        let n = targets.len();
         if volumes.len() != n {
             return Err(SphError::invalid("volumes", format!("has {} entries for {n} particles", volumes.len())));
-        }
-        if let Some(i) = points.iter().position(|x| !x.is_finite()) {
-            return Err(SphError::invalid("points", format!("particle {} has a non-finite coordinate", i / dim)));
         }
         if let Some(i) = volumes.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
             return Err(SphError::invalid("volumes", format!("volumes[{i}] = {} must be finite and > 0", volumes[i])));
@@ -51,11 +46,13 @@ impl<'a> Particles<'a> {
     }
     /// Positions only, for targets (whose volumes no operator reads).
     pub fn points_only(points: &'a [f64], dim: usize) -> Result<Particles<'a>, SphError> {
-        let p = Particles::new(points, &[], dim).or_else(|e| match e {
-            SphError::InvalidArgument { argument: "volumes", .. } => Ok(Particles { points, volumes: &[], dim }),
-            other => Err(other),
-        })?;
-        Ok(Particles { volumes: &[], ..p })
+        if !(1..=3).contains(&dim) || !points.len().is_multiple_of(dim) {
+            return Err(SphError::invalid("points", format!("must have shape (N, d) with d in 1..=3, got dim {dim}")));
+        }
+        if let Some(i) = points.iter().position(|x| !x.is_finite()) {
+            return Err(SphError::invalid("points", format!("particle {} has a non-finite coordinate", i / dim)));
+        }
+        Ok(Particles { points, volumes: &[], dim })
     }
     pub fn len(&self) -> usize {
         self.points.len() / self.dim

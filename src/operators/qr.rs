@@ -1,6 +1,9 @@
 //! Householder QR of a small dense column-major matrix held in caller-provided scratch,
 //! and the solve of the normal equations (B^T B) c = b through R: no allocation per call.
 
+// Triangular solves read clearest with explicit indices.
+#![allow(clippy::needless_range_loop)]
+
 /// Factorise the `rows x cols` column-major `b` in place (R in the upper triangle).
 /// Returns false when some |R_kk| is below `rel_tol * max |R_kk|` (rank deficient).
 pub(crate) fn factorise(b: &mut [f64], rows: usize, cols: usize, rel_tol: f64) -> bool {

@@ -140,7 +140,6 @@ impl Scratch {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 fn row_weights(
     i: usize,
     targets: &Particles,

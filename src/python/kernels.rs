@@ -111,6 +111,6 @@ impl PyKernel {
         let dx = dx.as_slice()?;
         let mut out = vec![0.0; dx.len()];
         py.detach(|| self.inner.gradient_many(dx, h, &mut out)).map_err(to_py)?;
-        Ok(out.into_pyarray(py).reshape([shape[0], shape[1]])?)
+        out.into_pyarray(py).reshape([shape[0], shape[1]])
     }
 }

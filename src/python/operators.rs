@@ -56,7 +56,6 @@ impl<'a> Inputs<'a> {
 /// Kernel-sum operators: "interpolation", "shepard", "gradient", "direct", "brookshaw".
 #[pyfunction]
 #[pyo3(signature = (form, targets, sources, volumes, indptr, indices, kernel, h, eta=0.1))]
-#[allow(clippy::too_many_arguments)]
 pub fn assemble_pairwise<'py>(
     py: Python<'py>,
     form: &str,
@@ -107,7 +106,6 @@ pub fn assemble_bonet_lok<'py>(
 /// Polynomial-reproducing weights of sum_a second[a] u_aa + sum_a first[a] u_a + value u.
 #[pyfunction]
 #[pyo3(signature = (targets, sources, volumes, indptr, indices, kernel, h, second, first, value, degree))]
-#[allow(clippy::too_many_arguments)]
 pub fn assemble_reproducing<'py>(
     py: Python<'py>,
     targets: PyReadonlyArray2<'py, f64>,

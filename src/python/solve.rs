@@ -2,16 +2,11 @@
 //! `sphkit.solve` and `sphkit.factorise`. Right-hand sides travel as (k, n) C-contiguous arrays,
 //! which is the column-major (n, k) layout the core takes.
 
-use numpy::{
-    IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
-    PyUntypedArrayMethods,
-};
+use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use super::errors::to_py;
-use crate::solve::{
-    self, indices_from_i64, CsrMatrix, Factorisation, LuKernel, SolveMethod, SolveOptions,
-};
+use crate::solve::{self, indices_from_i64, CsrMatrix, Factorisation, LuKernel, SolveMethod, SolveOptions};
 use crate::SphError;
 
 fn parse_kernel(name: &str) -> Result<LuKernel, SphError> {
@@ -33,10 +28,7 @@ struct Pattern {
 }
 
 impl Pattern {
-    fn new(
-        indptr: &PyReadonlyArray1<'_, i64>,
-        indices: &PyReadonlyArray1<'_, i64>,
-    ) -> PyResult<Pattern> {
+    fn new(indptr: &PyReadonlyArray1<'_, i64>, indices: &PyReadonlyArray1<'_, i64>) -> PyResult<Pattern> {
         Ok(Pattern {
             indptr: indices_from_i64(indptr.as_slice()?, "indptr").map_err(to_py)?,
             indices: indices_from_i64(indices.as_slice()?, "indices").map_err(to_py)?,
@@ -68,13 +60,7 @@ pub fn solve_csr<'py>(
     method: &str,
     estimate_condition: bool,
     lu_kernel: &str,
-) -> PyResult<(
-    Bound<'py, PyArray2<f64>>,
-    f64,
-    f64,
-    &'static str,
-    (f64, f64, f64, f64),
-)> {
+) -> PyResult<(Bound<'py, PyArray2<f64>>, f64, f64, &'static str, (f64, f64, f64, f64))> {
     let options = SolveOptions {
         method: method.parse().map_err(to_py)?,
         lu_kernel: parse_kernel(lu_kernel).map_err(to_py)?,
@@ -124,9 +110,7 @@ impl PyFactorisation {
         let kernel = parse_kernel(lu_kernel).map_err(to_py)?;
         let pattern = Pattern::new(&indptr, &indices)?;
         let data = data.as_slice()?;
-        let inner = py
-            .detach(|| Factorisation::with_kernel(&pattern.csr(n, data)?, method, kernel))
-            .map_err(to_py)?;
+        let inner = py.detach(|| Factorisation::with_kernel(&pattern.csr(n, data)?, method, kernel)).map_err(to_py)?;
         Ok(PyFactorisation { inner })
     }
 
@@ -142,16 +126,11 @@ impl PyFactorisation {
         let data = data.as_slice()?;
         let n = self.inner.n();
         let inner = &mut self.inner;
-        py.detach(|| inner.refactorise(&pattern.csr(n, data)?))
-            .map_err(to_py)
+        py.detach(|| inner.refactorise(&pattern.csr(n, data)?)).map_err(to_py)
     }
 
     /// X for `rhs` of shape (k, n) (no checks of the solution: the Python wrapper does them).
-    fn solve<'py>(
-        &self,
-        py: Python<'py>,
-        rhs: PyReadonlyArray2<'py, f64>,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn solve<'py>(&self, py: Python<'py>, rhs: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (b, nrhs) = rhs_parts(&rhs)?;
         let x = py.detach(|| self.inner.solve(b, nrhs)).map_err(to_py)?;
         x.into_pyarray(py).reshape([nrhs, self.inner.n()])

@@ -115,23 +115,17 @@ mod tests {
             self.inv.nrows()
         }
         fn solve_in_place(&self, x: &mut [f64]) {
-            let y: Vec<f64> = (0..x.len())
-                .map(|i| (0..x.len()).map(|j| self.inv[(i, j)] * x[j]).sum())
-                .collect();
+            let y: Vec<f64> = (0..x.len()).map(|i| (0..x.len()).map(|j| self.inv[(i, j)] * x[j]).sum()).collect();
             x.copy_from_slice(&y);
         }
         fn solve_transpose_in_place(&self, x: &mut [f64]) {
-            let y: Vec<f64> = (0..x.len())
-                .map(|i| (0..x.len()).map(|j| self.inv[(j, i)] * x[j]).sum())
-                .collect();
+            let y: Vec<f64> = (0..x.len()).map(|i| (0..x.len()).map(|j| self.inv[(j, i)] * x[j]).sum()).collect();
             x.copy_from_slice(&y);
         }
     }
 
     fn exact_norm_1(m: &Mat<f64>) -> f64 {
-        (0..m.ncols())
-            .map(|j| (0..m.nrows()).map(|i| m[(i, j)].abs()).sum::<f64>())
-            .fold(0.0, f64::max)
+        (0..m.ncols()).map(|j| (0..m.nrows()).map(|i| m[(i, j)].abs()).sum::<f64>()).fold(0.0, f64::max)
     }
 
     #[test]
@@ -144,10 +138,7 @@ mod tests {
                 let inv = a.partial_piv_lu().inverse();
                 let exact = exact_norm_1(&inv);
                 let est = estimate_inverse_norm_1(&DenseInverse { inv });
-                assert!(
-                    est <= exact * (1.0 + 1e-10),
-                    "n={n}: est {est} > exact {exact}"
-                );
+                assert!(est <= exact * (1.0 + 1e-10), "n={n}: est {est} > exact {exact}");
                 assert!(est >= exact / 10.0, "n={n}: est {est} << exact {exact}");
             }
         }

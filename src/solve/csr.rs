@@ -35,12 +35,7 @@ impl<'a> CsrMatrix<'a> {
     /// Errors (all `InvalidArgument`): `n == 0`; `indptr` not of length `n + 1`, not starting at
     /// 0 or decreasing; `indices` and `data` not of length `indptr[n]`; a column index `>= n`;
     /// a non-finite entry in `data`.
-    pub fn try_new(
-        n: usize,
-        indptr: &'a [usize],
-        indices: &'a [usize],
-        data: &'a [f64],
-    ) -> Result<Self, SphError> {
+    pub fn try_new(n: usize, indptr: &'a [usize], indices: &'a [usize], data: &'a [f64]) -> Result<Self, SphError> {
         if n == 0 {
             return Err(SphError::invalid("matrix", "must have at least one row"));
         }
@@ -51,19 +46,12 @@ impl<'a> CsrMatrix<'a> {
             ));
         }
         if indptr[0] != 0 {
-            return Err(SphError::invalid(
-                "indptr",
-                format!("must start at 0, got {}", indptr[0]),
-            ));
+            return Err(SphError::invalid("indptr", format!("must start at 0, got {}", indptr[0])));
         }
         if let Some(i) = indptr.windows(2).position(|w| w[1] < w[0]) {
             return Err(SphError::invalid(
                 "indptr",
-                format!(
-                    "must be non-decreasing, but indptr[{}] > indptr[{}]",
-                    i,
-                    i + 1
-                ),
+                format!("must be non-decreasing, but indptr[{}] > indptr[{}]", i, i + 1),
             ));
         }
         let nnz = indptr[n];
@@ -80,28 +68,17 @@ impl<'a> CsrMatrix<'a> {
         if let Some(p) = indices.iter().position(|&j| j >= n) {
             return Err(SphError::invalid(
                 "indices",
-                format!(
-                    "column index {} at position {p} is out of range for n = {n}",
-                    indices[p]
-                ),
+                format!("column index {} at position {p} is out of range for n = {n}", indices[p]),
             ));
         }
         if let Some(p) = data.iter().position(|v| !v.is_finite()) {
             let row = indptr.partition_point(|&q| q <= p) - 1;
             return Err(SphError::invalid(
                 "data",
-                format!(
-                    "matrix entry ({row}, {}) is {}: every entry must be finite",
-                    indices[p], data[p]
-                ),
+                format!("matrix entry ({row}, {}) is {}: every entry must be finite", indices[p], data[p]),
             ));
         }
-        Ok(CsrMatrix {
-            n,
-            indptr,
-            indices,
-            data,
-        })
+        Ok(CsrMatrix { n, indptr, indices, data })
     }
 
     /// The order of the (square) matrix.
@@ -131,11 +108,7 @@ impl<'a> CsrMatrix<'a> {
         assert_eq!(y.len(), self.n);
         for (i, yi) in y.iter_mut().enumerate() {
             let range = self.indptr[i]..self.indptr[i + 1];
-            *yi = self.indices[range.clone()]
-                .iter()
-                .zip(&self.data[range])
-                .map(|(&j, &v)| v * x[j])
-                .sum();
+            *yi = self.indices[range.clone()].iter().zip(&self.data[range]).map(|(&j, &v)| v * x[j]).sum();
         }
     }
 
@@ -157,18 +130,11 @@ impl<'a> CsrMatrix<'a> {
 pub fn indices_from_i64(values: &[i64], argument: &'static str) -> Result<Vec<usize>, SphError> {
     let mut out = Vec::new();
     out.try_reserve_exact(values.len())
-        .map_err(|_| SphError::OutOfMemory {
-            what: format!("{} {argument} entries", values.len()),
-        })?;
+        .map_err(|_| SphError::OutOfMemory { what: format!("{} {argument} entries", values.len()) })?;
     for (p, &v) in values.iter().enumerate() {
         match usize::try_from(v) {
             Ok(u) => out.push(u),
-            Err(_) => {
-                return Err(SphError::invalid(
-                    argument,
-                    format!("entry {p} is {v}: must be >= 0"),
-                ))
-            }
+            Err(_) => return Err(SphError::invalid(argument, format!("entry {p} is {v}: must be >= 0"))),
         }
     }
     Ok(out)
@@ -200,11 +166,7 @@ impl CscMatrix {
             count[j + 1] += count[j];
         }
         // Rows come out non-decreasing within each column because rows are visited in order.
-        let canonical = (0..n).all(|i| {
-            a.indices[a.indptr[i]..a.indptr[i + 1]]
-                .windows(2)
-                .all(|w| w[0] < w[1])
-        });
+        let canonical = (0..n).all(|i| a.indices[a.indptr[i]..a.indptr[i + 1]].windows(2).all(|w| w[0] < w[1]));
         if canonical {
             // Fast path (scipy's canonical form, the usual assembly output): no duplicates, so
             // every CSR entry gets its own CSC slot and no merge pass is needed.
@@ -221,13 +183,7 @@ impl CscMatrix {
                     *slot += 1;
                 }
             }
-            return CscMatrix {
-                n,
-                col_ptr: count,
-                row_idx,
-                values,
-                csr_to_csc,
-            };
+            return CscMatrix { n, col_ptr: count, row_idx, values, csr_to_csc };
         }
         let mut next = count.clone();
         let mut rows = vec![0usize; nnz];
@@ -254,13 +210,7 @@ impl CscMatrix {
             col_ptr[j + 1] = row_idx.len();
         }
         let values = vec![0.0; row_idx.len()];
-        let mut csc = CscMatrix {
-            n,
-            col_ptr,
-            row_idx,
-            values,
-            csr_to_csc,
-        };
+        let mut csc = CscMatrix { n, col_ptr, row_idx, values, csr_to_csc };
         csc.set_values(a.data);
         csc
     }
@@ -275,25 +225,15 @@ impl CscMatrix {
 
     pub fn as_faer(&self) -> faer::sparse::SparseColMatRef<'_, usize, f64> {
         // The invariants hold by construction (sorted, unique, in range); checked once here.
-        let symbolic = faer::sparse::SymbolicSparseColMatRef::new_checked(
-            self.n,
-            self.n,
-            &self.col_ptr,
-            None,
-            &self.row_idx,
-        );
+        let symbolic =
+            faer::sparse::SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx);
         faer::sparse::SparseColMatRef::new(symbolic, &self.values)
     }
 
     /// Largest absolute column sum.
     pub fn norm_1(&self) -> f64 {
         (0..self.n)
-            .map(|j| {
-                self.values[self.col_ptr[j]..self.col_ptr[j + 1]]
-                    .iter()
-                    .map(|v| v.abs())
-                    .sum::<f64>()
-            })
+            .map(|j| self.values[self.col_ptr[j]..self.col_ptr[j + 1]].iter().map(|v| v.abs()).sum::<f64>())
             .fold(0.0, f64::max)
     }
 

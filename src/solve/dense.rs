@@ -29,9 +29,7 @@ impl DenseLu {
         let values = peak_values(n).ok_or_else(|| SphError::OutOfMemory { what: what() })?;
         // Probe the allocation first: faer aborts on allocation failure, we report it instead.
         let mut probe: Vec<f64> = Vec::new();
-        probe
-            .try_reserve_exact(values)
-            .map_err(|_| SphError::OutOfMemory { what: what() })?;
+        probe.try_reserve_exact(values).map_err(|_| SphError::OutOfMemory { what: what() })?;
         drop(probe);
         let mut dense = Mat::<f64>::zeros(n, n);
         for j in 0..n {
@@ -45,9 +43,7 @@ impl DenseLu {
             let d = u[(k, k)];
             d == 0.0 || !d.is_finite()
         }) {
-            return Err(singular(format!(
-                "dense LU found a zero pivot in column {k}"
-            )));
+            return Err(singular(format!("dense LU found a zero pivot in column {k}")));
         }
         Ok(DenseLu { lu })
     }

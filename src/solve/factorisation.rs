@@ -64,9 +64,7 @@ impl Factorisation {
         let csc = CscMatrix::from_csr(matrix);
         let kind = match method {
             SolveMethod::DenseLu => Kind::Dense(DenseLu::factorise(&csc)?),
-            SolveMethod::SparseLu => {
-                Kind::SparseLu(Box::new(SparseLu::factorise(csc.as_faer(), kernel)?))
-            }
+            SolveMethod::SparseLu => Kind::SparseLu(Box::new(SparseLu::factorise(csc.as_faer(), kernel)?)),
             SolveMethod::Cholesky => {
                 check_symmetric(&csc)?;
                 Kind::Cholesky(Box::new(SparseCholesky::factorise(csc.as_faer())?))
@@ -86,9 +84,7 @@ impl Factorisation {
     /// Refactorises a matrix with exactly the same CSR pattern (`indptr` and `indices`) as the
     /// one this was built from, reusing the ordering and symbolic analysis.
     pub fn refactorise(&mut self, matrix: &CsrMatrix<'_>) -> Result<(), SphError> {
-        if matrix.indptr() != self.csr_indptr.as_slice()
-            || matrix.indices() != self.csr_indices.as_slice()
-        {
+        if matrix.indptr() != self.csr_indptr.as_slice() || matrix.indices() != self.csr_indices.as_slice() {
             return Err(SphError::invalid(
                 "matrix",
                 "refactorise needs the same sparsity pattern (indptr and indices) as the original matrix; \
@@ -155,21 +151,13 @@ impl Factorisation {
         if nrhs == 0 || Some(rhs.len()) != n.checked_mul(nrhs) {
             return Err(SphError::invalid(
                 "rhs",
-                format!(
-                    "must hold n * nrhs = {n} * {nrhs} values, got {}",
-                    rhs.len()
-                ),
+                format!("must hold n * nrhs = {n} * {nrhs} values, got {}", rhs.len()),
             ));
         }
         if let Some(p) = rhs.iter().position(|v| !v.is_finite()) {
             return Err(SphError::invalid(
                 "rhs",
-                format!(
-                    "entry {} of column {} is {}: must be finite",
-                    p % n,
-                    p / n,
-                    rhs[p]
-                ),
+                format!("entry {} of column {} is {}: must be finite", p % n, p / n, rhs[p]),
             ));
         }
         Ok(rhs.to_vec())
@@ -212,10 +200,7 @@ impl Factorisation {
         for k in 0..nrhs {
             let (xk, bk) = (&x[k * n..(k + 1) * n], &rhs[k * n..(k + 1) * n]);
             self.csc.matvec(xk, &mut ax);
-            let r = ax
-                .iter()
-                .zip(bk)
-                .fold(0.0f64, |m, (a, b)| m.max((b - a).abs()));
+            let r = ax.iter().zip(bk).fold(0.0f64, |m, (a, b)| m.max((b - a).abs()));
             let inf = |v: &[f64]| v.iter().fold(0.0f64, |m, e| m.max(e.abs()));
             let denom = norm_a * inf(xk) + inf(bk);
             let eta = if r == 0.0 { 0.0 } else { r / denom };

@@ -98,10 +98,7 @@ impl std::str::FromStr for SolveMethod {
             "cholesky" => Ok(SolveMethod::Cholesky),
             other => Err(SphError::invalid(
                 "method",
-                format!(
-                    "unknown solve method {other:?}; choose one of {:?}",
-                    SolveMethod::NAMES
-                ),
+                format!("unknown solve method {other:?}; choose one of {:?}", SolveMethod::NAMES),
             )),
         }
     }
@@ -170,9 +167,7 @@ pub const SINGULAR_ADVICE: &str = "check the boundary conditions (a pure Neumann
      constraint, e.g. fix one value or add a mean-zero condition) and that every particle has neighbours";
 
 pub(crate) fn singular(what: String) -> SphError {
-    SphError::Singular {
-        message: format!("the system is singular: {what}; {SINGULAR_ADVICE}"),
-    }
+    SphError::Singular { message: format!("the system is singular: {what}; {SINGULAR_ADVICE}") }
 }
 
 /// Solves `A X = B` for `nrhs` right-hand sides stored column after column in `rhs`.
@@ -188,41 +183,22 @@ pub fn solve(
 ) -> Result<SolveReport, SphError> {
     let n = matrix.n();
     if nrhs == 0 || Some(rhs.len()) != n.checked_mul(nrhs) {
-        return Err(SphError::invalid(
-            "rhs",
-            format!(
-                "must hold n * nrhs = {n} * {nrhs} values, got {}",
-                rhs.len()
-            ),
-        ));
+        return Err(SphError::invalid("rhs", format!("must hold n * nrhs = {n} * {nrhs} values, got {}", rhs.len())));
     }
     if options.max_condition.is_nan() || options.max_condition <= 0.0 {
-        return Err(SphError::invalid(
-            "max_condition",
-            format!("must be > 0, got {}", options.max_condition),
-        ));
+        return Err(SphError::invalid("max_condition", format!("must be > 0, got {}", options.max_condition)));
     }
     let t0 = Instant::now();
     let factorisation = Factorisation::with_kernel(matrix, options.method, options.lu_kernel)?;
     let t1 = Instant::now();
     let solution = factorisation.solve(rhs, nrhs)?;
     let t2 = Instant::now();
-    let condition_estimate = if options.estimate_condition {
-        factorisation.condition_estimate()
-    } else {
-        f64::NAN
-    };
+    let condition_estimate = if options.estimate_condition { factorisation.condition_estimate() } else { f64::NAN };
     let t3 = Instant::now();
     if let Some(p) = solution.iter().position(|v| !v.is_finite()) {
-        return Err(singular(format!(
-            "the solution has a non-finite entry ({}) at row {}",
-            solution[p],
-            p % n
-        )));
+        return Err(singular(format!("the solution has a non-finite entry ({}) at row {}", solution[p], p % n)));
     }
-    if options.estimate_condition
-        && (condition_estimate.is_nan() || condition_estimate > options.max_condition)
-    {
+    if options.estimate_condition && (condition_estimate.is_nan() || condition_estimate > options.max_condition) {
         return Err(singular(format!(
             "the 1-norm condition number is about {condition_estimate:.3e}, above the limit {:.3e}, \
              so the solution would have no correct digits",

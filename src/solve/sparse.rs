@@ -4,9 +4,7 @@
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::prelude::*;
-use faer::sparse::linalg::lu::{
-    factorize_symbolic_lu, LuRef, LuSymbolicParams, NumericLu, SymbolicLu,
-};
+use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, LuSymbolicParams, NumericLu, SymbolicLu};
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::linalg::{LltError, LuError, SupernodalThreshold};
 use faer::sparse::SparseColMatRef;
@@ -38,9 +36,7 @@ impl LuKernel {
 }
 
 fn oom(what: &str) -> SphError {
-    SphError::OutOfMemory {
-        what: what.to_string(),
-    }
+    SphError::OutOfMemory { what: what.to_string() }
 }
 
 fn from_faer(e: faer::sparse::FaerError, what: &str) -> SphError {
@@ -59,20 +55,11 @@ pub struct SparseLu {
 
 impl SparseLu {
     /// Orders the columns (COLAMD) and analyses the pattern of `a`, then factorises it.
-    pub fn factorise(
-        a: SparseColMatRef<'_, usize, f64>,
-        kernel: LuKernel,
-    ) -> Result<SparseLu, SphError> {
-        let params = LuSymbolicParams {
-            supernodal_flop_ratio_threshold: kernel.threshold(),
-            ..Default::default()
-        };
-        let symbolic = factorize_symbolic_lu(a.symbolic(), params)
-            .map_err(|e| from_faer(e, "the sparse LU analysis"))?;
-        let mut lu = SparseLu {
-            symbolic,
-            numeric: NumericLu::new(),
-        };
+    pub fn factorise(a: SparseColMatRef<'_, usize, f64>, kernel: LuKernel) -> Result<SparseLu, SphError> {
+        let params = LuSymbolicParams { supernodal_flop_ratio_threshold: kernel.threshold(), ..Default::default() };
+        let symbolic =
+            factorize_symbolic_lu(a.symbolic(), params).map_err(|e| from_faer(e, "the sparse LU analysis"))?;
+        let mut lu = SparseLu { symbolic, numeric: NumericLu::new() };
         lu.refactorise(a)?;
         Ok(lu)
     }
@@ -80,9 +67,7 @@ impl SparseLu {
     /// Factorises new values on the pattern analysed before (the symbolic part is reused).
     pub fn refactorise(&mut self, a: SparseColMatRef<'_, usize, f64>) -> Result<(), SphError> {
         let par = faer::get_global_parallelism();
-        let req = self
-            .symbolic
-            .factorize_numeric_lu_scratch::<f64>(par, Default::default());
+        let req = self.symbolic.factorize_numeric_lu_scratch::<f64>(par, Default::default());
         let mut mem = MemBuffer::try_new(req).map_err(|_| oom("the sparse LU workspace"))?;
         self.symbolic
             .factorize_numeric_lu(&mut self.numeric, a, par, MemStack::new(&mut mem), Default::default())
@@ -103,27 +88,17 @@ impl SparseLu {
     /// Solves `A X = B` in place.
     pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
         let par = faer::get_global_parallelism();
-        let req = self
-            .symbolic
-            .solve_in_place_scratch::<f64>(rhs.ncols(), par);
+        let req = self.symbolic.solve_in_place_scratch::<f64>(rhs.ncols(), par);
         let mut mem = MemBuffer::new(req);
-        self.lu_ref()
-            .solve_in_place_with_conj(Conj::No, rhs, par, MemStack::new(&mut mem));
+        self.lu_ref().solve_in_place_with_conj(Conj::No, rhs, par, MemStack::new(&mut mem));
     }
 
     /// Solves `A^T X = B` in place.
     pub fn solve_transpose_in_place(&self, rhs: MatMut<'_, f64>) {
         let par = faer::get_global_parallelism();
-        let req = self
-            .symbolic
-            .solve_transpose_in_place_scratch::<f64>(rhs.ncols(), par);
+        let req = self.symbolic.solve_transpose_in_place_scratch::<f64>(rhs.ncols(), par);
         let mut mem = MemBuffer::new(req);
-        self.lu_ref().solve_transpose_in_place_with_conj(
-            Conj::No,
-            rhs,
-            par,
-            MemStack::new(&mut mem),
-        );
+        self.lu_ref().solve_transpose_in_place_with_conj(Conj::No, rhs, par, MemStack::new(&mut mem));
     }
 }
 
@@ -144,10 +119,7 @@ impl SparseCholesky {
         Ok(SparseCholesky { symbolic, llt })
     }
 
-    fn numeric(
-        symbolic: SymbolicLlt<usize>,
-        a: SparseColMatRef<'_, usize, f64>,
-    ) -> Result<Llt<usize, f64>, SphError> {
+    fn numeric(symbolic: SymbolicLlt<usize>, a: SparseColMatRef<'_, usize, f64>) -> Result<Llt<usize, f64>, SphError> {
         Llt::try_new_with_symbolic(symbolic, a, Side::Lower).map_err(|e| match e {
             LltError::Numeric(faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index }) => {
                 SphError::invalid(

@@ -26,12 +26,7 @@ impl Owned {
             }
             indptr.push(indices.len());
         }
-        Owned {
-            n,
-            indptr,
-            indices,
-            data,
-        }
+        Owned { n, indptr, indices, data }
     }
     fn csr(&self) -> CsrMatrix<'_> {
         CsrMatrix::try_new(self.n, &self.indptr, &self.indices, &self.data).unwrap()
@@ -66,9 +61,8 @@ fn random_dominant(n: usize, per_row: usize, seed: u64) -> Owned {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     let rows: Vec<Vec<(usize, f64)>> = (0..n)
         .map(|i| {
-            let mut row: Vec<(usize, f64)> = (0..per_row)
-                .map(|_| (rng.random_range(0..n), rng.random_range(-1.0..1.0)))
-                .collect();
+            let mut row: Vec<(usize, f64)> =
+                (0..per_row).map(|_| (rng.random_range(0..n), rng.random_range(-1.0..1.0))).collect();
             let off: f64 = row.iter().map(|(_, v)| f64::abs(*v)).sum();
             row.push((i, off + rng.random_range(0.5..2.0)));
             row
@@ -78,26 +72,16 @@ fn random_dominant(n: usize, per_row: usize, seed: u64) -> Owned {
 }
 
 fn options(method: SolveMethod) -> SolveOptions {
-    SolveOptions {
-        method,
-        ..SolveOptions::default()
-    }
+    SolveOptions { method, ..SolveOptions::default() }
 }
 
 fn exact_condition_1(m: &Mat<f64>) -> f64 {
-    let norm = |m: &Mat<f64>| {
-        (0..m.ncols())
-            .map(|j| (0..m.nrows()).map(|i| m[(i, j)].abs()).sum::<f64>())
-            .fold(0.0, f64::max)
-    };
+    let norm =
+        |m: &Mat<f64>| (0..m.ncols()).map(|j| (0..m.nrows()).map(|i| m[(i, j)].abs()).sum::<f64>()).fold(0.0, f64::max);
     norm(m) * norm(&m.partial_piv_lu().inverse())
 }
 
-const ALL: [SolveMethod; 3] = [
-    SolveMethod::SparseLu,
-    SolveMethod::DenseLu,
-    SolveMethod::Auto,
-];
+const ALL: [SolveMethod; 3] = [SolveMethod::SparseLu, SolveMethod::DenseLu, SolveMethod::Auto];
 
 #[test]
 fn laplacian_recovers_a_known_solution_with_every_method() {
@@ -106,37 +90,17 @@ fn laplacian_recovers_a_known_solution_with_every_method() {
     let x_true: Vec<f64> = (0..n).map(|i| (i as f64 * 0.1).sin() + 1.0).collect();
     let mut b = vec![0.0; n];
     a.csr().matvec(&x_true, &mut b);
-    for method in [
-        SolveMethod::SparseLu,
-        SolveMethod::DenseLu,
-        SolveMethod::Cholesky,
-        SolveMethod::Auto,
-    ] {
+    for method in [SolveMethod::SparseLu, SolveMethod::DenseLu, SolveMethod::Cholesky, SolveMethod::Auto] {
         let r = solve(&a.csr(), &b, 1, &options(method)).unwrap();
-        let err = r
-            .solution
-            .iter()
-            .zip(&x_true)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
+        let err = r.solution.iter().zip(&x_true).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
         // kappa ~ 4 n^2 / pi^2 ~ 4e4: the forward error is at most kappa * eps-ish.
         assert!(err < 1e-9, "{method:?}: error {err}");
-        assert!(
-            r.relative_residual < 1e-14,
-            "{method:?}: residual {}",
-            r.relative_residual
-        );
-        let expected = if method == SolveMethod::Auto {
-            SolveMethod::SparseLu
-        } else {
-            method
-        };
+        assert!(r.relative_residual < 1e-14, "{method:?}: residual {}", r.relative_residual);
+        let expected = if method == SolveMethod::Auto { SolveMethod::SparseLu } else { method };
         assert_eq!(r.method_used, expected);
         // kappa_1 of tridiag(-1,2,-1): ||A||_1 = 4, ||A^-1||_1 = max row sum of the Green's function.
         let exact = exact_condition_1(&a.dense());
-        assert!(
-            r.condition_estimate <= exact * (1.0 + 1e-8) && r.condition_estimate >= exact / 3.0
-        );
+        assert!(r.condition_estimate <= exact * (1.0 + 1e-8) && r.condition_estimate >= exact / 3.0);
     }
 }
 
@@ -146,26 +110,15 @@ fn small_systems_match_a_dense_reference_and_condition_is_tight() {
         let a = random_dominant(n, 4, seed);
         let b: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
         let dense = a.dense();
-        let reference = dense
-            .partial_piv_lu()
-            .solve(Mat::<f64>::from_fn(n, 1, |i, _| b[i]));
+        let reference = dense.partial_piv_lu().solve(Mat::<f64>::from_fn(n, 1, |i, _| b[i]));
         let exact = exact_condition_1(&dense);
         for method in ALL {
             let r = solve(&a.csr(), &b, 1, &options(method)).unwrap();
             for i in 0..n {
-                assert!(
-                    (r.solution[i] - reference[(i, 0)]).abs()
-                        <= 1e-12 * (1.0 + reference[(i, 0)].abs())
-                );
+                assert!((r.solution[i] - reference[(i, 0)]).abs() <= 1e-12 * (1.0 + reference[(i, 0)].abs()));
             }
-            assert!(
-                r.condition_estimate <= exact * (1.0 + 1e-8),
-                "{method:?} n={n}: estimate above exact"
-            );
-            assert!(
-                r.condition_estimate >= exact / 10.0,
-                "{method:?} n={n}: estimate too low"
-            );
+            assert!(r.condition_estimate <= exact * (1.0 + 1e-8), "{method:?} n={n}: estimate above exact");
+            assert!(r.condition_estimate >= exact / 10.0, "{method:?} n={n}: estimate too low");
         }
     }
 }
@@ -191,10 +144,7 @@ fn refactorise_reuses_the_pattern() {
     let n = 400;
     let mut a = random_dominant(n, 5, 11);
     let mut f = Factorisation::new(&a.csr(), SolveMethod::SparseLu).unwrap();
-    a.data
-        .iter_mut()
-        .enumerate()
-        .for_each(|(p, v)| *v *= 1.0 + 0.1 * (p % 3) as f64);
+    a.data.iter_mut().enumerate().for_each(|(p, v)| *v *= 1.0 + 0.1 * (p % 3) as f64);
     f.refactorise(&a.csr()).unwrap();
     let b = vec![1.0; n];
     let x = f.solve(&b, 1).unwrap();
@@ -202,34 +152,16 @@ fn refactorise_reuses_the_pattern() {
     a.csr().matvec(&x, &mut ax);
     assert!(ax.iter().all(|v| (v - 1.0).abs() < 1e-12));
     let other = random_dominant(n, 5, 12);
-    assert!(matches!(
-        f.refactorise(&other.csr()),
-        Err(SphError::InvalidArgument {
-            argument: "matrix",
-            ..
-        })
-    ));
+    assert!(matches!(f.refactorise(&other.csr()), Err(SphError::InvalidArgument { argument: "matrix", .. })));
 }
 
 #[test]
 fn singular_systems_are_errors_not_nan() {
     let n = 20;
     // a zero row (structurally singular)
-    let zero_row = Owned::from_rows(n, |i| {
-        if i == 5 {
-            vec![]
-        } else {
-            vec![(i, 1.0), ((i + 1) % n, 0.5)]
-        }
-    });
+    let zero_row = Owned::from_rows(n, |i| if i == 5 { vec![] } else { vec![(i, 1.0), ((i + 1) % n, 0.5)] });
     // two equal rows (numerically singular)
-    let duplicate = Owned::from_rows(n, |i| {
-        if i == 3 {
-            laplacian(n).csr_row(2)
-        } else {
-            laplacian(n).csr_row(i)
-        }
-    });
+    let duplicate = Owned::from_rows(n, |i| if i == 3 { laplacian(n).csr_row(2) } else { laplacian(n).csr_row(i) });
     // the pure Neumann Laplacian (rows sum to zero)
     let neumann = Owned::from_rows(n, |i| {
         let mut row = laplacian(n).csr_row(i);
@@ -238,11 +170,7 @@ fn singular_systems_are_errors_not_nan() {
         }
         row
     });
-    for (name, a) in [
-        ("zero row", &zero_row),
-        ("duplicate", &duplicate),
-        ("neumann", &neumann),
-    ] {
+    for (name, a) in [("zero row", &zero_row), ("duplicate", &duplicate), ("neumann", &neumann)] {
         for method in [SolveMethod::SparseLu, SolveMethod::DenseLu] {
             let r = solve(&a.csr(), &vec![1.0; n], 1, &options(method));
             match r {
@@ -254,19 +182,8 @@ fn singular_systems_are_errors_not_nan() {
         }
     }
     // Cholesky on the singular semi-definite Neumann matrix fails too, with a clear message.
-    let r = solve(
-        &neumann.csr(),
-        &vec![1.0; n],
-        1,
-        &options(SolveMethod::Cholesky),
-    );
-    assert!(
-        matches!(
-            r,
-            Err(SphError::InvalidArgument { .. }) | Err(SphError::Singular { .. })
-        ),
-        "{r:?}"
-    );
+    let r = solve(&neumann.csr(), &vec![1.0; n], 1, &options(SolveMethod::Cholesky));
+    assert!(matches!(r, Err(SphError::InvalidArgument { .. }) | Err(SphError::Singular { .. })), "{r:?}");
 }
 
 #[test]
@@ -277,29 +194,15 @@ fn cholesky_rejects_non_spd() {
         row[0].1 = if i == 4 { -2.0 } else { 2.0 };
         row
     });
-    match solve(
-        &indefinite.csr(),
-        &vec![1.0; n],
-        1,
-        &options(SolveMethod::Cholesky),
-    ) {
-        Err(SphError::InvalidArgument {
-            argument: "method",
-            message,
-        }) => assert!(message.contains("positive definite")),
+    match solve(&indefinite.csr(), &vec![1.0; n], 1, &options(SolveMethod::Cholesky)) {
+        Err(SphError::InvalidArgument { argument: "method", message }) => {
+            assert!(message.contains("positive definite"))
+        }
         other => panic!("{other:?}"),
     }
     let nonsymmetric = random_dominant(n, 3, 5);
-    match solve(
-        &nonsymmetric.csr(),
-        &vec![1.0; n],
-        1,
-        &options(SolveMethod::Cholesky),
-    ) {
-        Err(SphError::InvalidArgument {
-            argument: "method",
-            message,
-        }) => assert!(message.contains("symmetric")),
+    match solve(&nonsymmetric.csr(), &vec![1.0; n], 1, &options(SolveMethod::Cholesky)) {
+        Err(SphError::InvalidArgument { argument: "method", message }) => assert!(message.contains("symmetric")),
         other => panic!("{other:?}"),
     }
 }
@@ -309,19 +212,13 @@ fn bad_right_hand_sides_are_rejected() {
     let a = laplacian(5);
     assert!(matches!(
         solve(&a.csr(), &[1.0; 4], 1, &SolveOptions::default()),
-        Err(SphError::InvalidArgument {
-            argument: "rhs",
-            ..
-        })
+        Err(SphError::InvalidArgument { argument: "rhs", .. })
     ));
     let mut b = vec![1.0; 5];
     b[2] = f64::INFINITY;
     assert!(matches!(
         solve(&a.csr(), &b, 1, &SolveOptions::default()),
-        Err(SphError::InvalidArgument {
-            argument: "rhs",
-            ..
-        })
+        Err(SphError::InvalidArgument { argument: "rhs", .. })
     ));
     assert!("lu".parse::<SolveMethod>().is_err());
     for name in SolveMethod::NAMES {
@@ -339,9 +236,7 @@ fn zero_rhs_gives_zero_solution_and_zero_residual() {
 
 impl Owned {
     fn csr_row(&self, i: usize) -> Vec<(usize, f64)> {
-        (self.indptr[i]..self.indptr[i + 1])
-            .map(|p| (self.indices[p], self.data[p]))
-            .collect()
+        (self.indptr[i]..self.indptr[i + 1]).map(|p| (self.indices[p], self.data[p])).collect()
     }
 }
 
@@ -352,28 +247,13 @@ fn timing_breakdown_band() {
     let a = Owned::from_rows(n, |i| {
         let lo = i.saturating_sub(5);
         let hi = (i + 5).min(n - 1);
-        (lo..=hi)
-            .map(|j| {
-                (
-                    j,
-                    if i == j {
-                        11.0
-                    } else {
-                        ((i * 7 + j * 3) % 13) as f64 / 13.0 - 0.5
-                    },
-                )
-            })
-            .collect()
+        (lo..=hi).map(|j| (j, if i == j { 11.0 } else { ((i * 7 + j * 3) % 13) as f64 / 13.0 - 0.5 })).collect()
     });
     let t = std::time::Instant::now();
     let csc = super::csr::CscMatrix::from_csr(&a.csr());
     eprintln!("csr->csc {:?}", t.elapsed());
     let t = std::time::Instant::now();
-    let sym = faer::sparse::linalg::lu::factorize_symbolic_lu(
-        csc.as_faer().symbolic(),
-        Default::default(),
-    )
-    .unwrap();
+    let sym = faer::sparse::linalg::lu::factorize_symbolic_lu(csc.as_faer().symbolic(), Default::default()).unwrap();
     eprintln!("symbolic {:?}", t.elapsed());
     let _ = sym;
     let t = std::time::Instant::now();
