@@ -35,13 +35,18 @@ impl CsrMatrix {
 
     /// Disjoint mutable value slices, one per row, for filling rows in parallel.
     pub fn rows_mut(&mut self) -> Vec<&mut [f64]> {
-        let mut rest = self.data.as_mut_slice();
-        let mut rows = Vec::with_capacity(self.nrows);
-        for w in self.indptr.windows(2) {
-            let (row, tail) = rest.split_at_mut(w[1] - w[0]);
-            rows.push(row);
-            rest = tail;
-        }
-        rows
+        split_rows_mut(&mut self.data, &self.indptr, 1)
     }
+}
+
+/// Split `data` (holding `width` values per stored entry) into one mutable slice per CSR row.
+pub fn split_rows_mut<'a>(data: &'a mut [f64], indptr: &[usize], width: usize) -> Vec<&'a mut [f64]> {
+    let mut rest = data;
+    let mut rows = Vec::with_capacity(indptr.len().saturating_sub(1));
+    for w in indptr.windows(2) {
+        let (row, tail) = rest.split_at_mut((w[1] - w[0]) * width);
+        rows.push(row);
+        rest = tail;
+    }
+    rows
 }

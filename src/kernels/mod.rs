@@ -170,6 +170,32 @@ impl Kernel {
     }
 }
 
+/// `d^order W / dr^order (., h)` with the constants computed once: for loops over many distances.
+#[derive(Clone, Copy, Debug)]
+pub struct RadialEvaluator<'a> {
+    kernel: &'a Kernel,
+    inv_h: f64,
+    scale: f64,
+    order: usize,
+}
+
+impl RadialEvaluator<'_> {
+    #[inline]
+    pub fn at(&self, r: f64) -> f64 {
+        let q = r * self.inv_h;
+        with_profile!(&self.kernel.family, p => {
+            if q > p.support() { 0.0 } else { self.scale * p.derivative(q, self.order) }
+        })
+    }
+}
+
+impl Kernel {
+    /// An evaluator of the `order`-th radial derivative at smoothing length `h` (unchecked).
+    pub fn evaluator(&self, h: f64, order: usize) -> RadialEvaluator<'_> {
+        RadialEvaluator { kernel: self, inv_h: 1.0 / h, scale: self.scale(h, order), order }
+    }
+}
+
 /// Check a smoothing length: finite and positive.
 pub fn check_h(h: f64) -> Result<(), SphError> {
     if h.is_finite() && h > 0.0 {

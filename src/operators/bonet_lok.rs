@@ -45,6 +45,7 @@ fn assemble_dim<const D: usize>(
             per_row[i].push(r);
         }
     }
+    let w1 = kernel.evaluator(h, 1);
     let errors: Vec<SphError> = per_row
         .par_iter_mut()
         .enumerate()
@@ -53,7 +54,7 @@ fn assemble_dim<const D: usize>(
             let cols = nbr.row(i);
             let grad = |j: usize| -> SVector<f64, D> {
                 let (d, r) = displacement::<D>(xi, sources.point(j));
-                let c = if r > 0.0 { sources.volumes[j] * kernel.eval(r, h, 1) / r } else { 0.0 };
+                let c = if r > 0.0 { sources.volumes[j] * w1.at(r) / r } else { 0.0 };
                 SVector::<f64, D>::from_fn(|a, _| c * d[a])
             };
             let mut m = SMatrix::<f64, D, D>::zeros();

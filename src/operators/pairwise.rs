@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use super::{displacement, Neighbourhood, Particles};
 use crate::error::SphError;
 use crate::kernels::{check_h, Kernel};
-use crate::sparse::CsrMatrix;
+use crate::sparse::{split_rows_mut, CsrMatrix};
 
 /// Which kernel-sum operator to build.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -69,70 +69,75 @@ fn assemble_dim<const D: usize>(
     kernel: &Kernel,
     h: f64,
 ) -> Vec<CsrMatrix> {
-    let pattern = || CsrMatrix::with_pattern(sources.len(), nbr.indptr.to_vec(), nbr.indices.to_vec());
-    let n_out = if form == PairwiseForm::Gradient { D } else { 1 };
-    let mut mats: Vec<CsrMatrix> = (0..n_out).map(|_| pattern()).collect();
-    let mut rows: Vec<Vec<&mut [f64]>> = mats.iter_mut().map(|m| m.rows_mut()).collect();
-    // Transpose to one bundle of output slices per target row.
-    let mut per_row: Vec<Vec<&mut [f64]>> = (0..targets.len()).map(|_| Vec::with_capacity(n_out)).collect();
-    for m in rows.iter_mut() {
-        for (i, r) in m.drain(..).enumerate() {
-            per_row[i].push(r);
-        }
-    }
+    // One value per entry, or D interleaved values for the gradient, filled row by row in parallel.
+    let width = if form == PairwiseForm::Gradient { D } else { 1 };
+    let mut values = vec![0.0; nbr.indices.len() * width];
+    let w0 = kernel.evaluator(h, 0);
+    let w1 = kernel.evaluator(h, 1);
+    let w2 = kernel.evaluator(h, 2);
     let eta2 = match form {
         PairwiseForm::Brookshaw { eta } => (eta * h).powi(2),
         _ => 0.0,
     };
-    per_row.par_iter_mut().enumerate().for_each(|(i, out)| {
+    split_rows_mut(&mut values, nbr.indptr, width).into_par_iter().enumerate().for_each(|(i, out)| {
         let xi = targets.point(i);
         let cols = nbr.row(i);
         for (e, &j) in cols.iter().enumerate() {
             let (d, r) = displacement::<D>(xi, sources.point(j));
             let vj = sources.volumes[j];
             match form {
-                PairwiseForm::Interpolation { .. } => out[0][e] = vj * kernel.eval(r, h, 0),
+                PairwiseForm::Interpolation { .. } => out[e] = vj * w0.at(r),
                 PairwiseForm::Gradient => {
-                    let c = if r > 0.0 { vj * kernel.eval(r, h, 1) / r } else { 0.0 };
+                    let c = if r > 0.0 { vj * w1.at(r) / r } else { 0.0 };
                     for a in 0..D {
-                        out[a][e] = c * d[a];
+                        out[e * D + a] = c * d[a];
                     }
                 }
                 PairwiseForm::DirectLaplacian => {
-                    let w2 = kernel.eval(r, h, 2);
-                    let lap = if r > 0.0 { w2 + (D as f64 - 1.0) * kernel.eval(r, h, 1) / r } else { D as f64 * w2 };
-                    out[0][e] = vj * lap;
+                    // lap W = W'' + (d - 1) W'/r; in 1D W'' alone (W' is not evaluated)
+                    let lap = if D == 1 {
+                        w2.at(r)
+                    } else if r > 0.0 {
+                        w2.at(r) + (D as f64 - 1.0) * w1.at(r) / r
+                    } else {
+                        D as f64 * w2.at(r)
+                    };
+                    out[e] = vj * lap;
                 }
-                PairwiseForm::Brookshaw { .. } => {
-                    out[0][e] = -2.0 * vj * r * kernel.eval(r, h, 1) / (r * r + eta2);
-                }
+                PairwiseForm::Brookshaw { .. } => out[e] = -2.0 * vj * r * w1.at(r) / (r * r + eta2),
             }
         }
         match form {
             PairwiseForm::Interpolation { shepard: true } => {
-                let sum: f64 = out[0].iter().sum();
+                let sum: f64 = out.iter().sum();
                 if sum > 0.0 {
-                    out[0].iter_mut().for_each(|v| *v /= sum);
+                    out.iter_mut().for_each(|v| *v /= sum);
                 }
             }
             PairwiseForm::Brookshaw { .. } => {
                 // sum_j w_ij (f_j - f_i): the diagonal carries minus the off-diagonal sum
-                let mut off = 0.0;
-                let mut diag = None;
-                for (e, &j) in cols.iter().enumerate() {
-                    if j == i {
-                        diag = Some(e);
-                    } else {
-                        off += out[0][e];
-                    }
-                }
-                if let Some(e) = diag {
-                    out[0][e] = -off;
+                let off: f64 = cols.iter().zip(out.iter()).filter(|(&j, _)| j != i).map(|(_, v)| v).sum();
+                if let Some(e) = cols.iter().position(|&j| j == i) {
+                    out[e] = -off;
                 }
             }
             _ => {}
         }
     });
-    drop(per_row);
-    mats
+    (0..width)
+        .map(|a| {
+            let data = if width == 1 {
+                std::mem::take(&mut values)
+            } else {
+                values.iter().skip(a).step_by(width).copied().collect()
+            };
+            CsrMatrix {
+                nrows: targets.len(),
+                ncols: sources.len(),
+                indptr: nbr.indptr.to_vec(),
+                indices: nbr.indices.to_vec(),
+                data,
+            }
+        })
+        .collect()
 }

@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use super::monomials::Basis;
 use super::{first_error, qr, Neighbourhood, Particles};
 use crate::error::SphError;
-use crate::kernels::{check_h, Kernel};
+use crate::kernels::{check_h, Kernel, RadialEvaluator};
 use crate::sparse::CsrMatrix;
 
 /// A linear differential functional at a point:
@@ -96,6 +96,7 @@ pub fn assemble(
     let m = basis.len();
     let scale = kernel.support() * h;
     let rhs: Vec<f64> = basis.exponents.iter().map(|alpha| functional.on_monomial(alpha, scale)).collect();
+    let w = kernel.evaluator(h, 0);
     let widest = (0..targets.len()).map(|i| neighbours.row(i).len()).max().unwrap_or(0);
 
     let mut matrix = CsrMatrix::with_pattern(sources.len(), neighbours.indptr.to_vec(), neighbours.indices.to_vec());
@@ -105,9 +106,7 @@ pub fn assemble(
         .enumerate()
         .map_init(
             || Scratch::new(widest, m, dim, options.degree),
-            |s, (i, out)| {
-                row_weights(i, targets, sources, neighbours.row(i), kernel, h, scale, &basis, &rhs, options, s, out)
-            },
+            |s, (i, out)| row_weights(i, targets, sources, neighbours.row(i), &w, scale, &basis, &rhs, options, s, out),
         )
         .filter_map(Result::err)
         .collect();
@@ -134,7 +133,7 @@ impl Scratch {
             sqrt_w: vec![0.0; rows],
             y: vec![0.0; rows * dim],
             powers: vec![0.0; dim * (degree + 1)],
-            p: vec![0.0; m],
+            p: vec![0.0; rows * m],
             c: vec![0.0; m],
         }
     }
@@ -145,8 +144,7 @@ fn row_weights(
     targets: &Particles,
     sources: &Particles,
     cols: &[usize],
-    kernel: &Kernel,
-    h: f64,
+    w: &RadialEvaluator,
     scale: f64,
     basis: &Basis,
     rhs: &[f64],
@@ -174,14 +172,15 @@ fn row_weights(
             r2 += d * d;
             y[a] = d / scale;
         }
-        s.sqrt_w[e] = (sources.volumes[j] * kernel.eval(r2.sqrt(), h, 0)).max(0.0).sqrt();
+        s.sqrt_w[e] = (sources.volumes[j] * w.at(r2.sqrt())).max(0.0).sqrt();
     }
-    // B, column-major n x m
+    // P (row-major n x m, kept for the weights) and B = diag(sqrt w) P (column-major, for QR)
     let b = &mut s.b[..n * m];
     for e in 0..n {
-        basis.eval(&s.y[e * dim..(e + 1) * dim], &mut s.powers, &mut s.p);
+        let p = &mut s.p[e * m..(e + 1) * m];
+        basis.eval(&s.y[e * dim..(e + 1) * dim], &mut s.powers, p);
         for k in 0..m {
-            b[k * n + e] = s.sqrt_w[e] * s.p[k];
+            b[k * n + e] = s.sqrt_w[e] * p[k];
         }
     }
     if !qr::factorise(b, n, m, options.rank_tolerance) {
@@ -194,8 +193,7 @@ fn row_weights(
     s.c.copy_from_slice(rhs);
     qr::solve_normal(b, n, m, &mut s.c);
     for (e, o) in out.iter_mut().enumerate() {
-        basis.eval(&s.y[e * dim..(e + 1) * dim], &mut s.powers, &mut s.p);
-        let poly: f64 = s.p.iter().zip(&s.c).map(|(p, c)| p * c).sum();
+        let poly: f64 = s.p[e * m..(e + 1) * m].iter().zip(&s.c).map(|(p, c)| p * c).sum();
         *o = s.sqrt_w[e] * s.sqrt_w[e] * poly;
     }
     if out.iter().any(|v| !v.is_finite()) {

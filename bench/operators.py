@@ -1,0 +1,120 @@
+"""Assembly and solve of the corrected Laplacian: sphkit against a numpy + scipy implementation.
+
+    PYTHONPATH=python python bench/operators.py [--n1 1000000] [--n2 512] [--repeat 3]
+
+Cases: 1D, n particles on [0, 1], degree 3, Wendland C4, h = 2 dx (support 4 dx); 2D Poisson
+on an n2 x n2 lattice of the unit square, degree 3, h = 2 dx (support 4 dx). Stages:
+neighbours, assembly, factorisation, solve. The numpy peer is the same operator written the way
+a numpy user would: cKDTree neighbours, padded neighbour arrays, batched moment systems solved
+with numpy.linalg.solve, then scipy.sparse.linalg.splu (SuperLU). Medians of `repeat` runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spl
+from scipy.spatial import cKDTree
+
+import sphkit
+from sphkit.operators import Assembly
+
+
+def lattice(dim, n):
+    s = np.linspace(0.0, 1.0, n)
+    return np.stack([g.ravel() for g in np.meshgrid(*[s] * dim, indexing="ij")], axis=1)
+
+
+def numpy_corrected(points, vol, k, h, degree=3):
+    """GMLS Laplacian weights, vectorised over particles with padded neighbour lists."""
+    t0 = time.perf_counter()
+    tree = cKDTree(points)
+    radius = k.support * h
+    width = len(tree.query_ball_point(points[len(points) // 2], radius)) + 2
+    dist, idx = tree.query(points, k=width, distance_upper_bound=radius * (1 + 1e-12))
+    t_nb = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    valid = np.isfinite(dist)
+    idx = np.where(valid, idx, 0)
+    dim = points.shape[1]
+    exps = [e for e in np.ndindex(*([degree + 1] * dim)) if sum(e) <= degree]
+    H = radius
+    y = (points[idx] - points[:, None, :]) / H  # (N, K, d)
+    w = np.where(valid, vol[idx] * k.w(np.where(valid, dist, 0.0), h), 0.0)  # (N, K)
+    P = np.stack([np.prod(y ** np.array(e), axis=2) for e in exps], axis=2)  # (N, K, m)
+    M = np.einsum("nk,nki,nkj->nij", w, P, P)
+    b = np.array([2.0 / H**2 if (sum(e) == 2 and max(e) == 2) else 0.0 for e in exps])
+    c = np.linalg.solve(M, np.broadcast_to(b, (len(points), len(exps)))[..., None])[..., 0]
+    weights = w * np.einsum("nkm,nm->nk", P, c)
+    rows = np.repeat(np.arange(len(points)), idx.shape[1])
+    L = sp.csr_array((weights.ravel(), (rows, idx.ravel())), shape=(len(points), len(points)))
+    return L, t_nb, time.perf_counter() - t0
+
+
+def dirichlet(L, points):
+    """Replace wall rows by the identity (both implementations get the same treatment)."""
+    on_wall = np.any((points <= 1e-12) | (points >= 1 - 1e-12), axis=1)
+    keep = sp.diags_array((~on_wall).astype(float))
+    return sp.csr_array(keep @ L + sp.diags_array(on_wall.astype(float))), on_wall
+
+
+def run_case(dim, n_side, h_over_dx, repeat):
+    points = lattice(dim, n_side)
+    dx = 1.0 / (n_side - 1)
+    vol = np.full(len(points), dx**dim)
+    k = sphkit.kernel("wendland_c4", dim)
+    h = h_over_dx * dx
+    rhs = np.ones(len(points))
+    out = {"sphkit": [], "numpy+scipy": []}
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        asm = Assembly(points, vol, k, h)
+        t_nb = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        L = asm.reproducing(second=(1, 1, 1), degree=3)
+        t_as = time.perf_counter() - t0
+        A, _ = dirichlet(L, points)
+        t0 = time.perf_counter()
+        f = sphkit.factorise(A)
+        t_fa = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        x = f.solve(rhs)
+        t_so = time.perf_counter() - t0
+        out["sphkit"].append((t_nb, t_as, t_fa, t_so))
+        Ln, tn_nb, tn_as = numpy_corrected(points, vol, k, h)
+        An, _ = dirichlet(Ln, points)
+        t0 = time.perf_counter()
+        lu = spl.splu(sp.csc_matrix(An))
+        tn_fa = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        xn = lu.solve(rhs)
+        tn_so = time.perf_counter() - t0
+        out["numpy+scipy"].append((tn_nb, tn_as, tn_fa, tn_so))
+        assert np.allclose(x, xn, rtol=1e-6, atol=1e-8), "the two implementations disagree"
+    return {name: [statistics.median(s) for s in zip(*runs)] for name, runs in out.items()}, len(points), A.nnz
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n1", type=int, default=1_000_000)
+    ap.add_argument("--n2", type=int, default=512)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    cpu = next((line.split(":")[1].strip() for line in open("/proc/cpuinfo") if "model name" in line), "?")
+    print(f"{os.cpu_count()} cores, {cpu}; medians of {args.repeat}\n")
+    print("| case | N | nnz | implementation | neighbours (s) | assembly (s) | factorise (s) | solve (s) | assembly ratio | factorise ratio |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for label, dim, n_side, hdx in (("1D corrected, degree 3", 1, args.n1, 2.0), (f"2D Poisson {args.n2}^2, degree 3", 2, args.n2, 2.0)):
+        res, N, nnz = run_case(dim, n_side, hdx, args.repeat)
+        s = res["sphkit"]
+        for name, t in res.items():
+            print(f"| {label} | {N} | {nnz} | {name} | {t[0]:.3f} | {t[1]:.3f} | {t[2]:.3f} | {t[3]:.3f} | {t[1] / s[1]:.1f} | {t[2] / s[2]:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
