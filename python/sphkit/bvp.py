@@ -18,18 +18,26 @@ Boundary treatments:
 from __future__ import annotations
 
 import time
+import warnings as _warnings
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
 
+from . import _native
 from . import kernels as _kernels
 from .operators import LAPLACIAN_FORMS, Assembly
-from .particles import LAYOUTS, make_particles
+from .particles import LAYOUTS, ParticleSet, make_particles
 from .solve import solve as linear_solve
 
 SIDES = (("left", "right"), ("bottom", "top"), ("back", "front"))
+#: condition estimates above this add a warning
+CONDITION_WARNING = 1e12
+#: a boundary or interior layer narrower than this many particle spacings is under-resolved
+LAYER_SPACINGS = 2.0
+#: an oscillatory solution with fewer particles than this per wavelength is under-resolved
+WAVELENGTH_SPACINGS = 8.0
 BOUNDARY_TREATMENTS = ("rows", "ghost")
 
 Field = Callable[[np.ndarray], np.ndarray]
@@ -181,8 +189,97 @@ def _ghosts(points, domain, boundary, reach):
     return pos, src, sign, offset
 
 
-def solve_bvp(problem: Problem, method: Method) -> BvpResult:
-    """Discretise and solve `problem` with `method`; see the module docs."""
+def _duplicates(points: np.ndarray, spacing: float) -> np.ndarray:
+    """Indices of particles closer than 1e-9 spacings to an earlier one (sorted-order check)."""
+    order = np.lexsort(points.T[::-1])
+    p = points[order]
+    close = np.all(np.abs(np.diff(p, axis=0)) <= 1e-9 * spacing, axis=1)
+    return np.sort(order[1:][close])
+
+
+def _scale_warnings(problem: Problem, spacing: float) -> list[str]:
+    """Warnings for layers or waves the particle spacing cannot resolve.
+
+    In a u'' + b u' + c u the length scales are sqrt(|a/c|) (a boundary layer when a c < 0, a
+    wave of length 2 pi sqrt(|a/c|) when a c > 0) and |a/b| (a convective layer)."""
+    out = []
+    a, c = float(problem.a), float(problem.c)
+    bmax = float(np.max(np.abs(np.asarray(problem.b, dtype=float))))
+    if c != 0 and a * c < 0:
+        width = np.sqrt(-a / c)
+        if width < LAYER_SPACINGS * spacing:
+            out.append(
+                f"boundary layer under-resolved: width sqrt(|a/c|) = {width:.3g} is {width / spacing:.3g} particle spacings "
+                f"(< {LAYER_SPACINGS:g}); use n >= {int(np.ceil(LAYER_SPACINGS * spacing / width * _n_of(problem, spacing)))} per axis or a clustered layout"
+            )
+    elif c != 0:
+        wavelength = 2 * np.pi * np.sqrt(a / c)
+        if wavelength < WAVELENGTH_SPACINGS * spacing:
+            out.append(
+                f"oscillation under-resolved: wavelength 2 pi sqrt(|a/c|) = {wavelength:.3g} is {wavelength / spacing:.3g} "
+                f"particle spacings (< {WAVELENGTH_SPACINGS:g}); use n >= {int(np.ceil(WAVELENGTH_SPACINGS * spacing / wavelength * _n_of(problem, spacing)))} per axis"
+            )
+    if bmax != 0:
+        width = abs(a) / bmax
+        if width < LAYER_SPACINGS * spacing:
+            out.append(
+                f"convective layer under-resolved: width |a/b| = {width:.3g} is {width / spacing:.3g} particle spacings "
+                f"(< {LAYER_SPACINGS:g}); use n >= {int(np.ceil(LAYER_SPACINGS * spacing / width * _n_of(problem, spacing)))} per axis or a clustered layout"
+            )
+    return out
+
+
+def _n_of(problem: Problem, spacing: float) -> float:
+    """Particles per axis that give `spacing` on the longest axis (for advice in warnings)."""
+    return max(hi - lo for lo, hi in problem.domain) / spacing
+
+
+def _condition_estimate(A) -> float:
+    """1-norm condition estimate from a sparse LU (fallback while the solve layer gives none)."""
+    import scipy.sparse.linalg as spl
+
+    A = sp.csc_matrix(A)
+    try:
+        with _warnings.catch_warnings():
+            _warnings.simplefilter("error")
+            lu = spl.splu(A)
+    except (RuntimeError, Warning):
+        return float("inf")
+    n = A.shape[0]
+    inv = spl.LinearOperator((n, n), matvec=lu.solve, rmatvec=lambda v: lu.solve(v, trans="T"), dtype=float)
+    with np.errstate(all="ignore"):
+        est = float(spl.norm(A, 1) * spl.onenormest(inv))
+    return est if np.isfinite(est) else float("inf")
+
+
+def _solve_checked(A, b, solver):
+    """The linear solve, with singular systems and non-finite answers turned into
+    :class:`sphkit.SingularSystemError` (never a silent NaN)."""
+    advice = (
+        "check that h >= 1 particle spacing, that no two particles coincide, that a Neumann-only "
+        "problem has a Dirichlet side, and that c is not an eigenvalue (resonance)"
+    )
+    try:
+        with _warnings.catch_warnings():
+            _warnings.simplefilter("error")
+            sol = linear_solve(A, b, method=solver)
+    except _native.SingularSystemError:
+        raise
+    except (RuntimeError, Warning, np.linalg.LinAlgError) as exc:
+        raise _native.SingularSystemError(f"singular system ({exc}): {advice}") from None
+    if not np.all(np.isfinite(sol.x)):
+        raise _native.SingularSystemError(f"the solve produced non-finite values: {advice}")
+    return sol
+
+
+def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None = None) -> BvpResult:
+    """Discretise and solve `problem` with `method`; see the module docs.
+
+    `particles` replaces the layout of `method` with a prepared :class:`ParticleSet` (its nodes
+    must match the boundary treatment: wall nodes for "rows", cell centres for "ghost").
+    Raises ``ValueError`` for coinciding particles and :class:`sphkit.SingularSystemError` when
+    the system cannot be solved; warnings (under-resolved layers, h below the spacing,
+    ill-conditioning) are returned in ``warnings`` and say what to change."""
     t_start = time.perf_counter()
     times: dict[str, float] = {}
     built: list[str] = []
@@ -190,13 +287,27 @@ def solve_bvp(problem: Problem, method: Method) -> BvpResult:
     dim = problem.dim
     nodes = "boundary" if method.boundary == "rows" else "cell"
     t0 = time.perf_counter()
-    ps = make_particles(problem.domain, method.n, nodes=nodes, layout=method.layout, jitter=method.jitter, seed=method.seed)
+    if particles is None:
+        ps = make_particles(problem.domain, method.n, nodes=nodes, layout=method.layout, jitter=method.jitter, seed=method.seed)
+    else:
+        ps = particles
+        if ps.points.ndim != 2 or ps.points.shape[1] != dim:
+            raise ValueError(f"particles must be {dim}D points of shape (N, {dim}), got {ps.points.shape}")
     times["particles"] = time.perf_counter() - t0
-    built.append(f"particles: {len(ps.points)} ({method.layout}, {nodes} nodes, {dim}D)")
+    built.append(f"particles: {len(ps.points)} ({method.layout if particles is None else 'given'}, {nodes} nodes, {dim}D)")
+    dup = _duplicates(ps.points, ps.spacing)
+    if dup.size:
+        raise ValueError(
+            f"particles: {dup.size} particle(s) coincide with another (first index {int(dup[0])}): "
+            "remove duplicated particles; coinciding particles give identical rows and a singular system"
+        )
     kernel = _kernels.kernel(method.kernel, dim, **method.kernel_options)
     h = method.h * ps.spacing
     if method.h < 1.0:
-        warnings.append(f"h = {method.h} dx is below the particle spacing: expect an inaccurate or singular operator")
+        warnings.append(
+            f"h = {method.h} dx is below the particle spacing: expect an inaccurate or singular operator; use h >= 1.2 dx"
+        )
+    warnings.extend(_scale_warnings(problem, ps.spacing))
     n = len(ps.points)
     rhs = _evaluate(problem.rhs, ps.points, "rhs")
 
@@ -236,7 +347,13 @@ def solve_bvp(problem: Problem, method: Method) -> BvpResult:
 
     t0 = time.perf_counter()
     bvec = np.broadcast_to(np.asarray(problem.b, dtype=float), (dim,))
-    equation_rows = np.array([i for i in range(n) if i not in dirichlet_rows and not any(i in r for r, _, _ in neumann_rows)], dtype=np.int64) if (dirichlet_rows or neumann_rows) else None
+    equation_rows = None
+    if dirichlet_rows or neumann_rows:
+        is_eq = np.ones(n, dtype=bool)
+        is_eq[np.fromiter(dirichlet_rows.keys(), dtype=np.int64, count=len(dirichlet_rows))] = False
+        for r, _, _ in neumann_rows:
+            is_eq[r] = False
+        equation_rows = np.flatnonzero(is_eq)
     L = _equation_operator(asm, problem.a, bvec, problem.c, method, built, equation_rows)
     times["assembly"] = time.perf_counter() - t0
 
@@ -252,19 +369,29 @@ def solve_bvp(problem: Problem, method: Method) -> BvpResult:
         A, b_vec = _with_boundary_rows(L, asm, n, rhs, equation_rows, dirichlet_rows, neumann_rows, method, built)
     times["boundary"] = time.perf_counter() - t0
 
-    sol = linear_solve(A, b_vec, method=method.solver)
+    sol = _solve_checked(A, b_vec, method.solver)
     times["factorisation"] = sol.timings.get("factorise", 0.0)
     times["solve"] = sol.timings.get("solve", 0.0)
     built.append(f"factorisation: {sol.method}")
+    condition = float(sol.condition)
+    if not np.isfinite(condition):
+        t0 = time.perf_counter()
+        condition = _condition_estimate(A)
+        times["condition"] = time.perf_counter() - t0
+        built.append("condition estimate: scipy splu + onenormest (the solve layer gave none)")
     exact = _evaluate(problem.exact, ps.points, "exact") if problem.exact is not None else None
     errors = {}
     if exact is not None:
         err = sol.x - exact
         errors = {"max": float(np.max(np.abs(err))), "l2": float(np.sqrt(np.sum(ps.volumes * err**2) / np.sum(ps.volumes)))}
-    if sol.condition > 1e12:
-        warnings.append(f"ill-conditioned system (1-norm condition estimate {sol.condition:.2e}): results may carry rounding error")
+    if condition > CONDITION_WARNING:
+        warnings.append(
+            f"ill-conditioned system (1-norm condition estimate {condition:.2e} > {CONDITION_WARNING:.0e}): results may carry "
+            "rounding error of about condition x 1e-16; use fewer particles, h of 1.2-2 dx, the corrected form, or a "
+            "domain scaled to order 1"
+        )
     times["total"] = time.perf_counter() - t_start
-    return BvpResult(ps.points, sol.x, exact, errors, times, sol.residual, sol.condition, warnings, built, n)
+    return BvpResult(ps.points, sol.x, exact, errors, times, sol.residual, condition, warnings, built, n)
 
 
 def _equation_operator(asm, a, bvec, c, method, built, rows):
