@@ -11,13 +11,62 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     kern = sub.add_parser("kernels", help="plot every kernel and its derivatives; write the constants table")
     kern.add_argument("--out", default="sphkit-kernels", help="output folder (default: sphkit-kernels)")
+    # --- scenes and stability (issue 6) -------------------------------------------------
+    run = sub.add_parser("run", help="solve one scene file (TOML) and report errors, times and what was built")
+    run.add_argument("scene", help="path to a scene .toml file")
+    run.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
+    stab = sub.add_parser("stability", help="run the stiff and extreme battery; write CSV, Markdown and plots")
+    stab.add_argument("--out", default="sphkit-stability", help="output folder (default: sphkit-stability)")
+    stab.add_argument("--quick", action="store_true", help="a small battery (well under a minute)")
+    # --- end scenes and stability ---------------------------------------------------------
     args = parser.parse_args(argv)
     if args.command == "kernels":
         from .figures.kernels import write_kernel_report
 
         for path in write_kernel_report(args.out):
             print(path)
+    # --- scenes and stability (issue 6) -------------------------------------------------
+    elif args.command == "run":
+        return _run(args)
+    elif args.command == "stability":
+        from .stability import write_stability_report
+
+        for path in write_stability_report(args.out, quick=args.quick):
+            print(path)
+    # --- end scenes and stability ---------------------------------------------------------
     return 0
+
+
+# --- scenes and stability (issue 6) -----------------------------------------------------
+def _run(args) -> int:
+    """`sphkit run`: errors in the scene or the solve go to stderr with exit status 2."""
+    import json
+
+    from . import SphkitError
+    from .scene import load_scene, run_scene
+
+    try:
+        report = run_scene(load_scene(args.scene))
+    except (ValueError, TypeError, SphkitError, MemoryError) as exc:
+        print(f"sphkit run: {args.scene}: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(report, allow_nan=False))
+        return 0
+    print(f"{report['title']}: n = {report['n']} per axis, {report['dim']}D, {report['kernel']}, {report['laplacian']}, {report['boundary']}")
+    for k, v in report.get("errors", {}).items():
+        print(f"  error {k}: {v:.3e}" if v is not None else f"  error {k}: n/a")
+    cond = report["condition"]
+    print(f"  residual {report['residual']:.2e}, condition {cond:.2e}" if cond is not None else f"  residual {report['residual']:.2e}")
+    print(f"  time {report['times']['total']:.3f} s")
+    for w in report["warnings"]:
+        print(f"  warning: {w}")
+    for b in report["built"]:
+        print(f"  built: {b}")
+    return 0
+
+
+# --- end scenes and stability ------------------------------------------------------------
 
 
 if __name__ == "__main__":

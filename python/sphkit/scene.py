@@ -1,0 +1,276 @@
+"""Scenes: one boundary value problem and how to solve it, from a TOML file or a dict.
+
+:func:`load_scene` reads TOML (a path or the text itself), :func:`scene_from_dict` validates a
+dict with the same layout and :func:`run_scene` solves it and returns the JSON-ready report.
+The schema (every key, its default, and what it maps to) is documented in ``docs/scenes.md``.
+Validation is strict: unknown keys, missing keys, wrong types, bad expressions and settings
+that contradict each other raise ``ValueError``/``TypeError`` naming the dotted key.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .bvp import SIDES, Condition, Method, Problem, solve_bvp
+from .expressions import compile_expression
+from .kernels import KERNELS
+from .operators import LAPLACIAN_FORMS
+from .particles import LAYOUTS
+
+SOLVERS = ("auto", "sparse_lu", "dense_lu", "cholesky")
+BOUNDARY_TREATMENTS = ("ghost", "rows")
+#: laplacian names: the forms, plus corrected<degree> for the higher-order corrected form
+LAPLACIAN_NAMES = (*LAPLACIAN_FORMS, "corrected5", "corrected7")
+DEFAULT_DEGREE = 3
+
+_SCHEMA = {
+    "title": None,
+    "description": None,
+    "problem": {"dim", "domain", "a", "b", "c", "rhs", "exact", "name", "boundary"},
+    "particles": {"n", "layout", "jitter", "seed"},
+    "kernel": {"name", "h", "options"},
+    "operator": {"laplacian", "degree", "boundary"},
+    "solver": {"method"},
+}
+
+
+@dataclass
+class Scene:
+    """A :class:`~sphkit.bvp.Problem` and a :class:`~sphkit.bvp.Method`, with a title and the
+    source text's settings (``settings``, the validated dict) for reports."""
+
+    problem: Problem
+    method: Method
+    title: str = ""
+    description: str = ""
+    settings: dict = field(default_factory=dict)
+
+
+def load_scene(source) -> Scene:
+    """A scene from a TOML file path (``str`` or ``Path`` ending in ``.toml`` that exists) or TOML text."""
+    if isinstance(source, Path) or (isinstance(source, str) and source.endswith(".toml") and "\n" not in source):
+        path = Path(source)
+        if not path.is_file():
+            raise ValueError(f"scene file {str(path)!r} does not exist")
+        text = path.read_text()
+    elif isinstance(source, str):
+        text = source
+    else:
+        raise TypeError(f"load_scene takes a path or TOML text, got {type(source).__name__}")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"scene is not valid TOML: {exc}") from None
+    return scene_from_dict(data)
+
+
+def _table(d, key) -> dict:
+    if not isinstance(d, dict):
+        raise TypeError(f"{key}: expected a table, got {type(d).__name__}")
+    return d
+
+
+def _unknown(d: dict, allowed, prefix: str):
+    for k in d:
+        if k not in allowed:
+            raise ValueError(f"{prefix}{k}: unknown key; allowed here: {', '.join(sorted(allowed))}")
+
+
+def _number(d, key, full, default=None, *, integer=False):
+    if key not in d:
+        if default is None:
+            raise ValueError(f"{full}: missing required key")
+        return default
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise TypeError(f"{full}: expected a number, got {type(v).__name__} {v!r}")
+    if integer and not isinstance(v, int):
+        raise TypeError(f"{full}: expected an integer, got {v!r}")
+    if not math.isfinite(v):
+        raise ValueError(f"{full}: must be finite, got {v!r}")
+    return v
+
+
+def _choice(d, key, full, choices, default):
+    v = d.get(key, default)
+    if not isinstance(v, str) or v not in choices:
+        raise ValueError(f"{full}: must be one of {', '.join(choices)}, got {v!r}")
+    return v
+
+
+def _parse_problem(p: dict) -> tuple[Problem, dict]:
+    _unknown(p, _SCHEMA["problem"], "problem.")
+    dim = _number(p, "dim", "problem.dim", integer=True)
+    if dim not in (1, 2, 3):
+        raise ValueError(f"problem.dim: must be 1, 2 or 3, got {dim}")
+    if "domain" not in p:
+        raise ValueError("problem.domain: missing required key")
+    dom = p["domain"]
+    if not isinstance(dom, list) or len(dom) != dim:
+        raise ValueError(f"problem.domain: expected {dim} [lo, hi] pair(s) (one per axis), got {dom!r}")
+    domain = []
+    for k, axis in enumerate(dom):
+        key = f"problem.domain[{k}]"
+        if not isinstance(axis, list) or len(axis) != 2:
+            raise ValueError(f"{key}: expected [lo, hi], got {axis!r}")
+        lo, hi = (_number({"v": v}, "v", key) for v in axis)
+        if not hi > lo:
+            raise ValueError(f"{key}: needs hi > lo, got [{lo}, {hi}]")
+        domain.append([float(lo), float(hi)])
+    a = float(_number(p, "a", "problem.a", 1.0))
+    if a == 0:
+        raise ValueError("problem.a: must be non-zero (the equation must be second order)")
+    c = float(_number(p, "c", "problem.c", 0.0))
+    b_raw = p.get("b", 0.0)
+    if isinstance(b_raw, list):
+        if len(b_raw) != dim:
+            raise ValueError(f"problem.b: a list needs {dim} entries (one per axis), got {len(b_raw)}")
+        b = tuple(float(_number({"v": v}, "v", f"problem.b[{k}]")) for k, v in enumerate(b_raw))
+        if not any(b):
+            b = 0.0
+    else:
+        b = float(_number(p, "b", "problem.b", 0.0))
+        if b != 0 and dim > 1:
+            raise ValueError(f"problem.b: in {dim}D give one coefficient per axis, e.g. b = [{b}, 0.0]")
+    if "rhs" not in p:
+        raise ValueError("problem.rhs: missing required key")
+    rhs = compile_expression(p["rhs"], "problem.rhs", dim)
+    exact = compile_expression(p["exact"], "problem.exact", dim) if "exact" in p else None
+    name = p.get("name", "scene")
+    if not isinstance(name, str):
+        raise TypeError(f"problem.name: expected a string, got {type(name).__name__}")
+    if "boundary" not in p:
+        raise ValueError("problem.boundary: missing required table")
+    bd = _table(p["boundary"], "problem.boundary")
+    sides = [s for axis in SIDES[:dim] for s in axis]
+    boundary = {}
+    for side, cond in bd.items():
+        key = f"problem.boundary.{side}"
+        if side not in sides:
+            other = [s for axis in SIDES for s in axis]
+            why = f"does not exist in {dim}D" if side in other else "is not a side"
+            raise ValueError(f"{key}: side {side!r} {why}; sides in {dim}D: {', '.join(sides)}")
+        cond = _table(cond, key)
+        if len(cond) != 1 or next(iter(cond)) not in ("dirichlet", "neumann"):
+            raise ValueError(f"{key}: expected exactly one of {{ dirichlet = ... }} or {{ neumann = ... }}, got {cond!r}")
+        kind, value = next(iter(cond.items()))
+        boundary[side] = Condition(kind, compile_expression(value, f"{key}.{kind}", dim))
+    missing = [s for s in sides if s not in boundary]
+    if missing:
+        raise ValueError(f"problem.boundary.{missing[0]}: missing condition (every side needs one: {', '.join(sides)})")
+    problem = Problem(dim=dim, domain=domain, rhs=rhs, boundary=boundary, a=a, b=b, c=c, exact=exact, name=name)
+    return problem, {"dim": dim, "a": a, "b": b, "c": c}
+
+
+def _parse_method(data: dict, dim: int) -> Method:
+    parts = _table(data.get("particles", {}), "particles")
+    _unknown(parts, _SCHEMA["particles"], "particles.")
+    n = _number(parts, "n", "particles.n", integer=True)
+    if n < 3:
+        raise ValueError(f"particles.n: must be >= 3 per axis, got {n}")
+    if n**dim > 5_000_000:
+        raise ValueError(f"particles.n: {n} per axis in {dim}D is {n**dim} particles (limit 5e6)")
+    layout = _choice(parts, "layout", "particles.layout", LAYOUTS, "lattice")
+    for k in ("jitter", "seed"):
+        if k in parts and layout != "jittered":
+            raise ValueError(f"particles.{k}: only used with layout = 'jittered' (layout is {layout!r})")
+    jitter = float(_number(parts, "jitter", "particles.jitter", 0.1))
+    if not 0 <= jitter <= 1:
+        raise ValueError(f"particles.jitter: must be in [0, 1] (a fraction of the spacing), got {jitter}")
+    seed = _number(parts, "seed", "particles.seed", 0, integer=True)
+
+    kern = _table(data.get("kernel", {}), "kernel")
+    _unknown(kern, _SCHEMA["kernel"], "kernel.")
+    kname = _choice(kern, "name", "kernel.name", KERNELS, "wendland_c4")
+    h = float(_number(kern, "h", "kernel.h", 1.3))
+    if h <= 0:
+        raise ValueError(f"kernel.h: must be > 0 (in units of the particle spacing), got {h}")
+    options = _table(kern.get("options", {}), "kernel.options")
+    for k, v in options.items():
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise TypeError(f"kernel.options.{k}: expected a number, got {v!r}")
+
+    op = _table(data.get("operator", {}), "operator")
+    _unknown(op, _SCHEMA["operator"], "operator.")
+    lap = _choice(op, "laplacian", "operator.laplacian", LAPLACIAN_NAMES, "corrected")
+    form, degree = lap, DEFAULT_DEGREE
+    m = re.fullmatch(r"corrected(\d+)", lap)
+    if m:
+        form, degree = "corrected", int(m.group(1))
+    if "degree" in op:
+        if form != "corrected":
+            raise ValueError(f"operator.degree: only used with laplacian = 'corrected' (laplacian is {lap!r})")
+        if m and op["degree"] != degree:
+            raise ValueError(f"operator.degree: {op['degree']!r} contradicts laplacian = {lap!r}")
+        degree = _number(op, "degree", "operator.degree", integer=True)
+        if not 2 <= degree <= 9:
+            raise ValueError(f"operator.degree: must be in 2..9, got {degree}")
+    boundary = _choice(op, "boundary", "operator.boundary", BOUNDARY_TREATMENTS, "rows")
+
+    sol = _table(data.get("solver", {}), "solver")
+    _unknown(sol, _SCHEMA["solver"], "solver.")
+    solver = _choice(sol, "method", "solver.method", SOLVERS, "auto")
+    try:
+        from .kernels import kernel as make_kernel
+
+        make_kernel(kname, dim, **options)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"kernel: {exc}") from None
+    return Method(
+        n=n, layout=layout, jitter=jitter, seed=seed, kernel=kname, kernel_options=dict(options), h=h,
+        form=form, degree=degree, boundary=boundary, solver=solver,
+    )
+
+
+def scene_from_dict(data: dict) -> Scene:
+    """Validate a scene dict (the TOML layout) and build its :class:`Scene`."""
+    data = _table(data, "scene")
+    _unknown(data, _SCHEMA, "")
+    for k in ("title", "description"):
+        if k in data and not isinstance(data[k], str):
+            raise TypeError(f"{k}: expected a string, got {type(data[k]).__name__}")
+    if "problem" not in data:
+        raise ValueError("problem: missing required table")
+    problem, _ = _parse_problem(_table(data["problem"], "problem"))
+    method = _parse_method(data, problem.dim)
+    return Scene(problem, method, data.get("title", problem.name), data.get("description", ""), data)
+
+
+def _finite_or_none(v):
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def run_scene(scene: Scene) -> dict:
+    """Solve `scene`; return the report: n, dim, kernel, errors (with an exact solution), times,
+    residual, condition, warnings and built (JSON-ready: non-finite numbers become None)."""
+    if not isinstance(scene, Scene):
+        raise TypeError(f"run_scene takes a Scene, got {type(scene).__name__}")
+    res = solve_bvp(scene.problem, scene.method)
+    m = scene.method
+    out = {
+        "title": scene.title,
+        "n": m.n,
+        "dim": scene.problem.dim,
+        "n_unknowns": int(res.n_unknowns),
+        "kernel": m.kernel,
+        "h": m.h,
+        "laplacian": m.form if m.form != "corrected" else f"corrected (degree {m.degree})",
+        "boundary": m.boundary,
+    }
+    if res.errors:
+        out["errors"] = {k: _finite_or_none(v) for k, v in res.errors.items()}
+    out["times"] = {k: float(v) for k, v in res.times.items()}
+    out["residual"] = _finite_or_none(res.residual)
+    out["condition"] = _finite_or_none(res.condition)
+    out["warnings"] = list(res.warnings)
+    out["built"] = list(res.built)
+    if not np.all(np.isfinite(res.u)):  # pragma: no cover - solve_bvp raises first
+        raise ValueError("solution is not finite")
+    return out
