@@ -34,6 +34,8 @@ from .solve import solve as linear_solve
 SIDES = (("left", "right"), ("bottom", "top"), ("back", "front"))
 #: condition estimates above this add a warning
 CONDITION_WARNING = 1e12
+#: condition estimates above this are treated as a singular system (u is not determined)
+CONDITION_SINGULAR = 1e15
 #: a boundary or interior layer narrower than this many particle spacings is under-resolved
 LAYER_SPACINGS = 2.0
 #: an oscillatory solution with fewer particles than this per wavelength is under-resolved
@@ -229,6 +231,26 @@ def _scale_warnings(problem: Problem, spacing: float) -> list[str]:
     return out
 
 
+def _resonance_warning(problem: Problem) -> list[str]:
+    """In 1D, a warning when c/a = k^2 > 0 lies within 1% of an eigenvalue of -d2/dx2 with the
+    problem's boundary kinds (m pi/L for equal kinds, (m + 1/2) pi/L for mixed)."""
+    if problem.dim != 1 or problem.c == 0 or problem.a * problem.c < 0 or np.any(np.asarray(problem.b) != 0):
+        return []
+    k = np.sqrt(problem.c / problem.a)
+    length = problem.domain[0][1] - problem.domain[0][0]
+    mixed = problem.boundary["left"].kind != problem.boundary["right"].kind
+    shift = 0.5 if mixed else 0.0
+    m = max(round(k * length / np.pi - shift), 0 if (mixed or problem.boundary["left"].kind == "neumann") else 1)
+    eig = (m + shift) * np.pi / length
+    if abs(k - eig) <= 1e-2 * eig:
+        return [
+            f"near resonance: sqrt(c/a) = {k:.8g} is within {abs(k - eig) / eig:.1e} of the eigenvalue "
+            f"{m + shift:g} pi/L = {eig:.8g}; the solution is amplified by about 1/|k^2 - lambda| and the discrete "
+            "eigenvalue is off by the discretisation error: move k away from it, or refine (n) and use a higher degree"
+        ]
+    return []
+
+
 def _n_of(problem: Problem, spacing: float) -> float:
     """Particles per axis that give `spacing` on the longest axis (for advice in warnings)."""
     return max(hi - lo for lo, hi in problem.domain) / spacing
@@ -308,6 +330,13 @@ def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None
             f"h = {method.h} dx is below the particle spacing: expect an inaccurate or singular operator; use h >= 1.2 dx"
         )
     warnings.extend(_scale_warnings(problem, ps.spacing))
+    warnings.extend(_resonance_warning(problem))
+    shortest = min(hi - lo for lo, hi in problem.domain)
+    if kernel.support * h > 0.5 * shortest:
+        warnings.append(
+            f"the kernel reaches {kernel.support * h / shortest:.2g} of the domain's shortest side (h = {method.h} dx, "
+            f"support {kernel.support:g} h): the operator smooths over the whole problem; use h of 1.2-4 dx or more particles"
+        )
     n = len(ps.points)
     rhs = _evaluate(problem.rhs, ps.points, "rhs")
 
@@ -369,6 +398,18 @@ def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None
         A, b_vec = _with_boundary_rows(L, asm, n, rhs, equation_rows, dirichlet_rows, neumann_rows, method, built)
     times["boundary"] = time.perf_counter() - t0
 
+    # equilibrate rows (each row's largest entry 1): boundary rows ~1 and equation rows ~a/dx^2
+    # otherwise make the condition grow with 1/dx^2 relative to the walls, e.g. 1e22 on a 1e-8 domain
+    A = sp.csr_array(A)
+    row_max = np.zeros(n)
+    np.maximum.at(row_max, np.repeat(np.arange(n), np.diff(A.indptr)), np.abs(A.data))
+    if np.any(row_max == 0):
+        raise _native.SingularSystemError(f"row {int(np.argmin(row_max))} of the system is zero (the particle has no neighbours in the "
+            "kernel's reach, or every coefficient of its row cancels): increase h to 1.2 dx or more")
+    scale = 1.0 / row_max
+    A = sp.csr_array(sp.diags_array(scale) @ A)
+    b_vec = b_vec * scale
+    built.append("row equilibration")
     sol = _solve_checked(A, b_vec, method.solver)
     times["factorisation"] = sol.timings.get("factorise", 0.0)
     times["solve"] = sol.timings.get("solve", 0.0)
@@ -384,6 +425,17 @@ def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None
     if exact is not None:
         err = sol.x - exact
         errors = {"max": float(np.max(np.abs(err))), "l2": float(np.sqrt(np.sum(ps.volumes * err**2) / np.sum(ps.volumes)))}
+    if condition > CONDITION_SINGULAR:
+        raise _native.SingularSystemError(
+            f"numerically singular system (1-norm condition estimate {condition:.2e} > {CONDITION_SINGULAR:.0e}): "
+            "u is not determined; a Neumann-only problem needs a Dirichlet side, c must not be an eigenvalue "
+            "(resonance), and h should be 1.2-4 dx"
+        )
+    if method.form == "direct":
+        warnings.append(
+            "the direct Laplacian (sum of V_j W''_ij) is not consistent near walls or on irregular particles and does "
+            "not converge; use laplacian = 'corrected' (or 'brookshaw')"
+        )
     if condition > CONDITION_WARNING:
         warnings.append(
             f"ill-conditioned system (1-norm condition estimate {condition:.2e} > {CONDITION_WARNING:.0e}): results may carry "
