@@ -1,0 +1,291 @@
+"""Scenes: safe expressions, strict schema validation, `built` lists and `sphkit run`."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sphkit.cli import main
+from sphkit.expressions import compile_expression
+from sphkit.scene import load_scene, run_scene, scene_from_dict
+
+EXAMPLES = sorted((Path(__file__).parent.parent / "examples").glob("*.toml"))
+
+BASE = """
+[problem]
+dim = 1
+domain = [[0.0, 3.141592653589793]]
+rhs = "sin(x)"
+exact = "-sin(x)"
+
+[problem.boundary]
+left = { dirichlet = "0" }
+right = { dirichlet = "0" }
+
+[particles]
+n = 60
+"""
+
+
+def scene_dict(**tables) -> dict:
+    """The base scene as a dict with `tables` merged in (a None value deletes the key)."""
+    import tomllib
+
+    d = tomllib.loads(BASE)
+    for dotted, value in tables.items():
+        *path, last = dotted.split("__")
+        node = d
+        for p in path:
+            node = node.setdefault(p, {})
+        if value is None:
+            node.pop(last, None)
+        else:
+            node[last] = value
+    return d
+
+
+def run_cli(argv) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(argv)
+    return rc, out.getvalue(), err.getvalue()
+
+
+# --- expressions -------------------------------------------------------------------------
+
+
+def test_expression_values_match_numpy():
+    x = np.linspace(0.1, 2.0, 7)
+    f = compile_expression("sin(pi*x)**2 + exp(-x)/sqrt(x) - abs(x - 1) + e % 2", "k", 1)
+    want = np.sin(np.pi * x) ** 2 + np.exp(-x) / np.sqrt(x) - np.abs(x - 1) + math.e % 2
+    np.testing.assert_allclose(f(x.reshape(-1, 1)), want, rtol=1e-14)
+    g = compile_expression("x*y - z + maximum(x, y)", "k", 3)
+    p = np.array([[1.0, 2.0, 3.0], [-1.0, 0.5, 0.0]])
+    np.testing.assert_allclose(g(p), [1 * 2 - 3 + 2, -0.5 - 0 + 0.5])
+
+
+def test_number_is_a_constant_field():
+    f = compile_expression(2.5, "k", 2)
+    assert np.all(f(np.zeros((4, 2))) == 2.5)
+
+
+@pytest.mark.parametrize(
+    "text, fragment",
+    [
+        ("__import__('os').system('echo hi')", "not allowed"),
+        ("x.__class__", "Attribute"),
+        ("(lambda: 1)()", "not allowed"),
+        ("[x for x in range(3)]", "ListComp"),
+        ("x[0]", "Subscript"),
+        ("open('f')", "open"),
+        ("sin(x=1)", "keyword"),
+        ("foo + 1", "unknown name 'foo'"),
+        ("'text'", "real numbers"),
+        ("1j", "real numbers"),
+        ("x < 1", "Compare"),
+        ("x if x else 1", "IfExp"),
+        ("sin", "function"),
+        ("sin(x, x)", "argument"),
+        ("", "empty"),
+        ("1 +", "cannot parse"),
+        ("(" * 300 + "x" + ")" * 300, "problem.rhs"),
+        ("x" + "+x" * 2000, "longer"),
+    ],
+)
+def test_hostile_or_bad_expressions_are_rejected_naming_the_key(text, fragment):
+    with pytest.raises(ValueError) as info:
+        compile_expression(text, "problem.rhs", 1)
+    assert str(info.value).startswith("problem.rhs")
+    assert fragment in str(info.value)
+
+
+def test_huge_power_is_float_and_rejected_not_hung():
+    f = compile_expression("9**9**9", "problem.rhs", 1)
+    with pytest.raises(ValueError, match="not finite"):
+        f(np.zeros((2, 1)))
+
+
+def test_coordinate_outside_dimension_names_the_key():
+    with pytest.raises(ValueError, match=r"problem.exact: coordinate 'y' does not exist in 1D"):
+        compile_expression("x + y", "problem.exact", 1)
+
+
+# --- schema ------------------------------------------------------------------------------
+
+
+def test_load_base_scene_defaults():
+    s = load_scene(BASE)
+    assert (s.problem.a, s.problem.b, s.problem.c) == (1.0, 0.0, 0.0)
+    assert (s.method.form, s.method.degree, s.method.boundary, s.method.solver) == ("corrected", 3, "rows", "auto")
+
+
+@pytest.mark.parametrize(
+    "tables, key",
+    [
+        ({"problem__foo": 1}, "problem.foo"),
+        ({"extra": {}}, "extra"),
+        ({"particles__spacing": 0.1}, "particles.spacing"),
+        ({"problem__rhs": None}, "problem.rhs"),
+        ({"problem__dim": None}, "problem.dim"),
+        ({"particles__n": None}, "particles.n"),
+        ({"problem__boundary__right": None}, "problem.boundary.right"),
+        ({"problem__boundary__top": {"dirichlet": "0"}}, "problem.boundary.top"),
+        ({"problem__boundary__left": {"robin": "0"}}, "problem.boundary.left"),
+        ({"problem__boundary__left": {"dirichlet": "q"}}, "problem.boundary.left.dirichlet"),
+        ({"problem__rhs": "__import__('os')"}, "problem.rhs"),
+        ({"problem__dim": 4}, "problem.dim"),
+        ({"problem__dim": 2}, "problem.domain"),
+        ({"problem__domain": [[1.0, 0.0]]}, "problem.domain[0]"),
+        ({"problem__a": 0.0}, "problem.a"),
+        ({"problem__c": "1"}, "problem.c"),
+        ({"particles__n": 2}, "particles.n"),
+        ({"particles__n": 10.5}, "particles.n"),
+        ({"particles__layout": "hexagonal"}, "particles.layout"),
+        ({"particles__jitter": 0.2}, "particles.jitter"),
+        ({"kernel__name": "nope"}, "kernel.name"),
+        ({"kernel__h": -1.0}, "kernel.h"),
+        ({"kernel__radius": 2.0}, "kernel.radius"),
+        ({"operator__laplacian": "fancy"}, "operator.laplacian"),
+        ({"operator__laplacian": "brookshaw", "operator__degree": 5}, "operator.degree"),
+        ({"operator__laplacian": "corrected5", "operator__degree": 7}, "operator.degree"),
+        ({"operator__boundary": "mirror"}, "operator.boundary"),
+        ({"solver__method": "cg"}, "solver.method"),
+        ({"solver__tol": 1e-8}, "solver.tol"),
+    ],
+)
+def test_bad_scenes_fail_naming_the_key(tables, key):
+    with pytest.raises((ValueError, TypeError)) as info:
+        scene_from_dict(scene_dict(**tables))
+    assert key in str(info.value)
+
+
+def test_b_in_2d_must_be_a_vector():
+    d = scene_dict(problem__dim=2, problem__domain=[[0.0, 1.0], [0.0, 1.0]], problem__b=1.0, problem__rhs="0")
+    d["problem"]["boundary"].update(bottom={"dirichlet": 0}, top={"dirichlet": 0})
+    with pytest.raises(ValueError, match="problem.b"):
+        scene_from_dict(d)
+    d["problem"]["b"] = [1.0, 0.0]
+    assert scene_from_dict(d).problem.b == (1.0, 0.0)
+
+
+def test_corrected_degree_spellings():
+    assert scene_from_dict(scene_dict(operator__laplacian="corrected5")).method.degree == 5
+    assert scene_from_dict(scene_dict(operator__degree=7)).method.degree == 7
+
+
+def test_bad_toml_and_missing_file():
+    with pytest.raises(ValueError, match="TOML"):
+        load_scene("[problem\n")
+    with pytest.raises(ValueError, match="does not exist"):
+        load_scene("no/such/scene.toml")
+
+
+# --- built: a scene builds only what it needs ------------------------------------------------
+
+
+def built_of(**tables) -> list[str]:
+    return run_scene(scene_from_dict(scene_dict(**tables)))["built"]
+
+
+def has(built, prefix):
+    return [b for b in built if b.startswith(prefix)]
+
+
+def test_built_corrected_rows_1d():
+    built = built_of()
+    assert has(built, "particles: 60 (lattice, boundary nodes, 1D)")
+    assert has(built, "neighbours: cell list, 1D")
+    assert built[2] == "operator: corrected (degree 3) for lap; kernel orders [0]"
+    assert not has(built, "ghosts")
+    assert has(built, "boundary rows: 2 dirichlet")
+    assert has(built, "factorisation: sparse")
+    assert not any("2D" in b or "3D" in b or "dense" in b for b in built)
+
+
+def test_built_brookshaw_needs_first_derivative_only():
+    built = built_of(operator__laplacian="brookshaw", operator__boundary="ghost")
+    ops = has(built, "operator:")
+    assert ops == ["operator: laplacian: brookshaw; kernel orders [1]"]
+    assert has(built, "ghosts: ")
+    assert not has(built, "boundary rows")
+
+
+def test_built_direct_1d_second_derivative_only_no_gradient_without_b():
+    built = built_of(operator__laplacian="direct")
+    assert has(built, "operator:") == ["operator: laplacian: direct; kernel orders [2]"]
+    built_b = built_of(operator__laplacian="direct", problem__b=1.0, problem__rhs="cos(x) + sin(x)")
+    assert has(built_b, "operator:") == ["operator: laplacian: direct + gradient: plain; kernel orders [1, 2]"]
+
+
+def test_built_identity_and_gradient_only_when_asked():
+    built = built_of(problem__c=-1.0, problem__rhs="2*sin(x)")
+    assert has(built, "operator:") == ["operator: corrected (degree 3) for lap + identity; kernel orders [0]"]
+
+
+def test_built_2d_ghosts():
+    d = scene_dict(problem__dim=2, problem__domain=[[0.0, 1.0], [0.0, 1.0]], problem__rhs="-2*pi**2*sin(pi*x)*sin(pi*y)",
+                   problem__exact="sin(pi*x)*sin(pi*y)", particles__n=20, operator__boundary="ghost")
+    d["problem"]["boundary"].update(bottom={"dirichlet": 0}, top={"dirichlet": 0})
+    report = run_scene(scene_from_dict(d))
+    assert has(report["built"], "particles: 400 (lattice, cell nodes, 2D)")
+    assert has(report["built"], "ghosts: ")
+    assert report["errors"]["max"] < 0.05
+
+
+# --- running -----------------------------------------------------------------------------------
+
+
+def test_run_json_reports_errors_that_match_a_known_accuracy(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(BASE)
+    rc, out, _ = run_cli(["run", str(path), "--json"])
+    assert rc == 0
+    report = json.loads(out)
+    for key in ("n", "dim", "kernel", "errors", "times", "residual", "condition", "warnings", "built"):
+        assert key in report
+    assert report["n"] == 60 and report["dim"] == 1
+    # degree-3 corrected on 60 nodes: second order, error about (pi/59)^2 / 12 and well above 1e-12
+    assert 1e-7 < report["errors"]["max"] < 1e-2
+    assert report["times"]["total"] >= max(v for k, v in report["times"].items() if k != "total")
+    assert report["residual"] < 1e-8
+    assert 1 <= report["condition"] < 1e12
+
+
+def test_run_without_exact_has_no_errors(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(BASE.replace('exact = "-sin(x)"\n', ""))
+    rc, out, _ = run_cli(["run", str(path), "--json"])
+    assert rc == 0 and "errors" not in json.loads(out)
+
+
+def test_run_bad_scene_exits_2_naming_the_key(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(BASE.replace("right = {", "top = {"))
+    rc, out, err = run_cli(["run", str(path)])
+    assert rc == 2 and out == ""
+    assert "problem.boundary.top" in err
+
+
+def test_run_singular_scene_is_an_error_not_nan(tmp_path):
+    path = tmp_path / "s.toml"
+    text = BASE.replace('left = { dirichlet = "0" }', 'left = { neumann = "0" }').replace(
+        'right = { dirichlet = "0" }', 'right = { neumann = "0" }').replace('"sin(x)"', '"0"').replace('exact = "-sin(x)"\n', "")
+    path.write_text(text + "\n[kernel]\nh = 2.0\n")
+    rc, _, err = run_cli(["run", str(path)])
+    assert rc == 2 and "singular" in err
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=[p.name for p in EXAMPLES])
+def test_examples_run(path):
+    assert len(EXAMPLES) >= 4
+    rc, out, err = run_cli(["run", str(path), "--json"])
+    assert rc == 0, err
+    report = json.loads(out)
+    assert report["errors"]["max"] < 0.05
+    assert not report["warnings"]
