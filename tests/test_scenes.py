@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from sphkit.cli import main
 from sphkit.expressions import compile_expression
 from sphkit.scene import load_scene, run_scene, scene_from_dict

@@ -9,7 +9,6 @@ import math
 
 import numpy as np
 import pytest
-
 import sphkit
 from sphkit.bvp import Condition, Method, Problem, solve_bvp
 from sphkit.cli import main
@@ -27,7 +26,7 @@ def quick_report(tmp_path_factory):
 
 
 def test_files_written(quick_report):
-    out, rows, printed = quick_report
+    out, _, printed = quick_report
     for name in ("stability.csv", "stability.md", "stability_map_error.png", "stability_map_condition.png"):
         assert (out / name).stat().st_size > 100
         assert name in printed
@@ -52,7 +51,7 @@ def test_every_row_has_a_status_and_no_silent_nan(quick_report):
 
 def test_known_outcomes(quick_report):
     _, rows, _ = quick_report
-    by = lambda fam, **kw: [r for r in rows if r["family"] == fam and all(r[k] == v for k, v in kw.items())]  # noqa: E731
+    by = lambda fam, **kw: [r for r in rows if r["family"] == fam and all(r[k] == v for k, v in kw.items())]
     # a layer of width 1e-4 on 200 particles must be flagged
     assert all(r["status"] == "warning" and "under-resolved" in r["message"] for r in by("stiff_reaction", param="eps=1e-08"))
     assert all("under-resolved" in r["message"] for r in by("convection", param="eps=1e-08"))

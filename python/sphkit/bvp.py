@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import time
 import warnings as _warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -243,11 +243,11 @@ def _resonance_warning(problem: Problem) -> list[str]:
     m = max(round(k * length / np.pi - shift), 0 if (mixed or problem.boundary["left"].kind == "neumann") else 1)
     eig = (m + shift) * np.pi / length
     if abs(k - eig) <= 1e-2 * eig:
-        return [
+        return [(
             f"near resonance: sqrt(c/a) = {k:.8g} is within {abs(k - eig) / eig:.1e} of the eigenvalue "
             f"{m + shift:g} pi/L = {eig:.8g}; the solution is amplified by about 1/|k^2 - lambda| and the discrete "
             "eigenvalue is off by the discretisation error: move k away from it, or refine (n) and use a higher degree"
-        ]
+        )]
     return []
 
 

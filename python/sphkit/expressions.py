@@ -14,7 +14,7 @@ comparisons, strings) is rejected with a ``ValueError`` that names the key the t
 from __future__ import annotations
 
 import ast
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

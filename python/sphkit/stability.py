@@ -119,7 +119,7 @@ def _cases(quick: bool):
                     out.append(("map", "", _sine_1d, dict(n=n, h=h, kernel=kern, form=form), None))
     for n in [10, 1000, 10_000] if quick else [10, 100, 1000, 10_000, 100_000, 1_000_000]:
         out.append(("scale_1d", "", _sine_1d, dict(n=n, h=2.0), None))
-    n2 = [10, 30] if quick else [10, 30, 100, 300, int(math.isqrt(MAX_2D_PARTICLES))]
+    n2 = [10, 30] if quick else [10, 30, 100, 300, math.isqrt(MAX_2D_PARTICLES)]
     for n in n2:
         out.append(("scale_2d", f"{n * n} particles", _poisson_2d, dict(n=n, h=2.0), None))
     for layout, jitter in [("jittered", 0.3), ("clustered", 0.0)] + ([] if quick else [("jittered", 0.1), ("jittered", 0.6)]):
