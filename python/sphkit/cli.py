@@ -31,7 +31,11 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "stability":
         from .stability import write_stability_report
 
-        for path in write_stability_report(args.out, quick=args.quick):
+        def progress(row):
+            print(f"{row['case']:4d} {row['family']:15s} {row['param']:18s} n={row['n']:<8d} h={row['h']:<5g} "
+                  f"{row['form']:10s} {row['status']:8s} {row['time']:.2f} s", file=sys.stderr, flush=True)
+
+        for path in write_stability_report(args.out, quick=args.quick, progress=None if args.quick else progress):
             print(path)
     # --- end scenes and stability ---------------------------------------------------------
     return 0

@@ -27,9 +27,10 @@ from . import SphkitError
 from .bvp import Condition, Method, Problem, solve_bvp
 from .particles import make_particles
 
-#: the 2D size cap of the full battery (particles); 1e6 in 2D takes minutes and gigabytes with
-#: the sparse LU stand-in, so the full run stops at this many
-MAX_2D_PARTICLES = 250_000
+#: the 2D size cap of the full battery (particles). Measured with the scipy SuperLU stand-in on
+#: 2 cores: 100^2 particles 6 s, 200^2 49 s (LU fill-in of the ~50-neighbour corrected rows), so
+#: 1e6 in 2D is out of reach of the stand-in and the full run stops at 200^2
+MAX_2D_PARTICLES = 40_000
 
 COLUMNS = (
     "case", "family", "dim", "kernel", "form", "boundary", "layout", "n", "h", "param",
@@ -167,9 +168,15 @@ def _run_case(k, family, param, problem_factory, kwargs, particles_factory) -> d
     return row
 
 
-def run_battery(quick: bool = False) -> list[dict]:
-    """Every case of the battery (see the module docs) as a list of row dicts (:data:`COLUMNS`)."""
-    return [_run_case(k, *case) for k, case in enumerate(_cases(quick))]
+def run_battery(quick: bool = False, progress=None) -> list[dict]:
+    """Every case of the battery (see the module docs) as a list of row dicts (:data:`COLUMNS`);
+    `progress`, if given, is called with each finished row."""
+    rows = []
+    for k, case in enumerate(_cases(quick)):
+        rows.append(_run_case(k, *case))
+        if progress is not None:
+            progress(rows[-1])
+    return rows
 
 
 def plot_map(rows: list[dict], what: str, path: Path) -> Path:
@@ -206,14 +213,14 @@ def plot_map(rows: list[dict], what: str, path: Path) -> Path:
     return save(fig, path)
 
 
-def write_stability_report(out, quick: bool = False) -> list[Path]:
+def write_stability_report(out, quick: bool = False, progress=None) -> list[Path]:
     """Run the battery; write ``stability.csv``, ``stability.md`` (summary per family and the
     failures) and the two stability-map PNGs into `out`. Returns the paths."""
     from .figures.tables import markdown, write_csv
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    rows = run_battery(quick)
+    rows = run_battery(quick, progress)
     paths = [write_csv(rows, out / "stability.csv")]
     summary = []
     for fam in dict.fromkeys(r["family"] for r in rows):
