@@ -29,8 +29,9 @@ from .particles import make_particles
 
 #: the 2D size cap of the full battery (particles). Measured with the scipy SuperLU stand-in on
 #: 2 cores: 100^2 particles 6 s, 200^2 49 s (LU fill-in of the ~50-neighbour corrected rows), so
-#: 1e6 in 2D is out of reach of the stand-in and the full run stops at 200^2
-MAX_2D_PARTICLES = 40_000
+#: 1e6 in 2D is out of reach of the stand-in; on a loaded machine 200^2 took minutes, so the full
+#: run stops at 100^2
+MAX_2D_PARTICLES = 10_000
 
 COLUMNS = (
     "case", "family", "dim", "kernel", "form", "boundary", "layout", "n", "h", "param",
@@ -120,7 +121,7 @@ def _cases(quick: bool):
                     out.append(("map", "", _sine_1d, dict(n=n, h=h, kernel=kern, form=form), None))
     for n in [10, 1000, 10_000] if quick else [10, 100, 1000, 10_000, 100_000, 1_000_000]:
         out.append(("scale_1d", "", _sine_1d, dict(n=n, h=2.0), None))
-    n2 = [10, 30] if quick else [10, 30, 100, 300, math.isqrt(MAX_2D_PARTICLES)]
+    n2 = [10, 30] if quick else [n for n in (10, 30, 100, 300, 1000) if n * n <= MAX_2D_PARTICLES]
     for n in n2:
         out.append(("scale_2d", f"{n * n} particles", _poisson_2d, dict(n=n, h=2.0), None))
     for layout, jitter in [("jittered", 0.3), ("clustered", 0.0)] + ([] if quick else [("jittered", 0.1), ("jittered", 0.6)]):
