@@ -331,6 +331,11 @@ def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None
         )
     warnings.extend(_scale_warnings(problem, ps.spacing))
     warnings.extend(_resonance_warning(problem))
+    if method.h > 8.0:
+        warnings.append(
+            f"h = {method.h} dx is a wide kernel: the smoothing error grows like h^2 (Brookshaw reaches O(1) errors by "
+            "16 dx) and the corrected moment matrices lose conditioning; use h of 1.2-4 dx"
+        )
     shortest = min(hi - lo for lo, hi in problem.domain)
     if kernel.support * h > 0.5 * shortest:
         warnings.append(
