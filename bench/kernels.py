@@ -89,7 +89,9 @@ def main():
             t_ps = per_point * args.n
             rows.append((name, dim, "PySPH kernel() per point (scaled from 1e5)", t_ps, t_ps / t_sph))
     cpu = next((line.split(":")[1].strip() for line in open("/proc/cpuinfo") if "model name" in line), "?")
-    print(f"n = {args.n:.0e} distances, median of {args.repeat}; {os.cpu_count()} cores, {cpu}, {platform.python_version()}")
+    print(
+        f"n = {args.n:.0e} distances, median of {args.repeat}; {os.cpu_count()} cores, {cpu}, {platform.python_version()}"
+    )
     print()
     print("| kernel | dim | implementation | seconds | time / sphkit |")
     print("|---|---|---|---|---|")

@@ -96,7 +96,11 @@ def run_case(dim, n_side, h_over_dx, repeat):
         tn_so = time.perf_counter() - t0
         out["numpy+scipy"].append((tn_nb, tn_as, tn_fa, tn_so))
         assert np.allclose(x, xn, rtol=1e-6, atol=1e-8), "the two implementations disagree"
-    return {name: [statistics.median(s) for s in zip(*runs)] for name, runs in out.items()}, len(points), A.nnz
+    return (
+        {name: [statistics.median(s) for s in zip(*runs, strict=False)] for name, runs in out.items()},
+        len(points),
+        A.nnz,
+    )
 
 
 def main():
@@ -107,13 +111,20 @@ def main():
     args = ap.parse_args()
     cpu = next((line.split(":")[1].strip() for line in open("/proc/cpuinfo") if "model name" in line), "?")
     print(f"{os.cpu_count()} cores, {cpu}; medians of {args.repeat}\n")
-    print("| case | N | nnz | implementation | neighbours (s) | assembly (s) | factorise (s) | solve (s) | assembly ratio | factorise ratio |")
+    print(
+        "| case | N | nnz | implementation | neighbours (s) | assembly (s) | factorise (s) | solve (s) | assembly ratio | factorise ratio |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for label, dim, n_side, hdx in (("1D corrected, degree 3", 1, args.n1, 2.0), (f"2D Poisson {args.n2}^2, degree 3", 2, args.n2, 2.0)):
+    for label, dim, n_side, hdx in (
+        ("1D corrected, degree 3", 1, args.n1, 2.0),
+        (f"2D Poisson {args.n2}^2, degree 3", 2, args.n2, 2.0),
+    ):
         res, N, nnz = run_case(dim, n_side, hdx, args.repeat)
         s = res["sphkit"]
         for name, t in res.items():
-            print(f"| {label} | {N} | {nnz} | {name} | {t[0]:.3f} | {t[1]:.3f} | {t[2]:.3f} | {t[3]:.3f} | {t[1] / s[1]:.1f} | {t[2] / s[2]:.2f} |")
+            print(
+                f"| {label} | {N} | {nnz} | {name} | {t[0]:.3f} | {t[1]:.3f} | {t[2]:.3f} | {t[3]:.3f} | {t[1] / s[1]:.1f} | {t[2] / s[2]:.2f} |"
+            )
 
 
 if __name__ == "__main__":

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
+from kernel_reference import mass, profile
 
 import sphkit
-from kernel_reference import mass, profile
 
 DIMS = (1, 2, 3)
 CASES = [(name, dim) for name in sphkit.KERNELS for dim in DIMS]
@@ -41,7 +41,7 @@ def scale(k, h, order):
 def radial_mass(k, h, panels_per_unit=16, points=20):
     """Integral of W over R^dim by composite Gauss-Legendre, panels aligned with breakpoints."""
     x, w = np.polynomial.legendre.leggauss(points)
-    n = int(round(k.support * panels_per_unit))
+    n = round(k.support * panels_per_unit)
     edges = np.linspace(0.0, k.support * h, n + 1)
     a, b = edges[:-1, None], edges[1:, None]
     r = (0.5 * (b - a) * x + 0.5 * (a + b)).ravel()
@@ -77,7 +77,7 @@ def test_cubic_bspline_is_the_corrected_paper_formula():
     r = np.linspace(0, 2.5, 1001)
     q = r / 0.7
     shape = np.where(q < 1, 2 / 3 - q**2 + q**3 / 2, np.where(q < 2, (2 - q) ** 3 / 6, 0.0))
-    for dim, alpha in zip(DIMS, (1 / 0.7, 15 / (7 * np.pi * 0.7**2), 3 / (2 * np.pi * 0.7**3))):
+    for dim, alpha in zip(DIMS, (1 / 0.7, 15 / (7 * np.pi * 0.7**2), 3 / (2 * np.pi * 0.7**3)), strict=False):
         np.testing.assert_allclose(kern("cubic_bspline", dim).w(r, 0.7), alpha * shape, rtol=1e-14, atol=1e-16)
 
 
@@ -91,7 +91,11 @@ def test_unit_mass(name, dim, h):
     expected = 1.0
     if name == "gaussian":  # the cut Gaussian's known mass, not 1
         t = 3.0
-        expected = {1: math.erf(t), 2: 1 - math.exp(-t * t), 3: math.erf(t) - 2 * t * math.exp(-t * t) / math.sqrt(math.pi)}[dim]
+        expected = {
+            1: math.erf(t),
+            2: 1 - math.exp(-t * t),
+            3: math.erf(t) - 2 * t * math.exp(-t * t) / math.sqrt(math.pi),
+        }[dim]
     assert radial_mass(k, h) == pytest.approx(expected, rel=1e-10)
 
 

@@ -99,7 +99,7 @@ def test_pairwise_forms_match_numpy_reference(form, dim):
         got = [sphkit.laplacian(pts, vol, k, h, form=form)]
     want = reference_pairwise(form, pts, vol, k, h)
     assert len(got) == len(want)
-    for g, w in zip(got, want):
+    for g, w in zip(got, want, strict=False):
         np.testing.assert_allclose(g.toarray(), w.toarray(), rtol=1e-12, atol=1e-12 * abs(w).max())
 
 
@@ -134,11 +134,11 @@ def random_poly(coeffs, dim, degree):
     cs = np.asarray(coeffs[: len(exps)])
 
     def f(x):
-        return sum(c * np.prod(x ** np.array(e), axis=1) for c, e in zip(cs, exps))
+        return sum(c * np.prod(x ** np.array(e), axis=1) for c, e in zip(cs, exps, strict=False))
 
     def lap(x):
         out = np.zeros(len(x))
-        for c, e in zip(cs, exps):
+        for c, e in zip(cs, exps, strict=False):
             for a in range(dim):
                 if e[a] >= 2:
                     e2 = list(e)
@@ -199,7 +199,9 @@ def observed_order(problem, method_kw, ns):
 @pytest.mark.parametrize("layout", ["lattice", "jittered"])
 @pytest.mark.parametrize("problem", [exp_problem(), exp_problem(shift=0.7), exp_problem(right="neumann", shift=0.3)])
 def test_corrected_degree3_is_second_order(problem, layout):
-    orders, errs = observed_order(problem, dict(kernel="wendland_c4", h=2.0, degree=3, layout=layout, jitter=0.1), [100, 200, 400])
+    orders, errs = observed_order(
+        problem, dict(kernel="wendland_c4", h=2.0, degree=3, layout=layout, jitter=0.1), [100, 200, 400]
+    )
     assert min(orders) >= 1.9, (orders, errs)
 
 

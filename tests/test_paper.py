@@ -21,9 +21,20 @@ def read(path):
 
 
 def test_files_written(report):
-    for name in ("report.md", "table1.csv", "table1.md", "table1_consistent.csv", "eps_sweep.csv", "error_vs_time.csv",
-                 "references.csv", "convergence_orders.csv", "fig3_eps_sensitivity.png", "fig4_pointwise_error.png",
-                 "error_vs_time_exp.png", "fig1_2_kernel_w_eps.png"):
+    for name in (
+        "report.md",
+        "table1.csv",
+        "table1.md",
+        "table1_consistent.csv",
+        "eps_sweep.csv",
+        "error_vs_time.csv",
+        "references.csv",
+        "convergence_orders.csv",
+        "fig3_eps_sensitivity.png",
+        "fig4_pointwise_error.png",
+        "error_vs_time_exp.png",
+        "fig1_2_kernel_w_eps.png",
+    ):
         assert (report / name).stat().st_size > 100, name
 
 
@@ -40,7 +51,10 @@ def test_error_vs_time_columns_and_sane_values(report):
 
 
 def test_claimed_orders_are_observed(report):
-    orders = {(o["problem"], o["kernel"], o["form"], o["boundary"]): float(o["order"]) for o in read(report / "convergence_orders.csv")}
+    orders = {
+        (o["problem"], o["kernel"], o["form"], o["boundary"]): float(o["order"])
+        for o in read(report / "convergence_orders.csv")
+    }
     assert orders[("exp", "wendland_c4", "corrected3", "rows")] >= 1.9
     assert abs(orders[("exp", "wendland_c4", "corrected5", "rows")] - 4) < 0.5
     # the paper's operator does not converge on a problem that is not an eigenfunction

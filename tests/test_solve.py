@@ -251,7 +251,9 @@ def test_factorisation_reuse_and_refactorise():
 def test_lu_kernels_agree(kernel):
     m = 30
     T = sp.diags_array([-np.ones(m - 1), 2 * np.ones(m), -np.ones(m - 1)], offsets=[-1, 0, 1])
-    A = sp.csr_array(sp.kron(T, sp.eye_array(m)) + sp.kron(sp.eye_array(m), T) + sp.diags_array(np.linspace(0, 1, m * m)))
+    A = sp.csr_array(
+        sp.kron(T, sp.eye_array(m)) + sp.kron(sp.eye_array(m), T) + sp.diags_array(np.linspace(0, 1, m * m))
+    )
     b = np.ones(m * m)
     f = sphkit.factorise(A, method="sparse_lu", lu_kernel=kernel)
     np.testing.assert_allclose(f.solve(b), spla.spsolve(sp.csc_array(A), b), rtol=1e-10)

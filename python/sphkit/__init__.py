@@ -7,18 +7,18 @@ of boundary value problems.
 
 from ._native import InsufficientNeighboursError, SingularSystemError, SphkitError
 from .kernels import KERNELS, Kernel, kernel
-from .operators import GRADIENT_FORMS, LAPLACIAN_FORMS, gradient, interpolation, laplacian, linear_operator
 from .linalg import Factorisation, Solution, factorise, solve
+from .operators import GRADIENT_FORMS, LAPLACIAN_FORMS, gradient, interpolation, laplacian, linear_operator
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "Factorisation",
     "GRADIENT_FORMS",
-    "InsufficientNeighboursError",
     "KERNELS",
-    "Kernel",
     "LAPLACIAN_FORMS",
+    "Factorisation",
+    "InsufficientNeighboursError",
+    "Kernel",
     "SingularSystemError",
     "Solution",
     "SphkitError",

@@ -10,9 +10,7 @@ import numpy as np
 def real_array(value, name: str) -> np.ndarray:
     """`value` as a C-contiguous float64 array (ints, float32 and strided views are converted)."""
     arr = np.asarray(value)
-    if arr.dtype == object or not (
-        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
-    ):
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
         raise TypeError(f"{name} must be an array of real numbers, got dtype {arr.dtype}")
     return np.ascontiguousarray(arr, dtype=np.float64)
 

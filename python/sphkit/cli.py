@@ -14,6 +14,14 @@ def main(argv: list[str] | None = None) -> int:
     paper = sub.add_parser("paper", help="reproduce the paper's table and figures; error against run time")
     paper.add_argument("--out", default="sphkit-report", help="output folder (default: sphkit-report)")
     paper.add_argument("--quick", action="store_true", help="a reduced sweep (for tests), well under a minute")
+    # --- scenes and stability (issue 6) -------------------------------------------------
+    run = sub.add_parser("run", help="solve one scene file (TOML) and report errors, times and what was built")
+    run.add_argument("scene", help="path to a scene .toml file")
+    run.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
+    stab = sub.add_parser("stability", help="run the stiff and extreme battery; write CSV, Markdown and plots")
+    stab.add_argument("--out", default="sphkit-stability", help="output folder (default: sphkit-stability)")
+    stab.add_argument("--quick", action="store_true", help="a small battery (well under a minute)")
+    # --- end scenes and stability ---------------------------------------------------------
     args = parser.parse_args(argv)
     if args.command == "paper":
         from .paper import run_paper
@@ -25,7 +33,62 @@ def main(argv: list[str] | None = None) -> int:
 
         for path in write_kernel_report(args.out):
             print(path)
+    # --- scenes and stability (issue 6) -------------------------------------------------
+    elif args.command == "run":
+        return _run(args)
+    elif args.command == "stability":
+        from .stability import write_stability_report
+
+        def progress(row):
+            print(
+                f"{row['case']:4d} {row['family']:15s} {row['param']:18s} n={row['n']:<8d} h={row['h']:<5g} "
+                f"{row['form']:10s} {row['status']:8s} {row['time']:.2f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+
+        for path in write_stability_report(args.out, quick=args.quick, progress=None if args.quick else progress):
+            print(path)
+    # --- end scenes and stability ---------------------------------------------------------
     return 0
+
+
+# --- scenes and stability (issue 6) -----------------------------------------------------
+def _run(args) -> int:
+    """`sphkit run`: errors in the scene or the solve go to stderr with exit status 2."""
+    import json
+
+    from . import SphkitError
+    from .scene import load_scene, run_scene
+
+    try:
+        report = run_scene(load_scene(args.scene))
+    except (ValueError, TypeError, SphkitError, MemoryError) as exc:
+        print(f"sphkit run: {args.scene}: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(report, allow_nan=False))
+        return 0
+    print(
+        f"{report['title']}: n = {report['n']} per axis, {report['dim']}D, {report['kernel']}, {report['laplacian']}, {report['boundary']}"
+    )
+    for k, v in report.get("errors", {}).items():
+        print(f"  error {k}: {v:.3e}" if v is not None else f"  error {k}: n/a")
+    cond = report["condition"]
+    print(
+        f"  residual {report['residual']:.2e}, condition {cond:.2e}"
+        if cond is not None
+        else f"  residual {report['residual']:.2e}"
+    )
+    print(f"  time {report['times']['total']:.3f} s")
+    for w in report["warnings"]:
+        print(f"  warning: {w}")
+    for b in report["built"]:
+        print(f"  built: {b}")
+    return 0
+
+
+# --- end scenes and stability ------------------------------------------------------------
 
 
 if __name__ == "__main__":

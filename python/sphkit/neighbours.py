@@ -19,7 +19,9 @@ class _Search:
         lists = self.tree.query_ball_point(other, self.radius * (1 + 1e-12), return_sorted=True)
         indptr = np.zeros(len(lists) + 1, dtype=np.int64)
         indptr[1:] = np.cumsum([len(x) for x in lists])
-        indices = np.concatenate([np.asarray(x, dtype=np.int64) for x in lists]) if len(lists) else np.zeros(0, np.int64)
+        indices = (
+            np.concatenate([np.asarray(x, dtype=np.int64) for x in lists]) if len(lists) else np.zeros(0, np.int64)
+        )
         return _Result(indptr, indices)
 
 

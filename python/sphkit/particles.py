@@ -34,10 +34,7 @@ class ParticleSet:
 
 def _axis(lo, hi, n, nodes, layout):
     """Coordinates and per-point widths along one axis."""
-    if nodes == "boundary":
-        s = np.linspace(0.0, 1.0, n)
-    else:
-        s = (np.arange(n) + 0.5) / n
+    s = np.linspace(0.0, 1.0, n) if nodes == "boundary" else (np.arange(n) + 0.5) / n
     if layout == "clustered":
         s = s - CLUSTER_ALPHA * np.sin(2 * np.pi * s) / (2 * np.pi)
     x = lo + (hi - lo) * s

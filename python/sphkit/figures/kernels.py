@@ -73,8 +73,6 @@ def write_kernel_report(out: str | Path) -> list[Path]:
     rows = constants_rows()
     paths.append(write_csv(rows, out / "constants.csv"))
     md = out / "constants.md"
-    md.write_text(
-        "# Kernel constants\n\nW(r, h) = sigma h^-d f(r/h); support in units of h.\n\n" + markdown(rows)
-    )
+    md.write_text("# Kernel constants\n\nW(r, h) = sigma h^-d f(r/h); support in units of h.\n\n" + markdown(rows))
     paths.append(md)
     return paths

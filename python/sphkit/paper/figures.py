@@ -27,8 +27,10 @@ def fig3_eps_sensitivity(out: Path, n: int = 250, sweep_rows=None) -> Path:
     if sweep_rows:
         for label in sorted({r["reading"] for r in sweep_rows}):
             pts = [(r["eps_over_dx"], r["error"]) for r in sweep_rows if r["reading"] == label]
-            ax2.loglog(*zip(*pts), ".-", ms=3, lw=0.8, label=label)
-        ax2.axvline(smoothing_length("w_eps", n, PRIMARY) / (math.pi / (n - 1)), color="0.5", ls=":", label="paper's eps")
+            ax2.loglog(*zip(*pts, strict=False), ".-", ms=3, lw=0.8, label=label)
+        ax2.axvline(
+            smoothing_length("w_eps", n, PRIMARY) / (math.pi / (n - 1)), color="0.5", ls=":", label="paper's eps"
+        )
         ax2.axhline(PAPER_TABLE[n][1], color="r", ls="--", lw=0.8, label="paper's error")
         ax2.set_xlabel("eps / dx")
         ax2.set_ylabel("max error")
@@ -56,17 +58,27 @@ def error_vs_time(out: Path, rows: list[dict], refs: list[dict], problem: str) -
     fig, ax = figure(figsize=(8, 5.5))
     ok = [r for r in rows if r["problem"] == problem and r["status"] == "ok" and np.isfinite(r["error_max"])]
     forms = sorted({r["form"] for r in ok})
-    markers = dict(zip(forms, "os^vDP*x"))
+    markers = dict(zip(forms, "os^vDP*x", strict=False))
     for form in forms:
         sel = [r for r in ok if r["form"] == form]
-        ax.loglog([r["time_total"] for r in sel], [max(r["error_max"], 1e-17) for r in sel], markers[form], ms=3,
-                  alpha=0.5, label=form)
+        ax.loglog(
+            [r["time_total"] for r in sel],
+            [max(r["error_max"], 1e-17) for r in sel],
+            markers[form],
+            ms=3,
+            alpha=0.5,
+            label=form,
+        )
     front = pareto([(r["time_total"], max(r["error_max"], 1e-17)) for r in ok])
-    ax.loglog(*zip(*front), "k-", lw=1.5, label="Pareto front (sphkit)")
+    ax.loglog(*zip(*front, strict=False), "k-", lw=1.5, label="Pareto front (sphkit)")
     for method, style in (("fd3", "r--"), ("chebyshev", "b--")):
-        sel = sorted((r["time_total"], max(r["error_max"], 1e-17)) for r in refs if r["problem"] == problem and r["method"] == method)
+        sel = sorted(
+            (r["time_total"], max(r["error_max"], 1e-17))
+            for r in refs
+            if r["problem"] == problem and r["method"] == method
+        )
         if sel:
-            ax.loglog(*zip(*sel), style, lw=1.2, label=method)
+            ax.loglog(*zip(*sel, strict=False), style, lw=1.2, label=method)
     ax.set_xlabel("wall time per solve (s)")
     ax.set_ylabel("max error")
     ax.set_title(f"error against run time: problem '{problem}'")

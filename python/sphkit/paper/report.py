@@ -33,7 +33,11 @@ def _interior_row_sums(n=250):
     x = np.linspace(0, math.pi, n)
     dx = x[1] - x[0]
     out = {}
-    for name, h, opts in (("w_eps", 0.249, {"normalisation": "paper"}), ("cubic_bspline", dx, {}), ("gaussian", dx, {})):
+    for name, h, opts in (
+        ("w_eps", 0.249, {"normalisation": "paper"}),
+        ("cubic_bspline", dx, {}),
+        ("gaussian", dx, {}),
+    ):
         L = Assembly(x, np.full(n, dx), kernel(name, 1, **opts), h).pairwise("direct")[0]
         out[name] = float(L[[n // 2]].sum())
     return out
@@ -44,7 +48,10 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta) -> Pa
     n0 = ns[0]
     prim = [r for r in t1 if r["reading"] == "primary reading"]
     p0 = _row(prim, n=n0)
-    best_eps = {n: min((r["W_eps_ours"] for r in t1 if r["n"] == n and math.isfinite(r["W_eps_ours"])), default=math.nan) for n in ns}
+    best_eps = {
+        n: min((r["W_eps_ours"] for r in t1 if r["n"] == n and math.isfinite(r["W_eps_ours"])), default=math.nan)
+        for n in ns
+    }
     sums = _interior_row_sums()
     lines = [
         "# sphkit paper report",
@@ -60,8 +67,7 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta) -> Pa
         "",
         "The paper does not state volumes, node placement, how the boundary conditions enter, h for",
         "W_G and W_B, what h means in eps = 0.249 h^3, or the error norm. `table1.csv` runs every",
-        "reading listed in `sphkit.paper.table1` (the primary reading first). At n = "
-        f"{n0}, primary reading:",
+        f"reading listed in `sphkit.paper.table1` (the primary reading first). At n = {n0}, primary reading:",
         "",
         "| kernel | ours | paper |",
         "|---|---|---|",
@@ -124,14 +130,34 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta) -> Pa
             f"On the exp problem (not an eigenfunction) at n = {n0} the degree-7 corrected Laplacian reaches"
             f" {g(c250['corrected7'])}, against the paper's 1.249e-8 for W_eps on the easier sin x."
         )
-    lines += ["", "## 3. Observed orders of convergence", "",
-              "Slope of log(max error) against log(n) from `convergence_orders.csv`, fitted from the smallest n up to",
-              "the n of smallest error: past it, round-off grows with n (the high-degree operators' condition",
-              "numbers grow like n^2), and `error_at_largest_n` shows how far.", ""]
+    lines += [
+        "",
+        "## 3. Observed orders of convergence",
+        "",
+        "Slope of log(max error) against log(n) from `convergence_orders.csv`, fitted from the smallest n up to",
+        "the n of smallest error: past it, round-off grows with n (the high-degree operators' condition",
+        "numbers grow like n^2), and `error_at_largest_n` shows how far.",
+        "",
+    ]
     key = [o for o in orders if o["kernel"] == "wendland_c4" and o["boundary"] == "rows"]
     if key:
-        lines.append(markdown([{k: o[k] for k in ("problem", "form", "order", "n_from", "n_to", "smallest_error", "error_at_largest_n")} for o in key], floatfmt=g))
-    ghost_orders = [o for o in orders if o["kernel"] == "wendland_c4" and o["boundary"] == "ghost" and o["form"].startswith("corrected")]
+        lines.append(
+            markdown(
+                [
+                    {
+                        k: o[k]
+                        for k in ("problem", "form", "order", "n_from", "n_to", "smallest_error", "error_at_largest_n")
+                    }
+                    for o in key
+                ],
+                floatfmt=g,
+            )
+        )
+    ghost_orders = [
+        o
+        for o in orders
+        if o["kernel"] == "wendland_c4" and o["boundary"] == "ghost" and o["form"].startswith("corrected")
+    ]
     if ghost_orders:
         lines.append(
             "Ghosts by reflection put a kink in f'' at a wall where f'' != 0 (exp: f''(pi) = e^pi), capping them at second"
@@ -144,21 +170,33 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta) -> Pa
     for p in sorted({r["problem"] for r in rows}):
         ok = [r for r in rows if r["problem"] == p and r["status"] == "ok" and math.isfinite(r["error_max"])]
         front = pareto([(r["time_total"], r["error_max"]) for r in ok])
-        on_front = sorted((r for r in ok if (r["time_total"], r["error_max"]) in set(front)), key=lambda r: r["time_total"])
+        on_front = sorted(
+            (r for r in ok if (r["time_total"], r["error_max"]) in set(front)), key=lambda r: r["time_total"]
+        )
         fd = [r for r in refs if r["problem"] == p and r["method"] == "fd3"]
         ch = [r for r in refs if r["problem"] == p and r["method"] == "chebyshev"]
-        lines.append(f"**{p}** (`error_vs_time_{p}.png`): the Pareto front is "
-                     + ", ".join(f"{r['kernel']}/{r['form']}/{r['boundary']} n={r['n']} ({g(r['error_max'])} in {g(r['time_total'])} s)" for r in on_front)
-                     + ".")
+        lines.append(
+            f"**{p}** (`error_vs_time_{p}.png`): the Pareto front is "
+            + ", ".join(
+                f"{r['kernel']}/{r['form']}/{r['boundary']} n={r['n']} ({g(r['error_max'])} in {g(r['time_total'])} s)"
+                for r in on_front
+            )
+            + "."
+        )
         if fd and ch:
-            lines.append(f"3-point FD reaches {g(min(r['error_max'] for r in fd))}; Chebyshev collocation reaches"
-                         f" {g(min(r['error_max'] for r in ch))} in {g(min(r['time_total'] for r in ch if r['error_max'] == min(x['error_max'] for x in ch)))} s."
-                         " On smooth 1D problems a global spectral method wins; particle methods earn their keep on"
-                         " irregular particles and complex geometry, which the jittered tests exercise.")
+            lines.append(
+                f"3-point FD reaches {g(min(r['error_max'] for r in fd))}; Chebyshev collocation reaches"
+                f" {g(min(r['error_max'] for r in ch))} in {g(min(r['time_total'] for r in ch if r['error_max'] == min(x['error_max'] for x in ch)))} s."
+                " On smooth 1D problems a global spectral method wins; particle methods earn their keep on"
+                " irregular particles and complex geometry, which the jittered tests exercise."
+            )
         lines.append("")
     fails = [r for r in rows if r["status"] != "ok"]
-    lines += ["## 5. Failures and warnings", "",
-              f"{len(fails)} of {len(rows)} sweep runs ended in a clear error (recorded in `error_vs_time.csv`, column `message`);"
-              f" {sum(1 for r in rows if r['status'] == 'ok' and r['message'])} finished with a warning."]
+    lines += [
+        "## 5. Failures and warnings",
+        "",
+        f"{len(fails)} of {len(rows)} sweep runs ended in a clear error (recorded in `error_vs_time.csv`, column `message`);"
+        f" {sum(1 for r in rows if r['status'] == 'ok' and r['message'])} finished with a warning.",
+    ]
     path.write_text("\n".join(lines) + "\n")
     return path

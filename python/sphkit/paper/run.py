@@ -29,7 +29,9 @@ class Progress:
             return  # logs get one line, at the end
         frac = self.done / self.total
         bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r{self.label:<22} [{bar:<30}] {self.done}/{self.total} {time.perf_counter() - self.t0:5.1f}s")
+        sys.stderr.write(
+            f"\r{self.label:<22} [{bar:<30}] {self.done}/{self.total} {time.perf_counter() - self.t0:5.1f}s"
+        )
         if self.done == self.total:
             sys.stderr.write("\n")
         sys.stderr.flush()
@@ -42,7 +44,9 @@ def consistent_table(ns, problems=("sin", "exp")) -> list[dict]:
         for n in ns:
             row = {"problem": p, "n": n}
             for form, degree in (("brookshaw", 3), ("corrected", 3), ("corrected", 5), ("corrected", 7)):
-                r = sweep.sweep([n], kernels=("wendland_c4",), forms=((form, degree),), boundaries=("rows",), problems=(p,))[0]
+                r = sweep.sweep(
+                    [n], kernels=("wendland_c4",), forms=((form, degree),), boundaries=("rows",), problems=(p,)
+                )[0]
                 row[sweep.form_label(form, degree)] = r["error_max"]
             rows.append(row)
     return rows
@@ -78,7 +82,9 @@ def run_paper(out: str | Path = "sphkit-report", quick: bool = False) -> list[Pa
     total = len(kernels) * len(sweep.FORMS) * len(sweep.BOUNDARIES) * len(ns_sweep) * len(sweep.PROBLEMS)
     rows = sweep.sweep(ns_sweep, kernels=kernels, progress=Progress(total, "error vs time sweep"))
     paths.append(write_csv(rows, out / "error_vs_time.csv"))
-    refs = sweep.reference_rows([250, 500, 1000, 2000, 4000, 8000] if not quick else [100, 200, 400], [4, 8, 12, 16, 24, 32])
+    refs = sweep.reference_rows(
+        [250, 500, 1000, 2000, 4000, 8000] if not quick else [100, 200, 400], [4, 8, 12, 16, 24, 32]
+    )
     paths.append(write_csv(refs, out / "references.csv"))
     orders = sweep.observed_orders(rows)
     paths.append(write_csv(orders, out / "convergence_orders.csv"))

@@ -33,7 +33,9 @@ def h_over_dx(name: str, form: str, degree: int) -> float:
     return support_radius_over_dx(form, degree) / kernel(name, 1).support
 
 
-def sweep(ns, kernels=KERNELS, forms=FORMS, boundaries=BOUNDARIES, problems=tuple(PROBLEMS), progress=None) -> list[dict]:
+def sweep(
+    ns, kernels=KERNELS, forms=FORMS, boundaries=BOUNDARIES, problems=tuple(PROBLEMS), progress=None
+) -> list[dict]:
     """Rows of error_vs_time.csv (failures recorded with a message, never dropped)."""
     rows = []
     for pname in problems:
@@ -44,18 +46,41 @@ def sweep(ns, kernels=KERNELS, forms=FORMS, boundaries=BOUNDARIES, problems=tupl
                     for n in ns:
                         h = h_over_dx(name, form, degree)
                         method = Method(n=n, kernel=name, h=h, form=form, degree=degree, boundary=boundary)
-                        row = {"problem": pname, "kernel": name, "form": form_label(form, degree), "boundary": boundary,
-                               "n": n, "h_over_dx": round(h, 4)}
+                        row = {
+                            "problem": pname,
+                            "kernel": name,
+                            "form": form_label(form, degree),
+                            "boundary": boundary,
+                            "n": n,
+                            "h_over_dx": round(h, 4),
+                        }
                         try:
                             r = solve_bvp(prob, method)
-                            row.update(error_max=r.errors["max"], error_l2=r.errors["l2"], time_total=r.times["total"],
-                                       time_neighbours=r.times["neighbours"], time_assembly=r.times["assembly"],
-                                       time_solve=r.times["factorisation"] + r.times["solve"],
-                                       residual=r.residual, condition=r.condition, status="ok", message="; ".join(r.warnings))
+                            row.update(
+                                error_max=r.errors["max"],
+                                error_l2=r.errors["l2"],
+                                time_total=r.times["total"],
+                                time_neighbours=r.times["neighbours"],
+                                time_assembly=r.times["assembly"],
+                                time_solve=r.times["factorisation"] + r.times["solve"],
+                                residual=r.residual,
+                                condition=r.condition,
+                                status="ok",
+                                message="; ".join(r.warnings),
+                            )
                         except (ValueError, SphkitError, MemoryError) as exc:
-                            row.update(error_max=math.nan, error_l2=math.nan, time_total=math.nan, time_neighbours=math.nan,
-                                       time_assembly=math.nan, time_solve=math.nan, residual=math.nan, condition=math.nan,
-                                       status="error", message=f"{type(exc).__name__}: {exc}")
+                            row.update(
+                                error_max=math.nan,
+                                error_l2=math.nan,
+                                time_total=math.nan,
+                                time_neighbours=math.nan,
+                                time_assembly=math.nan,
+                                time_solve=math.nan,
+                                residual=math.nan,
+                                condition=math.nan,
+                                status="error",
+                                message=f"{type(exc).__name__}: {exc}",
+                            )
                         rows.append(row)
                         if progress:
                             progress()
@@ -71,8 +96,16 @@ def reference_rows(ns_fd, ns_cheb, problems=tuple(PROBLEMS)) -> list[dict]:
             for n in ns:
                 runs = [fn(prob, n) for _ in range(3)]
                 r = runs[0]
-                rows.append({"problem": pname, "method": method, "n": n, "error_max": r["error_max"], "error_l2": r["error_l2"],
-                             "time_total": float(np.median([x["time"] for x in runs]))})
+                rows.append(
+                    {
+                        "problem": pname,
+                        "method": method,
+                        "n": n,
+                        "error_max": r["error_max"],
+                        "error_l2": r["error_l2"],
+                        "time_total": float(np.median([x["time"] for x in runs])),
+                    }
+                )
     return rows
 
 
@@ -83,7 +116,9 @@ def observed_orders(rows: list[dict]) -> list[dict]:
     groups: dict[tuple, list] = {}
     for r in rows:
         if r["status"] == "ok" and np.isfinite(r["error_max"]) and r["error_max"] > 0:
-            groups.setdefault((r["problem"], r["kernel"], r["form"], r["boundary"]), []).append((r["n"], r["error_max"]))
+            groups.setdefault((r["problem"], r["kernel"], r["form"], r["boundary"]), []).append(
+                (r["n"], r["error_max"])
+            )
     out = []
     for (p, k, f, b), pts in sorted(groups.items()):
         pts.sort()
@@ -93,9 +128,19 @@ def observed_orders(rows: list[dict]) -> list[dict]:
             stop = len(n)  # error grows from the first n: report the slope over the whole range
         n_fit, e_fit = n[:stop], e[:stop]
         slope = -np.polyfit(np.log(n_fit), np.log(e_fit), 1)[0] if len(n_fit) >= 2 else math.nan
-        out.append({"problem": p, "kernel": k, "form": f, "boundary": b, "order": float(slope),
-                    "n_from": int(n_fit[0]), "n_to": int(n_fit[-1]), "smallest_error": float(e.min()),
-                    "error_at_largest_n": float(e[-1])})
+        out.append(
+            {
+                "problem": p,
+                "kernel": k,
+                "form": f,
+                "boundary": b,
+                "order": float(slope),
+                "n_from": int(n_fit[0]),
+                "n_to": int(n_fit[-1]),
+                "smallest_error": float(e.min()),
+                "error_at_largest_n": float(e[-1]),
+            }
+        )
     return out
 
 
@@ -107,4 +152,3 @@ def pareto(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
             front.append((t, e))
             best = e
     return front
-

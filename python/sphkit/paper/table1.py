@@ -23,8 +23,8 @@ import numpy as np
 
 from .. import kernel as make_kernel
 from ..bvp import Method, solve_bvp
-from ..operators import Assembly
 from ..linalg import solve as linear_solve
+from ..operators import Assembly
 from .problems import paper_problem
 
 # The paper's Table 1: n -> (eps coefficient, W_eps error, W_G error, W_B error)
@@ -122,7 +122,7 @@ def _from_bvp(result):
 def _finish(run, reading: Reading) -> dict:
     try:
         x, u = run()
-    except Exception as exc:  # noqa: BLE001 - recorded in the table, never hidden
+    except Exception as exc:
         from .. import SphkitError
 
         if not isinstance(exc, ValueError | SphkitError | ArithmeticError):
@@ -158,5 +158,7 @@ def eps_sweep(n: int, eps_over_dx, reading: Reading = PRIMARY) -> list[dict]:
     out = []
     for r in eps_over_dx:
         res = direct_collocation("w_eps", n, reading, eps=r * dx)
-        out.append({"reading": reading.label, "n": n, "eps_over_dx": float(r), "eps": float(r * dx), "error": res["error"]})
+        out.append(
+            {"reading": reading.label, "n": n, "eps_over_dx": float(r), "eps": float(r * dx), "error": res["error"]}
+        )
     return out
