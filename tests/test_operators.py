@@ -238,3 +238,20 @@ def test_poisson_on_the_unit_square_is_second_order():
     prob = Problem(2, [(0.0, 1.0), (0.0, 1.0)], rhs=rhs, boundary=bc, exact=exact)
     orders, errs = observed_order(prob, dict(kernel="wendland_c4", h=2.0, degree=3), [16, 32, 64])
     assert min(orders) >= 1.8, (orders, errs)
+
+
+def test_linear_operator_is_exact_for_cubics_and_builds_only_its_terms():
+    x = scattered(1, 60, 0.5, seed=11)
+    vol = np.full(len(x), 1 / 59)
+    k, h = kern("quintic_spline", 1), 1.5 / 59
+    L = sphkit.linear_operator(x, vol, k, h, a=2.0, b=-3.0, c=0.5, form="corrected", degree=3)
+    u = 1 + x[:, 0] - 2 * x[:, 0] ** 2 + x[:, 0] ** 3
+    du = 1 - 4 * x[:, 0] + 3 * x[:, 0] ** 2
+    d2u = -4 + 6 * x[:, 0]
+    np.testing.assert_allclose(L @ u, 2 * d2u - 3 * du + 0.5 * u, atol=1e-8 * 59**2)
+    # pairwise forms: the sum of the assembled terms, and nothing else
+    direct = sphkit.linear_operator(x, vol, k, h, a=2.0, b=-3.0, c=0.5, form="direct")
+    parts = 2 * sphkit.laplacian(x, vol, k, h, form="direct") - 3 * sphkit.gradient(x, vol, k, h)[0]
+    np.testing.assert_allclose(direct.toarray(), (parts + 0.5 * sp.eye_array(len(x))).toarray(), atol=1e-9)
+    only_lap = sphkit.linear_operator(x, vol, k, h, a=1.0, form="brookshaw")
+    np.testing.assert_allclose(only_lap.toarray(), sphkit.laplacian(x, vol, k, h, form="brookshaw").toarray())
