@@ -1,0 +1,197 @@
+//! The grid geometry: cell widths per axis, periodic wrapping, minimum-image distances and the
+//! exact squared-distance threshold.
+
+use super::cell_list::Intervals;
+
+/// Cells per axis are capped so that cell indices and their products stay far from overflow;
+/// a coarser grid only costs speed, never correctness.
+const MAX_CELLS_PER_AXIS: f64 = 1e15;
+
+/// The binning and the metric of one neighbour search.
+#[derive(Clone, Debug)]
+pub(crate) struct Geometry<const D: usize> {
+    pub(crate) radius: f64,
+    /// Largest `r2` with `sqrt(r2) <= radius`: `r2 <= r2_max` is exactly `distance <= radius`.
+    pub(crate) r2_max: f64,
+    /// Box length per axis; `f64::INFINITY` on open axes.
+    pub(crate) box_len: [f64; D],
+    /// Half box length per axis; `f64::INFINITY` on open axes, so the fold never fires there.
+    pub(crate) half: [f64; D],
+    pub(crate) origin: [f64; D],
+    pub(crate) width: [f64; D],
+    pub(crate) inv_width: [f64; D],
+    pub(crate) ncell: [i64; D],
+    stride: [usize; D],
+    /// Cells searched on each side of a query's own cell.
+    pub(crate) reach: i64,
+    /// Largest coordinate span of the data per axis (half the box on periodic axes).
+    span: [f64; D],
+}
+
+/// The largest `t` with `sqrt(t) <= radius` (sqrt is correctly rounded and monotone).
+pub(crate) fn r2_threshold(radius: f64) -> f64 {
+    let mut t = radius * radius;
+    while t > 0.0 && t.sqrt() > radius {
+        t = t.next_down();
+    }
+    while t.next_up().sqrt() <= radius && t.next_up() < f64::INFINITY {
+        t = t.next_up();
+    }
+    t
+}
+
+impl<const D: usize> Geometry<D> {
+    /// The geometry for data `points` (already wrapped on periodic axes) with cells of width
+    /// at least `radius / reach`.
+    pub(crate) fn new(
+        points: &[[f64; D]],
+        radius: f64,
+        box_len: [f64; D],
+        reach: usize,
+    ) -> Geometry<D> {
+        let reach_f = reach as f64;
+        let mut origin = [0.0; D];
+        let mut width = [1.0; D];
+        let mut ncell = [1i64; D];
+        let mut span = [0.0; D];
+        let mut half = [f64::INFINITY; D];
+        for a in 0..D {
+            let periodic = box_len[a].is_finite();
+            let extent = if periodic {
+                half[a] = 0.5 * box_len[a];
+                span[a] = half[a];
+                box_len[a]
+            } else {
+                let (lo, hi) = points
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                        (lo.min(p[a]), hi.max(p[a]))
+                    });
+                if points.is_empty() {
+                    (origin[a], span[a]) = (0.0, 0.0);
+                } else {
+                    (origin[a], span[a]) = (lo, hi - lo);
+                }
+                span[a]
+            };
+            // Cells of width >= radius / reach, with a margin that covers the rounding of the
+            // binning arithmetic (relative error ~ eps times the number of cells).
+            let cells_est = (extent / (radius / reach_f)).min(MAX_CELLS_PER_AXIS);
+            let margin = 1.0 + 1e-9 + 16.0 * f64::EPSILON * (cells_est + 2.0);
+            let min_width = (radius / reach_f).max(extent / MAX_CELLS_PER_AXIS) * margin;
+            if periodic {
+                let n = (extent / min_width).floor().max(1.0);
+                ncell[a] = n as i64;
+                width[a] = extent / n;
+            } else {
+                width[a] = min_width;
+                ncell[a] = (extent / min_width).floor() as i64 + 1;
+            }
+        }
+        let mut stride = [1usize; D];
+        for a in (0..D.saturating_sub(1)).rev() {
+            stride[a] = stride[a + 1].saturating_mul(ncell[a + 1] as usize);
+        }
+        Geometry {
+            radius,
+            r2_max: r2_threshold(radius),
+            box_len,
+            half,
+            origin,
+            width,
+            inv_width: width.map(|w| 1.0 / w),
+            ncell,
+            stride,
+            reach: reach as i64,
+            span,
+        }
+    }
+
+    /// Cell coordinates of `p`, clamped into the grid (a clamped query searches a superset).
+    #[inline]
+    pub(crate) fn cell_of(&self, p: &[f64; D]) -> [i64; D] {
+        std::array::from_fn(|a| {
+            (((p[a] - self.origin[a]) * self.inv_width[a]).floor() as i64)
+                .clamp(0, self.ncell[a] - 1)
+        })
+    }
+
+    /// Row-major linear index of a cell (dense grids only).
+    #[inline]
+    pub(crate) fn linear(&self, c: &[i64; D]) -> usize {
+        (0..D).map(|a| c[a] as usize * self.stride[a]).sum()
+    }
+
+    /// Squared minimum-image distance, summed over axes in order.
+    #[inline(always)]
+    pub(crate) fn r2(&self, x: &[f64; D], y: &[f64; D]) -> f64 {
+        let mut r2 = 0.0;
+        for a in 0..D {
+            let mut d = x[a] - y[a];
+            if d > self.half[a] {
+                d -= self.box_len[a];
+            } else if d < -self.half[a] {
+                d += self.box_len[a];
+            }
+            r2 += d * d;
+        }
+        r2
+    }
+
+    /// The cell indices within `reach` of `c` along axis `a`, as at most two intervals.
+    #[inline]
+    pub(crate) fn reach(&self, a: usize, c: i64) -> Intervals {
+        let n = self.ncell[a];
+        let r = self.reach;
+        let one = |lo, hi| Intervals {
+            len: 1,
+            iv: [(lo, hi), (0, -1)],
+        };
+        if !self.box_len[a].is_finite() {
+            return one((c - r).max(0), (c + r).min(n - 1));
+        }
+        if 2 * r + 1 >= n {
+            return one(0, n - 1);
+        }
+        if c - r < 0 {
+            Intervals {
+                len: 2,
+                iv: [(0, c + r), (c - r + n, n - 1)],
+            }
+        } else if c + r >= n {
+            Intervals {
+                len: 2,
+                iv: [(0, c + r - n), (c - r, n - 1)],
+            }
+        } else {
+            one(c - r, c + r)
+        }
+    }
+
+    /// Whether every pair of points in the domain is within the radius.
+    pub(crate) fn domain_within_radius(&self) -> bool {
+        self.span.iter().map(|s| s * s).sum::<f64>().sqrt() <= self.radius * (1.0 - 1e-12)
+    }
+
+    /// Whether every pair of points sharing a cell is within the radius.
+    pub(crate) fn cell_within_radius(&self) -> bool {
+        let diag2: f64 = (0..D)
+            .map(|a| self.width[a].min(self.half[a]).powi(2))
+            .sum();
+        diag2.sqrt() <= self.radius * (1.0 - 1e-12)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::r2_threshold;
+
+    #[test]
+    fn threshold_is_exact() {
+        for &r in &[1.0, 0.1, 2.6, 1e-8, 1e8, 3.0f64.sqrt(), 7.0] {
+            let t = r2_threshold(r);
+            assert!(t.sqrt() <= r, "{r}");
+            assert!(t.next_up().sqrt() > r, "{r}");
+        }
+    }
+}

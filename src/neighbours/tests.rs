@@ -1,0 +1,246 @@
+//! The cell list against a brute-force search, on seeded random point sets.
+
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+use super::*;
+
+/// All pairs, the same distance formula: the reference.
+fn brute(
+    points: &[f64],
+    queries: &[f64],
+    dim: usize,
+    radius: f64,
+    box_len: &[f64],
+    skip_self: bool,
+) -> Csr {
+    let t = geometry::r2_threshold(radius);
+    let wrap = |x: f64, l: f64| {
+        if l.is_finite() && !(0.0..l).contains(&x) {
+            x - l * (x / l).floor()
+        } else {
+            x
+        }
+    };
+    let mut indptr = vec![0i64];
+    let (mut indices, mut distances) = (Vec::new(), Vec::new());
+    for (i, q) in queries.chunks(dim).enumerate() {
+        for (j, p) in points.chunks(dim).enumerate() {
+            if skip_self && i == j {
+                continue;
+            }
+            let mut r2 = 0.0;
+            for a in 0..dim {
+                let l = box_len[a];
+                let mut d = wrap(q[a], l) - wrap(p[a], l);
+                if d > 0.5 * l {
+                    d -= l;
+                } else if d < -0.5 * l {
+                    d += l;
+                }
+                r2 += d * d;
+            }
+            if r2 <= t {
+                indices.push(j as i64);
+                distances.push(r2.sqrt());
+            }
+        }
+        indptr.push(indices.len() as i64);
+    }
+    Csr {
+        indptr,
+        indices,
+        distances,
+        ncols: points.len() / dim,
+    }
+}
+
+fn random_points(rng: &mut StdRng, n: usize, dim: usize, scale: f64, lattice: bool) -> Vec<f64> {
+    (0..n * dim)
+        .map(|_| {
+            if lattice {
+                rng.random_range(0..6) as f64 * scale
+            } else {
+                rng.random::<f64>() * 6.0 * scale
+            }
+        })
+        .collect()
+}
+
+fn check(points: &[f64], dim: usize, radius: f64, opts: &NeighbourOptions) {
+    let box_len: Vec<f64> = opts.periodic.clone().unwrap_or(vec![f64::INFINITY; dim]);
+    let got = neighbours(points, dim, radius, opts).unwrap();
+    let want = brute(points, points, dim, radius, &box_len, !opts.include_self);
+    assert_eq!(got, want, "dim {dim} radius {radius} opts {opts:?}");
+}
+
+#[test]
+fn matches_brute_force_open_and_periodic() {
+    let mut rng = StdRng::seed_from_u64(7);
+    for dim in 1..=3 {
+        for &lattice in &[false, true] {
+            for &scale in &[1.0, 1e-8, 1e8] {
+                for &n in &[0usize, 1, 2, 50, 300] {
+                    let pts = random_points(&mut rng, n, dim, scale, lattice);
+                    for &r in &[0.5, 1.0, 2.0, 2.9] {
+                        for &include_self in &[true, false] {
+                            for reach in 1..=3 {
+                                let radius = r * scale;
+                                let mut opts = NeighbourOptions {
+                                    include_self,
+                                    reach: Some(reach),
+                                    ..Default::default()
+                                };
+                                check(&pts, dim, radius, &opts);
+                                // Box of 6 * scale: points of the lattice sit on 0..5, so wrapping pairs exist.
+                                opts.periodic = Some(vec![6.0 * scale; dim]);
+                                check(&pts, dim, radius, &opts);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn query_matches_brute_force() {
+    let mut rng = StdRng::seed_from_u64(11);
+    for dim in 1..=3 {
+        let pts = random_points(&mut rng, 200, dim, 1.0, false);
+        // Queries partly outside the data's bounding box.
+        let q: Vec<f64> = (0..80 * dim)
+            .map(|_| rng.random::<f64>() * 10.0 - 2.0)
+            .collect();
+        for periodic in [None, Some(vec![6.0; dim])] {
+            let opts = NeighbourOptions {
+                periodic: periodic.clone(),
+                ..Default::default()
+            };
+            let s = NeighbourSearch::new(&pts, dim, 1.3, &opts).unwrap();
+            let box_len = periodic.unwrap_or(vec![f64::INFINITY; dim]);
+            assert_eq!(
+                s.query(&q).unwrap(),
+                brute(&pts, &q, dim, 1.3, &box_len, false)
+            );
+        }
+    }
+}
+
+#[test]
+fn sparse_grid_for_spread_points() {
+    // Two clusters 1e12 apart with a tiny radius: far too many cells for a dense table.
+    let mut rng = StdRng::seed_from_u64(3);
+    let mut pts: Vec<f64> = (0..300).map(|_| rng.random::<f64>()).collect();
+    pts.extend((0..300).map(|_| 1e12 + rng.random::<f64>()));
+    for dim in 1..=3 {
+        let p = &pts[..(600 / dim) * dim];
+        check(p, dim, 0.05, &NeighbourOptions::default());
+    }
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let o = NeighbourOptions::default();
+    assert!(matches!(
+        neighbours(&[0.0, 1.0], 4, 1.0, &o),
+        Err(SphError::InvalidArgument {
+            argument: "dim",
+            ..
+        })
+    ));
+    assert!(matches!(
+        neighbours(&[0.0, f64::NAN], 1, 1.0, &o),
+        Err(SphError::InvalidArgument {
+            argument: "points",
+            ..
+        })
+    ));
+    assert!(matches!(
+        neighbours(&[0.0, 1.0, 2.0], 2, 1.0, &o),
+        Err(SphError::InvalidArgument {
+            argument: "points",
+            ..
+        })
+    ));
+    for r in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            neighbours(&[0.0], 1, r, &o),
+            Err(SphError::InvalidArgument {
+                argument: "radius",
+                ..
+            })
+        ));
+    }
+    let p = NeighbourOptions {
+        periodic: Some(vec![1.0]),
+        ..Default::default()
+    };
+    assert!(matches!(
+        neighbours(&[0.0], 1, 0.6, &p),
+        Err(SphError::InvalidArgument {
+            argument: "periodic",
+            ..
+        })
+    ));
+    let p = NeighbourOptions {
+        periodic: Some(vec![1.0, 1.0]),
+        ..Default::default()
+    };
+    assert!(matches!(
+        neighbours(&[0.0], 1, 0.1, &p),
+        Err(SphError::InvalidArgument {
+            argument: "periodic",
+            ..
+        })
+    ));
+}
+
+#[test]
+fn memory_cap_is_checked_before_allocating() {
+    // 20k points in a unit square, radius spanning it: 4e8 pairs; the lower bound alone refuses.
+    let mut rng = StdRng::seed_from_u64(5);
+    let pts: Vec<f64> = (0..40_000).map(|_| rng.random::<f64>()).collect();
+    let o = NeighbourOptions {
+        max_bytes: Some(1 << 30),
+        ..Default::default()
+    };
+    assert!(matches!(
+        neighbours(&pts, 2, 2.0, &o),
+        Err(SphError::OutOfMemory { .. })
+    ));
+    // The exact count also refuses when the lists would only just exceed the cap.
+    let full = neighbours(&pts[..2000], 2, 0.1, &NeighbourOptions::default()).unwrap();
+    let need = full.nnz() as u128 * BYTES_PER_PAIR;
+    let o = NeighbourOptions {
+        max_bytes: Some(need - 1),
+        ..Default::default()
+    };
+    assert!(matches!(
+        neighbours(&pts[..2000], 2, 0.1, &o),
+        Err(SphError::OutOfMemory { .. })
+    ));
+    let o = NeighbourOptions {
+        max_bytes: Some(need),
+        ..Default::default()
+    };
+    assert_eq!(neighbours(&pts[..2000], 2, 0.1, &o).unwrap(), full);
+}
+
+#[test]
+fn same_result_whatever_the_thread_count() {
+    let mut rng = StdRng::seed_from_u64(9);
+    let pts: Vec<f64> = (0..3 * 20_000)
+        .map(|_| rng.random::<f64>() * 30.0)
+        .collect();
+    let o = NeighbourOptions::default();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let a = one.install(|| neighbours(&pts, 3, 1.5, &o).unwrap());
+    let b = neighbours(&pts, 3, 1.5, &o).unwrap();
+    assert!(a.nnz() > 20_000);
+    assert_eq!(a, b);
+}
