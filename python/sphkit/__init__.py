@@ -6,6 +6,7 @@ operators as sparse matrices, and meshless solves of boundary value problems.
 
 from ._native import InsufficientNeighboursError, SingularSystemError, SphkitError
 from .kernels import KERNELS, Kernel, kernel
+from .neighbours import Neighbours, neighbours
 
 __version__ = "0.1.0"
 
@@ -13,7 +14,9 @@ __all__ = [
     "KERNELS",
     "InsufficientNeighboursError",
     "Kernel",
+    "Neighbours",
     "SingularSystemError",
     "SphkitError",
     "kernel",
+    "neighbours",
 ]

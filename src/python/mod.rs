@@ -2,6 +2,7 @@
 
 mod errors;
 mod kernels;
+mod neighbours;
 
 use pyo3::prelude::*;
 
@@ -9,6 +10,7 @@ use pyo3::prelude::*;
 #[pyo3(name = "_native")]
 fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<kernels::PyKernel>()?;
+    m.add_class::<neighbours::PyNeighbourSearch>()?;
     m.add("KERNEL_NAMES", crate::kernels::KERNEL_NAMES.to_vec())?;
     errors::register(m)?;
     Ok(())

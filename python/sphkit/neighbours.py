@@ -1,0 +1,146 @@
+"""Fixed-radius neighbour search: an exact cell-linked list in 1, 2 and 3 dimensions.
+
+:func:`neighbours` returns, for every particle ``i``, every ``j`` with ``|x_i - x_j| <= radius``
+(a particle exactly on the support edge is a neighbour), sorted by ``j``, as compressed sparse
+row (CSR) arrays. The test is exact in floating point: ``j`` is listed exactly when the computed
+distance ``sqrt(sum_a (x_i[a] - x_j[a])**2)`` is ``<= radius``, and that distance is reported.
+
+With ``periodic`` (box lengths per axis), coordinates are reduced into ``[0, L)`` and each
+axis difference is folded to its minimum image (``d - L`` if ``d > L/2``, ``d + L`` if
+``d < -L/2``, as scipy's cKDTree does); this needs ``radius <= L/2`` on each periodic axis.
+
+The work is done in Rust, in parallel, with the GIL released; results do not depend on the
+number of threads. The lists are counted before they are allocated: a request that would not
+fit in memory raises MemoryError instead of exhausting the machine.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from . import _native
+from ._validate import positive_scalar, real_array
+
+
+def _points(value, name: str, dim: int | None = None) -> np.ndarray:
+    """`value` as a C-contiguous float64 array of shape (N, d), d in 1..3 (or d == dim)."""
+    arr = real_array(value, name)
+    if arr.ndim == 1 and dim in (None, 1):
+        arr = arr.reshape(-1, 1)
+    if dim is None:
+        if arr.ndim != 2 or not 1 <= arr.shape[1] <= 3:
+            raise ValueError(f"{name} must have shape (N,) or (N, d) with 1 <= d <= 3, got {arr.shape}")
+    elif arr.ndim != 2 or arr.shape[1] != dim:
+        expected = "(M,) or (M, 1)" if dim == 1 else f"(M, {dim})"
+        raise ValueError(f"{name} must have shape {expected} to match the data, got {arr.shape}")
+    return arr
+
+
+def _periodic(value, dim: int) -> list[float] | None:
+    """Box lengths per axis as floats (inf for an open axis), or None."""
+    if value is None:
+        return None
+    if isinstance(value, numbers.Real | np.floating | np.integer) and not isinstance(value, bool):
+        return [float(value)] * dim
+    try:
+        entries = list(value)
+    except TypeError:
+        raise TypeError(f"periodic must be None, a box length or one per axis, got {type(value).__name__}") from None
+    if len(entries) != dim:
+        raise ValueError(f"periodic needs one box length per axis ({dim}), got {len(entries)}")
+    out = []
+    for a, e in enumerate(entries):
+        if e is None:
+            out.append(float("inf"))
+        elif isinstance(e, bool) or not isinstance(e, numbers.Real | np.floating | np.integer):
+            raise TypeError(f"periodic[{a}] must be a real box length or None, got {type(e).__name__}")
+        else:
+            out.append(float(e))
+    return out
+
+
+class Neighbours:
+    """Neighbour lists in CSR form: row ``i`` is ``indices[indptr[i]:indptr[i + 1]]``.
+
+    ``indptr`` (int64, rows + 1), ``indices`` (int64, ascending in each row) and ``distances``
+    (float64, each ``<= radius``). Build one with :func:`neighbours`; :meth:`query` searches
+    other points (ghost or boundary particles) against the same data.
+    """
+
+    __slots__ = ("_search", "distances", "indices", "indptr")
+
+    def __init__(self, search: _native.NeighbourSearch, indptr, indices, distances):
+        self._search = search
+        self.indptr: np.ndarray = indptr
+        self.indices: np.ndarray = indices
+        self.distances: np.ndarray = distances
+
+    @property
+    def radius(self) -> float:
+        """The search radius."""
+        return self._search.radius
+
+    @property
+    def dim(self) -> int:
+        """Spatial dimension of the points, 1, 2 or 3."""
+        return self._search.dim
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, data points): rows are the query points, columns the data points."""
+        return (len(self.indptr) - 1, len(self._search))
+
+    @property
+    def nnz(self) -> int:
+        """Total number of neighbour pairs."""
+        return len(self.indices)
+
+    def __len__(self) -> int:
+        """Number of rows (query points)."""
+        return len(self.indptr) - 1
+
+    def __repr__(self) -> str:
+        rows, cols = self.shape
+        mean = self.nnz / rows if rows else 0.0
+        return (
+            f"<sphkit.Neighbours: {rows} rows x {cols} points in {self.dim}D, radius {self.radius:g}, "
+            f"{self.nnz} pairs ({mean:.1f} per row)>"
+        )
+
+    def counts(self) -> np.ndarray:
+        """Number of neighbours of each row (int64)."""
+        return np.diff(self.indptr)
+
+    def to_scipy(self):
+        """The distances as a ``scipy.sparse.csr_array`` (self pairs kept as explicit zeros)."""
+        import scipy.sparse
+
+        return scipy.sparse.csr_array((self.distances, self.indices, self.indptr), shape=self.shape)
+
+    def query(self, other) -> Neighbours:
+        """Neighbours among the data points of each point of ``other`` (shape (M, dim), or (M,)
+        in 1D): row ``i`` lists every data point within the radius of ``other[i]``."""
+        arr = _points(other, "other", self.dim)
+        return Neighbours(self._search, *self._search.query(arr))
+
+
+def neighbours(points, radius, *, include_self: bool = True, periodic=None) -> Neighbours:
+    """Every pair of ``points`` within ``radius`` of each other, as CSR neighbour lists.
+
+    ``points`` has shape (N,) or (N, d) with d <= 3; ``radius`` is finite and > 0. Row ``i``
+    lists every ``j`` with ``|x_i - x_j| <= radius``, sorted by ``j``, with its distance;
+    ``include_self=False`` leaves ``i`` out of its own row. ``periodic`` is None, one box
+    length for all axes, or one per axis (None or inf for an open axis): distances are then
+    minimum-image ones, which needs ``radius <= L/2`` on every periodic axis.
+
+    Raises TypeError for non-numeric input, ValueError for NaN or infinite coordinates, a bad
+    radius or shape, and MemoryError when the lists would not fit in the available memory.
+    """
+    arr = _points(points, "points")
+    r = positive_scalar(radius, "radius")
+    if not isinstance(include_self, bool | np.bool_):
+        raise TypeError(f"include_self must be a bool, got {type(include_self).__name__}")
+    search = _native.NeighbourSearch(arr, r, include_self=bool(include_self), periodic=_periodic(periodic, arr.shape[1]))
+    return Neighbours(search, *search.neighbours())
