@@ -30,8 +30,9 @@ enum Lookup<const D: usize> {
 #[derive(Clone, Debug)]
 pub(crate) struct CellList<const D: usize> {
     pub(crate) geom: Geometry<D>,
-    /// Positions (wrapped into the box on periodic axes) in cell order.
-    pub(crate) pos: Vec<[f64; D]>,
+    /// Coordinates per axis (wrapped into the box on periodic axes) in cell order: one array
+    /// per axis, so that the candidate loops vectorise.
+    pub(crate) coords: [Vec<f64>; D],
     /// Caller's index of each sorted particle.
     pub(crate) id: Vec<usize>,
     lookup: Lookup<D>,
@@ -71,10 +72,10 @@ impl<const D: usize> CellList<D> {
                     order[next[l]] = i;
                     next[l] += 1;
                 }
-                let pos = order.iter().map(|&i| points[i]).collect();
+                let coords = std::array::from_fn(|a| order.iter().map(|&i| points[i][a]).collect());
                 CellList {
                     geom,
-                    pos,
+                    coords,
                     id: order,
                     lookup: Lookup::Dense { start },
                 }
@@ -91,10 +92,10 @@ impl<const D: usize> CellList<D> {
                     }
                 }
                 start.push(n);
-                let pos = order.iter().map(|&i| points[i]).collect();
+                let coords = std::array::from_fn(|a| order.iter().map(|&i| points[i][a]).collect());
                 CellList {
                     geom,
-                    pos,
+                    coords,
                     id: order,
                     lookup: Lookup::Sparse { keys, start },
                 }
@@ -104,7 +105,7 @@ impl<const D: usize> CellList<D> {
 
     /// Number of particles in the structure.
     pub(crate) fn len(&self) -> usize {
-        self.pos.len()
+        self.id.len()
     }
 
     /// The particle range of cells `prefix ++ [lo..=hi]` (one row segment along the last axis).

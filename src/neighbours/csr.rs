@@ -3,6 +3,8 @@
 //! output does not depend on the thread count. No allocation per row: each parallel task owns
 //! one scratch buffer.
 
+use std::mem::MaybeUninit;
+
 use rayon::prelude::*;
 
 use super::cell_list::CellList;
@@ -15,21 +17,93 @@ const ROWS_PER_TASK: usize = 512;
 /// Bytes one neighbour pair costs in the output (an i64 index and an f64 distance).
 pub const BYTES_PER_PAIR: u128 = 16;
 
-/// Visit every particle of `cl` within the radius of `x`, as (sorted slot, r2).
+/// Number of particles of `cl` within the radius of `x` (branch-free candidate loop).
 #[inline(always)]
-fn for_each_neighbour<const D: usize>(
+fn count_row<const D: usize, const P: bool>(
     cl: &CellList<D>,
     x: &[f64; D],
     ranges: &[(usize, usize)],
-    mut f: impl FnMut(usize, f64),
+) -> usize {
+    let r2_max = cl.geom.r2_max;
+    let mut k = 0usize;
+    for &(a, b) in ranges {
+        let cols: [&[f64]; D] = std::array::from_fn(|ax| &cl.coords[ax][a..b]);
+        cl.geom
+            .r2_each::<P>(x, &cols, |_, r2| k += usize::from(r2 <= r2_max));
+    }
+    k
+}
+
+/// Sort keys of a row: the caller's index above `SLOT_BITS` bits, the slot in `r2` below.
+const SLOT_BITS: u32 = 24;
+
+/// Write the neighbours of `x` (other than `skip`) sorted by caller's index into `idx`/`dst`,
+/// which must have exactly their number of slots.
+///
+/// Candidates are written to the scratch unconditionally and kept by advancing the length, so
+/// the loop has no data-dependent branch; packed u64 keys sort faster than (index, r2) pairs.
+#[inline(always)]
+fn fill_row<const D: usize, const P: bool>(
+    cl: &CellList<D>,
+    x: &[f64; D],
+    skip: usize,
+    s: &mut Scratch<D>,
+    idx: &mut [MaybeUninit<i64>],
+    dst: &mut [MaybeUninit<f64>],
 ) {
     let r2_max = cl.geom.r2_max;
-    for &(a, b) in ranges {
-        for (k, y) in (a..b).zip(&cl.pos[a..b]) {
-            let r2 = cl.geom.r2(x, y);
-            if r2 <= r2_max {
-                f(k, r2);
+    let candidates: usize = s.ranges.iter().map(|&(a, b)| b - a).sum();
+    if candidates < (1 << SLOT_BITS) {
+        if s.keys.len() < candidates {
+            s.keys.resize(candidates, 0);
+            s.r2.resize(candidates, 0.0);
+        }
+        let (keys, r2s) = (&mut s.keys[..candidates], &mut s.r2[..candidates]);
+        // Distances of all candidates first (vectorised), then a branch-free compaction.
+        let mut at = 0usize;
+        for &(a, b) in &s.ranges {
+            let cols: [&[f64]; D] = std::array::from_fn(|ax| &cl.coords[ax][a..b]);
+            let out = &mut r2s[at..at + (b - a)];
+            cl.geom.r2_each::<P>(x, &cols, |k, r2| out[k] = r2);
+            at += b - a;
+        }
+        let mut len = 0usize;
+        let mut slot = 0usize;
+        for &(a, b) in &s.ranges {
+            for &j in &cl.id[a..b] {
+                let r2 = r2s[slot];
+                keys[len] = ((j as u64) << SLOT_BITS) | slot as u64;
+                len += usize::from((r2 <= r2_max) & (j != skip));
+                slot += 1;
             }
+        }
+        assert_eq!(len, idx.len(), "neighbour count changed between passes");
+        let keys = &mut keys[..len];
+        keys.sort_unstable();
+        for ((&key, o), d) in keys.iter().zip(idx.iter_mut()).zip(dst.iter_mut()) {
+            o.write((key >> SLOT_BITS) as i64);
+            d.write(r2s[(key & ((1 << SLOT_BITS) - 1)) as usize].sqrt());
+        }
+    } else {
+        // Rows with this many candidates are rare (and huge anyway): sort (index, r2) pairs.
+        let mut row: Vec<(usize, f64)> = Vec::new();
+        for &(a, b) in &s.ranges {
+            let cols: [&[f64]; D] = std::array::from_fn(|ax| &cl.coords[ax][a..b]);
+            cl.geom.r2_each::<P>(x, &cols, |k, r2| {
+                if r2 <= r2_max && cl.id[a + k] != skip {
+                    row.push((cl.id[a + k], r2));
+                }
+            });
+        }
+        assert_eq!(
+            row.len(),
+            idx.len(),
+            "neighbour count changed between passes"
+        );
+        row.sort_unstable_by_key(|&(j, _)| j);
+        for ((&(j, r2), o), d) in row.iter().zip(idx.iter_mut()).zip(dst.iter_mut()) {
+            o.write(j as i64);
+            d.write(r2.sqrt());
         }
     }
 }
@@ -38,7 +112,8 @@ fn for_each_neighbour<const D: usize>(
 struct Scratch<const D: usize> {
     cell: Option<[i64; D]>,
     ranges: Vec<(usize, usize)>,
-    row: Vec<(usize, f64)>,
+    keys: Vec<u64>,
+    r2: Vec<f64>,
 }
 
 impl<const D: usize> Scratch<D> {
@@ -46,7 +121,8 @@ impl<const D: usize> Scratch<D> {
         Scratch {
             cell: None,
             ranges: Vec::new(),
-            row: Vec::new(),
+            keys: Vec::new(),
+            r2: Vec::new(),
         }
     }
 
@@ -64,6 +140,19 @@ impl<const D: usize> Scratch<D> {
 /// query `i` is data particle `i` and the pair (i, i) is left out. `limit_bytes` caps the
 /// output size; exceeding it is [`SphError::OutOfMemory`].
 pub(crate) fn build<const D: usize>(
+    cl: &CellList<D>,
+    queries: &[[f64; D]],
+    skip_self: bool,
+    limit_bytes: u128,
+) -> Result<Csr, SphError> {
+    if cl.geom.any_periodic() {
+        build_p::<D, true>(cl, queries, skip_self, limit_bytes)
+    } else {
+        build_p::<D, false>(cl, queries, skip_self, limit_bytes)
+    }
+}
+
+fn build_p<const D: usize, const P: bool>(
     cl: &CellList<D>,
     queries: &[[f64; D]],
     skip_self: bool,
@@ -91,8 +180,7 @@ pub(crate) fn build<const D: usize>(
                 let i = t * ROWS_PER_TASK + r;
                 let x = &queries[i];
                 s.ranges_for(cl, x);
-                let mut k = 0usize;
-                for_each_neighbour(cl, x, &s.ranges, |_, _| k += 1);
+                let k = count_row::<D, P>(cl, x, &s.ranges);
                 // A query that is data particle i always finds itself (distance exactly 0).
                 c.write(k - usize::from(skip_self));
             }
@@ -135,23 +223,16 @@ pub(crate) fn build<const D: usize>(
             let mut at = 0usize;
             for (i, x) in (start..end).zip(&queries[start..end]) {
                 s.ranges_for(cl, x);
-                s.row.clear();
-                let row = &mut s.row;
-                for_each_neighbour(cl, x, &s.ranges, |k, r2| row.push((cl.id[k], r2)));
-                if skip_self {
-                    row.retain(|&(j, _)| j != i);
-                }
-                row.sort_unstable_by_key(|&(j, _)| j);
                 let want = (indptr[i + 1] - indptr[i]) as usize;
-                assert_eq!(row.len(), want, "neighbour count changed between passes");
-                for ((&(j, r2), o), d) in row
-                    .iter()
-                    .zip(&mut idx[at..at + want])
-                    .zip(&mut dst[at..at + want])
-                {
-                    o.write(j as i64);
-                    d.write(r2.sqrt());
-                }
+                let skip = if skip_self { i } else { usize::MAX };
+                fill_row::<D, P>(
+                    cl,
+                    x,
+                    skip,
+                    &mut s,
+                    &mut idx[at..at + want],
+                    &mut dst[at..at + want],
+                );
                 at += want;
             }
             assert_eq!(at, idx.len());

@@ -122,20 +122,42 @@ impl<const D: usize> Geometry<D> {
         (0..D).map(|a| c[a] as usize * self.stride[a]).sum()
     }
 
-    /// Squared minimum-image distance, summed over axes in order.
+    /// Whether any axis is periodic.
+    pub(crate) fn any_periodic(&self) -> bool {
+        self.box_len.iter().any(|l| l.is_finite())
+    }
+
+    /// Squared distances from `x` to the candidates `cols[a][k]`, summed over axes in order,
+    /// folded to the minimum image when `P` (a compile-time switch: open boxes pay nothing).
+    /// Calls `f(k, r2)` for every candidate; with columns of one length this vectorises.
     #[inline(always)]
-    pub(crate) fn r2(&self, x: &[f64; D], y: &[f64; D]) -> f64 {
-        let mut r2 = 0.0;
-        for a in 0..D {
-            let mut d = x[a] - y[a];
-            if d > self.half[a] {
-                d -= self.box_len[a];
-            } else if d < -self.half[a] {
-                d += self.box_len[a];
+    pub(crate) fn r2_each<const P: bool>(
+        &self,
+        x: &[f64; D],
+        cols: &[&[f64]; D],
+        mut f: impl FnMut(usize, f64),
+    ) {
+        let len = cols[0].len();
+        assert!(cols.iter().all(|c| c.len() == len));
+        for k in 0..len {
+            let mut r2 = 0.0;
+            for a in 0..D {
+                let d = x[a] - cols[a][k];
+                // Selects, not branches; half and box are infinite on open axes.
+                let d = if P && d > self.half[a] {
+                    d - self.box_len[a]
+                } else {
+                    d
+                };
+                let d = if P && d < -self.half[a] {
+                    d + self.box_len[a]
+                } else {
+                    d
+                };
+                r2 += d * d;
             }
-            r2 += d * d;
+            f(k, r2);
         }
-        r2
     }
 
     /// The cell indices within `reach` of `c` along axis `a`, as at most two intervals.

@@ -244,3 +244,42 @@ fn same_result_whatever_the_thread_count() {
     assert!(a.nnz() > 20_000);
     assert_eq!(a, b);
 }
+
+#[test]
+#[ignore]
+fn timing_probe() {
+    let mut rng = StdRng::seed_from_u64(1);
+    let n = 64;
+    let mut pts = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                for v in [i, j, k] {
+                    pts.push(v as f64 + rng.random_range(-0.1..0.1));
+                }
+            }
+        }
+    }
+    for reach in 1..=3 {
+        let o = NeighbourOptions {
+            reach: Some(reach),
+            ..Default::default()
+        };
+        let s = NeighbourSearch::new(&pts, 3, 2.6, &o).unwrap();
+        for _ in 0..2 {
+            let t = std::time::Instant::now();
+            let c = s.neighbours().unwrap();
+            eprintln!("reach {reach}: {:?} {}", t.elapsed(), c.nnz());
+        }
+        let o = NeighbourOptions {
+            reach: Some(reach),
+            max_bytes: Some(1000000),
+            ..Default::default()
+        };
+        let s = NeighbourSearch::new(&pts, 3, 2.6, &o).unwrap();
+        let t = std::time::Instant::now();
+        let _ = s.neighbours();
+        let _ = s.query(&pts[..3]);
+        eprintln!("count only (lower bound may stop it) {:?}", t.elapsed());
+    }
+}
