@@ -27,6 +27,8 @@ from ._validate import positive_scalar, real_array
 def _points(value, name: str, dim: int | None = None) -> np.ndarray:
     """`value` as a C-contiguous float64 array of shape (N, d), d in 1..3 (or d == dim)."""
     arr = real_array(value, name)
+    if np.ndim(value) == 0:  # ascontiguousarray makes scalars 1-d: catch them first
+        raise ValueError(f"{name} must have shape (N,) or (N, d), got a scalar")
     if arr.ndim == 1 and dim in (None, 1):
         arr = arr.reshape(-1, 1)
     if dim is None:
