@@ -24,12 +24,10 @@ fn count_row<const D: usize, const P: bool>(
     x: &[f64; D],
     ranges: &[(usize, usize)],
 ) -> usize {
-    let r2_max = cl.geom.r2_max;
     let mut k = 0usize;
     for &(a, b) in ranges {
         let cols: [&[f64]; D] = std::array::from_fn(|ax| &cl.coords[ax][a..b]);
-        cl.geom
-            .r2_each::<P>(x, &cols, |_, r2| k += usize::from(r2 <= r2_max));
+        k += cl.geom.count_within::<P>(x, &cols);
     }
     k
 }
@@ -64,7 +62,7 @@ fn fill_row<const D: usize, const P: bool>(
         for &(a, b) in &s.ranges {
             let cols: [&[f64]; D] = std::array::from_fn(|ax| &cl.coords[ax][a..b]);
             let out = &mut r2s[at..at + (b - a)];
-            cl.geom.r2_each::<P>(x, &cols, |k, r2| out[k] = r2);
+            cl.geom.r2_into::<P>(x, &cols, out);
             at += b - a;
         }
         let mut len = 0usize;
@@ -89,11 +87,13 @@ fn fill_row<const D: usize, const P: bool>(
         let mut row: Vec<(usize, f64)> = Vec::new();
         for &(a, b) in &s.ranges {
             let cols: [&[f64]; D] = std::array::from_fn(|ax| &cl.coords[ax][a..b]);
-            cl.geom.r2_each::<P>(x, &cols, |k, r2| {
+            let mut r2s = vec![0.0; b - a];
+            cl.geom.r2_into::<P>(x, &cols, &mut r2s);
+            for (k, &r2) in r2s.iter().enumerate() {
                 if r2 <= r2_max && cl.id[a + k] != skip {
                     row.push((cl.id[a + k], r2));
                 }
-            });
+            }
         }
         assert_eq!(
             row.len(),

@@ -127,36 +127,48 @@ impl<const D: usize> Geometry<D> {
         self.box_len.iter().any(|l| l.is_finite())
     }
 
-    /// Squared distances from `x` to the candidates `cols[a][k]`, summed over axes in order,
+    /// Squared distance from `x` to candidate `k` of `cols`, summed over axes in order and
     /// folded to the minimum image when `P` (a compile-time switch: open boxes pay nothing).
-    /// Calls `f(k, r2)` for every candidate; with columns of one length this vectorises.
     #[inline(always)]
-    pub(crate) fn r2_each<const P: bool>(
-        &self,
-        x: &[f64; D],
-        cols: &[&[f64]; D],
-        mut f: impl FnMut(usize, f64),
-    ) {
+    fn r2_at<const P: bool>(&self, x: &[f64; D], cols: &[&[f64]; D], k: usize) -> f64 {
+        let mut r2 = 0.0;
+        for a in 0..D {
+            let d = x[a] - cols[a][k];
+            // Selects, not branches; half and box are infinite on open axes.
+            let d = if P && d > self.half[a] {
+                d - self.box_len[a]
+            } else {
+                d
+            };
+            let d = if P && d < -self.half[a] {
+                d + self.box_len[a]
+            } else {
+                d
+            };
+            r2 += d * d;
+        }
+        r2
+    }
+
+    /// How many candidates `cols[a][k]` (one slice per axis, equal lengths) are within the
+    /// radius of `x`. Branch-free; vectorises.
+    #[inline(always)]
+    pub(crate) fn count_within<const P: bool>(&self, x: &[f64; D], cols: &[&[f64]; D]) -> usize {
         let len = cols[0].len();
         assert!(cols.iter().all(|c| c.len() == len));
-        for k in 0..len {
-            let mut r2 = 0.0;
-            for a in 0..D {
-                let d = x[a] - cols[a][k];
-                // Selects, not branches; half and box are infinite on open axes.
-                let d = if P && d > self.half[a] {
-                    d - self.box_len[a]
-                } else {
-                    d
-                };
-                let d = if P && d < -self.half[a] {
-                    d + self.box_len[a]
-                } else {
-                    d
-                };
-                r2 += d * d;
-            }
-            f(k, r2);
+        let r2_max = self.r2_max;
+        (0..len)
+            .map(|k| usize::from(self.r2_at::<P>(x, cols, k) <= r2_max))
+            .sum()
+    }
+
+    /// `out[k]` = squared distance from `x` to candidate `k` (equal lengths). Vectorises.
+    #[inline(always)]
+    pub(crate) fn r2_into<const P: bool>(&self, x: &[f64; D], cols: &[&[f64]; D], out: &mut [f64]) {
+        let len = out.len();
+        assert!(cols.iter().all(|c| c.len() == len));
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = self.r2_at::<P>(x, cols, k);
         }
     }
 

@@ -1,0 +1,129 @@
+"""Benchmark: sphkit.neighbours against scipy's cKDTree and PySPH's LinkedListNNPS.
+
+Run from the repository root after `make dev`:
+
+    PYTHONPATH=python python bench/neighbours.py [--quick] [--runs 3]
+
+Every peer produces the full neighbour lists of a jittered lattice (spacing dx, jitter
++-0.1 dx, radius 2.6 dx in 3D; 1D and 2D use radii giving a comparable workload per particle)
+and is timed in the same run; the table gives the median of `--runs` runs and the ratio
+peer / sphkit. cKDTree: build + sparse_distance_matrix(output_type="coo_matrix") (indices and
+distances). PySPH: LinkedListNNPS construction + NeighborCache.find_all_neighbors (indices
+only, no distances), skipped when pysph is not importable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import os
+import platform
+import statistics
+import time
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+import sphkit
+
+
+def lattice(n_per_axis: int, dim: int, seed: int = 0) -> np.ndarray:
+    """A jittered unit lattice of n_per_axis**dim points, shape (N, dim)."""
+    axes = [np.arange(n_per_axis, dtype=float)] * dim
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, dim)
+    return g + np.random.default_rng(seed).uniform(-0.1, 0.1, g.shape)
+
+
+def run_sphkit(x, radius):
+    nb = sphkit.neighbours(x, radius)
+    return nb.nnz
+
+
+def run_ckdtree(x, radius):
+    tree = cKDTree(x)
+    m = tree.sparse_distance_matrix(tree, radius, output_type="coo_matrix")
+    # cKDTree leaves out zero distances (the self pairs): count them in for the comparison.
+    return m.nnz + len(x)
+
+
+def run_pysph(x, radius):
+    from pysph.base.nnps import LinkedListNNPS
+    from pysph.base.utils import get_particle_array
+
+    dim = x.shape[1]
+    cols = {k: x[:, a] for a, k in enumerate("xyz"[:dim])}
+    pa = get_particle_array(name="fluid", h=np.full(len(x), 1.0), **cols)
+    nnps = LinkedListNNPS(dim=dim, particles=[pa], radius_scale=radius, cache=True)
+    nnps.set_context(0, 0)
+    nnps.current_cache.find_all_neighbors()
+    nbrs_total = sum(
+        np.asarray(a.get_npy_array()).size for a in nnps.current_cache._neighbor_arrays
+    ) if hasattr(nnps.current_cache, "_neighbor_arrays") else -1
+    return nbrs_total
+
+
+def pysph_available() -> bool:
+    try:
+        import pysph.base.nnps  # noqa: F401
+    except Exception:
+        return False
+    return True
+
+
+def time_it(f, x, radius, runs):
+    times = []
+    result = None
+    for _ in range(runs):
+        gc.collect()
+        t = time.perf_counter()
+        result = f(x, radius)
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), result
+
+
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="only the 64^3 case")
+    ap.add_argument("--no-ckdtree-1e6", action="store_true", help="skip cKDTree at 1e6 points (slow)")
+    args = ap.parse_args()
+
+    # (dim, points per axis, radius in dx)
+    cases = [(3, 64, 2.6)]
+    if not args.quick:
+        cases += [(3, 100, 2.6), (1, 1_000_000, 38.5), (2, 1000, 4.95)]
+    peers = [("sphkit", run_sphkit), ("cKDTree", run_ckdtree)]
+    if pysph_available():
+        peers.append(("PySPH LinkedListNNPS", run_pysph))
+
+    print(f"machine: {os.cpu_count()} CPUs (nproc), {cpu_model()}; numpy {np.__version__}")
+    print(f"median of {args.runs} runs; ratio = peer seconds / sphkit seconds\n")
+    print("| peer | N | dim | neighbours per particle | seconds | ratio |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for dim, n_axis, radius in cases:
+        x = lattice(n_axis, dim)
+        base = None
+        for name, f in peers:
+            if name == "cKDTree" and args.no_ckdtree_1e6 and len(x) >= 1_000_000:
+                continue
+            t, pairs = time_it(f, x, radius, args.runs)
+            if name == "sphkit":
+                base, sph_pairs = t, pairs
+            per = (pairs / len(x)) if pairs and pairs > 0 else sph_pairs / len(x)
+            print(f"| {name} | {len(x):,} | {dim} | {per:.1f} | {t:.3f} | {t / base:.1f} |", flush=True)
+            gc.collect()
+
+
+if __name__ == "__main__":
+    main()
