@@ -42,8 +42,7 @@ def run_sphkit(x, radius):
 def run_ckdtree(x, radius):
     tree = cKDTree(x)
     m = tree.sparse_distance_matrix(tree, radius, output_type="coo_matrix")
-    # cKDTree leaves out zero distances (the self pairs): count them in for the comparison.
-    return m.nnz + len(x)
+    return m.nnz  # the coo output keeps the zero (self) distances
 
 
 def run_pysph(x, radius):
@@ -56,10 +55,7 @@ def run_pysph(x, radius):
     nnps = LinkedListNNPS(dim=dim, particles=[pa], radius_scale=radius, cache=True)
     nnps.set_context(0, 0)
     nnps.current_cache.find_all_neighbors()
-    nbrs_total = sum(
-        np.asarray(a.get_npy_array()).size for a in nnps.current_cache._neighbor_arrays
-    ) if hasattr(nnps.current_cache, "_neighbor_arrays") else -1
-    return nbrs_total
+    return None  # the cache's lists are not reachable from Python; the pair count is sphkit's
 
 
 def pysph_available() -> bool:
@@ -120,7 +116,7 @@ def main():
             t, pairs = time_it(f, x, radius, args.runs)
             if name == "sphkit":
                 base, sph_pairs = t, pairs
-            per = (pairs / len(x)) if pairs and pairs > 0 else sph_pairs / len(x)
+            per = (pairs if pairs is not None else sph_pairs) / len(x)
             print(f"| {name} | {len(x):,} | {dim} | {per:.1f} | {t:.3f} | {t / base:.1f} |", flush=True)
             gc.collect()
 

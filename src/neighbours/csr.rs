@@ -1,7 +1,12 @@
 //! The two-pass CSR build: count every row's neighbours, check the memory the lists need, then
-//! fill each row in place. Parallel over rows; each row depends on its own query alone, so the
-//! output does not depend on the thread count. No allocation per row: each parallel task owns
-//! one scratch buffer.
+//! fill each row in place.
+//!
+//! Queries are processed in cell order (consecutive queries share a cell, hence candidates and
+//! cache lines), in parallel over blocks of that order. For a cell holding several queries the
+//! candidates are gathered once, sorted by the caller's index, and every query's row then comes
+//! out sorted with no per-row sort; lone queries sort their own (short) rows instead. Each row
+//! depends on its own query alone, so the output does not depend on the thread count. No
+//! allocation per row: each parallel task owns its scratch buffers.
 
 use std::mem::MaybeUninit;
 
@@ -11,13 +16,131 @@ use super::cell_list::CellList;
 use super::Csr;
 use crate::error::SphError;
 
-/// Query rows per parallel task.
-const ROWS_PER_TASK: usize = 512;
+/// Queries per parallel task.
+const ROWS_PER_TASK: usize = 1024;
+
+/// A cell with at least this many queries gathers and sorts its candidates once.
+const GATHER_MIN_QUERIES: usize = 4;
 
 /// Bytes one neighbour pair costs in the output (an i64 index and an f64 distance).
 pub const BYTES_PER_PAIR: u128 = 16;
 
-/// Number of particles of `cl` within the radius of `x` (branch-free candidate loop).
+/// Sort keys of a row: the caller's index above `SLOT_BITS` bits, the candidate slot below.
+const SLOT_BITS: u32 = 24;
+
+/// Per-task state: the candidate ranges of the current cell, the gathered candidates, and
+/// row buffers.
+struct Scratch<const D: usize> {
+    cell: Option<[i64; D]>,
+    ranges: Vec<(usize, usize)>,
+    /// Whether `cand_*` hold the current cell's candidates (sorted by caller's index).
+    gathered: bool,
+    cand_id: Vec<usize>,
+    cand: [Vec<f64>; D],
+    slots: Vec<usize>,
+    keys: Vec<u64>,
+    r2: Vec<f64>,
+    sel_j: Vec<usize>,
+    sel_r2: Vec<f64>,
+}
+
+impl<const D: usize> Scratch<D> {
+    fn new() -> Self {
+        Scratch {
+            cell: None,
+            ranges: Vec::new(),
+            gathered: false,
+            cand_id: Vec::new(),
+            cand: std::array::from_fn(|_| Vec::new()),
+            slots: Vec::new(),
+            keys: Vec::new(),
+            r2: Vec::new(),
+            sel_j: Vec::new(),
+            sel_r2: Vec::new(),
+        }
+    }
+
+    /// Make `ranges` (and, if `gather`, the sorted candidates) those of cell `c`.
+    fn set_cell(&mut self, cl: &CellList<D>, c: [i64; D], gather: bool) {
+        if self.cell != Some(c) {
+            cl.ranges(&c, &mut self.ranges);
+            self.cell = Some(c);
+            self.gathered = false;
+        }
+        if gather && !self.gathered {
+            // Sort the candidates by caller's index once for the whole cell: packed u64 keys
+            // (index above GATHER_BITS bits, position in `slots` below) sort fast.
+            let total: usize = self.ranges.iter().map(|&(a, b)| b - a).sum();
+            if total >= (1 << GATHER_BITS) {
+                return;
+            }
+            // Keep only candidates within the radius of the cell's box (every query of the
+            // cell is inside it): this drops the far corners of the neighbouring cells.
+            let (lo, hi) = cl.geom.cell_box(&c);
+            let r2_max = cl.geom.r2_max;
+            self.slots.clear();
+            self.keys.clear();
+            for &(a, b) in &self.ranges {
+                for k in a..b {
+                    let mut g2 = 0.0;
+                    for ax in 0..D {
+                        let y = cl.coords[ax][k];
+                        let g = (lo[ax] - y).max(y - hi[ax]).max(0.0);
+                        g2 += g * g;
+                    }
+                    if g2 <= r2_max {
+                        self.keys
+                            .push(((cl.id[k] as u64) << GATHER_BITS) | self.slots.len() as u64);
+                        self.slots.push(k);
+                    }
+                }
+            }
+            self.keys.sort_unstable();
+            self.cand_id.clear();
+            self.cand_id
+                .extend(self.keys.iter().map(|&key| (key >> GATHER_BITS) as usize));
+            for (ax, col) in self.cand.iter_mut().enumerate() {
+                col.clear();
+                col.extend(
+                    self.keys
+                        .iter()
+                        .map(|&key| cl.coords[ax][self.slots[(key & GATHER_MASK) as usize]]),
+                );
+            }
+            self.gathered = true;
+        }
+    }
+}
+
+/// Candidates of a gathered cell are addressed by this many bits of a packed sort key.
+const GATHER_BITS: u32 = 20;
+const GATHER_MASK: u64 = (1 << GATHER_BITS) - 1;
+
+/// Keep the candidates with `r2 <= r2_max` and id != `skip`, in order, in `sel_j`/`sel_r2`
+/// (each at least as long as `r2`); returns how many. Branch-free: every candidate is stored
+/// and the length advances only for neighbours.
+#[inline(always)]
+fn compact(
+    r2: &[f64],
+    ids: &[usize],
+    r2_max: f64,
+    skip: usize,
+    sel_j: &mut [usize],
+    sel_r2: &mut [f64],
+) -> usize {
+    let n = r2.len();
+    assert!(ids.len() == n && sel_j.len() >= n && sel_r2.len() >= n);
+    let mut len = 0usize;
+    for k in 0..n {
+        let (r, j) = (r2[k], ids[k]);
+        sel_j[len] = j;
+        sel_r2[len] = r;
+        len += usize::from((r <= r2_max) & (j != skip));
+    }
+    len
+}
+
+/// Number of particles of `cl` within the radius of `x` (branch-free candidate loops).
 #[inline(always)]
 fn count_row<const D: usize, const P: bool>(
     cl: &CellList<D>,
@@ -32,14 +155,11 @@ fn count_row<const D: usize, const P: bool>(
     k
 }
 
-/// Sort keys of a row: the caller's index above `SLOT_BITS` bits, the slot in `r2` below.
-const SLOT_BITS: u32 = 24;
-
 /// Write the neighbours of `x` (other than `skip`) sorted by caller's index into `idx`/`dst`,
-/// which must have exactly their number of slots.
+/// which have exactly their number of slots. Uses the gathered candidates when present.
 ///
-/// Candidates are written to the scratch unconditionally and kept by advancing the length, so
-/// the loop has no data-dependent branch; packed u64 keys sort faster than (index, r2) pairs.
+/// Distances are computed for all candidates first (vectorised), then kept by a branch-free
+/// compaction that advances the length only for neighbours.
 #[inline(always)]
 fn fill_row<const D: usize, const P: bool>(
     cl: &CellList<D>,
@@ -50,111 +170,169 @@ fn fill_row<const D: usize, const P: bool>(
     dst: &mut [MaybeUninit<f64>],
 ) {
     let r2_max = cl.geom.r2_max;
-    let candidates: usize = s.ranges.iter().map(|&(a, b)| b - a).sum();
-    if candidates < (1 << SLOT_BITS) {
-        if s.keys.len() < candidates {
-            s.keys.resize(candidates, 0);
-            s.r2.resize(candidates, 0.0);
+    if s.gathered {
+        let n = s.cand_id.len();
+        if s.r2.len() < n {
+            s.r2.resize(n, 0.0);
         }
-        let (keys, r2s) = (&mut s.keys[..candidates], &mut s.r2[..candidates]);
-        // Distances of all candidates first (vectorised), then a branch-free compaction.
-        let mut at = 0usize;
-        for &(a, b) in &s.ranges {
-            let cols: [&[f64]; D] = std::array::from_fn(|ax| &cl.coords[ax][a..b]);
-            let out = &mut r2s[at..at + (b - a)];
-            cl.geom.r2_into::<P>(x, &cols, out);
-            at += b - a;
+        if s.sel_j.len() < n {
+            s.sel_j.resize(n, 0);
+            s.sel_r2.resize(n, 0.0);
         }
-        let mut len = 0usize;
-        let mut slot = 0usize;
-        for &(a, b) in &s.ranges {
-            for &j in &cl.id[a..b] {
-                let r2 = r2s[slot];
-                keys[len] = ((j as u64) << SLOT_BITS) | slot as u64;
-                len += usize::from((r2 <= r2_max) & (j != skip));
-                slot += 1;
-            }
-        }
-        assert_eq!(len, idx.len(), "neighbour count changed between passes");
-        let keys = &mut keys[..len];
-        keys.sort_unstable();
-        for ((&key, o), d) in keys.iter().zip(idx.iter_mut()).zip(dst.iter_mut()) {
-            o.write((key >> SLOT_BITS) as i64);
-            d.write(r2s[(key & ((1 << SLOT_BITS) - 1)) as usize].sqrt());
-        }
-    } else {
-        // Rows with this many candidates are rare (and huge anyway): sort (index, r2) pairs.
-        let mut row: Vec<(usize, f64)> = Vec::new();
-        for &(a, b) in &s.ranges {
-            let cols: [&[f64]; D] = std::array::from_fn(|ax| &cl.coords[ax][a..b]);
-            let mut r2s = vec![0.0; b - a];
-            cl.geom.r2_into::<P>(x, &cols, &mut r2s);
-            for (k, &r2) in r2s.iter().enumerate() {
-                if r2 <= r2_max && cl.id[a + k] != skip {
-                    row.push((cl.id[a + k], r2));
-                }
-            }
-        }
-        assert_eq!(
-            row.len(),
-            idx.len(),
-            "neighbour count changed between passes"
+        let cols: [&[f64]; D] = std::array::from_fn(|ax| &s.cand[ax][..]);
+        cl.geom.r2_into::<P>(x, &cols, &mut s.r2[..n]);
+        // The candidates are already in caller's order: the kept ones are the sorted row.
+        let len = compact(
+            &s.r2[..n],
+            &s.cand_id,
+            r2_max,
+            skip,
+            &mut s.sel_j,
+            &mut s.sel_r2,
         );
-        row.sort_unstable_by_key(|&(j, _)| j);
-        for ((&(j, r2), o), d) in row.iter().zip(idx.iter_mut()).zip(dst.iter_mut()) {
+        assert_eq!(len, idx.len(), "neighbour count changed between passes");
+        for (o, &j) in idx.iter_mut().zip(&s.sel_j[..len]) {
             o.write(j as i64);
+        }
+        for (d, &r2) in dst.iter_mut().zip(&s.sel_r2[..len]) {
             d.write(r2.sqrt());
         }
+        return;
+    }
+    let candidates: usize = s.ranges.iter().map(|&(a, b)| b - a).sum();
+    if candidates >= (1 << SLOT_BITS) {
+        return fill_row_long::<D, P>(cl, x, skip, &s.ranges, idx, dst);
+    }
+    if s.keys.len() < candidates {
+        s.keys.resize(candidates, 0);
+        s.r2.resize(candidates, 0.0);
+    }
+    let (keys, r2s) = (&mut s.keys[..candidates], &mut s.r2[..candidates]);
+    let mut at = 0usize;
+    for &(a, b) in &s.ranges {
+        let cols: [&[f64]; D] = std::array::from_fn(|ax| &cl.coords[ax][a..b]);
+        cl.geom.r2_into::<P>(x, &cols, &mut r2s[at..at + (b - a)]);
+        at += b - a;
+    }
+    let mut len = 0usize;
+    let mut slot = 0usize;
+    for &(a, b) in &s.ranges {
+        for &j in &cl.id[a..b] {
+            keys[len] = ((j as u64) << SLOT_BITS) | slot as u64;
+            len += usize::from((r2s[slot] <= r2_max) & (j != skip));
+            slot += 1;
+        }
+    }
+    assert_eq!(len, idx.len(), "neighbour count changed between passes");
+    let keys = &mut keys[..len];
+    keys.sort_unstable();
+    for ((&key, o), d) in keys.iter().zip(idx.iter_mut()).zip(dst.iter_mut()) {
+        o.write((key >> SLOT_BITS) as i64);
+        d.write(r2s[(key & ((1 << SLOT_BITS) - 1)) as usize].sqrt());
     }
 }
 
-/// Per-task state: the candidate ranges of the last query cell, and a row buffer.
-struct Scratch<const D: usize> {
-    cell: Option<[i64; D]>,
-    ranges: Vec<(usize, usize)>,
-    keys: Vec<u64>,
-    r2: Vec<f64>,
+/// `fill_row` for rows with more candidates than packed keys address (rare, and huge anyway).
+#[cold]
+fn fill_row_long<const D: usize, const P: bool>(
+    cl: &CellList<D>,
+    x: &[f64; D],
+    skip: usize,
+    ranges: &[(usize, usize)],
+    idx: &mut [MaybeUninit<i64>],
+    dst: &mut [MaybeUninit<f64>],
+) {
+    let r2_max = cl.geom.r2_max;
+    let mut row: Vec<(usize, f64)> = Vec::new();
+    let mut r2s = Vec::new();
+    for &(a, b) in ranges {
+        let cols: [&[f64]; D] = std::array::from_fn(|ax| &cl.coords[ax][a..b]);
+        r2s.resize(b - a, 0.0);
+        cl.geom.r2_into::<P>(x, &cols, &mut r2s);
+        for (&r2, &j) in r2s.iter().zip(&cl.id[a..b]) {
+            if r2 <= r2_max && j != skip {
+                row.push((j, r2));
+            }
+        }
+    }
+    assert_eq!(
+        row.len(),
+        idx.len(),
+        "neighbour count changed between passes"
+    );
+    row.sort_unstable_by_key(|&(j, _)| j);
+    for ((&(j, r2), o), d) in row.iter().zip(idx.iter_mut()).zip(dst.iter_mut()) {
+        o.write(j as i64);
+        d.write(r2.sqrt());
+    }
 }
 
-impl<const D: usize> Scratch<D> {
-    fn new() -> Self {
-        Scratch {
-            cell: None,
-            ranges: Vec::new(),
-            keys: Vec::new(),
-            r2: Vec::new(),
+/// The output arrays, shared by the fill tasks. Row `i`'s slots `indptr[i]..indptr[i + 1]` are
+/// written by the one task that owns query `i`, so no two tasks touch the same slot.
+struct Sink<T> {
+    ptr: *mut MaybeUninit<T>,
+    len: usize,
+}
+
+// SAFETY: tasks write disjoint slots (see `Sink`); T itself is sent between threads.
+unsafe impl<T: Send> Sync for Sink<T> {}
+
+impl<T> Sink<T> {
+    fn new(v: &mut [MaybeUninit<T>]) -> Self {
+        Sink {
+            ptr: v.as_mut_ptr(),
+            len: v.len(),
         }
     }
 
-    #[inline]
-    fn ranges_for(&mut self, cl: &CellList<D>, x: &[f64; D]) {
-        let c = cl.geom.cell_of(x);
-        if self.cell != Some(c) {
-            cl.ranges(&c, &mut self.ranges);
-            self.cell = Some(c);
-        }
+    /// Slots `start..start + len`.
+    ///
+    /// # Safety
+    /// No other live slice from this sink may overlap the range.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn slots(&self, start: usize, len: usize) -> &mut [MaybeUninit<T>] {
+        assert!(start <= self.len && len <= self.len - start);
+        // SAFETY: in bounds (asserted); exclusive by the caller's contract.
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(start), len) }
     }
+}
+
+/// The queries in cell order: for a self-search the cell list's own order, else sorted by
+/// (cell, index).
+fn cell_order<const D: usize>(cl: &CellList<D>, queries: &[[f64; D]], is_self: bool) -> Vec<usize> {
+    if is_self {
+        return cl.id.clone();
+    }
+    let mut keyed: Vec<([i64; D], usize)> = queries
+        .iter()
+        .enumerate()
+        .map(|(i, q)| (cl.geom.cell_of(q), i))
+        .collect();
+    keyed.par_sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
 }
 
 /// Neighbour lists of the `queries` (wrapped like the data) against `cl`. With `skip_self`,
-/// query `i` is data particle `i` and the pair (i, i) is left out. `limit_bytes` caps the
-/// output size; exceeding it is [`SphError::OutOfMemory`].
+/// the queries are the data themselves (query `i` is data particle `i`) and the pair (i, i)
+/// is left out. `limit_bytes` caps the output size; exceeding it is [`SphError::OutOfMemory`].
 pub(crate) fn build<const D: usize>(
     cl: &CellList<D>,
     queries: &[[f64; D]],
+    is_self: bool,
     skip_self: bool,
     limit_bytes: u128,
 ) -> Result<Csr, SphError> {
     if cl.geom.any_periodic() {
-        build_p::<D, true>(cl, queries, skip_self, limit_bytes)
+        build_p::<D, true>(cl, queries, is_self, skip_self, limit_bytes)
     } else {
-        build_p::<D, false>(cl, queries, skip_self, limit_bytes)
+        build_p::<D, false>(cl, queries, is_self, skip_self, limit_bytes)
     }
 }
 
 fn build_p<const D: usize, const P: bool>(
     cl: &CellList<D>,
     queries: &[[f64; D]],
+    is_self: bool,
     skip_self: bool,
     limit_bytes: u128,
 ) -> Result<Csr, SphError> {
@@ -168,25 +346,29 @@ fn build_p<const D: usize, const P: bool>(
         ),
     }
     };
+    let order = cell_order(cl, queries, is_self);
 
-    // Pass 1: count.
-    let mut counts = try_vec::<usize>(n, "neighbour counts")?;
-    counts.spare_capacity_mut()[..n]
+    // Pass 1: count, in cell order.
+    let mut counts_sorted = try_vec::<usize>(n, "neighbour counts")?;
+    counts_sorted.resize(n, 0);
+    counts_sorted
         .par_chunks_mut(ROWS_PER_TASK)
-        .enumerate()
-        .for_each(|(t, out)| {
+        .zip(order.par_chunks(ROWS_PER_TASK))
+        .for_each(|(out, qs)| {
             let mut s = Scratch::new();
-            for (r, c) in out.iter_mut().enumerate() {
-                let i = t * ROWS_PER_TASK + r;
+            for (c, &i) in out.iter_mut().zip(qs) {
                 let x = &queries[i];
-                s.ranges_for(cl, x);
-                let k = count_row::<D, P>(cl, x, &s.ranges);
+                s.set_cell(cl, cl.geom.cell_of(x), false);
                 // A query that is data particle i always finds itself (distance exactly 0).
-                c.write(k - usize::from(skip_self));
+                *c = count_row::<D, P>(cl, x, &s.ranges) - usize::from(skip_self);
             }
         });
-    // SAFETY: every one of the n slots was written just above.
-    unsafe { counts.set_len(n) };
+    let mut counts = try_vec::<usize>(n, "neighbour counts")?;
+    counts.resize(n, 0);
+    for (&i, &c) in order.iter().zip(&counts_sorted) {
+        counts[i] = c;
+    }
+    drop(counts_sorted);
 
     let mut indptr = try_vec::<i64>(n + 1, "the CSR row pointer")?;
     indptr.push(0);
@@ -195,50 +377,54 @@ fn build_p<const D: usize, const P: bool>(
         total += c as u128;
         indptr.push(total.min(i64::MAX as u128) as i64);
     }
+    drop(counts);
     if total * BYTES_PER_PAIR > limit_bytes || total > i64::MAX as u128 {
         return Err(too_big(total));
     }
     let total = total as usize;
-    drop(counts);
 
-    // Pass 2: fill, each task writing its own rows' contiguous slices.
+    // Pass 2: fill, in cell order, each row into its own slots.
     let mut indices =
         try_vec::<i64>(total, "neighbour indices").map_err(|_| too_big(total as u128))?;
     let mut distances =
         try_vec::<f64>(total, "neighbour distances").map_err(|_| too_big(total as u128))?;
     {
-        let mut idx_rest = &mut indices.spare_capacity_mut()[..total];
-        let mut dst_rest = &mut distances.spare_capacity_mut()[..total];
-        let mut tasks = Vec::with_capacity(n.div_ceil(ROWS_PER_TASK));
-        for start in (0..n).step_by(ROWS_PER_TASK) {
-            let end = (start + ROWS_PER_TASK).min(n);
-            let len = (indptr[end] - indptr[start]) as usize;
-            let (a, b) = std::mem::take(&mut idx_rest).split_at_mut(len);
-            let (c, d) = std::mem::take(&mut dst_rest).split_at_mut(len);
-            (idx_rest, dst_rest) = (b, d);
-            tasks.push((start, end, a, c));
-        }
-        tasks.into_par_iter().for_each(|(start, end, idx, dst)| {
-            let mut s = Scratch::new();
-            let mut at = 0usize;
-            for (i, x) in (start..end).zip(&queries[start..end]) {
-                s.ranges_for(cl, x);
-                let want = (indptr[i + 1] - indptr[i]) as usize;
-                let skip = if skip_self { i } else { usize::MAX };
-                fill_row::<D, P>(
-                    cl,
-                    x,
-                    skip,
-                    &mut s,
-                    &mut idx[at..at + want],
-                    &mut dst[at..at + want],
-                );
-                at += want;
-            }
-            assert_eq!(at, idx.len());
-        });
+        let idx_sink = Sink::new(&mut indices.spare_capacity_mut()[..total]);
+        let dst_sink = Sink::new(&mut distances.spare_capacity_mut()[..total]);
+        let written: usize = order
+            .par_chunks(ROWS_PER_TASK)
+            .map(|qs| {
+                let mut s = Scratch::new();
+                let mut written = 0usize;
+                let cells: Vec<[i64; D]> =
+                    qs.iter().map(|&i| cl.geom.cell_of(&queries[i])).collect();
+                let mut run_end = 0usize;
+                for (t, &i) in qs.iter().enumerate() {
+                    let c = cells[t];
+                    if t >= run_end {
+                        run_end = t + cells[t..].iter().take_while(|&&d| d == c).count();
+                    }
+                    s.set_cell(
+                        cl,
+                        c,
+                        run_end - t >= GATHER_MIN_QUERIES || (s.gathered && s.cell == Some(c)),
+                    );
+                    let start = indptr[i] as usize;
+                    let want = indptr[i + 1] as usize - start;
+                    // SAFETY: row i's slots belong to query i alone, which this task owns.
+                    let (idx, dst) =
+                        unsafe { (idx_sink.slots(start, want), dst_sink.slots(start, want)) };
+                    let skip = if skip_self { i } else { usize::MAX };
+                    fill_row::<D, P>(cl, &queries[i], skip, &mut s, idx, dst);
+                    written += want;
+                }
+                written
+            })
+            .sum();
+        assert_eq!(written, total, "every neighbour slot must be written");
     }
-    // SAFETY: the tasks above wrote every slot in 0..total (each asserts its slice is full).
+    // SAFETY: the tasks wrote every slot in 0..total: rows partition 0..total, each row was
+    // filled completely (fill_row asserts its length) and the total was checked above.
     unsafe {
         indices.set_len(total);
         distances.set_len(total);

@@ -202,6 +202,26 @@ impl<const D: usize> Geometry<D> {
         }
     }
 
+    /// A box holding every point that bins into cell `c`, widened by the binning's rounding
+    /// slack; unbounded outward at the grid's borders (clamped queries) and on periodic axes.
+    pub(crate) fn cell_box(&self, c: &[i64; D]) -> ([f64; D], [f64; D]) {
+        let mut lo = [f64::NEG_INFINITY; D];
+        let mut hi = [f64::INFINITY; D];
+        for a in 0..D {
+            if self.box_len[a].is_finite() {
+                continue;
+            }
+            let slack = self.width[a] * (1e-6 + 16.0 * f64::EPSILON * (self.ncell[a] as f64 + 2.0));
+            if c[a] > 0 {
+                lo[a] = self.origin[a] + c[a] as f64 * self.width[a] - slack;
+            }
+            if c[a] < self.ncell[a] - 1 {
+                hi[a] = self.origin[a] + (c[a] + 1) as f64 * self.width[a] + slack;
+            }
+        }
+        (lo, hi)
+    }
+
     /// Whether every pair of points in the domain is within the radius.
     pub(crate) fn domain_within_radius(&self) -> bool {
         self.span.iter().map(|s| s * s).sum::<f64>().sqrt() <= self.radius * (1.0 - 1e-12)

@@ -318,7 +318,7 @@ impl NeighbourSearch {
                     ),
                 });
             }
-            csr::build(&s.cells, &s.points, skip_self, limit)
+            csr::build(&s.cells, &s.points, true, skip_self, limit)
         }
         match &self.inner {
             AnySearch::D1(s) => run(s, skip_self, limit),
@@ -334,7 +334,7 @@ impl NeighbourSearch {
         let limit = self.limit();
         fn run<const D: usize>(s: &Search<D>, other: &[f64], limit: u128) -> Result<Csr, SphError> {
             let q = to_arrays::<D>(other, &s.cells.geom.box_len, "other")?;
-            csr::build(&s.cells, &q, false, limit)
+            csr::build(&s.cells, &q, false, false, limit)
         }
         match &self.inner {
             AnySearch::D1(s) => run(s, other, limit),
