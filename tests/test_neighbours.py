@@ -52,13 +52,17 @@ def assert_same(got, want):
     np.testing.assert_array_equal(np.nan_to_num(got, nan=-1.0), np.nan_to_num(want, nan=-1.0))
 
 
+# Powers of two keep integer lattices (and their edge distances) exact at any size.
+EXACT_SCALES = [1.0, 2.0**-27, 2.0**27]
+
+
 @st.composite
-def point_sets(draw):
-    """Random, clustered, duplicated and integer-lattice point sets in 1-3 D, at scales 1e-8..1e8."""
+def point_sets(draw, scales=(1.0, 1e-8, 1e8)):
+    """Random, clustered, duplicated and integer-lattice point sets in 1-3 D, at `scales`."""
     dim = draw(st.integers(1, 3))
     n = draw(st.integers(0, 120))
     kind = draw(st.sampled_from(["random", "clustered", "duplicated", "lattice"]))
-    scale = draw(st.sampled_from([1.0, 1e-8, 1e8]))
+    scale = draw(st.sampled_from(list(scales)))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     box = 8.0
     if kind == "random":
@@ -74,7 +78,8 @@ def point_sets(draw):
         x = rng.integers(0, int(box), (n, dim)).astype(float)
     radius = draw(st.sampled_from([1.0, 2.0, 3.0, 0.7, 2.5]))
     periodic = draw(st.booleans())
-    # Power-of-two scales keep the lattice exact; 1e-8 and 1e8 test the arithmetic at extreme sizes.
+    # 1e-8 and 1e8 make lattice edges inexact: the brute force uses the same formula, so it must
+    # still agree exactly; cKDTree rounds differently at the edge, so it gets exact scales only.
     return x * scale, dim, radius * scale, (box * scale if periodic else None)
 
 
@@ -89,7 +94,7 @@ def test_matches_brute_force(case, include_self):
     assert_same(as_dense(nb), brute(x, radius, periodic, include_self))
 
 
-@given(point_sets())
+@given(point_sets(EXACT_SCALES))
 def test_matches_ckdtree(case):
     x, dim, radius, box = case
     tree = cKDTree(x, boxsize=box)

@@ -195,4 +195,22 @@ impl<const D: usize> CellList<D> {
             Lookup::Sparse { start, .. } => occ(start),
         }
     }
+
+    /// An upper bound on the pairs a self-search examines (and so on the pairs it finds):
+    /// the sum over cells of occupancy times the particles within reach. Cheap (per cell).
+    pub(crate) fn candidate_upper_bound(&self) -> u128 {
+        let mut ranges = Vec::new();
+        let mut total: u128 = 0;
+        let mut k = 0;
+        while k < self.len() {
+            let p: [f64; D] = std::array::from_fn(|a| self.coords[a][k]);
+            let c = self.geom.cell_of(&p);
+            let (a, b) = self.row_range(&c, c[D - 1], c[D - 1]);
+            self.ranges(&c, &mut ranges);
+            let near: usize = ranges.iter().map(|&(a, b)| b - a).sum();
+            total += ((b - a) * near) as u128;
+            k = b.max(k + 1);
+        }
+        total
+    }
 }

@@ -107,6 +107,12 @@ impl<const D: usize> Geometry<D> {
         }
     }
 
+    /// The same search on a grid with cells whose diagonal fits in the radius (reach 2 is
+    /// enough for D <= 3), for lower bounds on the pair count.
+    pub(crate) fn fine(&self, points: &[[f64; D]]) -> Geometry<D> {
+        Geometry::new(points, self.radius, self.box_len, 2)
+    }
+
     /// Cell coordinates of `p`, clamped into the grid (a clamped query searches a superset).
     #[inline]
     pub(crate) fn cell_of(&self, p: &[f64; D]) -> [i64; D] {

@@ -47,10 +47,8 @@ use crate::error::SphError;
 
 /// Cells searched on each side of a query's cell in `dim` dimensions (cell width radius / reach).
 pub fn default_reach(dim: usize) -> usize {
-    match dim {
-        1 => 1,
-        _ => 2,
-    }
+    let _ = dim;
+    1
 }
 
 /// Options of a neighbour search.
@@ -308,7 +306,19 @@ impl NeighbourSearch {
             limit: u128,
         ) -> Result<Csr, SphError> {
             let n = s.points.len() as u128;
-            let lower = s.cells.pair_lower_bound() - if skip_self { n } else { 0 };
+            let self_pairs = if skip_self { n } else { 0 };
+            // Estimate before computing anything: if even the candidates could exceed the
+            // limit, bound the pairs from below on a grid whose cells fit in the radius (a
+            // cheap binning, no distances) and refuse early when that bound is over the limit.
+            let mut lower = s.cells.pair_lower_bound() - self_pairs;
+            if lower * BYTES_PER_PAIR <= limit
+                && s.cells.candidate_upper_bound().saturating_sub(self_pairs) * BYTES_PER_PAIR
+                    > limit
+                && !s.cells.geom.cell_within_radius()
+            {
+                let g = s.cells.geom.fine(&s.points);
+                lower = CellList::build(g, s.points.clone()).pair_lower_bound() - self_pairs;
+            }
             if lower * BYTES_PER_PAIR > limit {
                 return Err(SphError::OutOfMemory {
                     what: format!(
