@@ -135,7 +135,7 @@ fn to_arrays<const D: usize>(
     box_len: &[f64; D],
     argument: &'static str,
 ) -> Result<Vec<[f64; D]>, SphError> {
-    if points.len() % D != 0 {
+    if !points.len().is_multiple_of(D) {
         return Err(SphError::invalid(
             argument,
             format!("length {} is not a multiple of dim = {D}", points.len()),
@@ -218,7 +218,7 @@ impl NeighbourSearch {
                 ));
             }
             for (a, &l) in p.iter().enumerate() {
-                if !(l > 0.0) {
+                if l.is_nan() || l <= 0.0 {
                     return Err(SphError::invalid(
                         "periodic",
                         format!(
