@@ -388,6 +388,8 @@ fn build_p<const D: usize, const P: bool>(
         try_vec::<i64>(total, "neighbour indices").map_err(|_| too_big(total as u128))?;
     let mut distances =
         try_vec::<f64>(total, "neighbour distances").map_err(|_| too_big(total as u128))?;
+    advise_huge_pages(&mut indices);
+    advise_huge_pages(&mut distances);
     {
         let idx_sink = Sink::new(&mut indices.spare_capacity_mut()[..total]);
         let dst_sink = Sink::new(&mut distances.spare_capacity_mut()[..total]);
@@ -435,6 +437,28 @@ fn build_p<const D: usize, const P: bool>(
         distances,
         ncols: cl.len(),
     })
+}
+
+/// Ask the kernel to back a large, freshly reserved vector with transparent huge pages: the
+/// fill then takes one page fault per 2 MB instead of per 4 kB. A hint only; errors ignored.
+fn advise_huge_pages<T>(v: &mut Vec<T>) {
+    #[cfg(target_os = "linux")]
+    {
+        const HUGE: usize = 2 << 20;
+        let bytes = v.capacity() * std::mem::size_of::<T>();
+        if bytes >= 4 * HUGE {
+            let start = v.as_mut_ptr() as usize;
+            let aligned = start.next_multiple_of(HUGE);
+            let len = (start + bytes - aligned) / HUGE * HUGE;
+            // SAFETY: the range lies inside the vector's own allocation; madvise only changes
+            // how the kernel backs those pages, never their contents or validity.
+            unsafe {
+                libc::madvise(aligned as *mut libc::c_void, len, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = v;
 }
 
 /// An empty vector with room for `n` elements, or OutOfMemory instead of an abort.
