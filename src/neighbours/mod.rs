@@ -45,10 +45,15 @@ pub use csr::BYTES_PER_PAIR;
 
 use crate::error::SphError;
 
-/// Cells searched on each side of a query's cell in `dim` dimensions (cell width radius / reach).
+/// Cells searched on each side of a query's cell in `dim` dimensions (cell width radius /
+/// reach). Chosen by measurement on jittered lattices with about 77 neighbours per particle
+/// (docs/neighbours.md): 2 in 1D, 1 in 2D and 3D.
 pub fn default_reach(dim: usize) -> usize {
-    let _ = dim;
-    1
+    if dim == 1 {
+        2
+    } else {
+        1
+    }
 }
 
 /// Options of a neighbour search.
