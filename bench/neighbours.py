@@ -7,7 +7,8 @@ Run from the repository root after `make dev`:
 Every peer produces the full neighbour lists of a jittered lattice (spacing dx, jitter
 +-0.1 dx, radius 2.6 dx in 3D; 1D and 2D use radii giving a comparable workload per particle)
 and is timed in the same run; the table gives the median of `--runs` runs and the ratio
-peer / sphkit. cKDTree: build + sparse_distance_matrix(output_type="coo_matrix") (indices and
+peer / sphkit, in wall-clock seconds and in CPU seconds summed over threads (the latter is
+less sensitive to other load on a shared machine). cKDTree: build + sparse_distance_matrix(output_type="coo_matrix") (indices and
 distances). PySPH: LinkedListNNPS construction + NeighborCache.find_all_neighbors (indices
 only, no distances), skipped when pysph is not importable.
 """
@@ -18,6 +19,7 @@ import argparse
 import gc
 import os
 import platform
+import resource
 import statistics
 import time
 
@@ -66,15 +68,23 @@ def pysph_available() -> bool:
     return True
 
 
+def cpu_seconds() -> float:
+    """CPU time of this process, all threads (user + system)."""
+    u = resource.getrusage(resource.RUSAGE_SELF)
+    return u.ru_utime + u.ru_stime
+
+
 def time_it(f, x, radius, runs):
-    times = []
+    """Median wall seconds, median CPU seconds (all threads) and the last result."""
+    walls, cpus = [], []
     result = None
     for _ in range(runs):
         gc.collect()
-        t = time.perf_counter()
+        c, t = cpu_seconds(), time.perf_counter()
         result = f(x, radius)
-        times.append(time.perf_counter() - t)
-    return statistics.median(times), result
+        walls.append(time.perf_counter() - t)
+        cpus.append(cpu_seconds() - c)
+    return statistics.median(walls), statistics.median(cpus), result
 
 
 def cpu_model() -> str:
@@ -104,20 +114,24 @@ def main():
         peers.append(("PySPH LinkedListNNPS", run_pysph))
 
     print(f"machine: {os.cpu_count()} CPUs (nproc), {cpu_model()}; numpy {np.__version__}")
-    print(f"median of {args.runs} runs; ratio = peer seconds / sphkit seconds\n")
-    print("| peer | N | dim | neighbours per particle | seconds | ratio |")
-    print("|---|---:|---:|---:|---:|---:|")
+    print(f"load average at start: {os.getloadavg()[0]:.2f}")
+    print(f"median of {args.runs} runs; ratio = peer seconds / sphkit seconds; CPU = all threads\n")
+    print("| peer | N | dim | neighbours per particle | seconds | ratio | CPU seconds | CPU ratio |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for dim, n_axis, radius in cases:
         x = lattice(n_axis, dim)
         base = None
         for name, f in peers:
             if name == "cKDTree" and args.no_ckdtree_1e6 and len(x) >= 1_000_000:
                 continue
-            t, pairs = time_it(f, x, radius, args.runs)
+            t, c, pairs = time_it(f, x, radius, args.runs)
             if name == "sphkit":
-                base, sph_pairs = t, pairs
+                base, base_cpu, sph_pairs = t, c, pairs
             per = (pairs if pairs is not None else sph_pairs) / len(x)
-            print(f"| {name} | {len(x):,} | {dim} | {per:.1f} | {t:.3f} | {t / base:.1f} |", flush=True)
+            print(
+                f"| {name} | {len(x):,} | {dim} | {per:.1f} | {t:.3f} | {t / base:.1f} | {c:.3f} | {c / base_cpu:.1f} |",
+                flush=True,
+            )
             gc.collect()
 
 
