@@ -1,13 +1,16 @@
 """sphkit: the numerics of smoothed particle hydrodynamics, with a Rust core.
 
-Kernels and their derivatives (:func:`kernel`) and linear solves (:func:`solve`, :func:`factorise`),
-with more to come: neighbour search, particle operators as sparse matrices, and meshless solves
-of boundary value problems.
+Kernels and their derivatives (:func:`kernel`), neighbour search (:func:`neighbours`), particle
+operators as sparse matrices (:func:`interpolation`, :func:`gradient`, :func:`laplacian`,
+:func:`linear_operator`), linear solves (:func:`solve`, :func:`factorise`), and on top of them
+boundary value problems (:mod:`sphkit.bvp`), scenes (:mod:`sphkit.scene`) and the paper's
+reproduction (:mod:`sphkit.paper`).
 """
 
 from ._native import InsufficientNeighboursError, SingularSystemError, SphkitError
 from .kernels import KERNELS, Kernel, kernel
 from .linalg import Factorisation, Solution, factorise, solve
+from .neighbours import Neighbours, neighbours
 from .operators import GRADIENT_FORMS, LAPLACIAN_FORMS, gradient, interpolation, laplacian, linear_operator
 
 __version__ = "0.1.0"
@@ -19,6 +22,7 @@ __all__ = [
     "Factorisation",
     "InsufficientNeighboursError",
     "Kernel",
+    "Neighbours",
     "SingularSystemError",
     "Solution",
     "SphkitError",
@@ -28,5 +32,6 @@ __all__ = [
     "kernel",
     "laplacian",
     "linear_operator",
+    "neighbours",
     "solve",
 ]

@@ -59,11 +59,11 @@ def _check_kernel(kernel, dim: int) -> Kernel:
 
 
 def neighbour_csr(targets: np.ndarray, sources: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """(indptr, indices) of every source within `radius` of each target, sorted by index."""
-    from .neighbours import neighbours
-
-    nb = neighbours(sources, radius).query(targets)
-    return nb.indptr, nb.indices
+    """(indptr, indices) of every source within `radius` of each target, sorted by index
+    (the Rust cell list; targets that are the sources themselves are searched in one pass)."""
+    search = _native.NeighbourSearch(sources, radius, include_self=True, periodic=None)
+    indptr, indices, _ = search.neighbours() if targets is sources else search.query(targets)
+    return indptr, indices
 
 
 def _csr(triple, shape) -> sp.csr_array:

@@ -2,6 +2,7 @@
 
 mod errors;
 mod kernels;
+mod neighbours;
 mod operators;
 mod solve;
 
@@ -11,6 +12,7 @@ use pyo3::prelude::*;
 #[pyo3(name = "_native")]
 fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<kernels::PyKernel>()?;
+    m.add_class::<neighbours::PyNeighbourSearch>()?;
     m.add("KERNEL_NAMES", crate::kernels::KERNEL_NAMES.to_vec())?;
     m.add_function(wrap_pyfunction!(operators::assemble_pairwise, m)?)?;
     m.add_function(wrap_pyfunction!(operators::assemble_bonet_lok, m)?)?;
