@@ -1,8 +1,6 @@
 //! `sphkit._native.Kernel`: the Rust kernel behind `sphkit.Kernel`.
 
-use numpy::{
-    IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
-};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use super::errors::to_py;
@@ -95,9 +93,13 @@ impl PyKernel {
         order: usize,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let r = r.as_slice()?;
-        let mut out = vec![0.0; r.len()];
-        py.detach(|| self.inner.eval_many(r, h, order, &mut out)).map_err(to_py)?;
-        Ok(out.into_pyarray(py))
+        let out = output(py, r.len());
+        {
+            let mut rw = out.readwrite();
+            let o = rw.as_slice_mut()?;
+            py.detach(|| self.inner.eval_many(r, h, order, o)).map_err(to_py)?;
+        }
+        Ok(out)
     }
 
     /// Gradient of W at displacement vectors `dx` of shape (N, dim).
@@ -109,8 +111,19 @@ impl PyKernel {
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let shape = dx.shape().to_vec();
         let dx = dx.as_slice()?;
-        let mut out = vec![0.0; dx.len()];
-        py.detach(|| self.inner.gradient_many(dx, h, &mut out)).map_err(to_py)?;
-        out.into_pyarray(py).reshape([shape[0], shape[1]])
+        let out = output(py, dx.len());
+        {
+            let mut rw = out.readwrite();
+            let o = rw.as_slice_mut()?;
+            py.detach(|| self.inner.gradient_many(dx, h, o)).map_err(to_py)?;
+        }
+        out.reshape([shape[0], shape[1]])
     }
+}
+
+/// A numpy-allocated output (numpy asks the kernel for huge pages on large arrays, which saves
+/// most of the page faults a fresh Vec would take), every entry written before it is read.
+fn output(py: Python<'_>, len: usize) -> Bound<'_, PyArray1<f64>> {
+    // SAFETY: the caller fills every element before the array reaches Python.
+    unsafe { PyArray1::<f64>::new(py, len, false) }
 }
