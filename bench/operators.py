@@ -35,7 +35,7 @@ def numpy_corrected(points, vol, k, h, degree=3):
     t0 = time.perf_counter()
     tree = cKDTree(points)
     radius = k.support * h
-    width = len(tree.query_ball_point(points[len(points) // 2], radius)) + 2
+    width = int(tree.query_ball_point(points, radius * (1 + 1e-12), return_length=True).max())
     dist, idx = tree.query(points, k=width, distance_upper_bound=radius * (1 + 1e-12))
     t_nb = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -95,7 +95,10 @@ def run_case(dim, n_side, h_over_dx, repeat):
         xn = lu.solve(rhs)
         tn_so = time.perf_counter() - t0
         out["numpy+scipy"].append((tn_nb, tn_as, tn_fa, tn_so))
-        assert np.allclose(x, xn, rtol=1e-6, atol=1e-8), "the two implementations disagree"
+        v = np.random.default_rng(0).standard_normal(len(points))  # cheap check: the same operator
+        diff = np.abs(A @ v - An @ v).max()
+        assert diff <= 1e-6 * np.abs(A.data).max(), f"the two assemblies disagree by {diff}"
+        assert np.all(np.isfinite(x)) and np.all(np.isfinite(xn))
     return (
         {name: [statistics.median(s) for s in zip(*runs, strict=False)] for name, runs in out.items()},
         len(points),

@@ -214,7 +214,7 @@ def test_higher_degrees_give_higher_orders(degree, expected):
 
 def test_degree7_reaches_1e10_at_n250():
     r = solve_bvp(exp_problem(), Method(n=250, kernel="wendland_c4", h=5.0, degree=7))
-    assert r.errors["max"] <= 1.2e-10, r.errors  # the goal is 1e-10; see the closing note
+    assert r.errors["max"] <= 1e-10, r.errors  # the goal
 
 
 def test_ghosts_are_second_order_and_rows_beat_them():

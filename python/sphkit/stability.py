@@ -27,11 +27,11 @@ from . import SphkitError
 from .bvp import Condition, Method, Problem, solve_bvp
 from .particles import make_particles
 
-#: the 2D size cap of the full battery (particles). Measured with the scipy SuperLU stand-in on
-#: 2 cores: 100^2 particles 6 s, 200^2 49 s (LU fill-in of the ~50-neighbour corrected rows), so
-#: 1e6 in 2D is out of reach of the stand-in; on a loaded machine 200^2 took minutes, so the full
-#: run stops at 100^2
-MAX_2D_PARTICLES = 10_000
+#: the 2D size cap of the full battery (particles). Measured with faer's sparse LU on 2 cores,
+#: corrected degree 3 at h = 1.5 dx: 200^2 factorises in 2.0 s, 400^2 in 9.6 s (COLAMD fill-in of
+#: the ~30-neighbour rows grows like N^1.5), so 1000^2 = 1e6 would take minutes: the full run
+#: stops at 300^2
+MAX_2D_PARTICLES = 90_000
 
 COLUMNS = (
     "case",

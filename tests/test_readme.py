@@ -1,0 +1,23 @@
+"""The README's tour runs as written (so the docs stay true)."""
+
+import pathlib
+import re
+
+README = pathlib.Path(__file__).resolve().parent.parent / "README.md"
+
+
+def test_tour_runs():
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    assert blocks, "the README has no Python tour"
+    namespace: dict = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)  # our own documentation, not user input
+    assert namespace["res"].errors["max"] < 1e-9
+    assert namespace["sol"].residual < 1e-12
+
+
+def test_commands_match_ci():
+    text = README.read_text()
+    ci = (README.parent / ".ci" / "run").read_text()
+    test_command = 'pip install ".[test]" && pytest && cargo test --release'
+    assert test_command in text and test_command in ci
+    assert "pip install . && sphkit paper" in text
