@@ -17,6 +17,7 @@ import statistics
 import time
 
 import numpy as np
+from machine import cpu_model
 
 import sphkit
 
@@ -88,7 +89,7 @@ def main():
         if per_point is not None:
             t_ps = per_point * args.n
             rows.append((name, dim, "PySPH kernel() per point (scaled from 1e5)", t_ps, t_ps / t_sph))
-    cpu = next((line.split(":")[1].strip() for line in open("/proc/cpuinfo") if "model name" in line), "?")
+    cpu = cpu_model()
     print(
         f"n = {args.n:.0e} distances, median of {args.repeat}; {os.cpu_count()} cores, {cpu}, {platform.python_version()}"
     )

@@ -18,12 +18,12 @@ from __future__ import annotations
 import argparse
 import gc
 import os
-import platform
 import resource
 import statistics
 import time
 
 import numpy as np
+from machine import cpu_model
 from scipy.spatial import cKDTree
 
 import sphkit
@@ -85,17 +85,6 @@ def time_it(f, x, radius, runs):
         walls.append(time.perf_counter() - t)
         cpus.append(cpu_seconds() - c)
     return statistics.median(walls), statistics.median(cpus), result
-
-
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def main():

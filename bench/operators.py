@@ -19,6 +19,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
+from machine import cpu_model
 from scipy.spatial import cKDTree
 
 import sphkit
@@ -112,7 +113,7 @@ def main():
     ap.add_argument("--n2", type=int, default=512)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-    cpu = next((line.split(":")[1].strip() for line in open("/proc/cpuinfo") if "model name" in line), "?")
+    cpu = cpu_model()
     print(f"{os.cpu_count()} cores, {cpu}; medians of {args.repeat}\n")
     print(
         "| case | N | nnz | implementation | neighbours (s) | assembly (s) | factorise (s) | solve (s) | assembly ratio | factorise ratio |"

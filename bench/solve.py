@@ -23,6 +23,7 @@ import numpy as np
 import scipy
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from machine import cpu_model
 
 import sphkit
 from sphkit import _native
@@ -49,17 +50,6 @@ def median_time(fn, repeat: int):
         out = fn()
         times.append(time.perf_counter() - t)
     return statistics.median(times), out
-
-
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def bench(name, A, repeat, configs):

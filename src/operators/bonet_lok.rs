@@ -5,9 +5,9 @@
 use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
-use super::{displacement, first_error, Neighbourhood, Particles};
+use super::{check_assembly, displacement, first_error, Neighbourhood, Particles};
 use crate::error::SphError;
-use crate::kernels::{check_h, Kernel};
+use crate::kernels::Kernel;
 use crate::sparse::CsrMatrix;
 
 /// One matrix per axis; targets must be the first sources (the diagonal is column i).
@@ -18,10 +18,7 @@ pub fn assemble(
     kernel: &Kernel,
     h: f64,
 ) -> Result<Vec<CsrMatrix>, SphError> {
-    check_h(h)?;
-    if kernel.dim() != targets.dim || sources.len() < targets.len() {
-        return Err(SphError::invalid("sources", "must start with the targets, in the kernel's dimension"));
-    }
+    check_assembly(targets, sources, neighbours, kernel, h, true)?;
     match targets.dim {
         1 => assemble_dim::<1>(targets, sources, neighbours, kernel, h),
         2 => assemble_dim::<2>(targets, sources, neighbours, kernel, h),

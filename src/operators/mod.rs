@@ -22,6 +22,7 @@ pub mod reproducing;
 pub use reproducing::{Functional, ReproducingOptions};
 
 use crate::error::SphError;
+use crate::kernels::{check_h, Kernel};
 
 /// Particle positions (row-major, `dim` per particle) and volumes V = m / rho.
 #[derive(Clone, Copy, Debug)]
@@ -93,6 +94,33 @@ impl<'a> Neighbourhood<'a> {
     pub fn row(&self, i: usize) -> &'a [usize] {
         &self.indices[self.indptr[i]..self.indptr[i + 1]]
     }
+}
+
+/// The checks every assembly shares: a valid h, one dimension for the kernel and the particles,
+/// one neighbour row per target and, for forms that weight the diagonal, targets that are the
+/// first sources.
+pub(crate) fn check_assembly(
+    targets: &Particles,
+    sources: &Particles,
+    neighbours: &Neighbourhood,
+    kernel: &Kernel,
+    h: f64,
+    diagonal: bool,
+) -> Result<(), SphError> {
+    check_h(h)?;
+    if kernel.dim() != targets.dim || sources.dim != targets.dim {
+        return Err(SphError::invalid(
+            "kernel",
+            format!("is {}D but the particles are {}D", kernel.dim(), targets.dim),
+        ));
+    }
+    if neighbours.n_targets() != targets.len() {
+        return Err(SphError::invalid("neighbours", "must have one row per target"));
+    }
+    if diagonal && sources.len() < targets.len() {
+        return Err(SphError::invalid("sources", "must start with the targets for a form that weights the diagonal"));
+    }
+    Ok(())
 }
 
 /// Displacement x_i - x_j and its length.

@@ -11,9 +11,9 @@
 
 use rayon::prelude::*;
 
-use super::{displacement, Neighbourhood, Particles};
+use super::{check_assembly, displacement, Neighbourhood, Particles};
 use crate::error::SphError;
-use crate::kernels::{check_h, Kernel};
+use crate::kernels::Kernel;
 use crate::sparse::{split_rows_mut, CsrMatrix};
 
 /// Which kernel-sum operator to build.
@@ -41,19 +41,7 @@ pub fn assemble(
     kernel: &Kernel,
     h: f64,
 ) -> Result<Vec<CsrMatrix>, SphError> {
-    check_h(h)?;
-    if kernel.dim() != targets.dim || targets.dim != sources.dim {
-        return Err(SphError::invalid(
-            "kernel",
-            format!("is {}D but the particles are {}D", kernel.dim(), targets.dim),
-        ));
-    }
-    if neighbours.n_targets() != targets.len() {
-        return Err(SphError::invalid("neighbours", "must have one row per target"));
-    }
-    if matches!(form, PairwiseForm::Brookshaw { .. }) && sources.len() < targets.len() {
-        return Err(SphError::invalid("sources", "must start with the targets for the Brookshaw form"));
-    }
+    check_assembly(targets, sources, neighbours, kernel, h, matches!(form, PairwiseForm::Brookshaw { .. }))?;
     Ok(match targets.dim {
         1 => assemble_dim::<1>(form, targets, sources, neighbours, kernel, h),
         2 => assemble_dim::<2>(form, targets, sources, neighbours, kernel, h),

@@ -18,9 +18,9 @@
 use rayon::prelude::*;
 
 use super::monomials::Basis;
-use super::{first_error, qr, Neighbourhood, Particles};
+use super::{check_assembly, first_error, qr, Neighbourhood, Particles};
 use crate::error::SphError;
-use crate::kernels::{check_h, Kernel, RadialEvaluator};
+use crate::kernels::{Kernel, RadialEvaluator};
 use crate::sparse::CsrMatrix;
 
 /// A linear differential functional at a point:
@@ -81,14 +81,8 @@ pub fn assemble(
     functional: &Functional,
     options: &ReproducingOptions,
 ) -> Result<CsrMatrix, SphError> {
-    check_h(h)?;
+    check_assembly(targets, sources, neighbours, kernel, h, false)?;
     let dim = targets.dim;
-    if kernel.dim() != dim || sources.dim != dim {
-        return Err(SphError::invalid("kernel", format!("is {}D but the particles are {}D", kernel.dim(), dim)));
-    }
-    if neighbours.n_targets() != targets.len() {
-        return Err(SphError::invalid("neighbours", "must have one row per target"));
-    }
     if options.degree > 12 {
         return Err(SphError::invalid("degree", format!("must be <= 12, got {}", options.degree)));
     }
