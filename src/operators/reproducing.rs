@@ -179,8 +179,8 @@ fn row_weights(
     }
     if !qr::factorise(b, n, m, options.rank_tolerance) {
         return Err(insufficient(format!(
-            "its {n} neighbours do not determine a degree-{} correction in {dim}D (moment matrix rank deficient): \
-             increase h or lower the degree",
+            "its {n} neighbours do not determine a degree-{} correction in {dim}D (moment matrix rank deficient: too \
+             few distinct neighbours, or h far larger than their spread): change h or lower the degree",
             basis.degree
         )));
     }
