@@ -110,7 +110,7 @@ class Assembly:
         """Rows (all, or the listed targets) of the polynomial-reproducing functional."""
         args = self._args(rows=rows)
         try:
-            triple = _native.assemble_reproducing(
+            data = _native.assemble_reproducing(
                 *args, [float(v) for v in second], [float(v) for v in first], float(value), int(degree)
             )
         except _native.InsufficientNeighboursError as exc:
@@ -119,7 +119,8 @@ class Assembly:
             # the core numbers the listed rows from 0: name the caller's particle instead
             local, _, rest = str(exc).removeprefix("particle ").partition(":")
             raise _native.InsufficientNeighboursError(f"particle {int(np.asarray(rows)[int(local)])}:{rest}") from None
-        return _csr(triple, (args[0].shape[0], self.shape[1]))
+        targets, _, _, indptr, indices = args[:5]
+        return sp.csr_array((data, indices, indptr), shape=(targets.shape[0], self.shape[1]))
 
 
 def _degree(degree) -> int:

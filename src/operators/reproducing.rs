@@ -21,7 +21,7 @@ use super::monomials::Basis;
 use super::{check_assembly, first_error, qr, Neighbourhood, Particles};
 use crate::error::SphError;
 use crate::kernels::{Kernel, RadialEvaluator};
-use crate::sparse::CsrMatrix;
+use crate::sparse::{split_rows_mut, CsrMatrix};
 
 /// A linear differential functional at a point:
 /// sum_a second[a] d^2u/dx_a^2 + sum_a first[a] du/dx_a + value * u.
@@ -81,10 +81,30 @@ pub fn assemble(
     functional: &Functional,
     options: &ReproducingOptions,
 ) -> Result<CsrMatrix, SphError> {
+    let mut matrix = CsrMatrix::with_pattern(sources.len(), neighbours.indptr.to_vec(), neighbours.indices.to_vec());
+    fill(targets, sources, neighbours, kernel, h, functional, options, &mut matrix.data)?;
+    Ok(matrix)
+}
+
+/// The values of [`assemble`]'s matrix, written into `out` in the order of `neighbours.indices`
+/// (for callers that keep the pattern themselves, as the Python bindings do).
+pub fn fill(
+    targets: &Particles,
+    sources: &Particles,
+    neighbours: &Neighbourhood,
+    kernel: &Kernel,
+    h: f64,
+    functional: &Functional,
+    options: &ReproducingOptions,
+    out: &mut [f64],
+) -> Result<(), SphError> {
     check_assembly(targets, sources, neighbours, kernel, h, false)?;
     let dim = targets.dim;
     if options.degree > 12 {
         return Err(SphError::invalid("degree", format!("must be <= 12, got {}", options.degree)));
+    }
+    if out.len() != neighbours.indices.len() {
+        return Err(SphError::invalid("out", "must hold one value per neighbour pair"));
     }
     let basis = Basis::new(dim, options.degree);
     let m = basis.len();
@@ -93,20 +113,18 @@ pub fn assemble(
     let w = kernel.evaluator(h, 0);
     let widest = (0..targets.len()).map(|i| neighbours.row(i).len()).max().unwrap_or(0);
 
-    let mut matrix = CsrMatrix::with_pattern(sources.len(), neighbours.indptr.to_vec(), neighbours.indices.to_vec());
-    let errors: Vec<SphError> = matrix
-        .rows_mut()
+    let errors: Vec<SphError> = split_rows_mut(out, neighbours.indptr, 1)
         .into_par_iter()
         .enumerate()
         .map_init(
             || Scratch::new(widest, m, dim, options.degree),
-            |s, (i, out)| row_weights(i, targets, sources, neighbours.row(i), &w, scale, &basis, &rhs, options, s, out),
+            |s, (i, row)| row_weights(i, targets, sources, neighbours.row(i), &w, scale, &basis, &rhs, options, s, row),
         )
         .filter_map(Result::err)
         .collect();
     match first_error(errors.into_iter()) {
         Some(e) => Err(e),
-        None => Ok(matrix),
+        None => Ok(()),
     }
 }
 

@@ -1,6 +1,8 @@
 //! Bindings for operator assembly: arrays in, CSR triples (data, indices, indptr) out.
 
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use std::borrow::Cow;
+
+use numpy::{IntoPyArray, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use super::errors::to_py;
@@ -17,19 +19,25 @@ fn to_csr(py: Python<'_>, m: CsrMatrix) -> Csr<'_> {
     (m.data.into_pyarray(py), idx(m.indices), idx(m.indptr))
 }
 
-fn indices(name: &'static str, a: &PyReadonlyArray1<'_, i64>) -> PyResult<Vec<usize>> {
-    a.as_slice()?
-        .iter()
-        .map(|&v| usize::try_from(v).map_err(|_| to_py(SphError::invalid(name, format!("has a negative entry {v}")))))
-        .collect()
+/// The int64 index array as usize: borrowed as it is on 64-bit targets (bytemuck checks size
+/// and alignment), copied elsewhere. Negative entries are rejected here, ranges by Neighbourhood.
+fn indices<'a>(name: &'static str, a: &'a PyReadonlyArray1<'_, i64>) -> PyResult<Cow<'a, [usize]>> {
+    let raw = a.as_slice()?;
+    if let Some(v) = raw.iter().find(|&&v| v < 0) {
+        return Err(to_py(SphError::invalid(name, format!("has a negative entry {v}"))));
+    }
+    Ok(match bytemuck::try_cast_slice::<i64, usize>(raw) {
+        Ok(same) => Cow::Borrowed(same),
+        Err(_) => Cow::Owned(raw.iter().map(|&v| v as usize).collect()),
+    })
 }
 
 /// Inputs shared by every assembly: targets, sources with volumes, neighbour CSR.
 struct Inputs<'a> {
     targets: Particles<'a>,
     sources: Particles<'a>,
-    indptr: Vec<usize>,
-    indices: Vec<usize>,
+    indptr: Cow<'a, [usize]>,
+    indices: Cow<'a, [usize]>,
 }
 
 impl<'a> Inputs<'a> {
@@ -37,8 +45,8 @@ impl<'a> Inputs<'a> {
         targets: &'a PyReadonlyArray2<'_, f64>,
         sources: &'a PyReadonlyArray2<'_, f64>,
         volumes: &'a PyReadonlyArray1<'_, f64>,
-        indptr: &PyReadonlyArray1<'_, i64>,
-        nbr: &PyReadonlyArray1<'_, i64>,
+        indptr: &'a PyReadonlyArray1<'_, i64>,
+        nbr: &'a PyReadonlyArray1<'_, i64>,
     ) -> PyResult<Inputs<'a>> {
         let dim = sources.shape()[1];
         if targets.shape()[1] != dim {
@@ -103,7 +111,8 @@ pub fn assemble_bonet_lok<'py>(
     Ok(mats.into_iter().map(|m| to_csr(py, m)).collect())
 }
 
-/// Polynomial-reproducing weights of sum_a second[a] u_aa + sum_a first[a] u_a + value u.
+/// Polynomial-reproducing weights of sum_a second[a] u_aa + sum_a first[a] u_a + value u:
+/// the values only, in the order of `indices` (the caller keeps the pattern).
 #[pyfunction]
 #[pyo3(signature = (targets, sources, volumes, indptr, indices, kernel, h, second, first, value, degree))]
 pub fn assemble_reproducing<'py>(
@@ -119,15 +128,20 @@ pub fn assemble_reproducing<'py>(
     first: [f64; 3],
     value: f64,
     degree: usize,
-) -> PyResult<Csr<'py>> {
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let inputs = Inputs::new(&targets, &sources, &volumes, &indptr, &indices)?;
     let nbr = inputs.neighbourhood()?;
     let functional = Functional { second, first, value };
     let options = ReproducingOptions { degree, ..Default::default() };
-    let m = py
-        .detach(|| {
-            reproducing::assemble(&inputs.targets, &inputs.sources, &nbr, &kernel.inner, h, &functional, &options)
+    // SAFETY: `fill` writes every value before the array is returned; on error it is dropped.
+    let out = unsafe { PyArray1::<f64>::new(py, inputs.indices.len(), false) };
+    {
+        let mut rw = out.readwrite();
+        let data = rw.as_slice_mut()?;
+        py.detach(|| {
+            reproducing::fill(&inputs.targets, &inputs.sources, &nbr, &kernel.inner, h, &functional, &options, data)
         })
         .map_err(to_py)?;
-    Ok(to_csr(py, m))
+    }
+    Ok(out)
 }
