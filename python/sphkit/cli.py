@@ -91,5 +91,16 @@ def _run(args) -> int:
 # --- end scenes and stability ------------------------------------------------------------
 
 
+def console() -> int:
+    """The `sphkit` console script: `main`, quiet when its reader (`head`, a pager) hangs up."""
+    try:
+        return main()
+    except BrokenPipeError:
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        return 0
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console())
