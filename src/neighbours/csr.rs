@@ -1,5 +1,6 @@
 //! The two-pass CSR build: count every row's neighbours, check the memory the lists need, then
-//! fill each row in place.
+//! fill each row in place. For queries of gathered cells the count pass also records which
+//! candidates are neighbours (`masks`), so the fill pass touches the neighbours only.
 //!
 //! Queries are processed in cell order (consecutive queries share a cell, hence candidates and
 //! cache lines), in parallel over blocks of that order. For a cell holding several queries the
@@ -13,6 +14,7 @@ use std::mem::MaybeUninit;
 use rayon::prelude::*;
 
 use super::cell_list::CellList;
+use super::masks;
 use super::Csr;
 use crate::error::SphError;
 
@@ -104,7 +106,110 @@ impl<const D: usize> Scratch<D> {
             self.gathered = true;
         }
     }
+
+    /// Whether the current cell's queries get neighbour masks (gathered, not too many
+    /// candidates, and cell-list positions that fit the saved u32 candidate lists).
+    fn masked(&self, cl: &CellList<D>) -> bool {
+        self.gathered && self.cand_id.len() <= masks::MAX_CANDIDATES && cl.len() <= u32::MAX as usize
+    }
+
+    /// Append the gathered candidates (cell-list positions, in sorted order) to `out`, whose
+    /// capacity holds them, so the fill pass can reload them without gathering or sorting.
+    fn save_gathered(&self, out: &mut Vec<u32>) {
+        out.extend(self.keys.iter().map(|&key| self.slots[(key & GATHER_MASK) as usize] as u32));
+    }
+
+    /// Make the candidates those saved by `save_gathered` (cell-list positions `list`).
+    fn load_gathered(&mut self, cl: &CellList<D>, list: &[u32]) {
+        self.cand_id.clear();
+        self.cand_id.extend(list.iter().map(|&k| cl.id[k as usize]));
+        for (ax, col) in self.cand.iter_mut().enumerate() {
+            col.clear();
+            col.extend(list.iter().map(|&k| cl.coords[ax][k as usize]));
+        }
+        // The ranges are not loaded: the next set_cell must recompute them.
+        self.cell = None;
+        self.gathered = true;
+    }
+
+    /// The gathered candidates' coordinates, one slice per axis.
+    fn cand_cols(&self) -> [&[f64]; D] {
+        std::array::from_fn(|ax| &self.cand[ax][..])
+    }
 }
+
+/// The runs of consecutive queries of `qs` (in cell order) that share a cell, with the cell.
+/// Both passes walk the same runs, so they make the same gather (and mask) decisions.
+fn runs<'a, const D: usize>(
+    cl: &'a CellList<D>,
+    queries: &'a [[f64; D]],
+    qs: &'a [usize],
+) -> impl Iterator<Item = ([i64; D], &'a [usize])> + 'a {
+    let mut t = 0usize;
+    std::iter::from_fn(move || {
+        if t == qs.len() {
+            return None;
+        }
+        let c = cl.geom.cell_of(&queries[qs[t]]);
+        let start = t;
+        t += 1;
+        while t < qs.len() && cl.geom.cell_of(&queries[qs[t]]) == c {
+            t += 1;
+        }
+        Some((c, &qs[start..t]))
+    })
+}
+
+/// Count one masked query: squared distances to the gathered candidates (vectorised), then
+/// the mask (appended to `words`, whose capacity holds it) of the neighbours other than `skip`.
+#[inline(always)]
+fn count_masked<const D: usize, const P: bool>(
+    cl: &CellList<D>,
+    x: &[f64; D],
+    skip: usize,
+    s: &mut Scratch<D>,
+    words: &mut Vec<u64>,
+) -> usize {
+    let n = s.cand_id.len();
+    if s.r2.len() < n {
+        s.r2.resize(n, 0.0);
+    }
+    let cols: [&[f64]; D] = std::array::from_fn(|ax| &s.cand[ax][..]);
+    cl.geom.r2_into::<P>(x, &cols, &mut s.r2[..n]);
+    // The candidates are sorted by caller's index: the query itself is found by bisection.
+    let skip_slot = if skip == usize::MAX { None } else { s.cand_id.binary_search(&skip).ok() };
+    masks::record(&s.r2[..n], cl.geom.r2_max, skip_slot, words)
+}
+
+/// Fill one masked query's row from its mask: only the neighbours' distances are computed
+/// (by the same formula as in the count pass, so bit for bit the same), in mask order, which
+/// is the caller's order.
+#[inline(always)]
+fn fill_masked<const D: usize, const P: bool>(
+    cl: &CellList<D>,
+    x: &[f64; D],
+    s: &Scratch<D>,
+    mask: &[u64],
+    idx: &mut [MaybeUninit<i64>],
+    dst: &mut [MaybeUninit<f64>],
+) {
+    let cols = s.cand_cols();
+    let mut o = 0usize;
+    for (w, &m) in mask.iter().enumerate() {
+        let mut m = m;
+        while m != 0 {
+            let k = w * 64 + m.trailing_zeros() as usize;
+            idx[o].write(s.cand_id[k] as i64);
+            dst[o].write(cl.geom.r2_at::<P>(x, &cols, k).sqrt());
+            o += 1;
+            m &= m - 1;
+        }
+    }
+    assert_eq!(o, idx.len(), "neighbour count changed between passes");
+}
+
+/// The head of a run's saved candidate list when the run is not masked.
+const NOT_MASKED: u32 = u32::MAX;
 
 /// Candidates of a gathered cell are addressed by this many bits of a packed sort key.
 const GATHER_BITS: u32 = 20;
@@ -181,6 +286,8 @@ fn fill_row<const D: usize, const P: bool>(
     }
     if s.keys.len() < candidates {
         s.keys.resize(candidates, 0);
+    }
+    if s.r2.len() < candidates {
         s.r2.resize(candidates, 0.0);
     }
     let (keys, r2s) = (&mut s.keys[..candidates], &mut s.r2[..candidates]);
@@ -311,18 +418,45 @@ fn build_p<const D: usize, const P: bool>(
     };
     let order = cell_order(cl, queries, is_self);
 
-    // Pass 1: count, in cell order.
+    // Pass 1: count, in cell order; each task also returns the masks of its masked queries
+    // and the sorted candidate lists of its masked cells (each prefixed by its length).
     let mut counts_sorted = try_vec::<usize>(n, "neighbour counts")?;
     counts_sorted.resize(n, 0);
-    counts_sorted.par_chunks_mut(ROWS_PER_TASK).zip(order.par_chunks(ROWS_PER_TASK)).for_each(|(out, qs)| {
-        let mut s = Scratch::new();
-        for (c, &i) in out.iter_mut().zip(qs) {
-            let x = &queries[i];
-            s.set_cell(cl, cl.geom.cell_of(x), false);
-            // A query that is data particle i always finds itself (distance exactly 0).
-            *c = count_row::<D, P>(cl, x, &s.ranges) - usize::from(skip_self);
-        }
-    });
+    let task_masks: Vec<(Vec<u64>, Vec<u32>)> = counts_sorted
+        .par_chunks_mut(ROWS_PER_TASK)
+        .zip(order.par_chunks(ROWS_PER_TASK))
+        .map(|(out, qs)| {
+            let mut s = Scratch::new();
+            let mut words: Vec<u64> = Vec::new();
+            let mut lists: Vec<u32> = Vec::new();
+            let mut at = 0usize;
+            for (c, run) in runs(cl, queries, qs) {
+                s.set_cell(cl, c, run.len() >= GATHER_MIN_QUERIES);
+                let masked = s.masked(cl);
+                let (need, len) = if masked { (run.len() * masks::words(s.cand_id.len()), s.cand_id.len()) } else { (0, 0) };
+                let oom = |_| SphError::OutOfMemory { what: format!("neighbour masks ({need} words)") };
+                words.try_reserve(need).map_err(oom)?;
+                lists.try_reserve(len + 1).map_err(oom)?;
+                if masked {
+                    lists.push(len as u32);
+                    s.save_gathered(&mut lists);
+                } else {
+                    lists.push(NOT_MASKED);
+                }
+                for &i in run {
+                    let x = &queries[i];
+                    out[at] = if masked {
+                        count_masked::<D, P>(cl, x, if skip_self { i } else { usize::MAX }, &mut s, &mut words)
+                    } else {
+                        // A query that is data particle i always finds itself (distance 0).
+                        count_row::<D, P>(cl, x, &s.ranges) - usize::from(skip_self)
+                    };
+                    at += 1;
+                }
+            }
+            Ok((words, lists))
+        })
+        .collect::<Result<_, SphError>>()?;
     let mut counts = try_vec::<usize>(n, "neighbour counts")?;
     counts.resize(n, 0);
     for (&i, &c) in order.iter().zip(&counts_sorted) {
@@ -353,25 +487,41 @@ fn build_p<const D: usize, const P: bool>(
         let dst_sink = Sink::new(&mut distances.spare_capacity_mut()[..total]);
         let written: usize = order
             .par_chunks(ROWS_PER_TASK)
-            .map(|qs| {
+            .zip(task_masks.par_iter())
+            .map(|(qs, (words, lists))| {
                 let mut s = Scratch::new();
                 let mut written = 0usize;
-                let cells: Vec<[i64; D]> = qs.iter().map(|&i| cl.geom.cell_of(&queries[i])).collect();
-                let mut run_end = 0usize;
-                for (t, &i) in qs.iter().enumerate() {
-                    let c = cells[t];
-                    if t >= run_end {
-                        run_end = t + cells[t..].iter().take_while(|&&d| d == c).count();
+                let (mut at, mut list_at) = (0usize, 0usize);
+                for (c, run) in runs(cl, queries, qs) {
+                    // Runs the count pass masked reload their saved candidates; the others
+                    // gather (or not) again, as the count pass did.
+                    let head = lists[list_at];
+                    list_at += 1;
+                    let nw = if head == NOT_MASKED {
+                        s.set_cell(cl, c, run.len() >= GATHER_MIN_QUERIES);
+                        0
+                    } else {
+                        let len = head as usize;
+                        s.load_gathered(cl, &lists[list_at..list_at + len]);
+                        list_at += len;
+                        masks::words(len)
+                    };
+                    for &i in run {
+                        let start = indptr[i] as usize;
+                        let want = indptr[i + 1] as usize - start;
+                        // SAFETY: row i's slots belong to query i alone, which this task owns.
+                        let (idx, dst) = unsafe { (idx_sink.slots(start, want), dst_sink.slots(start, want)) };
+                        if nw > 0 {
+                            fill_masked::<D, P>(cl, &queries[i], &s, &words[at..at + nw], idx, dst);
+                            at += nw;
+                        } else {
+                            let skip = if skip_self { i } else { usize::MAX };
+                            fill_row::<D, P>(cl, &queries[i], skip, &mut s, idx, dst);
+                        }
+                        written += want;
                     }
-                    s.set_cell(cl, c, run_end - t >= GATHER_MIN_QUERIES || (s.gathered && s.cell == Some(c)));
-                    let start = indptr[i] as usize;
-                    let want = indptr[i + 1] as usize - start;
-                    // SAFETY: row i's slots belong to query i alone, which this task owns.
-                    let (idx, dst) = unsafe { (idx_sink.slots(start, want), dst_sink.slots(start, want)) };
-                    let skip = if skip_self { i } else { usize::MAX };
-                    fill_row::<D, P>(cl, &queries[i], skip, &mut s, idx, dst);
-                    written += want;
                 }
+                assert_eq!((at, list_at), (words.len(), lists.len()), "every mask must be used");
                 written
             })
             .sum();

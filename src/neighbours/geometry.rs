@@ -127,7 +127,7 @@ impl<const D: usize> Geometry<D> {
     /// Squared distance from `x` to candidate `k` of `cols`, summed over axes in order and
     /// folded to the minimum image when `P` (a compile-time switch: open boxes pay nothing).
     #[inline(always)]
-    fn r2_at<const P: bool>(&self, x: &[f64; D], cols: &[&[f64]; D], k: usize) -> f64 {
+    pub(crate) fn r2_at<const P: bool>(&self, x: &[f64; D], cols: &[&[f64]; D], k: usize) -> f64 {
         let mut r2 = 0.0;
         for a in 0..D {
             let d = x[a] - cols[a][k];

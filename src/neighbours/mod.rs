@@ -37,6 +37,7 @@
 mod cell_list;
 mod csr;
 mod geometry;
+mod masks;
 
 use cell_list::CellList;
 use geometry::Geometry;

@@ -1,0 +1,64 @@
+//! Neighbour bitmasks: the count pass records, for each query of a gathered cell, one bit per
+//! candidate (set for a neighbour), so that the fill pass computes the distances of the
+//! neighbours only instead of those of every candidate a second time.
+//!
+//! The candidates of a gathered cell are sorted by the caller's index, so visiting the set bits
+//! in order yields the row already sorted. A mask costs one bit per candidate, a small fraction
+//! of the 16 bytes each neighbour costs in the output; cells with more than
+//! [`MAX_CANDIDATES`] candidates are not masked (their rows are recomputed in the fill pass),
+//! which bounds the masks at `MAX_CANDIDATES / 8` bytes per query.
+
+/// Cells with more candidates than this are not masked.
+pub(crate) const MAX_CANDIDATES: usize = 1024;
+
+/// Mask words for `candidates` candidates.
+#[inline]
+pub(crate) fn words(candidates: usize) -> usize {
+    candidates.div_ceil(64)
+}
+
+/// Append the mask of `r2 <= r2_max` over `r2` (the candidates' squared distances), with the
+/// bit of `skip` (a slot) cleared, to `out`, whose capacity must already hold it (no
+/// allocation here). Returns the number of set bits (the row length).
+#[inline]
+pub(crate) fn record(r2: &[f64], r2_max: f64, skip: Option<usize>, out: &mut Vec<u64>) -> usize {
+    let start = out.len();
+    debug_assert!(out.capacity() - start >= words(r2.len()));
+    for chunk in r2.chunks(64) {
+        out.push(word(chunk, r2_max));
+    }
+    if let Some(k) = skip {
+        out[start + k / 64] &= !(1u64 << (k % 64));
+    }
+    out[start..].iter().map(|m| m.count_ones() as usize).sum()
+}
+
+/// Bit `b` set iff `r2[b] <= r2_max` (`r2` at most 64 long). On x86_64 two compares at a time
+/// with SSE2 (always present there, no target flags), whose sign-bit mask gives two bits.
+#[inline(always)]
+fn word(r2: &[f64], r2_max: f64) -> u64 {
+    debug_assert!(r2.len() <= 64);
+    let mut m = 0u64;
+    let pairs = r2.len() / 2;
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cmple_pd, _mm_loadu_pd, _mm_movemask_pd, _mm_set1_pd};
+        // SAFETY: SSE2 is part of the x86_64 baseline; the loads read r2[2p], r2[2p + 1],
+        // in bounds since 2p + 1 < 2 pairs <= r2.len().
+        unsafe {
+            let t = _mm_set1_pd(r2_max);
+            for p in 0..pairs {
+                let v = _mm_loadu_pd(r2.as_ptr().add(2 * p));
+                m |= (_mm_movemask_pd(_mm_cmple_pd(v, t)) as u64) << (2 * p);
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    for k in 0..2 * pairs {
+        m |= u64::from(r2[k] <= r2_max) << k;
+    }
+    for k in 2 * pairs..r2.len() {
+        m |= u64::from(r2[k] <= r2_max) << k;
+    }
+    m
+}
