@@ -80,8 +80,13 @@ impl<const D: usize> Scratch<D> {
             // cell is inside it): this drops the far corners of the neighbouring cells.
             let (lo, hi) = cl.geom.cell_box(&c);
             let r2_max = cl.geom.r2_max;
+            // Branch-free compaction (whether a candidate is kept is unpredictable): every
+            // candidate is written, and the length advances only for the kept ones.
             self.slots.clear();
+            self.slots.resize(total, 0);
             self.keys.clear();
+            self.keys.resize(total, 0);
+            let mut len = 0usize;
             for &(a, b) in &self.ranges {
                 for k in a..b {
                     let mut g2 = 0.0;
@@ -90,12 +95,13 @@ impl<const D: usize> Scratch<D> {
                         let g = (lo[ax] - y).max(y - hi[ax]).max(0.0);
                         g2 += g * g;
                     }
-                    if g2 <= r2_max {
-                        self.keys.push(((cl.id[k] as u64) << GATHER_BITS) | self.slots.len() as u64);
-                        self.slots.push(k);
-                    }
+                    self.keys[len] = ((cl.id[k] as u64) << GATHER_BITS) | len as u64;
+                    self.slots[len] = k;
+                    len += usize::from(g2 <= r2_max);
                 }
             }
+            self.keys.truncate(len);
+            self.slots.truncate(len);
             self.keys.sort_unstable();
             self.cand_id.clear();
             self.cand_id.extend(self.keys.iter().map(|&key| (key >> GATHER_BITS) as usize));
@@ -433,7 +439,8 @@ fn build_p<const D: usize, const P: bool>(
             for (c, run) in runs(cl, queries, qs) {
                 s.set_cell(cl, c, run.len() >= GATHER_MIN_QUERIES);
                 let masked = s.masked(cl);
-                let (need, len) = if masked { (run.len() * masks::words(s.cand_id.len()), s.cand_id.len()) } else { (0, 0) };
+                let (need, len) =
+                    if masked { (run.len() * masks::words(s.cand_id.len()), s.cand_id.len()) } else { (0, 0) };
                 let oom = |_| SphError::OutOfMemory { what: format!("neighbour masks ({need} words)") };
                 words.try_reserve(need).map_err(oom)?;
                 lists.try_reserve(len + 1).map_err(oom)?;
