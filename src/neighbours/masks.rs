@@ -33,32 +33,10 @@ pub(crate) fn record(r2: &[f64], r2_max: f64, skip: Option<usize>, out: &mut Vec
     out[start..].iter().map(|m| m.count_ones() as usize).sum()
 }
 
-/// Bit `b` set iff `r2[b] <= r2_max` (`r2` at most 64 long). On x86_64 two compares at a time
-/// with SSE2 (always present there, no target flags), whose sign-bit mask gives two bits.
+/// Bit `b` set iff `r2[b] <= r2_max` (`r2` at most 64 long). (Explicit SSE2 compares with
+/// movemask measured no faster than this loop.)
 #[inline(always)]
 fn word(r2: &[f64], r2_max: f64) -> u64 {
     debug_assert!(r2.len() <= 64);
-    let mut m = 0u64;
-    let pairs = r2.len() / 2;
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_mm_cmple_pd, _mm_loadu_pd, _mm_movemask_pd, _mm_set1_pd};
-        // SAFETY: SSE2 is part of the x86_64 baseline; the loads read r2[2p], r2[2p + 1],
-        // in bounds since 2p + 1 < 2 pairs <= r2.len().
-        unsafe {
-            let t = _mm_set1_pd(r2_max);
-            for p in 0..pairs {
-                let v = _mm_loadu_pd(r2.as_ptr().add(2 * p));
-                m |= (_mm_movemask_pd(_mm_cmple_pd(v, t)) as u64) << (2 * p);
-            }
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    for k in 0..2 * pairs {
-        m |= u64::from(r2[k] <= r2_max) << k;
-    }
-    for k in 2 * pairs..r2.len() {
-        m |= u64::from(r2[k] <= r2_max) << k;
-    }
-    m
+    r2.iter().enumerate().fold(0u64, |m, (b, &r)| m | (u64::from(r <= r2_max) << b))
 }
