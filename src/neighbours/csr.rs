@@ -4,8 +4,10 @@
 //!
 //! Queries are processed in cell order (consecutive queries share a cell, hence candidates and
 //! cache lines), in parallel over blocks of that order. For a cell holding several queries the
-//! candidates are gathered once, sorted by the caller's index, and every query's row then comes
-//! out sorted with no per-row sort; lone queries sort their own (short) rows instead. Each row
+//! candidates are gathered once (in the count pass), sorted by the caller's index, and every
+//! query's row then comes out sorted with no per-row sort; the count pass saves that sorted
+//! list and each query's neighbour bitmask, so the fill pass neither gathers nor sorts again
+//! and computes the distances of the neighbours only. Lone queries sort their own (short) rows. Each row
 //! depends on its own query alone, so the output does not depend on the thread count. No
 //! allocation per row: each parallel task owns its scratch buffers.
 
