@@ -104,7 +104,7 @@ class Assembly:
         return [_csr(m, self.shape) for m in _native.assemble_pairwise(form, *self._args(), eta=eta)]
 
     def bonet_lok(self) -> list[sp.csr_array]:
-        return [_csr(m, self.shape) for m in _native.assemble_bonet_lok(*self._args())]
+        return self.pairwise("corrected_gradient")
 
     def reproducing(self, *, second=(0, 0, 0), first=(0, 0, 0), value=0.0, degree=3, rows=None):
         """Rows (all, or the listed targets) of the polynomial-reproducing functional."""

@@ -15,7 +15,6 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<neighbours::PyNeighbourSearch>()?;
     m.add("KERNEL_NAMES", crate::kernels::KERNEL_NAMES.to_vec())?;
     m.add_function(wrap_pyfunction!(operators::assemble_pairwise, m)?)?;
-    m.add_function(wrap_pyfunction!(operators::assemble_bonet_lok, m)?)?;
     m.add_function(wrap_pyfunction!(operators::assemble_reproducing, m)?)?;
     solve::register(m)?;
     errors::register(m)?;

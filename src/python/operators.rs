@@ -61,7 +61,8 @@ impl<'a> Inputs<'a> {
     }
 }
 
-/// Kernel-sum operators: "interpolation", "shepard", "gradient", "direct", "brookshaw".
+/// Kernel-sum operators: "interpolation", "shepard", "gradient", "direct", "brookshaw", and
+/// "corrected_gradient" (Bonet-Lok); one CSR per output (per axis for the gradients).
 #[pyfunction]
 #[pyo3(signature = (form, targets, sources, volumes, indptr, indices, kernel, h, eta=0.1))]
 pub fn assemble_pairwise<'py>(
@@ -76,7 +77,14 @@ pub fn assemble_pairwise<'py>(
     h: f64,
     eta: f64,
 ) -> PyResult<Vec<Csr<'py>>> {
+    let inputs = Inputs::new(&targets, &sources, &volumes, &indptr, &indices)?;
+    let nbr = inputs.neighbourhood()?;
+    let (t, src, k) = (&inputs.targets, &inputs.sources, &kernel.inner);
     let form = match form {
+        "corrected_gradient" => {
+            let mats = py.detach(|| bonet_lok::assemble(t, src, &nbr, k, h)).map_err(to_py)?;
+            return Ok(mats.into_iter().map(|m| to_csr(py, m)).collect());
+        }
         "interpolation" => PairwiseForm::Interpolation { shepard: false },
         "shepard" => PairwiseForm::Interpolation { shepard: true },
         "gradient" => PairwiseForm::Gradient,
@@ -84,30 +92,7 @@ pub fn assemble_pairwise<'py>(
         "brookshaw" => PairwiseForm::Brookshaw { eta },
         other => return Err(to_py(SphError::invalid("form", format!("unknown pairwise form {other:?}")))),
     };
-    let inputs = Inputs::new(&targets, &sources, &volumes, &indptr, &indices)?;
-    let nbr = inputs.neighbourhood()?;
-    let mats = py
-        .detach(|| pairwise::assemble(form, &inputs.targets, &inputs.sources, &nbr, &kernel.inner, h))
-        .map_err(to_py)?;
-    Ok(mats.into_iter().map(|m| to_csr(py, m)).collect())
-}
-
-/// The Bonet-Lok corrected gradient, one CSR per axis.
-#[pyfunction]
-pub fn assemble_bonet_lok<'py>(
-    py: Python<'py>,
-    targets: PyReadonlyArray2<'py, f64>,
-    sources: PyReadonlyArray2<'py, f64>,
-    volumes: PyReadonlyArray1<'py, f64>,
-    indptr: PyReadonlyArray1<'py, i64>,
-    indices: PyReadonlyArray1<'py, i64>,
-    kernel: &PyKernel,
-    h: f64,
-) -> PyResult<Vec<Csr<'py>>> {
-    let inputs = Inputs::new(&targets, &sources, &volumes, &indptr, &indices)?;
-    let nbr = inputs.neighbourhood()?;
-    let mats =
-        py.detach(|| bonet_lok::assemble(&inputs.targets, &inputs.sources, &nbr, &kernel.inner, h)).map_err(to_py)?;
+    let mats = py.detach(|| pairwise::assemble(form, t, src, &nbr, k, h)).map_err(to_py)?;
     Ok(mats.into_iter().map(|m| to_csr(py, m)).collect())
 }
 
