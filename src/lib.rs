@@ -12,6 +12,7 @@ pub mod error;
 pub mod kernels;
 pub mod neighbours;
 pub mod operators;
+mod simd;
 pub mod solve;
 pub mod sparse;
 

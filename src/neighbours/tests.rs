@@ -159,3 +159,20 @@ fn same_result_whatever_the_thread_count() {
     assert!(a.nnz() > 20_000);
     assert_eq!(a, b);
 }
+
+#[test]
+fn baseline_and_avx2_paths_agree() {
+    use std::sync::atomic::Ordering;
+    let mut rng = StdRng::seed_from_u64(11);
+    for dim in 1..=3 {
+        // Enough points per cell that cells are gathered and masked.
+        let n = [4000, 6000, 8000][dim - 1];
+        let pts: Vec<f64> = (0..n * dim).map(|_| rng.random::<f64>() * 20.0).collect();
+        let opts = NeighbourOptions::default();
+        let fast = neighbours(&pts, dim, 2.6, &opts).unwrap();
+        crate::simd::FORCE_BASELINE.store(true, Ordering::Relaxed);
+        let base = neighbours(&pts, dim, 2.6, &opts);
+        crate::simd::FORCE_BASELINE.store(false, Ordering::Relaxed);
+        assert_eq!(fast, base.unwrap(), "dim {dim}");
+    }
+}
