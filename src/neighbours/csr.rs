@@ -17,6 +17,7 @@ use rayon::prelude::*;
 
 use super::cell_list::CellList;
 use super::masks;
+use super::radix;
 use super::Csr;
 use crate::error::SphError;
 
@@ -43,6 +44,7 @@ struct Scratch<const D: usize> {
     cand: [Vec<f64>; D],
     slots: Vec<usize>,
     keys: Vec<u64>,
+    sort_tmp: Vec<u64>,
     r2: Vec<f64>,
     sel_j: Vec<usize>,
     sel_r2: Vec<f64>,
@@ -58,6 +60,7 @@ impl<const D: usize> Scratch<D> {
             cand: std::array::from_fn(|_| Vec::new()),
             slots: Vec::new(),
             keys: Vec::new(),
+            sort_tmp: Vec::new(),
             r2: Vec::new(),
             sel_j: Vec::new(),
             sel_r2: Vec::new(),
@@ -104,7 +107,7 @@ impl<const D: usize> Scratch<D> {
             }
             self.keys.truncate(len);
             self.slots.truncate(len);
-            self.keys.sort_unstable();
+            radix::sort_keys(&mut self.keys, &mut self.sort_tmp, GATHER_BITS);
             self.cand_id.clear();
             self.cand_id.extend(self.keys.iter().map(|&key| (key >> GATHER_BITS) as usize));
             for (ax, col) in self.cand.iter_mut().enumerate() {

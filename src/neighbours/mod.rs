@@ -38,6 +38,7 @@ mod cell_list;
 mod csr;
 mod geometry;
 mod masks;
+mod radix;
 
 use cell_list::CellList;
 use geometry::Geometry;
