@@ -75,9 +75,14 @@ def cpu_seconds() -> float:
 
 
 def time_it(f, x, radius, runs):
-    """Median wall seconds, median CPU seconds (all threads) and the last result."""
+    """Median wall seconds, median CPU seconds (all threads) and the last result.
+
+    One untimed warm-up run first: on this VM the first touch of memory the guest has not used
+    recently costs up to 10x more system time (np.ones of 1.2 GB: 1.3 s of sys time the first
+    time, 0.14 s after), which would otherwise land on whichever peer runs first.
+    """
     walls, cpus = [], []
-    result = None
+    result = f(x, radius)
     for _ in range(runs):
         gc.collect()
         c, t = cpu_seconds(), time.perf_counter()
