@@ -6,6 +6,7 @@ use faer::MatMut;
 use super::condition::{estimate_inverse_norm_1, InverseOperator};
 use super::csr::{CscMatrix, CsrMatrix};
 use super::dense::DenseLu;
+use super::ordering::ColumnOrdering;
 use super::sparse::{LuKernel, SparseCholesky, SparseLu};
 use super::SolveMethod;
 use crate::error::SphError;
@@ -60,11 +61,25 @@ impl Factorisation {
         method: SolveMethod,
         kernel: LuKernel,
     ) -> Result<Factorisation, SphError> {
+        Self::with_ordering(matrix, method, kernel, &ColumnOrdering::Auto)
+    }
+
+    /// As [`Factorisation::with_kernel`], choosing the sparse LU's column ordering too (only
+    /// used by `SparseLu`; a `Given` permutation is checked against the order of `matrix`).
+    pub fn with_ordering(
+        matrix: &CsrMatrix<'_>,
+        method: SolveMethod,
+        kernel: LuKernel,
+        ordering: &ColumnOrdering,
+    ) -> Result<Factorisation, SphError> {
+        if let ColumnOrdering::Given(perm) = ordering {
+            super::ordering::check_permutation(perm, matrix.n())?;
+        }
         let method = method.resolve(matrix.n());
         let csc = CscMatrix::from_csr(matrix);
         let kind = match method {
             SolveMethod::DenseLu => Kind::Dense(DenseLu::factorise(&csc)?),
-            SolveMethod::SparseLu => Kind::SparseLu(Box::new(SparseLu::factorise(csc.as_faer(), kernel)?)),
+            SolveMethod::SparseLu => Kind::SparseLu(Box::new(SparseLu::factorise(csc.as_faer(), kernel, ordering)?)),
             SolveMethod::Cholesky => {
                 check_symmetric(&csc)?;
                 Kind::Cholesky(Box::new(SparseCholesky::factorise(csc.as_faer())?))
@@ -118,6 +133,22 @@ impl Factorisation {
     /// The sparse LU kernel requested (meaningful for `SparseLu` only).
     pub fn lu_kernel(&self) -> LuKernel {
         self.kernel
+    }
+
+    /// The column ordering the sparse LU used (`Auto` resolved); `None` for other methods.
+    pub fn ordering(&self) -> Option<&ColumnOrdering> {
+        match &self.kind {
+            Kind::SparseLu(lu) => Some(lu.ordering()),
+            _ => None,
+        }
+    }
+
+    /// Whether the sparse LU runs faer's supernodal kernel; `None` for other methods.
+    pub fn is_supernodal(&self) -> Option<bool> {
+        match &self.kind {
+            Kind::SparseLu(lu) => Some(lu.is_supernodal()),
+            _ => None,
+        }
     }
 
     /// `||A||_1`, the largest absolute column sum.

@@ -27,6 +27,8 @@ pub mod condition;
 mod csr;
 mod dense;
 mod factorisation;
+pub mod nested_dissection;
+mod ordering;
 mod sparse;
 
 use std::time::Instant;
@@ -34,6 +36,8 @@ use std::time::Instant;
 pub use csr::{indices_from_i64, CsrMatrix};
 pub use dense::DenseLu;
 pub use factorisation::{Factorisation, SYMMETRY_TOLERANCE};
+pub use nested_dissection::nested_dissection;
+pub use ordering::{check_permutation, is_banded, ColumnOrdering};
 pub use sparse::{LuKernel, SparseCholesky, SparseLu};
 
 use crate::error::SphError;
@@ -56,7 +60,7 @@ pub enum SolveMethod {
     /// Dense LU for `n <= DENSE_MAX_N`, sparse LU otherwise.
     #[default]
     Auto,
-    /// faer's sparse LU with partial pivoting (COLAMD column ordering).
+    /// faer's sparse LU with partial pivoting (column ordering: [`SolveOptions::ordering`]).
     SparseLu,
     /// faer's dense LU with partial pivoting.
     DenseLu,
@@ -105,12 +109,14 @@ impl std::str::FromStr for SolveMethod {
 }
 
 /// Knobs of [`solve`].
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct SolveOptions {
     /// The factorisation.
     pub method: SolveMethod,
     /// faer's sparse LU kernel (simplicial / supernodal / its own choice).
     pub lu_kernel: LuKernel,
+    /// The sparse LU's column ordering.
+    pub ordering: ColumnOrdering,
     /// Estimate the condition number (a few extra solves). Without it only non-finite
     /// solutions and zero pivots are reported as singular.
     pub estimate_condition: bool,
@@ -123,6 +129,7 @@ impl Default for SolveOptions {
         SolveOptions {
             method: SolveMethod::Auto,
             lu_kernel: LuKernel::Auto,
+            ordering: ColumnOrdering::Auto,
             estimate_condition: true,
             max_condition: DEFAULT_MAX_CONDITION,
         }
@@ -158,6 +165,8 @@ pub struct SolveReport {
     pub condition_estimate: f64,
     /// The method used (never `Auto`).
     pub method_used: SolveMethod,
+    /// The sparse LU's column ordering (`Auto` resolved); `None` for other methods.
+    pub ordering_used: Option<ColumnOrdering>,
     /// Time per stage.
     pub timings: SolveTimings,
 }
@@ -189,7 +198,7 @@ pub fn solve(
         return Err(SphError::invalid("max_condition", format!("must be > 0, got {}", options.max_condition)));
     }
     let t0 = Instant::now();
-    let factorisation = Factorisation::with_kernel(matrix, options.method, options.lu_kernel)?;
+    let factorisation = Factorisation::with_ordering(matrix, options.method, options.lu_kernel, &options.ordering)?;
     let t1 = Instant::now();
     let solution = factorisation.solve(rhs, nrhs)?;
     let t2 = Instant::now();
@@ -213,6 +222,7 @@ pub fn solve(
         relative_residual,
         condition_estimate,
         method_used: factorisation.method(),
+        ordering_used: factorisation.ordering().cloned(),
         timings: SolveTimings {
             factorise: (t1 - t0).as_secs_f64(),
             solve: (t2 - t1).as_secs_f64(),

@@ -1,15 +1,24 @@
-//! Sparse LU (faer's supernodal/simplicial LU with COLAMD ordering and partial pivoting) and
+//! Sparse LU (faer's supernodal/simplicial LU with a chosen column ordering and partial pivoting) and
 //! sparse Cholesky (AMD ordering), each split into a symbolic analysis of the pattern, kept
 //! for reuse, and a numeric factorisation of the values.
 
-use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::perm::PermRef;
 use faer::prelude::*;
-use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, LuSymbolicParams, NumericLu, SymbolicLu};
+use faer::sparse::linalg::lu::simplicial::{
+    self, factorize_simplicial_numeric_lu, factorize_simplicial_numeric_lu_scratch, SimplicialLu,
+};
+use faer::sparse::linalg::lu::supernodal::{
+    self, factorize_supernodal_numeric_lu, factorize_supernodal_numeric_lu_scratch, factorize_supernodal_symbolic_lu,
+    factorize_supernodal_symbolic_lu_scratch, SupernodalLu, SymbolicSupernodalLu,
+};
+use faer::sparse::linalg::qr;
 use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::linalg::{LltError, LuError, SupernodalThreshold};
-use faer::sparse::SparseColMatRef;
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Side};
 
+use super::ordering::ColumnOrdering;
 use super::singular;
 use crate::error::SphError;
 
@@ -25,16 +34,6 @@ pub enum LuKernel {
     Supernodal,
 }
 
-impl LuKernel {
-    fn threshold(self) -> SupernodalThreshold {
-        match self {
-            LuKernel::Auto => SupernodalThreshold::AUTO,
-            LuKernel::Simplicial => SupernodalThreshold::FORCE_SIMPLICIAL,
-            LuKernel::Supernodal => SupernodalThreshold::FORCE_SUPERNODAL,
-        }
-    }
-}
-
 fn oom(what: &str) -> SphError {
     SphError::OutOfMemory { what: what.to_string() }
 }
@@ -46,60 +45,254 @@ fn from_faer(e: faer::sparse::FaerError, what: &str) -> SphError {
     }
 }
 
-/// Sparse `P A Q = L U` with the column ordering and elimination structure kept for reuse.
+/// faer's private `LU_SUPERNODAL_RATIO_FACTOR`: supernodal when the predicted flops per
+/// factor nonzero exceed `threshold * 40` (the rule of `factorize_symbolic_lu`).
+const SUPERNODAL_RATIO_FACTOR: f64 = 40.0;
+
+#[derive(Debug)]
+enum Symbolic {
+    Simplicial,
+    Supernodal(SymbolicSupernodalLu<usize>),
+}
+
+#[derive(Debug)]
+enum Numeric {
+    Simplicial(SimplicialLu<usize, f64>),
+    Supernodal(SupernodalLu<usize, f64>),
+}
+
+/// Sparse `P A Q = L U` with the column ordering `Q` and the elimination structure kept for
+/// reuse; the row permutation `P` comes from partial pivoting.
+///
+/// This is faer's `factorize_symbolic_lu` with the ordering step taken out, so that `Q` can be
+/// COLAMD, the identity or a caller's permutation: column elimination tree, postorder, column
+/// counts of `A^T A`, then simplicial or supernodal by the same predicted-flops rule.
 #[derive(Debug)]
 pub struct SparseLu {
-    symbolic: SymbolicLu<usize>,
-    numeric: NumericLu<usize, f64>,
+    col_fwd: Vec<usize>,
+    col_inv: Vec<usize>,
+    ordering: ColumnOrdering,
+    symbolic: Symbolic,
+    numeric: Numeric,
+    row_fwd: Vec<usize>,
+    row_inv: Vec<usize>,
+}
+
+fn scratch(req: StackReq, what: &str) -> Result<MemBuffer, SphError> {
+    MemBuffer::try_new(req).map_err(|_| oom(what))
+}
+
+/// `A^T` (sorted, values included) in fresh buffers.
+fn transpose(a: SparseColMatRef<'_, usize, f64>) -> Result<(Vec<usize>, Vec<usize>, Vec<f64>), SphError> {
+    let (n, nnz) = (a.nrows(), a.compute_nnz());
+    let mut col_ptr = vec![0usize; n + 1];
+    let mut row_idx = vec![0usize; nnz];
+    let mut values = vec![0.0; nnz];
+    let mut mem = scratch(StackReq::new::<usize>(n), "a transpose")?;
+    faer::sparse::utils::transpose(&mut values, &mut col_ptr, &mut row_idx, a, MemStack::new(&mut mem));
+    Ok((col_ptr, row_idx, values))
 }
 
 impl SparseLu {
-    /// Orders the columns (COLAMD) and analyses the pattern of `a`, then factorises it.
-    pub fn factorise(a: SparseColMatRef<'_, usize, f64>, kernel: LuKernel) -> Result<SparseLu, SphError> {
-        let params = LuSymbolicParams { supernodal_flop_ratio_threshold: kernel.threshold(), ..Default::default() };
-        let symbolic =
-            factorize_symbolic_lu(a.symbolic(), params).map_err(|e| from_faer(e, "the sparse LU analysis"))?;
-        let mut lu = SparseLu { symbolic, numeric: NumericLu::new() };
+    /// Orders the columns (`ordering`), analyses the pattern of `a`, then factorises it.
+    pub fn factorise(
+        a: SparseColMatRef<'_, usize, f64>,
+        kernel: LuKernel,
+        ordering: &ColumnOrdering,
+    ) -> Result<SparseLu, SphError> {
+        let (m, n) = (a.nrows(), a.ncols());
+        let ordering = ordering.resolve(a.symbolic());
+        let (col_fwd, col_inv) = ordering.permutation(a.symbolic())?;
+        let perm = PermRef::new_checked(&col_fwd, &col_inv, n);
+        if kernel == LuKernel::Simplicial {
+            // The analysis below only chooses the kernel and sizes supernodes: not needed.
+            let mut lu = SparseLu {
+                col_fwd,
+                col_inv,
+                ordering,
+                symbolic: Symbolic::Simplicial,
+                numeric: Numeric::Simplicial(SimplicialLu::new()),
+                row_fwd: vec![0; m],
+                row_inv: vec![0; m],
+            };
+            lu.refactorise(a)?;
+            return Ok(lu);
+        }
+        let (at_ptr, at_idx, _) = transpose(a)?;
+        let at = SymbolicSparseColMatRef::new_checked(n, m, &at_ptr, None, &at_idx);
+
+        let mut etree = vec![0usize; n];
+        let mut post = vec![0usize; n];
+        let mut col_counts = vec![0usize; n];
+        let mut min_col = vec![0usize; m];
+        let req = StackReq::any_of(&[
+            qr::col_etree_scratch::<usize>(m, n),
+            qr::postorder_scratch::<usize>(n),
+            qr::column_counts_aat_scratch::<usize>(m, n),
+            factorize_supernodal_symbolic_lu_scratch::<usize>(m, n),
+        ]);
+        let mut mem = scratch(req, "the sparse LU analysis")?;
+        let stack = MemStack::new(&mut mem);
+        let tree = qr::col_etree(a.symbolic(), Some(perm), &mut etree, stack);
+        qr::postorder(&mut post, tree, stack);
+        qr::column_counts_ata(&mut col_counts, &mut min_col, at, Some(perm), tree, &post, stack);
+
+        let supernodal = match kernel {
+            LuKernel::Simplicial => unreachable!("returned above"),
+            LuKernel::Supernodal => true,
+            LuKernel::Auto => {
+                let parent = tree.into_inner();
+                let flops_per_nnz = predicted_flops_per_nonzero(parent, &col_counts, &min_col);
+                flops_per_nnz > SupernodalThreshold::AUTO.0 * SUPERNODAL_RATIO_FACTOR
+            }
+        };
+        let (symbolic, numeric) = if supernodal {
+            let s = factorize_supernodal_symbolic_lu(
+                a.symbolic(),
+                Some(perm),
+                &min_col,
+                tree,
+                &col_counts,
+                stack,
+                Default::default(),
+            )
+            .map_err(|e| from_faer(e, "the sparse LU analysis"))?;
+            (Symbolic::Supernodal(s), Numeric::Supernodal(SupernodalLu::new()))
+        } else {
+            (Symbolic::Simplicial, Numeric::Simplicial(SimplicialLu::new()))
+        };
+        drop(mem);
+        let mut lu =
+            SparseLu { col_fwd, col_inv, ordering, symbolic, numeric, row_fwd: vec![0; m], row_inv: vec![0; m] };
         lu.refactorise(a)?;
         Ok(lu)
+    }
+
+    /// The column ordering used (`Auto` resolved).
+    pub fn ordering(&self) -> &ColumnOrdering {
+        &self.ordering
+    }
+
+    /// True when faer's supernodal kernel was chosen (else simplicial).
+    pub fn is_supernodal(&self) -> bool {
+        matches!(self.symbolic, Symbolic::Supernodal(_))
+    }
+
+    fn col_perm(&self) -> PermRef<'_, usize> {
+        PermRef::new_checked(&self.col_fwd, &self.col_inv, self.col_fwd.len())
+    }
+
+    fn row_perm(&self) -> PermRef<'_, usize> {
+        PermRef::new_checked(&self.row_fwd, &self.row_inv, self.row_fwd.len())
     }
 
     /// Factorises new values on the pattern analysed before (the symbolic part is reused).
     pub fn refactorise(&mut self, a: SparseColMatRef<'_, usize, f64>) -> Result<(), SphError> {
         let par = faer::get_global_parallelism();
-        let req = self.symbolic.factorize_numeric_lu_scratch::<f64>(par, Default::default());
-        let mut mem = MemBuffer::try_new(req).map_err(|_| oom("the sparse LU workspace"))?;
-        self.symbolic
-            .factorize_numeric_lu(&mut self.numeric, a, par, MemStack::new(&mut mem), Default::default())
-            .map(|_| ())
-            .map_err(|e| match e {
-                LuError::SymbolicSingular { index } => singular(format!(
-                    "the matrix is structurally singular (no pivot available at elimination step {index}: \
-                     some rows or columns have no usable entries)"
-                )),
-                LuError::Generic(e) => from_faer(e, "the sparse LU factorisation"),
-            })
+        let (m, n) = (a.nrows(), a.ncols());
+        let col_perm = PermRef::new_checked(&self.col_fwd, &self.col_inv, n);
+        let result = match (&self.symbolic, &mut self.numeric) {
+            (Symbolic::Simplicial, Numeric::Simplicial(lu)) => {
+                let req = factorize_simplicial_numeric_lu_scratch::<usize, f64>(m, n);
+                let mut mem = scratch(req, "the sparse LU workspace")?;
+                factorize_simplicial_numeric_lu(
+                    &mut self.row_fwd,
+                    &mut self.row_inv,
+                    lu,
+                    a,
+                    col_perm,
+                    MemStack::new(&mut mem),
+                )
+            }
+            (Symbolic::Supernodal(symbolic), Numeric::Supernodal(lu)) => {
+                let (at_ptr, at_idx, at_val) = transpose(a)?;
+                let at =
+                    SparseColMatRef::new(SymbolicSparseColMatRef::new_checked(n, m, &at_ptr, None, &at_idx), &at_val);
+                let req = factorize_supernodal_numeric_lu_scratch::<usize, f64>(symbolic, Default::default());
+                let mut mem = scratch(req, "the sparse LU workspace")?;
+                factorize_supernodal_numeric_lu(
+                    &mut self.row_fwd,
+                    &mut self.row_inv,
+                    lu,
+                    a,
+                    at,
+                    col_perm,
+                    symbolic,
+                    par,
+                    MemStack::new(&mut mem),
+                    Default::default(),
+                )
+            }
+            _ => unreachable!("the numeric part always matches the symbolic one"),
+        };
+        result.map_err(|e| match e {
+            LuError::SymbolicSingular { index } => singular(format!(
+                "the matrix is structurally singular (no pivot available at elimination step {index}: \
+                 some rows or columns have no usable entries)"
+            )),
+            LuError::Generic(e) => from_faer(e, "the sparse LU factorisation"),
+        })
     }
 
-    fn lu_ref(&self) -> LuRef<'_, usize, f64> {
-        LuRef::new_unchecked(&self.symbolic, &self.numeric)
+    fn solve_with(&self, rhs: MatMut<'_, f64>, transpose: bool) {
+        let par = faer::get_global_parallelism();
+        let (n, k) = (rhs.nrows(), rhs.ncols());
+        let (row, col) = (self.row_perm(), self.col_perm());
+        match &self.numeric {
+            Numeric::Simplicial(lu) => {
+                let mut mem = MemBuffer::new(simplicial::solve_in_place_scratch::<usize, f64>(n, k, par));
+                let stack = MemStack::new(&mut mem);
+                if transpose {
+                    lu.solve_transpose_in_place_with_conj(row, col, Conj::No, rhs, par, stack)
+                } else {
+                    lu.solve_in_place_with_conj(row, col, Conj::No, rhs, par, stack)
+                }
+            }
+            Numeric::Supernodal(lu) => {
+                let mut mem = MemBuffer::new(supernodal::solve_in_place_scratch::<usize, f64>(n, k, par));
+                let stack = MemStack::new(&mut mem);
+                if transpose {
+                    lu.solve_transpose_in_place_with_conj(row, col, Conj::No, rhs, par, stack)
+                } else {
+                    lu.solve_in_place_with_conj(row, col, Conj::No, rhs, par, stack)
+                }
+            }
+        }
     }
 
     /// Solves `A X = B` in place.
     pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
-        let par = faer::get_global_parallelism();
-        let req = self.symbolic.solve_in_place_scratch::<f64>(rhs.ncols(), par);
-        let mut mem = MemBuffer::new(req);
-        self.lu_ref().solve_in_place_with_conj(Conj::No, rhs, par, MemStack::new(&mut mem));
+        self.solve_with(rhs, false);
     }
 
     /// Solves `A^T X = B` in place.
     pub fn solve_transpose_in_place(&self, rhs: MatMut<'_, f64>) {
-        let par = faer::get_global_parallelism();
-        let req = self.symbolic.solve_transpose_in_place_scratch::<f64>(rhs.ncols(), par);
-        let mut mem = MemBuffer::new(req);
-        self.lu_ref().solve_transpose_in_place_with_conj(Conj::No, rhs, par, MemStack::new(&mut mem));
+        self.solve_with(rhs, true);
     }
+}
+
+/// faer's predicted flops per nonzero of `L + U` (as in `factorize_symbolic_lu`): `h_j`
+/// counts the rows whose first column is `j`, accumulated up the column elimination tree.
+fn predicted_flops_per_nonzero(parent: &[isize], col_counts: &[usize], min_col: &[usize]) -> f64 {
+    let n = col_counts.len();
+    let mut h = vec![0usize; n];
+    for &c in min_col {
+        if (c as isize) >= 0 {
+            h[c] += 1;
+        }
+    }
+    for j in 0..n {
+        if let Ok(p) = usize::try_from(parent[j]) {
+            h[p] += h[j].saturating_sub(1);
+        }
+    }
+    let (mut flops, mut nnz) = (0.0f64, 0.0f64);
+    for (&hj, &rj) in h.iter().zip(col_counts) {
+        let (hj, rj) = (hj as f64, rj as f64);
+        flops += hj + hj * rj;
+        nnz += hj + rj;
+    }
+    flops / nnz
 }
 
 /// Sparse `P A P^T = L L^T` of a symmetric positive definite matrix (only the lower triangle

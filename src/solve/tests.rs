@@ -240,6 +240,124 @@ impl Owned {
     }
 }
 
+fn orderings(n: usize, seed: u64) -> Vec<ColumnOrdering> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut perm: Vec<usize> = (0..n).collect();
+    for k in (1..n).rev() {
+        perm.swap(k, rng.random_range(0..=k));
+    }
+    vec![ColumnOrdering::Auto, ColumnOrdering::Colamd, ColumnOrdering::Natural, ColumnOrdering::given(perm, n).unwrap()]
+}
+
+#[test]
+fn every_ordering_and_kernel_matches_a_dense_reference() {
+    for (seed, n) in [(21u64, 65usize), (22, 300)] {
+        let a = random_dominant(n, 6, seed);
+        let b: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
+        let reference = a.dense().partial_piv_lu().solve(Mat::<f64>::from_fn(n, 1, |i, _| b[i]));
+        for ordering in orderings(n, seed) {
+            for kernel in [LuKernel::Auto, LuKernel::Simplicial, LuKernel::Supernodal] {
+                let opts = SolveOptions {
+                    method: SolveMethod::SparseLu,
+                    lu_kernel: kernel,
+                    ordering: ordering.clone(),
+                    ..Default::default()
+                };
+                let r = solve(&a.csr(), &b, 1, &opts).unwrap();
+                for i in 0..n {
+                    let d = (r.solution[i] - reference[(i, 0)]).abs();
+                    assert!(
+                        d <= 1e-12 * (1.0 + reference[(i, 0)].abs()),
+                        "{ordering:?} {kernel:?}: row {i} off by {d}"
+                    );
+                }
+                let exact = exact_condition_1(&a.dense());
+                assert!(r.condition_estimate <= exact * (1.0 + 1e-8) && r.condition_estimate >= exact / 10.0);
+                let used = r.ordering_used.unwrap();
+                match &ordering {
+                    ColumnOrdering::Auto => assert_eq!(used, ColumnOrdering::Colamd), // random: not banded
+                    other => assert_eq!(&used, other),
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn auto_ordering_is_natural_on_a_band() {
+    let a = laplacian(500);
+    let f = Factorisation::new(&a.csr(), SolveMethod::SparseLu).unwrap();
+    assert_eq!(f.ordering(), Some(&ColumnOrdering::Natural));
+    let dense = Factorisation::new(&a.csr(), SolveMethod::DenseLu).unwrap();
+    assert_eq!(dense.ordering(), None);
+}
+
+#[test]
+fn refactorise_keeps_a_given_ordering() {
+    let n = 400;
+    let mut a = random_dominant(n, 5, 31);
+    let given = orderings(n, 31).pop().unwrap();
+    for kernel in [LuKernel::Simplicial, LuKernel::Supernodal] {
+        let mut f = Factorisation::with_ordering(&a.csr(), SolveMethod::SparseLu, kernel, &given).unwrap();
+        a.data.iter_mut().enumerate().for_each(|(p, v)| *v *= 1.0 + 0.2 * (p % 5) as f64);
+        f.refactorise(&a.csr()).unwrap();
+        assert_eq!(f.ordering(), Some(&given));
+        assert_eq!(f.is_supernodal(), Some(kernel == LuKernel::Supernodal));
+        let x = f.solve(&vec![1.0; n], 1).unwrap();
+        let mut ax = vec![0.0; n];
+        a.csr().matvec(&x, &mut ax);
+        assert!(ax.iter().all(|v| (v - 1.0).abs() < 1e-12));
+    }
+}
+
+#[test]
+fn a_given_ordering_of_the_wrong_size_is_rejected() {
+    let a = laplacian(100);
+    let bad = ColumnOrdering::Given((0..99).collect());
+    let r = Factorisation::with_ordering(&a.csr(), SolveMethod::SparseLu, LuKernel::Auto, &bad);
+    assert!(matches!(r, Err(SphError::InvalidArgument { argument: "ordering", .. })), "{r:?}");
+    // checked for every method, so a wrong argument never passes silently
+    let r = Factorisation::with_ordering(&a.csr(), SolveMethod::DenseLu, LuKernel::Auto, &bad);
+    assert!(matches!(r, Err(SphError::InvalidArgument { argument: "ordering", .. })));
+}
+
+#[test]
+fn nested_dissection_ordering_solves_the_2d_laplacian() {
+    // 5-point Laplacian on an m x m grid, solved with the nested-dissection ordering of the grid
+    let m = 60;
+    let n = m * m;
+    let a = Owned::from_rows(n, |k| {
+        let (i, j) = (k % m, k / m);
+        let mut row = vec![(k, 4.0)];
+        if i > 0 {
+            row.push((k - 1, -1.0));
+        }
+        if i + 1 < m {
+            row.push((k + 1, -1.0));
+        }
+        if j > 0 {
+            row.push((k - m, -1.0));
+        }
+        if j + 1 < m {
+            row.push((k + m, -1.0));
+        }
+        row
+    });
+    let points: Vec<f64> = (0..n).flat_map(|k| [(k % m) as f64, (k / m) as f64]).collect();
+    let perm = nested_dissection(&points, 2, 1.0).unwrap();
+    let x_true: Vec<f64> = (0..n).map(|k| (k as f64 * 0.01).cos()).collect();
+    let mut b = vec![0.0; n];
+    a.csr().matvec(&x_true, &mut b);
+    let opts = SolveOptions {
+        method: SolveMethod::SparseLu,
+        ordering: ColumnOrdering::given(perm, n).unwrap(),
+        ..Default::default()
+    };
+    let r = solve(&a.csr(), &b, 1, &opts).unwrap();
+    let err = r.solution.iter().zip(&x_true).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    assert!(err < 1e-10, "error {err}");
+}
+
 #[test]
 #[ignore]
 fn timing_breakdown_band() {
@@ -252,11 +370,18 @@ fn timing_breakdown_band() {
     let t = std::time::Instant::now();
     let csc = super::csr::CscMatrix::from_csr(&a.csr());
     eprintln!("csr->csc {:?}", t.elapsed());
-    let t = std::time::Instant::now();
-    let sym = faer::sparse::linalg::lu::factorize_symbolic_lu(csc.as_faer().symbolic(), Default::default()).unwrap();
-    eprintln!("symbolic {:?}", t.elapsed());
-    let _ = sym;
-    let t = std::time::Instant::now();
-    let _lu = SparseLu::factorise(csc.as_faer(), LuKernel::Simplicial).unwrap();
-    eprintln!("symbolic+numeric simplicial {:?}", t.elapsed());
+    for ordering in [ColumnOrdering::Colamd, ColumnOrdering::Natural] {
+        for kernel in [LuKernel::Auto, LuKernel::Simplicial] {
+            let t = std::time::Instant::now();
+            let lu = SparseLu::factorise(csc.as_faer(), kernel, &ordering).unwrap();
+            eprintln!("{ordering:?} {kernel:?}: ordering + analysis + numeric {:?}", t.elapsed());
+            let mut lu = lu;
+            let t = std::time::Instant::now();
+            lu.refactorise(csc.as_faer()).unwrap();
+            eprintln!("{ordering:?} {kernel:?}: numeric alone {:?}", t.elapsed());
+        }
+        let t = std::time::Instant::now();
+        let _ = ordering.permutation(csc.as_faer().symbolic()).unwrap();
+        eprintln!("{ordering:?}: ordering alone {:?}", t.elapsed());
+    }
 }
