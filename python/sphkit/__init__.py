@@ -2,7 +2,7 @@
 
 Kernels and their derivatives (:func:`kernel`), neighbour search (:func:`neighbours`), particle
 operators as sparse matrices (:func:`interpolation`, :func:`gradient`, :func:`laplacian`,
-:func:`linear_operator`), linear solves (:func:`solve`, :func:`factorise`), and on top of them
+:func:`linear_operator`), linear solves (:func:`solve`, :func:`factorise`, with orderings such as :func:`nested_dissection`), and on top of them
 boundary value problems (:mod:`sphkit.bvp`), scenes (:mod:`sphkit.scene`) and the paper's
 reproduction (:mod:`sphkit.paper`).
 """
@@ -11,6 +11,7 @@ from ._native import InsufficientNeighboursError, SingularSystemError, SphkitErr
 from .kernels import KERNELS, Kernel, kernel
 from .linalg import Factorisation, Solution, factorise, solve
 from .neighbours import Neighbours, neighbours
+from .ordering import nested_dissection
 from .operators import GRADIENT_FORMS, LAPLACIAN_FORMS, gradient, interpolation, laplacian, linear_operator
 
 __version__ = "0.1.0"
@@ -33,5 +34,6 @@ __all__ = [
     "laplacian",
     "linear_operator",
     "neighbours",
+    "nested_dissection",
     "solve",
 ]

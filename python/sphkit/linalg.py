@@ -14,10 +14,27 @@ estimate above ``1/eps``) raises :class:`sphkit.SingularSystemError`, never retu
 method     what it does
 ========== =================================================================================
 auto       ``dense_lu`` for n <= ``DENSE_MAX_N`` (64), ``sparse_lu`` otherwise
-sparse_lu  faer sparse LU, COLAMD column ordering, partial pivoting
+sparse_lu  faer sparse LU with partial pivoting, column ordering from ``ordering``
 dense_lu   faer dense LU with partial pivoting
 cholesky   faer sparse Cholesky, AMD ordering; A must be symmetric positive definite
 ========== =================================================================================
+
+The sparse LU factorises ``P A Q = L U``; ``ordering`` chooses the column permutation ``Q``,
+which decides the fill (partial pivoting keeps it within the Cholesky factor of
+``Q^T A^T A Q``):
+
+========== =================================================================================
+ordering   columns in the order
+========== =================================================================================
+auto       ``natural`` when ``A`` is banded (every entry within max(8, 2 x the longest
+           column) of the diagonal), else ``colamd``: the pattern alone tells nothing better
+colamd     faer's COLAMD (approximate minimum degree on ``A^T A``, from the pattern)
+natural    as given: right for band matrices (1D operators on sorted particles)
+array      an explicit permutation of ``0..n-1`` (integers): ``ordering[k]`` is the column
+           eliminated ``k``-th, e.g. :func:`sphkit.nested_dissection` of the particles
+========== =================================================================================
+
+Other methods ignore ``ordering`` (an explicit permutation is still checked).
 """
 
 from __future__ import annotations
@@ -33,6 +50,7 @@ from ._validate import real_array
 METHODS: tuple[str, ...] = tuple(_native.SOLVE_METHODS)
 DENSE_MAX_N: int = int(_native.DENSE_MAX_N)
 _LU_KERNELS = ("auto", "simplicial", "supernodal")
+ORDERINGS: tuple[str, ...] = tuple(_native.ORDERINGS)
 
 
 @dataclass(frozen=True)
@@ -42,7 +60,9 @@ class Solution:
     Attributes: ``x`` (shape of ``b``); ``residual``, the normwise backward error (worst column);
     ``condition``, the 1-norm condition estimate; ``method``, the method actually used (never
     ``"auto"``); ``timings``, seconds per stage (``factorise`` includes the CSR to CSC
-    conversion and the ordering, ``solve``, ``condition``, ``residual``).
+    conversion and the ordering, ``solve``, ``condition``, ``residual``); ``ordering``, the
+    sparse LU's column ordering (``"colamd"``, ``"natural"`` or ``"permutation"``; ``""`` for
+    the other methods).
     """
 
     x: np.ndarray
@@ -50,6 +70,7 @@ class Solution:
     condition: float
     method: str
     timings: dict[str, float] = field(default_factory=dict)
+    ordering: str = ""
 
 
 def _check_choice(value, name: str, choices: tuple[str, ...]) -> str:
@@ -58,6 +79,26 @@ def _check_choice(value, name: str, choices: tuple[str, ...]) -> str:
     if value not in choices:
         raise ValueError(f"unknown {name} {value!r}; choose one of {list(choices)}")
     return value
+
+
+def _ordering(ordering, n: int) -> dict:
+    """The ``ordering`` argument as keyword arguments of the native calls (name or int64 array)."""
+    if isinstance(ordering, str):
+        return {"ordering": _check_choice(ordering, "ordering", ORDERINGS)}
+    arr = np.asarray(ordering)
+    if arr.dtype == object or arr.dtype == bool or not np.issubdtype(arr.dtype, np.integer):
+        raise ValueError(
+            f"ordering must be one of {list(ORDERINGS)} or an array of integers (a permutation), got dtype {arr.dtype}"
+        )
+    if arr.ndim != 1:
+        raise ValueError(f"ordering must be a 1-D permutation of 0..{n - 1}, got shape {arr.shape}")
+    if arr.size != n:
+        raise ValueError(f"ordering must have one entry per column of A (n = {n}), got {arr.size}")
+    if arr.size and (arr.min() < 0 or arr.max() >= n):
+        raise ValueError(f"ordering must hold the integers 0..{n - 1}, got values in [{arr.min()}, {arr.max()}]")
+    if np.bincount(arr, minlength=n).max(initial=0) > 1:
+        raise ValueError("ordering must be a permutation: some column appears twice")
+    return {"permutation": np.ascontiguousarray(arr, dtype=np.int64)}
 
 
 def _as_csr(A):
@@ -107,23 +148,27 @@ def _as_rhs(b, n: int) -> tuple[np.ndarray, tuple[int, ...]]:
     return cols, arr.shape
 
 
-def solve(A, b, *, method: str = "auto") -> Solution:
+def solve(A, b, *, method: str = "auto", ordering="auto") -> Solution:
     """Solve ``A x = b`` and report the residual, the condition estimate and the timings.
 
-    ``method`` is one of :data:`METHODS` (see the module docs). Raises ValueError/TypeError for
-    bad input (naming the argument), ValueError for ``method="cholesky"`` on a matrix that is
-    not symmetric positive definite, :class:`sphkit.SingularSystemError` for a singular system
-    and MemoryError when the factors do not fit.
+    ``method`` is one of :data:`METHODS` and ``ordering`` one of :data:`ORDERINGS` or a
+    permutation array (see the module docs). Raises ValueError/TypeError for bad input (naming
+    the argument), ValueError for ``method="cholesky"`` on a matrix that is not symmetric
+    positive definite, :class:`sphkit.SingularSystemError` for a singular system and
+    MemoryError when the factors do not fit.
     """
     method = _check_choice(method, "method", METHODS)
     n, indptr, indices, data = _as_csr(A)
+    order = _ordering(ordering, n)
     cols, shape = _as_rhs(b, n)
-    x, residual, condition, used, (t_fact, t_solve, t_cond, t_res) = _native.solve_csr(
-        n, indptr, indices, data, cols, method
+    x, residual, condition, used, used_order, (t_fact, t_solve, t_cond, t_res) = _native.solve_csr(
+        n, indptr, indices, data, cols, method, **order
     )
     x = x[0] if len(shape) == 1 else np.ascontiguousarray(x.T)
     timings = {"factorise": t_fact, "solve": t_solve, "condition": t_cond, "residual": t_res}
-    return Solution(x=x, residual=float(residual), condition=float(condition), method=used, timings=timings)
+    return Solution(
+        x=x, residual=float(residual), condition=float(condition), method=used, timings=timings, ordering=used_order
+    )
 
 
 class Factorisation:
@@ -148,8 +193,18 @@ class Factorisation:
         """The order of ``A``."""
         return self._native.n
 
+    @property
+    def ordering(self) -> str:
+        """The sparse LU's column ordering ("colamd", "natural", "permutation"; "" otherwise)."""
+        return self._native.ordering
+
+    @property
+    def lu_kernel(self) -> str:
+        """The sparse LU kernel faer ran ("simplicial" or "supernodal"; "" otherwise)."""
+        return self._native.lu_kernel
+
     def __repr__(self) -> str:
-        return f"<sphkit.Factorisation n={self.n} method={self.method!r}>"
+        return f"<sphkit.Factorisation n={self.n} method={self.method!r} ordering={self.ordering!r}>"
 
     def refactorise(self, A) -> None:
         """Factorise new values of ``A``; its CSR pattern must equal the original one."""
@@ -176,13 +231,15 @@ class Factorisation:
         return float(self._native.condition_estimate())
 
 
-def factorise(A, *, method: str = "auto", lu_kernel: str = "auto") -> Factorisation:
+def factorise(A, *, method: str = "auto", lu_kernel: str = "auto", ordering="auto") -> Factorisation:
     """Factorise ``A`` once for many solves (see :class:`Factorisation`).
 
     ``lu_kernel`` ("auto", "simplicial", "supernodal") picks faer's sparse LU variant for
-    ``method="sparse_lu"``; "auto" lets faer decide from the predicted flop count.
+    ``method="sparse_lu"``; "auto" decides from the predicted flops per factor entry, as faer
+    does. ``ordering`` is the column ordering (see the module docs); ``refactorise`` keeps it.
     """
     method = _check_choice(method, "method", METHODS)
     lu_kernel = _check_choice(lu_kernel, "lu_kernel", _LU_KERNELS)
     n, indptr, indices, data = _as_csr(A)
-    return Factorisation(_native.Factorisation(n, indptr, indices, data, method, lu_kernel=lu_kernel))
+    order = _ordering(ordering, n)
+    return Factorisation(_native.Factorisation(n, indptr, indices, data, method, lu_kernel=lu_kernel, **order))

@@ -2,11 +2,15 @@
 //! `sphkit.solve` and `sphkit.factorise`. Right-hand sides travel as (k, n) C-contiguous arrays,
 //! which is the column-major (n, k) layout the core takes.
 
-use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
 
 use super::errors::to_py;
-use crate::solve::{self, indices_from_i64, CsrMatrix, Factorisation, LuKernel, SolveMethod, SolveOptions};
+use crate::solve::{
+    self, indices_from_i64, ColumnOrdering, CsrMatrix, Factorisation, LuKernel, SolveMethod, SolveOptions,
+};
 use crate::SphError;
 
 fn parse_kernel(name: &str) -> Result<LuKernel, SphError> {
@@ -19,6 +23,21 @@ fn parse_kernel(name: &str) -> Result<LuKernel, SphError> {
             format!("unknown LU kernel {other:?}; choose one of [\"auto\", \"simplicial\", \"supernodal\"]"),
         )),
     }
+}
+
+/// The ordering from its name, or from `permutation` (int64, checked to be one of `0..n`).
+fn parse_ordering(name: &str, permutation: Option<&PyReadonlyArray1<'_, i64>>, n: usize) -> PyResult<ColumnOrdering> {
+    match permutation {
+        Some(p) => {
+            let perm = indices_from_i64(p.as_slice()?, "ordering").map_err(to_py)?;
+            ColumnOrdering::given(perm, n).map_err(to_py)
+        }
+        None => ColumnOrdering::from_name(name).map_err(to_py),
+    }
+}
+
+fn ordering_name(f: &Factorisation) -> &'static str {
+    f.ordering().map_or("", ColumnOrdering::as_str)
 }
 
 /// The CSR pattern converted to `usize` (the only copy the binding makes of the matrix).
@@ -45,10 +64,11 @@ fn rhs_parts<'a>(rhs: &'a PyReadonlyArray2<'_, f64>) -> PyResult<(&'a [f64], usi
 }
 
 /// Solves A X = B for A in CSR form (int64 `indptr`, `indices`; float64 `data`) and `rhs` of
-/// shape (k, n). Returns (X of shape (k, n), backward error, condition estimate, method used,
-/// (factorise, solve, condition, residual) seconds).
+/// shape (k, n). `ordering` names the column ordering, or `permutation` (int64) gives one.
+/// Returns (X of shape (k, n), backward error, condition estimate, method used, ordering used
+/// ("" unless sparse LU), (factorise, solve, condition, residual) seconds).
 #[pyfunction]
-#[pyo3(signature = (n, indptr, indices, data, rhs, method, *, estimate_condition=true, lu_kernel="auto"))]
+#[pyo3(signature = (n, indptr, indices, data, rhs, method, *, estimate_condition=true, lu_kernel="auto", ordering="auto", permutation=None))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 pub fn solve_csr<'py>(
     py: Python<'py>,
@@ -60,10 +80,13 @@ pub fn solve_csr<'py>(
     method: &str,
     estimate_condition: bool,
     lu_kernel: &str,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, f64, f64, &'static str, (f64, f64, f64, f64))> {
+    ordering: &str,
+    permutation: Option<PyReadonlyArray1<'py, i64>>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, f64, f64, &'static str, &'static str, (f64, f64, f64, f64))> {
     let options = SolveOptions {
         method: method.parse().map_err(to_py)?,
         lu_kernel: parse_kernel(lu_kernel).map_err(to_py)?,
+        ordering: parse_ordering(ordering, permutation.as_ref(), n)?,
         estimate_condition,
         ..SolveOptions::default()
     };
@@ -83,6 +106,7 @@ pub fn solve_csr<'py>(
         report.relative_residual,
         report.condition_estimate,
         report.method_used.as_str(),
+        report.ordering_used.as_ref().map_or("", ColumnOrdering::as_str),
         (t.factorise, t.solve, t.condition, t.residual),
     ))
 }
@@ -96,7 +120,8 @@ pub struct PyFactorisation {
 #[pymethods]
 impl PyFactorisation {
     #[new]
-    #[pyo3(signature = (n, indptr, indices, data, method, *, lu_kernel="auto"))]
+    #[pyo3(signature = (n, indptr, indices, data, method, *, lu_kernel="auto", ordering="auto", permutation=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         n: usize,
@@ -105,12 +130,17 @@ impl PyFactorisation {
         data: PyReadonlyArray1<'_, f64>,
         method: &str,
         lu_kernel: &str,
+        ordering: &str,
+        permutation: Option<PyReadonlyArray1<'_, i64>>,
     ) -> PyResult<Self> {
         let method: SolveMethod = method.parse().map_err(to_py)?;
         let kernel = parse_kernel(lu_kernel).map_err(to_py)?;
+        let ordering = parse_ordering(ordering, permutation.as_ref(), n)?;
         let pattern = Pattern::new(&indptr, &indices)?;
         let data = data.as_slice()?;
-        let inner = py.detach(|| Factorisation::with_kernel(&pattern.csr(n, data)?, method, kernel)).map_err(to_py)?;
+        let inner = py
+            .detach(|| Factorisation::with_ordering(&pattern.csr(n, data)?, method, kernel, &ordering))
+            .map_err(to_py)?;
         Ok(PyFactorisation { inner })
     }
 
@@ -161,6 +191,22 @@ impl PyFactorisation {
         self.inner.method().as_str()
     }
 
+    /// The column ordering used ("colamd", "natural", "permutation"; "" unless sparse LU).
+    #[getter]
+    fn ordering(&self) -> &'static str {
+        ordering_name(&self.inner)
+    }
+
+    /// The sparse LU kernel faer ran ("simplicial", "supernodal"; "" unless sparse LU).
+    #[getter]
+    fn lu_kernel(&self) -> &'static str {
+        match self.inner.is_supernodal() {
+            Some(true) => "supernodal",
+            Some(false) => "simplicial",
+            None => "",
+        }
+    }
+
     #[getter]
     fn n(&self) -> usize {
         self.inner.n()
@@ -178,8 +224,26 @@ pub fn set_faer_threads(threads: usize) {
     faer::set_global_parallelism(par);
 }
 
+/// The nested-dissection elimination order of `points` (N, d), separators `radius` either side
+/// of each cut (see `sphkit::solve::nested_dissection`), as int64.
+#[pyfunction]
+pub fn nested_dissection<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    radius: f64,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let dim = points.shape()[1];
+    let coords = points.as_slice()?;
+    let perm = py.detach(|| solve::nested_dissection(coords, dim, radius)).map_err(to_py)?;
+    // perm entries are < N <= isize::MAX, so the cast is exact.
+    let perm: Vec<i64> = perm.into_iter().map(|i| i as i64).collect();
+    Ok(perm.into_pyarray(py))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(solve_csr, m)?)?;
+    m.add_function(wrap_pyfunction!(nested_dissection, m)?)?;
+    m.add("ORDERINGS", ColumnOrdering::NAMES.to_vec())?;
     m.add_function(wrap_pyfunction!(set_faer_threads, m)?)?;
     m.add_class::<PyFactorisation>()?;
     m.add("SOLVE_METHODS", SolveMethod::NAMES.to_vec())?;
