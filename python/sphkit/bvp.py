@@ -29,6 +29,7 @@ from . import _native
 from . import kernels as _kernels
 from .linalg import solve as linear_solve
 from .operators import LAPLACIAN_FORMS, Assembly
+from .ordering import nested_dissection
 from .particles import LAYOUTS, ParticleSet, make_particles
 
 SIDES = (("left", "right"), ("bottom", "top"), ("back", "front"))
@@ -258,7 +259,26 @@ def _n_of(problem: Problem, spacing: float) -> float:
     return max(hi - lo for lo, hi in problem.domain) / spacing
 
 
-def _solve_checked(A, b, solver):
+def _column_ordering(points: np.ndarray, radius: float, spacing: float, solver: str):
+    """The sparse LU's column ordering from the particles, and how to describe it.
+
+    Row and column i of the system belong to particle i, coupled to particles within `radius`.
+    1D: sorted particles make a band matrix, whose natural order is already the best (else the
+    sorting permutation). 2D/3D: nested dissection with separators `radius` either side of each
+    cut (the reach of A^T A, which bounds the fill under partial pivoting); measured against
+    COLAMD in docs/solve.md."""
+    if solver not in ("auto", "sparse_lu"):
+        return "auto", ""
+    if points.shape[1] == 1:
+        x = points[:, 0]
+        if np.all(np.diff(x) >= 0):
+            return "natural", "natural ordering (sorted particles)"
+        return np.argsort(x, kind="stable"), "ordering by position"
+    perm = nested_dissection(points, radius)
+    return perm, f"nested dissection ordering (separators {radius / spacing:.3g} dx either side of each cut)"
+
+
+def _solve_checked(A, b, solver, ordering="auto"):
     """The linear solve, with singular systems and non-finite answers turned into
     :class:`sphkit.SingularSystemError` (never a silent NaN)."""
     advice = (
@@ -268,7 +288,7 @@ def _solve_checked(A, b, solver):
     try:
         with _warnings.catch_warnings():
             _warnings.simplefilter("error")
-            sol = linear_solve(A, b, method=solver)
+            sol = linear_solve(A, b, method=solver, ordering=ordering)
     except _native.SingularSystemError:
         raise
     except (RuntimeError, Warning, np.linalg.LinAlgError) as exc:
@@ -408,10 +428,13 @@ def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None
     A = sp.csr_array(sp.diags_array(scale) @ A)
     b_vec = b_vec * scale
     built.append("row equilibration")
-    sol = _solve_checked(A, b_vec, method.solver)
-    times["factorisation"] = sol.timings.get("factorise", 0.0)
+    t0 = time.perf_counter()
+    ordering, ordering_text = _column_ordering(ps.points, kernel.support * h, ps.spacing, method.solver)
+    t_order = time.perf_counter() - t0
+    sol = _solve_checked(A, b_vec, method.solver, ordering)
+    times["factorisation"] = t_order + sol.timings.get("factorise", 0.0)
     times["solve"] = sol.timings.get("solve", 0.0)
-    built.append(f"factorisation: {sol.method}")
+    built.append(f"factorisation: {sol.method}" + (f", {ordering_text}" if sol.ordering and ordering_text else ""))
     condition = float(sol.condition)
     exact = _evaluate(problem.exact, ps.points, "exact") if problem.exact is not None else None
     errors = {}
