@@ -73,22 +73,36 @@ fn dissect(ids: &mut [usize], points: &Points<'_>, radius: f64) {
     let axis = widest_axis(ids, points);
     let mut coords: Vec<f64> = ids.iter().map(|&i| points.at(i, axis)).collect();
     let (_, &mut cut, _) = coords.select_nth_unstable_by(n / 2, f64::total_cmp);
-    // Three-way split into left | right | separator, each in input order.
-    let mut split = Vec::with_capacity(n);
-    split.extend(ids.iter().copied().filter(|&i| points.at(i, axis) < cut - radius));
-    let n_left = split.len();
-    split.extend(ids.iter().copied().filter(|&i| points.at(i, axis) > cut + radius));
-    let n_right = split.len() - n_left;
+    // One signed distance per particle decides its part (0 left, 1 right, 2 separator), so the
+    // three parts are complements whatever the rounding.
+    let part: Vec<u8> = ids
+        .iter()
+        .map(|&i| {
+            let d = points.at(i, axis) - cut;
+            if d < -radius {
+                0
+            } else if d > radius {
+                1
+            } else {
+                2
+            }
+        })
+        .collect();
+    let n_left = part.iter().filter(|&&p| p == 0).count();
+    let n_right = part.iter().filter(|&&p| p == 1).count();
     let n_sep = n - n_left - n_right;
     // A box thinner than its separator (or all points on the cut) is not worth splitting.
     if n_left == 0 || n_right == 0 || 2 * n_sep > n {
         ids.sort_unstable();
         return;
     }
-    split.extend(ids.iter().copied().filter(|&i| (points.at(i, axis) - cut).abs() <= radius));
-    debug_assert_eq!(split.len(), n);
+    // left | right | separator, each in input order
+    let mut split = Vec::with_capacity(n);
+    for want in 0..3 {
+        split.extend(ids.iter().zip(&part).filter(|(_, &p)| p == want).map(|(&i, _)| i));
+    }
     ids.copy_from_slice(&split);
-    drop((split, coords));
+    drop((split, part, coords));
     let (left, rest) = ids.split_at_mut(n_left);
     let (right, separator) = rest.split_at_mut(n_right);
     separator.sort_unstable();
@@ -176,6 +190,17 @@ mod tests {
         let first_right = head.iter().position(|&i| pts[2 * i] > 50.0).unwrap();
         assert!(head[..first_right].iter().all(|&i| pts[2 * i] < 50.0 - radius));
         assert!(head[first_right..].iter().all(|&i| pts[2 * i] > 50.0 + radius));
+    }
+
+    /// Lattice coordinates at exactly the separator's edge once split a set inconsistently
+    /// (`x < cut - r` and `|x - cut| <= r` disagreed after rounding).
+    #[test]
+    fn points_on_the_separator_edge_are_assigned_once() {
+        for (m, reach) in [(250usize, 4.0), (121, 2.6), (500, 4.0), (97, 3.0)] {
+            let dx = 1.0 / (m - 1) as f64;
+            let pts: Vec<f64> = (0..m * m).flat_map(|k| [(k % m) as f64 * dx, (k / m) as f64 * dx]).collect();
+            assert!(is_permutation(&nested_dissection(&pts, 2, reach * dx).unwrap()), "m = {m}");
+        }
     }
 
     #[test]
