@@ -17,7 +17,9 @@ from sphkit.particles import make_particles
 def dominant(n: int, density: float, seed: int) -> sp.csr_array:
     """A random strictly diagonally dominant sparse matrix (well conditioned)."""
     rng = np.random.default_rng(seed)
-    off = sp.csr_array(sp.random_array((n, n), density=density, rng=rng, data_sampler=lambda size: rng.uniform(-1, 1, size)))
+    off = sp.csr_array(
+        sp.random_array((n, n), density=density, rng=rng, data_sampler=lambda size: rng.uniform(-1, 1, size))
+    )
     off.setdiag(0)
     off.eliminate_zeros()
     rows = np.asarray(abs(off).sum(axis=1)).ravel()

@@ -11,8 +11,8 @@ from ._native import InsufficientNeighboursError, SingularSystemError, SphkitErr
 from .kernels import KERNELS, Kernel, kernel
 from .linalg import Factorisation, Solution, factorise, solve
 from .neighbours import Neighbours, neighbours
-from .ordering import nested_dissection
 from .operators import GRADIENT_FORMS, LAPLACIAN_FORMS, gradient, interpolation, laplacian, linear_operator
+from .ordering import nested_dissection
 
 __version__ = "0.1.0"
 
