@@ -191,3 +191,52 @@ def test_nested_dissection_duplicates_keep_natural_order():
 def test_nested_dissection_bad_input(points, radius, error, match):
     with pytest.raises(error, match=match):
         sphkit.nested_dissection(points, radius)
+
+
+# --- the orderings sphkit.bvp picks ------------------------------------------------------------
+
+
+def _poisson(dim):
+    from sphkit.bvp import Condition, Problem
+
+    sides = ["left", "right", "bottom", "top", "back", "front"][: 2 * dim]
+    return Problem(
+        dim,
+        [[0.0, 1.0]] * dim,
+        lambda p: -dim * np.pi**2 * np.prod(np.sin(np.pi * p), axis=1),
+        {s: Condition("dirichlet", 0.0) for s in sides},
+        exact=lambda p: np.prod(np.sin(np.pi * p), axis=1),
+    )
+
+
+@pytest.mark.parametrize(
+    "dim, n, layout, expected",
+    [
+        (1, 200, "lattice", "factorisation: sparse_lu, natural ordering (sorted particles)"),
+        (2, 40, "jittered", "factorisation: sparse_lu, nested dissection ordering (separators 2.6 dx"),
+        (3, 12, "lattice", "factorisation: sparse_lu, nested dissection ordering (separators 2.6 dx"),
+        (1, 50, "lattice", "factorisation: dense_lu"),
+    ],
+)
+def test_bvp_orders_from_the_particles_and_says_so(dim, n, layout, expected):
+    from sphkit.bvp import Method, solve_bvp
+
+    method = Method(n=n, layout=layout, kernel="cubic_bspline", h=1.3)
+    res = solve_bvp(_poisson(dim), method)
+    assert any(b.startswith(expected) for b in res.built), res.built
+    if "dense" in expected:
+        assert not any("ordering" in b for b in res.built)
+    # the same system with faer's default ordering gives the same answer
+    method.solver = "sparse_lu"
+    assert res.errors["max"] == pytest.approx(solve_bvp(_poisson(dim), method).errors["max"], rel=1e-6)
+
+
+def test_bvp_unsorted_1d_particles_are_ordered_by_position():
+    from sphkit.bvp import Method, solve_bvp
+
+    ps = make_particles([[0.0, 1.0]], 300, nodes="boundary")
+    order = np.random.default_rng(0).permutation(300)
+    ps.points, ps.volumes, ps.on_wall = ps.points[order], ps.volumes[order], ps.on_wall[order]
+    res = solve_bvp(_poisson(1), Method(n=300, h=1.3), particles=ps)
+    assert "factorisation: sparse_lu, ordering by position" in res.built
+    assert res.errors["max"] < 1e-4

@@ -11,7 +11,7 @@ propagates (it is a bug). A finite answer is never reported with a NaN error.
 Families: ``stiff_reaction`` (eps u'' - u = -1), ``convection`` (eps u'' + u' = 0),
 ``reaction_k`` (u'' - k^2 u = 0), ``resonance`` (u'' + k^2 u = (k^2 - 1) sin x near k = 1, 2),
 ``map`` (u'' = sin x over h/dx x n, per kernel and Laplacian form), ``scale_1d`` and ``scale_2d``
-(n up to 1e6), ``irregular`` (jittered and clustered), ``domain_length`` (1e-8 and 1e8),
+(1e6 particles in 1D, 1000^2 in 2D), ``irregular`` (jittered and clustered), ``domain_length`` (1e-8 and 1e8),
 ``duplicates`` and ``singular``.
 """
 
@@ -27,11 +27,15 @@ from . import SphkitError
 from .bvp import Condition, Method, Problem, solve_bvp
 from .particles import make_particles
 
-#: the 2D size cap of the full battery (particles). Measured with faer's sparse LU on 2 cores,
-#: corrected degree 3 at h = 1.5 dx: 200^2 factorises in 2.0 s, 400^2 in 9.6 s (COLAMD fill-in of
-#: the ~30-neighbour rows grows like N^1.5), so 1000^2 = 1e6 would take minutes: the full run
-#: stops at 300^2
-MAX_2D_PARTICLES = 90_000
+#: the 2D size cap of the full battery (particles). Measured on 2 shared cores (load 3-4) with
+#: the nested-dissection ordering, corrected degree 3 at h = 1.3 dx (2.6 dx reach, 21
+#: neighbours): 250^2 in 1.9 s, 500^2 in 16 s (2.9 GB peak), 707^2 in 37 s (6.4 GB), 1000^2 in
+#: 96 s (13.9 GB), of which the LU is 85 s. The same at h = 2 dx (50 neighbours) takes 50 s and
+#: 5.9 GB at 500^2, and would need about 25 GB at 1000^2
+MAX_2D_PARTICLES = 1_000_000
+#: h / dx of the scale_2d family: the narrowest stable kernel (see README), which keeps the fill
+#: of the 2D LU (separators 2 x 2.6 dx wide) small enough for 1e6 particles
+SCALE_2D_H = 1.3
 
 COLUMNS = (
     "case",
@@ -163,7 +167,7 @@ def _cases(quick: bool):
         out.append(("scale_1d", "", _sine_1d, dict(n=n, h=2.0), None))
     n2 = [10, 30] if quick else [n for n in (10, 30, 100, 300, 1000) if n * n <= MAX_2D_PARTICLES]
     for n in n2:
-        out.append(("scale_2d", f"{n * n} particles", _poisson_2d, dict(n=n, h=2.0), None))
+        out.append(("scale_2d", f"{n * n} particles", _poisson_2d, dict(n=n, h=SCALE_2D_H), None))
     for layout, jitter in [("jittered", 0.3), ("clustered", 0.0)] + (
         [] if quick else [("jittered", 0.1), ("jittered", 0.6)]
     ):
