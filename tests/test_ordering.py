@@ -156,12 +156,14 @@ def test_nested_dissection_sizes_and_dimensions(m, dim):
 
 
 def test_nested_dissection_separator_comes_last():
-    # 1D: 1000 points 0..999 with radius 2: the first cut is at the median 500 and the points
-    # 498..502 (within 2 of it) are eliminated last
+    # 1D: 1000 points 0..999 with radius 2: the median is 500; a cut there would put 498..502
+    # in the separator, a cut at 500.5 (halfway to the next point) only 499..502, so that one
     perm = sphkit.nested_dissection(np.arange(1000.0), 2.0)
-    np.testing.assert_array_equal(perm[-5:], [498, 499, 500, 501, 502])
-    first_right = int(np.argmax(perm[:-5] > 500))
-    assert np.all(perm[:first_right] < 498) and np.all(perm[first_right:-5] > 502)
+    np.testing.assert_array_equal(perm[-4:], [499, 500, 501, 502])
+    first_right = int(np.argmax(perm[:-4] > 500))
+    assert np.all(perm[:first_right] < 499) and np.all(perm[first_right:-4] > 502)
+    # radius 2.5: around 500 the separator is 498..502 (5), around 500.5 it is 498..503 (6)
+    np.testing.assert_array_equal(sphkit.nested_dissection(np.arange(1000.0), 2.5)[-5:], [498, 499, 500, 501, 502])
 
 
 def test_nested_dissection_on_lattice_edges():

@@ -1,7 +1,8 @@
 //! A geometric nested-dissection ordering from particle positions, for the sparse LU's columns.
 //!
 //! Recursive bisection: cut the box of a set of particles across its widest axis at the median
-//! coordinate; the particles within `radius` of the cut form the separator, which no coupling
+//! coordinate (or halfway to the next larger coordinate, whichever leaves the smaller
+//! separator); the particles within `radius` of the cut form the separator, which no coupling
 //! of length `<= 2 radius` crosses; order the two halves recursively, then the separator. Leaves
 //! (at most [`LEAF_SIZE`] particles, or boxes too thin to split) keep their natural order.
 //! Eliminating separators last confines the fill of each half to itself: in 2D the factor of an
@@ -32,7 +33,7 @@ pub fn nested_dissection(points: &[f64], dim: usize, radius: f64) -> Result<Vec<
     if !(1..=3).contains(&dim) {
         return Err(SphError::invalid("points", format!("must be 1-, 2- or 3-dimensional, got dim = {dim}")));
     }
-    if points.len() % dim != 0 {
+    if !points.len().is_multiple_of(dim) {
         return Err(SphError::invalid("points", format!("length {} is not a multiple of dim = {dim}", points.len())));
     }
     if !(radius.is_finite() && radius > 0.0) {
@@ -72,7 +73,14 @@ fn dissect(ids: &mut [usize], points: &Points<'_>, radius: f64) {
     }
     let axis = widest_axis(ids, points);
     let mut coords: Vec<f64> = ids.iter().map(|&i| points.at(i, axis)).collect();
-    let (_, &mut cut, _) = coords.select_nth_unstable_by(n / 2, f64::total_cmp);
+    let (_, &mut median, above) = coords.select_nth_unstable_by(n / 2, f64::total_cmp);
+    // On a lattice the slab around a cut through a row of particles and the slab around a cut
+    // between two rows hold different numbers of rows (radius 1 dx: 3 or 2; 2.6 dx: 5 or 6):
+    // take the cut with the smaller separator.
+    let next = above.iter().copied().filter(|&x| x > median).fold(f64::INFINITY, f64::min);
+    let in_slab = |cut: f64| ids.iter().filter(|&&i| (points.at(i, axis) - cut).abs() <= radius).count();
+    let between = 0.5 * (median + next);
+    let cut = if next.is_finite() && in_slab(between) < in_slab(median) { between } else { median };
     // One signed distance per particle decides its part (0 left, 1 right, 2 separator), so the
     // three parts are complements whatever the rounding.
     let part: Vec<u8> = ids
@@ -178,7 +186,8 @@ mod tests {
         let radius = 1.5;
         let perm = nested_dissection(&pts, 2, radius).unwrap();
         assert!(is_permutation(&perm));
-        // the top cut is at x = 50 (the median of 0..100 with ties), separator |x - 50| <= 1.5
+        // the top cut is at x = 50 (the median of 0..100 with ties; x = 50.5 would hold 4 rows,
+        // 49..=52, in its slab), separator |x - 50| <= 1.5
         let sep: Vec<usize> = perm.iter().copied().filter(|&i| (pts[2 * i] - 50.0).abs() <= radius).collect();
         assert_eq!(sep.len(), 3 * m);
         let tail = &perm[perm.len() - sep.len()..];
@@ -190,6 +199,18 @@ mod tests {
         let first_right = head.iter().position(|&i| pts[2 * i] > 50.0).unwrap();
         assert!(head[..first_right].iter().all(|&i| pts[2 * i] < 50.0 - radius));
         assert!(head[first_right..].iter().all(|&i| pts[2 * i] > 50.0 + radius));
+    }
+
+    /// With radius 1 the slab around a row holds 3 rows, the slab between two rows 2: the median
+    /// is x = 50, the next value 51, so the top separator is the rows 50 and 51 (cut at 50.5).
+    #[test]
+    fn the_cut_between_rows_is_taken_when_its_separator_is_smaller() {
+        let m = 100;
+        let pts = grid(m);
+        let perm = nested_dissection(&pts, 2, 1.0).unwrap();
+        let tail: Vec<f64> = perm[perm.len() - 2 * m..].iter().map(|&i| pts[2 * i]).collect();
+        assert!(tail.iter().all(|&x| x == 50.0 || x == 51.0), "{:?}", &tail[..4]);
+        assert_eq!(tail.iter().filter(|&&x| x == 50.0).count(), m);
     }
 
     /// Lattice coordinates at exactly the separator's edge once split a set inconsistently

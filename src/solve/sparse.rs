@@ -82,15 +82,27 @@ fn scratch(req: StackReq, what: &str) -> Result<MemBuffer, SphError> {
     MemBuffer::try_new(req).map_err(|_| oom(what))
 }
 
-/// `A^T` (sorted, values included) in fresh buffers.
-fn transpose(a: SparseColMatRef<'_, usize, f64>) -> Result<(Vec<usize>, Vec<usize>, Vec<f64>), SphError> {
-    let (n, nnz) = (a.nrows(), a.compute_nnz());
-    let mut col_ptr = vec![0usize; n + 1];
-    let mut row_idx = vec![0usize; nnz];
-    let mut values = vec![0.0; nnz];
-    let mut mem = scratch(StackReq::new::<usize>(n), "a transpose")?;
-    faer::sparse::utils::transpose(&mut values, &mut col_ptr, &mut row_idx, a, MemStack::new(&mut mem));
-    Ok((col_ptr, row_idx, values))
+/// `A^T` (sorted, values included) in its own buffers.
+struct Transposed {
+    n: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    values: Vec<f64>,
+}
+
+impl Transposed {
+    fn of(a: SparseColMatRef<'_, usize, f64>) -> Result<Transposed, SphError> {
+        let (n, nnz) = (a.nrows(), a.compute_nnz());
+        let mut t = Transposed { n, col_ptr: vec![0; n + 1], row_idx: vec![0; nnz], values: vec![0.0; nnz] };
+        let mut mem = scratch(StackReq::new::<usize>(n), "a transpose")?;
+        faer::sparse::utils::transpose(&mut t.values, &mut t.col_ptr, &mut t.row_idx, a, MemStack::new(&mut mem));
+        Ok(t)
+    }
+
+    fn as_faer(&self) -> SparseColMatRef<'_, usize, f64> {
+        let symbolic = SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx);
+        SparseColMatRef::new(symbolic, &self.values)
+    }
 }
 
 impl SparseLu {
@@ -118,8 +130,8 @@ impl SparseLu {
             lu.refactorise(a)?;
             return Ok(lu);
         }
-        let (at_ptr, at_idx, _) = transpose(a)?;
-        let at = SymbolicSparseColMatRef::new_checked(n, m, &at_ptr, None, &at_idx);
+        let transposed = Transposed::of(a)?;
+        let at = transposed.as_faer().symbolic();
 
         let mut etree = vec![0usize; n];
         let mut post = vec![0usize; n];
@@ -205,9 +217,8 @@ impl SparseLu {
                 )
             }
             (Symbolic::Supernodal(symbolic), Numeric::Supernodal(lu)) => {
-                let (at_ptr, at_idx, at_val) = transpose(a)?;
-                let at =
-                    SparseColMatRef::new(SymbolicSparseColMatRef::new_checked(n, m, &at_ptr, None, &at_idx), &at_val);
+                let transposed = Transposed::of(a)?;
+                let at = transposed.as_faer();
                 let req = factorize_supernodal_numeric_lu_scratch::<usize, f64>(symbolic, Default::default());
                 let mut mem = scratch(req, "the sparse LU workspace")?;
                 factorize_supernodal_numeric_lu(
