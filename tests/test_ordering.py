@@ -61,6 +61,14 @@ def test_every_ordering_matches_spsolve(n, density, seed, ordering, kernel):
     assert sol.condition <= np.linalg.cond(A.toarray(), 1) * (1 + 1e-8)
 
 
+@pytest.mark.parametrize("dtype", [np.int32, np.uint64, np.int8])
+def test_any_integer_dtype_is_a_permutation(dtype):
+    A = dominant(100, 0.05, 2)
+    perm = np.random.default_rng(2).permutation(100).astype(dtype)
+    b = np.ones(100)
+    np.testing.assert_allclose(sphkit.solve(A, b, ordering=perm).x, spla.spsolve(sp.csc_array(A), b), rtol=1e-12)
+
+
 def test_auto_is_natural_on_a_band_and_colamd_otherwise():
     band = sp.csr_array(sp.diags_array([np.ones(999), 4 * np.ones(1000), np.ones(999)], offsets=[-1, 0, 1]))
     assert sphkit.factorise(band).ordering == "natural"

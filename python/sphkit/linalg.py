@@ -96,9 +96,10 @@ def _ordering(ordering, n: int) -> dict:
         raise ValueError(f"ordering must have one entry per column of A (n = {n}), got {arr.size}")
     if arr.size and (arr.min() < 0 or arr.max() >= n):
         raise ValueError(f"ordering must hold the integers 0..{n - 1}, got values in [{arr.min()}, {arr.max()}]")
-    if np.bincount(arr, minlength=n).max(initial=0) > 1:
+    perm = np.ascontiguousarray(arr, dtype=np.int64)  # in range, so exact (also from uint64)
+    if np.bincount(perm, minlength=n).max(initial=0) > 1:
         raise ValueError("ordering must be a permutation: some column appears twice")
-    return {"permutation": np.ascontiguousarray(arr, dtype=np.int64)}
+    return {"permutation": perm}
 
 
 def _as_csr(A):
