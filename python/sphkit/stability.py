@@ -30,8 +30,8 @@ from .particles import make_particles
 #: the 2D size cap of the full battery (particles). Measured on 2 shared cores (load 3-4) with
 #: the nested-dissection ordering, corrected degree 3 at h = 1.3 dx (2.6 dx reach, 21
 #: neighbours): 250^2 in 1.9 s, 500^2 in 16 s (2.9 GB peak), 707^2 in 37 s (6.4 GB), 1000^2 in
-#: 96 s (13.9 GB), of which the LU is 85 s. The same at h = 2 dx (50 neighbours) takes 50 s and
-#: 5.9 GB at 500^2, and would need about 25 GB at 1000^2
+#: 96 s (13.9 GB), of which the LU is 85 s. The same at h = 2 dx (50 neighbours) takes 33 s and
+#: 5.9 GB at 500^2, and would need about 28 GB at 1000^2 (memory grows like N^1.1)
 MAX_2D_PARTICLES = 1_000_000
 #: h / dx of the scale_2d family: the narrowest stable kernel (see README), which keeps the fill
 #: of the 2D LU (separators 2 x 2.6 dx wide) small enough for 1e6 particles
