@@ -187,6 +187,26 @@ impl RadialEvaluator<'_> {
             if q > p.support() { 0.0 } else { self.scale * p.derivative(q, self.order) }
         })
     }
+
+    /// Replace each distance in `r` by the derivative there: one dispatch on the family and
+    /// the order per call, so the loop runs monomorphised (for short rows of neighbours).
+    pub fn values_in_place(&self, r: &mut [f64]) {
+        with_profile!(&self.kernel.family, p => match self.order {
+            0 => map_in_place::<_, 0>(p, self.inv_h, self.scale, r),
+            1 => map_in_place::<_, 1>(p, self.inv_h, self.scale, r),
+            2 => map_in_place::<_, 2>(p, self.inv_h, self.scale, r),
+            _ => map_in_place::<_, 3>(p, self.inv_h, self.scale, r),
+        })
+    }
+}
+
+#[inline(always)]
+fn map_in_place<P: Profile, const ORDER: usize>(p: &P, inv_h: f64, scale: f64, r: &mut [f64]) {
+    let support = p.support();
+    for v in r {
+        let q = *v * inv_h;
+        *v = if q > support { 0.0 } else { scale * p.derivative(q, ORDER) };
+    }
 }
 
 impl Kernel {
@@ -263,6 +283,19 @@ mod tests {
                     let tol = 1e-6 * (1.0 + exact.abs());
                     assert!((fd - exact).abs() < tol, "{} {}D order {order} q {q}: {fd} vs {exact}", k.name(), k.dim());
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn in_place_values_agree_with_the_evaluator() {
+        for k in all_kernels() {
+            let r: Vec<f64> = (0..200).map(|i| i as f64 * 0.017).collect();
+            for order in 0..=MAX_ORDER {
+                let w = k.evaluator(0.9, order);
+                let mut v = r.clone();
+                w.values_in_place(&mut v);
+                assert!(r.iter().zip(&v).all(|(&ri, &vi)| vi == w.at(ri)), "{} {}D order {order}", k.name(), k.dim());
             }
         }
     }

@@ -14,6 +14,7 @@
 //!   squares). Degree 3 gives a second-order Laplacian on any layout, 5 fourth, 7 sixth.
 
 pub mod bonet_lok;
+mod moments;
 mod monomials;
 pub mod pairwise;
 mod qr;
