@@ -67,6 +67,24 @@ impl Wendland {
     }
 }
 
+/// s^n for 0 <= n <= 8 by squaring: a chain of three products at most, not n.
+#[inline(always)]
+fn small_power(s: f64, n: i32) -> f64 {
+    let s2 = s * s;
+    let s4 = s2 * s2;
+    match n {
+        0 => 1.0,
+        1 => s,
+        2 => s2,
+        3 => s2 * s,
+        4 => s4,
+        5 => s4 * s,
+        6 => s4 * s2,
+        7 => s4 * s2 * s,
+        _ => s4 * s4,
+    }
+}
+
 #[inline(always)]
 fn horner(c: &[f64; 4], t: f64) -> f64 {
     ((c[3] * t + c[2]) * t + c[1]) * t + c[0]
@@ -81,10 +99,7 @@ impl Profile for Wendland {
         let t = q * (1.0 / SUPPORT);
         let s = (1.0 - t).max(0.0);
         // s^(a - order), then one more factor of s per Leibniz term
-        let mut s_pow = 1.0;
-        for _ in 0..(self.power - order as i32) {
-            s_pow *= s;
-        }
+        let mut s_pow = small_power(s, self.power - order as i32);
         let mut sum = 0.0;
         for j in (0..=order).rev() {
             sum += self.leibniz[order][j] * s_pow * horner(&self.poly[order - j], t);

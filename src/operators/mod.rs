@@ -41,7 +41,9 @@ impl<'a> Particles<'a> {
         if volumes.len() != n {
             return Err(SphError::invalid("volumes", format!("has {} entries for {n} particles", volumes.len())));
         }
-        if let Some(i) = volumes.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+        let valid = |v: &f64| v.is_finite() && *v > 0.0;
+        if !all(volumes, valid) {
+            let i = volumes.iter().position(|v| !valid(v)).unwrap();
             return Err(SphError::invalid("volumes", format!("volumes[{i}] = {} must be finite and > 0", volumes[i])));
         }
         Ok(Particles { points, volumes, dim })
@@ -51,7 +53,8 @@ impl<'a> Particles<'a> {
         if !(1..=3).contains(&dim) || !points.len().is_multiple_of(dim) {
             return Err(SphError::invalid("points", format!("must have shape (N, d) with d in 1..=3, got dim {dim}")));
         }
-        if let Some(i) = points.iter().position(|x| !x.is_finite()) {
+        if !all(points, |x| x.is_finite()) {
+            let i = points.iter().position(|x| !x.is_finite()).unwrap();
             return Err(SphError::invalid("points", format!("particle {} has a non-finite coordinate", i / dim)));
         }
         Ok(Particles { points, volumes: &[], dim })
@@ -79,12 +82,13 @@ impl<'a> Neighbourhood<'a> {
     pub fn new(indptr: &'a [usize], indices: &'a [usize], n_sources: usize) -> Result<Self, SphError> {
         let ok = !indptr.is_empty()
             && indptr[0] == 0
-            && indptr.windows(2).all(|w| w[0] <= w[1])
+            && indptr.windows(2).fold(true, |ok, w| ok & (w[0] <= w[1]))
             && *indptr.last().unwrap() == indices.len();
         if !ok {
             return Err(SphError::invalid("indptr", "is not a valid CSR row pointer"));
         }
-        if let Some(&j) = indices.iter().find(|&&j| j >= n_sources) {
+        // one vectorised max (the error names the largest index)
+        if let Some(&j) = indices.iter().max().filter(|&&j| j >= n_sources) {
             return Err(SphError::invalid("indices", format!("neighbour {j} is out of range for {n_sources} sources")));
         }
         Ok(Neighbourhood { indptr, indices })
@@ -95,6 +99,13 @@ impl<'a> Neighbourhood<'a> {
     pub fn row(&self, i: usize) -> &'a [usize] {
         &self.indices[self.indptr[i]..self.indptr[i + 1]]
     }
+}
+
+/// Whether `ok` holds for every element: a fold without early exit, which vectorises (these
+/// checks run over every input of an assembly; the failing position is found only on failure).
+#[inline]
+pub(crate) fn all<T>(values: &[T], ok: impl Fn(&T) -> bool) -> bool {
+    values.iter().fold(true, |acc, v| acc & ok(v))
 }
 
 /// The checks every assembly shares: a valid h, one dimension for the kernel and the particles,

@@ -200,15 +200,17 @@ impl Rows<'_> {
         }
         let xi = self.targets.point(i);
         let (y, w) = (&mut s.y[..n * D], &mut s.w[..n]);
+        let inv_scale = 1.0 / self.scale;
         for ((&j, ye), we) in cols.iter().zip(y.chunks_exact_mut(D)).zip(w.iter_mut()) {
-            let xj = self.sources.point(j);
+            let xj = &self.sources.points[j * D..(j + 1) * D];
             let mut r2 = 0.0;
             for a in 0..D {
                 let d = xj[a] - xi[a];
                 r2 += d * d;
-                ye[a] = d / self.scale;
+                ye[a] = d * inv_scale;
             }
-            *we = r2.sqrt();
+            // sqrt(fl(d^2)) = |d| exactly in binary floating point: 1D needs no square root
+            *we = if D == 1 { (xj[0] - xi[0]).abs() } else { r2.sqrt() };
         }
         self.kernel.values_in_place(w);
         for (we, &j) in w.iter_mut().zip(cols) {

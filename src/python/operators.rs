@@ -23,7 +23,9 @@ fn to_csr(py: Python<'_>, m: CsrMatrix) -> Csr<'_> {
 /// and alignment), copied elsewhere. Negative entries are rejected here, ranges by Neighbourhood.
 fn indices<'a>(name: &'static str, a: &'a PyReadonlyArray1<'_, i64>) -> PyResult<Cow<'a, [usize]>> {
     let raw = a.as_slice()?;
-    if let Some(v) = raw.iter().find(|&&v| v < 0) {
+    // the OR of all entries is negative iff one is (a vectorised pass); which one only on failure
+    if raw.iter().fold(0, |acc, &v| acc | v) < 0 {
+        let v = raw.iter().find(|&&v| v < 0).unwrap();
         return Err(to_py(SphError::invalid(name, format!("has a negative entry {v}"))));
     }
     Ok(match bytemuck::try_cast_slice::<i64, usize>(raw) {
