@@ -31,30 +31,49 @@ def lattice(dim, n):
     return np.stack([g.ravel() for g in np.meshgrid(*[s] * dim, indexing="ij")], axis=1)
 
 
-def numpy_corrected(points, vol, k, h, degree=3):
-    """GMLS Laplacian weights, vectorised over particles with padded neighbour lists."""
+def numpy_corrected(points, vol, k, h, degree=3, chunk_bytes=64 << 20):
+    """GMLS Laplacian weights, vectorised over chunks of particles with padded neighbour lists.
+
+    Chunks keep every padded (rows, K, m) array near `chunk_bytes`, so memory stays bounded
+    (unchunked, 512^2 particles in 2D needed about 15 GB); padded slots are dropped before
+    the sparse matrix is built. Returns (L, neighbour seconds, assembly seconds)."""
+    t_nb = t_as = 0.0
     t0 = time.perf_counter()
     tree = cKDTree(points)
     radius = k.support * h
-    width = int(tree.query_ball_point(points, radius * (1 + 1e-12), return_length=True).max())
-    dist, idx = tree.query(points, k=width, distance_upper_bound=radius * (1 + 1e-12))
-    t_nb = time.perf_counter() - t0
+    reach = radius * (1 + 1e-12)
+    width = int(tree.query_ball_point(points, reach, return_length=True).max())
+    t_nb += time.perf_counter() - t0
     t0 = time.perf_counter()
-    valid = np.isfinite(dist)
-    idx = np.where(valid, idx, 0)
-    dim = points.shape[1]
+    n, dim = points.shape
     exps = [e for e in np.ndindex(*([degree + 1] * dim)) if sum(e) <= degree]
     H = radius
-    y = (points[idx] - points[:, None, :]) / H  # (N, K, d)
-    w = np.where(valid, vol[idx] * k.w(np.where(valid, dist, 0.0), h), 0.0)  # (N, K)
-    P = np.stack([np.prod(y ** np.array(e), axis=2) for e in exps], axis=2)  # (N, K, m)
-    M = np.einsum("nk,nki,nkj->nij", w, P, P)
     b = np.array([2.0 / H**2 if (sum(e) == 2 and max(e) == 2) else 0.0 for e in exps])
-    c = np.linalg.solve(M, np.broadcast_to(b, (len(points), len(exps)))[..., None])[..., 0]
-    weights = w * np.einsum("nkm,nm->nk", P, c)
-    rows = np.repeat(np.arange(len(points)), idx.shape[1])
-    L = sp.csr_array((weights.ravel(), (rows, idx.ravel())), shape=(len(points), len(points)))
-    return L, t_nb, time.perf_counter() - t0
+    rows_per_chunk = max(1, chunk_bytes // (8 * width * len(exps)))
+    rows, cols, vals = [], [], []
+    t_as += time.perf_counter() - t0
+    for lo in range(0, n, rows_per_chunk):
+        hi = min(n, lo + rows_per_chunk)
+        t0 = time.perf_counter()
+        dist, idx = tree.query(points[lo:hi], k=width, distance_upper_bound=reach)
+        t1 = time.perf_counter()
+        t_nb += t1 - t0
+        valid = np.isfinite(dist)
+        idx = np.where(valid, idx, 0)
+        y = (points[idx] - points[lo:hi, None, :]) / H  # (rows, K, d)
+        w = np.where(valid, vol[idx] * k.w(np.where(valid, dist, 0.0), h), 0.0)  # (rows, K)
+        P = np.stack([np.prod(y ** np.array(e), axis=2) for e in exps], axis=2)  # (rows, K, m)
+        M = np.einsum("nk,nki,nkj->nij", w, P, P)
+        c = np.linalg.solve(M, np.broadcast_to(b, (hi - lo, len(exps)))[..., None])[..., 0]
+        weights = w * np.einsum("nkm,nm->nk", P, c)
+        rows.append(np.nonzero(valid)[0] + lo)
+        cols.append(idx[valid])
+        vals.append(weights[valid])
+        t_as += time.perf_counter() - t1
+    t0 = time.perf_counter()
+    rows, cols, vals = (np.concatenate(a) for a in (rows, cols, vals))
+    L = sp.csr_array((vals, (rows, cols)), shape=(n, n))
+    return L, t_nb, t_as + time.perf_counter() - t0
 
 
 def dirichlet(L, points):
@@ -96,9 +115,9 @@ def run_case(dim, n_side, h_over_dx, repeat):
         xn = lu.solve(rhs)
         tn_so = time.perf_counter() - t0
         out["numpy+scipy"].append((tn_nb, tn_as, tn_fa, tn_so))
-        v = np.random.default_rng(0).standard_normal(len(points))  # cheap check: the same operator
-        diff = np.abs(A @ v - An @ v).max()
-        assert diff <= 1e-6 * np.abs(A.data).max(), f"the two assemblies disagree by {diff}"
+        diff = abs(L - Ln).max()  # the same operator, entry by entry
+        assert diff <= 1e-8 * abs(L).max(), f"the two assemblies disagree by {diff}"
+        del Ln
         assert np.all(np.isfinite(x)) and np.all(np.isfinite(xn))
     return (
         {name: [statistics.median(s) for s in zip(*runs, strict=False)] for name, runs in out.items()},
@@ -114,7 +133,8 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     cpu = cpu_model()
-    print(f"{os.cpu_count()} cores, {cpu}; medians of {args.repeat}\n")
+    load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    print(f"{os.cpu_count()} cores, {cpu}; load average {load} at the start; medians of {args.repeat}\n")
     print(
         "| case | N | nnz | implementation | neighbours (s) | assembly (s) | factorise (s) | solve (s) | assembly ratio | factorise ratio |"
     )
