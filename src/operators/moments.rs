@@ -87,6 +87,7 @@ const fn pairs<const D: usize, const M: usize, const K: usize>() -> [[usize; M];
     out
 }
 
+#[cfg(test)]
 const fn total<const N: usize>(e: &[[usize; 3]; N]) -> usize {
     e[N - 1][0] + e[N - 1][1] + e[N - 1][2]
 }
@@ -95,29 +96,49 @@ const fn total<const N: usize>(e: &[[usize; 3]; N]) -> usize {
 struct Table<const D: usize, const M: usize, const K: usize>;
 
 impl<const D: usize, const M: usize, const K: usize> Table<D, M, K> {
+    #[cfg(test)]
     const BASIS: [[usize; 3]; M] = graded::<D, M>();
+    #[cfg(test)]
     const MOMENTS: [[usize; 3]; K] = graded::<D, K>();
     const PAIRS: [[usize; M]; M] = pairs::<D, M, K>();
+    const BASIS_PARENTS: [(usize, usize); M] = parents::<D, M>();
+    const MOMENT_PARENTS: [(usize, usize); K] = parents::<D, K>();
+    #[cfg(test)]
     const DEGREE: usize = total(&Self::BASIS);
+    #[cfg(test)]
     const TOP: usize = total(&Self::MOMENTS);
 }
 
-/// Monomials y^e for the `N` exponents `e` (of total degree <= `top` <= 6).
-#[inline(always)]
-fn monomials<const D: usize, const N: usize>(y: &[f64], top: usize, e: &[[usize; 3]; N]) -> [f64; N] {
-    let mut pw = [[1.0; 7]; D];
-    for a in 0..D {
-        for k in 1..=top {
-            pw[a][k] = pw[a][k - 1] * y[a];
+/// For each exponent after the first: (index of the exponent with one power of `axis` fewer,
+/// axis), so each monomial costs one product. Graded order puts the parent first.
+const fn parents<const D: usize, const N: usize>() -> [(usize, usize); N] {
+    let e = graded::<D, N>();
+    let mut out = [(0, 0); N];
+    let mut i = 1;
+    while i < N {
+        let mut axis = 0;
+        while e[i][axis] == 0 {
+            axis += 1;
         }
+        let mut parent = e[i];
+        parent[axis] -= 1;
+        let mut j = 0;
+        while !(e[j][0] == parent[0] && e[j][1] == parent[1] && e[j][2] == parent[2]) {
+            j += 1;
+        }
+        out[i] = (j, axis);
+        i += 1;
     }
-    let mut out = [0.0; N];
-    for i in 0..N {
-        let mut v = pw[0][e[i][0]];
-        for a in 1..D {
-            v *= pw[a][e[i][a]];
-        }
-        out[i] = v;
+    out
+}
+
+/// The `N` monomials at `y`, built by one product each from their `parents`.
+#[inline(always)]
+fn monomials<const N: usize>(y: &[f64], parents: &[(usize, usize); N]) -> [f64; N] {
+    let mut out = [1.0; N];
+    for i in 1..N {
+        let (j, axis) = parents[i];
+        out[i] = out[j] * y[axis];
     }
     out
 }
@@ -125,7 +146,7 @@ fn monomials<const D: usize, const N: usize>(y: &[f64], top: usize, e: &[[usize;
 fn solve<const D: usize, const M: usize, const K: usize>(y: &[f64], w: &[f64], rhs: &[f64], out: &mut [f64]) -> bool {
     let mut s = [0.0; K];
     for (yj, &wj) in y.chunks_exact(D).zip(w) {
-        let q = monomials::<D, K>(yj, Table::<D, M, K>::TOP, &Table::<D, M, K>::MOMENTS);
+        let q = monomials(yj, &Table::<D, M, K>::MOMENT_PARENTS);
         for b in 0..K {
             s[b] += wj * q[b];
         }
@@ -173,7 +194,7 @@ fn solve<const D: usize, const M: usize, const K: usize>(y: &[f64], w: &[f64], r
         }
     }
     for ((o, yj), &wj) in out.iter_mut().zip(y.chunks_exact(D)).zip(w) {
-        let p = monomials::<D, M>(yj, Table::<D, M, K>::DEGREE, &Table::<D, M, K>::BASIS);
+        let p = monomials(yj, &Table::<D, M, K>::BASIS_PARENTS);
         let mut v = 0.0;
         for k in 0..M {
             v += p[k] * c[k];
@@ -193,6 +214,12 @@ mod tests {
         assert_eq!(basis.exponents, Table::<D, M, K>::BASIS.to_vec(), "{D}D basis order");
         assert_eq!(Basis::new(D, Table::<D, M, K>::TOP).exponents, Table::<D, M, K>::MOMENTS.to_vec());
         assert_eq!(Table::<D, M, K>::TOP, 2 * Table::<D, M, K>::DEGREE);
+        let y = [0.7, -0.3, 0.45];
+        let q = monomials(&y, &Table::<D, M, K>::MOMENT_PARENTS);
+        for (qi, e) in q.iter().zip(&Table::<D, M, K>::MOMENTS) {
+            let want: f64 = (0..D).map(|a| y[a].powi(e[a] as i32)).product();
+            assert!((qi - want).abs() <= 1e-15 * want.abs(), "{D}D y^{e:?}: {qi} vs {want}");
+        }
     }
 
     #[test]
