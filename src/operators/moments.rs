@@ -165,8 +165,8 @@ fn solve<const D: usize, const M: usize, const K: usize>(y: &[f64], w: &[f64], r
         for l in 0..k {
             dk -= a[k][l] * a[k][l] * d[l];
         }
-        // also false for NaN
-        if !(dk > MIN_PIVOT * a[k][k]) {
+        // a NaN diagonal makes dk NaN too
+        if dk.is_nan() || dk <= MIN_PIVOT * a[k][k] {
             return false;
         }
         d[k] = dk;
