@@ -1,6 +1,6 @@
 """Assembly and solve of the corrected Laplacian: sphkit against a numpy + scipy implementation.
 
-    PYTHONPATH=python python bench/operators.py [--n1 1000000] [--n2 512] [--repeat 3]
+    PYTHONPATH=python python bench/operators.py [--n1 1000000] [--n2 512] [--repeat 3] [--factorise-max-2d 65536]
 
 Cases: 1D, n particles on [0, 1], degree 3, Wendland C4, h = 2 dx (support 4 dx); 2D Poisson
 on an n2 x n2 lattice of the unit square, degree 3, h = 2 dx (support 4 dx). Stages:
@@ -12,6 +12,7 @@ with numpy.linalg.solve, then scipy.sparse.linalg.splu (SuperLU). Medians of `re
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import time
@@ -83,7 +84,7 @@ def dirichlet(L, points):
     return sp.csr_array(keep @ L + sp.diags_array(on_wall.astype(float))), on_wall
 
 
-def run_case(dim, n_side, h_over_dx, repeat):
+def run_case(dim, n_side, h_over_dx, repeat, factorise=True):
     points = lattice(dim, n_side)
     dx = 1.0 / (n_side - 1)
     vol = np.full(len(points), dx**dim)
@@ -99,26 +100,31 @@ def run_case(dim, n_side, h_over_dx, repeat):
         L = asm.reproducing(second=(1, 1, 1), degree=3)
         t_as = time.perf_counter() - t0
         A, _ = dirichlet(L, points)
-        t0 = time.perf_counter()
-        f = sphkit.factorise(A)
-        t_fa = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        x = f.solve(rhs)
-        t_so = time.perf_counter() - t0
+        t_fa = t_so = tn_fa = tn_so = math.nan
+        if factorise:
+            t0 = time.perf_counter()
+            f = sphkit.factorise(A)
+            t_fa = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            x = f.solve(rhs)
+            t_so = time.perf_counter() - t0
+            del f
         out["sphkit"].append((t_nb, t_as, t_fa, t_so))
         Ln, tn_nb, tn_as = numpy_corrected(points, vol, k, h)
-        An, _ = dirichlet(Ln, points)
-        t0 = time.perf_counter()
-        lu = spl.splu(sp.csc_matrix(An))
-        tn_fa = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        xn = lu.solve(rhs)
-        tn_so = time.perf_counter() - t0
+        if factorise:
+            An, _ = dirichlet(Ln, points)
+            t0 = time.perf_counter()
+            lu = spl.splu(sp.csc_matrix(An))
+            tn_fa = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            xn = lu.solve(rhs)
+            tn_so = time.perf_counter() - t0
+            del lu
+            assert np.all(np.isfinite(x)) and np.all(np.isfinite(xn))
         out["numpy+scipy"].append((tn_nb, tn_as, tn_fa, tn_so))
         diff = abs(L - Ln).max()  # the same operator, entry by entry
         assert diff <= 1e-8 * abs(L).max(), f"the two assemblies disagree by {diff}"
         del Ln
-        assert np.all(np.isfinite(x)) and np.all(np.isfinite(xn))
     return (
         {name: [statistics.median(s) for s in zip(*runs, strict=False)] for name, runs in out.items()},
         len(points),
@@ -126,11 +132,22 @@ def run_case(dim, n_side, h_over_dx, repeat):
     )
 
 
+def num(v, digits=3):
+    return "-" if math.isnan(v) else f"{v:.{digits}f}"
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n1", type=int, default=1_000_000)
     ap.add_argument("--n2", type=int, default=512)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument(
+        "--factorise-max-2d",
+        type=int,
+        default=65_536,
+        help="skip the 2D factorise and solve stages above this many particles (SuperLU needed over 5 minutes "
+        "and 14 GB at 512^2)",
+    )
     args = ap.parse_args()
     cpu = cpu_model()
     load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
@@ -143,12 +160,15 @@ def main():
         ("1D corrected, degree 3", 1, args.n1, 2.0),
         (f"2D Poisson {args.n2}^2, degree 3", 2, args.n2, 2.0),
     ):
-        res, N, nnz = run_case(dim, n_side, hdx, args.repeat)
+        factorise = dim == 1 or n_side**dim <= args.factorise_max_2d
+        res, N, nnz = run_case(dim, n_side, hdx, args.repeat, factorise)
         s = res["sphkit"]
         for name, t in res.items():
             print(
-                f"| {label} | {N} | {nnz} | {name} | {t[0]:.3f} | {t[1]:.3f} | {t[2]:.3f} | {t[3]:.3f} | {t[1] / s[1]:.1f} | {t[2] / s[2]:.2f} |"
+                f"| {label} | {N} | {nnz} | {name} | {t[0]:.3f} | {t[1]:.3f} | {num(t[2])} | {num(t[3])} | {t[1] / s[1]:.1f} | {num(t[2] / s[2], 2)} |"
             )
+        if not factorise:
+            print(f"\n(factorise and solve skipped for {N} particles: --factorise-max-2d {args.factorise_max_2d})\n")
 
 
 if __name__ == "__main__":
