@@ -149,10 +149,10 @@ def random_poly(coeffs, dim, degree):
     return f, lap
 
 
-@pytest.mark.parametrize("dim", [1, 2])
+@pytest.mark.parametrize("dim", [1, 2, 3])
 @given(coeffs=st.lists(st.floats(-10, 10), min_size=20, max_size=20), seed=st.integers(0, 2**31))
 def test_corrected_is_exact_for_cubics_on_any_layout(dim, coeffs, seed):
-    side = {1: 40, 2: 12}[dim]
+    side = {1: 40, 2: 12, 3: 7}[dim]
     pts = scattered(dim, side, 0.8, seed)  # 80% jitter; corners and walls one-sided
     vol = np.full(len(pts), 1.0 / len(pts))
     L = sphkit.laplacian(pts, vol, kern("wendland_c2", dim), 2.0 / (side - 1), form="corrected", degree=3)
