@@ -1,0 +1,88 @@
+"""CPU seconds of the corrected-operator core on one thread, optionally against another build.
+
+    PYTHONPATH=python python bench/operators_core.py [--other DIR] [--runs 3] [--repeat 5]
+
+Times `_native.assemble_reproducing` alone (the Rust core and its binding, no neighbour
+search) with RAYON_NUM_THREADS=1, as process CPU time, which a busy machine disturbs less than
+wall time. Each case runs in a fresh process per build, builds interleaved; `--other` is a
+PYTHONPATH holding another sphkit (e.g. a copy of python/sphkit with an older _native.abi3.so).
+Prints the median over `runs` processes of the median over `repeat` calls.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+
+CASES = (  # label, particles per axis, degree, dim, h / dx
+    ("1D n = 1e6, degree 3", 1_000_000, 3, 1, 2.0),
+    ("2D 256^2, degree 3", 256, 3, 2, 2.0),
+    ("3D 40^3, degree 3", 40, 3, 3, 2.0),
+    ("1D n = 2e5, degree 7 (QR)", 200_000, 7, 1, 5.0),
+)
+
+CHILD = r"""
+import json, sys, time
+import numpy as np
+import sphkit
+from sphkit.operators import Assembly
+n, degree, dim, hdx, repeat = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
+s = np.linspace(0, 1, n)
+pts = np.stack([g.ravel() for g in np.meshgrid(*[s] * dim, indexing="ij")], axis=1)
+dx = 1 / (n - 1)
+asm = Assembly(pts, np.full(len(pts), dx**dim), sphkit.kernel("wendland_c4", dim), hdx * dx)
+args = asm._args()
+times = []
+for _ in range(repeat):
+    c0 = time.process_time()
+    data = sphkit._native.assemble_reproducing(*args, [1.0] * 3, [0.0] * 3, 0.0, degree)
+    times.append(time.process_time() - c0)
+    del data
+print(json.dumps([sorted(times)[len(times) // 2], len(pts)]))
+"""
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--other", help="PYTHONPATH of another sphkit build to compare against")
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args()
+    here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python")
+    builds = {"this": here} | ({"other": args.other} if args.other else {})
+    env = dict(os.environ, RAYON_NUM_THREADS="1")
+    print("load average at the start: " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
+    head = (
+        "| case | "
+        + " | ".join(f"{b} CPU s | {b} us/row" for b in builds)
+        + (" | other / this |" if args.other else "")
+    )
+    print(head)
+    print("|---" * (1 + 2 * len(builds) + bool(args.other)) + "|")
+    for label, n, degree, dim, hdx in CASES:
+        res = {b: [] for b in builds}
+        rows = 0
+        for _ in range(args.runs):
+            for b, path in builds.items():
+                out = subprocess.run(
+                    [sys.executable, "-c", CHILD, str(n), str(degree), str(dim), str(hdx), str(args.repeat)],
+                    env=dict(env, PYTHONPATH=path),
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                )
+                t, rows = json.loads(out.stdout)
+                res[b].append(t)
+        med = {b: statistics.median(v) for b, v in res.items()}
+        cells = " | ".join(f"{med[b]:.4f} | {med[b] / rows * 1e6:.3f}" for b in builds)
+        ratio = f" | {med['other'] / med['this']:.2f} |" if args.other else ""
+        print(f"| {label} | {cells}{ratio}")
+    print("load average at the end: " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
+
+
+if __name__ == "__main__":
+    main()
