@@ -1,6 +1,6 @@
 """Assembly and solve of the corrected Laplacian: sphkit against a numpy + scipy implementation.
 
-    PYTHONPATH=python python bench/operators.py [--n1 1000000] [--n2 512] [--repeat 3]
+    PYTHONPATH=python python bench/operators.py [--n1 1000000] [--n2 512] [--repeat 3] [--factorise-max-2d 65536]
 
 Cases: 1D, n particles on [0, 1], degree 3, Wendland C4, h = 2 dx (support 4 dx); 2D Poisson
 on an n2 x n2 lattice of the unit square, degree 3, h = 2 dx (support 4 dx). Stages:
@@ -12,6 +12,7 @@ with numpy.linalg.solve, then scipy.sparse.linalg.splu (SuperLU). Medians of `re
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import time
@@ -31,30 +32,49 @@ def lattice(dim, n):
     return np.stack([g.ravel() for g in np.meshgrid(*[s] * dim, indexing="ij")], axis=1)
 
 
-def numpy_corrected(points, vol, k, h, degree=3):
-    """GMLS Laplacian weights, vectorised over particles with padded neighbour lists."""
+def numpy_corrected(points, vol, k, h, degree=3, chunk_bytes=64 << 20):
+    """GMLS Laplacian weights, vectorised over chunks of particles with padded neighbour lists.
+
+    Chunks keep every padded (rows, K, m) array near `chunk_bytes`, so memory stays bounded
+    (unchunked, 512^2 particles in 2D needed about 15 GB); padded slots are dropped before
+    the sparse matrix is built. Returns (L, neighbour seconds, assembly seconds)."""
+    t_nb = t_as = 0.0
     t0 = time.perf_counter()
     tree = cKDTree(points)
     radius = k.support * h
-    width = int(tree.query_ball_point(points, radius * (1 + 1e-12), return_length=True).max())
-    dist, idx = tree.query(points, k=width, distance_upper_bound=radius * (1 + 1e-12))
-    t_nb = time.perf_counter() - t0
+    reach = radius * (1 + 1e-12)
+    width = int(tree.query_ball_point(points, reach, return_length=True).max())
+    t_nb += time.perf_counter() - t0
     t0 = time.perf_counter()
-    valid = np.isfinite(dist)
-    idx = np.where(valid, idx, 0)
-    dim = points.shape[1]
+    n, dim = points.shape
     exps = [e for e in np.ndindex(*([degree + 1] * dim)) if sum(e) <= degree]
     H = radius
-    y = (points[idx] - points[:, None, :]) / H  # (N, K, d)
-    w = np.where(valid, vol[idx] * k.w(np.where(valid, dist, 0.0), h), 0.0)  # (N, K)
-    P = np.stack([np.prod(y ** np.array(e), axis=2) for e in exps], axis=2)  # (N, K, m)
-    M = np.einsum("nk,nki,nkj->nij", w, P, P)
     b = np.array([2.0 / H**2 if (sum(e) == 2 and max(e) == 2) else 0.0 for e in exps])
-    c = np.linalg.solve(M, np.broadcast_to(b, (len(points), len(exps)))[..., None])[..., 0]
-    weights = w * np.einsum("nkm,nm->nk", P, c)
-    rows = np.repeat(np.arange(len(points)), idx.shape[1])
-    L = sp.csr_array((weights.ravel(), (rows, idx.ravel())), shape=(len(points), len(points)))
-    return L, t_nb, time.perf_counter() - t0
+    rows_per_chunk = max(1, chunk_bytes // (8 * width * len(exps)))
+    rows, cols, vals = [], [], []
+    t_as += time.perf_counter() - t0
+    for lo in range(0, n, rows_per_chunk):
+        hi = min(n, lo + rows_per_chunk)
+        t0 = time.perf_counter()
+        dist, idx = tree.query(points[lo:hi], k=width, distance_upper_bound=reach)
+        t1 = time.perf_counter()
+        t_nb += t1 - t0
+        valid = np.isfinite(dist)
+        idx = np.where(valid, idx, 0)
+        y = (points[idx] - points[lo:hi, None, :]) / H  # (rows, K, d)
+        w = np.where(valid, vol[idx] * k.w(np.where(valid, dist, 0.0), h), 0.0)  # (rows, K)
+        P = np.stack([np.prod(y ** np.array(e), axis=2) for e in exps], axis=2)  # (rows, K, m)
+        M = np.einsum("nk,nki,nkj->nij", w, P, P)
+        c = np.linalg.solve(M, np.broadcast_to(b, (hi - lo, len(exps)))[..., None])[..., 0]
+        weights = w * np.einsum("nkm,nm->nk", P, c)
+        rows.append(np.nonzero(valid)[0] + lo)
+        cols.append(idx[valid])
+        vals.append(weights[valid])
+        t_as += time.perf_counter() - t1
+    t0 = time.perf_counter()
+    rows, cols, vals = (np.concatenate(a) for a in (rows, cols, vals))
+    L = sp.csr_array((vals, (rows, cols)), shape=(n, n))
+    return L, t_nb, t_as + time.perf_counter() - t0
 
 
 def dirichlet(L, points):
@@ -64,7 +84,7 @@ def dirichlet(L, points):
     return sp.csr_array(keep @ L + sp.diags_array(on_wall.astype(float))), on_wall
 
 
-def run_case(dim, n_side, h_over_dx, repeat):
+def run_case(dim, n_side, h_over_dx, repeat, factorise=True):
     points = lattice(dim, n_side)
     dx = 1.0 / (n_side - 1)
     vol = np.full(len(points), dx**dim)
@@ -80,26 +100,31 @@ def run_case(dim, n_side, h_over_dx, repeat):
         L = asm.reproducing(second=(1, 1, 1), degree=3)
         t_as = time.perf_counter() - t0
         A, _ = dirichlet(L, points)
-        t0 = time.perf_counter()
-        f = sphkit.factorise(A)
-        t_fa = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        x = f.solve(rhs)
-        t_so = time.perf_counter() - t0
+        t_fa = t_so = tn_fa = tn_so = math.nan
+        if factorise:
+            t0 = time.perf_counter()
+            f = sphkit.factorise(A)
+            t_fa = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            x = f.solve(rhs)
+            t_so = time.perf_counter() - t0
+            del f
         out["sphkit"].append((t_nb, t_as, t_fa, t_so))
         Ln, tn_nb, tn_as = numpy_corrected(points, vol, k, h)
-        An, _ = dirichlet(Ln, points)
-        t0 = time.perf_counter()
-        lu = spl.splu(sp.csc_matrix(An))
-        tn_fa = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        xn = lu.solve(rhs)
-        tn_so = time.perf_counter() - t0
+        if factorise:
+            An, _ = dirichlet(Ln, points)
+            t0 = time.perf_counter()
+            lu = spl.splu(sp.csc_matrix(An))
+            tn_fa = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            xn = lu.solve(rhs)
+            tn_so = time.perf_counter() - t0
+            del lu
+            assert np.all(np.isfinite(x)) and np.all(np.isfinite(xn))
         out["numpy+scipy"].append((tn_nb, tn_as, tn_fa, tn_so))
-        v = np.random.default_rng(0).standard_normal(len(points))  # cheap check: the same operator
-        diff = np.abs(A @ v - An @ v).max()
-        assert diff <= 1e-6 * np.abs(A.data).max(), f"the two assemblies disagree by {diff}"
-        assert np.all(np.isfinite(x)) and np.all(np.isfinite(xn))
+        diff = abs(L - Ln).max()  # the same operator, entry by entry
+        assert diff <= 1e-8 * abs(L).max(), f"the two assemblies disagree by {diff}"
+        del Ln
     return (
         {name: [statistics.median(s) for s in zip(*runs, strict=False)] for name, runs in out.items()},
         len(points),
@@ -107,14 +132,26 @@ def run_case(dim, n_side, h_over_dx, repeat):
     )
 
 
+def num(v, digits=3):
+    return "-" if math.isnan(v) else f"{v:.{digits}f}"
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n1", type=int, default=1_000_000)
     ap.add_argument("--n2", type=int, default=512)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument(
+        "--factorise-max-2d",
+        type=int,
+        default=65_536,
+        help="skip the 2D factorise and solve stages above this many particles (SuperLU needed over 5 minutes "
+        "and 14 GB at 512^2)",
+    )
     args = ap.parse_args()
     cpu = cpu_model()
-    print(f"{os.cpu_count()} cores, {cpu}; medians of {args.repeat}\n")
+    load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    print(f"{os.cpu_count()} cores, {cpu}; load average {load} at the start; medians of {args.repeat}\n")
     print(
         "| case | N | nnz | implementation | neighbours (s) | assembly (s) | factorise (s) | solve (s) | assembly ratio | factorise ratio |"
     )
@@ -123,12 +160,15 @@ def main():
         ("1D corrected, degree 3", 1, args.n1, 2.0),
         (f"2D Poisson {args.n2}^2, degree 3", 2, args.n2, 2.0),
     ):
-        res, N, nnz = run_case(dim, n_side, hdx, args.repeat)
+        factorise = dim == 1 or n_side**dim <= args.factorise_max_2d
+        res, N, nnz = run_case(dim, n_side, hdx, args.repeat, factorise)
         s = res["sphkit"]
         for name, t in res.items():
             print(
-                f"| {label} | {N} | {nnz} | {name} | {t[0]:.3f} | {t[1]:.3f} | {t[2]:.3f} | {t[3]:.3f} | {t[1] / s[1]:.1f} | {t[2] / s[2]:.2f} |"
+                f"| {label} | {N} | {nnz} | {name} | {t[0]:.3f} | {t[1]:.3f} | {num(t[2])} | {num(t[3])} | {t[1] / s[1]:.1f} | {num(t[2] / s[2], 2)} |"
             )
+        if not factorise:
+            print(f"\n(factorise and solve skipped for {N} particles: --factorise-max-2d {args.factorise_max_2d})\n")
 
 
 if __name__ == "__main__":
