@@ -69,8 +69,12 @@ def test_values_match_independent_reference(q, h, data):
     k = kern(name, dim)
     f, support, _ = profile(name, dim)
     assume(q <= support)
-    expected = k.sigma * h ** (-k.h_power) * float(f(mp.mpf(q)))
-    assert k.w(q * h, h) == pytest.approx(expected, rel=1e-12, abs=1e-300)
+    scale = k.sigma * h ** (-k.h_power)
+    expected = scale * float(f(mp.mpf(q)))
+    # (q * h) / h is q only to an ulp: at the support edge that ulp turns an exact 0 into
+    # ~1e-51 (q = 2, h = 823), so values far below the peak are compared absolutely.
+    peak = scale * abs(float(f(mp.mpf(0))))
+    assert k.w(q * h, h) == pytest.approx(expected, rel=1e-12, abs=1e-14 * peak)
 
 
 def test_cubic_bspline_is_the_corrected_paper_formula():
