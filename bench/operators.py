@@ -103,7 +103,10 @@ def run_case(dim, n_side, h_over_dx, repeat, factorise=True):
         t_fa = t_so = tn_fa = tn_so = math.nan
         if factorise:
             t0 = time.perf_counter()
-            f = sphkit.factorise(A)
+            # As sphkit.bvp does: in 2D/3D the particles give a nested-dissection ordering
+            # (its cost is in the factorise time); in 1D "auto" finds the band.
+            order = sphkit.nested_dissection(points, k.support * h) if dim > 1 else "auto"
+            f = sphkit.factorise(A, ordering=order)
             t_fa = time.perf_counter() - t0
             t0 = time.perf_counter()
             x = f.solve(rhs)
