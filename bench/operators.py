@@ -1,6 +1,6 @@
 """Assembly and solve of the corrected Laplacian: sphkit against a numpy + scipy implementation.
 
-    PYTHONPATH=python python bench/operators.py [--n1 1000000] [--n2 512] [--repeat 3] [--factorise-max-2d 65536]
+    PYTHONPATH=python python bench/operators.py [--n1 1000000] [--n2 512] [--repeat 3] [--superlu-max-2d 65536]
 
 Cases: 1D, n particles on [0, 1], degree 3, Wendland C4, h = 2 dx (support 4 dx); 2D Poisson
 on an n2 x n2 lattice of the unit square, degree 3, h = 2 dx (support 4 dx). Stages:
@@ -84,7 +84,7 @@ def dirichlet(L, points):
     return sp.csr_array(keep @ L + sp.diags_array(on_wall.astype(float))), on_wall
 
 
-def run_case(dim, n_side, h_over_dx, repeat, factorise=True):
+def run_case(dim, n_side, h_over_dx, repeat, superlu=True):
     points = lattice(dim, n_side)
     dx = 1.0 / (n_side - 1)
     vol = np.full(len(points), dx**dim)
@@ -100,21 +100,21 @@ def run_case(dim, n_side, h_over_dx, repeat, factorise=True):
         L = asm.reproducing(second=(1, 1, 1), degree=3)
         t_as = time.perf_counter() - t0
         A, _ = dirichlet(L, points)
-        t_fa = t_so = tn_fa = tn_so = math.nan
-        if factorise:
-            t0 = time.perf_counter()
-            # As sphkit.bvp does: in 2D/3D the particles give a nested-dissection ordering
-            # (its cost is in the factorise time); in 1D "auto" finds the band.
-            order = sphkit.nested_dissection(points, k.support * h) if dim > 1 else "auto"
-            f = sphkit.factorise(A, ordering=order)
-            t_fa = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            x = f.solve(rhs)
-            t_so = time.perf_counter() - t0
-            del f
+        tn_fa = tn_so = math.nan
+        t0 = time.perf_counter()
+        # As sphkit.bvp does: in 2D/3D the particles give a nested-dissection ordering
+        # (its cost is in the factorise time); in 1D "auto" finds the band.
+        order = sphkit.nested_dissection(points, k.support * h) if dim > 1 else "auto"
+        f = sphkit.factorise(A, ordering=order)
+        t_fa = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        x = f.solve(rhs)
+        t_so = time.perf_counter() - t0
+        del f
+        assert np.all(np.isfinite(x))
         out["sphkit"].append((t_nb, t_as, t_fa, t_so))
         Ln, tn_nb, tn_as = numpy_corrected(points, vol, k, h)
-        if factorise:
+        if superlu:
             An, _ = dirichlet(Ln, points)
             t0 = time.perf_counter()
             lu = spl.splu(sp.csc_matrix(An))
@@ -123,7 +123,7 @@ def run_case(dim, n_side, h_over_dx, repeat, factorise=True):
             xn = lu.solve(rhs)
             tn_so = time.perf_counter() - t0
             del lu
-            assert np.all(np.isfinite(x)) and np.all(np.isfinite(xn))
+            assert np.all(np.isfinite(xn))
         out["numpy+scipy"].append((tn_nb, tn_as, tn_fa, tn_so))
         diff = abs(L - Ln).max()  # the same operator, entry by entry
         assert diff <= 1e-8 * abs(L).max(), f"the two assemblies disagree by {diff}"
@@ -145,11 +145,11 @@ def main():
     ap.add_argument("--n2", type=int, default=512)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument(
-        "--factorise-max-2d",
+        "--superlu-max-2d",
         type=int,
         default=65_536,
-        help="skip the 2D factorise and solve stages above this many particles (SuperLU needed over 5 minutes "
-        "and 14 GB at 512^2)",
+        help="skip SuperLU's 2D factorise and solve above this many particles (it needed over 5 minutes and "
+        "14 GB at 512^2)",
     )
     args = ap.parse_args()
     cpu = cpu_model()
@@ -163,15 +163,15 @@ def main():
         ("1D corrected, degree 3", 1, args.n1, 2.0),
         (f"2D Poisson {args.n2}^2, degree 3", 2, args.n2, 2.0),
     ):
-        factorise = dim == 1 or n_side**dim <= args.factorise_max_2d
-        res, N, nnz = run_case(dim, n_side, hdx, args.repeat, factorise)
+        superlu = dim == 1 or n_side**dim <= args.superlu_max_2d
+        res, N, nnz = run_case(dim, n_side, hdx, args.repeat, superlu)
         s = res["sphkit"]
         for name, t in res.items():
             print(
                 f"| {label} | {N} | {nnz} | {name} | {t[0]:.3f} | {t[1]:.3f} | {num(t[2])} | {num(t[3])} | {t[1] / s[1]:.1f} | {num(t[2] / s[2], 2)} |"
             )
-        if not factorise:
-            print(f"\n(factorise and solve skipped for {N} particles: --factorise-max-2d {args.factorise_max_2d})\n")
+        if not superlu:
+            print(f"\n(SuperLU skipped for {N} particles: --superlu-max-2d {args.superlu_max_2d})\n")
 
 
 if __name__ == "__main__":

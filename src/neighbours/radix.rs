@@ -3,11 +3,15 @@
 //! The keys are `(index << shift) | slot`. The indices of one cell's candidates span a narrow
 //! range when the caller's order has any spatial locality (lattices, cell-sorted or
 //! space-filling-curve orders): then an LSD radix sort on the offset `index - min` needs only
-//! two or three byte passes and no comparisons, where a comparison sort mispredicts about
+//! two or three digit passes and no comparisons, where a comparison sort mispredicts about
 //! every other branch. Wide spans (random orders) fall back to the comparison sort.
 
-/// Byte passes at most; more and the comparison sort is as fast.
+/// Passes at most; more and the comparison sort is as fast.
 const MAX_PASSES: u32 = 3;
+
+/// Widest digit: its histogram (2^bits counters, cleared and summed each pass) must stay
+/// small next to the few hundred keys of a cell.
+const MAX_DIGIT_BITS: u32 = 10;
 
 /// Sort `keys` (distinct, `(index << shift) | slot`) ascending, using `tmp` as scratch.
 pub(crate) fn sort_keys(keys: &mut Vec<u64>, tmp: &mut Vec<u64>, shift: u32) {
@@ -18,7 +22,9 @@ pub(crate) fn sort_keys(keys: &mut Vec<u64>, tmp: &mut Vec<u64>, shift: u32) {
         return;
     };
     let bits = 64 - (hi - lo).leading_zeros();
-    let passes = bits.div_ceil(8);
+    // As few passes as digits of at most MAX_DIGIT_BITS allow, the bits split evenly.
+    let passes = bits.div_ceil(MAX_DIGIT_BITS).max(1);
+    let digit_bits = bits.div_ceil(passes);
     if passes > MAX_PASSES || keys.len() < 64 {
         keys.sort_unstable();
         return;
@@ -26,9 +32,12 @@ pub(crate) fn sort_keys(keys: &mut Vec<u64>, tmp: &mut Vec<u64>, shift: u32) {
     tmp.clear();
     tmp.resize(keys.len(), 0);
     let base = lo << shift;
+    let mask = (1u64 << digit_bits) - 1;
+    let mut count = [0usize; 1 << MAX_DIGIT_BITS];
+    let count = &mut count[..1 << digit_bits];
     for pass in 0..passes {
-        let digit = |k: u64| (((k - base) >> (shift + 8 * pass)) & 0xff) as usize;
-        let mut count = [0usize; 256];
+        let digit = |k: u64| (((k - base) >> (shift + digit_bits * pass)) & mask) as usize;
+        count.fill(0);
         for &k in keys.iter() {
             count[digit(k)] += 1;
         }
