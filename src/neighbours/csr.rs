@@ -439,38 +439,7 @@ fn build_p<const D: usize, const P: bool>(
         .map(|(out, qs)| {
             crate::simd::with_best(
                 #[inline(always)]
-                || {
-                    let mut s = Scratch::new();
-                    let mut words: Vec<u64> = Vec::new();
-                    let mut lists: Vec<u32> = Vec::new();
-                    let mut at = 0usize;
-                    for (c, run) in runs(cl, queries, qs) {
-                        s.set_cell(cl, c, run.len() >= GATHER_MIN_QUERIES);
-                        let masked = s.masked(cl);
-                        let (need, len) =
-                            if masked { (run.len() * masks::words(s.cand_id.len()), s.cand_id.len()) } else { (0, 0) };
-                        let oom = |_| SphError::OutOfMemory { what: format!("neighbour masks ({need} words)") };
-                        words.try_reserve(need).map_err(oom)?;
-                        lists.try_reserve(len + 1).map_err(oom)?;
-                        if masked {
-                            lists.push(len as u32);
-                            s.save_gathered(&mut lists);
-                        } else {
-                            lists.push(NOT_MASKED);
-                        }
-                        for &i in run {
-                            let x = &queries[i];
-                            out[at] = if masked {
-                                count_masked::<D, P>(cl, x, if skip_self { i } else { usize::MAX }, &mut s, &mut words)
-                            } else {
-                                // A query that is data particle i always finds itself (distance 0).
-                                count_row::<D, P>(cl, x, &s.ranges) - usize::from(skip_self)
-                            };
-                            at += 1;
-                        }
-                    }
-                    Ok((words, lists))
-                },
+                || count_task::<D, P>(cl, queries, qs, skip_self, out),
             )
         })
         .collect::<Result<_, SphError>>()?;
@@ -508,42 +477,7 @@ fn build_p<const D: usize, const P: bool>(
             .map(|(qs, (words, lists))| {
                 crate::simd::with_best(
                     #[inline(always)]
-                    || {
-                        let mut s = Scratch::new();
-                        let mut written = 0usize;
-                        let (mut at, mut list_at) = (0usize, 0usize);
-                        for (c, run) in runs(cl, queries, qs) {
-                            // Runs the count pass masked reload their saved candidates; the others
-                            // gather (or not) again, as the count pass did.
-                            let head = lists[list_at];
-                            list_at += 1;
-                            let nw = if head == NOT_MASKED {
-                                s.set_cell(cl, c, run.len() >= GATHER_MIN_QUERIES);
-                                0
-                            } else {
-                                let len = head as usize;
-                                s.load_gathered(cl, &lists[list_at..list_at + len]);
-                                list_at += len;
-                                masks::words(len)
-                            };
-                            for &i in run {
-                                let start = indptr[i] as usize;
-                                let want = indptr[i + 1] as usize - start;
-                                // SAFETY: row i's slots belong to query i alone, which this task owns.
-                                let (idx, dst) = unsafe { (idx_sink.slots(start, want), dst_sink.slots(start, want)) };
-                                if nw > 0 {
-                                    fill_masked::<D, P>(cl, &queries[i], &s, &words[at..at + nw], idx, dst);
-                                    at += nw;
-                                } else {
-                                    let skip = if skip_self { i } else { usize::MAX };
-                                    fill_row::<D, P>(cl, &queries[i], skip, &mut s, idx, dst);
-                                }
-                                written += want;
-                            }
-                        }
-                        assert_eq!((at, list_at), (words.len(), lists.len()), "every mask must be used");
-                        written
-                    },
+                    || fill_task::<D, P>(cl, queries, qs, skip_self, words, lists, &indptr, &idx_sink, &dst_sink),
                 )
             })
             .sum();
@@ -556,6 +490,98 @@ fn build_p<const D: usize, const P: bool>(
         distances.set_len(total);
     }
     Ok(Csr { indptr, indices, distances, ncols: cl.len() })
+}
+
+/// Pass 1 for one block of queries `qs` (in cell order): their counts into `out`, and the
+/// masks of the masked queries with the sorted candidate lists of the masked cells (each
+/// prefixed by its length, or `NOT_MASKED`). Inlined into the AVX2-compiled caller.
+#[inline(always)]
+fn count_task<const D: usize, const P: bool>(
+    cl: &CellList<D>,
+    queries: &[[f64; D]],
+    qs: &[usize],
+    skip_self: bool,
+    out: &mut [usize],
+) -> Result<(Vec<u64>, Vec<u32>), SphError> {
+    let mut s = Scratch::new();
+    let mut words: Vec<u64> = Vec::new();
+    let mut lists: Vec<u32> = Vec::new();
+    let mut at = 0usize;
+    for (c, run) in runs(cl, queries, qs) {
+        s.set_cell(cl, c, run.len() >= GATHER_MIN_QUERIES);
+        let masked = s.masked(cl);
+        let (need, len) = if masked { (run.len() * masks::words(s.cand_id.len()), s.cand_id.len()) } else { (0, 0) };
+        let oom = |_| SphError::OutOfMemory { what: format!("neighbour masks ({need} words)") };
+        words.try_reserve(need).map_err(oom)?;
+        lists.try_reserve(len + 1).map_err(oom)?;
+        if masked {
+            lists.push(len as u32);
+            s.save_gathered(&mut lists);
+        } else {
+            lists.push(NOT_MASKED);
+        }
+        for &i in run {
+            let x = &queries[i];
+            out[at] = if masked {
+                count_masked::<D, P>(cl, x, if skip_self { i } else { usize::MAX }, &mut s, &mut words)
+            } else {
+                // A query that is data particle i always finds itself (distance 0).
+                count_row::<D, P>(cl, x, &s.ranges) - usize::from(skip_self)
+            };
+            at += 1;
+        }
+    }
+    Ok((words, lists))
+}
+
+/// Pass 2 for one block of queries `qs`: each row into its slots of the sinks, from the masks
+/// and lists `count_task` returned for the same block. Returns the slots written.
+#[inline(always)]
+fn fill_task<const D: usize, const P: bool>(
+    cl: &CellList<D>,
+    queries: &[[f64; D]],
+    qs: &[usize],
+    skip_self: bool,
+    words: &[u64],
+    lists: &[u32],
+    indptr: &[i64],
+    idx_sink: &Sink<i64>,
+    dst_sink: &Sink<f64>,
+) -> usize {
+    let mut s = Scratch::new();
+    let mut written = 0usize;
+    let (mut at, mut list_at) = (0usize, 0usize);
+    for (c, run) in runs(cl, queries, qs) {
+        // Runs the count pass masked reload their saved candidates; the others gather (or
+        // not) again, as the count pass did.
+        let head = lists[list_at];
+        list_at += 1;
+        let nw = if head == NOT_MASKED {
+            s.set_cell(cl, c, run.len() >= GATHER_MIN_QUERIES);
+            0
+        } else {
+            let len = head as usize;
+            s.load_gathered(cl, &lists[list_at..list_at + len]);
+            list_at += len;
+            masks::words(len)
+        };
+        for &i in run {
+            let start = indptr[i] as usize;
+            let want = indptr[i + 1] as usize - start;
+            // SAFETY: row i's slots belong to query i alone, which this task owns.
+            let (idx, dst) = unsafe { (idx_sink.slots(start, want), dst_sink.slots(start, want)) };
+            if nw > 0 {
+                fill_masked::<D, P>(cl, &queries[i], &s, &words[at..at + nw], idx, dst);
+                at += nw;
+            } else {
+                let skip = if skip_self { i } else { usize::MAX };
+                fill_row::<D, P>(cl, &queries[i], skip, &mut s, idx, dst);
+            }
+            written += want;
+        }
+    }
+    assert_eq!((at, list_at), (words.len(), lists.len()), "every mask must be used");
+    written
 }
 
 /// Ask the kernel to back a large, freshly reserved vector with transparent huge pages: the
