@@ -9,6 +9,8 @@
 //! dense table; otherwise (widely spread or clustered points) only the occupied cells are kept,
 //! sorted, and rows are found by binary search. Both give the same candidates.
 
+use rayon::prelude::*;
+
 use super::geometry::Geometry;
 
 /// Dense table if the grid has at most this many cells per particle (plus a small constant).
@@ -32,6 +34,8 @@ pub(crate) struct CellList<const D: usize> {
     pub(crate) coords: [Vec<f64>; D],
     /// Caller's index of each sorted particle.
     pub(crate) id: Vec<usize>,
+    /// The inverse of `id` (position of each caller's index), empty when positions overflow u32.
+    pub(crate) pos_of_id: Vec<u32>,
     lookup: Lookup<D>,
 }
 
@@ -44,16 +48,15 @@ pub(crate) struct Intervals {
 
 impl<const D: usize> CellList<D> {
     /// Bin `points` (already validated and wrapped) into cells.
-    pub(crate) fn build(geom: Geometry<D>, points: Vec<[f64; D]>) -> CellList<D> {
+    pub(crate) fn build(geom: Geometry<D>, points: &[[f64; D]]) -> CellList<D> {
         let n = points.len();
-        let cells: Vec<[i64; D]> = points.iter().map(|p| geom.cell_of(p)).collect();
         let grid_cells = geom.ncell.iter().try_fold(1usize, |acc, &k| acc.checked_mul(k as usize));
         let dense_limit = DENSE_CELLS_PER_POINT * n + 1024;
-        match grid_cells {
+        let (order, lookup) = match grid_cells {
             Some(g) if g <= dense_limit => {
                 // Counting sort by linear cell index: stable, so each cell keeps the caller's order.
                 let mut start = vec![0usize; g + 1];
-                let lin: Vec<usize> = cells.iter().map(|c| geom.linear(c)).collect();
+                let lin: Vec<usize> = points.par_iter().map(|p| geom.linear(&geom.cell_of(p))).collect();
                 for &l in &lin {
                     start[l + 1] += 1;
                 }
@@ -66,10 +69,10 @@ impl<const D: usize> CellList<D> {
                     order[next[l]] = i;
                     next[l] += 1;
                 }
-                let coords = std::array::from_fn(|a| order.iter().map(|&i| points[i][a]).collect());
-                CellList { geom, coords, id: order, lookup: Lookup::Dense { start } }
+                (order, Lookup::Dense { start })
             }
             _ => {
+                let cells: Vec<[i64; D]> = points.iter().map(|p| geom.cell_of(p)).collect();
                 let mut order: Vec<usize> = (0..n).collect();
                 order.sort_unstable_by(|&a, &b| cells[a].cmp(&cells[b]).then(a.cmp(&b)));
                 let mut keys: Vec<[i64; D]> = Vec::new();
@@ -81,10 +84,20 @@ impl<const D: usize> CellList<D> {
                     }
                 }
                 start.push(n);
-                let coords = std::array::from_fn(|a| order.iter().map(|&i| points[i][a]).collect());
-                CellList { geom, coords, id: order, lookup: Lookup::Sparse { keys, start } }
+                (order, Lookup::Sparse { keys, start })
+            }
+        };
+        // One random read per particle (not one per axis), then a sequential split by axis.
+        let sorted: Vec<[f64; D]> = order.par_iter().map(|&i| points[i]).collect();
+        let coords = std::array::from_fn(|a| sorted.iter().map(|p| p[a]).collect());
+        let mut pos_of_id = Vec::new();
+        if n <= u32::MAX as usize {
+            pos_of_id.resize(n, 0);
+            for (k, &i) in order.iter().enumerate() {
+                pos_of_id[i] = k as u32;
             }
         }
+        CellList { geom, coords, id: order, pos_of_id, lookup }
     }
 
     /// Number of particles in the structure.

@@ -30,6 +30,11 @@ const GATHER_MIN_QUERIES: usize = 4;
 /// Bytes one neighbour pair costs in the output (an i64 index and an f64 distance).
 pub const BYTES_PER_PAIR: u128 = 16;
 
+/// A gathered cell's candidates are sorted through a bitmap of their span of caller's indices
+/// when the span is at most this many times their number (the bitmap is scanned a word at a
+/// time: at most four words per candidate), else by the radix sort.
+const BITMAP_SPAN_PER_CANDIDATE: usize = 256;
+
 /// Sort keys of a row: the caller's index above `SLOT_BITS` bits, the candidate slot below.
 const SLOT_BITS: u32 = 24;
 
@@ -42,6 +47,10 @@ struct Scratch<const D: usize> {
     gathered: bool,
     cand_id: Vec<usize>,
     cand: [Vec<f64>; D],
+    /// Cell-list positions of the gathered candidates, in caller's order.
+    pos: Vec<usize>,
+    /// One bit per caller's index in the gathered candidates' span (the narrow-span sort).
+    bitmap: Vec<u64>,
     slots: Vec<usize>,
     keys: Vec<u64>,
     sort_tmp: Vec<u64>,
@@ -58,6 +67,8 @@ impl<const D: usize> Scratch<D> {
             gathered: false,
             cand_id: Vec::new(),
             cand: std::array::from_fn(|_| Vec::new()),
+            pos: Vec::new(),
+            bitmap: Vec::new(),
             slots: Vec::new(),
             keys: Vec::new(),
             sort_tmp: Vec::new(),
@@ -75,46 +86,94 @@ impl<const D: usize> Scratch<D> {
             self.gathered = false;
         }
         if gather && !self.gathered {
-            // Sort the candidates by caller's index once for the whole cell: packed u64 keys
-            // (index above GATHER_BITS bits, position in `slots` below) sort fast.
             let total: usize = self.ranges.iter().map(|&(a, b)| b - a).sum();
-            if total >= (1 << GATHER_BITS) {
+            if total == 0 || total >= (1 << GATHER_BITS) {
                 return;
             }
-            // Keep only candidates within the radius of the cell's box (every query of the
-            // cell is inside it): this drops the far corners of the neighbouring cells.
+            // Candidates are kept only within the radius of the cell's box (every query of
+            // the cell is inside it): this drops the far corners of the neighbouring cells.
             let (lo, hi) = cl.geom.cell_box(&c);
             let r2_max = cl.geom.r2_max;
-            // Branch-free compaction (whether a candidate is kept is unpredictable): every
-            // candidate is written, and the length advances only for the kept ones.
-            self.slots.clear();
-            self.slots.resize(total, 0);
-            self.keys.clear();
-            self.keys.resize(total, 0);
-            let mut len = 0usize;
-            for &(a, b) in &self.ranges {
-                for k in a..b {
-                    let mut g2 = 0.0;
-                    for ax in 0..D {
-                        let y = cl.coords[ax][k];
-                        let g = (lo[ax] - y).max(y - hi[ax]).max(0.0);
-                        g2 += g * g;
-                    }
-                    self.keys[len] = ((cl.id[k] as u64) << GATHER_BITS) | len as u64;
-                    self.slots[len] = k;
-                    len += usize::from(g2 <= r2_max);
+            let near = |k: usize| {
+                let mut g2 = 0.0;
+                for ax in 0..D {
+                    let y = cl.coords[ax][k];
+                    let g = (lo[ax] - y).max(y - hi[ax]).max(0.0);
+                    g2 += g * g;
                 }
-            }
-            self.keys.truncate(len);
-            self.slots.truncate(len);
-            radix::sort_keys(&mut self.keys, &mut self.sort_tmp, GATHER_BITS);
-            self.cand_id.clear();
-            self.cand_id.extend(self.keys.iter().map(|&key| (key >> GATHER_BITS) as usize));
-            for (ax, col) in self.cand.iter_mut().enumerate() {
-                col.clear();
-                col.extend(self.keys.iter().map(|&key| cl.coords[ax][self.slots[(key & GATHER_MASK) as usize]]));
+                g2 <= r2_max
+            };
+            let ids = self.ranges.iter().flat_map(|&(a, b)| cl.id[a..b].iter());
+            let (id_lo, id_hi) = ids.fold((usize::MAX, 0), |(l, h), &j| (l.min(j), h.max(j)));
+            let span = id_hi - id_lo + 1;
+            if !cl.pos_of_id.is_empty() && span <= BITMAP_SPAN_PER_CANDIDATE * total {
+                self.gather_by_bitmap(cl, id_lo, span, near);
+            } else {
+                self.gather_by_radix(cl, total, near);
             }
             self.gathered = true;
+        }
+    }
+
+    /// Gather the candidates of `ranges` that are `near`, sorted by caller's index, when those
+    /// indices span a narrow range starting at `id_lo`: one bit per index of the span, set for
+    /// the kept candidates; reading the set bits in order is the sort.
+    #[inline(always)]
+    fn gather_by_bitmap(&mut self, cl: &CellList<D>, id_lo: usize, span: usize, near: impl Fn(usize) -> bool) {
+        self.bitmap.clear();
+        self.bitmap.resize(span.div_ceil(64), 0);
+        for &(a, b) in &self.ranges {
+            for k in a..b {
+                let bit = cl.id[k] - id_lo;
+                self.bitmap[bit / 64] |= u64::from(near(k)) << (bit % 64);
+            }
+        }
+        self.pos.clear();
+        self.cand_id.clear();
+        for col in self.cand.iter_mut() {
+            col.clear();
+        }
+        for (w, &word) in self.bitmap.iter().enumerate() {
+            let mut m = word;
+            while m != 0 {
+                let j = id_lo + w * 64 + m.trailing_zeros() as usize;
+                let k = cl.pos_of_id[j] as usize;
+                self.pos.push(k);
+                self.cand_id.push(j);
+                for (col, coords) in self.cand.iter_mut().zip(&cl.coords) {
+                    col.push(coords[k]);
+                }
+                m &= m - 1;
+            }
+        }
+    }
+
+    /// Gather the `total` candidates of `ranges` that are `near`, sorted by caller's index
+    /// through packed u64 keys (index above GATHER_BITS bits, position in `slots` below).
+    fn gather_by_radix(&mut self, cl: &CellList<D>, total: usize, near: impl Fn(usize) -> bool) {
+        // Branch-free compaction (whether a candidate is kept is unpredictable): every
+        // candidate is written, the length advances only for the kept ones.
+        self.slots.clear();
+        self.slots.resize(total, 0);
+        self.keys.clear();
+        self.keys.resize(total, 0);
+        let mut len = 0usize;
+        for &(a, b) in &self.ranges {
+            for k in a..b {
+                self.keys[len] = ((cl.id[k] as u64) << GATHER_BITS) | len as u64;
+                self.slots[len] = k;
+                len += usize::from(near(k));
+            }
+        }
+        self.keys.truncate(len);
+        radix::sort_keys(&mut self.keys, &mut self.sort_tmp, GATHER_BITS);
+        self.pos.clear();
+        self.pos.extend(self.keys.iter().map(|&key| self.slots[(key & GATHER_MASK) as usize]));
+        self.cand_id.clear();
+        self.cand_id.extend(self.pos.iter().map(|&k| cl.id[k]));
+        for (ax, col) in self.cand.iter_mut().enumerate() {
+            col.clear();
+            col.extend(self.pos.iter().map(|&k| cl.coords[ax][k]));
         }
     }
 
@@ -127,7 +186,7 @@ impl<const D: usize> Scratch<D> {
     /// Append the gathered candidates (cell-list positions, in sorted order) to `out`, whose
     /// capacity holds them, so the fill pass can reload them without gathering or sorting.
     fn save_gathered(&self, out: &mut Vec<u32>) {
-        out.extend(self.keys.iter().map(|&key| self.slots[(key & GATHER_MASK) as usize] as u32));
+        out.extend(self.pos.iter().map(|&k| k as u32));
     }
 
     /// Make the candidates those saved by `save_gathered` (cell-list positions `list`).
@@ -141,11 +200,6 @@ impl<const D: usize> Scratch<D> {
         // The ranges are not loaded: the next set_cell must recompute them.
         self.cell = None;
         self.gathered = true;
-    }
-
-    /// The gathered candidates' coordinates, one slice per axis.
-    fn cand_cols(&self) -> [&[f64]; D] {
-        std::array::from_fn(|ax| &self.cand[ax][..])
     }
 }
 
@@ -204,19 +258,25 @@ fn fill_masked<const D: usize, const P: bool>(
     idx: &mut [MaybeUninit<i64>],
     dst: &mut [MaybeUninit<f64>],
 ) {
-    let cols = s.cand_cols();
+    let n = s.cand_id.len();
+    let ids = &s.cand_id[..n];
+    let cols: [&[f64]; D] = std::array::from_fn(|ax| &s.cand[ax][..n]);
+    let bits: usize = mask.iter().map(|m| m.count_ones() as usize).sum();
+    assert!(bits == idx.len() && bits == dst.len(), "neighbour count changed between passes");
+    let (idx, dst) = (&mut idx[..bits], &mut dst[..bits]);
     let mut o = 0usize;
     for (w, &m) in mask.iter().enumerate() {
         let mut m = m;
         while m != 0 {
             let k = w * 64 + m.trailing_zeros() as usize;
-            idx[o].write(s.cand_id[k] as i64);
+            // One check against each common length lets the compiler drop the per-array ones.
+            assert!(k < n && o < bits);
+            idx[o].write(ids[k] as i64);
             dst[o].write(cl.geom.r2_at::<P>(x, &cols, k).sqrt());
             o += 1;
             m &= m - 1;
         }
     }
-    assert_eq!(o, idx.len(), "neighbour count changed between passes");
 }
 
 /// The head of a run's saved candidate list when the run is not masked.

@@ -106,11 +106,12 @@ impl<const D: usize> Geometry<D> {
     }
 
     /// Cell coordinates of `p`, clamped into the grid (a clamped query searches a superset).
+    ///
+    /// Truncation stands in for `floor`: they differ only below 0, where both clamp to cell 0
+    /// (and NaN casts to 0 either way). `floor` is a libm call on baseline x86_64.
     #[inline]
     pub(crate) fn cell_of(&self, p: &[f64; D]) -> [i64; D] {
-        std::array::from_fn(|a| {
-            (((p[a] - self.origin[a]) * self.inv_width[a]).floor() as i64).clamp(0, self.ncell[a] - 1)
-        })
+        std::array::from_fn(|a| (((p[a] - self.origin[a]) * self.inv_width[a]) as i64).clamp(0, self.ncell[a] - 1))
     }
 
     /// Row-major linear index of a cell (dense grids only).

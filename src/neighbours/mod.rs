@@ -169,7 +169,7 @@ fn to_arrays<const D: usize>(
 fn build<const D: usize>(points: &[f64], radius: f64, box_len: [f64; D], reach: usize) -> Result<Search<D>, SphError> {
     let pts = to_arrays::<D>(points, &box_len, "points")?;
     let geom = Geometry::new(&pts, radius, box_len, reach);
-    let cells = CellList::build(geom, pts.clone());
+    let cells = CellList::build(geom, &pts);
     Ok(Search { cells, points: pts })
 }
 
@@ -278,7 +278,7 @@ impl NeighbourSearch {
                 && !s.cells.geom.cell_within_radius()
             {
                 let g = s.cells.geom.fine(&s.points);
-                lower = CellList::build(g, s.points.clone()).pair_lower_bound() - self_pairs;
+                lower = CellList::build(g, &s.points).pair_lower_bound() - self_pairs;
             }
             if lower * BYTES_PER_PAIR > limit {
                 return Err(SphError::OutOfMemory {

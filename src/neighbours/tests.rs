@@ -176,3 +176,32 @@ fn baseline_and_avx2_paths_agree() {
         assert_eq!(fast, base.unwrap(), "dim {dim}");
     }
 }
+
+#[test]
+fn bitmap_and_radix_gathers_agree() {
+    use rand::seq::SliceRandom;
+    // 2D, about ten points per cell. In cell-major order the candidates of a cell have indices
+    // in a narrow span (sorted through the bitmap); shuffled, they span the whole set (sorted
+    // by the radix sort). Relabelled, the two searches must give the same lists.
+    let mut rng = StdRng::seed_from_u64(5);
+    let n = 100_000;
+    let mut pts: Vec<[f64; 2]> = (0..n).map(|_| [rng.random::<f64>() * 100.0, rng.random::<f64>() * 100.0]).collect();
+    pts.sort_by(|a, b| (a[0].floor(), a[1].floor()).partial_cmp(&(b[0].floor(), b[1].floor())).unwrap());
+    let mut perm: Vec<usize> = (0..n).collect();
+    perm.shuffle(&mut rng);
+    let sorted: Vec<f64> = pts.iter().flatten().copied().collect();
+    let shuffled: Vec<f64> = perm.iter().flat_map(|&i| pts[i]).collect();
+    let opts = NeighbourOptions::default();
+    let a = neighbours(&sorted, 2, 1.0, &opts).unwrap();
+    let b = neighbours(&shuffled, 2, 1.0, &opts).unwrap();
+    assert_eq!(a.nnz(), b.nnz());
+    assert!(a.nnz() > 20 * n);
+    for (k, &i) in perm.iter().enumerate() {
+        let (s, e) = (b.indptr[k] as usize, b.indptr[k + 1] as usize);
+        let mut row: Vec<(i64, f64)> = (s..e).map(|t| (perm[b.indices[t] as usize] as i64, b.distances[t])).collect();
+        row.sort_by_key(|&(j, _)| j);
+        let (s, e) = (a.indptr[i] as usize, a.indptr[i + 1] as usize);
+        let want: Vec<(i64, f64)> = (s..e).map(|t| (a.indices[t], a.distances[t])).collect();
+        assert_eq!(row, want, "point {i}");
+    }
+}
