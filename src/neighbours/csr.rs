@@ -38,17 +38,86 @@ const BITMAP_SPAN_PER_CANDIDATE: usize = 256;
 /// Sort keys of a row: the caller's index above `SLOT_BITS` bits, the candidate slot below.
 const SLOT_BITS: u32 = 24;
 
+/// A gathered cell's candidates in caller's order: caller's index, cell-list position and
+/// coordinates. The columns keep their largest length and the first `len` entries are the
+/// candidates, so refilling writes in place (no length update per element).
+struct Gathered<const D: usize> {
+    len: usize,
+    id: Vec<usize>,
+    pos: Vec<usize>,
+    cols: [Vec<f64>; D],
+}
+
+impl<const D: usize> Gathered<D> {
+    fn new() -> Self {
+        Gathered { len: 0, id: Vec::new(), pos: Vec::new(), cols: std::array::from_fn(|_| Vec::new()) }
+    }
+
+    /// Refill with at most `cap` candidates: `fill` pushes them to the writer in caller's order.
+    #[inline(always)]
+    fn refill(&mut self, cl: &CellList<D>, cap: usize, fill: impl FnOnce(&mut Writer<'_, D>)) {
+        if self.id.len() < cap {
+            self.id.resize(cap, 0);
+            self.pos.resize(cap, 0);
+            for c in &mut self.cols {
+                c.resize(cap, 0.0);
+            }
+        }
+        let mut w = Writer {
+            n: 0,
+            id: &mut self.id[..cap],
+            pos: &mut self.pos[..cap],
+            cols: self.cols.each_mut().map(|c| &mut c[..cap]),
+            coords: &cl.coords,
+        };
+        fill(&mut w);
+        self.len = w.n;
+    }
+
+    fn ids(&self) -> &[usize] {
+        &self.id[..self.len]
+    }
+
+    fn positions(&self) -> &[usize] {
+        &self.pos[..self.len]
+    }
+
+    fn cols(&self) -> [&[f64]; D] {
+        std::array::from_fn(|ax| &self.cols[ax][..self.len])
+    }
+}
+
+/// Writes the candidates of [`Gathered::refill`] in place.
+struct Writer<'a, const D: usize> {
+    n: usize,
+    id: &'a mut [usize],
+    pos: &'a mut [usize],
+    cols: [&'a mut [f64]; D],
+    coords: &'a [Vec<f64>; D],
+}
+
+impl<const D: usize> Writer<'_, D> {
+    /// Append the candidate of caller's index `j` at cell-list position `k`.
+    #[inline(always)]
+    fn push(&mut self, j: usize, k: usize) {
+        let n = self.n;
+        self.id[n] = j;
+        self.pos[n] = k;
+        for (col, coords) in self.cols.iter_mut().zip(self.coords) {
+            col[n] = coords[k];
+        }
+        self.n = n + 1;
+    }
+}
+
 /// Per-task state: the candidate ranges of the current cell, the gathered candidates, and
 /// row buffers.
 struct Scratch<const D: usize> {
     cell: Option<[i64; D]>,
     ranges: Vec<(usize, usize)>,
-    /// Whether `cand_*` hold the current cell's candidates (sorted by caller's index).
+    /// Whether `cand` holds the current cell's candidates (sorted by caller's index).
     gathered: bool,
-    cand_id: Vec<usize>,
-    cand: [Vec<f64>; D],
-    /// Cell-list positions of the gathered candidates, in caller's order.
-    pos: Vec<usize>,
+    cand: Gathered<D>,
     /// One bit per caller's index in the gathered candidates' span (the narrow-span sort).
     bitmap: Vec<u64>,
     slots: Vec<usize>,
@@ -65,9 +134,7 @@ impl<const D: usize> Scratch<D> {
             cell: None,
             ranges: Vec::new(),
             gathered: false,
-            cand_id: Vec::new(),
-            cand: std::array::from_fn(|_| Vec::new()),
-            pos: Vec::new(),
+            cand: Gathered::new(),
             bitmap: Vec::new(),
             slots: Vec::new(),
             keys: Vec::new(),
@@ -107,7 +174,7 @@ impl<const D: usize> Scratch<D> {
             let (id_lo, id_hi) = ids.fold((usize::MAX, 0), |(l, h), &j| (l.min(j), h.max(j)));
             let span = id_hi - id_lo + 1;
             if !cl.pos_of_id.is_empty() && span <= BITMAP_SPAN_PER_CANDIDATE * total {
-                self.gather_by_bitmap(cl, id_lo, span, near);
+                self.gather_by_bitmap(cl, total, id_lo, span, near);
             } else {
                 self.gather_by_radix(cl, total, near);
             }
@@ -119,7 +186,14 @@ impl<const D: usize> Scratch<D> {
     /// indices span a narrow range starting at `id_lo`: one bit per index of the span, set for
     /// the kept candidates; reading the set bits in order is the sort.
     #[inline(always)]
-    fn gather_by_bitmap(&mut self, cl: &CellList<D>, id_lo: usize, span: usize, near: impl Fn(usize) -> bool) {
+    fn gather_by_bitmap(
+        &mut self,
+        cl: &CellList<D>,
+        total: usize,
+        id_lo: usize,
+        span: usize,
+        near: impl Fn(usize) -> bool,
+    ) {
         self.bitmap.clear();
         self.bitmap.resize(span.div_ceil(64), 0);
         for &(a, b) in &self.ranges {
@@ -128,24 +202,17 @@ impl<const D: usize> Scratch<D> {
                 self.bitmap[bit / 64] |= u64::from(near(k)) << (bit % 64);
             }
         }
-        self.pos.clear();
-        self.cand_id.clear();
-        for col in self.cand.iter_mut() {
-            col.clear();
-        }
-        for (w, &word) in self.bitmap.iter().enumerate() {
-            let mut m = word;
-            while m != 0 {
-                let j = id_lo + w * 64 + m.trailing_zeros() as usize;
-                let k = cl.pos_of_id[j] as usize;
-                self.pos.push(k);
-                self.cand_id.push(j);
-                for (col, coords) in self.cand.iter_mut().zip(&cl.coords) {
-                    col.push(coords[k]);
+        let bitmap = &self.bitmap;
+        self.cand.refill(cl, total, |out| {
+            for (w, &word) in bitmap.iter().enumerate() {
+                let mut m = word;
+                while m != 0 {
+                    let j = id_lo + w * 64 + m.trailing_zeros() as usize;
+                    out.push(j, cl.pos_of_id[j] as usize);
+                    m &= m - 1;
                 }
-                m &= m - 1;
             }
-        }
+        });
     }
 
     /// Gather the `total` candidates of `ranges` that are `near`, sorted by caller's index
@@ -167,36 +234,34 @@ impl<const D: usize> Scratch<D> {
         }
         self.keys.truncate(len);
         radix::sort_keys(&mut self.keys, &mut self.sort_tmp, GATHER_BITS);
-        self.pos.clear();
-        self.pos.extend(self.keys.iter().map(|&key| self.slots[(key & GATHER_MASK) as usize]));
-        self.cand_id.clear();
-        self.cand_id.extend(self.pos.iter().map(|&k| cl.id[k]));
-        for (ax, col) in self.cand.iter_mut().enumerate() {
-            col.clear();
-            col.extend(self.pos.iter().map(|&k| cl.coords[ax][k]));
-        }
+        let (keys, slots) = (&self.keys, &self.slots);
+        self.cand.refill(cl, len, |out| {
+            for &key in keys {
+                let k = slots[(key & GATHER_MASK) as usize];
+                out.push(cl.id[k], k);
+            }
+        });
     }
 
     /// Whether the current cell's queries get neighbour masks (gathered, not too many
     /// candidates, and cell-list positions that fit the saved u32 candidate lists).
     fn masked(&self, cl: &CellList<D>) -> bool {
-        self.gathered && self.cand_id.len() <= masks::MAX_CANDIDATES && cl.len() <= u32::MAX as usize
+        self.gathered && self.cand.len <= masks::MAX_CANDIDATES && cl.len() <= u32::MAX as usize
     }
 
     /// Append the gathered candidates (cell-list positions, in sorted order) to `out`, whose
     /// capacity holds them, so the fill pass can reload them without gathering or sorting.
     fn save_gathered(&self, out: &mut Vec<u32>) {
-        out.extend(self.pos.iter().map(|&k| k as u32));
+        out.extend(self.cand.positions().iter().map(|&k| k as u32));
     }
 
     /// Make the candidates those saved by `save_gathered` (cell-list positions `list`).
     fn load_gathered(&mut self, cl: &CellList<D>, list: &[u32]) {
-        self.cand_id.clear();
-        self.cand_id.extend(list.iter().map(|&k| cl.id[k as usize]));
-        for (ax, col) in self.cand.iter_mut().enumerate() {
-            col.clear();
-            col.extend(list.iter().map(|&k| cl.coords[ax][k as usize]));
-        }
+        self.cand.refill(cl, list.len(), |out| {
+            for &k in list {
+                out.push(cl.id[k as usize], k as usize);
+            }
+        });
         // The ranges are not loaded: the next set_cell must recompute them.
         self.cell = None;
         self.gathered = true;
@@ -235,14 +300,13 @@ fn count_masked<const D: usize, const P: bool>(
     s: &mut Scratch<D>,
     words: &mut Vec<u64>,
 ) -> usize {
-    let n = s.cand_id.len();
+    let n = s.cand.len;
     if s.r2.len() < n {
         s.r2.resize(n, 0.0);
     }
-    let cols: [&[f64]; D] = std::array::from_fn(|ax| &s.cand[ax][..]);
-    cl.geom.r2_into::<P>(x, &cols, &mut s.r2[..n]);
+    cl.geom.r2_into::<P>(x, &s.cand.cols(), &mut s.r2[..n]);
     // The candidates are sorted by caller's index: the query itself is found by bisection.
-    let skip_slot = if skip == usize::MAX { None } else { s.cand_id.binary_search(&skip).ok() };
+    let skip_slot = if skip == usize::MAX { None } else { s.cand.ids().binary_search(&skip).ok() };
     masks::record(&s.r2[..n], cl.geom.r2_max, skip_slot, words)
 }
 
@@ -258,9 +322,9 @@ fn fill_masked<const D: usize, const P: bool>(
     idx: &mut [MaybeUninit<i64>],
     dst: &mut [MaybeUninit<f64>],
 ) {
-    let n = s.cand_id.len();
-    let ids = &s.cand_id[..n];
-    let cols: [&[f64]; D] = std::array::from_fn(|ax| &s.cand[ax][..n]);
+    let n = s.cand.len;
+    let ids = &s.cand.ids()[..n];
+    let cols: [&[f64]; D] = s.cand.cols().map(|c| &c[..n]);
     let bits: usize = mask.iter().map(|m| m.count_ones() as usize).sum();
     assert!(bits == idx.len() && bits == dst.len(), "neighbour count changed between passes");
     let (idx, dst) = (&mut idx[..bits], &mut dst[..bits]);
@@ -330,7 +394,7 @@ fn fill_row<const D: usize, const P: bool>(
 ) {
     let r2_max = cl.geom.r2_max;
     if s.gathered {
-        let n = s.cand_id.len();
+        let n = s.cand.len;
         if s.r2.len() < n {
             s.r2.resize(n, 0.0);
         }
@@ -338,10 +402,9 @@ fn fill_row<const D: usize, const P: bool>(
             s.sel_j.resize(n, 0);
             s.sel_r2.resize(n, 0.0);
         }
-        let cols: [&[f64]; D] = std::array::from_fn(|ax| &s.cand[ax][..]);
-        cl.geom.r2_into::<P>(x, &cols, &mut s.r2[..n]);
+        cl.geom.r2_into::<P>(x, &s.cand.cols(), &mut s.r2[..n]);
         // The candidates are already in caller's order: the kept ones are the sorted row.
-        let len = compact(&s.r2[..n], &s.cand_id, r2_max, skip, &mut s.sel_j, &mut s.sel_r2);
+        let len = compact(&s.r2[..n], s.cand.ids(), r2_max, skip, &mut s.sel_j, &mut s.sel_r2);
         assert_eq!(len, idx.len(), "neighbour count changed between passes");
         for (o, &j) in idx.iter_mut().zip(&s.sel_j[..len]) {
             o.write(j as i64);
@@ -570,7 +633,7 @@ fn count_task<const D: usize, const P: bool>(
     for (c, run) in runs(cl, queries, qs) {
         s.set_cell(cl, c, run.len() >= GATHER_MIN_QUERIES);
         let masked = s.masked(cl);
-        let (need, len) = if masked { (run.len() * masks::words(s.cand_id.len()), s.cand_id.len()) } else { (0, 0) };
+        let (need, len) = if masked { (run.len() * masks::words(s.cand.len), s.cand.len) } else { (0, 0) };
         let oom = |_| SphError::OutOfMemory { what: format!("neighbour masks ({need} words)") };
         words.try_reserve(need).map_err(oom)?;
         lists.try_reserve(len + 1).map_err(oom)?;
