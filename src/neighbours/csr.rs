@@ -204,12 +204,19 @@ impl<const D: usize> Scratch<D> {
         }
         let bitmap = &self.bitmap;
         self.cand.refill(cl, total, |out| {
-            for (w, &word) in bitmap.iter().enumerate() {
-                let mut m = word;
-                while m != 0 {
-                    let j = id_lo + w * 64 + m.trailing_zeros() as usize;
-                    out.push(j, cl.pos_of_id[j] as usize);
-                    m &= m - 1;
+            // Most words are empty (a lattice's candidates are short runs of indices): skip
+            // them eight at a time.
+            for (q, block) in bitmap.chunks(8).enumerate() {
+                if block.iter().fold(0, |a, &m| a | m) == 0 {
+                    continue;
+                }
+                for (r, &word) in block.iter().enumerate() {
+                    let mut m = word;
+                    while m != 0 {
+                        let j = id_lo + (8 * q + r) * 64 + m.trailing_zeros() as usize;
+                        out.push(j, cl.pos_of_id[j] as usize);
+                        m &= m - 1;
+                    }
                 }
             }
         });
