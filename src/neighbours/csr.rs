@@ -329,9 +329,8 @@ fn fill_masked<const D: usize, const P: bool>(
     idx: &mut [MaybeUninit<i64>],
     dst: &mut [MaybeUninit<f64>],
 ) {
-    let n = s.cand.len;
-    let ids = &s.cand.ids()[..n];
-    let cols: [&[f64]; D] = s.cand.cols().map(|c| &c[..n]);
+    let (ids, cols) = (s.cand.ids(), s.cand.cols());
+    let n = ids.len();
     let bits: usize = mask.iter().map(|m| m.count_ones() as usize).sum();
     assert!(bits == idx.len() && bits == dst.len(), "neighbour count changed between passes");
     let (idx, dst) = (&mut idx[..bits], &mut dst[..bits]);
