@@ -257,21 +257,9 @@ impl<const D: usize> Scratch<D> {
     }
 
     /// Append the gathered candidates (cell-list positions, in sorted order) to `out`, whose
-    /// capacity holds them, so the fill pass can reload them without gathering or sorting.
+    /// capacity holds them, so the fill pass can use them without gathering or sorting.
     fn save_gathered(&self, out: &mut Vec<u32>) {
         out.extend(self.cand.positions().iter().map(|&k| k as u32));
-    }
-
-    /// Make the candidates those saved by `save_gathered` (cell-list positions `list`).
-    fn load_gathered(&mut self, cl: &CellList<D>, list: &[u32]) {
-        self.cand.refill(cl, list.len(), |out| {
-            for &k in list {
-                out.push(cl.id[k as usize], k as usize);
-            }
-        });
-        // The ranges are not loaded: the next set_cell must recompute them.
-        self.cell = None;
-        self.gathered = true;
     }
 }
 
@@ -317,31 +305,33 @@ fn count_masked<const D: usize, const P: bool>(
     masks::record(&s.r2[..n], cl.geom.r2_max, skip_slot, words)
 }
 
-/// Fill one masked query's row from its mask: only the neighbours' distances are computed
-/// (by the same formula as in the count pass, so bit for bit the same), in mask order, which
-/// is the caller's order.
+/// Fill one masked query's row from its mask over `list` (the cell-list positions of its
+/// cell's candidates, saved by the count pass): only the neighbours' distances are computed (by
+/// the same formula as in the count pass, so bit for bit the same), in mask order, which is the
+/// caller's order.
 #[inline(always)]
 fn fill_masked<const D: usize, const P: bool>(
     cl: &CellList<D>,
     x: &[f64; D],
-    s: &Scratch<D>,
+    list: &[u32],
     mask: &[u64],
     idx: &mut [MaybeUninit<i64>],
     dst: &mut [MaybeUninit<f64>],
 ) {
-    let (ids, cols) = (s.cand.ids(), s.cand.cols());
-    let n = ids.len();
+    let n = list.len();
     let bits: usize = mask.iter().map(|m| m.count_ones() as usize).sum();
     assert!(bits == idx.len() && bits == dst.len(), "neighbour count changed between passes");
     let (idx, dst) = (&mut idx[..bits], &mut dst[..bits]);
+    let cols: [&[f64]; D] = std::array::from_fn(|ax| &cl.coords[ax][..]);
     let mut o = 0usize;
     for (w, &m) in mask.iter().enumerate() {
         let mut m = m;
         while m != 0 {
-            let k = w * 64 + m.trailing_zeros() as usize;
+            let slot = w * 64 + m.trailing_zeros() as usize;
             // One check against each common length lets the compiler drop the per-array ones.
-            assert!(k < n && o < bits);
-            idx[o].write(ids[k] as i64);
+            assert!(slot < n && o < bits);
+            let k = list[slot] as usize;
+            idx[o].write(cl.id[k] as i64);
             dst[o].write(cl.geom.r2_at::<P>(x, &cols, k).sqrt());
             o += 1;
             m &= m - 1;
@@ -681,18 +671,17 @@ fn fill_task<const D: usize, const P: bool>(
     let mut written = 0usize;
     let (mut at, mut list_at) = (0usize, 0usize);
     for (c, run) in runs(cl, queries, qs) {
-        // Runs the count pass masked reload their saved candidates; the others gather (or
-        // not) again, as the count pass did.
+        // Runs the count pass masked use their saved candidate positions; the others gather
+        // (or not) again, as the count pass did.
         let head = lists[list_at];
         list_at += 1;
-        let nw = if head == NOT_MASKED {
+        let (nw, list) = if head == NOT_MASKED {
             s.set_cell(cl, c, run.len() >= GATHER_MIN_QUERIES);
-            0
+            (0, &lists[..0])
         } else {
             let len = head as usize;
-            s.load_gathered(cl, &lists[list_at..list_at + len]);
             list_at += len;
-            masks::words(len)
+            (masks::words(len), &lists[list_at - len..list_at])
         };
         for &i in run {
             let start = indptr[i] as usize;
@@ -700,7 +689,7 @@ fn fill_task<const D: usize, const P: bool>(
             // SAFETY: row i's slots belong to query i alone, which this task owns.
             let (idx, dst) = unsafe { (idx_sink.slots(start, want), dst_sink.slots(start, want)) };
             if nw > 0 {
-                fill_masked::<D, P>(cl, &queries[i], &s, &words[at..at + nw], idx, dst);
+                fill_masked::<D, P>(cl, &queries[i], list, &words[at..at + nw], idx, dst);
                 at += nw;
             } else {
                 let skip = if skip_self { i } else { usize::MAX };
