@@ -12,15 +12,25 @@ pub(crate) fn with_best<R>(f: impl FnOnce() -> R) -> R {
     #[cfg(target_arch = "x86_64")]
     {
         #[target_feature(enable = "avx2")]
-        fn avx2<R>(f: impl FnOnce() -> R) -> R {
+        fn run_avx2<R>(f: impl FnOnce() -> R) -> R {
             f()
         }
-        if std::arch::is_x86_feature_detected!("avx2") && !forced_baseline() {
+        if avx2() {
             // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { avx2(f) };
+            return unsafe { run_avx2(f) };
         }
     }
     f()
+}
+
+/// Whether this CPU has AVX2 (checked once, then cached by std), unless a test forces the
+/// baseline path.
+#[inline(always)]
+pub(crate) fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2") && !forced_baseline();
+    #[cfg(not(target_arch = "x86_64"))]
+    false
 }
 
 /// Tests force the baseline path to check it gives the same results (it is the path of CPUs

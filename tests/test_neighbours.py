@@ -235,3 +235,45 @@ def test_huge_request_is_memory_error():
     # Half the domain: the per-cell lower bound refuses before any distance is computed.
     with pytest.raises(MemoryError, match="neighbour pairs"):
         sphkit.neighbours(x, 0.5)
+
+
+def _data_address(a):
+    return a.__array_interface__["data"][0]
+
+
+def test_reused_buffers_are_overwritten_in_full():
+    # A dropped result's buffers serve the next search: poison them, drop them, search again
+    # (a smaller search, so the reused buffers are larger than its lists): the new lists must
+    # equal a fresh brute-force result, nothing of the poison showing through.
+    rng = np.random.default_rng(7)
+    big, small = rng.uniform(0, 8, (3000, 3)), rng.uniform(0, 8, (2000, 3))
+    sphkit.free_cached_memory()
+    first = sphkit.neighbours(big, 1.0)
+    addresses = (_data_address(first.indices), _data_address(first.distances))
+    first.indices[:] = -7
+    first.distances[:] = np.nan
+    del first
+    again = sphkit.neighbours(small, 1.0)
+    assert (_data_address(again.indices), _data_address(again.distances)) == addresses  # reused
+    np.testing.assert_array_equal(as_dense(again), brute(small, 1.0))
+
+
+def test_views_keep_their_buffer_out_of_reuse():
+    x = np.random.default_rng(8).uniform(0, 8, (2000, 2))
+    nb = sphkit.neighbours(x, 0.5)
+    view = nb.distances[::3]
+    kept = view.copy()
+    del nb
+    other = sphkit.neighbours(x + 0.25, 0.5)  # would overwrite the buffer if it were reused
+    np.testing.assert_array_equal(view, kept)
+    assert _data_address(other.distances) != _data_address(view)
+
+
+def test_free_cached_memory_reports_the_released_bytes():
+    x = np.random.default_rng(9).uniform(0, 8, (2000, 3))
+    sphkit.free_cached_memory()
+    nb = sphkit.neighbours(x, 1.0)
+    nnz = nb.nnz
+    del nb
+    assert sphkit.free_cached_memory() >= 16 * nnz
+    assert sphkit.free_cached_memory() == 0

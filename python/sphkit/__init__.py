@@ -10,7 +10,7 @@ reproduction (:mod:`sphkit.paper`).
 from ._native import InsufficientNeighboursError, SingularSystemError, SphkitError
 from .kernels import KERNELS, Kernel, kernel
 from .linalg import Factorisation, Solution, factorise, solve
-from .neighbours import Neighbours, neighbours
+from .neighbours import Neighbours, free_cached_memory, neighbours
 from .operators import GRADIENT_FORMS, LAPLACIAN_FORMS, gradient, interpolation, laplacian, linear_operator
 from .ordering import nested_dissection
 
@@ -28,6 +28,7 @@ __all__ = [
     "Solution",
     "SphkitError",
     "factorise",
+    "free_cached_memory",
     "gradient",
     "interpolation",
     "kernel",

@@ -72,6 +72,9 @@ class NeighbourSearch:
     def query(self, other: _F64) -> _Csr:
         """(indptr, indices, distances) of ``other``, shape (M, dim), among the data points."""
 
+def free_cached_memory() -> int:
+    """Free the buffers kept for the next neighbour search; returns the bytes released."""
+
 def assemble_pairwise(
     form: str,
     targets: _F64,

@@ -12,6 +12,13 @@ axis difference is folded to its minimum image (``d - L`` if ``d > L/2``, ``d + 
 The work is done in Rust, in parallel, with the GIL released; results do not depend on the
 number of threads. The lists are counted before they are allocated: a request that would not
 fit in memory raises MemoryError instead of exhausting the machine.
+
+Memory reuse: when a result's ``indices`` and ``distances`` arrays are freed, sphkit keeps
+their buffers (at most one of each, at most 1 GiB each) and the next search whose lists fit
+writes into them, which skips the operating system's zeroing of fresh pages (about a third
+of the search time for large lists). The memory of a dropped result therefore stays
+allocated until the next search or :func:`free_cached_memory`. Each reused array is
+overwritten in full: nothing of an earlier result shows through.
 """
 
 from __future__ import annotations
@@ -148,3 +155,9 @@ def neighbours(points, radius, *, include_self: bool = True, periodic=None) -> N
         arr, r, include_self=bool(include_self), periodic=_periodic(periodic, arr.shape[1])
     )
     return Neighbours(search, *search.neighbours())
+
+
+def free_cached_memory() -> int:
+    """Free the buffers of dropped neighbour lists that sphkit keeps for the next search
+    (see the module notes); returns the number of bytes released (0 if none were kept)."""
+    return _native.free_cached_memory()

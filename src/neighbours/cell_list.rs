@@ -12,9 +12,15 @@
 use rayon::prelude::*;
 
 use super::geometry::Geometry;
+use super::sink::Sink;
 
 /// Dense table if the grid has at most this many cells per particle (plus a small constant).
 const DENSE_CELLS_PER_POINT: usize = 4;
+
+/// The counting sort splits the particles into at most this many chunks (one per thread)...
+const MAX_SORT_CHUNKS: usize = 8;
+/// ...of at least this many particles.
+const MIN_SORT_CHUNK: usize = 1 << 14;
 
 /// How the occupied cells are looked up.
 #[derive(Clone, Debug)]
@@ -52,24 +58,11 @@ impl<const D: usize> CellList<D> {
         let n = points.len();
         let grid_cells = geom.ncell.iter().try_fold(1usize, |acc, &k| acc.checked_mul(k as usize));
         let dense_limit = DENSE_CELLS_PER_POINT * n + 1024;
-        let (order, lookup) = match grid_cells {
+        let (order, pos_of_id, lookup) = match grid_cells {
             Some(g) if g <= dense_limit => {
-                // Counting sort by linear cell index: stable, so each cell keeps the caller's order.
-                let mut start = vec![0usize; g + 1];
                 let lin: Vec<usize> = points.par_iter().map(|p| geom.linear(&geom.cell_of(p))).collect();
-                for &l in &lin {
-                    start[l + 1] += 1;
-                }
-                for k in 0..g {
-                    start[k + 1] += start[k];
-                }
-                let mut next = start.clone();
-                let mut order = vec![0usize; n];
-                for (i, &l) in lin.iter().enumerate() {
-                    order[next[l]] = i;
-                    next[l] += 1;
-                }
-                (order, Lookup::Dense { start })
+                let (order, pos, start) = counting_sort(&lin, g);
+                (order, pos, Lookup::Dense { start })
             }
             _ => {
                 let cells: Vec<[i64; D]> = points.iter().map(|p| geom.cell_of(p)).collect();
@@ -84,20 +77,28 @@ impl<const D: usize> CellList<D> {
                     }
                 }
                 start.push(n);
-                (order, Lookup::Sparse { keys, start })
+                let mut pos = vec![0u32; if n <= u32::MAX as usize { n } else { 0 }];
+                for (k, &i) in order.iter().enumerate() {
+                    if let Some(p) = pos.get_mut(i) {
+                        *p = k as u32;
+                    }
+                }
+                (order, pos, Lookup::Sparse { keys, start })
             }
         };
-        // One random read per particle (not one per axis), then a sequential split by axis.
-        let sorted: Vec<[f64; D]> = order.par_iter().map(|&i| points[i]).collect();
-        let coords = std::array::from_fn(|a| sorted.iter().map(|p| p[a]).collect());
-        let mut pos_of_id = Vec::new();
-        if n <= u32::MAX as usize {
-            pos_of_id.resize(n, 0);
-            for (k, &i) in order.iter().enumerate() {
-                pos_of_id[i] = k as u32;
-            }
-        }
+        let coords = std::array::from_fn(|a| order.par_iter().map(|&i| points[i][a]).collect());
         CellList { geom, coords, id: order, pos_of_id, lookup }
+    }
+
+    /// The particles' coordinates in cell order, as points.
+    pub(crate) fn points_in_cell_order(&self) -> Vec<[f64; D]> {
+        (0..self.len()).map(|t| self.point(t)).collect()
+    }
+
+    /// The coordinates of the particle at position `t` of the cell order.
+    #[inline(always)]
+    pub(crate) fn point(&self, t: usize) -> [f64; D] {
+        std::array::from_fn(|a| self.coords[a][t])
     }
 
     /// Number of particles in the structure.
@@ -105,31 +106,53 @@ impl<const D: usize> CellList<D> {
         self.id.len()
     }
 
-    /// The particle range of cells `prefix ++ [lo..=hi]` (one row segment along the last axis).
+    /// The indices into the cell table (`starts`) of cells `prefix ++ [lo..=hi]` (one row
+    /// segment along the last axis): linear cell indices when dense, occupied cells' when sparse.
     #[inline]
-    fn row_range(&self, cell: &[i64; D], lo: i64, hi: i64) -> (usize, usize) {
+    fn row_cells(&self, cell: &[i64; D], lo: i64, hi: i64) -> (usize, usize) {
+        let mut c = *cell;
+        c[D - 1] = lo;
         match &self.lookup {
-            Lookup::Dense { start } => {
-                let mut c = *cell;
-                c[D - 1] = lo;
+            Lookup::Dense { .. } => {
                 let a = self.geom.linear(&c);
-                let b = a + (hi - lo) as usize + 1;
-                (start[a], start[b])
+                (a, a + (hi - lo) as usize + 1)
             }
-            Lookup::Sparse { keys, start } => {
-                let mut c = *cell;
-                c[D - 1] = lo;
+            Lookup::Sparse { keys, .. } => {
                 let a = keys.partition_point(|k| k < &c);
                 c[D - 1] = hi;
-                let b = a + keys[a..].partition_point(|k| k <= &c);
-                (start[a], start[b])
+                (a, a + keys[a..].partition_point(|k| k <= &c))
             }
         }
     }
 
-    /// Append to `out` the particle ranges of every cell within REACH of `cell` (each once).
-    pub(crate) fn ranges(&self, cell: &[i64; D], out: &mut Vec<(usize, usize)>) {
+    /// First position of each cell of the table, and the end.
+    fn starts(&self) -> &[usize] {
+        match &self.lookup {
+            Lookup::Dense { start } => start,
+            Lookup::Sparse { start, .. } => start,
+        }
+    }
+
+    /// The particle range of cells `prefix ++ [lo..=hi]` (one row segment along the last axis).
+    #[inline]
+    fn row_range(&self, cell: &[i64; D], lo: i64, hi: i64) -> (usize, usize) {
+        let (a, b) = self.row_cells(cell, lo, hi);
+        (self.starts()[a], self.starts()[b])
+    }
+
+    /// The positions (in cell order) of the particles of `cell`.
+    #[inline]
+    pub(crate) fn cell_range(&self, cell: &[i64; D]) -> (usize, usize) {
+        self.row_range(cell, cell[D - 1], cell[D - 1])
+    }
+
+    /// Append to `out` the particle ranges of every cell within REACH of `cell` (each once);
+    /// returns the least and greatest caller's index among them (`(usize::MAX, 0)` if none),
+    /// read off each cell's first and last particle (a cell keeps the caller's order).
+    pub(crate) fn ranges(&self, cell: &[i64; D], out: &mut Vec<(usize, usize)>) -> (usize, usize) {
         out.clear();
+        let start = self.starts();
+        let mut span = (usize::MAX, 0usize);
         let axes: [Intervals; D] = std::array::from_fn(|a| self.geom.reach(a, cell[a]));
         // Odometer over the cells of the first D - 1 axes.
         let mut c = *cell;
@@ -143,16 +166,21 @@ impl<const D: usize> CellList<D> {
             c[..(D - 1)].copy_from_slice(&val[..(D - 1)]);
             let last = &axes[D - 1];
             for &(lo, hi) in &last.iv[..last.len] {
-                let r = self.row_range(&c, lo, hi);
-                if r.0 < r.1 {
-                    out.push(r);
+                let (ca, cb) = self.row_cells(&c, lo, hi);
+                if start[ca] < start[cb] {
+                    out.push((start[ca], start[cb]));
+                    for w in start[ca..=cb].windows(2) {
+                        if w[0] < w[1] {
+                            span = (span.0.min(self.id[w[0]]), span.1.max(self.id[w[1] - 1]));
+                        }
+                    }
                 }
             }
             // Advance the odometer.
             let mut a = D - 1;
             loop {
                 if a == 0 {
-                    return;
+                    return span;
                 }
                 a -= 1;
                 let iv = &axes[a];
@@ -190,8 +218,16 @@ impl<const D: usize> CellList<D> {
     }
 
     /// An upper bound on the pairs a self-search examines (and so on the pairs it finds):
-    /// the sum over cells of occupancy times the particles within reach. Cheap (per cell).
-    pub(crate) fn candidate_upper_bound(&self) -> u128 {
+    /// the sum over cells of occupancy times the particles within reach. Per cell; first
+    /// tried as every particle times the cells within reach times the fullest cell, which
+    /// costs nothing when that is already below `limit` pairs (the usual case).
+    pub(crate) fn candidate_upper_bound(&self, limit: u128) -> u128 {
+        let fullest = self.starts().windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0) as u128;
+        let cells_in_reach = (2 * self.geom.reach as u128 + 1).pow(D as u32);
+        let crude = self.len() as u128 * cells_in_reach * fullest;
+        if crude <= limit {
+            return crude;
+        }
         let mut ranges = Vec::new();
         let mut total: u128 = 0;
         let mut k = 0;
@@ -206,4 +242,64 @@ impl<const D: usize> CellList<D> {
         }
         total
     }
+}
+
+/// Stable counting sort of the particles by cell (`lin[i]` in `0..g`), in parallel over chunks
+/// of particles (the result does not depend on the chunks: a stable sort has one result).
+/// Returns the particles in cell order, the position of each particle in that order (empty if
+/// positions overflow u32) and the first position of each cell (`g + 1` entries).
+fn counting_sort(lin: &[usize], g: usize) -> (Vec<usize>, Vec<u32>, Vec<usize>) {
+    let n = lin.len();
+    let chunks = rayon::current_num_threads().min(n / MIN_SORT_CHUNK).clamp(1, MAX_SORT_CHUNKS);
+    let chunk = n.div_ceil(chunks).max(1);
+    // Each chunk's cell counts, then turned into each chunk's first slot in each cell: cells
+    // in order, and within a cell the chunks in order (so the sort is stable).
+    let mut next: Vec<Vec<usize>> = lin
+        .par_chunks(chunk)
+        .map(|ch| {
+            let mut h = vec![0usize; g];
+            for &l in ch {
+                h[l] += 1;
+            }
+            h
+        })
+        .collect();
+    let mut start = Vec::with_capacity(g + 1);
+    let mut at = 0usize;
+    for l in 0..g {
+        start.push(at);
+        for h in next.iter_mut() {
+            let k = h[l];
+            h[l] = at;
+            at += k;
+        }
+    }
+    start.push(at);
+    let mut order: Vec<usize> = Vec::with_capacity(n);
+    let mut pos: Vec<u32> = Vec::with_capacity(if n <= u32::MAX as usize { n } else { 0 });
+    {
+        let order_sink = Sink::new(&mut order.spare_capacity_mut()[..n]);
+        let pos_sink = Sink::new(pos.spare_capacity_mut());
+        lin.par_chunks(chunk).zip(next.par_iter_mut()).enumerate().for_each(|(c, (ch, next))| {
+            for (t, &l) in ch.iter().enumerate() {
+                let i = c * chunk + t;
+                let k = next[l];
+                next[l] += 1;
+                // SAFETY: the chunks' slots partition 0..n (their cell counts laid end to end),
+                // so slot k is this particle's alone; position i belongs to this chunk.
+                unsafe {
+                    order_sink.write(k, i);
+                    if n <= u32::MAX as usize {
+                        pos_sink.write(i, k as u32);
+                    }
+                }
+            }
+        });
+    }
+    // SAFETY: every slot of 0..n was written (see above), and every position when pos is kept.
+    unsafe {
+        order.set_len(n);
+        pos.set_len(pos.capacity().min(n));
+    }
+    (order, pos, start)
 }

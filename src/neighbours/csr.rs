@@ -11,13 +11,18 @@
 //! depends on its own query alone, so the output does not depend on the thread count. No
 //! allocation per row: each parallel task owns its scratch buffers.
 
+use std::borrow::Cow;
 use std::mem::MaybeUninit;
+use std::ops::Range;
 
 use rayon::prelude::*;
 
 use super::cell_list::CellList;
 use super::masks;
+use super::pool;
 use super::radix;
+use super::screen::Screen;
+use super::sink::Sink;
 use super::Csr;
 use crate::error::SphError;
 
@@ -53,9 +58,10 @@ impl<const D: usize> Gathered<D> {
         Gathered { len: 0, id: Vec::new(), pos: Vec::new(), cols: std::array::from_fn(|_| Vec::new()) }
     }
 
-    /// Refill with at most `cap` candidates: `fill` pushes them to the writer in caller's order.
+    /// Refill with at most `cap` candidates: `fill` pushes them to the writer in caller's order;
+    /// their coordinates are then copied an axis at a time (few live pointers per loop).
     #[inline(always)]
-    fn refill(&mut self, cl: &CellList<D>, cap: usize, fill: impl FnOnce(&mut Writer<'_, D>)) {
+    fn refill(&mut self, cl: &CellList<D>, cap: usize, fill: impl FnOnce(&mut Writer<'_>)) {
         if self.id.len() < cap {
             self.id.resize(cap, 0);
             self.pos.resize(cap, 0);
@@ -63,15 +69,15 @@ impl<const D: usize> Gathered<D> {
                 c.resize(cap, 0.0);
             }
         }
-        let mut w = Writer {
-            n: 0,
-            id: &mut self.id[..cap],
-            pos: &mut self.pos[..cap],
-            cols: self.cols.each_mut().map(|c| &mut c[..cap]),
-            coords: &cl.coords,
-        };
+        let mut w = Writer { n: 0, id: &mut self.id[..cap], pos: &mut self.pos[..cap] };
         fill(&mut w);
         self.len = w.n;
+        let pos = &self.pos[..self.len];
+        for (col, coords) in self.cols.iter_mut().zip(&cl.coords) {
+            for (c, &k) in col[..pos.len()].iter_mut().zip(pos) {
+                *c = coords[k];
+            }
+        }
     }
 
     fn ids(&self) -> &[usize] {
@@ -88,24 +94,19 @@ impl<const D: usize> Gathered<D> {
 }
 
 /// Writes the candidates of [`Gathered::refill`] in place.
-struct Writer<'a, const D: usize> {
+struct Writer<'a> {
     n: usize,
     id: &'a mut [usize],
     pos: &'a mut [usize],
-    cols: [&'a mut [f64]; D],
-    coords: &'a [Vec<f64>; D],
 }
 
-impl<const D: usize> Writer<'_, D> {
+impl Writer<'_> {
     /// Append the candidate of caller's index `j` at cell-list position `k`.
     #[inline(always)]
     fn push(&mut self, j: usize, k: usize) {
         let n = self.n;
         self.id[n] = j;
         self.pos[n] = k;
-        for (col, coords) in self.cols.iter_mut().zip(self.coords) {
-            col[n] = coords[k];
-        }
         self.n = n + 1;
     }
 }
@@ -115,12 +116,20 @@ impl<const D: usize> Writer<'_, D> {
 struct Scratch<const D: usize> {
     cell: Option<[i64; D]>,
     ranges: Vec<(usize, usize)>,
+    /// The least and greatest caller's index in `ranges`.
+    id_span: (usize, usize),
     /// Whether `cand` holds the current cell's candidates (sorted by caller's index).
     gathered: bool,
     cand: Gathered<D>,
+    /// The gathered candidates in single precision, for the count pass (open boxes only).
+    screen: Screen<D>,
     /// One bit per caller's index in the gathered candidates' span (the narrow-span sort).
     bitmap: Vec<u64>,
+    /// The candidates kept by [`keep_near`]: cell-list positions and caller's indices.
     slots: Vec<usize>,
+    kept_ids: Vec<usize>,
+    /// Squared distances of a row of candidates to the cell's box ([`keep_near`]).
+    near_g2: Vec<f64>,
     keys: Vec<u64>,
     sort_tmp: Vec<u64>,
     r2: Vec<f64>,
@@ -133,10 +142,14 @@ impl<const D: usize> Scratch<D> {
         Scratch {
             cell: None,
             ranges: Vec::new(),
+            id_span: (usize::MAX, 0),
             gathered: false,
             cand: Gathered::new(),
+            screen: Screen::new(),
             bitmap: Vec::new(),
             slots: Vec::new(),
+            kept_ids: Vec::new(),
+            near_g2: Vec::new(),
             keys: Vec::new(),
             sort_tmp: Vec::new(),
             r2: Vec::new(),
@@ -148,7 +161,7 @@ impl<const D: usize> Scratch<D> {
     /// Make `ranges` (and, if `gather`, the sorted candidates) those of cell `c`.
     fn set_cell(&mut self, cl: &CellList<D>, c: [i64; D], gather: bool) {
         if self.cell != Some(c) {
-            cl.ranges(&c, &mut self.ranges);
+            self.id_span = cl.ranges(&c, &mut self.ranges);
             self.cell = Some(c);
             self.gathered = false;
         }
@@ -160,50 +173,50 @@ impl<const D: usize> Scratch<D> {
             // Candidates are kept only within the radius of the cell's box (every query of
             // the cell is inside it): this drops the far corners of the neighbouring cells.
             let (lo, hi) = cl.geom.cell_box(&c);
-            let r2_max = cl.geom.r2_max;
-            let near = |k: usize| {
-                let mut g2 = 0.0;
-                for ax in 0..D {
-                    let y = cl.coords[ax][k];
-                    let g = (lo[ax] - y).max(y - hi[ax]).max(0.0);
-                    g2 += g * g;
-                }
-                g2 <= r2_max
-            };
-            let ids = self.ranges.iter().flat_map(|&(a, b)| cl.id[a..b].iter());
-            let (id_lo, id_hi) = ids.fold((usize::MAX, 0), |(l, h), &j| (l.min(j), h.max(j)));
-            let span = id_hi - id_lo + 1;
-            if !cl.pos_of_id.is_empty() && span <= BITMAP_SPAN_PER_CANDIDATE * total {
-                self.gather_by_bitmap(cl, total, id_lo, span, near);
+            if self.slots.len() < total {
+                self.slots.resize(total, 0);
+                self.kept_ids.resize(total, 0);
+            }
+            let kept = crate::simd::with_best(
+                #[inline(always)]
+                || keep_near(cl, &self.ranges, &lo, &hi, &mut self.near_g2, &mut self.slots, &mut self.kept_ids),
+            );
+            let (id_lo, id_hi) = self.id_span;
+            if kept == 0 {
+                self.cand.refill(cl, 0, |_| {});
+            } else if !cl.pos_of_id.is_empty() && id_hi - id_lo < BITMAP_SPAN_PER_CANDIDATE * kept {
+                self.gather_by_bitmap(cl, kept, id_lo, id_hi - id_lo + 1);
             } else {
-                self.gather_by_radix(cl, total, near);
+                self.gather_by_radix(cl, kept);
             }
             self.gathered = true;
         }
     }
 
-    /// Gather the candidates of `ranges` that are `near`, sorted by caller's index, when those
-    /// indices span a narrow range starting at `id_lo`: one bit per index of the span, set for
-    /// the kept candidates; reading the set bits in order is the sort.
-    #[inline(always)]
-    fn gather_by_bitmap(
-        &mut self,
-        cl: &CellList<D>,
-        total: usize,
-        id_lo: usize,
-        span: usize,
-        near: impl Fn(usize) -> bool,
-    ) {
+    /// Gather the `kept` candidates of `slots` sorted by caller's index, when those indices
+    /// span a narrow range starting at `id_lo`: one bit per index of the span, set for the
+    /// kept candidates; reading the set bits in order is the sort.
+    fn gather_by_bitmap(&mut self, cl: &CellList<D>, kept: usize, id_lo: usize, span: usize) {
         self.bitmap.clear();
         self.bitmap.resize(span.div_ceil(64), 0);
-        for &(a, b) in &self.ranges {
-            for k in a..b {
-                let bit = cl.id[k] - id_lo;
-                self.bitmap[bit / 64] |= u64::from(near(k)) << (bit % 64);
-            }
+        // Four interleaved streams: consecutive candidates often set bits of one word, and
+        // one stream would wait for each read-modify-write of that word to finish.
+        let ids = &self.kept_ids[..kept];
+        let bitmap = &mut self.bitmap[..];
+        let mut set = |j: usize| {
+            let bit = j - id_lo;
+            bitmap[bit / 64] |= 1 << (bit % 64);
+        };
+        let q = kept / 4;
+        for t in 0..q {
+            set(ids[t]);
+            set(ids[q + t]);
+            set(ids[2 * q + t]);
+            set(ids[3 * q + t]);
         }
+        ids[4 * q..].iter().for_each(|&j| set(j));
         let bitmap = &self.bitmap;
-        self.cand.refill(cl, total, |out| {
+        self.cand.refill(cl, kept, |out| {
             // Most words are empty (a lattice's candidates are short runs of indices): skip
             // them eight at a time.
             for (q, block) in bitmap.chunks(8).enumerate() {
@@ -222,27 +235,15 @@ impl<const D: usize> Scratch<D> {
         });
     }
 
-    /// Gather the `total` candidates of `ranges` that are `near`, sorted by caller's index
-    /// through packed u64 keys (index above GATHER_BITS bits, position in `slots` below).
-    fn gather_by_radix(&mut self, cl: &CellList<D>, total: usize, near: impl Fn(usize) -> bool) {
-        // Branch-free compaction (whether a candidate is kept is unpredictable): every
-        // candidate is written, the length advances only for the kept ones.
-        self.slots.clear();
-        self.slots.resize(total, 0);
+    /// Gather the `kept` candidates of `slots` sorted by caller's index through packed u64
+    /// keys (index above GATHER_BITS bits, position in `slots` below).
+    fn gather_by_radix(&mut self, cl: &CellList<D>, kept: usize) {
         self.keys.clear();
-        self.keys.resize(total, 0);
-        let mut len = 0usize;
-        for &(a, b) in &self.ranges {
-            for k in a..b {
-                self.keys[len] = ((cl.id[k] as u64) << GATHER_BITS) | len as u64;
-                self.slots[len] = k;
-                len += usize::from(near(k));
-            }
-        }
-        self.keys.truncate(len);
+        self.keys
+            .extend(self.kept_ids[..kept].iter().enumerate().map(|(t, &j)| ((j as u64) << GATHER_BITS) | t as u64));
         radix::sort_keys(&mut self.keys, &mut self.sort_tmp, GATHER_BITS);
         let (keys, slots) = (&self.keys, &self.slots);
-        self.cand.refill(cl, len, |out| {
+        self.cand.refill(cl, kept, |out| {
             for &key in keys {
                 let k = slots[(key & GATHER_MASK) as usize];
                 out.push(cl.id[k], k);
@@ -263,30 +264,83 @@ impl<const D: usize> Scratch<D> {
     }
 }
 
-/// The runs of consecutive queries of `qs` (in cell order) that share a cell, with the cell.
-/// Both passes walk the same runs, so they make the same gather (and mask) decisions.
+/// Compact into `slots` and `ids` (each at least as long as the candidates) the cell-list
+/// positions and caller's indices of the candidates of `ranges` within the radius of the box
+/// `lo..=hi`, in order; returns how many.
+/// The squared distances to the box are computed a range at a time (vectorised, in `g2`),
+/// then kept by a branch-free compaction.
+#[inline(always)]
+fn keep_near<const D: usize>(
+    cl: &CellList<D>,
+    ranges: &[(usize, usize)],
+    lo: &[f64; D],
+    hi: &[f64; D],
+    g2: &mut Vec<f64>,
+    slots: &mut [usize],
+    ids: &mut [usize],
+) -> usize {
+    let r2_max = cl.geom.r2_max;
+    let mut len = 0usize;
+    for &(a, b) in ranges {
+        let m = b - a;
+        // Rows are short (tens of particles): the distances are computed over whole vectors
+        // (up to 7 particles past the row where the cell list has them, then ignored) so that
+        // no scalar remainder loop runs.
+        let padded = m.next_multiple_of(8).min(cl.len() - a);
+        if g2.len() < padded {
+            g2.resize(padded, 0.0);
+        }
+        let g2 = &mut g2[..padded];
+        g2.fill(0.0);
+        for ax in 0..D {
+            let (l, h) = (lo[ax], hi[ax]);
+            for (o, &y) in g2.iter_mut().zip(&cl.coords[ax][a..a + padded]) {
+                // No NaN here (finite coordinates, infinite box sides): plain selects, which
+                // compile to vector max instructions.
+                let g = if l - y > y - h { l - y } else { y - h };
+                let g = if g > 0.0 { g } else { 0.0 };
+                *o += g * g;
+            }
+        }
+        assert!(slots.len() >= len + m && ids.len() >= len + m);
+        for ((k, &d), &j) in (a..b).zip(g2.iter()).zip(&cl.id[a..b]) {
+            slots[len] = k;
+            ids[len] = j;
+            len += usize::from(d <= r2_max);
+        }
+    }
+    len
+}
+
+/// The runs of consecutive queries of `ts` (positions in cell order) that share a cell, with
+/// the cell. Both passes walk the same runs, so they make the same gather (and mask) decisions.
 fn runs<'a, const D: usize>(
-    cl: &'a CellList<D>,
-    queries: &'a [[f64; D]],
-    qs: &'a [usize],
-) -> impl Iterator<Item = ([i64; D], &'a [usize])> + 'a {
-    let mut t = 0usize;
+    q: &'a Queries<'a, D>,
+    ts: Range<usize>,
+) -> impl Iterator<Item = ([i64; D], Range<usize>)> + 'a {
+    let mut t = ts.start;
     std::iter::from_fn(move || {
-        if t == qs.len() {
+        if t == ts.end {
             return None;
         }
-        let c = cl.geom.cell_of(&queries[qs[t]]);
+        let c = q.cell(t);
         let start = t;
-        t += 1;
-        while t < qs.len() && cl.geom.cell_of(&queries[qs[t]]) == c {
+        if q.points.is_none() {
+            // The data's own cell order: the cell's particles are one range of positions.
+            t = q.cl.cell_range(&c).1.min(ts.end);
+        } else {
             t += 1;
+            while t < ts.end && q.cell(t) == c {
+                t += 1;
+            }
         }
-        Some((c, &qs[start..t]))
+        Some((c, start..t))
     })
 }
 
-/// Count one masked query: squared distances to the gathered candidates (vectorised), then
-/// the mask (appended to `words`, whose capacity holds it) of the neighbours other than `skip`.
+/// Count one masked query: its mask over the gathered candidates (appended to `words`, whose
+/// capacity holds it) of the neighbours other than `skip`, from the f32 screen when the cell
+/// has one, else from the f64 squared distances (vectorised).
 #[inline(always)]
 fn count_masked<const D: usize, const P: bool>(
     cl: &CellList<D>,
@@ -296,13 +350,22 @@ fn count_masked<const D: usize, const P: bool>(
     words: &mut Vec<u64>,
 ) -> usize {
     let n = s.cand.len;
-    if s.r2.len() < n {
-        s.r2.resize(n, 0.0);
+    let start = words.len();
+    let r2_max = cl.geom.r2_max;
+    let cols = s.cand.cols();
+    let exact = |t: usize| cl.geom.r2_at::<P>(x, &cols, t) <= r2_max;
+    if !(s.screen.active && s.screen.record(x, r2_max, cl.geom.radius, exact, words)) {
+        if s.r2.len() < n {
+            s.r2.resize(n, 0.0);
+        }
+        cl.geom.r2_into::<P>(x, &cols, &mut s.r2[..n]);
+        for chunk in s.r2[..n].chunks(64) {
+            words.push(masks::word(chunk, r2_max));
+        }
     }
-    cl.geom.r2_into::<P>(x, &s.cand.cols(), &mut s.r2[..n]);
     // The candidates are sorted by caller's index: the query itself is found by bisection.
     let skip_slot = if skip == usize::MAX { None } else { s.cand.ids().binary_search(&skip).ok() };
-    masks::record(&s.r2[..n], cl.geom.r2_max, skip_slot, words)
+    masks::finish(words, start, skip_slot)
 }
 
 /// Fill one masked query's row from its mask over `list` (the cell-list positions of its
@@ -476,69 +539,78 @@ fn fill_row_long<const D: usize, const P: bool>(
     }
 }
 
-/// The output arrays, shared by the fill tasks. Row `i`'s slots `indptr[i]..indptr[i + 1]` are
-/// written by the one task that owns query `i`, so no two tasks touch the same slot.
-struct Sink<T> {
-    ptr: *mut MaybeUninit<T>,
-    len: usize,
+/// The queries in cell order: the `t`-th has caller's index `order[t]`.
+struct Queries<'a, const D: usize> {
+    cl: &'a CellList<D>,
+    order: Cow<'a, [usize]>,
+    /// The other points (by caller's index), or `None` when the queries are the data, in
+    /// the cell list's own order (the `t`-th query is its particle `t`).
+    points: Option<&'a [[f64; D]]>,
 }
 
-// SAFETY: tasks write disjoint slots (see `Sink`); T itself is sent between threads.
-unsafe impl<T: Send> Sync for Sink<T> {}
-
-impl<T> Sink<T> {
-    fn new(v: &mut [MaybeUninit<T>]) -> Self {
-        Sink { ptr: v.as_mut_ptr(), len: v.len() }
+impl<'a, const D: usize> Queries<'a, D> {
+    /// The data themselves (`None`) or other points sorted by (cell, caller's index).
+    fn new(cl: &'a CellList<D>, points: Option<&'a [[f64; D]]>) -> Self {
+        let order = match points {
+            None => Cow::Borrowed(&cl.id[..]),
+            Some(p) => {
+                let mut keyed: Vec<([i64; D], usize)> =
+                    p.par_iter().enumerate().map(|(i, q)| (cl.geom.cell_of(q), i)).collect();
+                keyed.par_sort_unstable();
+                Cow::Owned(keyed.into_iter().map(|(_, i)| i).collect())
+            }
+        };
+        Queries { cl, order, points }
     }
 
-    /// Slots `start..start + len`.
-    ///
-    /// # Safety
-    /// No other live slice from this sink may overlap the range.
-    #[allow(clippy::mut_from_ref)]
-    unsafe fn slots(&self, start: usize, len: usize) -> &mut [MaybeUninit<T>] {
-        assert!(start <= self.len && len <= self.len - start);
-        // SAFETY: in bounds (asserted); exclusive by the caller's contract.
-        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(start), len) }
+    fn len(&self) -> usize {
+        self.order.len()
+    }
+
+    /// The `t`-th query point.
+    #[inline(always)]
+    fn point(&self, t: usize) -> [f64; D] {
+        match self.points {
+            None => self.cl.point(t),
+            Some(p) => p[self.order[t]],
+        }
+    }
+
+    #[inline(always)]
+    fn cell(&self, t: usize) -> [i64; D] {
+        self.cl.geom.cell_of(&self.point(t))
     }
 }
 
-/// The queries in cell order: for a self-search the cell list's own order, else sorted by
-/// (cell, index).
-fn cell_order<const D: usize>(cl: &CellList<D>, queries: &[[f64; D]], is_self: bool) -> Vec<usize> {
-    if is_self {
-        return cl.id.clone();
-    }
-    let mut keyed: Vec<([i64; D], usize)> = queries.iter().enumerate().map(|(i, q)| (cl.geom.cell_of(q), i)).collect();
-    keyed.par_sort_unstable();
-    keyed.into_iter().map(|(_, i)| i).collect()
-}
-
-/// Neighbour lists of the `queries` (wrapped like the data) against `cl`. With `skip_self`,
-/// the queries are the data themselves (query `i` is data particle `i`) and the pair (i, i)
-/// is left out. `limit_bytes` caps the output size; exceeding it is [`SphError::OutOfMemory`].
+/// Neighbour lists against `cl` of the data themselves (`points` None) or of other points
+/// (wrapped like the data). With `skip_self` (data only) the pair (i, i) is left out.
+/// `limit_bytes` caps the output size; exceeding it is [`SphError::OutOfMemory`].
 pub(crate) fn build<const D: usize>(
     cl: &CellList<D>,
-    queries: &[[f64; D]],
-    is_self: bool,
+    points: Option<&[[f64; D]]>,
     skip_self: bool,
     limit_bytes: u128,
 ) -> Result<Csr, SphError> {
+    let q = Queries::new(cl, points);
     if cl.geom.any_periodic() {
-        build_p::<D, true>(cl, queries, is_self, skip_self, limit_bytes)
+        build_p::<D, true>(&q, skip_self, limit_bytes)
     } else {
-        build_p::<D, false>(cl, queries, is_self, skip_self, limit_bytes)
+        build_p::<D, false>(&q, skip_self, limit_bytes)
     }
+}
+
+/// The blocks of queries (positions in cell order) of the parallel tasks.
+fn task_blocks(n: usize) -> impl IndexedParallelIterator<Item = Range<usize>> {
+    (0..n.div_ceil(ROWS_PER_TASK)).into_par_iter().map(move |b| b * ROWS_PER_TASK..((b + 1) * ROWS_PER_TASK).min(n))
 }
 
 fn build_p<const D: usize, const P: bool>(
-    cl: &CellList<D>,
-    queries: &[[f64; D]],
-    is_self: bool,
+    q: &Queries<'_, D>,
     skip_self: bool,
     limit_bytes: u128,
 ) -> Result<Csr, SphError> {
-    let n = queries.len();
+    let cl = q.cl;
+    let n = q.len();
     let too_big = |pairs: u128| SphError::OutOfMemory {
         what: format!(
             "{pairs} neighbour pairs ({:.2} GB of output, limit {:.2} GB): lower the radius or use fewer points",
@@ -546,57 +618,49 @@ fn build_p<const D: usize, const P: bool>(
             limit_bytes as f64 / 1e9
         ),
     };
-    let order = cell_order(cl, queries, is_self);
 
-    // Pass 1: count, in cell order; each task also returns the masks of its masked queries
-    // and the sorted candidate lists of its masked cells (each prefixed by its length).
-    let mut counts_sorted = try_vec::<usize>(n, "neighbour counts")?;
-    counts_sorted.resize(n, 0);
-    let task_masks: Vec<(Vec<u64>, Vec<u32>)> = counts_sorted
-        .par_chunks_mut(ROWS_PER_TASK)
-        .zip(order.par_chunks(ROWS_PER_TASK))
-        .map(|(out, qs)| {
-            crate::simd::with_best(
-                #[inline(always)]
-                || count_task::<D, P>(cl, queries, qs, skip_self, out),
-            )
-        })
-        .collect::<Result<_, SphError>>()?;
-    let mut counts = try_vec::<usize>(n, "neighbour counts")?;
-    counts.resize(n, 0);
-    for (&i, &c) in order.iter().zip(&counts_sorted) {
-        counts[i] = c;
-    }
-    drop(counts_sorted);
-
+    // Pass 1: count, in cell order, each row's count into indptr[i + 1]; each task also returns
+    // the masks of its masked queries and the sorted candidate lists of its masked cells (each
+    // prefixed by its length).
     let mut indptr = try_vec::<i64>(n + 1, "the CSR row pointer")?;
-    indptr.push(0);
+    let task_masks: Vec<(Vec<u64>, Vec<u32>)> = {
+        let counts = Sink::new(&mut indptr.spare_capacity_mut()[..n + 1]);
+        // SAFETY: slot 0 is written here only; the tasks write slot i + 1 for their queries i.
+        unsafe { counts.write(0, 0) };
+        task_blocks(n)
+            .map(|ts| {
+                crate::simd::with_best(
+                    #[inline(always)]
+                    || count_task::<D, P>(q, ts, skip_self, &counts),
+                )
+            })
+            .collect::<Result<_, SphError>>()?
+    };
+    // SAFETY: every slot was written: slot 0 above, and slot i + 1 by the task owning query i
+    // (the order is a permutation of 0..n, and every task succeeded).
+    unsafe { indptr.set_len(n + 1) };
     let mut total: u128 = 0;
-    for &c in &counts {
-        total += c as u128;
-        indptr.push(total.min(i64::MAX as u128) as i64);
+    for c in &mut indptr[1..] {
+        total += *c as u128;
+        *c = total.min(i64::MAX as u128) as i64;
     }
-    drop(counts);
     if total * BYTES_PER_PAIR > limit_bytes || total > i64::MAX as u128 {
         return Err(too_big(total));
     }
     let total = total as usize;
 
     // Pass 2: fill, in cell order, each row into its own slots.
-    let mut indices = try_vec::<i64>(total, "neighbour indices").map_err(|_| too_big(total as u128))?;
-    let mut distances = try_vec::<f64>(total, "neighbour distances").map_err(|_| too_big(total as u128))?;
-    advise_huge_pages(&mut indices);
-    advise_huge_pages(&mut distances);
+    let mut indices = output_buffer::<i64>(total, "neighbour indices").map_err(|_| too_big(total as u128))?;
+    let mut distances = output_buffer::<f64>(total, "neighbour distances").map_err(|_| too_big(total as u128))?;
     {
         let idx_sink = Sink::new(&mut indices.spare_capacity_mut()[..total]);
         let dst_sink = Sink::new(&mut distances.spare_capacity_mut()[..total]);
-        let written: usize = order
-            .par_chunks(ROWS_PER_TASK)
+        let written: usize = task_blocks(n)
             .zip(task_masks.par_iter())
-            .map(|(qs, (words, lists))| {
+            .map(|(ts, (words, lists))| {
                 crate::simd::with_best(
                     #[inline(always)]
-                    || fill_task::<D, P>(cl, queries, qs, skip_self, words, lists, &indptr, &idx_sink, &dst_sink),
+                    || fill_task::<D, P>(q, ts, skip_self, words, lists, &indptr, &idx_sink, &dst_sink),
                 )
             })
             .sum();
@@ -611,55 +675,68 @@ fn build_p<const D: usize, const P: bool>(
     Ok(Csr { indptr, indices, distances, ncols: cl.len() })
 }
 
-/// Pass 1 for one block of queries `qs` (in cell order): their counts into `out`, and the
-/// masks of the masked queries with the sorted candidate lists of the masked cells (each
-/// prefixed by its length, or `NOT_MASKED`). Inlined into the AVX2-compiled caller.
+/// Pass 1 for one block of queries `ts` (positions in cell order): their counts into
+/// `counts` (slot i + 1 for caller's index i), and the masks of the masked queries with the
+/// sorted candidate lists of the masked cells (each prefixed by its length, or `NOT_MASKED`).
+/// Inlined into the AVX2-compiled caller.
 #[inline(always)]
 fn count_task<const D: usize, const P: bool>(
-    cl: &CellList<D>,
-    queries: &[[f64; D]],
-    qs: &[usize],
+    q: &Queries<'_, D>,
+    ts: Range<usize>,
     skip_self: bool,
-    out: &mut [usize],
+    counts: &Sink<i64>,
 ) -> Result<(Vec<u64>, Vec<u32>), SphError> {
+    let cl = q.cl;
     let mut s = Scratch::new();
     let mut words: Vec<u64> = Vec::new();
     let mut lists: Vec<u32> = Vec::new();
-    let mut at = 0usize;
-    for (c, run) in runs(cl, queries, qs) {
+    let end = ts.end;
+    for (c, run) in runs(q, ts) {
         s.set_cell(cl, c, run.len() >= GATHER_MIN_QUERIES);
         let masked = s.masked(cl);
-        let (need, len) = if masked { (run.len() * masks::words(s.cand.len), s.cand.len) } else { (0, 0) };
+        let (mut need, len) = if masked { (run.len() * masks::words(s.cand.len), s.cand.len) } else { (0, 0) };
+        let mut need_lists = len + 1;
+        if masked && words.capacity() == 0 {
+            // The first masked cell sets the pace: room for the rest of the block at 1.25 times
+            // its size (growing by doubling would copy the buffers and touch fresh memory).
+            let rest = end - run.start;
+            need = need.max(rest * masks::words(len) * 5 / 4);
+            need_lists = need_lists.max(rest.div_ceil(run.len()) * (len + 1) * 5 / 4);
+        }
         let oom = |_| SphError::OutOfMemory { what: format!("neighbour masks ({need} words)") };
         words.try_reserve(need).map_err(oom)?;
-        lists.try_reserve(len + 1).map_err(oom)?;
+        lists.try_reserve(need_lists).map_err(oom)?;
         if masked {
             lists.push(len as u32);
             s.save_gathered(&mut lists);
+            s.screen.active = false;
+            if !P {
+                s.screen.load(cl.geom.cell_centre(&c), s.cand.cols(), cl.geom.radius);
+            }
         } else {
             lists.push(NOT_MASKED);
         }
-        for &i in run {
-            let x = &queries[i];
-            out[at] = if masked {
-                count_masked::<D, P>(cl, x, if skip_self { i } else { usize::MAX }, &mut s, &mut words)
+        for t in run {
+            let (i, x) = (q.order[t], q.point(t));
+            let count = if masked {
+                count_masked::<D, P>(cl, &x, if skip_self { i } else { usize::MAX }, &mut s, &mut words)
             } else {
                 // A query that is data particle i always finds itself (distance 0).
-                count_row::<D, P>(cl, x, &s.ranges) - usize::from(skip_self)
+                count_row::<D, P>(cl, &x, &s.ranges) - usize::from(skip_self)
             };
-            at += 1;
+            // SAFETY: slot i + 1 belongs to query i, which this task owns.
+            unsafe { counts.write(i + 1, count as i64) };
         }
     }
     Ok((words, lists))
 }
 
-/// Pass 2 for one block of queries `qs`: each row into its slots of the sinks, from the masks
+/// Pass 2 for one block of queries `ts`: each row into its slots of the sinks, from the masks
 /// and lists `count_task` returned for the same block. Returns the slots written.
 #[inline(always)]
 fn fill_task<const D: usize, const P: bool>(
-    cl: &CellList<D>,
-    queries: &[[f64; D]],
-    qs: &[usize],
+    q: &Queries<'_, D>,
+    ts: Range<usize>,
     skip_self: bool,
     words: &[u64],
     lists: &[u32],
@@ -667,10 +744,11 @@ fn fill_task<const D: usize, const P: bool>(
     idx_sink: &Sink<i64>,
     dst_sink: &Sink<f64>,
 ) -> usize {
+    let cl = q.cl;
     let mut s = Scratch::new();
     let mut written = 0usize;
     let (mut at, mut list_at) = (0usize, 0usize);
-    for (c, run) in runs(cl, queries, qs) {
+    for (c, run) in runs(q, ts) {
         // Runs the count pass masked use their saved candidate positions; the others gather
         // (or not) again, as the count pass did.
         let head = lists[list_at];
@@ -683,23 +761,35 @@ fn fill_task<const D: usize, const P: bool>(
             list_at += len;
             (masks::words(len), &lists[list_at - len..list_at])
         };
-        for &i in run {
+        for t in run {
+            let (i, x) = (q.order[t], q.point(t));
             let start = indptr[i] as usize;
             let want = indptr[i + 1] as usize - start;
             // SAFETY: row i's slots belong to query i alone, which this task owns.
             let (idx, dst) = unsafe { (idx_sink.slots(start, want), dst_sink.slots(start, want)) };
             if nw > 0 {
-                fill_masked::<D, P>(cl, &queries[i], list, &words[at..at + nw], idx, dst);
+                fill_masked::<D, P>(cl, &x, list, &words[at..at + nw], idx, dst);
                 at += nw;
             } else {
                 let skip = if skip_self { i } else { usize::MAX };
-                fill_row::<D, P>(cl, &queries[i], skip, &mut s, idx, dst);
+                fill_row::<D, P>(cl, &x, skip, &mut s, idx, dst);
             }
             written += want;
         }
     }
     assert_eq!((at, list_at), (words.len(), lists.len()), "every mask must be used");
     written
+}
+
+/// An empty vector with room for `n` elements: a pooled buffer (already backed by memory) if
+/// one fits, else a fresh one advised onto huge pages.
+fn output_buffer<T: pool::Pooled>(n: usize, what: &str) -> Result<Vec<T>, SphError> {
+    if let Some(v) = pool::take::<T>(n) {
+        return Ok(v);
+    }
+    let mut v = try_vec::<T>(n, what)?;
+    advise_huge_pages(&mut v);
+    Ok(v)
 }
 
 /// Ask the kernel to back a large, freshly reserved vector with transparent huge pages: the

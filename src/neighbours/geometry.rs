@@ -1,6 +1,8 @@
 //! The grid geometry: cell widths per axis, periodic wrapping, minimum-image distances and the
 //! exact squared-distance threshold.
 
+use rayon::prelude::*;
+
 use super::cell_list::Intervals;
 
 /// Cells per axis are capped so that cell indices and their products stay far from overflow;
@@ -28,6 +30,19 @@ pub(crate) struct Geometry<const D: usize> {
     span: [f64; D],
 }
 
+/// The smallest and largest coordinate per axis (infinite for no points), in parallel.
+fn bounding_box<const D: usize>(points: &[[f64; D]]) -> ([f64; D], [f64; D]) {
+    let empty = || ([f64::INFINITY; D], [f64::NEG_INFINITY; D]);
+    let merge = |(mut lo, mut hi): ([f64; D], [f64; D]), (l, h): ([f64; D], [f64; D])| {
+        for a in 0..D {
+            lo[a] = lo[a].min(l[a]);
+            hi[a] = hi[a].max(h[a]);
+        }
+        (lo, hi)
+    };
+    points.par_iter().fold(empty, |b, p| merge(b, (*p, *p))).reduce(empty, merge)
+}
+
 /// The largest `t` with `sqrt(t) <= radius` (sqrt is correctly rounded and monotone).
 pub(crate) fn r2_threshold(radius: f64) -> f64 {
     let mut t = radius * radius;
@@ -45,6 +60,7 @@ impl<const D: usize> Geometry<D> {
     /// at least `radius / reach`.
     pub(crate) fn new(points: &[[f64; D]], radius: f64, box_len: [f64; D], reach: usize) -> Geometry<D> {
         let reach_f = reach as f64;
+        let bbox = bounding_box(points);
         let mut origin = [0.0; D];
         let mut width = [1.0; D];
         let mut ncell = [1i64; D];
@@ -57,8 +73,7 @@ impl<const D: usize> Geometry<D> {
                 span[a] = half[a];
                 box_len[a]
             } else {
-                let (lo, hi) =
-                    points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p[a]), hi.max(p[a])));
+                let (lo, hi) = (bbox.0[a], bbox.1[a]);
                 if points.is_empty() {
                     (origin[a], span[a]) = (0.0, 0.0);
                 } else {
@@ -199,6 +214,11 @@ impl<const D: usize> Geometry<D> {
             }
         }
         (lo, hi)
+    }
+
+    /// The centre of cell `c` (finite, also for the grid's border cells).
+    pub(crate) fn cell_centre(&self, c: &[i64; D]) -> [f64; D] {
+        std::array::from_fn(|a| self.origin[a] + (c[a] as f64 + 0.5) * self.width[a])
     }
 
     /// Whether every pair of points in the domain is within the radius.

@@ -17,16 +17,9 @@ pub(crate) fn words(candidates: usize) -> usize {
     candidates.div_ceil(64)
 }
 
-/// Append the mask of `r2 <= r2_max` over `r2` (the candidates' squared distances), with the
-/// bit of `skip` (a slot) cleared, to `out`, whose capacity must already hold it (no
-/// allocation here). Returns the number of set bits (the row length).
+/// Clear the bit of `skip` (a slot) in the mask `out[start..]`; returns its number of set bits.
 #[inline]
-pub(crate) fn record(r2: &[f64], r2_max: f64, skip: Option<usize>, out: &mut Vec<u64>) -> usize {
-    let start = out.len();
-    debug_assert!(out.capacity() - start >= words(r2.len()));
-    for chunk in r2.chunks(64) {
-        out.push(word(chunk, r2_max));
-    }
+pub(crate) fn finish(out: &mut [u64], start: usize, skip: Option<usize>) -> usize {
     if let Some(k) = skip {
         out[start + k / 64] &= !(1u64 << (k % 64));
     }
@@ -36,7 +29,7 @@ pub(crate) fn record(r2: &[f64], r2_max: f64, skip: Option<usize>, out: &mut Vec
 /// Bit `b` set iff `r2[b] <= r2_max` (`r2` at most 64 long). (Explicit SSE2 compares with
 /// movemask measured no faster than this loop.)
 #[inline(always)]
-fn word(r2: &[f64], r2_max: f64) -> u64 {
+pub(crate) fn word(r2: &[f64], r2_max: f64) -> u64 {
     debug_assert!(r2.len() <= 64);
     r2.iter().enumerate().fold(0u64, |m, (b, &r)| m | (u64::from(r <= r2_max) << b))
 }

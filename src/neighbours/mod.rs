@@ -38,10 +38,14 @@ mod cell_list;
 mod csr;
 mod geometry;
 mod masks;
+pub mod pool;
 mod radix;
+mod screen;
+mod sink;
 
 use cell_list::CellList;
 use geometry::Geometry;
+use rayon::prelude::*;
 
 pub use csr::BYTES_PER_PAIR;
 
@@ -110,8 +114,6 @@ impl Csr {
 #[derive(Clone, Debug)]
 struct Search<const D: usize> {
     cells: CellList<D>,
-    /// The data points in the caller's order, wrapped on periodic axes.
-    points: Vec<[f64; D]>,
 }
 
 #[derive(Clone, Debug)]
@@ -131,46 +133,57 @@ pub struct NeighbourSearch {
     opts: NeighbourOptions,
 }
 
-/// Row-major `points` (`dim` per point) as fixed-size arrays, checked finite and wrapped.
-fn to_arrays<const D: usize>(
+/// Run `f` on row-major `points` (`dim` per point) as fixed-size arrays, checked finite:
+/// the caller's memory itself for an open box, a copy wrapped into the box when periodic.
+fn with_points<const D: usize, R>(
     points: &[f64],
     box_len: &[f64; D],
     argument: &'static str,
-) -> Result<Vec<[f64; D]>, SphError> {
-    if !points.len().is_multiple_of(D) {
+    f: impl FnOnce(&[[f64; D]]) -> R,
+) -> Result<R, SphError> {
+    let (arrays, rest) = points.as_chunks::<D>();
+    if !rest.is_empty() {
         return Err(SphError::invalid(argument, format!("length {} is not a multiple of dim = {D}", points.len())));
     }
-    if let Some(k) = points.iter().position(|v| !v.is_finite()) {
+    // The first non-finite coordinate, found in parallel blocks (the first block that has one).
+    const BLOCK: usize = 1 << 14;
+    let bad = points
+        .par_chunks(BLOCK)
+        .enumerate()
+        .find_map_first(|(b, block)| block.iter().position(|v| !v.is_finite()).map(|k| b * BLOCK + k));
+    if let Some(k) = bad {
         return Err(SphError::invalid(
             argument,
             format!("point {} has a non-finite coordinate ({})", k / D, points[k]),
         ));
     }
-    let mut out = csr::try_vec::<[f64; D]>(points.len() / D, "the points")?;
-    out.extend(points.chunks_exact(D).map(|p| {
-        std::array::from_fn(|a| {
-            let l = box_len[a];
-            let x = p[a];
-            if l.is_finite() && !(0.0..l).contains(&x) {
-                let w = x - l * (x / l).floor();
-                if (0.0..l).contains(&w) {
-                    w
-                } else {
-                    0.0
-                }
-            } else {
-                x
-            }
-        })
-    }));
-    Ok(out)
+    if box_len.iter().all(|l| l.is_infinite()) {
+        return Ok(f(arrays));
+    }
+    let mut wrapped = csr::try_vec::<[f64; D]>(arrays.len(), "the points")?;
+    arrays.par_iter().map(|p| std::array::from_fn(|a| wrap(p[a], box_len[a]))).collect_into_vec(&mut wrapped);
+    Ok(f(&wrapped))
+}
+
+/// `x` reduced into `[0, l)` on a periodic axis (`l` finite), unchanged on an open one.
+fn wrap(x: f64, l: f64) -> f64 {
+    if l.is_finite() && !(0.0..l).contains(&x) {
+        let w = x - l * (x / l).floor();
+        if (0.0..l).contains(&w) {
+            w
+        } else {
+            0.0
+        }
+    } else {
+        x
+    }
 }
 
 fn build<const D: usize>(points: &[f64], radius: f64, box_len: [f64; D], reach: usize) -> Result<Search<D>, SphError> {
-    let pts = to_arrays::<D>(points, &box_len, "points")?;
-    let geom = Geometry::new(&pts, radius, box_len, reach);
-    let cells = CellList::build(geom, &pts);
-    Ok(Search { cells, points: pts })
+    let cells = with_points::<D, _>(points, &box_len, "points", |pts| {
+        CellList::build(Geometry::new(pts, radius, box_len, reach), pts)
+    })?;
+    Ok(Search { cells })
 }
 
 impl NeighbourSearch {
@@ -239,9 +252,9 @@ impl NeighbourSearch {
     /// Number of data points.
     pub fn len(&self) -> usize {
         match &self.inner {
-            AnySearch::D1(s) => s.points.len(),
-            AnySearch::D2(s) => s.points.len(),
-            AnySearch::D3(s) => s.points.len(),
+            AnySearch::D1(s) => s.cells.len(),
+            AnySearch::D2(s) => s.cells.len(),
+            AnySearch::D3(s) => s.cells.len(),
         }
     }
 
@@ -267,18 +280,21 @@ impl NeighbourSearch {
         let limit = self.limit();
         let skip_self = !self.opts.include_self;
         fn run<const D: usize>(s: &Search<D>, skip_self: bool, limit: u128) -> Result<Csr, SphError> {
-            let n = s.points.len() as u128;
+            let n = s.cells.len() as u128;
             let self_pairs = if skip_self { n } else { 0 };
             // Estimate before computing anything: if even the candidates could exceed the
             // limit, bound the pairs from below on a grid whose cells fit in the radius (a
             // cheap binning, no distances) and refuse early when that bound is over the limit.
             let mut lower = s.cells.pair_lower_bound() - self_pairs;
             if lower * BYTES_PER_PAIR <= limit
-                && s.cells.candidate_upper_bound().saturating_sub(self_pairs) * BYTES_PER_PAIR > limit
+                && s.cells.candidate_upper_bound(limit / BYTES_PER_PAIR + self_pairs).saturating_sub(self_pairs)
+                    * BYTES_PER_PAIR
+                    > limit
                 && !s.cells.geom.cell_within_radius()
             {
-                let g = s.cells.geom.fine(&s.points);
-                lower = CellList::build(g, &s.points).pair_lower_bound() - self_pairs;
+                let points = s.cells.points_in_cell_order();
+                let g = s.cells.geom.fine(&points);
+                lower = CellList::build(g, &points).pair_lower_bound() - self_pairs;
             }
             if lower * BYTES_PER_PAIR > limit {
                 return Err(SphError::OutOfMemory {
@@ -289,7 +305,7 @@ impl NeighbourSearch {
                     ),
                 });
             }
-            csr::build(&s.cells, &s.points, true, skip_self, limit)
+            csr::build(&s.cells, None, skip_self, limit)
         }
         match &self.inner {
             AnySearch::D1(s) => run(s, skip_self, limit),
@@ -304,8 +320,7 @@ impl NeighbourSearch {
     pub fn query(&self, other: &[f64]) -> Result<Csr, SphError> {
         let limit = self.limit();
         fn run<const D: usize>(s: &Search<D>, other: &[f64], limit: u128) -> Result<Csr, SphError> {
-            let q = to_arrays::<D>(other, &s.cells.geom.box_len, "other")?;
-            csr::build(&s.cells, &q, false, false, limit)
+            with_points::<D, _>(other, &s.cells.geom.box_len, "other", |q| csr::build(&s.cells, Some(q), false, limit))?
         }
         match &self.inner {
             AnySearch::D1(s) => run(s, other, limit),

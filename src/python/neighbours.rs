@@ -1,16 +1,68 @@
 //! `sphkit._native.NeighbourSearch`: the Rust cell list behind `sphkit.neighbours`.
 
+use numpy::ndarray::ArrayView1;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use super::errors::to_py;
-use crate::neighbours::{Csr, NeighbourOptions, NeighbourSearch};
+use crate::neighbours::{pool, Csr, NeighbourOptions, NeighbourSearch};
 
 /// CSR arrays as returned to Python: (indptr, indices, distances), int64, int64, float64.
 type CsrArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>);
 
-fn to_arrays(py: Python<'_>, csr: Csr) -> CsrArrays<'_> {
-    (csr.indptr.into_pyarray(py), csr.indices.into_pyarray(py), csr.distances.into_pyarray(py))
+fn to_arrays(py: Python<'_>, csr: Csr) -> PyResult<CsrArrays<'_>> {
+    Ok((csr.indptr.into_pyarray(py), pooled_array(py, csr.indices)?, pooled_array(py, csr.distances)?))
+}
+
+/// The owner of a numpy array's buffer that hands the buffer back to the pool
+/// (`sphkit::neighbours::pool`) when the array is freed, for the next search to reuse.
+#[pyclass(module = "sphkit._native", frozen)]
+struct PooledBuffer {
+    i64s: Vec<i64>,
+    f64s: Vec<f64>,
+}
+
+impl Drop for PooledBuffer {
+    fn drop(&mut self) {
+        pool::give(std::mem::take(&mut self.i64s));
+        pool::give(std::mem::take(&mut self.f64s));
+    }
+}
+
+/// Element types of the pooled output arrays.
+trait PooledElement: numpy::Element + pool::Pooled {
+    fn owner(v: Vec<Self>) -> PooledBuffer;
+}
+
+impl PooledElement for i64 {
+    fn owner(v: Vec<i64>) -> PooledBuffer {
+        PooledBuffer { i64s: v, f64s: Vec::new() }
+    }
+}
+
+impl PooledElement for f64 {
+    fn owner(v: Vec<f64>) -> PooledBuffer {
+        PooledBuffer { i64s: Vec::new(), f64s: v }
+    }
+}
+
+/// `v` as a numpy array without a copy, whose buffer returns to the pool when freed.
+fn pooled_array<T: PooledElement>(py: Python<'_>, v: Vec<T>) -> PyResult<Bound<'_, PyArray1<T>>> {
+    let (ptr, len) = (v.as_ptr(), v.len());
+    let owner = Bound::new(py, T::owner(v))?;
+    // SAFETY: `ptr` points at `len` initialised elements of the vector now owned by `owner`
+    // (moving a Vec does not move its buffer), which is never resized and lives as long as
+    // the array that keeps `owner` as its base.
+    unsafe {
+        let view = ArrayView1::from_shape_ptr(len, ptr);
+        Ok(PyArray1::borrow_from_array(&view, owner.into_any()))
+    }
+}
+
+/// Free the buffers kept for reuse by the next neighbour search; returns the bytes released.
+#[pyfunction]
+pub fn free_cached_memory() -> usize {
+    pool::release()
 }
 
 #[pyclass(name = "NeighbourSearch", module = "sphkit._native", frozen)]
@@ -57,13 +109,13 @@ impl PyNeighbourSearch {
     /// (indptr, indices, distances) of the data points among themselves.
     fn neighbours<'py>(&self, py: Python<'py>) -> PyResult<CsrArrays<'py>> {
         let csr = py.detach(|| self.inner.neighbours()).map_err(to_py)?;
-        Ok(to_arrays(py, csr))
+        to_arrays(py, csr)
     }
 
     /// (indptr, indices, distances) of `other`, shape (M, dim), among the data points.
     fn query<'py>(&self, py: Python<'py>, other: PyReadonlyArray2<'py, f64>) -> PyResult<CsrArrays<'py>> {
         let data = other.as_slice()?;
         let csr = py.detach(|| self.inner.query(data)).map_err(to_py)?;
-        Ok(to_arrays(py, csr))
+        to_arrays(py, csr)
     }
 }
