@@ -8,7 +8,10 @@ Every peer produces the full neighbour lists of a jittered lattice (spacing dx, 
 +-0.1 dx, radius 2.6 dx in 3D; 1D and 2D use radii giving a comparable workload per particle)
 and is timed in the same run; the table gives the median of `--runs` runs and the ratio
 peer / sphkit, in wall-clock seconds and in CPU seconds summed over threads (the latter is
-less sensitive to other load on a shared machine). cKDTree: build + sparse_distance_matrix(output_type="coo_matrix") (indices and
+less sensitive to other load on a shared machine). "sphkit" is a search repeated as in a
+time-stepping loop (the previous result alive while the next is computed, so the buffers of
+the one before are reused: see sphkit.neighbours' notes on memory reuse); "sphkit, fresh
+memory" frees those buffers first, as a single search sees it. cKDTree: build + sparse_distance_matrix(output_type="coo_matrix") (indices and
 distances). PySPH: LinkedListNNPS construction + NeighborCache.find_all_neighbors (indices
 only, no distances), skipped when pysph is not importable.
 """
@@ -37,6 +40,14 @@ def lattice(n_per_axis: int, dim: int, seed: int = 0) -> np.ndarray:
 
 
 def run_sphkit(x, radius):
+    nb = sphkit.neighbours(x, radius)
+    return nb.nnz
+
+
+def run_sphkit_fresh(x, radius):
+    # Without the buffers kept from the previous result: fresh memory, zeroed by the kernel
+    # on first touch (what a single search, or the first of a loop, costs).
+    sphkit.free_cached_memory()
     nb = sphkit.neighbours(x, radius)
     return nb.nnz
 
@@ -103,7 +114,7 @@ def main():
     cases = [(3, 64, 2.6)]
     if not args.quick:
         cases += [(3, 100, 2.6), (1, 1_000_000, 38.5), (2, 1000, 4.95)]
-    peers = [("sphkit", run_sphkit), ("cKDTree", run_ckdtree)]
+    peers = [("sphkit", run_sphkit), ("sphkit, fresh memory", run_sphkit_fresh), ("cKDTree", run_ckdtree)]
     if pysph_available():
         peers.append(("PySPH LinkedListNNPS", run_pysph))
 
