@@ -250,7 +250,8 @@ impl<const D: usize> CellList<D> {
 /// positions overflow u32) and the first position of each cell (`g + 1` entries).
 fn counting_sort(lin: &[usize], g: usize) -> (Vec<usize>, Vec<u32>, Vec<usize>) {
     let n = lin.len();
-    let chunks = rayon::current_num_threads().min(n / MIN_SORT_CHUNK).clamp(1, MAX_SORT_CHUNKS);
+    // Each chunk holds a histogram of all g cells: at most two counters per particle in all.
+    let chunks = rayon::current_num_threads().min(n / MIN_SORT_CHUNK).min(2 * n / g.max(1)).clamp(1, MAX_SORT_CHUNKS);
     let chunk = n.div_ceil(chunks).max(1);
     // Each chunk's cell counts, then turned into each chunk's first slot in each cell: cells
     // in order, and within a cell the chunks in order (so the sort is stable).
@@ -302,4 +303,30 @@ fn counting_sort(lin: &[usize], g: usize) -> (Vec<usize>, Vec<u32>, Vec<usize>) 
         pos.set_len(pos.capacity().min(n));
     }
     (order, pos, start)
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    use super::counting_sort;
+
+    /// The parallel counting sort equals a serial stable sort, whatever the number of chunks.
+    #[test]
+    fn counting_sort_is_the_stable_sort() {
+        let mut rng = StdRng::seed_from_u64(5);
+        let (n, g) = (100_000, 997);
+        let lin: Vec<usize> = (0..n).map(|_| rng.random_range(0..g)).collect();
+        let mut want: Vec<usize> = (0..n).collect();
+        want.sort_by_key(|&i| lin[i]);
+        for threads in [1, 2, 5] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let (order, pos, start) = pool.install(|| counting_sort(&lin, g));
+            assert_eq!(order, want, "{threads} threads");
+            assert!(order.iter().enumerate().all(|(k, &i)| pos[i] as usize == k));
+            assert!((0..g).all(|l| order[start[l]..start[l + 1]].iter().all(|&i| lin[i] == l)));
+            assert_eq!((start[0], start[g]), (0, n));
+        }
+    }
 }
