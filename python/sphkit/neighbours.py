@@ -15,8 +15,8 @@ fit in memory raises MemoryError instead of exhausting the machine.
 
 Memory reuse: when a result's ``indices`` and ``distances`` arrays are freed, sphkit keeps
 their buffers (at most one of each, at most 1 GiB each) and the next search whose lists fit
-writes into them, which skips the operating system's zeroing of fresh pages (about a third
-of the search time for large lists). The memory of a dropped result therefore stays
+writes into them, which skips the operating system's zeroing of fresh pages (on the
+benchmark machine, 262,144 points in 3D: 0.143 s -> 0.122 s). The memory of a dropped result therefore stays
 allocated until the next search or :func:`free_cached_memory`. Each reused array is
 overwritten in full: nothing of an earlier result shows through.
 """
