@@ -53,13 +53,10 @@ use crate::error::SphError;
 
 /// Cells searched on each side of a query's cell in `dim` dimensions (cell width radius /
 /// reach). Chosen by measurement on jittered lattices with about 77 neighbours per particle
-/// (docs/neighbours.md): 2 in 1D, 1 in 2D and 3D.
+/// (docs/neighbours.md): 1 in every dimension (1D used 2 until session 4).
 pub fn default_reach(dim: usize) -> usize {
-    if dim == 1 {
-        2
-    } else {
-        1
-    }
+    let _ = dim;
+    1
 }
 
 /// Options of a neighbour search.
