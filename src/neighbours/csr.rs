@@ -199,22 +199,10 @@ impl<const D: usize> Scratch<D> {
     fn gather_by_bitmap(&mut self, cl: &CellList<D>, kept: usize, id_lo: usize, span: usize) {
         self.bitmap.clear();
         self.bitmap.resize(span.div_ceil(64), 0);
-        // Four interleaved streams: consecutive candidates often set bits of one word, and
-        // one stream would wait for each read-modify-write of that word to finish.
-        let ids = &self.kept_ids[..kept];
-        let bitmap = &mut self.bitmap[..];
-        let mut set = |j: usize| {
+        for &j in &self.kept_ids[..kept] {
             let bit = j - id_lo;
-            bitmap[bit / 64] |= 1 << (bit % 64);
-        };
-        let q = kept / 4;
-        for t in 0..q {
-            set(ids[t]);
-            set(ids[q + t]);
-            set(ids[2 * q + t]);
-            set(ids[3 * q + t]);
+            self.bitmap[bit / 64] |= 1 << (bit % 64);
         }
-        ids[4 * q..].iter().for_each(|&j| set(j));
         let bitmap = &self.bitmap;
         self.cand.refill(cl, kept, |out| {
             // Most words are empty (a lattice's candidates are short runs of indices): skip
