@@ -6,6 +6,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use sphkit::neighbours::{neighbours, NeighbourOptions};
+use sphkit::Particles;
 
 /// A jittered unit lattice of `n^dim` points, row-major.
 fn lattice(n: usize, dim: usize) -> Vec<f64> {
@@ -30,11 +31,12 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("neighbours");
     g.sample_size(10);
     for (dim, n, radius) in [(3usize, 32usize, 2.6), (2, 180, 4.95), (1, 32_768, 38.5)] {
-        let pts = lattice(n, dim);
+        let coords = lattice(n, dim);
+        let pts = Particles::new(&coords, dim).unwrap();
         for reach in 1..=3 {
             let opts = NeighbourOptions { reach: Some(reach), ..Default::default() };
-            g.bench_function(format!("{dim}d_{}pts_reach{reach}", pts.len() / dim), |b| {
-                b.iter(|| neighbours(&pts, dim, radius, &opts).unwrap().nnz())
+            g.bench_function(format!("{dim}d_{}pts_reach{reach}", pts.len()), |b| {
+                b.iter(|| neighbours(&pts, radius, &opts).unwrap().pattern.nnz())
             });
         }
     }

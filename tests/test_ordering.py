@@ -56,8 +56,8 @@ def test_every_ordering_matches_spsolve(n, density, seed, ordering, kernel):
     np.testing.assert_allclose(f.solve(b), expected, rtol=1e-10, atol=1e-12)
     assert f.ordering == ("permutation" if ordering == "random" else ordering.replace("auto", f.ordering))
     sol = sphkit.solve(A, b, method="sparse_lu", ordering=order)
-    np.testing.assert_allclose(sol.x, expected, rtol=1e-10, atol=1e-12)
-    assert sol.residual < 1e-14
+    np.testing.assert_allclose(sol.u, expected, rtol=1e-10, atol=1e-12)
+    assert sol.backward_error < 1e-14
     assert sol.condition <= np.linalg.cond(A.toarray(), 1) * (1 + 1e-8)
 
 
@@ -66,13 +66,14 @@ def test_any_integer_dtype_is_a_permutation(dtype):
     A = dominant(100, 0.05, 2)
     perm = np.random.default_rng(2).permutation(100).astype(dtype)
     b = np.ones(100)
-    np.testing.assert_allclose(sphkit.solve(A, b, ordering=perm).x, spla.spsolve(sp.csc_array(A), b), rtol=1e-12)
+    np.testing.assert_allclose(sphkit.solve(A, b, ordering=perm).u, spla.spsolve(sp.csc_array(A), b), rtol=1e-12)
 
 
 def test_auto_is_natural_on_a_band_and_colamd_otherwise():
     band = sp.csr_array(sp.diags_array([np.ones(999), 4 * np.ones(1000), np.ones(999)], offsets=[-1, 0, 1]))
-    assert sphkit.factorise(band).ordering == "natural"
-    assert sphkit.solve(band, np.ones(1000)).ordering == "natural"
+    assert sphkit.factorise(band).method == "band_lu"  # auto: a band is a band LU's
+    assert sphkit.factorise(band, method="sparse_lu").ordering == "natural"
+    assert sphkit.solve(band, np.ones(1000), method="sparse_lu").ordering == "natural"
     assert sphkit.factorise(dominant(300, 0.02, 1)).ordering == "colamd"
     assert sphkit.solve(np.eye(3), np.ones(3)).ordering == ""  # dense LU: no column ordering
 
@@ -220,25 +221,25 @@ def _poisson(dim):
 
 
 @pytest.mark.parametrize(
-    "dim, n, layout, expected",
+    "dim, n, layout, method, ordering",
     [
-        (1, 200, "lattice", "factorisation: sparse_lu, natural ordering (sorted particles)"),
-        (2, 40, "jittered", "factorisation: sparse_lu, nested dissection ordering (separators 2.6 dx"),
-        (3, 12, "lattice", "factorisation: sparse_lu, nested dissection ordering (separators 2.6 dx"),
-        (1, 50, "lattice", "factorisation: dense_lu"),
+        (1, 200, "lattice", "band_lu", ""),
+        (2, 40, "jittered", "sparse_lu", "nested dissection"),
+        (3, 12, "lattice", "sparse_lu", "nested dissection"),
+        (1, 50, "lattice", "dense_lu", ""),
     ],
 )
-def test_bvp_orders_from_the_particles_and_says_so(dim, n, layout, expected):
+def test_bvp_orders_from_the_particles_and_says_so(dim, n, layout, method, ordering):
     from sphkit.bvp import Method, solve_bvp
 
-    method = Method(n=n, layout=layout, kernel="cubic_bspline", h=1.3)
-    res = solve_bvp(_poisson(dim), method)
-    assert any(b.startswith(expected) for b in res.built), res.built
-    if "dense" in expected:
-        assert not any("ordering" in b for b in res.built)
+    res = solve_bvp(_poisson(dim), Method(n=n, layout=layout, kernel="cubic_bspline", h=1.3))
+    (factorisation,) = [r for r in res.built if r.stage == "solve" and "method" in r.details]
+    assert factorisation.details["method"] == method
+    assert factorisation.details["ordering"] == ("permutation" if ordering else "")
+    assert ordering in factorisation.text
     # the same system with faer's default ordering gives the same answer
-    method.solver = "sparse_lu"
-    assert res.errors["max"] == pytest.approx(solve_bvp(_poisson(dim), method).errors["max"], rel=1e-6)
+    other = solve_bvp(_poisson(dim), Method(n=n, layout=layout, kernel="cubic_bspline", h=1.3, solver="sparse_lu"))
+    assert res.errors["max"] == pytest.approx(other.errors["max"], rel=1e-6)
 
 
 def test_bvp_unsorted_1d_particles_are_ordered_by_position():
@@ -248,5 +249,7 @@ def test_bvp_unsorted_1d_particles_are_ordered_by_position():
     order = np.random.default_rng(0).permutation(300)
     ps.points, ps.volumes, ps.on_wall = ps.points[order], ps.volumes[order], ps.on_wall[order]
     res = solve_bvp(_poisson(1), Method(n=300, h=1.3), particles=ps)
-    assert "factorisation: sparse_lu, ordering by position" in res.built
+    (factorisation,) = [r for r in res.built if r.stage == "solve" and "method" in r.details]
+    assert (factorisation.details["method"], factorisation.details["ordering"]) == ("sparse_lu", "permutation")
+    assert factorisation.text == "factorisation: sparse_lu, ordering by position"
     assert res.errors["max"] < 1e-4

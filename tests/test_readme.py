@@ -3,6 +3,8 @@
 import pathlib
 import re
 
+import numpy as np
+
 README = pathlib.Path(__file__).resolve().parent.parent / "README.md"
 
 
@@ -12,7 +14,10 @@ def test_tour_runs():
     namespace: dict = {}
     exec(compile(blocks[0], "README.md", "exec"), namespace)  # our own documentation, not user input
     assert namespace["res"].errors["max"] < 1e-9
-    assert namespace["sol"].residual < 1e-12
+    assert namespace["sol"].backward_error < 1e-12
+    # the tour's hand-assembled system is the one the pipeline builds (which also equilibrates
+    # the rows): the same solution to rounding, condition (~2e5) x eps x max|u| (~10) ~ 4e-10
+    np.testing.assert_allclose(namespace["sol"].u, namespace["res"].u, rtol=0, atol=2e-9)
 
 
 def test_commands_match_ci():

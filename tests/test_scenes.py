@@ -189,50 +189,66 @@ def test_bad_toml_and_missing_file():
 # --- built: a scene builds only what it needs ------------------------------------------------
 
 
-def built_of(**tables) -> list[str]:
+def built_of(**tables) -> list[dict]:
+    """The records (stage, details, text) of what the scene built."""
     return run_scene(scene_from_dict(scene_dict(**tables)))["built"]
 
 
-def has(built, prefix):
-    return [b for b in built if b.startswith(prefix)]
+def stage(built, name) -> list[dict]:
+    return [r["details"] for r in built if r["stage"] == name]
 
 
 def test_built_corrected_rows_1d():
-    built = built_of(particles__n=200)  # above DENSE_MAX_N: a sparse factorisation
-    assert has(built, "particles: 200 (lattice, boundary nodes, 1D)")
-    assert has(built, "neighbours: cell list, 1D")
-    assert built[2] == "operator: corrected (degree 3) for lap; kernel orders [0]"
-    assert not has(built, "ghosts")
-    assert has(built, "boundary rows: 2 dirichlet")
-    assert has(built, "factorisation: sparse")
-    assert not any("2D" in b or "3D" in b or "dense" in b for b in built)
+    built = built_of(particles__n=200)
+    assert [r["stage"] for r in built] == ["plan", "particles", "neighbours", "operators", "boundary", "solve", "solve"]
+    assert stage(built, "particles") == [
+        {"count": 200, "layout": "lattice", "nodes": "boundary", "dim": 1, "spacing": pytest.approx(np.pi / 199)}
+    ]
+    assert stage(built, "neighbours")[0]["dim"] == 1
+    (op,) = stage(built, "operators")
+    assert op == {"form": "corrected", "degree": 3, "terms": ["lap"], "kernel_orders": [0], "rows": 198}
+    assert stage(built, "boundary") == [{"kind": "dirichlet", "rows": 2}]
+    assert stage(built, "solve")[1]["method"] == "band_lu"  # a 1D operator on sorted particles is a band
+    # str() of a record is its text
+    assert built[3]["text"] == "operator: corrected (degree 3) for lap; kernel orders [0]"
 
 
 def test_tiny_systems_factorise_densely():
     from sphkit.linalg import DENSE_MAX_N
 
-    assert has(built_of(particles__n=DENSE_MAX_N), "factorisation: dense_lu")
-    assert has(built_of(particles__n=DENSE_MAX_N + 1), "factorisation: sparse")
+    assert stage(built_of(particles__n=DENSE_MAX_N), "solve")[1]["method"] == "dense_lu"
+    assert stage(built_of(particles__n=DENSE_MAX_N + 1), "solve")[1]["method"] == "band_lu"
+    assert (
+        stage(built_of(particles__n=DENSE_MAX_N + 1, solver__method="sparse_lu"), "solve")[1]["method"] == "sparse_lu"
+    )
 
 
 def test_built_brookshaw_needs_first_derivative_only():
     built = built_of(operator__laplacian="brookshaw", operator__boundary="ghost")
-    ops = has(built, "operator:")
-    assert ops == ["operator: laplacian: brookshaw; kernel orders [1]"]
-    assert has(built, "ghosts: ")
-    assert not has(built, "boundary rows")
+    (op,) = stage(built, "operators")
+    assert (op["form"], op["terms"], op["kernel_orders"]) == ("brookshaw", ["lap"], [1])
+    assert stage(built, "particles")[1]["ghosts"] > 0
+    assert stage(built, "boundary") == [{"treatment": "ghost", "ghosts": stage(built, "particles")[1]["ghosts"]}]
 
 
 def test_built_direct_1d_second_derivative_only_no_gradient_without_b():
-    built = built_of(operator__laplacian="direct")
-    assert has(built, "operator:") == ["operator: laplacian: direct; kernel orders [2]"]
-    built_b = built_of(operator__laplacian="direct", problem__b=1.0, problem__rhs="cos(x) + sin(x)")
-    assert has(built_b, "operator:") == ["operator: laplacian: direct + gradient: plain; kernel orders [1, 2]"]
+    (op,) = stage(built_of(operator__laplacian="direct"), "operators")
+    assert (op["terms"], op["kernel_orders"]) == (["lap"], [2])
+    (op,) = stage(built_of(operator__laplacian="direct", problem__b=1.0, problem__rhs="cos(x) + sin(x)"), "operators")
+    assert (op["terms"], op["kernel_orders"]) == (["lap", "grad"], [1, 2])
 
 
 def test_built_identity_and_gradient_only_when_asked():
-    built = built_of(problem__c=-1.0, problem__rhs="2*sin(x)")
-    assert has(built, "operator:") == ["operator: corrected (degree 3) for lap + identity; kernel orders [0]"]
+    (op,) = stage(built_of(problem__c=-1.0, problem__rhs="2*sin(x)"), "operators")
+    assert (op["terms"], op["kernel_orders"]) == (["lap", "identity"], [0])
+
+
+def test_built_neumann_rows_record_their_normal_derivative():
+    built = built_of(problem__boundary__right={"neumann": "-cos(pi)"}, kernel__h=2.0)
+    ops = stage(built, "operators")
+    assert [o["form"] for o in ops] == ["corrected", "normal derivative"]
+    assert ops[1] == {"form": "normal derivative", "degree": 3, "rows": 1, "kernel_orders": [0]}
+    assert stage(built, "boundary") == [{"kind": "dirichlet", "rows": 1}, {"kind": "neumann", "rows": 1, "degree": 3}]
 
 
 def test_built_2d_ghosts():
@@ -246,8 +262,9 @@ def test_built_2d_ghosts():
     )
     d["problem"]["boundary"].update(bottom={"dirichlet": 0}, top={"dirichlet": 0})
     report = run_scene(scene_from_dict(d))
-    assert has(report["built"], "particles: 400 (lattice, cell nodes, 2D)")
-    assert has(report["built"], "ghosts: ")
+    particles = stage(report["built"], "particles")
+    assert (particles[0]["count"], particles[0]["nodes"], particles[0]["dim"]) == (400, "cell", 2)
+    assert particles[1]["ghosts"] > 0
     assert report["errors"]["max"] < 0.05
 
 
@@ -260,13 +277,15 @@ def test_run_json_reports_errors_that_match_a_known_accuracy(tmp_path):
     rc, out, _ = run_cli(["run", str(path), "--json"])
     assert rc == 0
     report = json.loads(out)
-    for key in ("n", "dim", "kernel", "errors", "times", "residual", "condition", "warnings", "built"):
+    for key in ("n", "dim", "kernel", "errors", "times", "backward_error", "condition", "warnings", "built"):
         assert key in report
     assert report["n"] == 60 and report["dim"] == 1
     # degree-3 corrected on 60 nodes: second order, error about (pi/59)^2 / 12 and well above 1e-12
     assert 1e-7 < report["errors"]["max"] < 1e-2
     assert report["times"]["total"] >= max(v for k, v in report["times"].items() if k != "total")
-    assert report["residual"] < 1e-8
+    assert report["backward_error"] < 1e-8
+    assert set(report["times"]) == {"plan", "particles", "neighbours", "operators", "boundary", "solve", "total"}
+    assert all(set(r) == {"stage", "details", "text"} for r in report["built"])
     assert 1 <= report["condition"] < 1e12
 
 

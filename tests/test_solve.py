@@ -47,9 +47,12 @@ def test_matches_spsolve_on_random_dominant_systems(n, density, seed, method):
     b = np.random.default_rng(seed + 1).normal(size=n)
     got = sphkit.solve(A, b, method=method)
     ref = spla.spsolve(sp.csc_array(A), b)
-    np.testing.assert_allclose(got.x, np.atleast_1d(ref), rtol=1e-10, atol=1e-12)
-    assert got.residual < 1e-13
-    assert got.method == (method if method != "auto" else ("dense_lu" if n <= DENSE_MAX_N else "sparse_lu"))
+    np.testing.assert_allclose(got.u, np.atleast_1d(ref), rtol=1e-10, atol=1e-12)
+    assert got.backward_error < 1e-13
+    if method != "auto":
+        assert got.method == method
+    else:  # dense when tiny; else a band LU for a band (a diagonal one too), else the sparse LU
+        assert got.method in (("dense_lu",) if n <= DENSE_MAX_N else ("band_lu", "sparse_lu"))
     exact = exact_condition(A)
     assert exact / 10 <= got.condition <= exact * (1 + 1e-8)
 
@@ -59,7 +62,7 @@ def test_cholesky_on_spd_matches_numpy(n, density, seed):
     A = dominant(n, density, seed, symmetric=True)  # symmetric + diagonally dominant => SPD
     b = np.random.default_rng(seed).normal(size=n)
     got = sphkit.solve(A, b, method="cholesky")
-    np.testing.assert_allclose(got.x, np.linalg.solve(A.toarray(), b), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(got.u, np.linalg.solve(A.toarray(), b), rtol=1e-10, atol=1e-12)
     assert got.method == "cholesky"
     exact = exact_condition(A)
     assert exact / 10 <= got.condition <= exact * (1 + 1e-8)
@@ -72,11 +75,11 @@ def test_large_laplacian_every_method(method):
     x_true = np.sin(np.linspace(0, 3, n)) + 1
     got = sphkit.solve(A, A @ x_true, method=method)
     # kappa_1 ~ n^2 / 2 = 2e6, so about 10 digits survive
-    np.testing.assert_allclose(got.x, x_true, rtol=1e-8)
+    np.testing.assert_allclose(got.u, x_true, rtol=1e-8)
     exact = exact_condition(A)
     assert exact / 3 <= got.condition <= exact * (1 + 1e-8)
-    assert set(got.timings) == {"factorise", "solve", "condition", "residual"}
-    assert all(t >= 0 for t in got.timings.values())
+    assert set(got.times) == {"factorisation", "solve", "condition", "backward_error"}
+    assert all(t >= 0 for t in got.times.values())
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -84,8 +87,8 @@ def test_several_right_hand_sides(method):
     A = dominant(150, 0.05, 3, symmetric=True)
     B = np.random.default_rng(0).normal(size=(150, 4))
     got = sphkit.solve(A, B, method=method)
-    assert got.x.shape == (150, 4)
-    np.testing.assert_allclose(got.x, np.linalg.solve(A.toarray(), B), rtol=1e-10, atol=1e-12)
+    assert got.u.shape == (150, 4)
+    np.testing.assert_allclose(got.u, np.linalg.solve(A.toarray(), B), rtol=1e-10, atol=1e-12)
 
 
 @pytest.mark.parametrize("fmt", ["csr", "csc", "coo", "lil", "dense", "matrix"])
@@ -99,7 +102,7 @@ def test_every_input_format(fmt):
         M = sp.csr_matrix(A).astype(np.float32)
     else:
         M = A.asformat(fmt)
-    np.testing.assert_allclose(sphkit.solve(M, b).x, ref, rtol=1e-5 if fmt == "matrix" else 1e-12)
+    np.testing.assert_allclose(sphkit.solve(M, b).u, ref, rtol=1e-5 if fmt == "matrix" else 1e-12)
 
 
 def test_duplicates_and_unsorted_indices_are_summed():
@@ -110,7 +113,7 @@ def test_duplicates_and_unsorted_indices_are_summed():
     A = sp.coo_array((vals, (rows, cols)), shape=(2, 2))
     dense = np.array([[3.0, 1.0], [1.0, 3.0]])
     for method in METHODS:
-        np.testing.assert_allclose(sphkit.solve(A, [1.0, 2.0], method=method).x, np.linalg.solve(dense, [1.0, 2.0]))
+        np.testing.assert_allclose(sphkit.solve(A, [1.0, 2.0], method=method).u, np.linalg.solve(dense, [1.0, 2.0]))
 
 
 def test_int32_indices_and_unsorted_csr():
@@ -124,7 +127,7 @@ def test_int32_indices_and_unsorted_csr():
         A.data[s] = A.data[s][::-1].copy()
     A.has_sorted_indices = False
     b = np.ones(30)
-    np.testing.assert_allclose(sphkit.solve(A, b, method="sparse_lu").x, np.linalg.solve(A.toarray(), b))
+    np.testing.assert_allclose(sphkit.solve(A, b, method="sparse_lu").u, np.linalg.solve(A.toarray(), b))
 
 
 def test_cholesky_rejects_non_spd_with_a_clear_error():
@@ -220,13 +223,16 @@ def test_native_rejects_bad_csr_without_panicking():
 
     b = np.ones((1, 2))
     with pytest.raises(ValueError, match="indices"):
-        _native.solve_csr(2, np.array([0, 1, 2]), np.array([0, 5]), np.ones(2), b, "auto")
+        _native.solve(2, np.array([0, 1, 2]), np.array([0, 5]), np.ones(2), b, "auto")
     with pytest.raises(ValueError, match="indptr"):
-        _native.solve_csr(2, np.array([0, -1, 2]), np.array([0, 1]), np.ones(2), b, "auto")
+        _native.solve(2, np.array([0, -1, 2]), np.array([0, 1]), np.ones(2), b, "auto")
     with pytest.raises(ValueError, match="indptr"):
-        _native.solve_csr(2, np.array([0, 2]), np.array([0, 1]), np.ones(2), b, "auto")
+        _native.solve(2, np.array([0, 2]), np.array([0, 1]), np.ones(2), b, "auto")
     with pytest.raises(ValueError, match="rhs"):
-        _native.solve_csr(2, np.array([0, 1, 2]), np.array([0, 1]), np.ones(2), np.ones((1, 3)), "auto")
+        _native.solve(2, np.array([0, 1, 2]), np.array([0, 1]), np.ones(2), np.ones((1, 3)), "auto")
+    f = _native.Factorisation(2, np.array([0, 1, 2]), np.array([0, 1]), np.ones(2), "auto")
+    with pytest.raises(ValueError, match="x"):  # the size of rhs, the wrong shape: no panic
+        f.backward_error(np.ones((2, 1)), np.ones((1, 2)))
 
 
 def test_factorisation_reuse_and_refactorise():

@@ -54,7 +54,11 @@ def test_every_row_has_a_status_and_no_silent_nan(quick_report):
         if r["status"] == "error":
             assert r["message"]
         else:
-            assert math.isfinite(err) and math.isfinite(float(r["residual"])) and math.isfinite(float(r["condition"]))
+            assert (
+                math.isfinite(err)
+                and math.isfinite(float(r["backward_error"]))
+                and math.isfinite(float(r["condition"]))
+            )
         if r["status"] == "warning":
             assert r["message"]
 

@@ -2,21 +2,26 @@
 
 Kernels and their derivatives (:func:`kernel`), neighbour search (:func:`neighbours`), particle
 operators as sparse matrices (:func:`interpolation`, :func:`gradient`, :func:`laplacian`,
-:func:`linear_operator`), linear solves (:func:`solve`, :func:`factorise`, with orderings such as :func:`nested_dissection`), and on top of them
-boundary value problems (:mod:`sphkit.bvp`), scenes (:mod:`sphkit.scene`) and the paper's
-reproduction (:mod:`sphkit.paper`).
+:func:`linear_operator`), boundary conditions (:mod:`sphkit.boundary`), linear solves
+(:func:`solve`, :func:`factorise`, with orderings such as :func:`nested_dissection`), and on top
+of them the stages of a solve (:mod:`sphkit.pipeline`), boundary value problems
+(:mod:`sphkit.bvp`), scenes (:mod:`sphkit.scene`) and the paper's reproduction
+(:mod:`sphkit.paper`). Every sphkit exception derives from :class:`SphkitError`
+(:mod:`sphkit.errors`).
 """
 
-from ._native import InsufficientNeighboursError, SingularSystemError, SphkitError
+from . import boundary
+from .errors import InsufficientNeighboursError, SingularSystemError, SphkitError
 from .kernels import KERNELS, Kernel, kernel
 from .linalg import Factorisation, Solution, factorise, solve
 from .neighbours import Neighbours, free_cached_memory, neighbours
-from .operators import GRADIENT_FORMS, LAPLACIAN_FORMS, gradient, interpolation, laplacian, linear_operator
+from .operators import DEGREES, GRADIENT_FORMS, LAPLACIAN_FORMS, gradient, interpolation, laplacian, linear_operator
 from .ordering import nested_dissection
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "DEGREES",
     "GRADIENT_FORMS",
     "KERNELS",
     "LAPLACIAN_FORMS",
@@ -27,6 +32,7 @@ __all__ = [
     "SingularSystemError",
     "Solution",
     "SphkitError",
+    "boundary",
     "factorise",
     "free_cached_memory",
     "gradient",

@@ -1,37 +1,68 @@
 """Type stubs for ``sphkit._native``, the Rust extension (pyo3). The public API is the Python
 package around it (``sphkit.kernel``, ``sphkit.neighbours``, ``sphkit.solve``, ...), which
-validates arguments once and then calls these; the stubs let type checkers and editors see
-through that layer."""
+checks shapes and types and then calls these; the stubs let type checkers and editors see
+through that layer. ``mypy.stubtest`` checks them against the extension, and
+``tests/test_stubs.py`` checks every returned layout against the annotations.
 
-from typing import Final
+A compressed-sparse-row matrix crosses the boundary as ``(indptr, indices, data)`` in that
+order, a pattern as ``(indptr, indices)``; indices are int64.
+"""
+
+from typing import Final, final
 
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "CONDITION_WARNING",
+    "DENSE_MAX_N",
+    "KERNEL_NAMES",
+    "MAX_DEGREE",
+    "ORDERINGS",
+    "SINGULAR_ADVICE",
+    "SINGULAR_CONDITION",
+    "SOLVE_METHODS",
+    "Factorisation",
+    "Kernel",
+    "NeighbourSearch",
+    "Particles",
+    "SolveReport",
+    "assemble_pairwise",
+    "assemble_reproducing",
+    "fold_ghosts",
+    "free_cached_memory",
+    "kernel_orders",
+    "nested_dissection",
+    "set_faer_threads",
+    "solve",
+    "stack_rows",
+]
+
 _F64 = npt.NDArray[np.float64]
 _I64 = npt.NDArray[np.int64]
-_Csr = tuple[_I64, _I64, _F64]
+_Pattern = tuple[_I64, _I64]
+_Matrix = tuple[_I64, _I64, _F64]
 
 KERNEL_NAMES: Final[list[str]]
 SOLVE_METHODS: Final[list[str]]
 ORDERINGS: Final[list[str]]
 DENSE_MAX_N: Final[int]
+MAX_DEGREE: Final[int]
+SINGULAR_CONDITION: Final[float]
+CONDITION_WARNING: Final[float]
 SINGULAR_ADVICE: Final[str]
 
-class SphkitError(Exception): ...
-class SingularSystemError(SphkitError): ...
-class InsufficientNeighboursError(ValueError): ...
-
+@final
 class Kernel:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         name: str,
         dim: int,
         *,
         truncation: float | None = None,
         renormalise: bool | None = None,
         normalisation: str | None = None,
-    ) -> None: ...
+    ) -> Kernel: ...
     @property
     def name(self) -> str: ...
     @property
@@ -51,83 +82,133 @@ class Kernel:
     def gradient(self, dx: _F64, h: float) -> _F64:
         """Gradient of W at displacement vectors ``dx`` of shape (N, dim)."""
 
+@final
+class Particles:
+    """Positions (N, d) and optional volumes (N,), copied and checked once."""
+
+    def __new__(cls, points: _F64, volumes: _F64 | None = None, *, name: str = "points") -> Particles: ...
+    def __len__(self) -> int: ...
+    @property
+    def dim(self) -> int: ...
+    @property
+    def has_volumes(self) -> bool: ...
+    @property
+    def points(self) -> _F64:
+        """A copy of the positions, row-major (flat)."""
+
+@final
 class NeighbourSearch:
-    def __init__(
-        self,
-        points: _F64,
+    def __new__(
+        cls,
+        points: Particles,
         radius: float,
         *,
         include_self: bool = True,
         periodic: list[float] | None = None,
         max_bytes: int | None = None,
         reach: int | None = None,
-    ) -> None: ...
+    ) -> NeighbourSearch: ...
     def __len__(self) -> int: ...
     @property
     def dim(self) -> int: ...
     @property
     def radius(self) -> float: ...
-    def neighbours(self) -> _Csr:
+    def neighbours(self) -> tuple[_I64, _I64, _F64]:
         """(indptr, indices, distances) of the data points among themselves."""
-    def query(self, other: _F64) -> _Csr:
-        """(indptr, indices, distances) of ``other``, shape (M, dim), among the data points."""
+    def pattern(self) -> _Pattern:
+        """(indptr, indices) of the data points among themselves (no distances computed)."""
+    def query(self, other: Particles) -> tuple[_I64, _I64, _F64]:
+        """(indptr, indices, distances) of ``other`` among the data points."""
+    def query_pattern(self, other: Particles) -> _Pattern:
+        """(indptr, indices) of ``other`` among the data points."""
 
 def free_cached_memory() -> int:
     """Free the buffers kept for the next neighbour search; returns the bytes released."""
 
 def assemble_pairwise(
     form: str,
-    targets: _F64,
-    sources: _F64,
-    volumes: _F64,
-    indptr: _I64,
-    indices: _I64,
+    targets: Particles,
+    sources: Particles,
     kernel: Kernel,
     h: float,
+    *,
+    pattern: _Pattern | None = None,
     eta: float = 0.1,
-) -> list[_Csr]:
-    """Kernel-sum operators, one CSR (indptr, indices, data) per output."""
+) -> tuple[_I64, _I64, list[_F64]]:
+    """Kernel-sum operators: (indptr, indices, [data per output])."""
 
 def assemble_reproducing(
-    targets: _F64,
-    sources: _F64,
-    volumes: _F64,
-    indptr: _I64,
-    indices: _I64,
+    targets: Particles,
+    sources: Particles,
     kernel: Kernel,
     h: float,
-    second: tuple[float, float, float],
-    first: tuple[float, float, float],
-    value: float,
     degree: int,
-) -> _F64:
-    """Polynomial-reproducing weights, in the order of ``indices``."""
+    *,
+    pattern: _Pattern | None = None,
+    rows: _I64 | None = None,
+    second: tuple[float, float, float] | list[float] = ...,
+    first: tuple[float, float, float] | list[float] = ...,
+    value: float = 0.0,
+    directions: npt.NDArray[np.float64] | None = None,
+) -> _Matrix:
+    """Polynomial-reproducing weights as (indptr, indices, data)."""
 
-def solve_csr(
+def kernel_orders(form: str, dim: int) -> list[int]:
+    """The radial kernel derivatives the named assembly evaluates."""
+
+def stack_rows(
+    nrows: int,
+    ncols: int,
+    blocks: list[tuple[_I64, _Matrix | None]],
+    base: _Matrix | None = None,
+) -> _Matrix:
+    """A matrix from rows of others (None: unit rows), the unlisted rows from ``base``."""
+
+def fold_ghosts(matrix: _Matrix, ncols: int, n: int, source: _I64, sign: _F64, offset: _F64) -> tuple[_Matrix, _F64]:
+    """Ghost columns folded onto their sources: ((indptr, indices, data), right-hand side shift)."""
+
+@final
+class SolveReport:
+    @property
+    def x(self) -> npt.NDArray[np.float64]:
+        """The solution, shape (k, n)."""
+    @property
+    def backward_error(self) -> float: ...
+    @property
+    def condition(self) -> float: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def ordering(self) -> str: ...
+    @property
+    def times(self) -> dict[str, float]: ...
+
+def solve(
     n: int,
     indptr: _I64,
     indices: _I64,
     data: _F64,
-    rhs: _F64,
+    rhs: npt.NDArray[np.float64],
     method: str,
     *,
     estimate_condition: bool = True,
+    equilibrate: bool = False,
     lu_kernel: str = "auto",
     ordering: str = "auto",
     permutation: _I64 | None = None,
-) -> tuple[_F64, float, float, str, str, tuple[float, float, float, float]]:
-    """(X, backward error, condition estimate, method, ordering, (factorise, solve, condition,
-    residual) seconds) for ``rhs`` of shape (k, n)."""
+) -> SolveReport:
+    """Solve A X = B for ``rhs`` of shape (k, n)."""
 
-def nested_dissection(points: _F64, radius: float) -> _I64:
-    """The nested-dissection elimination order of ``points`` (N, d)."""
+def nested_dissection(points: Particles, radius: float) -> _I64:
+    """The nested-dissection elimination order of the particles."""
 
 def set_faer_threads(threads: int) -> None:
     """faer's global parallelism: 1 sequential, 0 all of rayon's threads (process-wide)."""
 
+@final
 class Factorisation:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         n: int,
         indptr: _I64,
         indices: _I64,
@@ -137,11 +218,11 @@ class Factorisation:
         lu_kernel: str = "auto",
         ordering: str = "auto",
         permutation: _I64 | None = None,
-    ) -> None: ...
+    ) -> Factorisation: ...
     def refactorise(self, indptr: _I64, indices: _I64, data: _F64) -> None: ...
-    def solve(self, rhs: _F64) -> _F64: ...
-    def backward_error(self, x: _F64, rhs: _F64) -> float: ...
-    def condition_estimate(self) -> float: ...
+    def solve(self, rhs: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+    def backward_error(self, x: npt.NDArray[np.float64], rhs: npt.NDArray[np.float64]) -> float: ...
+    def condition(self) -> float: ...
     @property
     def method(self) -> str: ...
     @property

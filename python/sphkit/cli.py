@@ -76,15 +76,15 @@ def _run(args) -> int:
         print(f"  error {k}: {v:.3e}" if v is not None else f"  error {k}: n/a")
     cond = report["condition"]
     print(
-        f"  residual {report['residual']:.2e}, condition {cond:.2e}"
+        f"  backward error {report['backward_error']:.2e}, condition {cond:.2e}"
         if cond is not None
-        else f"  residual {report['residual']:.2e}"
+        else f"  backward error {report['backward_error']:.2e}"
     )
     print(f"  time {report['times']['total']:.3f} s")
     for w in report["warnings"]:
         print(f"  warning: {w}")
     for b in report["built"]:
-        print(f"  built: {b}")
+        print(f"  built: {b['text']}")
     return 0
 
 

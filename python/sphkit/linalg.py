@@ -1,23 +1,33 @@
-"""Linear solves ``A x = b`` with faer (Rust): sparse LU, sparse Cholesky, dense LU.
+"""Linear solves ``A u = b`` in Rust: faer's sparse LU, sparse Cholesky and dense LU, and a
+band LU for 1D operators.
 
 ``A`` is a scipy.sparse matrix or array in any format, or a dense 2-D array; ``b`` has shape
 ``(n,)`` or ``(n, k)``. Every solve reports the normwise backward error
-``||b - A x||_inf / (||A||_inf ||x||_inf + ||b||_inf)`` (about machine epsilon for a stable
+``||b - A u||_inf / (||A||_inf ||u||_inf + ||b||_inf)`` (about machine epsilon for a stable
 solve, whatever the conditioning) and an estimate of the 1-norm condition number
 ``||A||_1 ||A^-1||_1`` (Hager 1984, Higham 1988: a lower bound, usually within a factor of 3),
-so the forward error is bounded by roughly ``condition * residual``.
+so the relative error of ``u`` is bounded by roughly ``condition * backward_error``.
 
 A singular system (structurally singular, a zero pivot, a non-finite solution, or a condition
-estimate above ``1/eps``) raises :class:`sphkit.SingularSystemError`, never returns inf/NaN.
+estimate above :data:`SINGULAR_CONDITION`, ``1/eps``) raises :class:`sphkit.SingularSystemError`,
+never returns inf/NaN. Condition estimates above :data:`CONDITION_WARNING` (1e12) deserve a
+warning: the pipeline (:mod:`sphkit.bvp`) reports one.
 
 ========== =================================================================================
 method     what it does
 ========== =================================================================================
-auto       ``dense_lu`` for n <= ``DENSE_MAX_N`` (64), ``sparse_lu`` otherwise
+auto       ``dense_lu`` for n <= ``DENSE_MAX_N`` (64); ``band_lu`` when the entries lie in a
+           band whose storage is within a few times the matrix's own (1D operators on sorted
+           particles); ``sparse_lu`` otherwise
 sparse_lu  faer sparse LU with partial pivoting, column ordering from ``ordering``
+band_lu    band LU with partial pivoting (LAPACK's ``dgbtrf`` algorithm), work n kl (kl + ku)
 dense_lu   faer dense LU with partial pivoting
 cholesky   faer sparse Cholesky, AMD ordering; A must be symmetric positive definite
 ========== =================================================================================
+
+``equilibrate=True`` scales each row and its right-hand side by the inverse of the row's largest
+entry before factorising: the same solution, and the condition estimate and backward error are
+those of the scaled system (a zero row is a :class:`sphkit.SingularSystemError` naming it).
 
 The sparse LU factorises ``P A Q = L U``; ``ordering`` chooses the column permutation ``Q``,
 which decides the fill (partial pivoting keeps it within the Cholesky factor of
@@ -45,11 +55,16 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _native
-from ._validate import real_array
+from ._validate import choice, real_array
+from .errors import SingularSystemError
 
 METHODS: tuple[str, ...] = tuple(_native.SOLVE_METHODS)
 DENSE_MAX_N: int = int(_native.DENSE_MAX_N)
-_LU_KERNELS = ("auto", "simplicial", "supernodal")
+#: condition estimates above this make a solve a SingularSystemError (the solve layer's one threshold)
+SINGULAR_CONDITION: float = float(_native.SINGULAR_CONDITION)
+#: condition estimates above this deserve a warning
+CONDITION_WARNING: float = float(_native.CONDITION_WARNING)
+LU_KERNELS: tuple[str, ...] = ("auto", "simplicial", "supernodal")
 ORDERINGS: tuple[str, ...] = tuple(_native.ORDERINGS)
 
 
@@ -57,34 +72,26 @@ ORDERINGS: tuple[str, ...] = tuple(_native.ORDERINGS)
 class Solution:
     """The result of :func:`sphkit.solve`.
 
-    Attributes: ``x`` (shape of ``b``); ``residual``, the normwise backward error (worst column);
-    ``condition``, the 1-norm condition estimate; ``method``, the method actually used (never
-    ``"auto"``); ``timings``, seconds per stage (``factorise`` includes the CSR to CSC
-    conversion and the ordering, ``solve``, ``condition``, ``residual``); ``ordering``, the
-    sparse LU's column ordering (``"colamd"``, ``"natural"`` or ``"permutation"``; ``""`` for
-    the other methods).
+    Attributes: ``u``, the solution (shape of ``b``); ``backward_error``, the normwise backward
+    error (worst column); ``condition``, the 1-norm condition estimate; ``method``, the method
+    actually used (never ``"auto"``); ``times``, seconds per stage (``factorisation`` includes the
+    CSR to CSC conversion and the ordering; ``solve``, ``condition``, ``backward_error``);
+    ``ordering``, the sparse LU's column ordering (``"colamd"``, ``"natural"`` or
+    ``"permutation"``; ``""`` for the other methods).
     """
 
-    x: np.ndarray
-    residual: float
+    u: np.ndarray
+    backward_error: float
     condition: float
     method: str
-    timings: dict[str, float] = field(default_factory=dict)
+    times: dict[str, float] = field(default_factory=dict)
     ordering: str = ""
-
-
-def _check_choice(value, name: str, choices: tuple[str, ...]) -> str:
-    if not isinstance(value, str):
-        raise TypeError(f"{name} must be a str, got {type(value).__name__}")
-    if value not in choices:
-        raise ValueError(f"unknown {name} {value!r}; choose one of {list(choices)}")
-    return value
 
 
 def _ordering(ordering, n: int) -> dict:
     """The ``ordering`` argument as keyword arguments of the native calls (name or int64 array)."""
     if isinstance(ordering, str):
-        return {"ordering": _check_choice(ordering, "ordering", ORDERINGS)}
+        return {"ordering": choice(ordering, "ordering", ORDERINGS)}
     arr = np.asarray(ordering)
     if arr.dtype == object or arr.dtype == bool or not np.issubdtype(arr.dtype, np.integer):
         raise ValueError(
@@ -149,26 +156,31 @@ def _as_rhs(b, n: int) -> tuple[np.ndarray, tuple[int, ...]]:
     return cols, arr.shape
 
 
-def solve(A, b, *, method: str = "auto", ordering="auto") -> Solution:
-    """Solve ``A x = b`` and report the residual, the condition estimate and the timings.
+def solve(A, b, *, method: str = "auto", ordering="auto", equilibrate: bool = False) -> Solution:
+    """Solve ``A u = b`` and report the backward error, the condition estimate and the times.
 
     ``method`` is one of :data:`METHODS` and ``ordering`` one of :data:`ORDERINGS` or a
-    permutation array (see the module docs). Raises ValueError/TypeError for bad input (naming
-    the argument), ValueError for ``method="cholesky"`` on a matrix that is not symmetric
-    positive definite, :class:`sphkit.SingularSystemError` for a singular system and
-    MemoryError when the factors do not fit.
+    permutation array (see the module docs); ``equilibrate`` scales the rows first. Raises
+    ValueError/TypeError for bad input (naming the argument), ValueError for
+    ``method="cholesky"`` on a matrix that is not symmetric positive definite,
+    :class:`sphkit.SingularSystemError` for a singular system and MemoryError when the factors
+    do not fit.
     """
-    method = _check_choice(method, "method", METHODS)
+    method = choice(method, "method", METHODS)
+    if not isinstance(equilibrate, bool | np.bool_):
+        raise TypeError(f"equilibrate must be a bool, got {type(equilibrate).__name__}")
     n, indptr, indices, data = _as_csr(A)
     order = _ordering(ordering, n)
     cols, shape = _as_rhs(b, n)
-    x, residual, condition, used, used_order, (t_fact, t_solve, t_cond, t_res) = _native.solve_csr(
-        n, indptr, indices, data, cols, method, **order
-    )
-    x = x[0] if len(shape) == 1 else np.ascontiguousarray(x.T)
-    timings = {"factorise": t_fact, "solve": t_solve, "condition": t_cond, "residual": t_res}
+    report = _native.solve(n, indptr, indices, data, cols, method, equilibrate=bool(equilibrate), **order)
+    u = report.x[0] if len(shape) == 1 else np.ascontiguousarray(report.x.T)
     return Solution(
-        x=x, residual=float(residual), condition=float(condition), method=used, timings=timings, ordering=used_order
+        u=u,
+        backward_error=float(report.backward_error),
+        condition=float(report.condition),
+        method=report.method,
+        times=dict(report.times),
+        ordering=report.ordering,
     )
 
 
@@ -222,14 +234,14 @@ class Factorisation:
         cols, shape = _as_rhs(b, self.n)
         x = self._native.solve(cols)
         if not np.isfinite(x).all():
-            raise _native.SingularSystemError(
+            raise SingularSystemError(
                 "the system is singular: the solution has non-finite entries; " + _native.SINGULAR_ADVICE
             )
         return x[0] if len(shape) == 1 else np.ascontiguousarray(x.T)
 
     def condition(self) -> float:
         """Hager/Higham estimate of the 1-norm condition number (a lower bound; inf if singular)."""
-        return float(self._native.condition_estimate())
+        return float(self._native.condition())
 
 
 def factorise(A, *, method: str = "auto", lu_kernel: str = "auto", ordering="auto") -> Factorisation:
@@ -239,8 +251,8 @@ def factorise(A, *, method: str = "auto", lu_kernel: str = "auto", ordering="aut
     ``method="sparse_lu"``; "auto" decides from the predicted flops per factor entry, as faer
     does. ``ordering`` is the column ordering (see the module docs); ``refactorise`` keeps it.
     """
-    method = _check_choice(method, "method", METHODS)
-    lu_kernel = _check_choice(lu_kernel, "lu_kernel", _LU_KERNELS)
+    method = choice(method, "method", METHODS)
+    lu_kernel = choice(lu_kernel, "lu_kernel", LU_KERNELS)
     n, indptr, indices, data = _as_csr(A)
     order = _ordering(ordering, n)
     return Factorisation(_native.Factorisation(n, indptr, indices, data, method, lu_kernel=lu_kernel, **order))

@@ -28,23 +28,7 @@ import numbers
 import numpy as np
 
 from . import _native
-from ._validate import positive_scalar, real_array
-
-
-def _points(value, name: str, dim: int | None = None) -> np.ndarray:
-    """`value` as a C-contiguous float64 array of shape (N, d), d in 1..3 (or d == dim)."""
-    arr = real_array(value, name)
-    if np.ndim(value) == 0:  # ascontiguousarray makes scalars 1-d: catch them first
-        raise ValueError(f"{name} must have shape (N,) or (N, d), got a scalar")
-    if arr.ndim == 1 and dim in (None, 1):
-        arr = arr.reshape(-1, 1)
-    if dim is None:
-        if arr.ndim != 2 or not 1 <= arr.shape[1] <= 3:
-            raise ValueError(f"{name} must have shape (N,) or (N, d) with 1 <= d <= 3, got {arr.shape}")
-    elif arr.ndim != 2 or arr.shape[1] != dim:
-        expected = "(M,) or (M, 1)" if dim == 1 else f"(M, {dim})"
-        raise ValueError(f"{name} must have shape {expected} to match the data, got {arr.shape}")
-    return arr
+from ._validate import particles, positive_scalar
 
 
 def _periodic(value, dim: int) -> list[float] | None:
@@ -131,8 +115,8 @@ class Neighbours:
     def query(self, other) -> Neighbours:
         """Neighbours among the data points of each point of ``other`` (shape (M, dim), or (M,)
         in 1D): row ``i`` lists every data point within the radius of ``other[i]``."""
-        arr = _points(other, "other", self.dim)
-        return Neighbours(self._search, *self._search.query(arr))
+        queries = particles(other, name="other", dim=self.dim)
+        return Neighbours(self._search, *self._search.query(queries))
 
 
 def neighbours(points, radius, *, include_self: bool = True, periodic=None) -> Neighbours:
@@ -147,13 +131,11 @@ def neighbours(points, radius, *, include_self: bool = True, periodic=None) -> N
     Raises TypeError for non-numeric input, ValueError for NaN or infinite coordinates, a bad
     radius or shape, and MemoryError when the lists would not fit in the available memory.
     """
-    arr = _points(points, "points")
+    data = particles(points)
     r = positive_scalar(radius, "radius")
     if not isinstance(include_self, bool | np.bool_):
         raise TypeError(f"include_self must be a bool, got {type(include_self).__name__}")
-    search = _native.NeighbourSearch(
-        arr, r, include_self=bool(include_self), periodic=_periodic(periodic, arr.shape[1])
-    )
+    search = _native.NeighbourSearch(data, r, include_self=bool(include_self), periodic=_periodic(periodic, data.dim))
     return Neighbours(search, *search.neighbours())
 
 

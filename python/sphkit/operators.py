@@ -1,10 +1,13 @@
 """SPH particle operators assembled in Rust, returned as ``scipy.sparse.csr_array``.
 
 Every function takes particle positions (shape (N,) in 1D or (N, d)), volumes V = m/rho
-(shape (N,)), a kernel from :func:`sphkit.kernel` and the smoothing length ``h``, and returns
-matrices acting on nodal values. Neighbours are all particles within ``kernel.support * h``.
+(shape (N,), or one number for all), a kernel from :func:`sphkit.kernel` and the smoothing length
+``h`` (a length, in the units of the positions), and returns matrices acting on nodal values:
+row ``i`` gives the operator at particle ``i``. Neighbours are all particles within
+``kernel.support * h``; pass ``neighbours=`` (a :class:`sphkit.Neighbours` of the same points,
+found within at least that radius) to reuse a search.
 
-Laplacian forms:
+Laplacian forms (:data:`LAPLACIAN_FORMS`):
 
 - ``"direct"``: sum_j V_j f_j lap W_ij, the paper's operator (W'' in 1D). Its rows do not sum to
   zero near boundaries, nor anywhere for kernels with an edge jump (w_eps): it is not consistent.
@@ -12,42 +15,52 @@ Laplacian forms:
   Rows sum to zero; first-order accurate at best near boundaries and on irregular particles.
 - ``"corrected"``: weights exact for every polynomial of degree <= ``degree`` (default 3) on any
   layout, boundary rows included: order ``degree - 1`` (2, 4, 6 for degree 3, 5, 7).
+
+Gradient forms (:data:`GRADIENT_FORMS`): ``"plain"`` and ``"corrected"`` (Bonet & Lok 1999).
 """
 
 from __future__ import annotations
+
+import numbers
 
 import numpy as np
 import scipy.sparse as sp
 
 from . import _native
-from ._validate import positive_scalar, real_array
+from ._validate import choice, particles, positive_scalar
 from .kernels import Kernel
+from .neighbours import Neighbours
 
-LAPLACIAN_FORMS = ("direct", "brookshaw", "corrected")
-GRADIENT_FORMS = ("plain", "corrected")
-
-
-def as_points(points, name: str = "points") -> np.ndarray:
-    """Positions as a C-contiguous (N, d) float64 array, d in 1..3."""
-    arr = real_array(points, name)
-    if arr.ndim == 1:
-        arr = arr.reshape(-1, 1)
-    if arr.ndim != 2 or not 1 <= arr.shape[1] <= 3:
-        raise ValueError(f"{name} must have shape (N,) or (N, d) with d <= 3, got {np.shape(points)}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains NaN or infinite coordinates")
-    return arr
+LAPLACIAN_FORMS: tuple[str, ...] = ("direct", "brookshaw", "corrected")
+GRADIENT_FORMS: tuple[str, ...] = ("plain", "corrected")
+#: the polynomial degrees the corrected operators reproduce (a Laplacian needs at least 2)
+DEGREES = range(1, int(_native.MAX_DEGREE) + 1)
 
 
-def _volumes(volumes, n: int) -> np.ndarray:
-    vol = real_array(volumes, "volumes")
-    if vol.ndim == 0:
-        vol = np.full(n, float(vol))
-    if vol.shape != (n,):
-        raise ValueError(f"volumes must have shape ({n},), got {vol.shape}")
-    if not np.all(np.isfinite(vol) & (vol > 0)):
-        raise ValueError("volumes must be finite and > 0")
-    return vol
+def form_label(form: str, degree: int | None = None) -> str:
+    """The Laplacian's name in reports and scenes: the form, or ``corrected<degree>`` for the
+    corrected form of a given degree (``"corrected"`` alone means the default degree, 3)."""
+    return f"corrected{degree}" if form == "corrected" and degree is not None else form
+
+
+def parse_form_label(label: str) -> tuple[str, int | None]:
+    """The form and degree a :func:`form_label` names (degree None when the label gives none)."""
+    if label in LAPLACIAN_FORMS:
+        return label, None
+    digits = label.removeprefix("corrected")
+    if label.startswith("corrected") and digits.isdigit():
+        return "corrected", int(digits)
+    raise ValueError(f"unknown Laplacian {label!r}; choose one of {list(LAPLACIAN_FORMS)} or corrected<degree>")
+
+
+def check_degree(degree, order: int = 2, name: str = "degree") -> int:
+    """`degree` as an int in ``order..max(DEGREES)``: a functional with derivatives of order
+    `order` needs at least that degree (the Laplacian 2, a gradient 1)."""
+    if isinstance(degree, bool) or not isinstance(degree, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {type(degree).__name__}")
+    if not order <= degree <= DEGREES[-1]:
+        raise ValueError(f"{name} must be in {order}..{DEGREES[-1]} (derivatives of order {order}), got {degree}")
+    return int(degree)
 
 
 def _check_kernel(kernel, dim: int) -> Kernel:
@@ -58,123 +71,203 @@ def _check_kernel(kernel, dim: int) -> Kernel:
     return kernel
 
 
-def neighbour_csr(targets: np.ndarray, sources: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """(indptr, indices) of every source within `radius` of each target, sorted by index
-    (the Rust cell list; targets that are the sources themselves are searched in one pass)."""
-    search = _native.NeighbourSearch(sources, radius, include_self=True, periodic=None)
-    indptr, indices, _ = search.neighbours() if targets is sources else search.query(targets)
-    return indptr, indices
-
-
-def _csr(triple, shape) -> sp.csr_array:
-    data, indices, indptr = triple
+def csr(indptr, indices, data, shape) -> sp.csr_array:
+    """A ``csr_array`` on the arrays (no copy): what crosses from Rust is (indptr, indices, data)."""
     return sp.csr_array((data, indices, indptr), shape=shape)
 
 
 class Assembly:
-    """Validated inputs of one assembly: targets, sources with volumes, kernel, h, neighbours.
+    """The inputs of one assembly, checked once: target and source particles (volumes on the
+    sources), the kernel, h, and the neighbour pattern every operator built from it shares.
 
-    Sources default to the targets; ghosts are appended as extra sources. The targets must be
-    the first sources for the forms that put weight on the diagonal.
+    Sources default to the targets; ghosts are appended as extra sources (the targets must then
+    be the first sources for the forms that put weight on the diagonal). The pattern comes
+    from ``neighbours`` when given, else from the first assembly.
     """
 
-    def __init__(self, points, volumes, kernel, h, *, sources=None, source_volumes=None):
-        self.targets = as_points(points)
-        self.sources = self.targets if sources is None else as_points(sources, "sources")
-        n_src = self.sources.shape[0]
-        self.volumes = _volumes(volumes if sources is None else source_volumes, n_src)
-        self.dim = self.targets.shape[1]
-        if self.sources.shape[1] != self.dim:
-            raise ValueError("sources and points must have the same dimension")
+    def __init__(self, points, volumes, kernel, h, *, sources=None, source_volumes=None, neighbours=None):
+        if sources is None:
+            self.targets = self.sources = particles(points, volumes)
+        else:
+            self.targets = particles(points)
+            self.sources = particles(sources, source_volumes, name="sources")
+        self.dim = self.targets.dim
+        if self.sources.dim != self.dim:
+            raise ValueError(f"sources are {self.sources.dim}D but the points are {self.dim}D")
         self.kernel = _check_kernel(kernel, self.dim)
         self.h = positive_scalar(h, "h")
-        self.indptr, self.indices = neighbour_csr(self.targets, self.sources, self.kernel.support * self.h)
-        self.shape = (self.targets.shape[0], n_src)
+        self.shape = (len(self.targets), len(self.sources))
+        self.pattern = None if neighbours is None else self._given(neighbours)
 
-    def _args(self, targets=None, rows=None):
-        indptr, indices = self.indptr, self.indices
-        t = self.targets
-        if rows is not None:
-            rows = np.asarray(rows, dtype=np.int64)
-            sub = sp.csr_array((np.ones(indices.size), indices, indptr), shape=self.shape)[rows]
-            indptr, indices, t = sub.indptr.astype(np.int64), sub.indices.astype(np.int64), t[rows]
-        return (t, self.sources, self.volumes, indptr, indices, self.kernel._native, self.h)
+    def _given(self, nb) -> tuple[np.ndarray, np.ndarray]:
+        if not isinstance(nb, Neighbours):
+            raise TypeError(f"neighbours must be a sphkit.Neighbours (from sphkit.neighbours), got {type(nb).__name__}")
+        if nb.shape != self.shape:
+            raise ValueError(
+                f"neighbours are lists of {nb.shape[0]} rows x {nb.shape[1]} points, the operator {self.shape}"
+            )
+        reach = self.kernel.support * self.h
+        if nb.radius < reach:
+            raise ValueError(
+                f"neighbours were found within {nb.radius:g}, less than the kernel's reach {reach:g} "
+                f"(kernel.support * h): search again with radius >= {reach:g}"
+            )
+        return nb.indptr, nb.indices
+
+    @property
+    def radius(self) -> float:
+        """The kernel's reach, ``kernel.support * h``."""
+        return self.kernel.support * self.h
+
+    def _keep(self, indptr, indices) -> tuple[np.ndarray, np.ndarray]:
+        """Keep the pattern for the next operator; hand the caller arrays of its own."""
+        if self.pattern is None:
+            self.pattern = (indptr, indices)
+            return indptr.copy(), indices.copy()
+        return indptr, indices
 
     def pairwise(self, form: str, eta: float = 0.1) -> list[sp.csr_array]:
-        return [_csr(m, self.shape) for m in _native.assemble_pairwise(form, *self._args(), eta=eta)]
+        """The kernel-sum operators of `form` (one matrix, or one per axis for the gradients)."""
+        indptr, indices, data = _native.assemble_pairwise(
+            form, self.targets, self.sources, self.kernel._native, self.h, pattern=self.pattern, eta=eta
+        )
+        indptr, indices = self._keep(indptr, indices)
+        mats = [csr(indptr, indices, data[0], self.shape)]
+        mats += [csr(indptr.copy(), indices.copy(), d, self.shape) for d in data[1:]]
+        return mats
 
-    def bonet_lok(self) -> list[sp.csr_array]:
-        return self.pairwise("corrected_gradient")
-
-    def reproducing(self, *, second=(0, 0, 0), first=(0, 0, 0), value=0.0, degree=3, rows=None):
-        """Rows (all, or the listed targets) of the polynomial-reproducing functional."""
-        args = self._args(rows=rows)
-        try:
-            data = _native.assemble_reproducing(
-                *args, [float(v) for v in second], [float(v) for v in first], float(value), int(degree)
+    def reproducing(self, *, second=(0, 0, 0), first=(0, 0, 0), value=0.0, degree=3, rows=None, directions=None):
+        """The polynomial-reproducing functional sum_a second[a] u_aa + sum_a first[a] u_a +
+        value u at every target, or at the targets ``rows`` only (row k of the result is target
+        ``rows[k]``); with ``directions`` (one vector per row) the derivative along each."""
+        extra = {}
+        if rows is not None:
+            extra["rows"] = np.ascontiguousarray(rows, dtype=np.int64)
+        if directions is not None:
+            extra["directions"] = np.ascontiguousarray(directions, dtype=np.float64)
+        else:
+            extra.update(second=[float(v) for v in second], first=[float(v) for v in first], value=float(value))
+        if self.pattern is None and rows is None:
+            indptr, indices, data = _native.assemble_reproducing(
+                self.targets, self.sources, self.kernel._native, self.h, int(degree), **extra
             )
-        except _native.InsufficientNeighboursError as exc:
-            if rows is None:
-                raise
-            # the core numbers the listed rows from 0: name the caller's particle instead
-            local, _, rest = str(exc).removeprefix("particle ").partition(":")
-            raise _native.InsufficientNeighboursError(f"particle {int(np.asarray(rows)[int(local)])}:{rest}") from None
-        targets, _, _, indptr, indices = args[:5]
-        return sp.csr_array((data, indices, indptr), shape=(targets.shape[0], self.shape[1]))
+            indptr, indices = self._keep(indptr, indices)
+        else:
+            self.find_neighbours()
+            indptr, indices, data = _native.assemble_reproducing(
+                self.targets, self.sources, self.kernel._native, self.h, int(degree), pattern=self.pattern, **extra
+            )
+        nrows = self.shape[0] if rows is None else len(extra["rows"])
+        return csr(indptr, indices, data, (nrows, self.shape[1]))
+
+    def find_neighbours(self) -> None:
+        """Find the neighbour pattern now (the first assembly otherwise finds it itself)."""
+        if self.pattern is None:
+            search = _native.NeighbourSearch(self.sources, self.radius)
+            self.pattern = search.pattern() if self.targets is self.sources else search.query_pattern(self.targets)
 
 
-def _degree(degree) -> int:
-    if isinstance(degree, bool) or not isinstance(degree, int | np.integer) or not 1 <= degree <= 12:
-        raise ValueError(f"degree must be an integer in 1..12, got {degree!r}")
-    return int(degree)
-
-
-def interpolation(points, volumes, kernel, h, *, shepard: bool = False) -> sp.csr_array:
+def interpolation(points, volumes, kernel, h, *, shepard: bool = False, neighbours=None) -> sp.csr_array:
     """The SPH interpolant: (A f)_i = sum_j V_j f_j W(x_i - x_j, h); rows normalised if ``shepard``."""
-    return Assembly(points, volumes, kernel, h).pairwise("shepard" if shepard else "interpolation")[0]
+    asm = Assembly(points, volumes, kernel, h, neighbours=neighbours)
+    return asm.pairwise("shepard" if shepard else "interpolation")[0]
 
 
-def gradient(points, volumes, kernel, h, *, form: str = "plain") -> list[sp.csr_array]:
+def gradient(points, volumes, kernel, h, *, form: str = "plain", neighbours=None) -> list[sp.csr_array]:
     """One matrix per axis. ``"plain"``: sum_j V_j f_j grad W_ij; ``"corrected"``: Bonet & Lok
     (1999), sum_j V_j (f_j - f_i) M_i^-1 grad W_ij, exact for linear fields."""
-    if form not in GRADIENT_FORMS:
-        raise ValueError(f"form must be one of {GRADIENT_FORMS}, got {form!r}")
-    asm = Assembly(points, volumes, kernel, h)
-    return asm.pairwise("gradient") if form == "plain" else asm.bonet_lok()
+    choice(form, "form", GRADIENT_FORMS)
+    asm = Assembly(points, volumes, kernel, h, neighbours=neighbours)
+    return asm.pairwise("gradient" if form == "plain" else "corrected_gradient")
 
 
-def laplacian(points, volumes, kernel, h, *, form: str = "corrected", degree: int = 3, eta: float = 0.1):
-    """The Laplacian in one of :data:`LAPLACIAN_FORMS` (see the module docs)."""
-    if form not in LAPLACIAN_FORMS:
-        raise ValueError(f"form must be one of {LAPLACIAN_FORMS}, got {form!r}")
-    asm = Assembly(points, volumes, kernel, h)
-    if form == "corrected":
-        return asm.reproducing(second=(1.0, 1.0, 1.0), degree=_degree(degree))
-    return asm.pairwise(form, eta=positive_scalar(eta, "eta"))[0]
+def laplacian(points, volumes, kernel, h, *, form="corrected", degree=3, eta=0.1, neighbours=None) -> sp.csr_array:
+    """The Laplacian in one of :data:`LAPLACIAN_FORMS` (see the module docs); ``degree`` for
+    the corrected form, ``eta`` (in units of h) for Brookshaw's."""
+    return linear_operator(points, volumes, kernel, h, a=1.0, form=form, degree=degree, eta=eta, neighbours=neighbours)
 
 
-def linear_operator(points, volumes, kernel, h, *, a=1.0, b=0.0, c=0.0, form="corrected", degree=3, eta=0.1):
+def linear_operator(
+    points, volumes, kernel, h, *, a=1.0, b=0.0, c=0.0, form="corrected", degree=3, eta=0.1, neighbours=None
+) -> sp.csr_array:
     """a u'' + b u' + c u in 1D, a lap u + b . grad u + c u in 2D/3D (b a scalar or per-axis).
 
     Only the terms with non-zero coefficients are assembled. With ``form="corrected"`` the whole
     operator is one polynomial-reproducing functional; otherwise the Laplacian of ``form`` plus
     the plain gradient and the identity.
     """
-    asm = Assembly(points, volumes, kernel, h)
-    bvec = np.broadcast_to(np.asarray(b, dtype=float), (asm.dim,))
+    asm = Assembly(points, volumes, kernel, h, neighbours=neighbours)
+    return equation_operator(asm, Coefficients.of(a, b, c, asm.dim), form, degree, eta)[0]
+
+
+class Coefficients:
+    """The coefficients of a lap u + b . grad u + c u, checked: a, c finite real numbers and
+    b one finite number per axis (a scalar is the same on every axis)."""
+
+    __slots__ = ("a", "b", "c")
+
+    def __init__(self, a: float, b: np.ndarray, c: float):
+        self.a, self.b, self.c = a, b, c
+
+    @classmethod
+    def of(cls, a, b, c, dim: int) -> Coefficients:
+        def number(v, name):
+            if isinstance(v, bool) or not isinstance(v, numbers.Real):
+                raise TypeError(f"{name} must be a real number, got {type(v).__name__} {v!r}")
+            if not np.isfinite(float(v)):
+                raise ValueError(f"{name} must be finite, got {v!r}")
+            return float(v)
+
+        bvec = np.asarray(b, dtype=float) if not isinstance(b, numbers.Real) else np.full(dim, float(b))
+        if bvec.shape not in ((), (dim,)) or not np.all(np.isfinite(bvec)):
+            raise ValueError(f"b must be finite, one number or one per axis ({dim}), got {b!r}")
+        return cls(number(a, "a"), np.broadcast_to(bvec, (dim,)).astype(float), number(c, "c"))
+
+    def terms(self) -> list[str]:
+        """The terms with non-zero coefficients: "lap", "grad", "identity"."""
+        return [t for t, on in (("lap", self.a != 0), ("grad", np.any(self.b != 0)), ("identity", self.c != 0)) if on]
+
+
+def equation_operator(asm: Assembly, coef: Coefficients, form: str, degree: int, eta: float, rows=None):
+    """a lap u + b . grad u + c u on `asm`, assembling only the non-zero terms, at every target
+    or at `rows`; returns the matrix and what was built: the terms and the kernel derivative
+    orders the assembly evaluated."""
+    choice(form, "form", LAPLACIAN_FORMS)
+    terms = coef.terms()
+    if not terms:
+        raise ValueError("a, b and c are all zero: the operator would be zero")
     if form == "corrected":
+        order = 2 if coef.a != 0 else (1 if "grad" in terms else 0)
+        degree = check_degree(degree, order)
         first = np.zeros(3)
-        first[: asm.dim] = bvec
-        return asm.reproducing(second=(a, a, a), first=first, value=c, degree=_degree(degree))
-    if form not in LAPLACIAN_FORMS:
-        raise ValueError(f"form must be one of {LAPLACIAN_FORMS}, got {form!r}")
-    out = sp.csr_array(asm.shape)
-    if a != 0:
-        out = out + a * asm.pairwise(form, eta=eta)[0]
-    if np.any(bvec != 0):
+        first[: asm.dim] = coef.b
+        M = asm.reproducing(second=(coef.a,) * 3, first=first, value=coef.c, degree=degree, rows=rows)
+        return M, {
+            "form": form,
+            "degree": degree,
+            "terms": terms,
+            "kernel_orders": _native.kernel_orders("reproducing", asm.dim),
+        }
+    eta = positive_scalar(eta, "eta")
+    orders: set[int] = set()
+    out = None
+    if coef.a != 0:
+        out = coef.a * asm.pairwise(form, eta=eta)[0]
+        orders |= set(_native.kernel_orders(form, asm.dim))
+    if "grad" in terms:
         for axis, g in enumerate(asm.pairwise("gradient")):
-            if bvec[axis] != 0:
-                out = out + bvec[axis] * g
-    if c != 0:
-        out = out + c * sp.eye_array(*asm.shape, format="csr")
-    return sp.csr_array(out)
+            if coef.b[axis] != 0:
+                out = coef.b[axis] * g if out is None else out + coef.b[axis] * g
+        orders |= set(_native.kernel_orders("gradient", asm.dim))
+    if coef.c != 0:
+        eye = coef.c * sp.eye_array(*asm.shape, format="csr")
+        out = eye if out is None else out + eye
+    out = sp.csr_array(out)
+    if rows is not None:
+        out = out[np.asarray(rows, dtype=np.int64)]
+    return out, {
+        "form": form,
+        "terms": terms,
+        "kernel_orders": sorted(orders),
+        **({"eta": eta} if form == "brookshaw" else {}),
+    }

@@ -12,8 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _native
-from ._validate import positive_scalar
-from .neighbours import _points
+from ._validate import particles, positive_scalar
 
 
 def nested_dissection(points, radius) -> np.ndarray:
@@ -30,9 +29,4 @@ def nested_dissection(points, radius) -> np.ndarray:
     whose row and column ``i`` belong to particle ``i``. Raises ValueError naming ``points``
     (wrong shape, NaN or inf) or ``radius`` (not finite and > 0), TypeError for non-real input.
     """
-    pts = _points(points, "points")
-    r = positive_scalar(radius, "radius")
-    if not np.isfinite(pts).all():
-        bad = int(np.flatnonzero(~np.isfinite(pts).all(axis=1))[0])
-        raise ValueError(f"points must be finite, but particle {bad} is {pts[bad].tolist()}")
-    return _native.nested_dissection(pts, r)
+    return _native.nested_dissection(particles(points), positive_scalar(radius, "radius"))

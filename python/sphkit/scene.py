@@ -10,23 +10,20 @@ that contradict each other raise ``ValueError``/``TypeError`` naming the dotted 
 from __future__ import annotations
 
 import math
-import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .bvp import SIDES, Condition, Method, Problem, solve_bvp
+from .boundary import SIDES, TREATMENTS, Condition
+from .bvp import Method, Problem, solve_bvp
 from .expressions import compile_expression
 from .kernels import KERNELS
-from .operators import LAPLACIAN_FORMS
+from .linalg import METHODS
+from .operators import LAPLACIAN_FORMS, check_degree, parse_form_label
 from .particles import LAYOUTS
 
-SOLVERS = ("auto", "sparse_lu", "dense_lu", "cholesky")
-BOUNDARY_TREATMENTS = ("ghost", "rows")
-#: laplacian names: the forms, plus corrected<degree> for the higher-order corrected form
-LAPLACIAN_NAMES = (*LAPLACIAN_FORMS, "corrected5", "corrected7")
 DEFAULT_DEGREE = 3
 
 _SCHEMA = {
@@ -200,24 +197,32 @@ def _parse_method(data: dict, dim: int) -> Method:
 
     op = _table(data.get("operator", {}), "operator")
     _unknown(op, _SCHEMA["operator"], "operator.")
-    lap = _choice(op, "laplacian", "operator.laplacian", LAPLACIAN_NAMES, "corrected")
-    form, degree = lap, DEFAULT_DEGREE
-    m = re.fullmatch(r"corrected(\d+)", lap)
-    if m:
-        form, degree = "corrected", int(m.group(1))
+    lap = op.get("laplacian", "corrected")
+    try:
+        form, named = parse_form_label(lap) if isinstance(lap, str) else (None, None)
+    except ValueError:
+        form, named = None, None
+    if form is None:
+        raise ValueError(
+            f"operator.laplacian: must be one of {', '.join(LAPLACIAN_FORMS)} or corrected<degree>, got {lap!r}"
+        )
+    degree = named or DEFAULT_DEGREE
     if "degree" in op:
         if form != "corrected":
             raise ValueError(f"operator.degree: only used with laplacian = 'corrected' (laplacian is {lap!r})")
-        if m and op["degree"] != degree:
+        if named is not None and op["degree"] != named:
             raise ValueError(f"operator.degree: {op['degree']!r} contradicts laplacian = {lap!r}")
         degree = _number(op, "degree", "operator.degree", integer=True)
-        if not 2 <= degree <= 9:
-            raise ValueError(f"operator.degree: must be in 2..9, got {degree}")
-    boundary = _choice(op, "boundary", "operator.boundary", BOUNDARY_TREATMENTS, "rows")
+    if form == "corrected":
+        try:
+            check_degree(degree)
+        except ValueError as exc:
+            raise ValueError(f"operator.degree: {exc}") from None
+    boundary = _choice(op, "boundary", "operator.boundary", TREATMENTS, "rows")
 
     sol = _table(data.get("solver", {}), "solver")
     _unknown(sol, _SCHEMA["solver"], "solver.")
-    solver = _choice(sol, "method", "solver.method", SOLVERS, "auto")
+    solver = _choice(sol, "method", "solver.method", METHODS, "auto")
     try:
         from .kernels import kernel as make_kernel
 
@@ -258,9 +263,23 @@ def _finite_or_none(v):
     return v if math.isfinite(v) else None
 
 
+def _json_ready(value):
+    """`value` with numpy scalars as Python numbers and non-finite floats as None."""
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return _finite_or_none(value)
+    return value
+
+
 def run_scene(scene: Scene) -> dict:
     """Solve `scene`; return the report: n, dim, kernel, errors (with an exact solution), times,
-    residual, condition, warnings and built (JSON-ready: non-finite numbers become None)."""
+    backward_error, condition, warnings and built, the records of what was built (JSON-ready:
+    non-finite numbers become None)."""
     if not isinstance(scene, Scene):
         raise TypeError(f"run_scene takes a Scene, got {type(scene).__name__}")
     res = solve_bvp(scene.problem, scene.method)
@@ -278,10 +297,10 @@ def run_scene(scene: Scene) -> dict:
     if res.errors:
         out["errors"] = {k: _finite_or_none(v) for k, v in res.errors.items()}
     out["times"] = {k: float(v) for k, v in res.times.items()}
-    out["residual"] = _finite_or_none(res.residual)
+    out["backward_error"] = _finite_or_none(res.backward_error)
     out["condition"] = _finite_or_none(res.condition)
     out["warnings"] = list(res.warnings)
-    out["built"] = list(res.built)
+    out["built"] = [_json_ready(r.as_dict()) for r in res.built]
     if not np.all(np.isfinite(res.u)):  # pragma: no cover - solve_bvp raises first
         raise ValueError("solution is not finite")
     return out

@@ -2,7 +2,7 @@
 
 :func:`run_battery` solves every case and records, per case: its family and parameters, a
 status (``ok``, ``warning`` or ``error``), the max error against the exact solution, the
-relative residual, the condition estimate, the time and a message (the warnings, or the error,
+backward error, the condition estimate, the time and a message (the warnings, or the error,
 which say what to change). sphkit's own errors (``ValueError`` subclasses such as
 :class:`sphkit.InsufficientNeighboursError`, :class:`sphkit.SphkitError` subclasses such as
 :class:`sphkit.SingularSystemError`) and ``MemoryError`` are recorded per case; anything else
@@ -51,7 +51,7 @@ COLUMNS = (
     "status",
     "error_max",
     "error_rel",
-    "residual",
+    "backward_error",
     "condition",
     "time",
     "message",
@@ -232,7 +232,7 @@ def _run_case(k, family, param, problem_factory, kwargs, particles_factory) -> d
         "status": "ok",
         "error_max": math.nan,
         "error_rel": math.nan,
-        "residual": math.nan,
+        "backward_error": math.nan,
         "condition": math.nan,
         "time": math.nan,
         "message": "",
@@ -247,13 +247,13 @@ def _run_case(k, family, param, problem_factory, kwargs, particles_factory) -> d
     row.update(
         error_max=res.errors["max"],
         error_rel=res.errors["max"] / max(float(np.max(np.abs(res.exact))), 1e-300),
-        residual=res.residual,
+        backward_error=res.backward_error,
         condition=res.condition,
         time=time.perf_counter() - t0,
     )
     if res.warnings:
         row.update(status="warning", message=" | ".join(res.warnings))
-    if not (math.isfinite(row["error_max"]) and math.isfinite(row["residual"])):  # pragma: no cover - a bug
+    if not (math.isfinite(row["error_max"]) and math.isfinite(row["backward_error"])):  # pragma: no cover - a bug
         raise AssertionError(f"case {k} ({family} {param}) returned non-finite numbers without an error")
     return row
 

@@ -12,9 +12,13 @@
 //! each side: [`default_reach`] per dimension, chosen by measurement, see `docs/neighbours.md`)
 //! and sorted by cell, so that one row of cells along the last axis is one contiguous slice of
 //! particles. The dimension is a const generic, so the 1D search runs 1D loops. The CSR lists are
-//! built in two parallel passes over the rows (count, then fill) with no allocation per row; the
-//! total is checked against the available memory before the lists are allocated. Rows come back
-//! in the caller's order and do not depend on the number of threads.
+//! built in two parallel passes over the rows (count, then fill: [`build`]) with no allocation
+//! per row; the total is checked against the available memory before the lists are allocated.
+//! Rows come back in the caller's order and do not depend on the number of threads.
+//!
+//! The result is a [`Pattern`] (the lists), with the distances when asked for
+//! ([`NeighbourSearch::neighbours`]); the operators are assembled on the pattern alone
+//! ([`NeighbourSearch::pattern`]), which skips the distances' square roots and memory.
 //!
 //! # Periodic boxes
 //!
@@ -27,29 +31,40 @@
 //!
 //! ```
 //! use sphkit::neighbours::{neighbours, NeighbourOptions};
+//! use sphkit::Particles;
 //! // Four points on a line, spacing 1: with radius 1 each sees itself and its lattice neighbours.
-//! let csr = neighbours(&[0.0, 1.0, 2.0, 3.0], 1, 1.0, &NeighbourOptions::default()).unwrap();
-//! assert_eq!(csr.indptr, vec![0, 2, 5, 8, 10]);
-//! assert_eq!(&csr.indices[..2], &[0, 1]);
-//! assert_eq!(&csr.distances[..2], &[0.0, 1.0]);
+//! let points = Particles::new(&[0.0, 1.0, 2.0, 3.0], 1).unwrap();
+//! let found = neighbours(&points, 1.0, &NeighbourOptions::default()).unwrap();
+//! assert_eq!(found.pattern.indptr(), &[0, 2, 5, 8, 10]);
+//! assert_eq!(found.pattern.row(0), &[0, 1]);
+//! assert_eq!(&found.distances[..2], &[0.0, 1.0]);
 //! ```
 
+mod build;
 mod cell_list;
-mod csr;
+mod count;
+mod fill;
+mod gather;
 mod geometry;
 mod masks;
 pub mod pool;
+mod queries;
 mod radix;
 mod screen;
 mod sink;
 
+use build::{Limit, Request};
 use cell_list::CellList;
 use geometry::Geometry;
 use rayon::prelude::*;
 
-pub use csr::BYTES_PER_PAIR;
+pub use build::bytes_per_pair;
+pub use pool::BufferPool;
 
 use crate::error::SphError;
+use crate::memory::try_vec;
+use crate::particles::Particles;
+use crate::sparse::Pattern;
 
 /// Cells searched on each side of a query's cell in `dim` dimensions (cell width radius /
 /// reach). Chosen by measurement on jittered lattices with about 77 neighbours per particle
@@ -66,8 +81,9 @@ pub struct NeighbourOptions {
     pub include_self: bool,
     /// Box length per axis (`dim` entries; `f64::INFINITY` for an open axis), or `None`.
     pub periodic: Option<Vec<f64>>,
-    /// Cap on the bytes of output (16 per pair); `None` uses the memory the system reports
-    /// available (or no cap where it cannot tell; allocation failure is still an error).
+    /// Cap on the bytes of output ([`bytes_per_pair`] per pair); `None` uses the memory the
+    /// system reports available (or no cap where it cannot tell; allocation failure is still an
+    /// error).
     pub max_bytes: Option<u128>,
     /// Cells searched on each side (cell width radius / reach); `None` for [`default_reach`].
     pub reach: Option<usize>,
@@ -79,32 +95,13 @@ impl Default for NeighbourOptions {
     }
 }
 
-/// Neighbour lists in compressed sparse row form.
-///
-/// Row `i` is `indices[indptr[i]..indptr[i + 1]]` (ascending column indices) with the matching
-/// `distances`. Indices are `i64` (never negative) so that they pass to numpy/scipy unconverted.
+/// Neighbour lists with their distances: row `i` of `pattern` lists the neighbours of query
+/// `i` in ascending order, and `distances` holds `|x_i - x_j|` (minimum image when periodic,
+/// each `<= radius`) entry by entry.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Csr {
-    /// Row pointers, `nrows + 1` entries, starting at 0.
-    pub indptr: Vec<i64>,
-    /// Column (data particle) indices, ascending within each row.
-    pub indices: Vec<i64>,
-    /// Distances `|x_i - x_j|` (minimum image when periodic), each `<= radius`.
+pub struct Neighbours {
+    pub pattern: Pattern,
     pub distances: Vec<f64>,
-    /// Number of columns: the number of data particles.
-    pub ncols: usize,
-}
-
-impl Csr {
-    /// Number of rows (query points).
-    pub fn nrows(&self) -> usize {
-        self.indptr.len() - 1
-    }
-
-    /// Total number of neighbour pairs.
-    pub fn nnz(&self) -> usize {
-        self.indices.len()
-    }
 }
 
 /// The dimension-specific search (private: the const generic stays inside).
@@ -121,7 +118,8 @@ enum AnySearch {
 }
 
 /// A cell-linked list built once over data points, queried with the data itself
-/// ([`NeighbourSearch::neighbours`]) or other points ([`NeighbourSearch::query`]).
+/// ([`NeighbourSearch::neighbours`], [`NeighbourSearch::pattern`]) or other points
+/// ([`NeighbourSearch::query`], [`NeighbourSearch::query_pattern`]).
 #[derive(Clone, Debug)]
 pub struct NeighbourSearch {
     inner: AnySearch,
@@ -130,36 +128,21 @@ pub struct NeighbourSearch {
     opts: NeighbourOptions,
 }
 
-/// Run `f` on row-major `points` (`dim` per point) as fixed-size arrays, checked finite:
-/// the caller's memory itself for an open box, a copy wrapped into the box when periodic.
+/// Run `f` on the (validated) `points` as fixed-size arrays: the particles' memory itself for
+/// an open box, a copy wrapped into the box when periodic.
 fn with_points<const D: usize, R>(
-    points: &[f64],
+    points: &Particles,
     box_len: &[f64; D],
-    argument: &'static str,
-    f: impl FnOnce(&[[f64; D]]) -> R,
+    f: impl FnOnce(&[[f64; D]]) -> Result<R, SphError>,
 ) -> Result<R, SphError> {
-    let (arrays, rest) = points.as_chunks::<D>();
-    if !rest.is_empty() {
-        return Err(SphError::invalid(argument, format!("length {} is not a multiple of dim = {D}", points.len())));
-    }
-    // The first non-finite coordinate, found in parallel blocks (the first block that has one).
-    const BLOCK: usize = 1 << 14;
-    let bad = points
-        .par_chunks(BLOCK)
-        .enumerate()
-        .find_map_first(|(b, block)| block.iter().position(|v| !v.is_finite()).map(|k| b * BLOCK + k));
-    if let Some(k) = bad {
-        return Err(SphError::invalid(
-            argument,
-            format!("point {} has a non-finite coordinate ({})", k / D, points[k]),
-        ));
-    }
+    let (arrays, rest) = points.points().as_chunks::<D>();
+    debug_assert!(rest.is_empty() && points.dim() == D);
     if box_len.iter().all(|l| l.is_infinite()) {
-        return Ok(f(arrays));
+        return f(arrays);
     }
-    let mut wrapped = csr::try_vec::<[f64; D]>(arrays.len(), "the points")?;
+    let mut wrapped = try_vec::<[f64; D]>(arrays.len(), "the points")?;
     arrays.par_iter().map(|p| std::array::from_fn(|a| wrap(p[a], box_len[a]))).collect_into_vec(&mut wrapped);
-    Ok(f(&wrapped))
+    f(&wrapped)
 }
 
 /// `x` reduced into `[0, l)` on a periodic axis (`l` finite), unchanged on an open one.
@@ -176,25 +159,26 @@ fn wrap(x: f64, l: f64) -> f64 {
     }
 }
 
-fn build<const D: usize>(points: &[f64], radius: f64, box_len: [f64; D], reach: usize) -> Result<Search<D>, SphError> {
-    let cells = with_points::<D, _>(points, &box_len, "points", |pts| {
-        CellList::build(Geometry::new(pts, radius, box_len, reach), pts)
+fn build_search<const D: usize>(
+    points: &Particles,
+    radius: f64,
+    box_len: [f64; D],
+    reach: usize,
+) -> Result<Search<D>, SphError> {
+    let cells = with_points::<D, _>(points, &box_len, |pts| {
+        Ok(CellList::build(Geometry::new(pts, radius, box_len, reach), pts))
     })?;
     Ok(Search { cells })
 }
 
 impl NeighbourSearch {
-    /// Build the cell list over `points` (row-major, `dim` coordinates per point, `dim` in
-    /// 1..=3) for searches within `radius`.
+    /// Build the cell list over `points` for searches within `radius`.
     ///
-    /// Errors (all [`SphError::InvalidArgument`]): `dim` not 1, 2 or 3; a length that is not a
-    /// multiple of `dim`; a non-finite coordinate; `radius` not finite and > 0; `periodic` with
-    /// other than `dim` entries, an entry not > 0 (NaN included), or `radius > L/2` on a
-    /// periodic axis; `reach` of 0.
-    pub fn new(points: &[f64], dim: usize, radius: f64, opts: &NeighbourOptions) -> Result<NeighbourSearch, SphError> {
-        if !(1..=3).contains(&dim) {
-            return Err(SphError::invalid("dim", format!("must be 1, 2 or 3, got {dim}")));
-        }
+    /// Errors (all [`SphError::InvalidArgument`]): `radius` not finite and > 0; `periodic`
+    /// with other than `dim` entries, an entry not > 0 (NaN included), or `radius > L/2` on a
+    /// periodic axis; `reach` outside 1..=8.
+    pub fn new(points: &Particles, radius: f64, opts: &NeighbourOptions) -> Result<NeighbourSearch, SphError> {
+        let dim = points.dim();
         if !(radius.is_finite() && radius > 0.0) {
             return Err(SphError::invalid("radius", format!("must be finite and > 0, got {radius}")));
         }
@@ -229,9 +213,9 @@ impl NeighbourSearch {
             return Err(SphError::invalid("reach", format!("must be in 1..=8, got {reach}")));
         }
         let inner = match dim {
-            1 => AnySearch::D1(build::<1>(points, radius, [box_len[0]], reach)?),
-            2 => AnySearch::D2(build::<2>(points, radius, [box_len[0], box_len[1]], reach)?),
-            _ => AnySearch::D3(build::<3>(points, radius, box_len, reach)?),
+            1 => AnySearch::D1(build_search::<1>(points, radius, [box_len[0]], reach)?),
+            2 => AnySearch::D2(build_search::<2>(points, radius, [box_len[0], box_len[1]], reach)?),
+            _ => AnySearch::D3(build_search::<3>(points, radius, box_len, reach)?),
         };
         Ok(NeighbourSearch { inner, dim, radius, opts: opts.clone() })
     }
@@ -265,74 +249,116 @@ impl NeighbourSearch {
         &self.opts
     }
 
-    fn limit(&self) -> u128 {
-        self.opts.max_bytes.or_else(csr::available_memory).unwrap_or(u128::MAX)
-    }
-
-    /// Neighbour lists of the data points among themselves (`include_self` as built).
+    /// Neighbour lists of the data points among themselves (`include_self` as built), with
+    /// their distances.
     ///
     /// [`SphError::OutOfMemory`] if the lists would exceed the memory limit: a cheap lower bound
     /// is checked before any distance is computed, the exact count before allocating.
-    pub fn neighbours(&self) -> Result<Csr, SphError> {
-        let limit = self.limit();
-        let skip_self = !self.opts.include_self;
-        fn run<const D: usize>(s: &Search<D>, skip_self: bool, limit: u128) -> Result<Csr, SphError> {
-            let n = s.cells.len() as u128;
-            let self_pairs = if skip_self { n } else { 0 };
-            // Estimate before computing anything: if even the candidates could exceed the
-            // limit, bound the pairs from below on a grid whose cells fit in the radius (a
-            // cheap binning, no distances) and refuse early when that bound is over the limit.
-            let mut lower = s.cells.pair_lower_bound() - self_pairs;
-            if lower * BYTES_PER_PAIR <= limit
-                && s.cells.candidate_upper_bound(limit / BYTES_PER_PAIR + self_pairs).saturating_sub(self_pairs)
-                    * BYTES_PER_PAIR
-                    > limit
-                && !s.cells.geom.cell_within_radius()
-            {
-                let points = s.cells.points_in_cell_order();
-                let g = s.cells.geom.fine(&points);
-                lower = CellList::build(g, &points).pair_lower_bound() - self_pairs;
-            }
-            if lower * BYTES_PER_PAIR > limit {
-                return Err(SphError::OutOfMemory {
-                    what: format!(
-                        "at least {lower} neighbour pairs ({:.2} GB of output, limit {:.2} GB): lower the radius or use fewer points",
-                        (lower * BYTES_PER_PAIR) as f64 / 1e9,
-                        limit as f64 / 1e9
-                    ),
-                });
-            }
-            csr::build(&s.cells, None, skip_self, limit)
-        }
-        match &self.inner {
-            AnySearch::D1(s) => run(s, skip_self, limit),
-            AnySearch::D2(s) => run(s, skip_self, limit),
-            AnySearch::D3(s) => run(s, skip_self, limit),
-        }
+    pub fn neighbours(&self) -> Result<Neighbours, SphError> {
+        let (pattern, distances) = self.search_pooled(None, true, None)?;
+        Ok(Neighbours { pattern, distances: distances.unwrap_or_default() })
     }
 
-    /// Neighbour lists of other points (row-major, `dim` per point, e.g. ghost or boundary
-    /// particles) among the data points: row `i` lists every data point within the radius of
-    /// `other[i]`, minimum image when periodic. `include_self` does not apply.
-    pub fn query(&self, other: &[f64]) -> Result<Csr, SphError> {
-        let limit = self.limit();
-        fn run<const D: usize>(s: &Search<D>, other: &[f64], limit: u128) -> Result<Csr, SphError> {
-            with_points::<D, _>(other, &s.cells.geom.box_len, "other", |q| csr::build(&s.cells, Some(q), false, limit))?
+    /// The neighbour lists of the data points among themselves, without distances.
+    ///
+    /// Errors as [`NeighbourSearch::neighbours`].
+    pub fn pattern(&self) -> Result<Pattern, SphError> {
+        Ok(self.search_pooled(None, false, None)?.0)
+    }
+
+    /// Neighbour lists of other points (ghost or boundary particles) among the data points,
+    /// with distances: row `i` lists every data point within the radius of `other`'s point `i`,
+    /// minimum image when periodic. `include_self` does not apply.
+    ///
+    /// Errors: `InvalidArgument` (argument `other`) when its dimension differs; as
+    /// [`NeighbourSearch::neighbours`].
+    pub fn query(&self, other: &Particles) -> Result<Neighbours, SphError> {
+        let (pattern, distances) = self.search_pooled(Some(other), true, None)?;
+        Ok(Neighbours { pattern, distances: distances.unwrap_or_default() })
+    }
+
+    /// [`NeighbourSearch::query`] without distances.
+    pub fn query_pattern(&self, other: &Particles) -> Result<Pattern, SphError> {
+        Ok(self.search_pooled(Some(other), false, None)?.0)
+    }
+
+    /// The general search: of `other` (or the data itself when `None`), with distances if
+    /// `distances`, output buffers taken from `pool` when one fits (for callers that give the
+    /// buffers of dropped results back to it).
+    ///
+    /// Errors as [`NeighbourSearch::query`].
+    pub fn search_pooled(
+        &self,
+        other: Option<&Particles>,
+        distances: bool,
+        pool: Option<&BufferPool>,
+    ) -> Result<(Pattern, Option<Vec<f64>>), SphError> {
+        if let Some(o) = other {
+            if o.dim() != self.dim {
+                return Err(SphError::invalid(
+                    "other",
+                    format!("has {} coordinates per point, the data {}", o.dim(), self.dim),
+                ));
+            }
         }
+        let request = Request {
+            skip_self: other.is_none() && !self.opts.include_self,
+            distances,
+            limit: self.opts.max_bytes.map_or(Limit::Available, Limit::Bytes),
+            pool,
+        };
         match &self.inner {
-            AnySearch::D1(s) => run(s, other, limit),
-            AnySearch::D2(s) => run(s, other, limit),
-            AnySearch::D3(s) => run(s, other, limit),
+            AnySearch::D1(s) => s.run(other, &request),
+            AnySearch::D2(s) => s.run(other, &request),
+            AnySearch::D3(s) => s.run(other, &request),
         }
     }
 }
 
-/// Neighbour lists of `points` (row-major, `dim` in 1..=3 coordinates per point) within
-/// `radius`: build a [`NeighbourSearch`] and search the points among themselves.
+impl<const D: usize> Search<D> {
+    fn run(&self, other: Option<&Particles>, request: &Request<'_>) -> Result<(Pattern, Option<Vec<f64>>), SphError> {
+        match other {
+            Some(o) => {
+                with_points::<D, _>(o, &self.cells.geom.box_len, |q| build::build(&self.cells, Some(q), request))
+            }
+            None => {
+                self.check_lower_bound(request)?;
+                build::build(&self.cells, None, request)
+            }
+        }
+    }
+
+    /// Refuse a self-search early, before any distance is computed, when even a lower bound of
+    /// its pairs exceeds the memory limit. The bound is refined on a grid whose cells fit in the
+    /// radius (a cheap binning) only when the candidates could exceed the limit.
+    fn check_lower_bound(&self, request: &Request<'_>) -> Result<(), SphError> {
+        let per_pair = bytes_per_pair(request.distances);
+        let n = self.cells.len() as u128;
+        let self_pairs = if request.skip_self { n } else { 0 };
+        let mut lower = self.cells.pair_lower_bound() - self_pairs;
+        let candidates = |limit: u128| {
+            self.cells.candidate_upper_bound(limit / per_pair + self_pairs).saturating_sub(self_pairs) * per_pair
+        };
+        let worst = n * n * per_pair;
+        let Some(limit) = request.limit.exceeded_by(worst) else { return Ok(()) };
+        if lower * per_pair <= limit && candidates(limit) > limit && !self.cells.geom.cell_within_radius() {
+            let points = self.cells.points_in_cell_order();
+            let g = self.cells.geom.fine(&points);
+            lower = CellList::build(g, &points).pair_lower_bound() - self_pairs;
+        }
+        if lower * per_pair > limit {
+            return Err(build::too_many_pairs(lower, request.distances, limit, true));
+        }
+        Ok(())
+    }
+}
+
+/// Neighbour lists of `points` within `radius`, with distances: build a [`NeighbourSearch`]
+/// and search the points among themselves.
 ///
 /// Errors as [`NeighbourSearch::new`] and [`NeighbourSearch::neighbours`].
-pub fn neighbours(points: &[f64], dim: usize, radius: f64, opts: &NeighbourOptions) -> Result<Csr, SphError> {
-    NeighbourSearch::new(points, dim, radius, opts)?.neighbours()
+pub fn neighbours(points: &Particles, radius: f64, opts: &NeighbourOptions) -> Result<Neighbours, SphError> {
+    NeighbourSearch::new(points, radius, opts)?.neighbours()
 }
 
 #[cfg(test)]

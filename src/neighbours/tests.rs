@@ -5,8 +5,13 @@ use rand::{Rng, SeedableRng};
 
 use super::*;
 
+/// The search of row-major `points` among themselves (validated here, as every caller must).
+fn neighbours(points: &[f64], dim: usize, radius: f64, opts: &NeighbourOptions) -> Result<Neighbours, SphError> {
+    super::neighbours(&Particles::new(points, dim)?, radius, opts)
+}
+
 /// All pairs, the same distance formula: the reference.
-fn brute(points: &[f64], queries: &[f64], dim: usize, radius: f64, box_len: &[f64], skip_self: bool) -> Csr {
+fn brute(points: &[f64], queries: &[f64], dim: usize, radius: f64, box_len: &[f64], skip_self: bool) -> Neighbours {
     let t = geometry::r2_threshold(radius);
     let wrap = |x: f64, l: f64| {
         if l.is_finite() && !(0.0..l).contains(&x) {
@@ -15,7 +20,7 @@ fn brute(points: &[f64], queries: &[f64], dim: usize, radius: f64, box_len: &[f6
             x
         }
     };
-    let mut indptr = vec![0i64];
+    let mut indptr = vec![0usize];
     let (mut indices, mut distances) = (Vec::new(), Vec::new());
     for (i, q) in queries.chunks(dim).enumerate() {
         for (j, p) in points.chunks(dim).enumerate() {
@@ -34,13 +39,13 @@ fn brute(points: &[f64], queries: &[f64], dim: usize, radius: f64, box_len: &[f6
                 r2 += d * d;
             }
             if r2 <= t {
-                indices.push(j as i64);
+                indices.push(j);
                 distances.push(r2.sqrt());
             }
         }
-        indptr.push(indices.len() as i64);
+        indptr.push(indices.len());
     }
-    Csr { indptr, indices, distances, ncols: points.len() / dim }
+    Neighbours { pattern: Pattern::try_new(points.len() / dim, indptr, indices).unwrap(), distances }
 }
 
 fn random_points(rng: &mut StdRng, n: usize, dim: usize, scale: f64, lattice: bool) -> Vec<f64> {
@@ -54,6 +59,8 @@ fn check(points: &[f64], dim: usize, radius: f64, opts: &NeighbourOptions) {
     let got = neighbours(points, dim, radius, opts).unwrap();
     let want = brute(points, points, dim, radius, &box_len, !opts.include_self);
     assert_eq!(got, want, "dim {dim} radius {radius} opts {opts:?}");
+    let search = NeighbourSearch::new(&Particles::new(points, dim).unwrap(), radius, opts).unwrap();
+    assert_eq!(search.pattern().unwrap(), want.pattern, "pattern only: dim {dim} radius {radius} opts {opts:?}");
 }
 
 #[test]
@@ -92,9 +99,12 @@ fn query_matches_brute_force() {
         let q: Vec<f64> = (0..80 * dim).map(|_| rng.random::<f64>() * 10.0 - 2.0).collect();
         for periodic in [None, Some(vec![6.0; dim])] {
             let opts = NeighbourOptions { periodic: periodic.clone(), ..Default::default() };
-            let s = NeighbourSearch::new(&pts, dim, 1.3, &opts).unwrap();
+            let s = NeighbourSearch::new(&Particles::new(&pts, dim).unwrap(), 1.3, &opts).unwrap();
             let box_len = periodic.unwrap_or(vec![f64::INFINITY; dim]);
-            assert_eq!(s.query(&q).unwrap(), brute(&pts, &q, dim, 1.3, &box_len, false));
+            let q = Particles::new(&q, dim).unwrap();
+            let want = brute(&pts, q.points(), dim, 1.3, &box_len, false);
+            assert_eq!(s.query(&q).unwrap(), want);
+            assert_eq!(s.query_pattern(&q).unwrap(), want.pattern);
         }
     }
 }
@@ -114,7 +124,7 @@ fn sparse_grid_for_spread_points() {
 #[test]
 fn bad_input_is_an_error() {
     let o = NeighbourOptions::default();
-    assert!(matches!(neighbours(&[0.0, 1.0], 4, 1.0, &o), Err(SphError::InvalidArgument { argument: "dim", .. })));
+    assert!(matches!(neighbours(&[0.0, 1.0], 4, 1.0, &o), Err(SphError::InvalidArgument { argument: "points", .. })));
     assert!(matches!(
         neighbours(&[0.0, f64::NAN], 1, 1.0, &o),
         Err(SphError::InvalidArgument { argument: "points", .. })
@@ -141,7 +151,7 @@ fn memory_cap_is_checked_before_allocating() {
     assert!(matches!(neighbours(&pts, 2, 2.0, &o), Err(SphError::OutOfMemory { .. })));
     // The exact count also refuses when the lists would only just exceed the cap.
     let full = neighbours(&pts[..2000], 2, 0.1, &NeighbourOptions::default()).unwrap();
-    let need = full.nnz() as u128 * BYTES_PER_PAIR;
+    let need = full.pattern.nnz() as u128 * bytes_per_pair(true);
     let o = NeighbourOptions { max_bytes: Some(need - 1), ..Default::default() };
     assert!(matches!(neighbours(&pts[..2000], 2, 0.1, &o), Err(SphError::OutOfMemory { .. })));
     let o = NeighbourOptions { max_bytes: Some(need), ..Default::default() };
@@ -156,7 +166,7 @@ fn same_result_whatever_the_thread_count() {
     let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let a = one.install(|| neighbours(&pts, 3, 1.5, &o).unwrap());
     let b = neighbours(&pts, 3, 1.5, &o).unwrap();
-    assert!(a.nnz() > 20_000);
+    assert!(a.pattern.nnz() > 20_000);
     assert_eq!(a, b);
 }
 
@@ -194,14 +204,32 @@ fn bitmap_and_radix_gathers_agree() {
     let opts = NeighbourOptions::default();
     let a = neighbours(&sorted, 2, 1.0, &opts).unwrap();
     let b = neighbours(&shuffled, 2, 1.0, &opts).unwrap();
-    assert_eq!(a.nnz(), b.nnz());
-    assert!(a.nnz() > 20 * n);
+    assert_eq!(a.pattern.nnz(), b.pattern.nnz());
+    assert!(a.pattern.nnz() > 20 * n);
     for (k, &i) in perm.iter().enumerate() {
-        let (s, e) = (b.indptr[k] as usize, b.indptr[k + 1] as usize);
-        let mut row: Vec<(i64, f64)> = (s..e).map(|t| (perm[b.indices[t] as usize] as i64, b.distances[t])).collect();
+        let span = b.pattern.span(k);
+        let mut row: Vec<(usize, f64)> = span.map(|t| (perm[b.pattern.indices()[t]], b.distances[t])).collect();
         row.sort_by_key(|&(j, _)| j);
-        let (s, e) = (a.indptr[i] as usize, a.indptr[i + 1] as usize);
-        let want: Vec<(i64, f64)> = (s..e).map(|t| (a.indices[t], a.distances[t])).collect();
+        let want: Vec<(usize, f64)> = a.pattern.span(i).map(|t| (a.pattern.indices()[t], a.distances[t])).collect();
         assert_eq!(row, want, "point {i}");
     }
+}
+
+#[test]
+fn a_pooled_search_reuses_the_buffers_it_was_given() {
+    let mut rng = StdRng::seed_from_u64(13);
+    let pts: Vec<f64> = (0..2 * 5000).map(|_| rng.random::<f64>() * 50.0).collect();
+    let p = Particles::new(&pts, 2).unwrap();
+    let search = NeighbourSearch::new(&p, 2.0, &NeighbourOptions::default()).unwrap();
+    let want = search.neighbours().unwrap();
+    let pool = BufferPool::new();
+    let (indices, distances) = (vec![usize::MAX; 2 * want.pattern.nnz()], vec![f64::NAN; 2 * want.pattern.nnz()]);
+    let (at_i, at_d) = (indices.as_ptr(), distances.as_ptr());
+    pool.give(indices);
+    pool.give(distances);
+    let (pattern, dist) = search.search_pooled(None, true, Some(&pool)).unwrap();
+    // The poisoned buffers were taken and overwritten in full.
+    assert_eq!((pattern.indices().as_ptr(), dist.as_ref().unwrap().as_ptr()), (at_i, at_d));
+    assert_eq!(Neighbours { pattern, distances: dist.unwrap() }, want);
+    assert_eq!(pool.release(), 0);
 }

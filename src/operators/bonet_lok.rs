@@ -2,40 +2,54 @@
 //! grad f_i = M_i^-1 sum_j V_j (f_j - f_i) grad W_ij, with M_i = sum_j V_j grad W_ij (x_j - x_i)^T,
 //! exact for every linear field on any particle layout where M_i is invertible.
 
+use std::sync::Arc;
+
 use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
-use super::{check_assembly, displacement, first_error, Neighbourhood, Particles};
+use super::{check_assembly, check_finite, displacement, first_error};
 use crate::error::SphError;
 use crate::kernels::Kernel;
-use crate::sparse::CsrMatrix;
+use crate::particles::Particles;
+use crate::sparse::{split_rows_mut, CsrMatrix, Pattern};
 
-/// One matrix per axis; targets must be the first sources (the diagonal is column i).
+/// The radial kernel derivatives the corrected gradient evaluates.
+pub const KERNEL_ORDERS: &[usize] = &[1];
+
+/// One matrix per axis, each sharing `pattern`; targets must be the first sources (the diagonal
+/// is column i).
+///
+/// Errors: `InvalidArgument` for inconsistent inputs; `InsufficientNeighbours` (the lowest
+/// such particle) where the correction matrix is singular; `OutOfMemory`.
 pub fn assemble(
     targets: &Particles,
     sources: &Particles,
-    neighbours: &Neighbourhood,
+    pattern: &Arc<Pattern>,
     kernel: &Kernel,
     h: f64,
 ) -> Result<Vec<CsrMatrix>, SphError> {
-    check_assembly(targets, sources, neighbours, kernel, h, true)?;
-    match targets.dim {
-        1 => assemble_dim::<1>(targets, sources, neighbours, kernel, h),
-        2 => assemble_dim::<2>(targets, sources, neighbours, kernel, h),
-        _ => assemble_dim::<3>(targets, sources, neighbours, kernel, h),
+    check_assembly(targets, sources, pattern, kernel, h, true)?;
+    let mats = match targets.dim() {
+        1 => assemble_dim::<1>(targets, sources, pattern, kernel, h),
+        2 => assemble_dim::<2>(targets, sources, pattern, kernel, h),
+        _ => assemble_dim::<3>(targets, sources, pattern, kernel, h),
+    }?;
+    for m in &mats {
+        check_finite(m.data(), h)?;
     }
+    Ok(mats)
 }
 
 fn assemble_dim<const D: usize>(
     targets: &Particles,
     sources: &Particles,
-    nbr: &Neighbourhood,
+    pattern: &Arc<Pattern>,
     kernel: &Kernel,
     h: f64,
 ) -> Result<Vec<CsrMatrix>, SphError> {
-    let mut mats: Vec<CsrMatrix> =
-        (0..D).map(|_| CsrMatrix::with_pattern(sources.len(), nbr.indptr.to_vec(), nbr.indices.to_vec())).collect();
-    let mut per_axis: Vec<Vec<&mut [f64]>> = mats.iter_mut().map(|m| m.rows_mut()).collect();
+    let mut mats: Vec<CsrMatrix> = (0..D).map(|_| CsrMatrix::zeros(pattern.clone())).collect::<Result<_, _>>()?;
+    let mut per_axis: Vec<Vec<&mut [f64]>> =
+        mats.iter_mut().map(|m| split_rows_mut(m.data_mut(), pattern.indptr(), 1)).collect();
     let mut per_row: Vec<Vec<&mut [f64]>> = (0..targets.len()).map(|_| Vec::with_capacity(D)).collect();
     for axis in per_axis.iter_mut() {
         for (i, r) in axis.drain(..).enumerate() {
@@ -48,10 +62,10 @@ fn assemble_dim<const D: usize>(
         .enumerate()
         .filter_map(|(i, out)| {
             let xi = targets.point(i);
-            let cols = nbr.row(i);
+            let cols = pattern.row(i);
             let grad = |j: usize| -> SVector<f64, D> {
                 let (d, r) = displacement::<D>(xi, sources.point(j));
-                let c = if r > 0.0 { sources.volumes[j] * w1.at(r) / r } else { 0.0 };
+                let c = if r > 0.0 { sources.volume(j) * w1.at(r) / r } else { 0.0 };
                 SVector::<f64, D>::from_fn(|a, _| c * d[a])
             };
             let mut m = SMatrix::<f64, D, D>::zeros();

@@ -14,125 +14,78 @@
 //!   squares). Degree 3 gives a second-order Laplacian on any layout, 5 fourth, 7 sixth.
 
 pub mod bonet_lok;
+mod chebyshev;
 mod moments;
 mod monomials;
 pub mod pairwise;
 mod qr;
 pub mod reproducing;
 
-pub use reproducing::{Functional, ReproducingOptions};
+pub use reproducing::{Functional, ReproducingOptions, RowFunctionals};
 
 use crate::error::SphError;
 use crate::kernels::{check_h, Kernel};
-
-/// Particle positions (row-major, `dim` per particle) and volumes V = m / rho.
-#[derive(Clone, Copy, Debug)]
-pub struct Particles<'a> {
-    pub points: &'a [f64],
-    pub volumes: &'a [f64],
-    pub dim: usize,
-}
-
-impl<'a> Particles<'a> {
-    /// Check shapes and values once, at the boundary.
-    pub fn new(points: &'a [f64], volumes: &'a [f64], dim: usize) -> Result<Particles<'a>, SphError> {
-        let targets = Particles::points_only(points, dim)?;
-        let n = targets.len();
-        if volumes.len() != n {
-            return Err(SphError::invalid("volumes", format!("has {} entries for {n} particles", volumes.len())));
-        }
-        let valid = |v: &f64| v.is_finite() && *v > 0.0;
-        if !all(volumes, valid) {
-            let i = volumes.iter().position(|v| !valid(v)).unwrap();
-            return Err(SphError::invalid("volumes", format!("volumes[{i}] = {} must be finite and > 0", volumes[i])));
-        }
-        Ok(Particles { points, volumes, dim })
-    }
-    /// Positions only, for targets (whose volumes no operator reads).
-    pub fn points_only(points: &'a [f64], dim: usize) -> Result<Particles<'a>, SphError> {
-        if !(1..=3).contains(&dim) || !points.len().is_multiple_of(dim) {
-            return Err(SphError::invalid("points", format!("must have shape (N, d) with d in 1..=3, got dim {dim}")));
-        }
-        if !all(points, |x| x.is_finite()) {
-            let i = points.iter().position(|x| !x.is_finite()).unwrap();
-            return Err(SphError::invalid("points", format!("particle {} has a non-finite coordinate", i / dim)));
-        }
-        Ok(Particles { points, volumes: &[], dim })
-    }
-    pub fn len(&self) -> usize {
-        self.points.len() / self.dim
-    }
-    pub fn is_empty(&self) -> bool {
-        self.points.is_empty()
-    }
-    #[inline]
-    pub fn point(&self, i: usize) -> &'a [f64] {
-        &self.points[i * self.dim..(i + 1) * self.dim]
-    }
-}
-
-/// Neighbour lists of targets among sources in CSR form (`indices` point into the sources).
-#[derive(Clone, Copy, Debug)]
-pub struct Neighbourhood<'a> {
-    pub indptr: &'a [usize],
-    pub indices: &'a [usize],
-}
-
-impl<'a> Neighbourhood<'a> {
-    pub fn new(indptr: &'a [usize], indices: &'a [usize], n_sources: usize) -> Result<Self, SphError> {
-        let ok = !indptr.is_empty()
-            && indptr[0] == 0
-            && indptr.windows(2).fold(true, |ok, w| ok & (w[0] <= w[1]))
-            && *indptr.last().unwrap() == indices.len();
-        if !ok {
-            return Err(SphError::invalid("indptr", "is not a valid CSR row pointer"));
-        }
-        // one vectorised max (the error names the largest index)
-        if let Some(&j) = indices.iter().max().filter(|&&j| j >= n_sources) {
-            return Err(SphError::invalid("indices", format!("neighbour {j} is out of range for {n_sources} sources")));
-        }
-        Ok(Neighbourhood { indptr, indices })
-    }
-    pub fn n_targets(&self) -> usize {
-        self.indptr.len() - 1
-    }
-    pub fn row(&self, i: usize) -> &'a [usize] {
-        &self.indices[self.indptr[i]..self.indptr[i + 1]]
-    }
-}
-
-/// Whether `ok` holds for every element: a fold without early exit, which vectorises (these
-/// checks run over every input of an assembly; the failing position is found only on failure).
-#[inline]
-pub(crate) fn all<T>(values: &[T], ok: impl Fn(&T) -> bool) -> bool {
-    values.iter().fold(true, |acc, v| acc & ok(v))
-}
+use crate::particles::Particles;
+use crate::sparse::Pattern;
 
 /// The checks every assembly shares: a valid h, one dimension for the kernel and the particles,
-/// one neighbour row per target and, for forms that weight the diagonal, targets that are the
-/// first sources.
+/// volumes on the sources, a pattern with one row per target and one column per source and,
+/// for forms that weight the diagonal, targets that are the first sources.
 pub(crate) fn check_assembly(
     targets: &Particles,
     sources: &Particles,
-    neighbours: &Neighbourhood,
+    pattern: &Pattern,
     kernel: &Kernel,
     h: f64,
     diagonal: bool,
 ) -> Result<(), SphError> {
     check_h(h)?;
-    if kernel.dim() != targets.dim || sources.dim != targets.dim {
+    if kernel.dim() != targets.dim() || sources.dim() != targets.dim() {
         return Err(SphError::invalid(
             "kernel",
-            format!("is {}D but the particles are {}D", kernel.dim(), targets.dim),
+            format!("is {}D but the particles are {}D", kernel.dim(), targets.dim()),
         ));
     }
-    if neighbours.n_targets() != targets.len() {
-        return Err(SphError::invalid("neighbours", "must have one row per target"));
+    if !sources.has_volumes() {
+        return Err(SphError::invalid("sources", "need volumes (Particles::with_volumes)"));
+    }
+    if pattern.nrows() != targets.len() || pattern.ncols() != sources.len() {
+        return Err(SphError::invalid(
+            "pattern",
+            format!(
+                "is {} x {}, but there are {} targets and {} sources",
+                pattern.nrows(),
+                pattern.ncols(),
+                targets.len(),
+                sources.len()
+            ),
+        ));
     }
     if diagonal && sources.len() < targets.len() {
         return Err(SphError::invalid("sources", "must start with the targets for a form that weights the diagonal"));
     }
     Ok(())
+}
+
+/// Whether `ok` holds for every element: a fold without early exit, which vectorises.
+#[inline]
+pub(crate) fn all<T>(values: &[T], ok: impl Fn(&T) -> bool) -> bool {
+    values.iter().fold(true, |acc, v| acc & ok(v))
+}
+
+/// An error unless every assembled value is finite: at extreme scales (h near the smallest or
+/// largest doubles, huge volumes) the kernel's normalisation h^-d or its derivatives overflow.
+pub(crate) fn check_finite(values: &[f64], h: f64) -> Result<(), SphError> {
+    if all(values, |v| v.is_finite()) {
+        return Ok(());
+    }
+    Err(SphError::invalid(
+        "h",
+        format!(
+            "the operator has non-finite entries at h = {h:e}: the kernel's normalisation overflows at this \
+             scale; rescale the coordinates (and h) to order 1"
+        ),
+    ))
 }
 
 /// Displacement x_i - x_j and its length.

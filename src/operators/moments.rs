@@ -20,14 +20,16 @@
 pub(crate) const MIN_PIVOT: f64 = 1e-6;
 
 /// Weights of one row: `y` holds the n scaled offsets (D per neighbour), `w` the n values
-/// V_j W_ij, `rhs` L[P_k](0); writes w_j P(y_j) . c into `out`. False when a pivot is too
-/// small (see [`MIN_PIVOT`]): the caller then solves the row by QR.
-pub(crate) type SmallSolve = fn(y: &[f64], w: &[f64], rhs: &[f64], out: &mut [f64]) -> bool;
+/// V_j W_ij, `rhs` L[P_k](0); writes w_j P(y_j) . c into `out`, with `scratch` for its own use.
+/// False when a pivot is too small (see [`MIN_PIVOT`]): the caller then solves the row by QR.
+pub(crate) type SmallSolve = fn(y: &[f64], w: &[f64], rhs: &[f64], out: &mut [f64], scratch: &mut Vec<f64>) -> bool;
 
 /// The fast path for `dim` and `degree`, if there is one: degrees 1 to 3 (K = C(2p + d, d)
-/// moments, 84 in 3D at degree 3).
+/// moments, 84 in 3D at degree 3), and in 1D the higher degrees in the Chebyshev basis
+/// ([`super::chebyshev`]).
 pub(crate) fn small_solver(dim: usize, degree: usize) -> Option<SmallSolve> {
     Some(match (dim, degree) {
+        (1, 4..) => return super::chebyshev::solver(degree),
         (1, 1) => solve::<1, 2, 3>,
         (1, 2) => solve::<1, 3, 5>,
         (1, 3) => solve::<1, 4, 7>,
@@ -143,7 +145,13 @@ fn monomials<const N: usize>(y: &[f64], parents: &[(usize, usize); N]) -> [f64; 
     out
 }
 
-fn solve<const D: usize, const M: usize, const K: usize>(y: &[f64], w: &[f64], rhs: &[f64], out: &mut [f64]) -> bool {
+fn solve<const D: usize, const M: usize, const K: usize>(
+    y: &[f64],
+    w: &[f64],
+    rhs: &[f64],
+    out: &mut [f64],
+    _scratch: &mut Vec<f64>,
+) -> bool {
     let mut s = [0.0; K];
     for (yj, &wj) in y.chunks_exact(D).zip(w) {
         let q = monomials(yj, &Table::<D, M, K>::MOMENT_PARENTS);
@@ -234,9 +242,12 @@ mod tests {
         check_tables::<3, 10, 35>();
         check_tables::<3, 20, 84>();
         for dim in 1..=3 {
-            assert!(small_solver(dim, 0).is_none() && small_solver(dim, 4).is_none());
+            assert!(small_solver(dim, 0).is_none());
             assert!((1..=3).all(|p| small_solver(dim, p).is_some()));
         }
+        // above degree 3, only 1D has a fast path (the Chebyshev one)
+        assert!((4..=12).all(|p| small_solver(1, p).is_some()));
+        assert!(small_solver(2, 4).is_none() && small_solver(3, 4).is_none() && small_solver(1, 13).is_none());
     }
 
     #[test]
@@ -246,10 +257,10 @@ mod tests {
         let w = vec![1.0; 9];
         let mut out = vec![0.0; 9];
         let solve = small_solver(2, 2).unwrap();
-        assert!(!solve(&y, &w, &[0.0, 0.0, 0.0, 2.0, 0.0, 2.0], &mut out));
+        assert!(!solve(&y, &w, &[0.0, 0.0, 0.0, 2.0, 0.0, 2.0], &mut out, &mut Vec::new()));
         // the same points as a 1D row are fine, and reproduce the second derivative of y^2
         let y1: Vec<f64> = y.iter().step_by(2).copied().collect();
-        assert!(small_solver(1, 2).unwrap()(&y1, &w, &[0.0, 0.0, 2.0], &mut out));
+        assert!(small_solver(1, 2).unwrap()(&y1, &w, &[0.0, 0.0, 2.0], &mut out, &mut Vec::new()));
         let d2: f64 = out.iter().zip(&y1).map(|(o, v)| o * v * v).sum();
         assert!((d2 - 2.0).abs() < 1e-12, "{d2}");
     }

@@ -17,13 +17,23 @@
 //! ([`super::moments`]); higher degrees, and rows whose pivots cancel, by Householder QR of B,
 //! whose rank test needs no squared condition number.
 
+use std::sync::Arc;
+
 use rayon::prelude::*;
 
 use super::monomials::Basis;
-use super::{check_assembly, first_error, moments, qr, Neighbourhood, Particles};
+use super::{check_assembly, first_error, moments, qr};
 use crate::error::SphError;
 use crate::kernels::{Kernel, RadialEvaluator};
-use crate::sparse::{split_rows_mut, CsrMatrix};
+use crate::memory::try_filled;
+use crate::particles::Particles;
+use crate::sparse::{split_rows_mut, CsrMatrix, Pattern};
+
+/// The highest polynomial degree the correction reproduces.
+pub const MAX_DEGREE: usize = 12;
+
+/// The radial kernel derivatives the correction evaluates: the kernel values only.
+pub const KERNEL_ORDERS: &[usize] = &[0];
 
 /// A linear differential functional at a point:
 /// sum_a second[a] d^2u/dx_a^2 + sum_a first[a] du/dx_a + value * u.
@@ -45,6 +55,19 @@ impl Functional {
     pub fn directional(direction: [f64; 3]) -> Functional {
         Functional { second: [0.0; 3], first: direction, value: 0.0 }
     }
+    /// The highest derivative taken (0, 1 or 2): the lowest degree that can reproduce it.
+    pub fn order(&self) -> usize {
+        if self.second.iter().any(|&s| s != 0.0) {
+            2
+        } else if self.first.iter().any(|&f| f != 0.0) {
+            1
+        } else {
+            0
+        }
+    }
+    fn is_finite(&self) -> bool {
+        self.second.iter().chain(&self.first).chain([&self.value]).all(|v| v.is_finite())
+    }
     /// L[P](0) for the monomial y^alpha in scaled variables y = x / scale.
     fn on_monomial(&self, alpha: &[usize; 3], scale: f64) -> f64 {
         let total: usize = alpha.iter().sum();
@@ -56,6 +79,15 @@ impl Functional {
             _ => 0.0,
         }
     }
+}
+
+/// The functional of each assembled row.
+#[derive(Clone, Copy, Debug)]
+pub enum RowFunctionals<'a> {
+    /// One functional for every row.
+    Same(Functional),
+    /// One per row (for example Neumann rows along each boundary particle's own normal).
+    PerRow(&'a [Functional]),
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -72,93 +104,178 @@ impl Default for ReproducingOptions {
     }
 }
 
-/// Assemble the rows of `functional` at every target (neighbours must include enough
-/// sources: at least the number of monomials, in general position).
+/// The rows of `functional` at every target, on `pattern` (the neighbours of each target among
+/// the sources: at least as many as monomials, in general position), sharing it.
+///
+/// Errors: `InvalidArgument` for inconsistent inputs or a degree outside
+/// `functional.order()..=MAX_DEGREE`; `InsufficientNeighbours` naming the lowest target whose
+/// neighbours cannot carry the correction; `OutOfMemory`.
 pub fn assemble(
     targets: &Particles,
     sources: &Particles,
-    neighbours: &Neighbourhood,
+    pattern: &Arc<Pattern>,
     kernel: &Kernel,
     h: f64,
     functional: &Functional,
     options: &ReproducingOptions,
 ) -> Result<CsrMatrix, SphError> {
-    let mut matrix = CsrMatrix::with_pattern(sources.len(), neighbours.indptr.to_vec(), neighbours.indices.to_vec());
-    fill(targets, sources, neighbours, kernel, h, functional, options, &mut matrix.data)?;
-    Ok(matrix)
+    let mut values = try_filled(pattern.nnz(), 0.0, "operator values")?;
+    fill_with(
+        targets,
+        sources,
+        pattern,
+        None,
+        kernel,
+        h,
+        RowFunctionals::Same(*functional),
+        options,
+        true,
+        &mut values,
+    )?;
+    CsrMatrix::new(pattern.clone(), values)
 }
 
-/// The values of [`assemble`]'s matrix, written into `out` in the order of `neighbours.indices`
-/// (for callers that keep the pattern themselves, as the Python bindings do).
-pub fn fill(
+/// The rows at the targets `rows` only (row `k` of the result belongs to target `rows[k]`,
+/// with the neighbours of `pattern`'s row `rows[k]`), each with its functional.
+///
+/// Errors as [`assemble`]; also `InvalidArgument` for a row out of range or a `PerRow` list
+/// of the wrong length. A particle named in an error is a target index (`rows[k]`).
+#[allow(clippy::too_many_arguments)]
+pub fn assemble_rows(
     targets: &Particles,
     sources: &Particles,
-    neighbours: &Neighbourhood,
+    pattern: &Pattern,
+    rows: &[usize],
     kernel: &Kernel,
     h: f64,
-    functional: &Functional,
+    functionals: RowFunctionals<'_>,
     options: &ReproducingOptions,
-    out: &mut [f64],
-) -> Result<(), SphError> {
-    fill_with(targets, sources, neighbours, kernel, h, functional, options, true, out)
+) -> Result<CsrMatrix, SphError> {
+    let selected = Arc::new(pattern.select_rows(rows)?);
+    let mut values = try_filled(selected.nnz(), 0.0, "operator values")?;
+    fill_with(targets, sources, pattern, Some(rows), kernel, h, functionals, options, true, &mut values)?;
+    CsrMatrix::new(selected, values)
 }
 
-/// [`fill`], with the LDL^T fast path turned off when `fast` is false (for comparisons).
+/// The values of the rows `rows` (all when `None`) of `pattern`, written in order into `out`;
+/// the LDL^T fast path is turned off when `fast` is false (for comparisons).
+#[allow(clippy::too_many_arguments)]
 fn fill_with(
     targets: &Particles,
     sources: &Particles,
-    neighbours: &Neighbourhood,
+    pattern: &Pattern,
+    rows: Option<&[usize]>,
     kernel: &Kernel,
     h: f64,
-    functional: &Functional,
+    functionals: RowFunctionals<'_>,
     options: &ReproducingOptions,
     fast: bool,
     out: &mut [f64],
 ) -> Result<(), SphError> {
-    check_assembly(targets, sources, neighbours, kernel, h, false)?;
-    let dim = targets.dim;
-    if options.degree > 12 {
-        return Err(SphError::invalid("degree", format!("must be <= 12, got {}", options.degree)));
+    check_assembly(targets, sources, pattern, kernel, h, false)?;
+    let dim = targets.dim();
+    let n_rows = rows.map_or(pattern.nrows(), <[usize]>::len);
+    let order = match functionals {
+        RowFunctionals::Same(f) => {
+            if !f.is_finite() {
+                return Err(SphError::invalid("functional", "every coefficient must be finite"));
+            }
+            f.order()
+        }
+        RowFunctionals::PerRow(fs) => {
+            if fs.len() != n_rows {
+                return Err(SphError::invalid("functionals", format!("has {} entries for {n_rows} rows", fs.len())));
+            }
+            if let Some(k) = fs.iter().position(|f| !f.is_finite()) {
+                return Err(SphError::invalid("functionals", format!("row {k}: every coefficient must be finite")));
+            }
+            fs.iter().map(Functional::order).max().unwrap_or(0)
+        }
+    };
+    if !(order..=MAX_DEGREE).contains(&options.degree) {
+        return Err(SphError::invalid(
+            "degree",
+            format!(
+                "must be in {order}..={MAX_DEGREE} for a functional with derivatives of order {order}, got {}",
+                options.degree
+            ),
+        ));
     }
-    if out.len() != neighbours.indices.len() {
-        return Err(SphError::invalid("out", "must hold one value per neighbour pair"));
+    if let Some(&r) = rows.and_then(|rows| rows.iter().find(|&&r| r >= pattern.nrows())) {
+        return Err(SphError::invalid("rows", format!("row {r} is out of range for {} targets", pattern.nrows())));
     }
     let basis = Basis::new(dim, options.degree);
     let scale = kernel.support() * h;
-    let rhs: Vec<f64> = basis.exponents.iter().map(|alpha| functional.on_monomial(alpha, scale)).collect();
-    let rows = Rows { targets, sources, neighbours, kernel: kernel.evaluator(h, 0), scale, basis, rhs, options, fast };
+    let rhs_of =
+        |f: &Functional| -> Vec<f64> { basis.exponents.iter().map(|alpha| f.on_monomial(alpha, scale)).collect() };
+    let rhs = match functionals {
+        RowFunctionals::Same(f) => Rhs::Same(rhs_of(&f)),
+        RowFunctionals::PerRow(fs) => Rhs::PerRow(fs.iter().flat_map(rhs_of).collect()),
+    };
+    let assembly =
+        Rows { targets, sources, pattern, rows, kernel: kernel.evaluator(h, 0), scale, basis, rhs, options, fast };
     match dim {
-        1 => rows.fill::<1>(out),
-        2 => rows.fill::<2>(out),
-        _ => rows.fill::<3>(out),
+        1 => assembly.fill::<1>(out),
+        2 => assembly.fill::<2>(out),
+        _ => assembly.fill::<3>(out),
     }
 }
 
+/// L[P_k](0) for every monomial: one list for all rows, or one after another per row.
+enum Rhs {
+    Same(Vec<f64>),
+    PerRow(Vec<f64>),
+}
+
 /// Rows per parallel task: enough to make scheduling free, few enough to balance two threads.
-const BLOCK: usize = 512;
+const BLOCK: usize = 128;
 
 /// Everything the rows share.
 struct Rows<'a> {
     targets: &'a Particles<'a>,
     sources: &'a Particles<'a>,
-    neighbours: &'a Neighbourhood<'a>,
+    pattern: &'a Pattern,
+    /// The target of each output row (output row k is target k when `None`).
+    rows: Option<&'a [usize]>,
     kernel: RadialEvaluator<'a>,
     scale: f64,
     basis: Basis,
-    rhs: Vec<f64>,
+    rhs: Rhs,
     options: &'a ReproducingOptions,
     fast: bool,
 }
 
 impl Rows<'_> {
+    fn target(&self, k: usize) -> usize {
+        self.rows.map_or(k, |rows| rows[k])
+    }
+
+    fn rhs(&self, k: usize) -> &[f64] {
+        let m = self.basis.len();
+        match &self.rhs {
+            Rhs::Same(r) => r,
+            Rhs::PerRow(r) => &r[k * m..(k + 1) * m],
+        }
+    }
+
     fn fill<const D: usize>(&self, out: &mut [f64]) -> Result<(), SphError> {
-        let indptr = self.neighbours.indptr;
-        let n = self.targets.len();
-        let widest = (0..n).map(|i| indptr[i + 1] - indptr[i]).max().unwrap_or(0);
+        let n = self.rows.map_or(self.pattern.nrows(), <[usize]>::len);
+        // Output row k's values start at `start[k]`.
+        let mut start = Vec::with_capacity(n + 1);
+        start.push(0);
+        let mut total = 0;
+        let mut widest = 0;
+        for k in 0..n {
+            let len = self.pattern.span(self.target(k)).len();
+            widest = widest.max(len);
+            total += len;
+            start.push(total);
+        }
+        debug_assert_eq!(total, out.len());
         let small = moments::small_solver(D, self.basis.degree).filter(|_| self.fast);
         // One value slice per block of rows; each row depends on its inputs alone, so the
         // result does not depend on the thread count, and the first error is the lowest row's.
-        let bounds: Vec<usize> = (0..n).step_by(BLOCK).chain([n]).map(|i| indptr[i]).collect();
+        let bounds: Vec<usize> = (0..n).step_by(BLOCK).chain([n]).map(|k| start[k]).collect();
         let errors: Vec<SphError> = split_rows_mut(out, &bounds, 1)
             .into_par_iter()
             .enumerate()
@@ -166,9 +283,9 @@ impl Rows<'_> {
                 || Scratch::new(widest, D),
                 |s, (b, block)| {
                     let first = b * BLOCK;
-                    for i in first..(first + BLOCK).min(n) {
-                        let row = &mut block[indptr[i] - bounds[b]..indptr[i + 1] - bounds[b]];
-                        self.row::<D>(i, small, s, row)?;
+                    for k in first..(first + BLOCK).min(n) {
+                        let row = &mut block[start[k] - bounds[b]..start[k + 1] - bounds[b]];
+                        self.row::<D>(k, small, s, row)?;
                     }
                     Ok(())
                 },
@@ -183,12 +300,13 @@ impl Rows<'_> {
 
     fn row<const D: usize>(
         &self,
-        i: usize,
+        k: usize,
         small: Option<moments::SmallSolve>,
         s: &mut Scratch,
         out: &mut [f64],
     ) -> Result<(), SphError> {
-        let cols = self.neighbours.row(i);
+        let i = self.target(k);
+        let cols = self.pattern.row(i);
         let n = cols.len();
         let m = self.basis.len();
         let insufficient = |message: String| SphError::InsufficientNeighbours { particle: i, message };
@@ -202,7 +320,7 @@ impl Rows<'_> {
         let (y, w) = (&mut s.y[..n * D], &mut s.w[..n]);
         let inv_scale = 1.0 / self.scale;
         for ((&j, ye), we) in cols.iter().zip(y.chunks_exact_mut(D)).zip(w.iter_mut()) {
-            let xj = &self.sources.points[j * D..(j + 1) * D];
+            let xj = self.sources.point(j);
             let mut r2 = 0.0;
             for a in 0..D {
                 let d = xj[a] - xi[a];
@@ -214,10 +332,11 @@ impl Rows<'_> {
         }
         self.kernel.values_in_place(w);
         for (we, &j) in w.iter_mut().zip(cols) {
-            *we = (self.sources.volumes[j] * *we).max(0.0);
+            *we = (self.sources.volume(j) * *we).max(0.0);
         }
-        let solved = small.is_some_and(|solve| solve(y, w, &self.rhs, out));
-        if !solved && !qr_row::<D>(&self.basis, y, w, &self.rhs, self.options.rank_tolerance, &mut s.qr, out) {
+        let rhs = self.rhs(k);
+        let solved = small.is_some_and(|solve| solve(y, w, rhs, out, &mut s.fast));
+        if !solved && !qr_row::<D>(&self.basis, y, w, rhs, self.options.rank_tolerance, &mut s.qr, out) {
             return Err(insufficient(format!(
                 "its {n} neighbours do not determine a degree-{} correction in {D}D (moment matrix rank deficient: too \
                  few distinct neighbours, or h far larger than their spread): change h or lower the degree",
@@ -235,12 +354,14 @@ impl Rows<'_> {
 struct Scratch {
     y: Vec<f64>,
     w: Vec<f64>,
+    /// The fast paths' own (the Chebyshev values of a row's neighbours).
+    fast: Vec<f64>,
     qr: QrScratch,
 }
 
 impl Scratch {
     fn new(rows: usize, dim: usize) -> Scratch {
-        Scratch { y: vec![0.0; rows * dim], w: vec![0.0; rows], qr: QrScratch::default() }
+        Scratch { y: vec![0.0; rows * dim], w: vec![0.0; rows], fast: Vec::new(), qr: QrScratch::default() }
     }
 }
 
@@ -337,13 +458,14 @@ mod tests {
         functional: &Functional,
         degree: usize,
     ) -> (Vec<f64>, Vec<f64>) {
-        let p = Particles::new(points, volumes, dim).unwrap();
-        let nbr = Neighbourhood::new(indptr, indices, p.len()).unwrap();
+        let p = Particles::new(points, dim).unwrap().with_volumes(volumes).unwrap();
+        let pattern = Pattern::try_new(p.len(), indptr.to_vec(), indices.to_vec()).unwrap();
         let options = ReproducingOptions { degree, ..Default::default() };
         let mut fast = vec![0.0; indices.len()];
         let mut qr = vec![0.0; indices.len()];
-        fill_with(&p, &p, &nbr, kernel, h, functional, &options, true, &mut fast).unwrap();
-        fill_with(&p, &p, &nbr, kernel, h, functional, &options, false, &mut qr).unwrap();
+        let f = RowFunctionals::Same(*functional);
+        fill_with(&p, &p, &pattern, None, kernel, h, f, &options, true, &mut fast).unwrap();
+        fill_with(&p, &p, &pattern, None, kernel, h, f, &options, false, &mut qr).unwrap();
         (fast, qr)
     }
 
@@ -362,7 +484,9 @@ mod tests {
                     let n = points.len() / dim;
                     let mut rng = rand::rngs::StdRng::seed_from_u64(99 + seed as u64);
                     let volumes: Vec<f64> = (0..n).map(|_| rng.random_range(0.5..1.5) * dx.powi(dim as i32)).collect();
-                    let functional = Functional { second: [1.0, -0.5, 2.0], first: [0.3, 1.0, -2.0], value: 0.7 };
+                    // degree 1 cannot carry second derivatives: its functional has none
+                    let second = if degree >= 2 { [1.0, -0.5, 2.0] } else { [0.0; 3] };
+                    let functional = Functional { second, first: [0.3, 1.0, -2.0], value: 0.7 };
                     let (fast, qr) =
                         both_paths(&points, &volumes, dim, &indptr, &indices, &kernel, h, &functional, degree);
                     // the fast path was taken: its rounding differs from QR's in most rows
@@ -385,6 +509,68 @@ mod tests {
         eprintln!("fast path against QR: worst relative difference {worst:e}");
     }
 
+    /// The largest error of the reproduction conditions of row i, sum_j w_j y_j^k = L[y^k](0)
+    /// in units of the row's weights: how exactly the weights do what they are for.
+    fn reproduction_error(
+        points: &[f64],
+        row: &[usize],
+        weights: &[f64],
+        i: usize,
+        functional: &Functional,
+        degree: usize,
+    ) -> f64 {
+        let scale: f64 = weights.iter().zip(row).map(|(w, &j)| (w * (points[j] - points[i])).abs()).sum::<f64>()
+            + weights.iter().map(|w| w.abs()).sum::<f64>();
+        (0..=degree)
+            .map(|k| {
+                let got: f64 = weights.iter().zip(row).map(|(w, &j)| w * (points[j] - points[i]).powi(k as i32)).sum();
+                let want = match k {
+                    0 => functional.value,
+                    1 => functional.first[0],
+                    2 => 2.0 * functional.second[0],
+                    _ => 0.0,
+                };
+                (got - want).abs() / scale
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn chebyshev_path_equals_qr_in_1d_at_high_degrees() {
+        let (mut worst, mut worst_reproduction) = (0.0f64, 0.0f64);
+        for degree in 4..=9 {
+            for (seed, jitter) in [(1u64, 0.0), (2, 0.6)] {
+                let side = 80;
+                let kernel = Kernel::new(&KernelSpec::new(KernelName::WendlandC4), 1).unwrap();
+                let dx = 1.0 / (side - 1) as f64;
+                let h = 0.65 * (degree + 1) as f64 * dx; // the sweep's reach, 1.25 (degree + 1) dx
+                let (points, indptr, indices) = layout(1, side, jitter, kernel.support() * h, seed);
+                let volumes = vec![dx; side];
+                let functional = Functional { second: [1.0, 0.0, 0.0], first: [0.4, 0.0, 0.0], value: -0.3 };
+                let (fast, qr) = both_paths(&points, &volumes, 1, &indptr, &indices, &kernel, h, &functional, degree);
+                let differ = (0..side).filter(|&i| (indptr[i]..indptr[i + 1]).any(|e| fast[e] != qr[e])).count();
+                assert!(differ > side / 2, "degree {degree}: the fast path was taken in {differ} of {side} rows");
+                for i in 0..side {
+                    let span = indptr[i]..indptr[i + 1];
+                    let size = qr[span.clone()].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    let diff = span.clone().map(|e| (fast[e] - qr[e]).abs()).fold(0.0, f64::max);
+                    worst = worst.max(diff / size);
+                    // both solve for the same weights: they agree to the rounding of the
+                    // monomial QR path, which squares its basis' condition number
+                    assert!(diff <= 1e-8 * size, "degree {degree} row {i}: {diff:e} of {size:e}");
+                    // and the fast path's weights (refined once on their own residual) reproduce
+                    // the polynomials at least as exactly as QR's
+                    let row = &indices[span.clone()];
+                    let e_fast = reproduction_error(&points, row, &fast[span.clone()], i, &functional, degree);
+                    let e_qr = reproduction_error(&points, row, &qr[span], i, &functional, degree);
+                    worst_reproduction = worst_reproduction.max(e_fast);
+                    assert!(e_fast <= e_qr.max(1e-15), "degree {degree} row {i}: {e_fast:e} against QR's {e_qr:e}");
+                }
+            }
+        }
+        eprintln!("Chebyshev path against QR: worst relative difference {worst:e}, worst reproduction error {worst_reproduction:e}");
+    }
+
     #[test]
     fn a_cancelling_pivot_falls_back_to_qr() {
         // 1D cubic from three distinct offsets and a near-duplicate: the cubic's pivot cancels
@@ -396,20 +582,24 @@ mod tests {
         let kernel = Kernel::new(&KernelSpec::new(KernelName::WendlandC4), 1).unwrap();
         let h = 0.5; // support 1: every point is a neighbour of particle 0
         let (indptr, indices) = ([0, 4], [0, 1, 2, 3]);
-        let p = Particles::new(&points, &volumes, 1).unwrap();
-        let targets = Particles::points_only(&points[..1], 1).unwrap();
-        let nbr = Neighbourhood::new(&indptr, &indices, 4).unwrap();
         let lap = Functional::laplacian(1, 1.0, 0.0);
+        let p = Particles::new(&points, 1).unwrap().with_volumes(&volumes).unwrap();
+        let targets = Particles::new(&points[..1], 1).unwrap();
+        let pattern = Pattern::try_new(4, indptr.to_vec(), indices.to_vec()).unwrap();
+        let same = RowFunctionals::Same(lap);
         let options = ReproducingOptions::default();
         let y: Vec<f64> = points.iter().map(|x| x / kernel.support() / h).collect();
         let w: Vec<f64> = points.iter().map(|&x| kernel.eval(x.abs(), h, 0)).collect();
         let mut scratch = vec![0.0; 4];
         let rhs: Vec<f64> = [0.0, 0.0, 2.0, 0.0].to_vec();
-        assert!(!moments::small_solver(1, 3).unwrap()(&y, &w, &rhs, &mut scratch), "the fast path must decline");
+        assert!(
+            !moments::small_solver(1, 3).unwrap()(&y, &w, &rhs, &mut scratch, &mut Vec::new()),
+            "the fast path must decline"
+        );
         let mut auto = vec![0.0; 4];
         let mut qr = vec![0.0; 4];
-        fill_with(&targets, &p, &nbr, &kernel, h, &lap, &options, true, &mut auto).unwrap();
-        fill_with(&targets, &p, &nbr, &kernel, h, &lap, &options, false, &mut qr).unwrap();
+        fill_with(&targets, &p, &pattern, None, &kernel, h, same, &options, true, &mut auto).unwrap();
+        fill_with(&targets, &p, &pattern, None, &kernel, h, same, &options, false, &mut qr).unwrap();
         assert_eq!(auto, qr);
         // and the QR weights (about 1/delta in size) still reproduce 1'' = x'' = 0, x^2'' = 2, x^3'' = 0
         let size: f64 = auto.iter().map(|a| a.abs()).sum();

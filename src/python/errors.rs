@@ -1,39 +1,35 @@
-//! The one place where core errors become Python exceptions.
+//! The one place where core errors become Python exceptions. sphkit's own classes are defined
+//! in Python (`sphkit/errors.py`, so that `InsufficientNeighboursError` can be both a
+//! `SphkitError` and a `ValueError`, with a `particle` attribute) and imported once.
 
-use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyMemoryError, PyValueError};
+use pyo3::exceptions::{PyMemoryError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::PyType;
 
 use crate::error::SphError;
 
-create_exception!(sphkit, SphkitError, PyException, "Base class of sphkit's own exceptions.");
-create_exception!(
-    sphkit,
-    SingularSystemError,
-    SphkitError,
-    "A linear system is structurally or numerically singular: the message says what to change."
-);
-create_exception!(
-    sphkit,
-    InsufficientNeighboursError,
-    PyValueError,
-    "A particle has too few neighbours for the requested correction: increase h or lower the degree."
-);
+static SINGULAR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static INSUFFICIENT: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
-pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    let py = m.py();
-    m.add("SphkitError", py.get_type::<SphkitError>())?;
-    m.add("SingularSystemError", py.get_type::<SingularSystemError>())?;
-    m.add("InsufficientNeighboursError", py.get_type::<InsufficientNeighboursError>())?;
-    Ok(())
-}
-
+/// The Python exception for a core error.
 pub fn to_py(e: SphError) -> PyErr {
     let message = e.to_string();
-    match e {
-        SphError::InvalidArgument { .. } => PyValueError::new_err(message),
-        SphError::OutOfMemory { .. } => PyMemoryError::new_err(message),
-        SphError::Singular { .. } => SingularSystemError::new_err(message),
-        SphError::InsufficientNeighbours { .. } => InsufficientNeighboursError::new_err(message),
-    }
+    Python::attach(|py| {
+        let class = |cell: &PyOnceLock<Py<PyType>>, name: &str| cell.import(py, "sphkit.errors", name).cloned();
+        match e {
+            SphError::InvalidArgument { .. } => PyValueError::new_err(message),
+            SphError::OutOfMemory { .. } => PyMemoryError::new_err(message),
+            SphError::Singular { .. } => match class(&SINGULAR, "SingularSystemError") {
+                Ok(ty) => PyErr::from_type(ty, (message,)),
+                Err(import) => import,
+            },
+            SphError::InsufficientNeighbours { particle, .. } => {
+                match class(&INSUFFICIENT, "InsufficientNeighboursError") {
+                    Ok(ty) => PyErr::from_type(ty, (message, particle)),
+                    Err(import) => import,
+                }
+            }
+        }
+    })
 }

@@ -1,93 +1,130 @@
 //! `sphkit._native.NeighbourSearch`: the Rust cell list behind `sphkit.neighbours`.
+//!
+//! The binding owns the search's [`BufferPool`]: the numpy arrays of a result's indices and
+//! distances are views of buffers held by a [`PooledBuffer`], which gives them to the pool when
+//! the arrays are freed, and the next search whose lists fit writes into them.
 
 use numpy::ndarray::ArrayView1;
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::PyArray1;
 use pyo3::prelude::*;
 
+use super::convert::{indices_to_numpy, run};
 use super::errors::to_py;
-use crate::neighbours::{pool, Csr, NeighbourOptions, NeighbourSearch};
+use super::particles::PyParticles;
+use crate::neighbours::pool::Pooled;
+use crate::neighbours::{BufferPool, NeighbourOptions, NeighbourSearch};
+use crate::particles::Particles;
+use crate::sparse::Pattern;
 
-/// CSR arrays as returned to Python: (indptr, indices, distances), int64, int64, float64.
-type CsrArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>);
+/// The buffers of dropped results, for the next search.
+static POOL: BufferPool = BufferPool::new();
 
-fn to_arrays(py: Python<'_>, csr: Csr) -> PyResult<CsrArrays<'_>> {
-    Ok((csr.indptr.into_pyarray(py), pooled_array(py, csr.indices)?, pooled_array(py, csr.distances)?))
-}
-
-/// The owner of a numpy array's buffer that hands the buffer back to the pool
-/// (`sphkit::neighbours::pool`) when the array is freed, for the next search to reuse.
+/// The owner of a numpy array's buffer that hands the buffer back to [`POOL`] when the array
+/// is freed.
 #[pyclass(module = "sphkit._native", frozen)]
 struct PooledBuffer {
-    i64s: Vec<i64>,
-    f64s: Vec<f64>,
+    indices: Vec<usize>,
+    distances: Vec<f64>,
 }
 
 impl Drop for PooledBuffer {
     fn drop(&mut self) {
-        pool::give(std::mem::take(&mut self.i64s));
-        pool::give(std::mem::take(&mut self.f64s));
+        POOL.give(std::mem::take(&mut self.indices));
+        POOL.give(std::mem::take(&mut self.distances));
     }
 }
 
-/// Element types of the pooled output arrays.
-trait PooledElement: numpy::Element + pool::Pooled {
+/// Element types of the pooled output arrays, and how numpy sees them.
+trait PooledElement: Pooled + Copy {
+    type Numpy: numpy::Element;
     fn owner(v: Vec<Self>) -> PooledBuffer;
+    fn held(owner: &PooledBuffer) -> &[Self::Numpy];
 }
 
-impl PooledElement for i64 {
-    fn owner(v: Vec<i64>) -> PooledBuffer {
-        PooledBuffer { i64s: v, f64s: Vec::new() }
+impl PooledElement for usize {
+    type Numpy = i64;
+    fn owner(v: Vec<usize>) -> PooledBuffer {
+        PooledBuffer { indices: v, distances: Vec::new() }
+    }
+    fn held(owner: &PooledBuffer) -> &[i64] {
+        bytemuck::cast_slice(&owner.indices)
     }
 }
 
 impl PooledElement for f64 {
+    type Numpy = f64;
     fn owner(v: Vec<f64>) -> PooledBuffer {
-        PooledBuffer { i64s: Vec::new(), f64s: v }
+        PooledBuffer { indices: Vec::new(), distances: v }
+    }
+    fn held(owner: &PooledBuffer) -> &[f64] {
+        &owner.distances
     }
 }
 
 /// `v` as a numpy array without a copy, whose buffer returns to the pool when freed.
-fn pooled_array<T: PooledElement>(py: Python<'_>, v: Vec<T>) -> PyResult<Bound<'_, PyArray1<T>>> {
-    let (ptr, len) = (v.as_ptr(), v.len());
+fn pooled_array<T: PooledElement>(py: Python<'_>, v: Vec<T>) -> PyResult<Bound<'_, PyArray1<T::Numpy>>> {
     let owner = Bound::new(py, T::owner(v))?;
-    // SAFETY: `ptr` points at `len` initialised elements of the vector now owned by `owner`
-    // (moving a Vec does not move its buffer), which is never resized and lives as long as
-    // the array that keeps `owner` as its base.
-    unsafe {
-        let view = ArrayView1::from_shape_ptr(len, ptr);
-        Ok(PyArray1::borrow_from_array(&view, owner.into_any()))
-    }
+    let values = T::held(owner.get());
+    // SAFETY: `values` is the vector now owned by `owner` (moving a Vec does not move its
+    // buffer), which is never resized and lives as long as the array that keeps `owner` as its
+    // base.
+    Ok(unsafe { PyArray1::borrow_from_array(&ArrayView1::from(values), owner.clone().into_any()) })
 }
 
 /// Free the buffers kept for reuse by the next neighbour search; returns the bytes released.
 #[pyfunction]
 pub fn free_cached_memory() -> usize {
-    pool::release()
+    POOL.release()
 }
 
 #[pyclass(name = "NeighbourSearch", module = "sphkit._native", frozen)]
 pub struct PyNeighbourSearch {
-    inner: NeighbourSearch,
+    pub(crate) inner: NeighbourSearch,
+}
+
+/// A pattern as numpy `(indptr, indices)`, the indices pooled.
+type PatternArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>);
+/// A pattern with distances as numpy `(indptr, indices, distances)`.
+type NeighbourArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>);
+
+fn pattern_arrays(py: Python<'_>, pattern: Pattern) -> PyResult<PatternArrays<'_>> {
+    let (indptr, indices) = pattern.into_parts();
+    Ok((indices_to_numpy(py, indptr), pooled_array(py, indices)?))
+}
+
+impl PyNeighbourSearch {
+    fn search(&self, py: Python<'_>, other: Option<&PyParticles>, distances: bool) -> PyResult<(Pattern, Vec<f64>)> {
+        let other = other.map(PyParticles::view);
+        let rows = other.as_ref().map_or(self.inner.len(), Particles::len);
+        let (pattern, dist) =
+            run(py, rows, || self.inner.search_pooled(other.as_ref(), distances, Some(&POOL))).map_err(to_py)?;
+        Ok((pattern, dist.unwrap_or_default()))
+    }
+
+    fn with_distances<'py>(&self, py: Python<'py>, other: Option<&PyParticles>) -> PyResult<NeighbourArrays<'py>> {
+        let (pattern, distances) = self.search(py, other, true)?;
+        let (indptr, indices) = pattern_arrays(py, pattern)?;
+        Ok((indptr, indices, pooled_array(py, distances)?))
+    }
 }
 
 #[pymethods]
 impl PyNeighbourSearch {
-    /// Build the cell list over `points`, a C-contiguous float64 array of shape (N, dim).
+    /// Build the cell list over `points` for searches within `radius`.
     #[new]
     #[pyo3(signature = (points, radius, *, include_self=true, periodic=None, max_bytes=None, reach=None))]
     fn new(
         py: Python<'_>,
-        points: PyReadonlyArray2<'_, f64>,
+        points: &PyParticles,
         radius: f64,
         include_self: bool,
         periodic: Option<Vec<f64>>,
         max_bytes: Option<u128>,
         reach: Option<usize>,
     ) -> PyResult<Self> {
-        let dim = points.shape()[1];
-        let data = points.as_slice()?;
         let opts = NeighbourOptions { include_self, periodic, max_bytes, reach };
-        let inner = py.detach(|| NeighbourSearch::new(data, dim, radius, &opts)).map_err(to_py)?;
+        let data = points.view();
+        let inner = run(py, data.len(), || NeighbourSearch::new(&data, radius, &opts)).map_err(to_py)?;
         Ok(PyNeighbourSearch { inner })
     }
 
@@ -107,15 +144,22 @@ impl PyNeighbourSearch {
     }
 
     /// (indptr, indices, distances) of the data points among themselves.
-    fn neighbours<'py>(&self, py: Python<'py>) -> PyResult<CsrArrays<'py>> {
-        let csr = py.detach(|| self.inner.neighbours()).map_err(to_py)?;
-        to_arrays(py, csr)
+    fn neighbours<'py>(&self, py: Python<'py>) -> PyResult<NeighbourArrays<'py>> {
+        self.with_distances(py, None)
     }
 
-    /// (indptr, indices, distances) of `other`, shape (M, dim), among the data points.
-    fn query<'py>(&self, py: Python<'py>, other: PyReadonlyArray2<'py, f64>) -> PyResult<CsrArrays<'py>> {
-        let data = other.as_slice()?;
-        let csr = py.detach(|| self.inner.query(data)).map_err(to_py)?;
-        to_arrays(py, csr)
+    /// (indptr, indices) of the data points among themselves (no distances computed).
+    fn pattern<'py>(&self, py: Python<'py>) -> PyResult<PatternArrays<'py>> {
+        pattern_arrays(py, self.search(py, None, false)?.0)
+    }
+
+    /// (indptr, indices, distances) of `other` among the data points.
+    fn query<'py>(&self, py: Python<'py>, other: &PyParticles) -> PyResult<NeighbourArrays<'py>> {
+        self.with_distances(py, Some(other))
+    }
+
+    /// (indptr, indices) of `other` among the data points (no distances computed).
+    fn query_pattern<'py>(&self, py: Python<'py>, other: &PyParticles) -> PyResult<PatternArrays<'py>> {
+        pattern_arrays(py, self.search(py, Some(other), false)?.0)
     }
 }

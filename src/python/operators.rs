@@ -1,134 +1,216 @@
-//! Bindings for operator assembly: arrays in, CSR triples (data, indices, indptr) out.
+//! Bindings for operator assembly: particles in, CSR arrays `(indptr, indices, data)` out.
+//!
+//! Each function takes the neighbour pattern of the targets among the sources (`pattern`, int64
+//! `(indptr, indices)`), or finds it itself when none is given: every source within
+//! `kernel.support * h` of each target, in one call with the assembly.
 
-use std::borrow::Cow;
+use std::sync::Arc;
 
-use numpy::{IntoPyArray, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
+use super::convert::{indices_from_i64, matrix_to_numpy, pattern_from_numpy, pattern_to_numpy, run, MatrixArrays};
 use super::errors::to_py;
 use super::kernels::PyKernel;
+use super::particles::PyParticles;
+use crate::neighbours::{NeighbourOptions, NeighbourSearch};
 use crate::operators::pairwise::{self, PairwiseForm};
-use crate::operators::{bonet_lok, reproducing, Functional, Neighbourhood, Particles, ReproducingOptions};
-use crate::sparse::CsrMatrix;
+use crate::operators::reproducing::{self, KERNEL_ORDERS as REPRODUCING_ORDERS};
+use crate::operators::{bonet_lok, Functional, ReproducingOptions, RowFunctionals};
+use crate::particles::Particles;
+use crate::sparse::Pattern;
 use crate::SphError;
 
-type Csr<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>);
+/// A neighbour pattern as numpy `(indptr, indices)`.
+type PatternIn<'py> = (PyReadonlyArray1<'py, i64>, PyReadonlyArray1<'py, i64>);
 
-fn to_csr(py: Python<'_>, m: CsrMatrix) -> Csr<'_> {
-    let idx = |v: Vec<usize>| v.into_iter().map(|x| x as i64).collect::<Vec<i64>>().into_pyarray(py);
-    (m.data.into_pyarray(py), idx(m.indices), idx(m.indptr))
-}
-
-/// The int64 index array as usize: borrowed as it is on 64-bit targets (bytemuck checks size
-/// and alignment), copied elsewhere. Negative entries are rejected here, ranges by Neighbourhood.
-fn indices<'a>(name: &'static str, a: &'a PyReadonlyArray1<'_, i64>) -> PyResult<Cow<'a, [usize]>> {
-    let raw = a.as_slice()?;
-    // the OR of all entries is negative iff one is (a vectorised pass); which one only on failure
-    if raw.iter().fold(0, |acc, &v| acc | v) < 0 {
-        let v = raw.iter().find(|&&v| v < 0).unwrap();
-        return Err(to_py(SphError::invalid(name, format!("has a negative entry {v}"))));
-    }
-    Ok(match bytemuck::try_cast_slice::<i64, usize>(raw) {
-        Ok(same) => Cow::Borrowed(same),
-        Err(_) => Cow::Owned(raw.iter().map(|&v| v as usize).collect()),
-    })
-}
-
-/// Inputs shared by every assembly: targets, sources with volumes, neighbour CSR.
-struct Inputs<'a> {
-    targets: Particles<'a>,
-    sources: Particles<'a>,
-    indptr: Cow<'a, [usize]>,
-    indices: Cow<'a, [usize]>,
-}
-
-impl<'a> Inputs<'a> {
-    fn new(
-        targets: &'a PyReadonlyArray2<'_, f64>,
-        sources: &'a PyReadonlyArray2<'_, f64>,
-        volumes: &'a PyReadonlyArray1<'_, f64>,
-        indptr: &'a PyReadonlyArray1<'_, i64>,
-        nbr: &'a PyReadonlyArray1<'_, i64>,
-    ) -> PyResult<Inputs<'a>> {
-        let dim = sources.shape()[1];
-        if targets.shape()[1] != dim {
-            return Err(to_py(SphError::invalid("targets", "must have as many columns as the sources")));
+/// The pattern of `targets` among `sources`: the given one (checked), or a search within the
+/// kernel's support (of the sources among themselves when `targets` is `sources`).
+fn neighbour_pattern(
+    py: Python<'_>,
+    targets: &Bound<'_, PyParticles>,
+    sources: &Bound<'_, PyParticles>,
+    radius: f64,
+    given: Option<PatternIn<'_>>,
+) -> PyResult<Arc<Pattern>> {
+    let (t, s) = (targets.get().view(), sources.get().view());
+    let pattern = match given {
+        Some((indptr, indices)) => {
+            let p = pattern_from_numpy(s.len(), &indptr, &indices)?;
+            if p.nrows() != t.len() {
+                return Err(to_py(SphError::invalid(
+                    "pattern",
+                    format!("has {} rows for {} targets", p.nrows(), t.len()),
+                )));
+            }
+            p
         }
-        let sources = Particles::new(sources.as_slice()?, volumes.as_slice()?, dim).map_err(to_py)?;
-        let targets = Particles::points_only(targets.as_slice()?, dim).map_err(to_py)?;
-        Ok(Inputs { targets, sources, indptr: indices("indptr", indptr)?, indices: indices("indices", nbr)? })
-    }
-    fn neighbourhood(&self) -> PyResult<Neighbourhood<'_>> {
-        Neighbourhood::new(&self.indptr, &self.indices, self.sources.len()).map_err(to_py)
-    }
+        None => {
+            let same = targets.is(sources);
+            run(py, t.len(), || -> Result<Pattern, SphError> {
+                let search = NeighbourSearch::new(&s, radius, &NeighbourOptions::default())?;
+                if same {
+                    search.pattern()
+                } else {
+                    search.query_pattern(&t)
+                }
+            })
+            .map_err(to_py)?
+        }
+    };
+    Ok(Arc::new(pattern))
 }
 
-/// Kernel-sum operators: "interpolation", "shepard", "gradient", "direct", "brookshaw", and
-/// "corrected_gradient" (Bonet-Lok); one CSR per output (per axis for the gradients).
-#[pyfunction]
-#[pyo3(signature = (form, targets, sources, volumes, indptr, indices, kernel, h, eta=0.1))]
-pub fn assemble_pairwise<'py>(
-    py: Python<'py>,
-    form: &str,
-    targets: PyReadonlyArray2<'py, f64>,
-    sources: PyReadonlyArray2<'py, f64>,
-    volumes: PyReadonlyArray1<'py, f64>,
-    indptr: PyReadonlyArray1<'py, i64>,
-    indices: PyReadonlyArray1<'py, i64>,
-    kernel: &PyKernel,
-    h: f64,
-    eta: f64,
-) -> PyResult<Vec<Csr<'py>>> {
-    let inputs = Inputs::new(&targets, &sources, &volumes, &indptr, &indices)?;
-    let nbr = inputs.neighbourhood()?;
-    let (t, src, k) = (&inputs.targets, &inputs.sources, &kernel.inner);
-    let form = match form {
-        "corrected_gradient" => {
-            let mats = py.detach(|| bonet_lok::assemble(t, src, &nbr, k, h)).map_err(to_py)?;
-            return Ok(mats.into_iter().map(|m| to_csr(py, m)).collect());
-        }
+/// The radius the assembly needs: the kernel's support, `kernel.support * h`.
+fn support_radius(kernel: &PyKernel, h: f64) -> PyResult<f64> {
+    crate::kernels::check_h(h).map_err(to_py)?;
+    Ok(kernel.inner.support() * h)
+}
+
+fn pairwise_form(form: &str, eta: f64) -> Result<Option<PairwiseForm>, SphError> {
+    Ok(Some(match form {
+        "corrected_gradient" => return Ok(None),
         "interpolation" => PairwiseForm::Interpolation { shepard: false },
         "shepard" => PairwiseForm::Interpolation { shepard: true },
         "gradient" => PairwiseForm::Gradient,
         "direct" => PairwiseForm::DirectLaplacian,
         "brookshaw" => PairwiseForm::Brookshaw { eta },
-        other => return Err(to_py(SphError::invalid("form", format!("unknown pairwise form {other:?}")))),
-    };
-    let mats = py.detach(|| pairwise::assemble(form, t, src, &nbr, k, h)).map_err(to_py)?;
-    Ok(mats.into_iter().map(|m| to_csr(py, m)).collect())
+        other => return Err(SphError::invalid("form", format!("unknown pairwise form {other:?}"))),
+    }))
 }
 
-/// Polynomial-reproducing weights of sum_a second[a] u_aa + sum_a first[a] u_a + value u:
-/// the values only, in the order of `indices` (the caller keeps the pattern).
+/// Kernel-sum operators: "interpolation", "shepard", "gradient", "direct", "brookshaw", and
+/// "corrected_gradient" (Bonet-Lok). Returns `(indptr, indices, [data, ...])`: one pattern and
+/// the values of each output (one per axis for the gradients).
 #[pyfunction]
-#[pyo3(signature = (targets, sources, volumes, indptr, indices, kernel, h, second, first, value, degree))]
-pub fn assemble_reproducing<'py>(
+#[pyo3(signature = (form, targets, sources, kernel, h, *, pattern=None, eta=0.1))]
+#[allow(clippy::type_complexity)]
+pub fn assemble_pairwise<'py>(
     py: Python<'py>,
-    targets: PyReadonlyArray2<'py, f64>,
-    sources: PyReadonlyArray2<'py, f64>,
-    volumes: PyReadonlyArray1<'py, f64>,
-    indptr: PyReadonlyArray1<'py, i64>,
-    indices: PyReadonlyArray1<'py, i64>,
+    form: &str,
+    targets: &Bound<'py, PyParticles>,
+    sources: &Bound<'py, PyParticles>,
     kernel: &PyKernel,
     h: f64,
+    pattern: Option<PatternIn<'py>>,
+    eta: f64,
+) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Vec<Bound<'py, PyArray1<f64>>>)> {
+    let form = pairwise_form(form, eta).map_err(to_py)?;
+    let pattern = neighbour_pattern(py, targets, sources, support_radius(kernel, h)?, pattern)?;
+    let (t, s, k) = (targets.get().view(), sources.get().view(), &kernel.inner);
+    let mats = run(py, t.len(), || match form {
+        None => bonet_lok::assemble(&t, &s, &pattern, k, h),
+        Some(form) => pairwise::assemble(form, &t, &s, &pattern, k, h),
+    })
+    .map_err(to_py)?;
+    let data: Vec<_> = mats.into_iter().map(|m| m.into_parts().1.into_pyarray(py)).collect();
+    let (indptr, indices) = pattern_to_numpy(py, pattern);
+    Ok((indptr, indices, data))
+}
+
+/// The radial kernel derivatives the named assembly evaluates in `dim` dimensions (the
+/// pairwise forms as in `assemble_pairwise`, and "reproducing").
+#[pyfunction]
+pub fn kernel_orders(form: &str, dim: usize) -> PyResult<Vec<usize>> {
+    if form == "reproducing" {
+        return Ok(REPRODUCING_ORDERS.to_vec());
+    }
+    Ok(match pairwise_form(form, 0.1).map_err(to_py)? {
+        Some(f) => f.kernel_orders(dim).to_vec(),
+        None => bonet_lok::KERNEL_ORDERS.to_vec(),
+    })
+}
+
+/// Polynomial-reproducing weights of `sum_a second[a] u_aa + sum_a first[a] u_a + value u`, or
+/// with `directions` (k, dim) the derivative along each row's own direction (Neumann rows), at
+/// every target or at the targets `rows` only (row k of the result is target `rows[k]`).
+/// Returns `(indptr, indices, data)`.
+#[pyfunction]
+#[pyo3(signature = (targets, sources, kernel, h, degree, *, pattern=None, rows=None, second=[0.0; 3], first=[0.0; 3], value=0.0, directions=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn assemble_reproducing<'py>(
+    py: Python<'py>,
+    targets: &Bound<'py, PyParticles>,
+    sources: &Bound<'py, PyParticles>,
+    kernel: &PyKernel,
+    h: f64,
+    degree: usize,
+    pattern: Option<PatternIn<'py>>,
+    rows: Option<PyReadonlyArray1<'py, i64>>,
     second: [f64; 3],
     first: [f64; 3],
     value: f64,
-    degree: usize,
-) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let inputs = Inputs::new(&targets, &sources, &volumes, &indptr, &indices)?;
-    let nbr = inputs.neighbourhood()?;
-    let functional = Functional { second, first, value };
+    directions: Option<PyReadonlyArray2<'py, f64>>,
+) -> PyResult<MatrixArrays<'py>> {
+    let pattern = neighbour_pattern(py, targets, sources, support_radius(kernel, h)?, pattern)?;
+    let (t, s, k) = (targets.get().view(), sources.get().view(), &kernel.inner);
+    let rows = match &rows {
+        Some(r) => Some(indices_from_i64(r.as_slice()?, "rows").map_err(to_py)?),
+        None => None,
+    };
+    let per_row = match &directions {
+        Some(d) => Some(directional(d, &t, rows.as_ref().map_or(t.len(), Vec::len), [second, first, [value; 3]])?),
+        None => None,
+    };
+    let functionals = match &per_row {
+        Some(fs) => RowFunctionals::PerRow(fs),
+        None => RowFunctionals::Same(Functional { second, first, value }),
+    };
     let options = ReproducingOptions { degree, ..Default::default() };
-    // SAFETY: `fill` writes every value before the array is returned; on error it is dropped.
-    let out = unsafe { PyArray1::<f64>::new(py, inputs.indices.len(), false) };
-    {
-        let mut rw = out.readwrite();
-        let data = rw.as_slice_mut()?;
-        py.detach(|| {
-            reproducing::fill(&inputs.targets, &inputs.sources, &nbr, &kernel.inner, h, &functional, &options, data)
-        })
-        .map_err(to_py)?;
+    let matrix = run(py, rows.as_ref().map_or(t.len(), Vec::len), || {
+        assemble_rows(&t, &s, &pattern, rows.as_deref(), k, h, functionals, &options)
+    })
+    .map_err(to_py)?;
+    drop(pattern);
+    Ok(matrix_to_numpy(py, matrix))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn assemble_rows(
+    t: &Particles,
+    s: &Particles,
+    pattern: &Arc<Pattern>,
+    rows: Option<&[usize]>,
+    k: &crate::Kernel,
+    h: f64,
+    functionals: RowFunctionals<'_>,
+    options: &ReproducingOptions,
+) -> Result<crate::sparse::CsrMatrix, SphError> {
+    match (rows, functionals) {
+        (None, RowFunctionals::Same(f)) => reproducing::assemble(t, s, pattern, k, h, &f, options),
+        (None, per_row) => {
+            let all: Vec<usize> = (0..t.len()).collect();
+            reproducing::assemble_rows(t, s, pattern, &all, k, h, per_row, options)
+        }
+        (Some(rows), f) => reproducing::assemble_rows(t, s, pattern, rows, k, h, f, options),
     }
-    Ok(out)
+}
+
+/// One directional functional per row from `directions` (k, dim); the uniform coefficients
+/// must then all be zero.
+fn directional(
+    directions: &PyReadonlyArray2<'_, f64>,
+    targets: &Particles,
+    rows: usize,
+    uniform: [[f64; 3]; 3],
+) -> PyResult<Vec<Functional>> {
+    let dim = targets.dim();
+    if uniform.iter().flatten().any(|&c| c != 0.0) {
+        return Err(to_py(SphError::invalid("directions", "replace second, first and value: give one or the other")));
+    }
+    if directions.shape() != [rows, dim] {
+        return Err(to_py(SphError::invalid(
+            "directions",
+            format!("must have shape ({rows}, {dim}), got {:?}", directions.shape()),
+        )));
+    }
+    Ok(directions
+        .as_slice()?
+        .chunks_exact(dim)
+        .map(|d| {
+            let mut first = [0.0; 3];
+            first[..dim].copy_from_slice(d);
+            Functional::directional(first)
+        })
+        .collect())
 }

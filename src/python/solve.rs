@@ -1,4 +1,4 @@
-//! `sphkit._native.solve_csr` and `sphkit._native.Factorisation`: the Rust solves behind
+//! `sphkit._native.solve` and `sphkit._native.Factorisation`: the Rust solves behind
 //! `sphkit.solve` and `sphkit.factorise`. Right-hand sides travel as (k, n) C-contiguous arrays,
 //! which is the column-major (n, k) layout the core takes.
 
@@ -6,11 +6,13 @@ use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
+use super::convert::{indices_from_i64, run};
 use super::errors::to_py;
-use crate::solve::{
-    self, indices_from_i64, ColumnOrdering, CsrMatrix, Factorisation, LuKernel, SolveMethod, SolveOptions,
-};
+use super::particles::PyParticles;
+use crate::solve::{self, ColumnOrdering, Factorisation, LuKernel, SolveMethod, SolveOptions};
+use crate::sparse::SquareView;
 use crate::SphError;
 
 fn parse_kernel(name: &str) -> Result<LuKernel, SphError> {
@@ -53,24 +55,56 @@ impl Pattern {
             indices: indices_from_i64(indices.as_slice()?, "indices").map_err(to_py)?,
         })
     }
-    fn csr<'a>(&'a self, n: usize, data: &'a [f64]) -> Result<CsrMatrix<'a>, SphError> {
-        CsrMatrix::try_new(n, &self.indptr, &self.indices, data)
+    fn csr<'a>(&'a self, n: usize, data: &'a [f64]) -> Result<SquareView<'a>, SphError> {
+        SquareView::try_new(n, &self.indptr, &self.indices, data)
     }
 }
 
-fn rhs_parts<'a>(rhs: &'a PyReadonlyArray2<'_, f64>) -> PyResult<(&'a [f64], usize)> {
-    let nrhs = rhs.shape()[0];
-    Ok((rhs.as_slice()?, nrhs))
+/// A copy of the (k, n) array `rhs` (column after column in the core's layout) and k.
+fn rhs_parts(rhs: &PyReadonlyArray2<'_, f64>, n: usize, argument: &'static str) -> PyResult<(Vec<f64>, usize)> {
+    let shape = rhs.shape();
+    if shape[1] != n {
+        return Err(to_py(SphError::invalid(argument, format!("must have shape (k, {n}), got {shape:?}"))));
+    }
+    Ok((rhs.as_slice()?.to_vec(), shape[0]))
+}
+
+/// The outcome of `solve`: the solution `x` (shape (k, n)), the normwise backward error, the
+/// 1-norm condition estimate, the method and ordering used and the seconds per stage.
+#[pyclass(name = "SolveReport", module = "sphkit._native", frozen)]
+pub struct PySolveReport {
+    #[pyo3(get)]
+    x: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    backward_error: f64,
+    #[pyo3(get)]
+    condition: f64,
+    #[pyo3(get)]
+    method: &'static str,
+    #[pyo3(get)]
+    ordering: &'static str,
+    times: [(&'static str, f64); 4],
+}
+
+#[pymethods]
+impl PySolveReport {
+    /// Seconds per stage: factorisation, solve, condition, backward_error.
+    #[getter]
+    fn times<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (k, v) in self.times {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
 }
 
 /// Solves A X = B for A in CSR form (int64 `indptr`, `indices`; float64 `data`) and `rhs` of
 /// shape (k, n). `ordering` names the column ordering, or `permutation` (int64) gives one.
-/// Returns (X of shape (k, n), backward error, condition estimate, method used, ordering used
-/// ("" unless sparse LU), (factorise, solve, condition, residual) seconds).
 #[pyfunction]
-#[pyo3(signature = (n, indptr, indices, data, rhs, method, *, estimate_condition=true, lu_kernel="auto", ordering="auto", permutation=None))]
-#[allow(clippy::too_many_arguments, clippy::type_complexity)]
-pub fn solve_csr<'py>(
+#[pyo3(name = "solve", signature = (n, indptr, indices, data, rhs, method, *, estimate_condition=true, equilibrate=false, lu_kernel="auto", ordering="auto", permutation=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn solve_system<'py>(
     py: Python<'py>,
     n: usize,
     indptr: PyReadonlyArray1<'py, i64>,
@@ -79,36 +113,37 @@ pub fn solve_csr<'py>(
     rhs: PyReadonlyArray2<'py, f64>,
     method: &str,
     estimate_condition: bool,
+    equilibrate: bool,
     lu_kernel: &str,
     ordering: &str,
     permutation: Option<PyReadonlyArray1<'py, i64>>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, f64, f64, &'static str, &'static str, (f64, f64, f64, f64))> {
+) -> PyResult<PySolveReport> {
     let options = SolveOptions {
         method: method.parse().map_err(to_py)?,
         lu_kernel: parse_kernel(lu_kernel).map_err(to_py)?,
         ordering: parse_ordering(ordering, permutation.as_ref(), n)?,
         estimate_condition,
+        equilibrate,
         ..SolveOptions::default()
     };
     let pattern = Pattern::new(&indptr, &indices)?;
-    let data = data.as_slice()?;
-    let (b, nrhs) = rhs_parts(&rhs)?;
-    let report = py
-        .detach(|| {
-            let a = pattern.csr(n, data)?;
-            solve::solve(&a, b, nrhs, &options)
-        })
-        .map_err(to_py)?;
-    let t = report.timings;
-    let x = report.solution.into_pyarray(py).reshape([nrhs, n])?;
-    Ok((
-        x,
-        report.relative_residual,
-        report.condition_estimate,
-        report.method_used.as_str(),
-        report.ordering_used.as_ref().map_or("", ColumnOrdering::as_str),
-        (t.factorise, t.solve, t.condition, t.residual),
-    ))
+    let data = data.as_slice()?.to_vec();
+    let (b, nrhs) = rhs_parts(&rhs, n, "rhs")?;
+    let report = run(py, n, || solve::solve(&pattern.csr(n, &data)?, &b, nrhs, &options)).map_err(to_py)?;
+    let t = report.times;
+    Ok(PySolveReport {
+        x: report.solution.into_pyarray(py).reshape([nrhs, n])?.unbind(),
+        backward_error: report.backward_error,
+        condition: report.condition,
+        method: report.method.as_str(),
+        ordering: report.ordering.as_ref().map_or("", ColumnOrdering::as_str),
+        times: [
+            ("factorisation", t.factorisation),
+            ("solve", t.solve),
+            ("condition", t.condition),
+            ("backward_error", t.backward_error),
+        ],
+    })
 }
 
 /// A kept factorisation: solve many right-hand sides, refactorise on the same pattern.
@@ -137,9 +172,8 @@ impl PyFactorisation {
         let kernel = parse_kernel(lu_kernel).map_err(to_py)?;
         let ordering = parse_ordering(ordering, permutation.as_ref(), n)?;
         let pattern = Pattern::new(&indptr, &indices)?;
-        let data = data.as_slice()?;
-        let inner = py
-            .detach(|| Factorisation::with_ordering(&pattern.csr(n, data)?, method, kernel, &ordering))
+        let data = data.as_slice()?.to_vec();
+        let inner = run(py, n, || Factorisation::with_ordering(&pattern.csr(n, &data)?, method, kernel, &ordering))
             .map_err(to_py)?;
         Ok(PyFactorisation { inner })
     }
@@ -153,16 +187,16 @@ impl PyFactorisation {
         data: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<()> {
         let pattern = Pattern::new(&indptr, &indices)?;
-        let data = data.as_slice()?;
+        let data = data.as_slice()?.to_vec();
         let n = self.inner.n();
         let inner = &mut self.inner;
-        py.detach(|| inner.refactorise(&pattern.csr(n, data)?)).map_err(to_py)
+        run(py, n, || inner.refactorise(&pattern.csr(n, &data)?)).map_err(to_py)
     }
 
     /// X for `rhs` of shape (k, n) (no checks of the solution: the Python wrapper does them).
     fn solve<'py>(&self, py: Python<'py>, rhs: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let (b, nrhs) = rhs_parts(&rhs)?;
-        let x = py.detach(|| self.inner.solve(b, nrhs)).map_err(to_py)?;
+        let (b, nrhs) = rhs_parts(&rhs, self.inner.n(), "rhs")?;
+        let x = run(py, self.inner.n(), || self.inner.solve(&b, nrhs)).map_err(to_py)?;
         x.into_pyarray(py).reshape([nrhs, self.inner.n()])
     }
 
@@ -173,17 +207,18 @@ impl PyFactorisation {
         x: PyReadonlyArray2<'_, f64>,
         rhs: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<f64> {
-        let (b, nrhs) = rhs_parts(&rhs)?;
-        let x = x.as_slice()?;
-        if x.len() != b.len() {
-            return Err(to_py(SphError::invalid("x", "must have the shape of rhs")));
+        let n = self.inner.n();
+        let (b, nrhs) = rhs_parts(&rhs, n, "rhs")?;
+        let (x, kx) = rhs_parts(&x, n, "x")?;
+        if kx != nrhs {
+            return Err(to_py(SphError::invalid("x", format!("must have the shape of rhs ({nrhs}, {n})"))));
         }
-        Ok(py.detach(|| self.inner.backward_error(x, b, nrhs)))
+        Ok(run(py, n, || self.inner.backward_error(&x, &b, nrhs)))
     }
 
     /// Hager/Higham estimate of the 1-norm condition number (inf on a zero pivot).
-    fn condition_estimate(&self, py: Python<'_>) -> f64 {
-        py.detach(|| self.inner.condition_estimate())
+    fn condition(&self, py: Python<'_>) -> f64 {
+        run(py, self.inner.n(), || self.inner.condition_estimate())
     }
 
     #[getter]
@@ -224,30 +259,30 @@ pub fn set_faer_threads(threads: usize) {
     faer::set_global_parallelism(par);
 }
 
-/// The nested-dissection elimination order of `points` (N, d), separators `radius` either side
-/// of each cut (see `sphkit::solve::nested_dissection`), as int64.
+/// The nested-dissection elimination order of `points`, separators `radius` either side of
+/// each cut (see `sphkit::solve::nested_dissection`), as int64.
 #[pyfunction]
 pub fn nested_dissection<'py>(
     py: Python<'py>,
-    points: PyReadonlyArray2<'py, f64>,
+    points: &PyParticles,
     radius: f64,
 ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-    let dim = points.shape()[1];
-    let coords = points.as_slice()?;
-    let perm = py.detach(|| solve::nested_dissection(coords, dim, radius)).map_err(to_py)?;
-    // perm entries are < N <= isize::MAX, so the cast is exact.
-    let perm: Vec<i64> = perm.into_iter().map(|i| i as i64).collect();
-    Ok(perm.into_pyarray(py))
+    let particles = points.view();
+    let perm = run(py, particles.len(), || solve::nested_dissection(&particles, radius)).map_err(to_py)?;
+    Ok(super::convert::indices_to_numpy(py, perm))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(solve_csr, m)?)?;
+    m.add_function(wrap_pyfunction!(solve_system, m)?)?;
     m.add_function(wrap_pyfunction!(nested_dissection, m)?)?;
     m.add("ORDERINGS", ColumnOrdering::NAMES.to_vec())?;
     m.add_function(wrap_pyfunction!(set_faer_threads, m)?)?;
     m.add_class::<PyFactorisation>()?;
+    m.add_class::<PySolveReport>()?;
     m.add("SOLVE_METHODS", SolveMethod::NAMES.to_vec())?;
     m.add("DENSE_MAX_N", solve::DENSE_MAX_N)?;
+    m.add("SINGULAR_CONDITION", solve::SINGULAR_CONDITION)?;
+    m.add("CONDITION_WARNING", solve::CONDITION_WARNING)?;
     m.add("SINGULAR_ADVICE", solve::SINGULAR_ADVICE)?;
     Ok(())
 }

@@ -4,9 +4,10 @@
 use faer::prelude::*;
 use faer::{Mat, MatMut};
 
-use super::csr::CscMatrix;
 use super::singular;
+use super::Norms;
 use crate::error::SphError;
+use crate::sparse::SquareView;
 
 /// Peak number of `f64` values held while factorising an `n x n` matrix densely: the copy that
 /// is factorised in place plus the separate `L` and `U` faer returns.
@@ -21,10 +22,11 @@ pub struct DenseLu {
 }
 
 impl DenseLu {
-    /// Densifies `a` and factorises it. Fails with `OutOfMemory` when `3 n^2` doubles cannot be
-    /// reserved, and with `Singular` on an exactly zero or non-finite pivot.
-    pub(crate) fn factorise(a: &CscMatrix) -> Result<DenseLu, SphError> {
-        let n = a.n;
+    /// Densifies `a` (repeated entries summed) and factorises it; also returns `a`'s norms.
+    /// Fails with `OutOfMemory` when `3 n^2` doubles cannot be reserved, and with `Singular` on
+    /// an exactly zero or non-finite pivot.
+    pub(crate) fn factorise(a: &SquareView<'_>) -> Result<(DenseLu, Norms), SphError> {
+        let n = a.n();
         let what = || format!("a dense {n} x {n} LU factorisation (use the sparse LU instead)");
         let values = peak_values(n).ok_or_else(|| SphError::OutOfMemory { what: what() })?;
         // Probe the allocation first: faer aborts on allocation failure, we report it instead.
@@ -32,11 +34,16 @@ impl DenseLu {
         probe.try_reserve_exact(values).map_err(|_| SphError::OutOfMemory { what: what() })?;
         drop(probe);
         let mut dense = Mat::<f64>::zeros(n, n);
-        for j in 0..n {
-            for q in a.col_ptr[j]..a.col_ptr[j + 1] {
-                dense[(a.row_idx[q], j)] = a.values[q];
+        let (indptr, indices, data) = (a.indptr(), a.indices(), a.data());
+        for i in 0..n {
+            for q in indptr[i]..indptr[i + 1] {
+                dense[(i, indices[q])] += data[q];
             }
         }
+        let norms = Norms {
+            one: (0..n).map(|j| (0..n).map(|i| dense[(i, j)].abs()).sum::<f64>()).fold(0.0, f64::max),
+            inf: (0..n).map(|i| (0..n).map(|j| dense[(i, j)].abs()).sum::<f64>()).fold(0.0, f64::max),
+        };
         let lu = dense.partial_piv_lu();
         let u = lu.U();
         if let Some(k) = (0..n).find(|&k| {
@@ -45,7 +52,7 @@ impl DenseLu {
         }) {
             return Err(singular(format!("dense LU found a zero pivot in column {k}")));
         }
-        Ok(DenseLu { lu })
+        Ok((DenseLu { lu }, norms))
     }
 
     /// Solves `A X = B` in place; `rhs` holds `B` column by column.

@@ -3,34 +3,40 @@
 
 use faer::MatMut;
 
+use super::band::{bandwidths, BandLu};
 use super::condition::{estimate_inverse_norm_1, InverseOperator};
-use super::csr::{CscMatrix, CsrMatrix};
+use super::csc::CscMatrix;
 use super::dense::DenseLu;
 use super::ordering::ColumnOrdering;
 use super::sparse::{LuKernel, SparseCholesky, SparseLu};
-use super::SolveMethod;
+use super::{Norms, SolveMethod};
 use crate::error::SphError;
+use crate::sparse::SquareView;
 
 /// Relative tolerance of the symmetry check before a Cholesky factorisation:
 /// `|a_ij - a_ji| <= SYMMETRY_TOLERANCE * max |a|`.
 pub const SYMMETRY_TOLERANCE: f64 = 1e-12;
 
+/// The factors, with the CSC copy the sparse ones need (faer factorises compressed columns;
+/// the copy also maps refactorised CSR values to their slots).
 #[derive(Debug)]
 enum Kind {
     Dense(DenseLu),
-    SparseLu(Box<SparseLu>),
-    Cholesky(Box<SparseCholesky>),
+    Band(BandLu),
+    SparseLu(Box<SparseLu>, CscMatrix),
+    Cholesky(Box<SparseCholesky>, CscMatrix),
 }
 
-/// A factorised square matrix `A` (dense LU, sparse LU or sparse Cholesky).
+/// A factorised square matrix `A` (dense LU, band LU, sparse LU or sparse Cholesky).
 ///
 /// ```
-/// use sphkit::solve::{CsrMatrix, Factorisation, SolveMethod};
+/// use sphkit::solve::{Factorisation, SolveMethod};
+/// use sphkit::sparse::SquareView;
 /// // the 1D Dirichlet Laplacian [[2,-1,0],[-1,2,-1],[0,-1,2]]
 /// let indptr = [0, 2, 5, 7];
 /// let indices = [0, 1, 0, 1, 2, 1, 2];
 /// let data = [2.0, -1.0, -1.0, 2.0, -1.0, -1.0, 2.0];
-/// let a = CsrMatrix::try_new(3, &indptr, &indices, &data).unwrap();
+/// let a = SquareView::try_new(3, &indptr, &indices, &data).unwrap();
 /// let f = Factorisation::new(&a, SolveMethod::SparseLu).unwrap();
 /// let x = f.solve(&[1.0, 0.0, 1.0], 1).unwrap();
 /// assert!(x.iter().all(|v| (v - 1.0).abs() < 1e-14));
@@ -39,25 +45,28 @@ enum Kind {
 pub struct Factorisation {
     method: SolveMethod,
     kernel: LuKernel,
+    n: usize,
+    /// `A` as given (CSR), for the backward error and the pattern check of `refactorise`.
     csr_indptr: Vec<usize>,
     csr_indices: Vec<usize>,
-    csc: CscMatrix,
+    csr_data: Vec<f64>,
+    norms: Norms,
     kind: Kind,
 }
 
 impl Factorisation {
-    /// Factorises `matrix` with `method` (`Auto`: dense LU for `n <= DENSE_MAX_N`, else sparse LU).
+    /// Factorises `matrix` with `method` (`Auto`: see [`SolveMethod::resolve`]).
     ///
-    /// Errors: `Singular` for a structurally singular matrix or a zero pivot (dense);
+    /// Errors: `Singular` for a structurally singular matrix or a zero pivot (dense, band);
     /// `InvalidArgument` (argument `method`) for Cholesky on a matrix that is not symmetric or
     /// not positive definite; `OutOfMemory` when the factors do not fit.
-    pub fn new(matrix: &CsrMatrix<'_>, method: SolveMethod) -> Result<Factorisation, SphError> {
+    pub fn new(matrix: &SquareView<'_>, method: SolveMethod) -> Result<Factorisation, SphError> {
         Self::with_kernel(matrix, method, LuKernel::Auto)
     }
 
     /// As [`Factorisation::new`], choosing faer's sparse LU kernel (only used by `SparseLu`).
     pub fn with_kernel(
-        matrix: &CsrMatrix<'_>,
+        matrix: &SquareView<'_>,
         method: SolveMethod,
         kernel: LuKernel,
     ) -> Result<Factorisation, SphError> {
@@ -67,7 +76,7 @@ impl Factorisation {
     /// As [`Factorisation::with_kernel`], choosing the sparse LU's column ordering too (only
     /// used by `SparseLu`; a `Given` permutation is checked against the order of `matrix`).
     pub fn with_ordering(
-        matrix: &CsrMatrix<'_>,
+        matrix: &SquareView<'_>,
         method: SolveMethod,
         kernel: LuKernel,
         ordering: &ColumnOrdering,
@@ -75,30 +84,58 @@ impl Factorisation {
         if let ColumnOrdering::Given(perm) = ordering {
             super::ordering::check_permutation(perm, matrix.n())?;
         }
-        let method = method.resolve(matrix.n());
-        let csc = CscMatrix::from_csr(matrix);
-        let kind = match method {
-            SolveMethod::DenseLu => Kind::Dense(DenseLu::factorise(&csc)?),
-            SolveMethod::SparseLu => Kind::SparseLu(Box::new(SparseLu::factorise(csc.as_faer(), kernel, ordering)?)),
-            SolveMethod::Cholesky => {
-                check_symmetric(&csc)?;
-                Kind::Cholesky(Box::new(SparseCholesky::factorise(csc.as_faer())?))
-            }
-            SolveMethod::Auto => unreachable!("resolved above"),
-        };
+        let (kl, ku, widest) = bandwidths(matrix);
+        let method = method.resolve(matrix.n(), (kl, ku), widest);
+        let (kind, norms) = Self::factorise(matrix, method, kernel, ordering, (kl, ku))?;
         Ok(Factorisation {
             method,
             kernel,
+            n: matrix.n(),
             csr_indptr: matrix.indptr().to_vec(),
             csr_indices: matrix.indices().to_vec(),
-            csc,
+            csr_data: matrix.data().to_vec(),
+            norms,
             kind,
+        })
+    }
+
+    fn factorise(
+        matrix: &SquareView<'_>,
+        method: SolveMethod,
+        kernel: LuKernel,
+        ordering: &ColumnOrdering,
+        (kl, ku): (usize, usize),
+    ) -> Result<(Kind, Norms), SphError> {
+        let sparse = |csc: &CscMatrix| Norms { one: csc.norm_1(), inf: csc.norm_inf() };
+        Ok(match method {
+            SolveMethod::DenseLu => {
+                let (lu, norms) = DenseLu::factorise(matrix)?;
+                (Kind::Dense(lu), norms)
+            }
+            SolveMethod::BandLu => {
+                let (lu, norms) = BandLu::factorise(matrix, kl, ku)?;
+                (Kind::Band(lu), norms)
+            }
+            SolveMethod::SparseLu => {
+                let csc = CscMatrix::from_csr(matrix);
+                let lu = SparseLu::factorise(csc.as_faer(), kernel, ordering)?;
+                let norms = sparse(&csc);
+                (Kind::SparseLu(Box::new(lu), csc), norms)
+            }
+            SolveMethod::Cholesky => {
+                let csc = CscMatrix::from_csr(matrix);
+                check_symmetric(&csc)?;
+                let llt = SparseCholesky::factorise(csc.as_faer())?;
+                let norms = sparse(&csc);
+                (Kind::Cholesky(Box::new(llt), csc), norms)
+            }
+            SolveMethod::Auto => unreachable!("resolved by the caller"),
         })
     }
 
     /// Refactorises a matrix with exactly the same CSR pattern (`indptr` and `indices`) as the
     /// one this was built from, reusing the ordering and symbolic analysis.
-    pub fn refactorise(&mut self, matrix: &CsrMatrix<'_>) -> Result<(), SphError> {
+    pub fn refactorise(&mut self, matrix: &SquareView<'_>) -> Result<(), SphError> {
         if matrix.indptr() != self.csr_indptr.as_slice() || matrix.indices() != self.csr_indices.as_slice() {
             return Err(SphError::invalid(
                 "matrix",
@@ -106,23 +143,35 @@ impl Factorisation {
                  build a new Factorisation for a new pattern",
             ));
         }
-        let mut csc = self.csc.clone();
-        csc.set_values(matrix.data());
         match &mut self.kind {
-            Kind::Dense(lu) => *lu = DenseLu::factorise(&csc)?,
-            Kind::SparseLu(lu) => lu.refactorise(csc.as_faer())?,
-            Kind::Cholesky(llt) => {
-                check_symmetric(&csc)?;
-                llt.refactorise(csc.as_faer())?;
+            Kind::Dense(lu) => (*lu, self.norms) = DenseLu::factorise(matrix)?,
+            Kind::Band(lu) => {
+                let (kl, ku, _) = bandwidths(matrix);
+                (*lu, self.norms) = BandLu::factorise(matrix, kl, ku)?;
+            }
+            Kind::SparseLu(lu, csc) => {
+                let mut updated = csc.clone();
+                updated.set_values(matrix.data());
+                lu.refactorise(updated.as_faer())?;
+                self.norms = Norms { one: updated.norm_1(), inf: updated.norm_inf() };
+                *csc = updated;
+            }
+            Kind::Cholesky(llt, csc) => {
+                let mut updated = csc.clone();
+                updated.set_values(matrix.data());
+                check_symmetric(&updated)?;
+                llt.refactorise(updated.as_faer())?;
+                self.norms = Norms { one: updated.norm_1(), inf: updated.norm_inf() };
+                *csc = updated;
             }
         }
-        self.csc = csc;
+        self.csr_data.copy_from_slice(matrix.data());
         Ok(())
     }
 
     /// The order of `A`.
     pub fn n(&self) -> usize {
-        self.csc.n
+        self.n
     }
 
     /// The method actually used (never `Auto`).
@@ -138,7 +187,7 @@ impl Factorisation {
     /// The column ordering the sparse LU used (`Auto` resolved); `None` for other methods.
     pub fn ordering(&self) -> Option<&ColumnOrdering> {
         match &self.kind {
-            Kind::SparseLu(lu) => Some(lu.ordering()),
+            Kind::SparseLu(lu, _) => Some(lu.ordering()),
             _ => None,
         }
     }
@@ -146,19 +195,19 @@ impl Factorisation {
     /// Whether the sparse LU runs faer's supernodal kernel; `None` for other methods.
     pub fn is_supernodal(&self) -> Option<bool> {
         match &self.kind {
-            Kind::SparseLu(lu) => Some(lu.is_supernodal()),
+            Kind::SparseLu(lu, _) => Some(lu.is_supernodal()),
             _ => None,
         }
     }
 
     /// `||A||_1`, the largest absolute column sum.
     pub fn norm_1(&self) -> f64 {
-        self.csc.norm_1()
+        self.norms.one
     }
 
     /// `||A||_inf`, the largest absolute row sum.
     pub fn norm_inf(&self) -> f64 {
-        self.csc.norm_inf()
+        self.norms.inf
     }
 
     /// Solves `A X = B` for `nrhs` right-hand sides stored column after column in `rhs`
@@ -196,13 +245,25 @@ impl Factorisation {
 
     fn solve_in_place(&self, x: &mut [f64], nrhs: usize, transpose: bool) {
         let n = self.n();
-        let view = MatMut::from_column_major_slice_mut(x, n, nrhs);
-        match (&self.kind, transpose) {
-            (Kind::Dense(lu), false) => lu.solve_in_place(view),
-            (Kind::Dense(lu), true) => lu.solve_transpose_in_place(view),
-            (Kind::SparseLu(lu), false) => lu.solve_in_place(view),
-            (Kind::SparseLu(lu), true) => lu.solve_transpose_in_place(view),
-            (Kind::Cholesky(llt), _) => llt.solve_in_place(view),
+        match &self.kind {
+            Kind::Band(lu) => {
+                for col in x.chunks_exact_mut(n) {
+                    if transpose {
+                        lu.solve_transpose_in_place(col);
+                    } else {
+                        lu.solve_in_place(col);
+                    }
+                }
+            }
+            Kind::Dense(lu) if transpose => {
+                lu.solve_transpose_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs))
+            }
+            Kind::Dense(lu) => lu.solve_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs)),
+            Kind::SparseLu(lu, _) if transpose => {
+                lu.solve_transpose_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs))
+            }
+            Kind::SparseLu(lu, _) => lu.solve_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs)),
+            Kind::Cholesky(llt, _) => llt.solve_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs)),
         }
     }
 
@@ -230,7 +291,7 @@ impl Factorisation {
         let mut worst: f64 = 0.0;
         for k in 0..nrhs {
             let (xk, bk) = (&x[k * n..(k + 1) * n], &rhs[k * n..(k + 1) * n]);
-            self.csc.matvec(xk, &mut ax);
+            self.matvec(xk, &mut ax);
             let r = ax.iter().zip(bk).fold(0.0f64, |m, (a, b)| m.max((b - a).abs()));
             let inf = |v: &[f64]| v.iter().fold(0.0f64, |m, e| m.max(e.abs()));
             let denom = norm_a * inf(xk) + inf(bk);
@@ -238,6 +299,16 @@ impl Factorisation {
             worst = worst.max(if eta.is_nan() { f64::INFINITY } else { eta });
         }
         worst
+    }
+}
+
+impl Factorisation {
+    /// `y = A x` with `A` as given.
+    fn matvec(&self, x: &[f64], y: &mut [f64]) {
+        for (i, yi) in y.iter_mut().enumerate() {
+            let span = self.csr_indptr[i]..self.csr_indptr[i + 1];
+            *yi = self.csr_indices[span.clone()].iter().zip(&self.csr_data[span]).map(|(&j, &v)| v * x[j]).sum();
+        }
     }
 }
 

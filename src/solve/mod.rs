@@ -1,7 +1,9 @@
 //! Linear solves `A x = b` for the sparse systems the particle operators produce: faer's sparse
-//! LU and Cholesky, dense LU for small systems, a 1-norm condition estimate and typed errors.
+//! LU and Cholesky, a band LU for 1D operators, dense LU for small systems, a 1-norm condition
+//! estimate and typed errors.
 //!
-//! - [`CsrMatrix`]: the input, a validated borrowed CSR matrix (what the operators assemble).
+//! - The input is a [`SquareView`] (borrowed and validated; [`crate::sparse::CsrMatrix::as_square`]
+//!   makes one from an assembled matrix).
 //! - [`solve`]: factorise, solve, check, report ([`SolveReport`]).
 //! - [`Factorisation`]: keep a factorisation to solve many right-hand sides, or refactorise new
 //!   values on the same pattern reusing the symbolic analysis.
@@ -9,22 +11,26 @@
 //!
 //! A solve fails with [`SphError::Singular`] when the matrix is structurally singular, when a
 //! pivot is zero, when the solution is not finite, or when the condition estimate exceeds
-//! [`SolveOptions::max_condition`] (default `1/eps`): the answer would carry no correct digits.
+//! [`SolveOptions::max_condition`] (default [`SINGULAR_CONDITION`], `1/eps`): the answer would
+//! carry no correct digits. That threshold is the solve layer's alone; callers that want to
+//! warn earlier use [`CONDITION_WARNING`].
 //!
 //! ```
-//! use sphkit::solve::{solve, CsrMatrix, SolveMethod, SolveOptions};
+//! use sphkit::solve::{solve, SolveMethod, SolveOptions};
+//! use sphkit::sparse::SquareView;
 //! let indptr = [0, 2, 5, 7];
 //! let indices = [0, 1, 0, 1, 2, 1, 2];
 //! let data = [2.0, -1.0, -1.0, 2.0, -1.0, -1.0, 2.0];
-//! let a = CsrMatrix::try_new(3, &indptr, &indices, &data).unwrap();
+//! let a = SquareView::try_new(3, &indptr, &indices, &data).unwrap();
 //! let report = solve(&a, &[1.0, 0.0, 1.0], 1, &SolveOptions::default()).unwrap();
-//! assert_eq!(report.method_used, SolveMethod::DenseLu); // n <= DENSE_MAX_N
-//! assert!(report.relative_residual < 1e-15);
-//! assert!((report.condition_estimate - 8.0).abs() < 1e-12); // ||A||_1 ||A^-1||_1 = 4 * 2
+//! assert_eq!(report.method, SolveMethod::DenseLu); // n <= DENSE_MAX_N
+//! assert!(report.backward_error < 1e-15);
+//! assert!((report.condition - 8.0).abs() < 1e-12); // ||A||_1 ||A^-1||_1 = 4 * 2
 //! ```
 
+mod band;
 pub mod condition;
-mod csr;
+pub(crate) mod csc;
 mod dense;
 mod factorisation;
 pub mod nested_dissection;
@@ -33,7 +39,7 @@ mod sparse;
 
 use std::time::Instant;
 
-pub use csr::{indices_from_i64, CsrMatrix};
+pub use band::BandLu;
 pub use dense::DenseLu;
 pub use factorisation::{Factorisation, SYMMETRY_TOLERANCE};
 pub use nested_dissection::nested_dissection;
@@ -41,6 +47,7 @@ pub use ordering::{check_permutation, is_banded, ColumnOrdering};
 pub use sparse::{LuKernel, SparseCholesky, SparseLu};
 
 use crate::error::SphError;
+use crate::sparse::SquareView;
 
 /// Largest order solved densely by [`SolveMethod::Auto`]. Measured with `sphkit.solve` on the
 /// development machine (2-core AMD EPYC; median of 7, including the condition estimate) on a
@@ -50,18 +57,27 @@ use crate::error::SphError;
 /// these, which favours dense, but 64 keeps the `3 n^2` dense memory trivial either way.
 pub const DENSE_MAX_N: usize = 64;
 
-/// What [`SolveOptions::max_condition`] defaults to: `1 / f64::EPSILON` (about 4.5e15).
-pub const DEFAULT_MAX_CONDITION: f64 = 1.0 / f64::EPSILON;
+/// Condition estimates above this make a solve [`SphError::Singular`] (the default of
+/// [`SolveOptions::max_condition`]): `1 / f64::EPSILON`, about 4.5e15, where the answer
+/// carries no correct digits.
+pub const SINGULAR_CONDITION: f64 = 1.0 / f64::EPSILON;
+
+/// Condition estimates above this deserve a warning: about `1e12 * 1e-16 = 1e-4` of relative
+/// error may come from rounding alone.
+pub const CONDITION_WARNING: f64 = 1e12;
 
 /// How to factorise.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum SolveMethod {
-    /// Dense LU for `n <= DENSE_MAX_N`, sparse LU otherwise.
+    /// Dense LU for `n <= DENSE_MAX_N`, band LU for a narrow band (see
+    /// [`SolveMethod::resolve`]), sparse LU otherwise.
     #[default]
     Auto,
     /// faer's sparse LU with partial pivoting (column ordering: [`SolveOptions::ordering`]).
     SparseLu,
+    /// Band LU with partial pivoting ([`BandLu`]): 1D operators on sorted particles.
+    BandLu,
     /// faer's dense LU with partial pivoting.
     DenseLu,
     /// faer's sparse Cholesky (AMD ordering); the matrix must be symmetric positive definite.
@@ -70,22 +86,27 @@ pub enum SolveMethod {
 
 impl SolveMethod {
     /// Every method name, as accepted by [`SolveMethod::from_str`](std::str::FromStr).
-    pub const NAMES: [&'static str; 4] = ["auto", "sparse_lu", "dense_lu", "cholesky"];
+    pub const NAMES: [&'static str; 5] = ["auto", "sparse_lu", "band_lu", "dense_lu", "cholesky"];
 
-    /// The lower-case name (`"auto"`, `"sparse_lu"`, `"dense_lu"`, `"cholesky"`).
+    /// The lower-case name (`"auto"`, `"sparse_lu"`, `"band_lu"`, `"dense_lu"`, `"cholesky"`).
     pub fn as_str(self) -> &'static str {
         match self {
             SolveMethod::Auto => "auto",
             SolveMethod::SparseLu => "sparse_lu",
+            SolveMethod::BandLu => "band_lu",
             SolveMethod::DenseLu => "dense_lu",
             SolveMethod::Cholesky => "cholesky",
         }
     }
 
-    /// The concrete method `Auto` stands for at order `n`; other methods are returned unchanged.
-    pub fn resolve(self, n: usize) -> SolveMethod {
+    /// The concrete method `Auto` stands for on a matrix of order `n` with bandwidths `(kl,
+    /// ku)` and at most `max_col` entries per column: dense LU up to [`DENSE_MAX_N`], band LU
+    /// when the band is the matrix's real shape (its storage within a few times the entries),
+    /// sparse LU otherwise. Other methods are returned unchanged.
+    pub fn resolve(self, n: usize, (kl, ku): (usize, usize), max_col: usize) -> SolveMethod {
         match self {
             SolveMethod::Auto if n <= DENSE_MAX_N => SolveMethod::DenseLu,
+            SolveMethod::Auto if band::suits_band(kl, ku, max_col) => SolveMethod::BandLu,
             SolveMethod::Auto => SolveMethod::SparseLu,
             other => other,
         }
@@ -98,6 +119,7 @@ impl std::str::FromStr for SolveMethod {
         match s {
             "auto" => Ok(SolveMethod::Auto),
             "sparse_lu" => Ok(SolveMethod::SparseLu),
+            "band_lu" => Ok(SolveMethod::BandLu),
             "dense_lu" => Ok(SolveMethod::DenseLu),
             "cholesky" => Ok(SolveMethod::Cholesky),
             other => Err(SphError::invalid(
@@ -122,6 +144,12 @@ pub struct SolveOptions {
     pub estimate_condition: bool,
     /// Condition estimates above this are reported as [`SphError::Singular`].
     pub max_condition: f64,
+    /// Scale each row (and its right-hand side) by the inverse of its largest entry before
+    /// factorising: the solution is the same, and the condition estimate and backward error are
+    /// those of the scaled system. Systems mixing boundary rows (entries ~1) with operator rows
+    /// (~1/dx^2) otherwise have condition numbers that grow with the domain's scale. A row with no
+    /// non-zero entry is then [`SphError::Singular`], naming the row.
+    pub equilibrate: bool,
 }
 
 impl Default for SolveOptions {
@@ -131,7 +159,8 @@ impl Default for SolveOptions {
             lu_kernel: LuKernel::Auto,
             ordering: ColumnOrdering::Auto,
             estimate_condition: true,
-            max_condition: DEFAULT_MAX_CONDITION,
+            max_condition: SINGULAR_CONDITION,
+            equilibrate: false,
         }
     }
 }
@@ -140,13 +169,13 @@ impl Default for SolveOptions {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SolveTimings {
     /// CSR to CSC conversion, ordering, symbolic analysis and numeric factorisation.
-    pub factorise: f64,
+    pub factorisation: f64,
     /// The triangular solves for every right-hand side.
     pub solve: f64,
     /// The condition estimate (0 when not requested).
     pub condition: f64,
-    /// The residual check.
-    pub residual: f64,
+    /// The backward error.
+    pub backward_error: f64,
 }
 
 /// The outcome of [`solve`].
@@ -158,17 +187,25 @@ pub struct SolveReport {
     pub nrhs: usize,
     /// The normwise backward error `||b - A x||_inf / (||A||_inf ||x||_inf + ||b||_inf)`,
     /// worst over the columns: about `eps` for a stable solve whatever the conditioning.
-    /// (The forward error is bounded by about `condition_estimate * relative_residual`.)
-    pub relative_residual: f64,
+    /// (The forward error is bounded by about `condition * backward_error`.)
+    pub backward_error: f64,
     /// Estimate of `kappa_1(A) = ||A||_1 ||A^-1||_1` (Hager/Higham, a lower bound);
     /// NaN when not requested.
-    pub condition_estimate: f64,
+    pub condition: f64,
     /// The method used (never `Auto`).
-    pub method_used: SolveMethod,
+    pub method: SolveMethod,
     /// The sparse LU's column ordering (`Auto` resolved); `None` for other methods.
-    pub ordering_used: Option<ColumnOrdering>,
+    pub ordering: Option<ColumnOrdering>,
     /// Time per stage.
-    pub timings: SolveTimings,
+    pub times: SolveTimings,
+}
+
+/// `||A||_1` and `||A||_inf`, computed from the matrix a factorisation assembled (repeated
+/// entries summed).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Norms {
+    pub one: f64,
+    pub inf: f64,
 }
 
 /// The advice every singular-system error ends with.
@@ -185,7 +222,7 @@ pub(crate) fn singular(what: String) -> SphError {
 /// Cholesky on a non-symmetric or indefinite matrix; `Singular` as described in the module
 /// docs; `OutOfMemory` when the factors do not fit.
 pub fn solve(
-    matrix: &CsrMatrix<'_>,
+    matrix: &SquareView<'_>,
     rhs: &[f64],
     nrhs: usize,
     options: &SolveOptions,
@@ -198,38 +235,63 @@ pub fn solve(
         return Err(SphError::invalid("max_condition", format!("must be > 0, got {}", options.max_condition)));
     }
     let t0 = Instant::now();
-    let factorisation = Factorisation::with_ordering(matrix, options.method, options.lu_kernel, &options.ordering)?;
+    let scaled = if options.equilibrate { Some(equilibrated(matrix, rhs)?) } else { None };
+    let (matrix, rhs) = match &scaled {
+        Some((data, b)) => (matrix.with_values(data), &b[..]),
+        None => (*matrix, rhs),
+    };
+    let factorisation = Factorisation::with_ordering(&matrix, options.method, options.lu_kernel, &options.ordering)?;
     let t1 = Instant::now();
     let solution = factorisation.solve(rhs, nrhs)?;
     let t2 = Instant::now();
-    let condition_estimate = if options.estimate_condition { factorisation.condition_estimate() } else { f64::NAN };
+    let condition = if options.estimate_condition { factorisation.condition_estimate() } else { f64::NAN };
     let t3 = Instant::now();
     if let Some(p) = solution.iter().position(|v| !v.is_finite()) {
         return Err(singular(format!("the solution has a non-finite entry ({}) at row {}", solution[p], p % n)));
     }
-    if options.estimate_condition && (condition_estimate.is_nan() || condition_estimate > options.max_condition) {
+    if options.estimate_condition && (condition.is_nan() || condition > options.max_condition) {
         return Err(singular(format!(
-            "the 1-norm condition number is about {condition_estimate:.3e}, above the limit {:.3e}, \
+            "the 1-norm condition number is about {condition:.3e}, above the limit {:.3e}, \
              so the solution would have no correct digits",
             options.max_condition
         )));
     }
-    let relative_residual = factorisation.backward_error(&solution, rhs, nrhs);
+    let backward_error = factorisation.backward_error(&solution, rhs, nrhs);
     let t4 = Instant::now();
     Ok(SolveReport {
         solution,
         nrhs,
-        relative_residual,
-        condition_estimate,
-        method_used: factorisation.method(),
-        ordering_used: factorisation.ordering().cloned(),
-        timings: SolveTimings {
-            factorise: (t1 - t0).as_secs_f64(),
+        backward_error,
+        condition,
+        method: factorisation.method(),
+        ordering: factorisation.ordering().cloned(),
+        times: SolveTimings {
+            factorisation: (t1 - t0).as_secs_f64(),
             solve: (t2 - t1).as_secs_f64(),
             condition: (t3 - t2).as_secs_f64(),
-            residual: (t4 - t3).as_secs_f64(),
+            backward_error: (t4 - t3).as_secs_f64(),
         },
     })
+}
+
+/// The values and right-hand sides of `matrix` with each row divided by its largest entry.
+fn equilibrated(matrix: &SquareView<'_>, rhs: &[f64]) -> Result<(Vec<f64>, Vec<f64>), SphError> {
+    let (n, indptr, data) = (matrix.n(), matrix.indptr(), matrix.data());
+    let mut scaled = crate::memory::try_vec(data.len(), "the equilibrated matrix")?;
+    let mut scale = crate::memory::try_vec(n, "row scales")?;
+    for i in 0..n {
+        let row = &data[indptr[i]..indptr[i + 1]];
+        let max = row.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if max == 0.0 {
+            return Err(singular(format!(
+                "row {i} is zero (no coupling within the kernel's reach, or every coefficient cancels)"
+            )));
+        }
+        scale.push(1.0 / max);
+        scaled.extend(row.iter().map(|v| v / max));
+    }
+    let b = rhs.iter().enumerate().map(|(p, v)| v * scale[p % n]).collect();
+    Ok((scaled, b))
 }
 
 #[cfg(test)]

@@ -12,6 +12,8 @@
 //! index and the median is a value, not a position), so it is the same whatever the thread count.
 
 use crate::error::SphError;
+use crate::memory::try_vec;
+use crate::particles::Particles;
 
 /// Sets this small or smaller are not split (ordered by index).
 pub const LEAF_SIZE: usize = 64;
@@ -19,37 +21,22 @@ pub const LEAF_SIZE: usize = 64;
 /// Sets at least this large split their two halves on two rayon tasks.
 const PARALLEL_MIN: usize = 16_384;
 
-/// The elimination order of `n = points.len() / dim` particles (`points` row-major, `dim` 1 to
-/// 3): `perm[k]` is the particle (matrix column) eliminated `k`-th.
+/// The elimination order of the particles: `perm[k]` is the particle (matrix column)
+/// eliminated `k`-th.
 ///
 /// `radius` is half the width of each separator slab. Pass the distance within which two
 /// particles are coupled in `A` (the stencil radius): the slab, `2 radius` wide, then separates
 /// the pattern of `A^T A`, which bounds the fill of an LU with partial pivoting.
 ///
-/// Errors (`InvalidArgument`): `dim` not in 1..=3 (`points`), a `points` length not a multiple
-/// of `dim`, a non-finite coordinate (`points`, naming the particle), `radius` not finite and
-/// `> 0`.
-pub fn nested_dissection(points: &[f64], dim: usize, radius: f64) -> Result<Vec<usize>, SphError> {
-    if !(1..=3).contains(&dim) {
-        return Err(SphError::invalid("points", format!("must be 1-, 2- or 3-dimensional, got dim = {dim}")));
-    }
-    if !points.len().is_multiple_of(dim) {
-        return Err(SphError::invalid("points", format!("length {} is not a multiple of dim = {dim}", points.len())));
-    }
+/// Errors: `InvalidArgument` (argument `radius`) unless it is finite and `> 0`; `OutOfMemory`.
+pub fn nested_dissection(points: &Particles, radius: f64) -> Result<Vec<usize>, SphError> {
     if !(radius.is_finite() && radius > 0.0) {
         return Err(SphError::invalid("radius", format!("must be finite and > 0, got {radius}")));
     }
-    if let Some(p) = points.iter().position(|v| !v.is_finite()) {
-        return Err(SphError::invalid(
-            "points",
-            format!("coordinate {} of particle {} is {}: every coordinate must be finite", p % dim, p / dim, points[p]),
-        ));
-    }
-    let n = points.len() / dim;
-    let mut perm = Vec::new();
-    perm.try_reserve_exact(n).map_err(|_| SphError::OutOfMemory { what: format!("a permutation of {n} particles") })?;
+    let n = points.len();
+    let mut perm = try_vec(n, "a permutation of the particles")?;
     perm.extend(0..n);
-    dissect(&mut perm, &Points { coords: points, dim }, radius);
+    dissect(&mut perm, &Points { coords: points.points(), dim: points.dim() }, radius);
     Ok(perm)
 }
 
@@ -138,6 +125,11 @@ fn widest_axis(ids: &[usize], points: &Points<'_>) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The ordering of row-major `points` (validated here, as every caller must).
+    fn nested_dissection(points: &[f64], dim: usize, radius: f64) -> Result<Vec<usize>, SphError> {
+        super::nested_dissection(&Particles::new(points, dim)?, radius)
+    }
 
     fn is_permutation(p: &[usize]) -> bool {
         let mut seen = vec![false; p.len()];

@@ -6,6 +6,7 @@ use faer::Mat;
 use rand::{Rng, SeedableRng};
 
 use super::*;
+use crate::sparse::SquareView;
 
 /// An owned CSR matrix for tests.
 struct Owned {
@@ -28,8 +29,8 @@ impl Owned {
         }
         Owned { n, indptr, indices, data }
     }
-    fn csr(&self) -> CsrMatrix<'_> {
-        CsrMatrix::try_new(self.n, &self.indptr, &self.indices, &self.data).unwrap()
+    fn csr(&self) -> SquareView<'_> {
+        SquareView::try_new(self.n, &self.indptr, &self.indices, &self.data).unwrap()
     }
     fn dense(&self) -> Mat<f64> {
         let mut m = Mat::<f64>::zeros(self.n, self.n);
@@ -81,7 +82,7 @@ fn exact_condition_1(m: &Mat<f64>) -> f64 {
     norm(m) * norm(&m.partial_piv_lu().inverse())
 }
 
-const ALL: [SolveMethod; 3] = [SolveMethod::SparseLu, SolveMethod::DenseLu, SolveMethod::Auto];
+const ALL: [SolveMethod; 4] = [SolveMethod::SparseLu, SolveMethod::BandLu, SolveMethod::DenseLu, SolveMethod::Auto];
 
 #[test]
 fn laplacian_recovers_a_known_solution_with_every_method() {
@@ -90,17 +91,20 @@ fn laplacian_recovers_a_known_solution_with_every_method() {
     let x_true: Vec<f64> = (0..n).map(|i| (i as f64 * 0.1).sin() + 1.0).collect();
     let mut b = vec![0.0; n];
     a.csr().matvec(&x_true, &mut b);
-    for method in [SolveMethod::SparseLu, SolveMethod::DenseLu, SolveMethod::Cholesky, SolveMethod::Auto] {
+    for method in
+        [SolveMethod::SparseLu, SolveMethod::BandLu, SolveMethod::DenseLu, SolveMethod::Cholesky, SolveMethod::Auto]
+    {
         let r = solve(&a.csr(), &b, 1, &options(method)).unwrap();
         let err = r.solution.iter().zip(&x_true).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
         // kappa ~ 4 n^2 / pi^2 ~ 4e4: the forward error is at most kappa * eps-ish.
         assert!(err < 1e-9, "{method:?}: error {err}");
-        assert!(r.relative_residual < 1e-14, "{method:?}: residual {}", r.relative_residual);
-        let expected = if method == SolveMethod::Auto { SolveMethod::SparseLu } else { method };
-        assert_eq!(r.method_used, expected);
+        assert!(r.backward_error < 1e-14, "{method:?}: residual {}", r.backward_error);
+        // a tridiagonal matrix is a band
+        let expected = if method == SolveMethod::Auto { SolveMethod::BandLu } else { method };
+        assert_eq!(r.method, expected);
         // kappa_1 of tridiag(-1,2,-1): ||A||_1 = 4, ||A^-1||_1 = max row sum of the Green's function.
         let exact = exact_condition_1(&a.dense());
-        assert!(r.condition_estimate <= exact * (1.0 + 1e-8) && r.condition_estimate >= exact / 3.0);
+        assert!(r.condition <= exact * (1.0 + 1e-8) && r.condition >= exact / 3.0);
     }
 }
 
@@ -117,8 +121,8 @@ fn small_systems_match_a_dense_reference_and_condition_is_tight() {
             for i in 0..n {
                 assert!((r.solution[i] - reference[(i, 0)]).abs() <= 1e-12 * (1.0 + reference[(i, 0)].abs()));
             }
-            assert!(r.condition_estimate <= exact * (1.0 + 1e-8), "{method:?} n={n}: estimate above exact");
-            assert!(r.condition_estimate >= exact / 10.0, "{method:?} n={n}: estimate too low");
+            assert!(r.condition <= exact * (1.0 + 1e-8), "{method:?} n={n}: estimate above exact");
+            assert!(r.condition >= exact / 10.0, "{method:?} n={n}: estimate too low");
         }
     }
 }
@@ -231,7 +235,7 @@ fn zero_rhs_gives_zero_solution_and_zero_residual() {
     let a = laplacian(8);
     let r = solve(&a.csr(), &[0.0; 8], 1, &SolveOptions::default()).unwrap();
     assert!(r.solution.iter().all(|&v| v == 0.0));
-    assert_eq!(r.relative_residual, 0.0);
+    assert_eq!(r.backward_error, 0.0);
 }
 
 impl Owned {
@@ -272,8 +276,8 @@ fn every_ordering_and_kernel_matches_a_dense_reference() {
                     );
                 }
                 let exact = exact_condition_1(&a.dense());
-                assert!(r.condition_estimate <= exact * (1.0 + 1e-8) && r.condition_estimate >= exact / 10.0);
-                let used = r.ordering_used.unwrap();
+                assert!(r.condition <= exact * (1.0 + 1e-8) && r.condition >= exact / 10.0);
+                let used = r.ordering.unwrap();
                 match &ordering {
                     ColumnOrdering::Auto => assert_eq!(used, ColumnOrdering::Colamd), // random: not banded
                     other => assert_eq!(&used, other),
@@ -344,7 +348,7 @@ fn nested_dissection_ordering_solves_the_2d_laplacian() {
         row
     });
     let points: Vec<f64> = (0..n).flat_map(|k| [(k % m) as f64, (k / m) as f64]).collect();
-    let perm = nested_dissection(&points, 2, 1.0).unwrap();
+    let perm = nested_dissection(&crate::Particles::new(&points, 2).unwrap(), 1.0).unwrap();
     let x_true: Vec<f64> = (0..n).map(|k| (k as f64 * 0.01).cos()).collect();
     let mut b = vec![0.0; n];
     a.csr().matvec(&x_true, &mut b);
@@ -368,7 +372,7 @@ fn timing_breakdown_band() {
         (lo..=hi).map(|j| (j, if i == j { 11.0 } else { ((i * 7 + j * 3) % 13) as f64 / 13.0 - 0.5 })).collect()
     });
     let t = std::time::Instant::now();
-    let csc = super::csr::CscMatrix::from_csr(&a.csr());
+    let csc = super::csc::CscMatrix::from_csr(&a.csr());
     eprintln!("csr->csc {:?}", t.elapsed());
     for ordering in [ColumnOrdering::Colamd, ColumnOrdering::Natural] {
         for kernel in [LuKernel::Auto, LuKernel::Simplicial] {

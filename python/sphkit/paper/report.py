@@ -7,9 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import kernel
+from .. import kernel, laplacian
 from ..figures.tables import markdown
-from ..operators import Assembly
 from .sweep import pareto
 from .table1 import PAPER_TABLE
 
@@ -38,7 +37,7 @@ def _interior_row_sums(n=250):
         ("cubic_bspline", dx, {}),
         ("gaussian", dx, {}),
     ):
-        L = Assembly(x, np.full(n, dx), kernel(name, 1, **opts), h).pairwise("direct")[0]
+        L = laplacian(x, dx, kernel(name, 1, **opts), h, form="direct")
         out[name] = float(L[[n // 2]].sum())
     return out
 

@@ -13,6 +13,7 @@ import numpy as np
 from .. import KERNELS
 from ..figures.kernels import plot_kernel
 from ..figures.tables import markdown, write_csv
+from ..operators import form_label
 from . import figures, sweep, table1
 from .report import write_report
 
@@ -47,7 +48,7 @@ def consistent_table(ns, problems=("sin", "exp")) -> list[dict]:
                 r = sweep.sweep(
                     [n], kernels=("wendland_c4",), forms=((form, degree),), boundaries=("rows",), problems=(p,)
                 )[0]
-                row[sweep.form_label(form, degree)] = r["error_max"]
+                row[form_label(form, degree)] = r["error_max"]
             rows.append(row)
     return rows
 

@@ -14,15 +14,12 @@ import numpy as np
 
 from .. import KERNELS, SphkitError, kernel
 from ..bvp import Method, solve_bvp
+from ..operators import form_label
 from .problems import PROBLEMS
 from .references import chebyshev, finite_differences
 
 FORMS = (("direct", 3), ("brookshaw", 3), ("corrected", 3), ("corrected", 5), ("corrected", 7))
 BOUNDARIES = ("rows", "ghost")
-
-
-def form_label(form: str, degree: int) -> str:
-    return form if form != "corrected" else f"corrected{degree}"
 
 
 def support_radius_over_dx(form: str, degree: int) -> float:
@@ -61,9 +58,9 @@ def sweep(
                                 error_l2=r.errors["l2"],
                                 time_total=r.times["total"],
                                 time_neighbours=r.times["neighbours"],
-                                time_assembly=r.times["assembly"],
-                                time_solve=r.times["factorisation"] + r.times["solve"],
-                                residual=r.residual,
+                                time_operators=r.times["operators"],
+                                time_solve=r.times["solve"],
+                                backward_error=r.backward_error,
                                 condition=r.condition,
                                 status="ok",
                                 message="; ".join(r.warnings),
@@ -74,9 +71,9 @@ def sweep(
                                 error_l2=math.nan,
                                 time_total=math.nan,
                                 time_neighbours=math.nan,
-                                time_assembly=math.nan,
+                                time_operators=math.nan,
                                 time_solve=math.nan,
-                                residual=math.nan,
+                                backward_error=math.nan,
                                 condition=math.nan,
                                 status="error",
                                 message=f"{type(exc).__name__}: {exc}",

@@ -21,10 +21,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .. import boundary
 from .. import kernel as make_kernel
 from ..bvp import Method, solve_bvp
 from ..linalg import solve as linear_solve
-from ..operators import Assembly
+from ..operators import laplacian
 from .problems import paper_problem
 
 # The paper's Table 1: n -> (eps coefficient, W_eps error, W_G error, W_B error)
@@ -102,15 +103,10 @@ def direct_collocation(name: str, n: int, reading: Reading, eps: float | None = 
     k = make_kernel(name, 1, **options)
 
     def run():
-        L = Assembly(x, vol, k, h).pairwise("direct")[0].tolil()
-        b = np.sin(x)
+        A, b = laplacian(x, vol, k, h, form="direct"), np.sin(x)
         if reading.nodes == "ends":
-            for i in (0, n - 1):
-                L[i, :] = 0
-                L[i, i] = 1.0
-                b[i] = 0.0
-        sol = linear_solve(L.tocsr(), b)
-        return x, sol.x
+            A, b = boundary.dirichlet_rows(A, b, rows=[0, -1], values=0.0)
+        return x, linear_solve(A, b).u
 
     return _finish(run, reading)
 

@@ -1,0 +1,288 @@
+"""Boundary conditions, the boundary stage of a solve: which particles carry which condition,
+boundary rows put into a system, and ghost particles folded into an operator.
+
+Two treatments (:data:`TREATMENTS`):
+
+- ``"rows"``: particles on the boundary carry the conditions in their own rows. A Dirichlet row
+  is u_i = g_i (:func:`dirichlet_rows`); a Neumann row is the polynomial-reproducing one-sided
+  derivative along the outward normal, du/dn(x_i) = g_i (:func:`normal_derivative`,
+  :func:`neumann_rows`). The rows of a system come together in one pass (:func:`system`).
+- ``"ghost"``: mirror images of the particles near each straight wall (:func:`mirror_ghosts`),
+  odd u_ghost = 2 g - u for Dirichlet, even u_ghost = u + 2 s g for Neumann (s the distance to
+  the wall), folded into the operator's columns (:func:`fold_ghosts`). A mirror image of a
+  smooth u has a kink in u'' at the wall unless u'' vanishes there, which caps ghosts at second
+  order; boundary rows carry the higher orders.
+
+The row operations run in Rust on the operators' CSR arrays; every function takes and returns
+``scipy.sparse.csr_array`` and numpy arrays, so the same calls serve :mod:`sphkit.bvp`, the
+paper's code and a user's own assembly::
+
+    L = sphkit.laplacian(x, V, kernel, h, degree=7)
+    A, b = sphkit.boundary.dirichlet_rows(L, np.exp(x), rows=[0, -1], values=0.0)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import _native
+from ._validate import real_array
+from .operators import Assembly, check_degree, csr
+
+TREATMENTS: tuple[str, ...] = ("rows", "ghost")
+KINDS: tuple[str, ...] = ("dirichlet", "neumann")
+#: the walls of a box, per axis: (low, high)
+SIDES: tuple[tuple[str, str], ...] = (("left", "right"), ("bottom", "top"), ("back", "front"))
+
+Field = Callable[[np.ndarray], np.ndarray]
+
+
+def evaluate(f, points: np.ndarray, what: str) -> np.ndarray:
+    """`f` (a function of the (N, d) points, or a number) at `points`, one finite value each."""
+    if callable(f):
+        v = np.asarray(f(points), dtype=float)
+        if v.shape not in ((), (points.shape[0],), (points.shape[0], 1)):
+            raise ValueError(f"{what} must return one value per point, shape ({points.shape[0]},), got {v.shape}")
+        v = np.broadcast_to(v.reshape(-1) if v.ndim else v, (points.shape[0],)).astype(float)
+    else:
+        v = np.full(points.shape[0], float(f))
+    if not np.all(np.isfinite(v)):
+        bad = int(np.flatnonzero(~np.isfinite(v))[0])
+        raise ValueError(f"{what} is not finite at the point {points[bad].tolist()} ({v[bad]})")
+    return v
+
+
+@dataclass
+class Condition:
+    """A boundary condition on one part of the boundary: ``kind`` "dirichlet" (u = g) or
+    "neumann" (du/dn = g, n the outward unit normal); ``value`` is g, a function of the (N, d)
+    points or a number."""
+
+    kind: str
+    value: Field | float = 0.0
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"boundary kind must be one of {KINDS}, got {self.kind!r}")
+
+    def at(self, points: np.ndarray) -> np.ndarray:
+        """g at `points`."""
+        return evaluate(self.value, points, f"boundary value ({self.kind})")
+
+
+@dataclass(frozen=True)
+class BoundaryRows:
+    """The rows of a system that carry boundary conditions.
+
+    ``dirichlet`` (particle indices) with their values; ``neumann`` with the outward unit
+    ``normals`` (one row each, shape (k, d)) and their values. Every other row carries the
+    equation (:meth:`equations`).
+    """
+
+    dirichlet: np.ndarray
+    dirichlet_values: np.ndarray
+    neumann: np.ndarray
+    normals: np.ndarray
+    neumann_values: np.ndarray
+
+    def equations(self, n: int) -> np.ndarray:
+        """The rows (of `n`) that carry the equation."""
+        keep = np.ones(n, dtype=bool)
+        keep[self.dirichlet] = False
+        keep[self.neumann] = False
+        return np.flatnonzero(keep)
+
+
+def box_rows(points: np.ndarray, on_wall: np.ndarray, conditions: dict[str, Condition]) -> BoundaryRows:
+    """The boundary rows of particles on the walls of a box: ``on_wall`` (N, 2 d) marks the
+    particles on the low and high wall of each axis (as :class:`sphkit.particles.ParticleSet`
+    does), ``conditions`` maps each side name (:data:`SIDES`) to its condition. A corner shared
+    by a Dirichlet and a Neumann wall takes the Dirichlet condition."""
+    n, dim = points.shape
+    claimed = np.zeros(n, dtype=bool)
+    parts: dict[str, list] = {"dirichlet": [], "neumann": []}
+    for kind in KINDS:  # Dirichlet walls first
+        for axis in range(dim):
+            for hi in (0, 1):
+                cond = conditions[SIDES[axis][hi]]
+                if cond.kind != kind:
+                    continue
+                rows = np.flatnonzero(on_wall[:, 2 * axis + hi] & ~claimed)
+                claimed[rows] = True
+                normal = np.zeros(dim)
+                normal[axis] = 1.0 if hi else -1.0
+                parts[kind].append((rows, np.tile(normal, (len(rows), 1)), cond.at(points[rows])))
+
+    def join(kind):
+        got = parts[kind]
+        if not got:
+            return np.empty(0, dtype=np.int64), np.empty((0, dim)), np.empty(0)
+        return tuple(np.concatenate(a) for a in zip(*got, strict=True))
+
+    d_rows, _, d_values = join("dirichlet")
+    n_rows, normals, n_values = join("neumann")
+    return BoundaryRows(d_rows.astype(np.int64), d_values, n_rows.astype(np.int64), normals, n_values)
+
+
+def _rows(rows, n: int, name: str = "rows") -> np.ndarray:
+    """`rows` as int64 indices in 0..n-1 (negative ones count from the end)."""
+    r = np.asarray(rows)
+    if r.dtype == bool or not np.issubdtype(r.dtype, np.integer):
+        raise TypeError(f"{name} must be integer indices, got dtype {r.dtype}")
+    r = np.atleast_1d(r).astype(np.int64)
+    if r.size and (r.min() < -n or r.max() >= n):
+        raise ValueError(f"{name} must be in -{n}..{n - 1}, got values in [{r.min()}, {r.max()}]")
+    return np.where(r < 0, r + n, r)
+
+
+def _matrix(A, name: str = "A") -> sp.csr_array:
+    if not sp.issparse(A) or A.ndim != 2:
+        raise TypeError(f"{name} must be a scipy.sparse matrix, got {type(A).__name__}")
+    return sp.csr_array(A)
+
+
+def _arrays(A: sp.csr_array) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return (
+        np.ascontiguousarray(A.indptr, dtype=np.int64),
+        np.ascontiguousarray(A.indices, dtype=np.int64),
+        np.ascontiguousarray(A.data, dtype=np.float64),
+    )
+
+
+def _values(values, k: int, name: str) -> np.ndarray:
+    if np.shape(values) not in ((), (k,)):
+        raise ValueError(f"{name} must be one number or one per row ({k}), got shape {np.shape(values)}")
+    v = np.broadcast_to(real_array(values, name), (k,))
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be finite")
+    return v
+
+
+def _rhs(b, n: int) -> np.ndarray:
+    v = real_array(b, "b")
+    if v.shape != (n,):
+        raise ValueError(f"b must have shape ({n},) to match A, got {v.shape}")
+    return v.copy()
+
+
+def dirichlet_rows(A, b, rows, values) -> tuple[sp.csr_array, np.ndarray]:
+    """``A`` and ``b`` with the rows ``rows`` replaced by u_i = g_i (``values``: one number or
+    one per row). Returns new arrays; the inputs are not changed."""
+    A = _matrix(A)
+    n = A.shape[0]
+    r = _rows(rows, n)
+    b = _rhs(b, n)
+    b[r] = _values(values, len(r), "values")
+    indptr, indices, data = _native.stack_rows(n, A.shape[1], [(r, None)], base=_arrays(A))
+    return csr(indptr, indices, data, A.shape), b
+
+
+def neumann_rows(A, b, rows, N, values) -> tuple[sp.csr_array, np.ndarray]:
+    """``A`` and ``b`` with row ``rows[k]`` replaced by row ``k`` of ``N`` (for example
+    :func:`normal_derivative` at those rows) and ``b[rows[k]] = values[k]``."""
+    A, N = _matrix(A), _matrix(N, "N")
+    n = A.shape[0]
+    r = _rows(rows, n)
+    if N.shape != (len(r), A.shape[1]):
+        raise ValueError(
+            f"N must have one row per listed row and A's columns: shape ({len(r)}, {A.shape[1]}), got {N.shape}"
+        )
+    b = _rhs(b, n)
+    b[r] = _values(values, len(r), "values")
+    indptr, indices, data = _native.stack_rows(n, A.shape[1], [(r, _arrays(N))], base=_arrays(A))
+    return csr(indptr, indices, data, A.shape), b
+
+
+def normal_derivative(asm: Assembly, rows, normals, degree: int) -> sp.csr_array:
+    """The polynomial-reproducing derivative along ``normals`` (one unit vector per row, shape
+    (k, d)) at the targets ``rows`` of ``asm``: one row each, exact for polynomials of
+    ``degree``, one-sided wherever the neighbours are."""
+    r = _rows(rows, asm.shape[0])
+    nv = real_array(normals, "normals")
+    if nv.shape != (len(r), asm.dim):
+        raise ValueError(f"normals must have shape ({len(r)}, {asm.dim}), got {nv.shape}")
+    lengths = np.linalg.norm(nv, axis=1)
+    if np.any(np.abs(lengths - 1) > 1e-9):
+        raise ValueError("normals must be unit vectors")
+    return asm.reproducing(degree=check_degree(degree, 1), rows=r, directions=nv)
+
+
+def system(n: int, equations: np.ndarray, L, rows: BoundaryRows, N, rhs: np.ndarray) -> tuple[sp.csr_array, np.ndarray]:
+    """The system of `n` rows in one pass: row ``equations[k]`` is row k of ``L`` (the equation
+    operator at those rows) with ``rhs`` there, the Neumann rows are ``N``'s (None when there
+    are none) and the Dirichlet rows u_i = g_i."""
+    blocks = [(np.asarray(equations, dtype=np.int64), _arrays(_matrix(L, "L")))]
+    if len(rows.neumann):
+        blocks.append((rows.neumann, _arrays(_matrix(N, "N"))))
+    if len(rows.dirichlet):
+        blocks.append((rows.dirichlet, None))
+    indptr, indices, data = _native.stack_rows(n, L.shape[1], blocks)
+    b = np.zeros(n)
+    b[equations] = rhs[equations]
+    b[rows.neumann] = rows.neumann_values
+    b[rows.dirichlet] = rows.dirichlet_values
+    return csr(indptr, indices, data, (n, L.shape[1])), b
+
+
+@dataclass(frozen=True)
+class Ghosts:
+    """Mirror images: ``points`` (G, d), each the image of real particle ``source[g]`` with the
+    value ``sign[g] u[source[g]] + offset[g]``."""
+
+    points: np.ndarray
+    source: np.ndarray
+    sign: np.ndarray
+    offset: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.source)
+
+
+def mirror_ghosts(points: np.ndarray, domain, conditions: dict[str, Condition], reach: float) -> Ghosts:
+    """Mirror images within `reach` of each wall of the box `domain` ([lo, hi] per axis),
+    reflected axis by axis (corners twice), with the sign and offset each wall's condition
+    gives."""
+    dim = points.shape[1]
+    pos = np.empty((0, dim))
+    src = np.empty(0, dtype=np.int64)
+    sign = np.empty(0)
+    offset = np.empty(0)
+    for axis in range(dim):
+        # reflect the real particles and every ghost made so far across this axis's walls
+        base_pos = np.vstack([points, pos])
+        base_src = np.concatenate([np.arange(len(points)), src])
+        base_sign = np.concatenate([np.ones(len(points)), sign])
+        base_off = np.concatenate([np.zeros(len(points)), offset])
+        new = []
+        for hi in (0, 1):
+            wall = domain[axis][hi]
+            dist = (wall - base_pos[:, axis]) if hi else (base_pos[:, axis] - wall)
+            near = (dist >= 0) & (dist < reach)
+            if not np.any(near):
+                continue
+            cond = conditions[SIDES[axis][hi]]
+            p = base_pos[near].copy()
+            p[:, axis] = 2 * wall - p[:, axis]
+            foot = base_pos[near].copy()
+            foot[:, axis] = wall
+            g = cond.at(foot)
+            s, o = (-1.0, 2.0 * g) if cond.kind == "dirichlet" else (1.0, 2.0 * dist[near] * g)
+            new.append((p, base_src[near], s * base_sign[near], s * base_off[near] + o))
+        for p, sr, sg, of in new:
+            pos, src = np.vstack([pos, p]), np.concatenate([src, sr])
+            sign, offset = np.concatenate([sign, sg]), np.concatenate([offset, of])
+    return Ghosts(pos, src.astype(np.int64), sign, offset)
+
+
+def fold_ghosts(L, ghosts: Ghosts, n: int) -> tuple[sp.csr_array, np.ndarray]:
+    """The operator ``L`` (columns: ``n`` particles, then the ghosts) with the ghost columns
+    folded onto their sources, and the shift: the system is ``A u = rhs - shift``."""
+    L = _matrix(L, "L")
+    (indptr, indices, data), shift = _native.fold_ghosts(
+        _arrays(L), L.shape[1], n, ghosts.source, np.ascontiguousarray(ghosts.sign), np.ascontiguousarray(ghosts.offset)
+    )
+    return csr(indptr, indices, data, (L.shape[0], n)), shift

@@ -1,0 +1,32 @@
+"""sphkit's exceptions: every one derives from :class:`SphkitError`.
+
+Bad input raises the built-in ``ValueError``/``TypeError`` (naming the argument) or one of the
+classes below that also derive from ``ValueError``; a request too large for the machine raises
+``MemoryError``. The Rust core raises these same classes (``sphkit._native`` maps its errors in
+one place, ``src/python/errors.rs``).
+"""
+
+from __future__ import annotations
+
+
+class SphkitError(Exception):
+    """Base class of sphkit's own exceptions."""
+
+
+class SingularSystemError(SphkitError):
+    """A linear system is structurally or numerically singular: the message says what to change."""
+
+
+class InsufficientNeighboursError(SphkitError, ValueError):
+    """A particle has too few neighbours for the requested operator: increase h or lower the degree.
+
+    ``particle`` is the index of the lowest such particle among the targets of the assembly
+    (``None`` when the error is not about one particle).
+    """
+
+    def __init__(self, message: str, particle: int | None = None):
+        super().__init__(message)
+        self.particle = particle
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.particle))

@@ -1,0 +1,106 @@
+//! What crosses the boundary, and how.
+//!
+//! - Arrays coming in are copied (while the GIL is held) and checked once: the core then works
+//!   on memory no other thread can change. Index arrays are numpy int64 here and `usize` in the
+//!   core; nothing else speaks int64.
+//! - Arrays going out are the core's own vectors handed to numpy without a copy (numpy owns
+//!   them: ordinary writable arrays), or copies when the core still shares them.
+//! - A compressed-sparse-row matrix always crosses as `(indptr, indices, data)`, in that order;
+//!   a pattern as `(indptr, indices)`.
+
+use std::sync::Arc;
+
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
+use pyo3::prelude::*;
+
+use super::errors::to_py;
+use crate::sparse::{CsrMatrix, Pattern};
+use crate::SphError;
+
+/// Calls on fewer rows (particles, matrix rows) than this run on the calling thread alone:
+/// handing work to the thread pool costs 20-50 µs on the 2-core development machine (measured
+/// with `benches/pipeline.rs`), more than the parallel part saves below it.
+pub const PARALLEL_MIN_ROWS: usize = 512;
+
+thread_local! {
+    /// A one-thread pool whose worker is this thread: loops run here inside it see a worker and
+    /// never hand work to the global pool.
+    static SERIAL: Option<rayon::ThreadPool> =
+        rayon::ThreadPoolBuilder::new().num_threads(1).use_current_thread().build().ok();
+}
+
+/// Run `f` with the GIL released: for work on `rows` rows of at least [`PARALLEL_MIN_ROWS`]
+/// on a rayon worker (the parallel loops inside then start from a worker, one hand-off for
+/// the call), else on this thread alone.
+pub fn run<T: Send>(py: Python<'_>, rows: usize, f: impl FnOnce() -> T + Send) -> T {
+    py.detach(|| {
+        if rows >= PARALLEL_MIN_ROWS {
+            return rayon::scope(|_| f());
+        }
+        SERIAL.with(|serial| match serial {
+            Some(pool) => pool.install(f),
+            None => f(),
+        })
+    })
+}
+
+/// A copy of numpy int64 `values` as `usize`, rejecting negative entries (naming `argument`).
+pub fn indices_from_i64(values: &[i64], argument: &'static str) -> Result<Vec<usize>, SphError> {
+    // the OR of all entries is negative iff one is (a vectorised pass); which one only on failure
+    if values.iter().fold(0, |acc, &v| acc | v) < 0 {
+        let p = values.iter().position(|&v| v < 0).unwrap();
+        return Err(SphError::invalid(argument, format!("entry {p} is {}: must be >= 0", values[p])));
+    }
+    let mut out = crate::memory::try_vec(values.len(), argument)?;
+    out.extend(values.iter().map(|&v| v as usize));
+    Ok(out)
+}
+
+/// The core's index vector as a numpy int64 array: moved (no copy) where `usize` is 64 bits.
+pub fn indices_to_numpy(py: Python<'_>, values: Vec<usize>) -> Bound<'_, PyArray1<i64>> {
+    #[cfg(target_pointer_width = "64")]
+    let as_i64: Vec<i64> = bytemuck::allocation::cast_vec(values);
+    #[cfg(not(target_pointer_width = "64"))]
+    let as_i64: Vec<i64> = values.into_iter().map(|v| v as i64).collect();
+    as_i64.into_pyarray(py)
+}
+
+/// A pattern (canonical: ascending columns per row, each `< ncols`) from numpy CSR arrays.
+pub fn pattern_from_numpy(
+    ncols: usize,
+    indptr: &PyReadonlyArray1<'_, i64>,
+    indices: &PyReadonlyArray1<'_, i64>,
+) -> PyResult<Pattern> {
+    let indptr = indices_from_i64(indptr.as_slice()?, "indptr").map_err(to_py)?;
+    let indices = indices_from_i64(indices.as_slice()?, "indices").map_err(to_py)?;
+    Pattern::try_new(ncols, indptr, indices).map_err(to_py)
+}
+
+/// A matrix from numpy CSR arrays with `ncols` columns, sorted and summed when not canonical.
+pub fn matrix_from_numpy(
+    ncols: usize,
+    indptr: &PyReadonlyArray1<'_, i64>,
+    indices: &PyReadonlyArray1<'_, i64>,
+    data: &PyReadonlyArray1<'_, f64>,
+) -> PyResult<CsrMatrix> {
+    let indptr = indices_from_i64(indptr.as_slice()?, "indptr").map_err(to_py)?;
+    let indices = indices_from_i64(indices.as_slice()?, "indices").map_err(to_py)?;
+    CsrMatrix::from_unsorted(ncols, indptr, indices, data.as_slice()?.to_vec()).map_err(to_py)
+}
+
+/// A pattern as numpy `(indptr, indices)`: moved when no one else holds it, else copied.
+pub type PatternArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>);
+
+pub fn pattern_to_numpy(py: Python<'_>, pattern: Arc<Pattern>) -> PatternArrays<'_> {
+    let (indptr, indices) = Arc::try_unwrap(pattern).unwrap_or_else(|shared| (*shared).clone()).into_parts();
+    (indices_to_numpy(py, indptr), indices_to_numpy(py, indices))
+}
+
+/// A matrix as numpy `(indptr, indices, data)`.
+pub type MatrixArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>);
+
+pub fn matrix_to_numpy(py: Python<'_>, matrix: CsrMatrix) -> MatrixArrays<'_> {
+    let (pattern, data) = matrix.into_parts();
+    let (indptr, indices) = pattern_to_numpy(py, pattern);
+    (indptr, indices, data.into_pyarray(py))
+}

@@ -1,0 +1,81 @@
+//! `sphkit._native.Particles`: positions (and volumes) copied from numpy and checked once; every
+//! later core call on them trusts them, and no other thread's writes to the caller's arrays
+//! can reach a search or an assembly.
+
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use super::errors::to_py;
+use crate::particles::Particles;
+use crate::SphError;
+
+#[pyclass(name = "Particles", module = "sphkit._native", frozen)]
+pub struct PyParticles {
+    points: Vec<f64>,
+    volumes: Vec<f64>,
+    dim: usize,
+}
+
+impl PyParticles {
+    /// The validated particles.
+    pub fn view(&self) -> Particles<'_> {
+        Particles::trusted(&self.points, &self.volumes, self.dim)
+    }
+}
+
+/// The error about the points, naming the caller's argument.
+fn named(e: SphError, name: &str) -> PyErr {
+    match e {
+        SphError::InvalidArgument { argument: "points", message } => {
+            PyValueError::new_err(format!("{name}: {message}"))
+        }
+        other => to_py(other),
+    }
+}
+
+#[pymethods]
+impl PyParticles {
+    /// Copy and check `points` (N, d), C-contiguous float64, and optional `volumes` (N,);
+    /// errors about the points name them `name`.
+    #[new]
+    #[pyo3(signature = (points, volumes=None, *, name="points"))]
+    fn new(
+        points: PyReadonlyArray2<'_, f64>,
+        volumes: Option<PyReadonlyArray1<'_, f64>>,
+        name: &str,
+    ) -> PyResult<Self> {
+        let dim = points.shape()[1];
+        let copy = points.as_slice()?.to_vec();
+        let vols = match &volumes {
+            Some(v) => v.as_slice()?.to_vec(),
+            None => Vec::new(),
+        };
+        let checked = Particles::new(&copy, dim).map_err(|e| named(e, name))?;
+        if volumes.is_some() {
+            checked.with_volumes(&vols).map_err(to_py)?;
+        }
+        Ok(PyParticles { points: copy, volumes: vols, dim })
+    }
+
+    fn __len__(&self) -> usize {
+        self.view().len()
+    }
+
+    #[getter]
+    fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// Whether volumes were given.
+    #[getter]
+    fn has_volumes(&self) -> bool {
+        self.view().has_volumes()
+    }
+
+    /// A copy of the checked positions, row-major.
+    #[getter]
+    fn points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.points.clone().into_pyarray(py)
+    }
+}

@@ -1,0 +1,135 @@
+//! [`SquareView`]: a borrowed, validated square CSR matrix, the input of every solve.
+//!
+//! Column indices within a row may be unsorted and may repeat; repeated entries are summed, as
+//! in scipy.sparse. [`super::CsrMatrix::as_square`] makes one from an assembled matrix without
+//! copying.
+//!
+//! ```
+//! use sphkit::sparse::SquareView;
+//! // [[2, -1], [-1, 2]]
+//! let indptr = [0, 2, 4];
+//! let indices = [0, 1, 0, 1];
+//! let data = [2.0, -1.0, -1.0, 2.0];
+//! let a = SquareView::try_new(2, &indptr, &indices, &data).unwrap();
+//! assert_eq!(a.nnz(), 4);
+//! assert_eq!(a.norm_1(), 3.0);
+//! ```
+
+use crate::error::SphError;
+
+/// A borrowed, validated square CSR matrix of order `n`.
+///
+/// Row `i` holds the entries `data[indptr[i]..indptr[i + 1]]` in the columns
+/// `indices[indptr[i]..indptr[i + 1]]`.
+#[derive(Clone, Copy, Debug)]
+pub struct SquareView<'a> {
+    n: usize,
+    indptr: &'a [usize],
+    indices: &'a [usize],
+    data: &'a [f64],
+}
+
+impl<'a> SquareView<'a> {
+    /// Checks the structure and values and wraps them (no copy).
+    ///
+    /// Errors (all `InvalidArgument`): `n == 0`; `indptr` not of length `n + 1`, not starting at
+    /// 0 or decreasing; `indices` and `data` not of length `indptr[n]`; a column index `>= n`;
+    /// a non-finite entry in `data`.
+    pub fn try_new(n: usize, indptr: &'a [usize], indices: &'a [usize], data: &'a [f64]) -> Result<Self, SphError> {
+        if n == 0 {
+            return Err(SphError::invalid("matrix", "must have at least one row"));
+        }
+        if indptr.len() != n + 1 {
+            return Err(SphError::invalid(
+                "indptr",
+                format!("must have n + 1 = {} entries, got {}", n + 1, indptr.len()),
+            ));
+        }
+        if indptr[0] != 0 {
+            return Err(SphError::invalid("indptr", format!("must start at 0, got {}", indptr[0])));
+        }
+        if let Some(i) = indptr.windows(2).position(|w| w[1] < w[0]) {
+            return Err(SphError::invalid(
+                "indptr",
+                format!("must be non-decreasing, but indptr[{}] > indptr[{}]", i, i + 1),
+            ));
+        }
+        let nnz = indptr[n];
+        if indices.len() != nnz || data.len() != nnz {
+            return Err(SphError::invalid(
+                "indices",
+                format!(
+                    "indices and data must have indptr[n] = {nnz} entries, got {} and {}",
+                    indices.len(),
+                    data.len()
+                ),
+            ));
+        }
+        if let Some(p) = indices.iter().position(|&j| j >= n) {
+            return Err(SphError::invalid(
+                "indices",
+                format!("column index {} at position {p} is out of range for n = {n}", indices[p]),
+            ));
+        }
+        if let Some(p) = data.iter().position(|v| !v.is_finite()) {
+            let row = indptr.partition_point(|&q| q <= p) - 1;
+            return Err(SphError::invalid(
+                "data",
+                format!("matrix entry ({row}, {}) is {}: every entry must be finite", indices[p], data[p]),
+            ));
+        }
+        Ok(SquareView { n, indptr, indices, data })
+    }
+
+    /// The same structure with other values (one per stored entry, finite: the caller's
+    /// responsibility, checked in debug builds).
+    pub(crate) fn with_values<'b>(&self, data: &'b [f64]) -> SquareView<'b>
+    where
+        'a: 'b,
+    {
+        debug_assert!(data.len() == self.data.len() && data.iter().all(|v| v.is_finite()));
+        SquareView { n: self.n, indptr: self.indptr, indices: self.indices, data }
+    }
+
+    /// The order of the (square) matrix.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+    /// Number of stored entries (duplicates counted separately).
+    pub fn nnz(&self) -> usize {
+        self.data.len()
+    }
+    /// Row pointers, length `n + 1`.
+    pub fn indptr(&self) -> &'a [usize] {
+        self.indptr
+    }
+    /// Column index of every stored entry.
+    pub fn indices(&self) -> &'a [usize] {
+        self.indices
+    }
+    /// Value of every stored entry.
+    pub fn data(&self) -> &'a [f64] {
+        self.data
+    }
+
+    /// `y = A x`.
+    pub fn matvec(&self, x: &[f64], y: &mut [f64]) {
+        assert_eq!(x.len(), self.n);
+        assert_eq!(y.len(), self.n);
+        for (i, yi) in y.iter_mut().enumerate() {
+            let range = self.indptr[i]..self.indptr[i + 1];
+            *yi = self.indices[range.clone()].iter().zip(&self.data[range]).map(|(&j, &v)| v * x[j]).sum();
+        }
+    }
+
+    /// The 1-norm `max_j sum_i |a_ij|` (largest absolute column sum), duplicates summed first.
+    pub fn norm_1(&self) -> f64 {
+        // |sum of duplicates| <= sum of |duplicates|: sum signed values per (row, col) first.
+        crate::solve::csc::CscMatrix::from_csr(self).norm_1()
+    }
+
+    /// The infinity norm `max_i sum_j |a_ij|` (largest absolute row sum), duplicates summed first.
+    pub fn norm_inf(&self) -> f64 {
+        crate::solve::csc::CscMatrix::from_csr(self).norm_inf()
+    }
+}
