@@ -197,7 +197,7 @@ def test_nearly_singular_is_reported_by_the_condition_limit():
         (np.eye(3), np.ones((3, 0)), ValueError, "at least one column"),
         (np.eye(3), np.ones((3, 1, 1)), ValueError, "shape"),
         (np.array([[1.0, np.nan], [0.0, 1.0]]), np.ones(2), ValueError, "A has non-finite"),
-        (sp.csr_array(np.array([[1.0, np.inf], [0.0, 1.0]])), np.ones(2), ValueError, "A has non-finite"),
+        (sp.csr_array(np.array([[1.0, np.inf], [0.0, 1.0]])), np.ones(2), ValueError, r"entry \(0, 1\) is inf"),
         (np.eye(2), np.array([1.0, np.nan]), ValueError, "b has non-finite"),
         (np.eye(2) + 0j, np.ones(2), TypeError, "real"),
         (np.ones(3), np.ones(3), ValueError, "2-D"),

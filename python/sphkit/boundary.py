@@ -43,13 +43,15 @@ Field = Callable[[np.ndarray], np.ndarray]
 
 def evaluate(f, points: np.ndarray, what: str) -> np.ndarray:
     """`f` (a function of the (N, d) points, or a number) at `points`, one finite value each."""
+    n = points.shape[0]
     if callable(f):
         v = np.asarray(f(points), dtype=float)
-        if v.shape not in ((), (points.shape[0],), (points.shape[0], 1)):
-            raise ValueError(f"{what} must return one value per point, shape ({points.shape[0]},), got {v.shape}")
-        v = np.broadcast_to(v.reshape(-1) if v.ndim else v, (points.shape[0],)).astype(float)
+        if v.shape != (n,):
+            if v.shape not in ((), (n, 1)):
+                raise ValueError(f"{what} must return one value per point, shape ({n},), got {v.shape}")
+            v = np.broadcast_to(v.reshape(-1) if v.ndim else v, (n,)).astype(float)
     else:
-        v = np.full(points.shape[0], float(f))
+        v = np.full(n, float(f))
     if not np.all(np.isfinite(v)):
         bad = int(np.flatnonzero(~np.isfinite(v))[0])
         raise ValueError(f"{what} is not finite at the point {points[bad].tolist()} ({v[bad]})")
@@ -142,7 +144,7 @@ def _rows(rows, n: int, name: str = "rows") -> np.ndarray:
 def _matrix(A, name: str = "A") -> sp.csr_array:
     if not sp.issparse(A) or A.ndim != 2:
         raise TypeError(f"{name} must be a scipy.sparse matrix, got {type(A).__name__}")
-    return sp.csr_array(A)
+    return A if A.format == "csr" else sp.csr_array(A)
 
 
 def _arrays(A: sp.csr_array) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -110,35 +110,33 @@ def _ordering(ordering, n: int) -> dict:
 
 
 def _as_csr(A):
-    """(n, int64 indptr, int64 indices, float64 data) of a square real matrix ``A``."""
+    """(n, int64 indptr, int64 indices, float64 data) of a square real matrix ``A`` (the values
+    are checked in Rust: every entry finite)."""
     if sp.issparse(A):
         if A.ndim != 2:
             raise ValueError(f"A must be 2-D, got {A.ndim}-D")
         if A.shape[0] != A.shape[1]:
             raise ValueError(f"A must be square, got shape {A.shape}")
-        real_array(np.empty(0, dtype=A.dtype), "A")  # dtype check only (complex, bool, object)
-        csr = sp.csr_array(A)
-        data = real_array(csr.data, "A")
+        if A.dtype.kind not in "iuf":
+            raise TypeError(f"A must be an array of real numbers, got dtype {A.dtype}")
+        csr = A if A.format == "csr" else sp.csr_array(A)
     elif isinstance(A, np.ndarray | list | tuple) or hasattr(A, "__array__"):
         arr = real_array(A, "A")
         if arr.ndim != 2:
             raise ValueError(f"A must be a 2-D array or a scipy.sparse matrix, got {arr.ndim}-D")
         if arr.shape[0] != arr.shape[1]:
             raise ValueError(f"A must be square, got shape {arr.shape}")
-        if not np.isfinite(arr).all():
+        if not np.isfinite(arr).all():  # a dense NaN would vanish from the sparse pattern
             raise ValueError("A has non-finite entries (inf or NaN)")
         csr = sp.csr_array(arr)
-        data = np.ascontiguousarray(csr.data, dtype=np.float64)
     else:
         raise TypeError(f"A must be a scipy.sparse matrix or a 2-D array, got {type(A).__name__}")
     n = csr.shape[0]
     if n == 0:
         raise ValueError("A must have at least one row")
-    if not np.isfinite(data).all():
-        raise ValueError("A has non-finite entries (inf or NaN)")
     indptr = np.ascontiguousarray(csr.indptr, dtype=np.int64)
     indices = np.ascontiguousarray(csr.indices, dtype=np.int64)
-    return n, indptr, indices, data
+    return n, indptr, indices, np.ascontiguousarray(csr.data, dtype=np.float64)
 
 
 def _as_rhs(b, n: int) -> tuple[np.ndarray, tuple[int, ...]]:

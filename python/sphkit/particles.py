@@ -52,17 +52,25 @@ def make_particles(domain, n: int, *, nodes="boundary", layout="lattice", jitter
         raise ValueError(f"n must be an integer >= 3, got {n!r}")
     dim = len(domain)
     axes = [_axis(lo, hi, n, nodes, layout) for lo, hi in domain]
-    grids = np.meshgrid(*[a[0] for a in axes], indexing="ij")
-    points = np.stack([g.ravel() for g in grids], axis=1)
-    wgrids = np.meshgrid(*[a[1] for a in axes], indexing="ij")
-    volumes = np.prod(np.stack([g.ravel() for g in wgrids], axis=1), axis=1)
+    if dim == 1:
+        points, volumes = axes[0][0].reshape(-1, 1), axes[0][1]
+    else:
+        grids = np.meshgrid(*[a[0] for a in axes], indexing="ij")
+        points = np.stack([g.ravel() for g in grids], axis=1)
+        wgrids = np.meshgrid(*[a[1] for a in axes], indexing="ij")
+        volumes = np.prod(np.stack([g.ravel() for g in wgrids], axis=1), axis=1)
     lengths = np.array([hi - lo for lo, hi in domain], dtype=float)
     spacing = float(np.mean(lengths / ((n - 1) if nodes == "boundary" else n)))
     lo = np.array([d[0] for d in domain], dtype=float)
     hi = np.array([d[1] for d in domain], dtype=float)
-    tol = 1e-12 * lengths
-    on_wall = np.concatenate([np.abs(points - lo) <= tol, np.abs(points - hi) <= tol], axis=1)
-    on_wall = on_wall[:, [k for a in range(dim) for k in (a, a + dim)]]  # lo0, hi0, lo1, hi1, ...
+    # lo0, hi0, lo1, hi1, ...: boundary nodes are the first and last along each axis ('ij' order)
+    on_wall = np.zeros((n**dim, 2 * dim), dtype=bool)
+    if nodes == "boundary":
+        index = np.arange(n**dim)
+        for a in range(dim):
+            along = (index // n ** (dim - 1 - a)) % n
+            on_wall[:, 2 * a] = along == 0
+            on_wall[:, 2 * a + 1] = along == n - 1
     if layout == "jittered" and jitter > 0:
         rng = np.random.default_rng(seed)
         move = jitter * spacing * rng.uniform(-0.5, 0.5, points.shape)

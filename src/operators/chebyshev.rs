@@ -65,7 +65,7 @@ const fn coefficients<const M: usize>() -> [[f64; M]; M] {
 }
 
 /// T_0(z) .. T_(len-1)(z) into `out`.
-#[inline(always)]
+#[cfg(test)]
 fn chebyshev(z: f64, out: &mut [f64]) {
     out[0] = 1.0;
     if out.len() > 1 {
@@ -92,22 +92,25 @@ fn chebyshev_derivatives<const M: usize>(z: f64) -> [[f64; M]; 3] {
     t
 }
 
-/// `x` with `G G^T x = b` (`b` in `x` on entry; `G` lower triangular, `M` x `M`).
-fn cholesky_solve<const M: usize>(g: &[[f64; MAX]; MAX], x: &mut [f64; MAX]) {
+/// `x` with `G G^T x = b` (`b` in `x` on entry; `G` lower triangular, its diagonal held
+/// inverted: divisions are slow, and each factor serves two solves).
+#[inline(always)]
+fn cholesky_solve<const M: usize>(g: &[[f64; M]; M], x: &mut [f64; M]) {
     for k in 0..M {
         let s: f64 = (0..k).map(|i| g[k][i] * x[i]).sum();
-        x[k] = (x[k] - s) / g[k][k];
+        x[k] = (x[k] - s) * g[k][k];
     }
     for k in (0..M).rev() {
         let s: f64 = (k + 1..M).map(|i| g[i][k] * x[i]).sum();
-        x[k] = (x[k] - s) / g[k][k];
+        x[k] = (x[k] - s) * g[k][k];
     }
 }
 
 /// One row with `M` basis functions (degree M - 1), the [`SmallSolve`] contract: `y` the
 /// scaled offsets, `rhs` holds L[y^i](0) for the monomials (in 1D only the first three can be
 /// non-zero: L's value, first and twice its second-derivative coefficient); `scratch` keeps
-/// each neighbour's T_0..T_(M-1).
+/// each neighbour's T_0..T_(M-1). (Neighbour by neighbour measured faster than column by
+/// column of the T_m: rows are short, about 20 neighbours.)
 fn solve<const M: usize>(y: &[f64], w: &[f64], rhs: &[f64], out: &mut [f64], scratch: &mut Vec<f64>) -> bool {
     // z = s (y - centre) maps the row's span onto [-1, 1]
     let (lo, hi) = y.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
@@ -119,19 +122,38 @@ fn solve<const M: usize>(y: &[f64], w: &[f64], rhs: &[f64], out: &mut [f64], scr
         scratch.resize(y.len() * M, 0.0);
     }
     let values = &mut scratch[..y.len() * M];
-    // moments mu_m, m = 0..2M-2, keeping each neighbour's first M values
+    // moments mu_m, m = 0..2M-2, keeping each neighbour's first M values. The recurrence is a
+    // chain of dependent multiply-subtracts: LANES neighbours at a time keep as many chains in
+    // flight (one neighbour at a time waits on each step's latency).
+    const LANES: usize = 4;
     let mut mu = [0.0; 2 * MAX - 1];
-    let mut t = [0.0; 2 * MAX - 1];
-    let t = &mut t[..2 * M - 1];
-    for ((&yj, &wj), tj) in y.iter().zip(w).zip(values.chunks_exact_mut(M)) {
-        chebyshev(s * (yj - centre), t);
-        for (m, &tm) in mu.iter_mut().zip(t.iter()) {
-            *m += wj * tm;
+    for ((ys, ws), vs) in y.chunks(LANES).zip(w.chunks(LANES)).zip(values.chunks_mut(LANES * M)) {
+        let (mut z, mut wl) = ([0.0; LANES], [0.0; LANES]);
+        for l in 0..ys.len() {
+            (z[l], wl[l]) = (s * (ys[l] - centre), ws[l]);
         }
-        tj.copy_from_slice(&t[..M]);
+        let (mut prev, mut last) = ([1.0; LANES], z);
+        mu[0] += wl.iter().sum::<f64>();
+        mu[1] += (0..LANES).map(|l| wl[l] * z[l]).sum::<f64>();
+        let keep = |m: usize, t: &[f64; LANES], vs: &mut [f64]| {
+            if m < M {
+                for l in 0..vs.len() / M {
+                    vs[l * M + m] = t[l];
+                }
+            }
+        };
+        keep(0, &prev, vs);
+        keep(1, &last, vs);
+        for (m, mu_m) in mu.iter_mut().enumerate().take(2 * M - 1).skip(2) {
+            let next: [f64; LANES] = std::array::from_fn(|l| 2.0 * z[l] * last[l] - prev[l]);
+            *mu_m += (0..LANES).map(|l| wl[l] * next[l]).sum::<f64>();
+            keep(m, &next, vs);
+            (prev, last) = (last, next);
+        }
     }
-    // M_kl = (mu_(k+l) + mu_|k-l|) / 2; Cholesky M = G G^T in place (lower triangle)
-    let mut g = [[0.0; MAX]; MAX];
+    // M_kl = (mu_(k+l) + mu_|k-l|) / 2; Cholesky M = G G^T in place (lower triangle; the
+    // diagonal holds 1 / G_kk)
+    let mut g = [[0.0; M]; M];
     for k in 0..M {
         for l in 0..=k {
             g[k][l] = 0.5 * (mu[k + l] + mu[k - l]);
@@ -146,20 +168,20 @@ fn solve<const M: usize>(y: &[f64], w: &[f64], rhs: &[f64], out: &mut [f64], scr
         if !(d > MIN_PIVOT * diag) {
             return false;
         }
-        let d = d.sqrt();
-        g[k][k] = d;
+        let inv = 1.0 / d.sqrt();
+        g[k][k] = inv;
         for l in k + 1..M {
             let mut s = g[l][k];
             for i in 0..k {
                 s -= g[l][i] * g[k][i];
             }
-            g[l][k] = s / d;
+            g[l][k] = s * inv;
         }
     }
     // the right-hand side in this basis: L[T_k(s (y - centre))] at y = 0
     let d = chebyshev_derivatives::<M>(-s * centre);
     let (value, first, second) = (rhs[0], rhs[1], 0.5 * rhs[2]);
-    let mut a = [0.0; MAX];
+    let mut a = [0.0; M];
     for k in 0..M {
         a[k] = value * d[0][k] + first * s * d[1][k] + second * s * s * d[2][k];
     }
@@ -186,8 +208,8 @@ fn solve<const M: usize>(y: &[f64], w: &[f64], rhs: &[f64], out: &mut [f64], scr
 }
 
 #[inline(always)]
-fn dot<const M: usize>(t: &[f64], c: &[f64; MAX]) -> f64 {
-    t[..M].iter().zip(&c[..M]).map(|(a, b)| a * b).sum()
+fn dot<const M: usize>(t: &[f64], c: &[f64; M]) -> f64 {
+    t[..M].iter().zip(c).map(|(a, b)| a * b).sum()
 }
 
 #[cfg(test)]

@@ -32,6 +32,12 @@ use crate::sparse::{split_rows_mut, CsrMatrix, Pattern};
 /// The highest polynomial degree the correction reproduces.
 pub const MAX_DEGREE: usize = 12;
 
+/// The number of monomials of degree <= `degree` in `dim` variables: the size of each row's
+/// moment system.
+pub fn basis_size(dim: usize, degree: usize) -> usize {
+    Basis::new(dim, degree.min(MAX_DEGREE)).len()
+}
+
 /// The radial kernel derivatives the correction evaluates: the kernel values only.
 pub const KERNEL_ORDERS: &[usize] = &[0];
 

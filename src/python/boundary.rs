@@ -3,7 +3,7 @@
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::convert::{indices_from_i64, matrix_from_numpy, matrix_to_numpy, run, MatrixArrays};
+use super::convert::{cost, indices_from_i64, matrix_from_numpy, matrix_to_numpy, run, MatrixArrays};
 use super::errors::to_py;
 use crate::boundary::{self, Ghosts};
 use crate::sparse::{stack_rows as stack, CsrMatrix, RowBlock, RowSource};
@@ -58,7 +58,8 @@ pub fn stack_rows<'py>(
     if let Some(b) = &base {
         list.push(RowBlock { rows: rows.last().unwrap(), source: RowSource::InPlace(b) });
     }
-    let matrix = run(py, nrows, || stack(nrows, ncols, &list)).map_err(to_py)?;
+    let entries: usize = mats.iter().flatten().chain(&base).map(CsrMatrix::nnz).sum();
+    let matrix = run(py, entries as f64 * cost::ROW_ENTRY, || stack(nrows, ncols, &list)).map_err(to_py)?;
     Ok(matrix_to_numpy(py, matrix))
 }
 
@@ -81,6 +82,7 @@ pub fn fold_ghosts<'py>(
     let source = indices_from_i64(source.as_slice()?, "source").map_err(to_py)?;
     let (sign, offset) = (sign.as_slice()?.to_vec(), offset.as_slice()?.to_vec());
     let ghosts = Ghosts { source: &source, sign: &sign, offset: &offset };
-    let (a, shift) = run(py, l.nrows(), || boundary::fold_ghosts(&l, n, &ghosts)).map_err(to_py)?;
+    let (a, shift) =
+        run(py, l.nnz() as f64 * cost::ROW_ENTRY, || boundary::fold_ghosts(&l, n, &ghosts)).map_err(to_py)?;
     Ok((matrix_to_numpy(py, a), shift.into_pyarray(py)))
 }

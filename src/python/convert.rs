@@ -10,6 +10,8 @@
 
 use std::sync::Arc;
 
+use std::sync::LazyLock;
+
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
@@ -17,25 +19,55 @@ use super::errors::to_py;
 use crate::sparse::{CsrMatrix, Pattern};
 use crate::SphError;
 
-/// Calls on fewer rows (particles, matrix rows) than this run on the calling thread alone:
-/// handing work to the thread pool costs 20-50 µs on the 2-core development machine (measured
-/// with `benches/pipeline.rs`), more than the parallel part saves below it.
-pub const PARALLEL_MIN_ROWS: usize = 512;
+/// Calls whose work is estimated below this many nanoseconds run on the calling thread alone.
+/// A second thread saves at most half the work, and waking the pool's sleeping threads costs
+/// 50-450 µs on the 2-core development machine, the more the longer they slept: measured with
+/// `_native.assemble_reproducing` on 1000 particles (degree 7, 1D; 660 µs alone), 468 µs on the
+/// pool called back to back, 572 µs after 100 µs of other work, 923 µs after 10 ms. Between
+/// the stages of a pipeline the pool sleeps, so parallel pays from about 1 ms of work.
+pub const PARALLEL_MIN_WORK_NS: f64 = 1e6;
+
+/// Rough serial costs per unit of work on the development machine (nanoseconds), for deciding
+/// where a call runs; they need only be right within a factor of two or so.
+pub mod cost {
+    /// Binning one point into the cell list.
+    pub const BIN_POINT: f64 = 20.0;
+    /// Finding one row's neighbours (about 20 of them).
+    pub const SEARCH_ROW: f64 = 80.0;
+    /// One kernel-sum entry.
+    pub const PAIRWISE_ENTRY: f64 = 6.0;
+    /// One reproducing entry per basis function.
+    pub const REPRODUCING_ENTRY_TERM: f64 = 4.0;
+    /// Copying one stored entry between matrices.
+    pub const ROW_ENTRY: f64 = 2.0;
+    /// One row of a linear solve (factorisation, condition estimate, backward error).
+    pub const SOLVE_ROW: f64 = 100.0;
+}
 
 thread_local! {
     /// A one-thread pool whose worker is this thread: loops run here inside it see a worker and
-    /// never hand work to the global pool.
+    /// never hand work to a pool. (It makes the thread a rayon worker for good, which is why the
+    /// parallel path below installs into a pool of its own instead of using rayon's global one.)
     static SERIAL: Option<rayon::ThreadPool> =
         rayon::ThreadPoolBuilder::new().num_threads(1).use_current_thread().build().ok();
 }
 
-/// Run `f` with the GIL released: for work on `rows` rows of at least [`PARALLEL_MIN_ROWS`]
-/// on a rayon worker (the parallel loops inside then start from a worker, one hand-off for
-/// the call), else on this thread alone.
-pub fn run<T: Send>(py: Python<'_>, rows: usize, f: impl FnOnce() -> T + Send) -> T {
+/// The pool of the parallel path: as many threads as rayon's default (`RAYON_NUM_THREADS`, else
+/// the cores), fewer when the system cannot start them, none (the serial path) at worst.
+static PARALLEL: LazyLock<Option<rayon::ThreadPool>> = LazyLock::new(|| {
+    let wanted = rayon::ThreadPoolBuilder::new().build();
+    wanted.or_else(|_| rayon::ThreadPoolBuilder::new().num_threads(2).build()).ok()
+});
+
+/// Run `f` with the GIL released: when its estimated serial work (`work_ns`) reaches
+/// [`PARALLEL_MIN_WORK_NS`] on the parallel pool (the loops inside then split over its threads,
+/// one hand-off for the call), else on this thread alone.
+pub fn run<T: Send>(py: Python<'_>, work_ns: f64, f: impl FnOnce() -> T + Send) -> T {
     py.detach(|| {
-        if rows >= PARALLEL_MIN_ROWS {
-            return rayon::scope(|_| f());
+        if work_ns >= PARALLEL_MIN_WORK_NS {
+            if let Some(pool) = PARALLEL.as_ref() {
+                return pool.install(f);
+            }
         }
         SERIAL.with(|serial| match serial {
             Some(pool) => pool.install(f),

@@ -11,6 +11,9 @@ mod solve;
 
 use pyo3::prelude::*;
 
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 // Index arrays cross as numpy int64 views of the core's `usize` vectors.
 const _: () = assert!(std::mem::size_of::<usize>() == 8, "the Python bindings need a 64-bit platform");
 

@@ -8,7 +8,7 @@ use numpy::ndarray::ArrayView1;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
-use super::convert::{indices_to_numpy, run};
+use super::convert::{cost, indices_to_numpy, run};
 use super::errors::to_py;
 use super::particles::PyParticles;
 use crate::neighbours::pool::Pooled;
@@ -96,8 +96,10 @@ impl PyNeighbourSearch {
     fn search(&self, py: Python<'_>, other: Option<&PyParticles>, distances: bool) -> PyResult<(Pattern, Vec<f64>)> {
         let other = other.map(PyParticles::view);
         let rows = other.as_ref().map_or(self.inner.len(), Particles::len);
-        let (pattern, dist) =
-            run(py, rows, || self.inner.search_pooled(other.as_ref(), distances, Some(&POOL))).map_err(to_py)?;
+        let (pattern, dist) = run(py, rows as f64 * cost::SEARCH_ROW, || {
+            self.inner.search_pooled(other.as_ref(), distances, Some(&POOL))
+        })
+        .map_err(to_py)?;
         Ok((pattern, dist.unwrap_or_default()))
     }
 
@@ -124,7 +126,8 @@ impl PyNeighbourSearch {
     ) -> PyResult<Self> {
         let opts = NeighbourOptions { include_self, periodic, max_bytes, reach };
         let data = points.view();
-        let inner = run(py, data.len(), || NeighbourSearch::new(&data, radius, &opts)).map_err(to_py)?;
+        let inner = run(py, data.len() as f64 * cost::BIN_POINT, || NeighbourSearch::new(&data, radius, &opts))
+            .map_err(to_py)?;
         Ok(PyNeighbourSearch { inner })
     }
 

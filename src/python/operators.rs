@@ -9,7 +9,9 @@ use std::sync::Arc;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-use super::convert::{indices_from_i64, matrix_to_numpy, pattern_from_numpy, pattern_to_numpy, run, MatrixArrays};
+use super::convert::{
+    cost, indices_from_i64, matrix_to_numpy, pattern_from_numpy, pattern_to_numpy, run, MatrixArrays,
+};
 use super::errors::to_py;
 use super::kernels::PyKernel;
 use super::particles::PyParticles;
@@ -47,7 +49,8 @@ fn neighbour_pattern(
         }
         None => {
             let same = targets.is(sources);
-            run(py, t.len(), || -> Result<Pattern, SphError> {
+            let work = s.len() as f64 * cost::BIN_POINT + t.len() as f64 * cost::SEARCH_ROW;
+            run(py, work, || -> Result<Pattern, SphError> {
                 let search = NeighbourSearch::new(&s, radius, &NeighbourOptions::default())?;
                 if same {
                     search.pattern()
@@ -98,7 +101,7 @@ pub fn assemble_pairwise<'py>(
     let form = pairwise_form(form, eta).map_err(to_py)?;
     let pattern = neighbour_pattern(py, targets, sources, support_radius(kernel, h)?, pattern)?;
     let (t, s, k) = (targets.get().view(), sources.get().view(), &kernel.inner);
-    let mats = run(py, t.len(), || match form {
+    let mats = run(py, pattern.nnz() as f64 * cost::PAIRWISE_ENTRY, || match form {
         None => bonet_lok::assemble(&t, &s, &pattern, k, h),
         Some(form) => pairwise::assemble(form, &t, &s, &pattern, k, h),
     })
@@ -157,7 +160,12 @@ pub fn assemble_reproducing<'py>(
         None => RowFunctionals::Same(Functional { second, first, value }),
     };
     let options = ReproducingOptions { degree, ..Default::default() };
-    let matrix = run(py, rows.as_ref().map_or(t.len(), Vec::len), || {
+    let entries = match &rows {
+        Some(r) => r.iter().map(|&i| pattern.span(i.min(pattern.nrows().saturating_sub(1))).len()).sum(),
+        None => pattern.nnz(),
+    };
+    let terms = crate::operators::reproducing::basis_size(t.dim(), degree) as f64;
+    let matrix = run(py, entries as f64 * terms * cost::REPRODUCING_ENTRY_TERM, || {
         assemble_rows(&t, &s, &pattern, rows.as_deref(), k, h, functionals, &options)
     })
     .map_err(to_py)?;

@@ -8,7 +8,7 @@ use numpy::{
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::convert::{indices_from_i64, run};
+use super::convert::{cost, indices_from_i64, run};
 use super::errors::to_py;
 use super::particles::PyParticles;
 use crate::solve::{self, ColumnOrdering, Factorisation, LuKernel, SolveMethod, SolveOptions};
@@ -129,7 +129,8 @@ pub fn solve_system<'py>(
     let pattern = Pattern::new(&indptr, &indices)?;
     let data = data.as_slice()?.to_vec();
     let (b, nrhs) = rhs_parts(&rhs, n, "rhs")?;
-    let report = run(py, n, || solve::solve(&pattern.csr(n, &data)?, &b, nrhs, &options)).map_err(to_py)?;
+    let report = run(py, n as f64 * cost::SOLVE_ROW, || solve::solve(&pattern.csr(n, &data)?, &b, nrhs, &options))
+        .map_err(to_py)?;
     let t = report.times;
     Ok(PySolveReport {
         x: report.solution.into_pyarray(py).reshape([nrhs, n])?.unbind(),
@@ -173,8 +174,10 @@ impl PyFactorisation {
         let ordering = parse_ordering(ordering, permutation.as_ref(), n)?;
         let pattern = Pattern::new(&indptr, &indices)?;
         let data = data.as_slice()?.to_vec();
-        let inner = run(py, n, || Factorisation::with_ordering(&pattern.csr(n, &data)?, method, kernel, &ordering))
-            .map_err(to_py)?;
+        let inner = run(py, n as f64 * cost::SOLVE_ROW, || {
+            Factorisation::with_ordering(&pattern.csr(n, &data)?, method, kernel, &ordering)
+        })
+        .map_err(to_py)?;
         Ok(PyFactorisation { inner })
     }
 
@@ -190,13 +193,14 @@ impl PyFactorisation {
         let data = data.as_slice()?.to_vec();
         let n = self.inner.n();
         let inner = &mut self.inner;
-        run(py, n, || inner.refactorise(&pattern.csr(n, &data)?)).map_err(to_py)
+        run(py, n as f64 * cost::SOLVE_ROW, || inner.refactorise(&pattern.csr(n, &data)?)).map_err(to_py)
     }
 
     /// X for `rhs` of shape (k, n) (no checks of the solution: the Python wrapper does them).
     fn solve<'py>(&self, py: Python<'py>, rhs: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (b, nrhs) = rhs_parts(&rhs, self.inner.n(), "rhs")?;
-        let x = run(py, self.inner.n(), || self.inner.solve(&b, nrhs)).map_err(to_py)?;
+        let x =
+            run(py, (self.inner.n() * nrhs) as f64 * cost::SOLVE_ROW, || self.inner.solve(&b, nrhs)).map_err(to_py)?;
         x.into_pyarray(py).reshape([nrhs, self.inner.n()])
     }
 
@@ -213,12 +217,12 @@ impl PyFactorisation {
         if kx != nrhs {
             return Err(to_py(SphError::invalid("x", format!("must have the shape of rhs ({nrhs}, {n})"))));
         }
-        Ok(run(py, n, || self.inner.backward_error(&x, &b, nrhs)))
+        Ok(run(py, (n * nrhs) as f64 * cost::SOLVE_ROW, || self.inner.backward_error(&x, &b, nrhs)))
     }
 
     /// Hager/Higham estimate of the 1-norm condition number (inf on a zero pivot).
     fn condition(&self, py: Python<'_>) -> f64 {
-        run(py, self.inner.n(), || self.inner.condition_estimate())
+        run(py, self.inner.n() as f64 * cost::SOLVE_ROW, || self.inner.condition_estimate())
     }
 
     #[getter]
@@ -268,7 +272,8 @@ pub fn nested_dissection<'py>(
     radius: f64,
 ) -> PyResult<Bound<'py, PyArray1<i64>>> {
     let particles = points.view();
-    let perm = run(py, particles.len(), || solve::nested_dissection(&particles, radius)).map_err(to_py)?;
+    let perm = run(py, particles.len() as f64 * cost::BIN_POINT, || solve::nested_dissection(&particles, radius))
+        .map_err(to_py)?;
     Ok(super::convert::indices_to_numpy(py, perm))
 }
 

@@ -42,24 +42,40 @@ pub struct BandLu {
     ku: usize,
     ab: Vec<f64>,
     pivot: Vec<usize>,
+    /// `1 / U_jj`: each solve then multiplies (divisions are slow; a condition estimate takes
+    /// several solves).
+    inv_diag: Vec<f64>,
 }
 
 impl BandLu {
-    /// Factorises `a` with bandwidths `(kl, ku)` (from [`bandwidths`]; repeated entries are
-    /// summed); also returns `a`'s norms.
+    /// Factorises `D a` with bandwidths `(kl, ku)` (from [`bandwidths`]; repeated entries are
+    /// summed; `D = diag(scale)`, identity when `None`); also returns its norms.
     ///
     /// Errors: `Singular` on an exactly zero pivot; `OutOfMemory`.
-    pub(crate) fn factorise(a: &SquareView<'_>, kl: usize, ku: usize) -> Result<(BandLu, Norms), SphError> {
+    pub(crate) fn factorise(
+        a: &SquareView<'_>,
+        scale: Option<&[f64]>,
+        kl: usize,
+        ku: usize,
+    ) -> Result<(BandLu, Norms), SphError> {
         let n = a.n();
         let ld = 2 * kl + ku + 1;
         let size =
             ld.checked_mul(n).ok_or_else(|| SphError::OutOfMemory { what: format!("a band LU of order {n}") })?;
-        let mut lu = BandLu { n, kl, ku, ab: try_filled(size, 0.0, "a band LU")?, pivot: try_filled(n, 0, "pivots")? };
+        let mut lu = BandLu {
+            n,
+            kl,
+            ku,
+            ab: try_filled(size, 0.0, "a band LU")?,
+            pivot: try_filled(n, 0, "pivots")?,
+            inv_diag: try_filled(n, 0.0, "pivots")?,
+        };
         let (indptr, indices, data) = (a.indptr(), a.indices(), a.data());
         let mut row_sums = try_filled(n, 0.0, "row sums")?;
         for i in 0..n {
+            let d = scale.map_or(1.0, |s| s[i]);
             for q in indptr[i]..indptr[i + 1] {
-                *lu.at_mut(i, indices[q]) += data[q];
+                *lu.at_mut(i, indices[q]) += d * data[q];
             }
         }
         // each column's entries are contiguous in band storage
@@ -72,6 +88,9 @@ impl BandLu {
         }
         let norms = Norms { one, inf: row_sums.into_iter().fold(0.0, f64::max) };
         lu.eliminate()?;
+        for j in 0..n {
+            lu.inv_diag[j] = 1.0 / lu.at(j, j);
+        }
         Ok((lu, norms))
     }
 
@@ -167,8 +186,8 @@ impl BandLu {
             }
         }
         for j in (0..n).rev() {
-            let (_, d, u) = self.column(j);
-            x[j] /= d;
+            let (_, _, u) = self.column(j);
+            x[j] *= self.inv_diag[j];
             let xj = x[j];
             for (xi, &v) in x[j - u.len()..j].iter_mut().zip(u) {
                 *xi -= v * xj;
@@ -180,9 +199,9 @@ impl BandLu {
     pub fn solve_transpose_in_place(&self, x: &mut [f64]) {
         let n = self.n;
         for j in 0..n {
-            let (_, d, u) = self.column(j);
+            let (_, _, u) = self.column(j);
             let s: f64 = x[j - u.len()..j].iter().zip(u).map(|(xi, v)| xi * v).sum();
-            x[j] = (x[j] - s) / d;
+            x[j] = (x[j] - s) * self.inv_diag[j];
         }
         for j in (0..n).rev() {
             let (l, _, _) = self.column(j);

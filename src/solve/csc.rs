@@ -17,7 +17,8 @@ pub(crate) struct CscMatrix {
 
 impl CscMatrix {
     /// Transposes the CSR layout by a counting sort over columns, then merges duplicates.
-    pub fn from_csr(a: &SquareView<'_>) -> CscMatrix {
+    /// `D a` (`D = diag(scale)`, identity when `None`).
+    pub fn from_csr(a: &SquareView<'_>, scale: Option<&[f64]>) -> CscMatrix {
         let n = a.n();
         let (indptr, indices, data) = (a.indptr(), a.indices(), a.data());
         let nnz = a.nnz();
@@ -38,10 +39,11 @@ impl CscMatrix {
             let mut values = vec![0.0; nnz];
             let mut csr_to_csc = vec![0usize; nnz];
             for i in 0..n {
+                let d = scale.map_or(1.0, |s| s[i]);
                 for p in indptr[i]..indptr[i + 1] {
                     let slot = &mut next[indices[p]];
                     row_idx[*slot] = i;
-                    values[*slot] = data[p];
+                    values[*slot] = d * data[p];
                     csr_to_csc[p] = *slot;
                     *slot += 1;
                 }
@@ -75,6 +77,9 @@ impl CscMatrix {
         let values = vec![0.0; row_idx.len()];
         let mut csc = CscMatrix { n, col_ptr, row_idx, values, csr_to_csc };
         csc.set_values(data);
+        if let Some(s) = scale {
+            csc.values.iter_mut().zip(&csc.row_idx).for_each(|(v, &i)| *v *= s[i]);
+        }
         csc
     }
 
@@ -135,7 +140,7 @@ mod tests {
         let indices = [0, 1, 0, 1, 0];
         let data = [1.0, 2.0, 3.0, 4.0, 5.0];
         let a = SquareView::try_new(2, &indptr, &indices, &data).unwrap();
-        let c = CscMatrix::from_csr(&a);
+        let c = CscMatrix::from_csr(&a, None);
         assert_eq!(c.col_ptr, vec![0, 2, 4]);
         assert_eq!(c.row_idx, vec![0, 1, 0, 1]);
         assert_eq!(c.values, vec![4.0, 5.0, 2.0, 4.0]);

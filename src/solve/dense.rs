@@ -22,10 +22,11 @@ pub struct DenseLu {
 }
 
 impl DenseLu {
-    /// Densifies `a` (repeated entries summed) and factorises it; also returns `a`'s norms.
+    /// Densifies `D a` (repeated entries summed; `D = diag(scale)`, identity when `None`) and
+    /// factorises it; also returns its norms.
     /// Fails with `OutOfMemory` when `3 n^2` doubles cannot be reserved, and with `Singular` on
     /// an exactly zero or non-finite pivot.
-    pub(crate) fn factorise(a: &SquareView<'_>) -> Result<(DenseLu, Norms), SphError> {
+    pub(crate) fn factorise(a: &SquareView<'_>, scale: Option<&[f64]>) -> Result<(DenseLu, Norms), SphError> {
         let n = a.n();
         let what = || format!("a dense {n} x {n} LU factorisation (use the sparse LU instead)");
         let values = peak_values(n).ok_or_else(|| SphError::OutOfMemory { what: what() })?;
@@ -36,8 +37,9 @@ impl DenseLu {
         let mut dense = Mat::<f64>::zeros(n, n);
         let (indptr, indices, data) = (a.indptr(), a.indices(), a.data());
         for i in 0..n {
+            let d = scale.map_or(1.0, |s| s[i]);
             for q in indptr[i]..indptr[i + 1] {
-                dense[(i, indices[q])] += data[q];
+                dense[(i, indices[q])] += d * data[q];
             }
         }
         let norms = Norms {

@@ -1,5 +1,6 @@
 //! [`Factorisation`]: one factorised matrix that solves many right-hand sides and refactorises
-//! new values on the same pattern without redoing the symbolic analysis.
+//! new values on the same pattern without redoing the symbolic analysis; and [`Factors`], the
+//! factors alone, which a one-shot [`super::solve`] uses without copying the matrix.
 
 use faer::MatMut;
 
@@ -27,7 +28,189 @@ enum Kind {
     Cholesky(Box<SparseCholesky>, CscMatrix),
 }
 
-/// A factorised square matrix `A` (dense LU, band LU, sparse LU or sparse Cholesky).
+/// The factors of `D A` (`D` the optional row scales), with its norms: everything a solve,
+/// a condition estimate and a backward error need but the matrix itself.
+#[derive(Debug)]
+pub(crate) struct Factors {
+    method: SolveMethod,
+    n: usize,
+    norms: Norms,
+    kind: Kind,
+}
+
+impl Factors {
+    /// Factorises `D A`, `D = diag(scale)` (identity when `None`), with `method` (`Auto`: see
+    /// [`SolveMethod::resolve`]).
+    pub(crate) fn new(
+        matrix: &SquareView<'_>,
+        scale: Option<&[f64]>,
+        method: SolveMethod,
+        kernel: LuKernel,
+        ordering: &ColumnOrdering,
+    ) -> Result<Factors, SphError> {
+        if let ColumnOrdering::Given(perm) = ordering {
+            super::ordering::check_permutation(perm, matrix.n())?;
+        }
+        let (kl, ku, widest) = bandwidths(matrix);
+        let method = method.resolve(matrix.n(), (kl, ku), widest);
+        let sparse_norms = |csc: &CscMatrix| Norms { one: csc.norm_1(), inf: csc.norm_inf() };
+        let (kind, norms) = match method {
+            SolveMethod::DenseLu => {
+                let (lu, norms) = DenseLu::factorise(matrix, scale)?;
+                (Kind::Dense(lu), norms)
+            }
+            SolveMethod::BandLu => {
+                let (lu, norms) = BandLu::factorise(matrix, scale, kl, ku)?;
+                (Kind::Band(lu), norms)
+            }
+            SolveMethod::SparseLu => {
+                let csc = CscMatrix::from_csr(matrix, scale);
+                let lu = SparseLu::factorise(csc.as_faer(), kernel, ordering)?;
+                let norms = sparse_norms(&csc);
+                (Kind::SparseLu(Box::new(lu), csc), norms)
+            }
+            SolveMethod::Cholesky => {
+                let csc = CscMatrix::from_csr(matrix, scale);
+                check_symmetric(&csc)?;
+                let llt = SparseCholesky::factorise(csc.as_faer())?;
+                let norms = sparse_norms(&csc);
+                (Kind::Cholesky(Box::new(llt), csc), norms)
+            }
+            SolveMethod::Auto => unreachable!("resolved above"),
+        };
+        Ok(Factors { method, n: matrix.n(), norms, kind })
+    }
+
+    /// Refactorises new values on the pattern the factors were built from (checked by the
+    /// caller), reusing the symbolic analysis.
+    fn refactorise(&mut self, matrix: &SquareView<'_>) -> Result<(), SphError> {
+        match &mut self.kind {
+            Kind::Dense(lu) => (*lu, self.norms) = DenseLu::factorise(matrix, None)?,
+            Kind::Band(lu) => {
+                let (kl, ku, _) = bandwidths(matrix);
+                (*lu, self.norms) = BandLu::factorise(matrix, None, kl, ku)?;
+            }
+            Kind::SparseLu(lu, csc) => {
+                let mut updated = csc.clone();
+                updated.set_values(matrix.data());
+                lu.refactorise(updated.as_faer())?;
+                self.norms = Norms { one: updated.norm_1(), inf: updated.norm_inf() };
+                *csc = updated;
+            }
+            Kind::Cholesky(llt, csc) => {
+                let mut updated = csc.clone();
+                updated.set_values(matrix.data());
+                check_symmetric(&updated)?;
+                llt.refactorise(updated.as_faer())?;
+                self.norms = Norms { one: updated.norm_1(), inf: updated.norm_inf() };
+                *csc = updated;
+            }
+        }
+        Ok(())
+    }
+
+    pub(crate) fn method(&self) -> SolveMethod {
+        self.method
+    }
+
+    pub(crate) fn ordering(&self) -> Option<&ColumnOrdering> {
+        match &self.kind {
+            Kind::SparseLu(lu, _) => Some(lu.ordering()),
+            _ => None,
+        }
+    }
+
+    fn is_supernodal(&self) -> Option<bool> {
+        match &self.kind {
+            Kind::SparseLu(lu, _) => Some(lu.is_supernodal()),
+            _ => None,
+        }
+    }
+
+    pub(crate) fn norms(&self) -> Norms {
+        self.norms
+    }
+
+    /// `x` (holding `nrhs` right-hand sides column after column) overwritten by the solutions
+    /// of the factored system, or of its transpose.
+    pub(crate) fn solve_in_place(&self, x: &mut [f64], nrhs: usize, transpose: bool) {
+        let n = self.n;
+        match &self.kind {
+            Kind::Band(lu) => {
+                for col in x.chunks_exact_mut(n) {
+                    if transpose {
+                        lu.solve_transpose_in_place(col);
+                    } else {
+                        lu.solve_in_place(col);
+                    }
+                }
+            }
+            Kind::Dense(lu) if transpose => {
+                lu.solve_transpose_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs))
+            }
+            Kind::Dense(lu) => lu.solve_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs)),
+            Kind::SparseLu(lu, _) if transpose => {
+                lu.solve_transpose_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs))
+            }
+            Kind::SparseLu(lu, _) => lu.solve_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs)),
+            Kind::Cholesky(llt, _) => llt.solve_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs)),
+        }
+    }
+
+    /// Estimate of the 1-norm condition number of the factored matrix (a lower bound; infinite
+    /// when a solve meets a zero pivot).
+    pub(crate) fn condition_estimate(&self) -> f64 {
+        let inv = estimate_inverse_norm_1(self);
+        if inv.is_finite() {
+            self.norms.one * inv
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+impl InverseOperator for Factors {
+    fn dim(&self) -> usize {
+        self.n
+    }
+    fn solve_in_place(&self, x: &mut [f64]) {
+        Factors::solve_in_place(self, x, 1, false);
+    }
+    fn solve_transpose_in_place(&self, x: &mut [f64]) {
+        Factors::solve_in_place(self, x, 1, true);
+    }
+}
+
+/// `max_k ||D (b_k - A x_k)||_inf / (||D A||_inf ||x_k||_inf + ||D b_k||_inf)` over the
+/// columns: the normwise backward error (Rigal & Gaches 1967) of the system scaled by `D =
+/// diag(scale)` (identity when `None`), `norm_inf` being `||D A||_inf`. 0 when both `b` and `x`
+/// are zero.
+pub(crate) fn backward_error(
+    a: &SquareView<'_>,
+    scale: Option<&[f64]>,
+    norm_inf: f64,
+    x: &[f64],
+    rhs: &[f64],
+    nrhs: usize,
+) -> f64 {
+    let n = a.n();
+    let mut ax = vec![0.0; n];
+    let mut worst: f64 = 0.0;
+    let d = |i: usize| scale.map_or(1.0, |s| s[i]);
+    for k in 0..nrhs {
+        let (xk, bk) = (&x[k * n..(k + 1) * n], &rhs[k * n..(k + 1) * n]);
+        a.matvec(xk, &mut ax);
+        let r = (0..n).fold(0.0f64, |m, i| m.max((d(i) * (bk[i] - ax[i])).abs()));
+        let b_inf = (0..n).fold(0.0f64, |m, i| m.max((d(i) * bk[i]).abs()));
+        let x_inf = xk.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+        let eta = if r == 0.0 { 0.0 } else { r / (norm_inf * x_inf + b_inf) };
+        worst = worst.max(if eta.is_nan() { f64::INFINITY } else { eta });
+    }
+    worst
+}
+
+/// A factorised square matrix `A` (dense LU, band LU, sparse LU or sparse Cholesky), kept with
+/// a copy of `A` for backward errors and for [`Factorisation::refactorise`].
 ///
 /// ```
 /// use sphkit::solve::{Factorisation, SolveMethod};
@@ -43,15 +226,12 @@ enum Kind {
 /// ```
 #[derive(Debug)]
 pub struct Factorisation {
-    method: SolveMethod,
+    factors: Factors,
     kernel: LuKernel,
-    n: usize,
     /// `A` as given (CSR), for the backward error and the pattern check of `refactorise`.
-    csr_indptr: Vec<usize>,
-    csr_indices: Vec<usize>,
-    csr_data: Vec<f64>,
-    norms: Norms,
-    kind: Kind,
+    indptr: Vec<usize>,
+    indices: Vec<usize>,
+    data: Vec<f64>,
 }
 
 impl Factorisation {
@@ -81,102 +261,43 @@ impl Factorisation {
         kernel: LuKernel,
         ordering: &ColumnOrdering,
     ) -> Result<Factorisation, SphError> {
-        if let ColumnOrdering::Given(perm) = ordering {
-            super::ordering::check_permutation(perm, matrix.n())?;
-        }
-        let (kl, ku, widest) = bandwidths(matrix);
-        let method = method.resolve(matrix.n(), (kl, ku), widest);
-        let (kind, norms) = Self::factorise(matrix, method, kernel, ordering, (kl, ku))?;
+        let factors = Factors::new(matrix, None, method, kernel, ordering)?;
         Ok(Factorisation {
-            method,
+            factors,
             kernel,
-            n: matrix.n(),
-            csr_indptr: matrix.indptr().to_vec(),
-            csr_indices: matrix.indices().to_vec(),
-            csr_data: matrix.data().to_vec(),
-            norms,
-            kind,
-        })
-    }
-
-    fn factorise(
-        matrix: &SquareView<'_>,
-        method: SolveMethod,
-        kernel: LuKernel,
-        ordering: &ColumnOrdering,
-        (kl, ku): (usize, usize),
-    ) -> Result<(Kind, Norms), SphError> {
-        let sparse = |csc: &CscMatrix| Norms { one: csc.norm_1(), inf: csc.norm_inf() };
-        Ok(match method {
-            SolveMethod::DenseLu => {
-                let (lu, norms) = DenseLu::factorise(matrix)?;
-                (Kind::Dense(lu), norms)
-            }
-            SolveMethod::BandLu => {
-                let (lu, norms) = BandLu::factorise(matrix, kl, ku)?;
-                (Kind::Band(lu), norms)
-            }
-            SolveMethod::SparseLu => {
-                let csc = CscMatrix::from_csr(matrix);
-                let lu = SparseLu::factorise(csc.as_faer(), kernel, ordering)?;
-                let norms = sparse(&csc);
-                (Kind::SparseLu(Box::new(lu), csc), norms)
-            }
-            SolveMethod::Cholesky => {
-                let csc = CscMatrix::from_csr(matrix);
-                check_symmetric(&csc)?;
-                let llt = SparseCholesky::factorise(csc.as_faer())?;
-                let norms = sparse(&csc);
-                (Kind::Cholesky(Box::new(llt), csc), norms)
-            }
-            SolveMethod::Auto => unreachable!("resolved by the caller"),
+            indptr: matrix.indptr().to_vec(),
+            indices: matrix.indices().to_vec(),
+            data: matrix.data().to_vec(),
         })
     }
 
     /// Refactorises a matrix with exactly the same CSR pattern (`indptr` and `indices`) as the
     /// one this was built from, reusing the ordering and symbolic analysis.
     pub fn refactorise(&mut self, matrix: &SquareView<'_>) -> Result<(), SphError> {
-        if matrix.indptr() != self.csr_indptr.as_slice() || matrix.indices() != self.csr_indices.as_slice() {
+        if matrix.indptr() != self.indptr.as_slice() || matrix.indices() != self.indices.as_slice() {
             return Err(SphError::invalid(
                 "matrix",
                 "refactorise needs the same sparsity pattern (indptr and indices) as the original matrix; \
                  build a new Factorisation for a new pattern",
             ));
         }
-        match &mut self.kind {
-            Kind::Dense(lu) => (*lu, self.norms) = DenseLu::factorise(matrix)?,
-            Kind::Band(lu) => {
-                let (kl, ku, _) = bandwidths(matrix);
-                (*lu, self.norms) = BandLu::factorise(matrix, kl, ku)?;
-            }
-            Kind::SparseLu(lu, csc) => {
-                let mut updated = csc.clone();
-                updated.set_values(matrix.data());
-                lu.refactorise(updated.as_faer())?;
-                self.norms = Norms { one: updated.norm_1(), inf: updated.norm_inf() };
-                *csc = updated;
-            }
-            Kind::Cholesky(llt, csc) => {
-                let mut updated = csc.clone();
-                updated.set_values(matrix.data());
-                check_symmetric(&updated)?;
-                llt.refactorise(updated.as_faer())?;
-                self.norms = Norms { one: updated.norm_1(), inf: updated.norm_inf() };
-                *csc = updated;
-            }
-        }
-        self.csr_data.copy_from_slice(matrix.data());
+        self.factors.refactorise(matrix)?;
+        self.data.copy_from_slice(matrix.data());
         Ok(())
+    }
+
+    fn matrix(&self) -> SquareView<'_> {
+        SquareView::trusted(self.factors.n, &self.indptr, &self.indices, &self.data)
     }
 
     /// The order of `A`.
     pub fn n(&self) -> usize {
-        self.n
+        self.factors.n
     }
 
     /// The method actually used (never `Auto`).
     pub fn method(&self) -> SolveMethod {
-        self.method
+        self.factors.method()
     }
 
     /// The sparse LU kernel requested (meaningful for `SparseLu` only).
@@ -186,142 +307,70 @@ impl Factorisation {
 
     /// The column ordering the sparse LU used (`Auto` resolved); `None` for other methods.
     pub fn ordering(&self) -> Option<&ColumnOrdering> {
-        match &self.kind {
-            Kind::SparseLu(lu, _) => Some(lu.ordering()),
-            _ => None,
-        }
+        self.factors.ordering()
     }
 
     /// Whether the sparse LU runs faer's supernodal kernel; `None` for other methods.
     pub fn is_supernodal(&self) -> Option<bool> {
-        match &self.kind {
-            Kind::SparseLu(lu, _) => Some(lu.is_supernodal()),
-            _ => None,
-        }
+        self.factors.is_supernodal()
     }
 
     /// `||A||_1`, the largest absolute column sum.
     pub fn norm_1(&self) -> f64 {
-        self.norms.one
+        self.factors.norms().one
     }
 
     /// `||A||_inf`, the largest absolute row sum.
     pub fn norm_inf(&self) -> f64 {
-        self.norms.inf
+        self.factors.norms().inf
     }
 
     /// Solves `A X = B` for `nrhs` right-hand sides stored column after column in `rhs`
     /// (length `n * nrhs`), returning `X` in the same layout. The solution is not checked here:
-    /// [`super::solve`] checks it (finite, condition estimate, residual).
+    /// [`super::solve`] checks it (finite, condition estimate, backward error).
     pub fn solve(&self, rhs: &[f64], nrhs: usize) -> Result<Vec<f64>, SphError> {
-        let mut x = self.check_rhs(rhs, nrhs)?;
-        self.solve_in_place(&mut x, nrhs, false);
+        let mut x = check_rhs(self.n(), rhs, nrhs)?;
+        self.factors.solve_in_place(&mut x, nrhs, false);
         Ok(x)
     }
 
     /// Solves `A^T X = B`, layout as in [`Factorisation::solve`].
     pub fn solve_transpose(&self, rhs: &[f64], nrhs: usize) -> Result<Vec<f64>, SphError> {
-        let mut x = self.check_rhs(rhs, nrhs)?;
-        self.solve_in_place(&mut x, nrhs, true);
+        let mut x = check_rhs(self.n(), rhs, nrhs)?;
+        self.factors.solve_in_place(&mut x, nrhs, true);
         Ok(x)
-    }
-
-    fn check_rhs(&self, rhs: &[f64], nrhs: usize) -> Result<Vec<f64>, SphError> {
-        let n = self.n();
-        if nrhs == 0 || Some(rhs.len()) != n.checked_mul(nrhs) {
-            return Err(SphError::invalid(
-                "rhs",
-                format!("must hold n * nrhs = {n} * {nrhs} values, got {}", rhs.len()),
-            ));
-        }
-        if let Some(p) = rhs.iter().position(|v| !v.is_finite()) {
-            return Err(SphError::invalid(
-                "rhs",
-                format!("entry {} of column {} is {}: must be finite", p % n, p / n, rhs[p]),
-            ));
-        }
-        Ok(rhs.to_vec())
-    }
-
-    fn solve_in_place(&self, x: &mut [f64], nrhs: usize, transpose: bool) {
-        let n = self.n();
-        match &self.kind {
-            Kind::Band(lu) => {
-                for col in x.chunks_exact_mut(n) {
-                    if transpose {
-                        lu.solve_transpose_in_place(col);
-                    } else {
-                        lu.solve_in_place(col);
-                    }
-                }
-            }
-            Kind::Dense(lu) if transpose => {
-                lu.solve_transpose_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs))
-            }
-            Kind::Dense(lu) => lu.solve_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs)),
-            Kind::SparseLu(lu, _) if transpose => {
-                lu.solve_transpose_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs))
-            }
-            Kind::SparseLu(lu, _) => lu.solve_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs)),
-            Kind::Cholesky(llt, _) => llt.solve_in_place(MatMut::from_column_major_slice_mut(x, n, nrhs)),
-        }
     }
 
     /// Hager/Higham estimate of `||A^-1||_1` (a lower bound, usually within a factor of 3).
     /// `f64::INFINITY` when a solve meets a zero pivot.
     pub fn inverse_norm_1_estimate(&self) -> f64 {
-        estimate_inverse_norm_1(self)
+        estimate_inverse_norm_1(&self.factors)
     }
 
     /// Estimate of the 1-norm condition number `||A||_1 ||A^-1||_1` (a lower bound).
     pub fn condition_estimate(&self) -> f64 {
-        let inv = self.inverse_norm_1_estimate();
-        if !inv.is_finite() {
-            return f64::INFINITY;
-        }
-        self.norm_1() * inv
+        self.factors.condition_estimate()
     }
 
     /// `max_k ||b_k - A x_k||_inf / (||A||_inf ||x_k||_inf + ||b_k||_inf)` over the columns: the
     /// normwise backward error (Rigal & Gaches 1967). 0 when both `b` and `x` are zero.
     pub fn backward_error(&self, x: &[f64], rhs: &[f64], nrhs: usize) -> f64 {
-        let n = self.n();
-        let norm_a = self.norm_inf();
-        let mut ax = vec![0.0; n];
-        let mut worst: f64 = 0.0;
-        for k in 0..nrhs {
-            let (xk, bk) = (&x[k * n..(k + 1) * n], &rhs[k * n..(k + 1) * n]);
-            self.matvec(xk, &mut ax);
-            let r = ax.iter().zip(bk).fold(0.0f64, |m, (a, b)| m.max((b - a).abs()));
-            let inf = |v: &[f64]| v.iter().fold(0.0f64, |m, e| m.max(e.abs()));
-            let denom = norm_a * inf(xk) + inf(bk);
-            let eta = if r == 0.0 { 0.0 } else { r / denom };
-            worst = worst.max(if eta.is_nan() { f64::INFINITY } else { eta });
-        }
-        worst
+        backward_error(&self.matrix(), None, self.norm_inf(), x, rhs, nrhs)
     }
 }
 
-impl Factorisation {
-    /// `y = A x` with `A` as given.
-    fn matvec(&self, x: &[f64], y: &mut [f64]) {
-        for (i, yi) in y.iter_mut().enumerate() {
-            let span = self.csr_indptr[i]..self.csr_indptr[i + 1];
-            *yi = self.csr_indices[span.clone()].iter().zip(&self.csr_data[span]).map(|(&j, &v)| v * x[j]).sum();
-        }
+/// A copy of `rhs` after checking its length (`n * nrhs`) and values (finite).
+pub(crate) fn check_rhs(n: usize, rhs: &[f64], nrhs: usize) -> Result<Vec<f64>, SphError> {
+    if nrhs == 0 || Some(rhs.len()) != n.checked_mul(nrhs) {
+        return Err(SphError::invalid("rhs", format!("must hold n * nrhs = {n} * {nrhs} values, got {}", rhs.len())));
     }
-}
-
-impl InverseOperator for Factorisation {
-    fn dim(&self) -> usize {
-        self.n()
+    if let Some(p) = rhs.iter().position(|v| !v.is_finite()) {
+        return Err(SphError::invalid(
+            "rhs",
+            format!("entry {} of column {} is {}: must be finite", p % n, p / n, rhs[p]),
+        ));
     }
-    fn solve_in_place(&self, x: &mut [f64]) {
-        Factorisation::solve_in_place(self, x, 1, false);
-    }
-    fn solve_transpose_in_place(&self, x: &mut [f64]) {
-        Factorisation::solve_in_place(self, x, 1, true);
-    }
+    Ok(rhs.to_vec())
 }
 
 fn check_symmetric(a: &CscMatrix) -> Result<(), SphError> {

@@ -41,6 +41,7 @@ use std::time::Instant;
 
 pub use band::BandLu;
 pub use dense::DenseLu;
+use factorisation::Factors;
 pub use factorisation::{Factorisation, SYMMETRY_TOLERANCE};
 pub use nested_dissection::nested_dissection;
 pub use ordering::{check_permutation, is_banded, ColumnOrdering};
@@ -228,23 +229,21 @@ pub fn solve(
     options: &SolveOptions,
 ) -> Result<SolveReport, SphError> {
     let n = matrix.n();
-    if nrhs == 0 || Some(rhs.len()) != n.checked_mul(nrhs) {
-        return Err(SphError::invalid("rhs", format!("must hold n * nrhs = {n} * {nrhs} values, got {}", rhs.len())));
-    }
+    let mut solution = factorisation::check_rhs(n, rhs, nrhs)?;
     if options.max_condition.is_nan() || options.max_condition <= 0.0 {
         return Err(SphError::invalid("max_condition", format!("must be > 0, got {}", options.max_condition)));
     }
     let t0 = Instant::now();
-    let scaled = if options.equilibrate { Some(equilibrated(matrix, rhs)?) } else { None };
-    let (matrix, rhs) = match &scaled {
-        Some((data, b)) => (matrix.with_values(data), &b[..]),
-        None => (*matrix, rhs),
-    };
-    let factorisation = Factorisation::with_ordering(&matrix, options.method, options.lu_kernel, &options.ordering)?;
+    let scale = if options.equilibrate { Some(row_scales(matrix)?) } else { None };
+    let scale = scale.as_deref();
+    let factors = Factors::new(matrix, scale, options.method, options.lu_kernel, &options.ordering)?;
     let t1 = Instant::now();
-    let solution = factorisation.solve(rhs, nrhs)?;
+    if let Some(s) = scale {
+        solution.iter_mut().enumerate().for_each(|(p, v)| *v *= s[p % n]);
+    }
+    factors.solve_in_place(&mut solution, nrhs, false);
     let t2 = Instant::now();
-    let condition = if options.estimate_condition { factorisation.condition_estimate() } else { f64::NAN };
+    let condition = if options.estimate_condition { factors.condition_estimate() } else { f64::NAN };
     let t3 = Instant::now();
     if let Some(p) = solution.iter().position(|v| !v.is_finite()) {
         return Err(singular(format!("the solution has a non-finite entry ({}) at row {}", solution[p], p % n)));
@@ -256,15 +255,15 @@ pub fn solve(
             options.max_condition
         )));
     }
-    let backward_error = factorisation.backward_error(&solution, rhs, nrhs);
+    let backward_error = factorisation::backward_error(matrix, scale, factors.norms().inf, &solution, rhs, nrhs);
     let t4 = Instant::now();
     Ok(SolveReport {
         solution,
         nrhs,
         backward_error,
         condition,
-        method: factorisation.method(),
-        ordering: factorisation.ordering().cloned(),
+        method: factors.method(),
+        ordering: factors.ordering().cloned(),
         times: SolveTimings {
             factorisation: (t1 - t0).as_secs_f64(),
             solve: (t2 - t1).as_secs_f64(),
@@ -274,24 +273,20 @@ pub fn solve(
     })
 }
 
-/// The values and right-hand sides of `matrix` with each row divided by its largest entry.
-fn equilibrated(matrix: &SquareView<'_>, rhs: &[f64]) -> Result<(Vec<f64>, Vec<f64>), SphError> {
-    let (n, indptr, data) = (matrix.n(), matrix.indptr(), matrix.data());
-    let mut scaled = crate::memory::try_vec(data.len(), "the equilibrated matrix")?;
-    let mut scale = crate::memory::try_vec(n, "row scales")?;
-    for i in 0..n {
-        let row = &data[indptr[i]..indptr[i + 1]];
-        let max = row.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+/// The inverse of each row's largest entry: the row equilibration of `matrix`.
+fn row_scales(matrix: &SquareView<'_>) -> Result<Vec<f64>, SphError> {
+    let (indptr, data) = (matrix.indptr(), matrix.data());
+    let mut scale = crate::memory::try_vec(matrix.n(), "row scales")?;
+    for i in 0..matrix.n() {
+        let max = data[indptr[i]..indptr[i + 1]].iter().fold(0.0f64, |m, v| m.max(v.abs()));
         if max == 0.0 {
             return Err(singular(format!(
                 "row {i} is zero (no coupling within the kernel's reach, or every coefficient cancels)"
             )));
         }
         scale.push(1.0 / max);
-        scaled.extend(row.iter().map(|v| v / max));
     }
-    let b = rhs.iter().enumerate().map(|(p, v)| v * scale[p % n]).collect();
-    Ok((scaled, b))
+    Ok(scale)
 }
 
 #[cfg(test)]

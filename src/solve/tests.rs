@@ -372,7 +372,7 @@ fn timing_breakdown_band() {
         (lo..=hi).map(|j| (j, if i == j { 11.0 } else { ((i * 7 + j * 3) % 13) as f64 / 13.0 - 0.5 })).collect()
     });
     let t = std::time::Instant::now();
-    let csc = super::csc::CscMatrix::from_csr(&a.csr());
+    let csc = super::csc::CscMatrix::from_csr(&a.csr(), None);
     eprintln!("csr->csc {:?}", t.elapsed());
     for ordering in [ColumnOrdering::Colamd, ColumnOrdering::Natural] {
         for kernel in [LuKernel::Auto, LuKernel::Simplicial] {

@@ -81,14 +81,10 @@ impl<'a> SquareView<'a> {
         Ok(SquareView { n, indptr, indices, data })
     }
 
-    /// The same structure with other values (one per stored entry, finite: the caller's
-    /// responsibility, checked in debug builds).
-    pub(crate) fn with_values<'b>(&self, data: &'b [f64]) -> SquareView<'b>
-    where
-        'a: 'b,
-    {
-        debug_assert!(data.len() == self.data.len() && data.iter().all(|v| v.is_finite()));
-        SquareView { n: self.n, indptr: self.indptr, indices: self.indices, data }
+    /// A view of arrays that were checked by [`SquareView::try_new`] before (a kept copy).
+    pub(crate) fn trusted(n: usize, indptr: &'a [usize], indices: &'a [usize], data: &'a [f64]) -> Self {
+        debug_assert!(SquareView::try_new(n, indptr, indices, data).is_ok());
+        SquareView { n, indptr, indices, data }
     }
 
     /// The order of the (square) matrix.
@@ -125,11 +121,11 @@ impl<'a> SquareView<'a> {
     /// The 1-norm `max_j sum_i |a_ij|` (largest absolute column sum), duplicates summed first.
     pub fn norm_1(&self) -> f64 {
         // |sum of duplicates| <= sum of |duplicates|: sum signed values per (row, col) first.
-        crate::solve::csc::CscMatrix::from_csr(self).norm_1()
+        crate::solve::csc::CscMatrix::from_csr(self, None).norm_1()
     }
 
     /// The infinity norm `max_i sum_j |a_ij|` (largest absolute row sum), duplicates summed first.
     pub fn norm_inf(&self) -> f64 {
-        crate::solve::csc::CscMatrix::from_csr(self).norm_inf()
+        crate::solve::csc::CscMatrix::from_csr(self, None).norm_inf()
     }
 }
