@@ -78,11 +78,12 @@ def csr(indptr, indices, data, shape) -> sp.csr_array:
 
 class Assembly:
     """The inputs of one assembly, checked once: target and source particles (volumes on the
-    sources), the kernel, h, and the neighbour pattern every operator built from it shares.
+    sources), the kernel, h, and the neighbour pattern the operators built from it share.
 
     Sources default to the targets; ghosts are appended as extra sources (the targets must then
-    be the first sources for the forms that put weight on the diagonal). The pattern comes
-    from ``neighbours`` when given, else from the first assembly.
+    be the first sources for the forms that put weight on the diagonal). The pattern comes from
+    ``neighbours`` when given, or from :meth:`find_neighbours` (for several operators on one
+    search); otherwise each assembly finds its neighbours itself, in the same Rust call.
     """
 
     def __init__(self, points, volumes, kernel, h, *, sources=None, source_volumes=None, neighbours=None):
@@ -119,19 +120,11 @@ class Assembly:
         """The kernel's reach, ``kernel.support * h``."""
         return self.kernel.support * self.h
 
-    def _keep(self, indptr, indices) -> tuple[np.ndarray, np.ndarray]:
-        """Keep the pattern for the next operator; hand the caller arrays of its own."""
-        if self.pattern is None:
-            self.pattern = (indptr, indices)
-            return indptr.copy(), indices.copy()
-        return indptr, indices
-
     def pairwise(self, form: str, eta: float = 0.1) -> list[sp.csr_array]:
         """The kernel-sum operators of `form` (one matrix, or one per axis for the gradients)."""
         indptr, indices, data = _native.assemble_pairwise(
             form, self.targets, self.sources, self.kernel._native, self.h, pattern=self.pattern, eta=eta
         )
-        indptr, indices = self._keep(indptr, indices)
         mats = [csr(indptr, indices, data[0], self.shape)]
         mats += [csr(indptr.copy(), indices.copy(), d, self.shape) for d in data[1:]]
         return mats
@@ -151,7 +144,6 @@ class Assembly:
             indptr, indices, data = _native.assemble_reproducing(
                 self.targets, self.sources, self.kernel._native, self.h, int(degree), **extra
             )
-            indptr, indices = self._keep(indptr, indices)
         else:
             self.find_neighbours()
             indptr, indices, data = _native.assemble_reproducing(
@@ -249,10 +241,14 @@ def equation_operator(asm: Assembly, coef: Coefficients, form: str, degree: int,
             "kernel_orders": _native.kernel_orders("reproducing", asm.dim),
         }
     eta = positive_scalar(eta, "eta")
+    if len(terms) > 1:
+        asm.find_neighbours()  # one search for every term
     orders: set[int] = set()
     out = None
     if coef.a != 0:
-        out = coef.a * asm.pairwise(form, eta=eta)[0]
+        out = asm.pairwise(form, eta=eta)[0]
+        if coef.a != 1:
+            out.data *= coef.a
         orders |= set(_native.kernel_orders(form, asm.dim))
     if "grad" in terms:
         for axis, g in enumerate(asm.pairwise("gradient")):
