@@ -22,6 +22,10 @@ test: test-python test-rust  ## every test
 bench:  ## cargo benches
 	cargo bench
 
-lint:  ## formatting and clippy
+lint:  ## the quality gates CI runs: formatters, linters, the stub check, the docs
 	cargo fmt --check
 	cargo clippy --release --all-targets --features python -- -D warnings
+	RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps --features python
+	ruff check python tests bench
+	ruff format --check python tests bench
+	$(PY) -m mypy.stubtest sphkit._native

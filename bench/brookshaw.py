@@ -102,7 +102,7 @@ def main() -> None:
         "",
         "| implementation | seconds | of which neighbour search | time / sphkit |",
         "|---|---:|---:|---:|",
-        f"| sphkit `laplacian(form=\"brookshaw\")` | {a:.4f} | (in the call) | 1.00 |",
+        f'| sphkit `laplacian(form="brookshaw")` | {a:.4f} | (in the call) | 1.00 |',
         f"| cKDTree + numpy | {b:.4f} | {statistics.median(t_search):.4f} | {b / a:.1f} |",
     ]
     table = "\n".join(lines)

@@ -27,6 +27,8 @@ side = int(sys.argv[1])
 g = np.stack(np.meshgrid(*[np.arange(side, dtype=float)] * 3, indexing="ij"), -1).reshape(-1, 3)
 x = np.ascontiguousarray(g + np.random.default_rng(0).uniform(-0.1, 0.1, g.shape))
 fresh = sys.argv[2] == "fresh" and hasattr(_native, "free_cached_memory")
+if hasattr(_native, "Particles"):  # builds from session 5 on take checked particles
+    x = _native.Particles(x)
 _native.NeighbourSearch(x, 2.6).neighbours()  # warm-up: first touch of fresh memory
 times = []
 for _ in range(7):

@@ -35,11 +35,20 @@ s = np.linspace(0, 1, n)
 pts = np.stack([g.ravel() for g in np.meshgrid(*[s] * dim, indexing="ij")], axis=1)
 dx = 1 / (n - 1)
 asm = Assembly(pts, np.full(len(pts), dx**dim), sphkit.kernel("wendland_c4", dim), hdx * dx)
-args = asm._args()
+if hasattr(sphkit._native, "Particles"):  # builds from session 5 on: checked particles, a pattern
+    asm.find_neighbours()
+    def assemble():
+        return sphkit._native.assemble_reproducing(
+            asm.targets, asm.sources, asm.kernel._native, asm.h, degree, pattern=asm.pattern, second=[1.0] * 3
+        )
+else:
+    args = asm._args()
+    def assemble():
+        return sphkit._native.assemble_reproducing(*args, [1.0] * 3, [0.0] * 3, 0.0, degree)
 times = []
 for _ in range(repeat):
     c0 = time.process_time()
-    data = sphkit._native.assemble_reproducing(*args, [1.0] * 3, [0.0] * 3, 0.0, degree)
+    data = assemble()
     times.append(time.process_time() - c0)
     del data
 print(json.dumps([sorted(times)[len(times) // 2], len(pts)]))

@@ -75,7 +75,10 @@ def corrected_2d(m: int) -> tuple[sp.csr_array, np.ndarray, float]:
     finally:
         bvp.linear_solve = solve
     ps = bvp.make_particles([[0.0, 1.0], [0.0, 1.0]], m, nodes="boundary")
-    return sp.csr_array(captured["A"]), ps.points, sphkit.kernel("cubic_bspline", 2).support * 1.3 * ps.spacing
+    # the solve stage equilibrates the rows inside the solve: do the same here
+    A = sp.csr_array(captured["A"])
+    A = sp.csr_array(sp.diags_array(1.0 / abs(A).max(axis=1).toarray().ravel()) @ A)
+    return A, ps.points, sphkit.kernel("cubic_bspline", 2).support * 1.3 * ps.spacing
 
 
 def median_time(fn, repeat: int):

@@ -48,7 +48,8 @@ pub(crate) fn fill_task<const D: usize, const P: bool>(
                 let nw = masks::words(list.len());
                 for (k, t) in rows.enumerate() {
                     let (i, x) = (q.order[t], q.point(t));
-                    let (idx, dst) = row_slots(out, i);
+                    // SAFETY: this task owns query i (the blocks partition the queries).
+                    let (idx, dst) = unsafe { row_slots(out, i) };
                     let mask = &block.masks[m.masks + k * nw..m.masks + (k + 1) * nw];
                     written += fill_masked::<D, P>(cl, &x, list, mask, idx, dst);
                 }
@@ -57,7 +58,8 @@ pub(crate) fn fill_task<const D: usize, const P: bool>(
                 s.set_cell(cl, run.cell, rows.len() >= GATHER_MIN_QUERIES);
                 for t in rows {
                     let (i, x) = (q.order[t], q.point(t));
-                    let (idx, dst) = row_slots(out, i);
+                    // SAFETY: this task owns query i (the blocks partition the queries).
+                    let (idx, dst) = unsafe { row_slots(out, i) };
                     written += fill_row::<D, P>(cl, &x, if skip_self { i } else { usize::MAX }, &mut s, idx, dst);
                 }
             }
@@ -67,11 +69,17 @@ pub(crate) fn fill_task<const D: usize, const P: bool>(
 }
 
 /// Row `i`'s slots of the output.
+///
+/// # Safety
+/// The caller owns query `i` (no other task writes or holds row `i`'s slots).
 #[inline(always)]
-#[allow(clippy::type_complexity)]
-fn row_slots<'a>(out: &'a Output<'_>, i: usize) -> (&'a mut [MaybeUninit<usize>], Option<&'a mut [MaybeUninit<f64>]>) {
+#[allow(clippy::type_complexity, clippy::mut_from_ref)]
+unsafe fn row_slots<'a>(
+    out: &'a Output<'_>,
+    i: usize,
+) -> (&'a mut [MaybeUninit<usize>], Option<&'a mut [MaybeUninit<f64>]>) {
     let Range { start, end } = out.indptr[i]..out.indptr[i + 1];
-    // SAFETY: row i's slots belong to query i alone, which the calling task owns.
+    // SAFETY: row i's slots belong to query i alone, which the caller owns.
     unsafe { (out.indices.slots(start, end - start), out.distances.as_ref().map(|d| d.slots(start, end - start))) }
 }
 

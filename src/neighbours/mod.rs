@@ -12,7 +12,7 @@
 //! each side: [`default_reach`] per dimension, chosen by measurement, see `docs/neighbours.md`)
 //! and sorted by cell, so that one row of cells along the last axis is one contiguous slice of
 //! particles. The dimension is a const generic, so the 1D search runs 1D loops. The CSR lists are
-//! built in two parallel passes over the rows (count, then fill: [`build`]) with no allocation
+//! built in two parallel passes over the rows (count, then fill: `build.rs`) with no allocation
 //! per row; the total is checked against the available memory before the lists are allocated.
 //! Rows come back in the caller's order and do not depend on the number of threads.
 //!

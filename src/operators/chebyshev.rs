@@ -114,7 +114,7 @@ fn cholesky_solve<const M: usize>(g: &[[f64; M]; M], x: &mut [f64; M]) {
 fn solve<const M: usize>(y: &[f64], w: &[f64], rhs: &[f64], out: &mut [f64], scratch: &mut Vec<f64>) -> bool {
     // z = s (y - centre) maps the row's span onto [-1, 1]
     let (lo, hi) = y.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-    if !(hi > lo) {
+    if hi <= lo {
         return false;
     }
     let (centre, s) = (0.5 * (lo + hi), 2.0 / (hi - lo));
@@ -165,7 +165,7 @@ fn solve<const M: usize>(y: &[f64], w: &[f64], rhs: &[f64], out: &mut [f64], scr
         for i in 0..k {
             d -= g[k][i] * g[k][i];
         }
-        if !(d > MIN_PIVOT * diag) {
+        if d.is_nan() || d <= MIN_PIVOT * diag {
             return false;
         }
         let inv = 1.0 / d.sqrt();

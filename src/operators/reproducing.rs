@@ -12,9 +12,10 @@
 //! weights in the metric 1/(V_j W_ij): generalised moving least squares, the common core of
 //! the finite particle method, MSPH and RKPM corrections. The operator is then exact for all
 //! polynomials of degree <= p on any particle layout, boundary rows included, so the
-//! Laplacian is of order p - 1. The moment system M c = L[P] with M = B^T B, B_jk =
+//! Laplacian is of order p - 1. The moment system M c = L\[P\] with M = B^T B, B_jk =
 //! sqrt(V_j W_ij) P_k(y_j), is solved for degree <= 3 by LDL^T of M in fixed-size arrays
-//! ([`super::moments`]); higher degrees, and rows whose pivots cancel, by Householder QR of B,
+//! (`moments.rs`), in 1D for degrees 4 to 12 by Cholesky in a Chebyshev basis (`chebyshev.rs`);
+//! other degrees, and rows whose pivots cancel, by Householder QR of B,
 //! whose rank test needs no squared condition number.
 
 use std::sync::Arc;
@@ -42,7 +43,7 @@ pub fn basis_size(dim: usize, degree: usize) -> usize {
 pub const KERNEL_ORDERS: &[usize] = &[0];
 
 /// A linear differential functional at a point:
-/// sum_a second[a] d^2u/dx_a^2 + sum_a first[a] du/dx_a + value * u.
+/// `sum_a second[a] d^2u/dx_a^2 + sum_a first[a] du/dx_a + value * u`.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct Functional {
     pub second: [f64; 3],

@@ -8,6 +8,7 @@ use crate::kernels::{Kernel, KernelName, KernelSpec, WEpsNormalisation};
 use crate::SphError;
 
 #[pyclass(name = "Kernel", module = "sphkit._native", frozen)]
+#[derive(Debug)]
 pub struct PyKernel {
     pub(crate) inner: Kernel,
 }

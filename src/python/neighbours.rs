@@ -78,6 +78,7 @@ pub fn free_cached_memory() -> usize {
 }
 
 #[pyclass(name = "NeighbourSearch", module = "sphkit._native", frozen)]
+#[derive(Debug)]
 pub struct PyNeighbourSearch {
     pub(crate) inner: NeighbourSearch,
 }

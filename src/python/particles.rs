@@ -11,6 +11,7 @@ use crate::particles::Particles;
 use crate::SphError;
 
 #[pyclass(name = "Particles", module = "sphkit._native", frozen)]
+#[derive(Debug)]
 pub struct PyParticles {
     points: Vec<f64>,
     volumes: Vec<f64>,

@@ -72,6 +72,7 @@ fn rhs_parts(rhs: &PyReadonlyArray2<'_, f64>, n: usize, argument: &'static str) 
 /// The outcome of `solve`: the solution `x` (shape (k, n)), the normwise backward error, the
 /// 1-norm condition estimate, the method and ordering used and the seconds per stage.
 #[pyclass(name = "SolveReport", module = "sphkit._native", frozen)]
+#[derive(Debug)]
 pub struct PySolveReport {
     #[pyo3(get)]
     x: Py<PyArray2<f64>>,
@@ -149,6 +150,7 @@ pub fn solve_system<'py>(
 
 /// A kept factorisation: solve many right-hand sides, refactorise on the same pattern.
 #[pyclass(name = "Factorisation", module = "sphkit._native")]
+#[derive(Debug)]
 pub struct PyFactorisation {
     inner: Factorisation,
 }

@@ -3,6 +3,9 @@
 //! particles. Its work is `O(n kl (kl + ku))` with no ordering or symbolic analysis, which is
 //! what makes small 1D solves cheap (faer has no band solver).
 
+// Band storage reads clearest with explicit indices.
+#![allow(clippy::needless_range_loop)]
+
 use super::singular;
 use super::Norms;
 use crate::error::SphError;
@@ -29,7 +32,8 @@ pub fn bandwidths(a: &SquareView<'_>) -> (usize, usize, usize) {
 /// factorised as a band: the band LU's storage, `2 kl + ku + 1` values per column, is within a
 /// few times the matrix's own entries (so the band is the matrix's real shape).
 pub fn suits_band(kl: usize, ku: usize, widest: usize) -> bool {
-    2 * kl + ku + 1 <= 3 * widest.max(1) + 8
+    let storage = 2 * kl + ku + 1;
+    storage <= 3 * widest.max(1) + 8
 }
 
 /// `P A = L U` in LAPACK band storage: column `j` holds `A[i, j]` for

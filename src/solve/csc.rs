@@ -1,5 +1,8 @@
 //! The compressed-sparse-column copy of a [`SquareView`] that faer factorises.
 
+// Compressed-column conversions read clearest with explicit indices.
+#![allow(clippy::needless_range_loop)]
+
 use crate::sparse::SquareView;
 
 /// A square CSC matrix with sorted, unique row indices per column, plus the map from every
