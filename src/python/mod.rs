@@ -11,6 +11,9 @@ mod solve;
 
 use pyo3::prelude::*;
 
+/// The extension's allocator: it keeps freed memory for reuse a while, where glibc's malloc hands
+/// every block of 128 kB or more back to the kernel and the next one pays its page faults again
+/// (the stages of a small 1D solve, each with arrays of that size, paid them at every call).
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -20,6 +23,12 @@ const _: () = assert!(std::mem::size_of::<usize>() == 8, "the Python bindings ne
 #[pymodule]
 #[pyo3(name = "_native")]
 fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // Large OS pages (2 MB) for the allocator's big blocks: the neighbour lists of a million
+    // particles (1.2 GB) fault in 2 MB at a time, as the core's madvise asks of glibc; measured
+    // at 1e6 points in 3D, a repeated search 0.43 s without, 0.30 s with.
+    // SAFETY: sets one of the allocator's process-wide options; it only changes how later OS
+    // allocations are made.
+    unsafe { libmimalloc_sys::mi_option_set(libmimalloc_sys::mi_option_large_os_pages, 1) };
     m.add_class::<kernels::PyKernel>()?;
     m.add("KERNEL_NAMES", crate::kernels::KERNEL_NAMES.to_vec())?;
     m.add_class::<particles::PyParticles>()?;
