@@ -77,13 +77,20 @@ def _recipes() -> dict:
     p = _native.Particles(x, np.full(40, 1 / 40))
     k = _native.Kernel("wendland_c4", 1)
     search = _native.NeighbourSearch(p, 0.2)
-    indptr, indices = search.pattern()
+    kept = search.pattern()
     A = _native.assemble_reproducing(p, p, k, 0.1, 3, second=[1.0, 1.0, 1.0], value=-1.0)
     n = 40
     rhs = np.ones((1, n))
     f = _native.Factorisation(n, *A, "auto")
     report = _native.solve(n, *A, rhs, "auto")
-    instances = {"Kernel": k, "Particles": p, "NeighbourSearch": search, "SolveReport": report, "Factorisation": f}
+    instances = {
+        "Kernel": k,
+        "Particles": p,
+        "NeighbourSearch": search,
+        "Pattern": kept,
+        "SolveReport": report,
+        "Factorisation": f,
+    }
     return {
         "Kernel.eval": lambda: k.eval(np.linspace(0, 1, 5), 1.0, 0),
         "Kernel.gradient": lambda: k.gradient(np.ones((3, 1)), 1.0),
@@ -92,7 +99,7 @@ def _recipes() -> dict:
         "NeighbourSearch.query": lambda: search.query(p),
         "NeighbourSearch.query_pattern": lambda: search.query_pattern(p),
         "free_cached_memory": _native.free_cached_memory,
-        "assemble_pairwise": lambda: _native.assemble_pairwise("gradient", p, p, k, 0.1, pattern=(indptr, indices)),
+        "assemble_pairwise": lambda: _native.assemble_pairwise("gradient", p, p, k, 0.1, pattern=kept),
         "assemble_reproducing": lambda: _native.assemble_reproducing(p, p, k, 0.1, 3, rows=np.array([0, 5])),
         "kernel_orders": lambda: _native.kernel_orders("direct", 2),
         "stack_rows": lambda: _native.stack_rows(n, n, [(np.array([0, n - 1]), None)], base=A),

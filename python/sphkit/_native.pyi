@@ -26,6 +26,7 @@ __all__ = [
     "Kernel",
     "NeighbourSearch",
     "Particles",
+    "Pattern",
     "SolveReport",
     "assemble_pairwise",
     "assemble_reproducing",
@@ -97,6 +98,21 @@ class Particles:
         """A copy of the positions, row-major (flat)."""
 
 @final
+class Pattern:
+    """A neighbour pattern kept in Rust; numpy sees read-only int64 views."""
+
+    @property
+    def nrows(self) -> int: ...
+    @property
+    def ncols(self) -> int: ...
+    @property
+    def nnz(self) -> int: ...
+    @property
+    def indptr(self) -> _I64: ...
+    @property
+    def indices(self) -> _I64: ...
+
+@final
 class NeighbourSearch:
     def __new__(
         cls,
@@ -115,12 +131,12 @@ class NeighbourSearch:
     def radius(self) -> float: ...
     def neighbours(self) -> tuple[_I64, _I64, _F64]:
         """(indptr, indices, distances) of the data points among themselves."""
-    def pattern(self) -> _Pattern:
-        """(indptr, indices) of the data points among themselves (no distances computed)."""
+    def pattern(self) -> Pattern:
+        """The pattern of the data points among themselves (no distances computed)."""
     def query(self, other: Particles) -> tuple[_I64, _I64, _F64]:
         """(indptr, indices, distances) of ``other`` among the data points."""
-    def query_pattern(self, other: Particles) -> _Pattern:
-        """(indptr, indices) of ``other`` among the data points."""
+    def query_pattern(self, other: Particles) -> Pattern:
+        """The pattern of ``other`` among the data points (no distances computed)."""
 
 def free_cached_memory() -> int:
     """Free the buffers kept for the next neighbour search; returns the bytes released."""
@@ -132,7 +148,7 @@ def assemble_pairwise(
     kernel: Kernel,
     h: float,
     *,
-    pattern: _Pattern | None = None,
+    pattern: Pattern | _Pattern | None = None,
     eta: float = 0.1,
 ) -> tuple[_I64, _I64, list[_F64]]:
     """Kernel-sum operators: (indptr, indices, [data per output])."""
@@ -144,7 +160,7 @@ def assemble_reproducing(
     h: float,
     degree: int,
     *,
-    pattern: _Pattern | None = None,
+    pattern: Pattern | _Pattern | None = None,
     rows: _I64 | None = None,
     second: tuple[float, float, float] | list[float] = ...,
     first: tuple[float, float, float] | list[float] = ...,

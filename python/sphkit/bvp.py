@@ -355,13 +355,12 @@ def find_neighbours(p: Plan, placed: Placed) -> tuple[Assembly, list[Record]]:
         volumes = np.concatenate([ps.volumes, ps.volumes[ghosts.source]])
         asm = Assembly(ps.points, None, p.kernel, p.h, sources=sources, source_volumes=volumes)
     asm.find_neighbours()
-    pairs = len(asm.pattern[1])
     details = {
         "method": "cell list",
         "dim": asm.dim,
         "radius": asm.radius,
         "radius_over_h": p.kernel.support,
-        "pairs": pairs,
+        "pairs": asm.pairs,
     }
     return asm, [Record("neighbours", details, f"neighbours: cell list, {asm.dim}D, radius {p.kernel.support:g} h")]
 

@@ -83,7 +83,8 @@ class Assembly:
     Sources default to the targets; ghosts are appended as extra sources (the targets must then
     be the first sources for the forms that put weight on the diagonal). The pattern comes from
     ``neighbours`` when given, or from :meth:`find_neighbours` (for several operators on one
-    search); otherwise each assembly finds its neighbours itself, in the same Rust call.
+    search: it stays in Rust, and the matrices assembled on all its rows share its index arrays,
+    read-only); otherwise each assembly finds its neighbours itself, in the same Rust call.
     """
 
     def __init__(self, points, volumes, kernel, h, *, sources=None, source_volumes=None, neighbours=None):
@@ -153,10 +154,17 @@ class Assembly:
         return csr(indptr, indices, data, (nrows, self.shape[1]))
 
     def find_neighbours(self) -> None:
-        """Find the neighbour pattern now (the first assembly otherwise finds it itself)."""
+        """Find the neighbour pattern now, once for every operator assembled after."""
         if self.pattern is None:
             search = _native.NeighbourSearch(self.sources, self.radius)
             self.pattern = search.pattern() if self.targets is self.sources else search.query_pattern(self.targets)
+
+    @property
+    def pairs(self) -> int:
+        """Neighbour pairs in the pattern (0 before it is found)."""
+        if self.pattern is None:
+            return 0
+        return self.pattern.nnz if isinstance(self.pattern, _native.Pattern) else len(self.pattern[1])
 
 
 def interpolation(points, volumes, kernel, h, *, shepard: bool = False, neighbours=None) -> sp.csr_array:

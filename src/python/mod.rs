@@ -8,6 +8,7 @@ mod neighbours;
 mod operators;
 mod particles;
 mod solve;
+mod sparse;
 
 use pyo3::prelude::*;
 
@@ -33,6 +34,7 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("KERNEL_NAMES", crate::kernels::KERNEL_NAMES.to_vec())?;
     m.add_class::<particles::PyParticles>()?;
     m.add_class::<neighbours::PyNeighbourSearch>()?;
+    m.add_class::<sparse::PyPattern>()?;
     m.add_function(wrap_pyfunction!(neighbours::free_cached_memory, m)?)?;
     m.add_function(wrap_pyfunction!(operators::assemble_pairwise, m)?)?;
     m.add_function(wrap_pyfunction!(operators::assemble_reproducing, m)?)?;

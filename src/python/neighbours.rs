@@ -11,13 +11,14 @@ use pyo3::prelude::*;
 use super::convert::{cost, indices_to_numpy, run};
 use super::errors::to_py;
 use super::particles::PyParticles;
+use super::sparse::PyPattern;
 use crate::neighbours::pool::Pooled;
 use crate::neighbours::{BufferPool, NeighbourOptions, NeighbourSearch};
 use crate::particles::Particles;
 use crate::sparse::Pattern;
 
 /// The buffers of dropped results, for the next search.
-static POOL: BufferPool = BufferPool::new();
+pub(crate) static POOL: BufferPool = BufferPool::new();
 
 /// The owner of a numpy array's buffer that hands the buffer back to [`POOL`] when the array
 /// is freed.
@@ -83,15 +84,8 @@ pub struct PyNeighbourSearch {
     pub(crate) inner: NeighbourSearch,
 }
 
-/// A pattern as numpy `(indptr, indices)`, the indices pooled.
-type PatternArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>);
 /// A pattern with distances as numpy `(indptr, indices, distances)`.
 type NeighbourArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>);
-
-fn pattern_arrays(py: Python<'_>, pattern: Pattern) -> PyResult<PatternArrays<'_>> {
-    let (indptr, indices) = pattern.into_parts();
-    Ok((indices_to_numpy(py, indptr), pooled_array(py, indices)?))
-}
 
 impl PyNeighbourSearch {
     fn search(&self, py: Python<'_>, other: Option<&PyParticles>, distances: bool) -> PyResult<(Pattern, Vec<f64>)> {
@@ -106,8 +100,8 @@ impl PyNeighbourSearch {
 
     fn with_distances<'py>(&self, py: Python<'py>, other: Option<&PyParticles>) -> PyResult<NeighbourArrays<'py>> {
         let (pattern, distances) = self.search(py, other, true)?;
-        let (indptr, indices) = pattern_arrays(py, pattern)?;
-        Ok((indptr, indices, pooled_array(py, distances)?))
+        let (indptr, indices) = pattern.into_parts();
+        Ok((indices_to_numpy(py, indptr), pooled_array(py, indices)?, pooled_array(py, distances)?))
     }
 }
 
@@ -152,9 +146,9 @@ impl PyNeighbourSearch {
         self.with_distances(py, None)
     }
 
-    /// (indptr, indices) of the data points among themselves (no distances computed).
-    fn pattern<'py>(&self, py: Python<'py>) -> PyResult<PatternArrays<'py>> {
-        pattern_arrays(py, self.search(py, None, false)?.0)
+    /// The pattern of the data points among themselves (no distances computed), kept in Rust.
+    fn pattern(&self, py: Python<'_>) -> PyResult<PyPattern> {
+        Ok(PyPattern::pooled(self.search(py, None, false)?.0))
     }
 
     /// (indptr, indices, distances) of `other` among the data points.
@@ -162,8 +156,8 @@ impl PyNeighbourSearch {
         self.with_distances(py, Some(other))
     }
 
-    /// (indptr, indices) of `other` among the data points (no distances computed).
-    fn query_pattern<'py>(&self, py: Python<'py>, other: &PyParticles) -> PyResult<PatternArrays<'py>> {
-        pattern_arrays(py, self.search(py, Some(other), false)?.0)
+    /// The pattern of `other` among the data points (no distances computed), kept in Rust.
+    fn query_pattern(&self, py: Python<'_>, other: &PyParticles) -> PyResult<PyPattern> {
+        Ok(PyPattern::pooled(self.search(py, Some(other), false)?.0))
     }
 }

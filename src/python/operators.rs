@@ -9,12 +9,11 @@ use std::sync::Arc;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-use super::convert::{
-    cost, indices_from_i64, matrix_to_numpy, pattern_from_numpy, pattern_to_numpy, run, MatrixArrays,
-};
+use super::convert::{cost, indices_from_i64, pattern_from_numpy, pattern_to_numpy, run, MatrixArrays, PatternArrays};
 use super::errors::to_py;
 use super::kernels::PyKernel;
 use super::particles::PyParticles;
+use super::sparse::PyPattern;
 use crate::neighbours::{NeighbourOptions, NeighbourSearch};
 use crate::operators::pairwise::{self, PairwiseForm};
 use crate::operators::reproducing::{self, KERNEL_ORDERS as REPRODUCING_ORDERS};
@@ -23,8 +22,23 @@ use crate::particles::Particles;
 use crate::sparse::Pattern;
 use crate::SphError;
 
-/// A neighbour pattern as numpy `(indptr, indices)`.
-type PatternIn<'py> = (PyReadonlyArray1<'py, i64>, PyReadonlyArray1<'py, i64>);
+/// A neighbour pattern: one kept in Rust (no copy, no check), or numpy `(indptr, indices)`.
+#[derive(FromPyObject)]
+pub enum PatternIn<'py> {
+    Kept(Bound<'py, PyPattern>),
+    Arrays(PyReadonlyArray1<'py, i64>, PyReadonlyArray1<'py, i64>),
+}
+
+/// The result's pattern as numpy arrays: views of the caller's kept pattern when the result is
+/// on it (the two share it, read-only), else the result's own vectors, moved.
+fn pattern_out<'py>(py: Python<'py>, pattern: Arc<Pattern>, given: &Option<PatternIn<'py>>) -> PatternArrays<'py> {
+    match given {
+        Some(PatternIn::Kept(kept)) if Arc::ptr_eq(&kept.get().inner, &pattern) => {
+            (PyPattern::indptr(kept), PyPattern::indices(kept))
+        }
+        _ => pattern_to_numpy(py, pattern),
+    }
+}
 
 /// The pattern of `targets` among `sources`: the given one (checked), or a search within the
 /// kernel's support (of the sources among themselves when `targets` is `sources`).
@@ -33,20 +47,12 @@ fn neighbour_pattern(
     targets: &Bound<'_, PyParticles>,
     sources: &Bound<'_, PyParticles>,
     radius: f64,
-    given: Option<PatternIn<'_>>,
+    given: &Option<PatternIn<'_>>,
 ) -> PyResult<Arc<Pattern>> {
     let (t, s) = (targets.get().view(), sources.get().view());
     let pattern = match given {
-        Some((indptr, indices)) => {
-            let p = pattern_from_numpy(s.len(), &indptr, &indices)?;
-            if p.nrows() != t.len() {
-                return Err(to_py(SphError::invalid(
-                    "pattern",
-                    format!("has {} rows for {} targets", p.nrows(), t.len()),
-                )));
-            }
-            p
-        }
+        Some(PatternIn::Kept(kept)) => kept.get().inner.clone(),
+        Some(PatternIn::Arrays(indptr, indices)) => Arc::new(pattern_from_numpy(s.len(), indptr, indices)?),
         None => {
             let same = targets.is(sources);
             let work = s.len() as f64 * cost::BIN_POINT + t.len() as f64 * cost::SEARCH_ROW;
@@ -58,10 +64,17 @@ fn neighbour_pattern(
                     search.query_pattern(&t)
                 }
             })
-            .map_err(to_py)?
+            .map_err(to_py)
+            .map(Arc::new)?
         }
     };
-    Ok(Arc::new(pattern))
+    if pattern.nrows() != t.len() || pattern.ncols() != s.len() {
+        return Err(to_py(SphError::invalid(
+            "pattern",
+            format!("is {} x {} for {} targets and {} sources", pattern.nrows(), pattern.ncols(), t.len(), s.len()),
+        )));
+    }
+    Ok(pattern)
 }
 
 /// The radius the assembly needs: the kernel's support, `kernel.support * h`.
@@ -99,15 +112,15 @@ pub fn assemble_pairwise<'py>(
     eta: f64,
 ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Vec<Bound<'py, PyArray1<f64>>>)> {
     let form = pairwise_form(form, eta).map_err(to_py)?;
-    let pattern = neighbour_pattern(py, targets, sources, support_radius(kernel, h)?, pattern)?;
+    let arc = neighbour_pattern(py, targets, sources, support_radius(kernel, h)?, &pattern)?;
     let (t, s, k) = (targets.get().view(), sources.get().view(), &kernel.inner);
-    let mats = run(py, pattern.nnz() as f64 * cost::PAIRWISE_ENTRY, || match form {
-        None => bonet_lok::assemble(&t, &s, &pattern, k, h),
-        Some(form) => pairwise::assemble(form, &t, &s, &pattern, k, h),
+    let mats = run(py, arc.nnz() as f64 * cost::PAIRWISE_ENTRY, || match form {
+        None => bonet_lok::assemble(&t, &s, &arc, k, h),
+        Some(form) => pairwise::assemble(form, &t, &s, &arc, k, h),
     })
     .map_err(to_py)?;
     let data: Vec<_> = mats.into_iter().map(|m| m.into_parts().1.into_pyarray(py)).collect();
-    let (indptr, indices) = pattern_to_numpy(py, pattern);
+    let (indptr, indices) = pattern_out(py, arc, &pattern);
     Ok((indptr, indices, data))
 }
 
@@ -145,7 +158,7 @@ pub fn assemble_reproducing<'py>(
     value: f64,
     directions: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<MatrixArrays<'py>> {
-    let pattern = neighbour_pattern(py, targets, sources, support_radius(kernel, h)?, pattern)?;
+    let arc = neighbour_pattern(py, targets, sources, support_radius(kernel, h)?, &pattern)?;
     let (t, s, k) = (targets.get().view(), sources.get().view(), &kernel.inner);
     let rows = match &rows {
         Some(r) => Some(indices_from_i64(r.as_slice()?, "rows").map_err(to_py)?),
@@ -161,16 +174,18 @@ pub fn assemble_reproducing<'py>(
     };
     let options = ReproducingOptions { degree, ..Default::default() };
     let entries = match &rows {
-        Some(r) => r.iter().map(|&i| pattern.span(i.min(pattern.nrows().saturating_sub(1))).len()).sum(),
-        None => pattern.nnz(),
+        Some(r) => r.iter().map(|&i| arc.span(i.min(arc.nrows().saturating_sub(1))).len()).sum(),
+        None => arc.nnz(),
     };
     let terms = crate::operators::reproducing::basis_size(t.dim(), degree) as f64;
     let matrix = run(py, entries as f64 * terms * cost::REPRODUCING_ENTRY_TERM, || {
-        assemble_rows(&t, &s, &pattern, rows.as_deref(), k, h, functionals, &options)
+        assemble_rows(&t, &s, &arc, rows.as_deref(), k, h, functionals, &options)
     })
     .map_err(to_py)?;
-    drop(pattern);
-    Ok(matrix_to_numpy(py, matrix))
+    drop(arc);
+    let (result_pattern, data) = matrix.into_parts();
+    let (indptr, indices) = pattern_out(py, result_pattern, &pattern);
+    Ok((indptr, indices, data.into_pyarray(py)))
 }
 
 #[allow(clippy::too_many_arguments)]
