@@ -24,12 +24,11 @@ const _: () = assert!(std::mem::size_of::<usize>() == 8, "the Python bindings ne
 #[pymodule]
 #[pyo3(name = "_native")]
 fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    // Large OS pages (2 MB) for the allocator's big blocks: the neighbour lists of a million
-    // particles (1.2 GB) fault in 2 MB at a time, as the core's madvise asks of glibc; measured
-    // at 1e6 points in 3D, a repeated search 0.43 s without, 0.30 s with.
-    // SAFETY: sets one of the allocator's process-wide options; it only changes how later OS
-    // allocations are made.
-    unsafe { libmimalloc_sys::mi_option_set(libmimalloc_sys::mi_option_large_os_pages, 1) };
+    // mimalloc runs with its defaults. Its large-OS-pages option (2 MB pages for big blocks) was
+    // on in session 5 and is off again: measured at 1e6 points in 3D, a repeated neighbour
+    // search takes 0.33 s either way now, while the first touch of fresh large blocks
+    // sometimes stalled in the kernel (stacking the 3D 70^3 system's 25 M entries: 2.7-3.3 s
+    // in 4 of 7 runs with it, 0.65-0.9 s in 7 of 7 without).
     m.add_class::<kernels::PyKernel>()?;
     m.add("KERNEL_NAMES", crate::kernels::KERNEL_NAMES.to_vec())?;
     m.add_class::<particles::PyParticles>()?;
