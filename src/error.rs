@@ -13,6 +13,10 @@ pub enum SphError {
     Singular { message: String },
     /// Too few neighbours for a requested correction (Python: sphkit.InsufficientNeighboursError).
     InsufficientNeighbours { particle: usize, message: String },
+    /// An iterative solve that did not reach its tolerance (Python: sphkit.ConvergenceError).
+    NotConverged { iterations: usize, relative_residual: f64, message: String },
+    /// Stopped by an [`crate::interrupt::Interrupt`] (Python: KeyboardInterrupt).
+    Interrupted { what: String },
 }
 
 impl SphError {
@@ -30,6 +34,8 @@ impl fmt::Display for SphError {
             SphError::InsufficientNeighbours { particle, message } => {
                 write!(f, "particle {particle}: {message}")
             }
+            SphError::NotConverged { message, .. } => write!(f, "{message}"),
+            SphError::Interrupted { what } => write!(f, "{what} was interrupted"),
         }
     }
 }

@@ -19,6 +19,7 @@
 
 pub mod boundary;
 pub mod error;
+pub mod interrupt;
 pub mod kernels;
 pub mod memory;
 pub mod neighbours;

@@ -232,7 +232,8 @@ def _poisson(dim):
 def test_bvp_orders_from_the_particles_and_says_so(dim, n, layout, method, ordering):
     from sphkit.bvp import Method, solve_bvp
 
-    res = solve_bvp(_poisson(dim), Method(n=n, layout=layout, kernel="cubic_bspline", h=1.3))
+    solver = "sparse_lu" if method == "sparse_lu" else "auto"  # auto goes iterative from 500 unknowns
+    res = solve_bvp(_poisson(dim), Method(n=n, layout=layout, kernel="cubic_bspline", h=1.3, solver=solver))
     (factorisation,) = [r for r in res.built if r.stage == "solve" and "method" in r.details]
     assert factorisation.details["method"] == method
     assert factorisation.details["ordering"] == ("permutation" if ordering else "")

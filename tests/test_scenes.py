@@ -155,7 +155,10 @@ def test_load_base_scene_defaults():
         ({"operator__laplacian": "brookshaw", "operator__degree": 5}, "operator.degree"),
         ({"operator__laplacian": "corrected5", "operator__degree": 7}, "operator.degree"),
         ({"operator__boundary": "mirror"}, "operator.boundary"),
-        ({"solver__method": "cg"}, "solver.method"),
+        ({"solver__method": "multigrid"}, "solver.method"),
+        ({"solver__rtol": 0}, "solver.rtol"),
+        ({"solver__rtol": "small"}, "solver.rtol"),
+        ({"solver__preconditioner": "ilu"}, "solver.preconditioner"),
         ({"solver__tol": 1e-8}, "solver.tol"),
     ],
 )
@@ -200,7 +203,7 @@ def stage(built, name) -> list[dict]:
 
 def test_built_corrected_rows_1d():
     built = built_of(particles__n=200)
-    assert [r["stage"] for r in built] == ["plan", "particles", "neighbours", "operators", "boundary", "solve", "solve"]
+    assert [r["stage"] for r in built] == ["plan", "particles", "neighbours", "operators", "boundary", "solve"]
     assert stage(built, "particles") == [
         {"count": 200, "layout": "lattice", "nodes": "boundary", "dim": 1, "spacing": pytest.approx(np.pi / 199)}
     ]
@@ -208,7 +211,7 @@ def test_built_corrected_rows_1d():
     (op,) = stage(built, "operators")
     assert op == {"form": "corrected", "degree": 3, "terms": ["lap"], "kernel_orders": [0], "rows": 198}
     assert stage(built, "boundary") == [{"kind": "dirichlet", "rows": 2}]
-    assert stage(built, "solve")[1]["method"] == "band_lu"  # a 1D operator on sorted particles is a band
+    assert stage(built, "solve")[0]["method"] == "band_lu"  # a 1D operator on sorted particles is a band
     # str() of a record is its text
     assert built[3]["text"] == "operator: corrected (degree 3) for lap; kernel orders [0]"
 
@@ -216,10 +219,10 @@ def test_built_corrected_rows_1d():
 def test_tiny_systems_factorise_densely():
     from sphkit.linalg import DENSE_MAX_N
 
-    assert stage(built_of(particles__n=DENSE_MAX_N), "solve")[1]["method"] == "dense_lu"
-    assert stage(built_of(particles__n=DENSE_MAX_N + 1), "solve")[1]["method"] == "band_lu"
+    assert stage(built_of(particles__n=DENSE_MAX_N), "solve")[0]["method"] == "dense_lu"
+    assert stage(built_of(particles__n=DENSE_MAX_N + 1), "solve")[0]["method"] == "band_lu"
     assert (
-        stage(built_of(particles__n=DENSE_MAX_N + 1, solver__method="sparse_lu"), "solve")[1]["method"] == "sparse_lu"
+        stage(built_of(particles__n=DENSE_MAX_N + 1, solver__method="sparse_lu"), "solve")[0]["method"] == "sparse_lu"
     )
 
 

@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import sphkit
-from sphkit.linalg import DENSE_MAX_N, METHODS
+from sphkit.linalg import DENSE_MAX_N, DIRECT_METHODS, METHODS
 
 CONCRETE = ("sparse_lu", "dense_lu")
 
@@ -40,7 +40,7 @@ def exact_condition(A) -> float:
     n=st.integers(1, 120),
     density=st.floats(0.0, 0.2),
     seed=st.integers(0, 2**32 - 1),
-    method=st.sampled_from(METHODS[:3]),
+    method=st.sampled_from(DIRECT_METHODS[:3]),
 )
 def test_matches_spsolve_on_random_dominant_systems(n, density, seed, method):
     A = dominant(n, density, seed)
@@ -68,7 +68,7 @@ def test_cholesky_on_spd_matches_numpy(n, density, seed):
     assert exact / 10 <= got.condition <= exact * (1 + 1e-8)
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", DIRECT_METHODS)
 def test_large_laplacian_every_method(method):
     n = 2000
     A = laplacian_1d(n)
@@ -82,7 +82,7 @@ def test_large_laplacian_every_method(method):
     assert all(t >= 0 for t in got.times.values())
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", DIRECT_METHODS)
 def test_several_right_hand_sides(method):
     A = dominant(150, 0.05, 3, symmetric=True)
     B = np.random.default_rng(0).normal(size=(150, 4))
@@ -170,7 +170,7 @@ def _structural(n):
 
 
 @pytest.mark.parametrize("make", [_zero_row, _duplicate_rows, _neumann, _structural])
-@pytest.mark.parametrize("method", METHODS[:3])
+@pytest.mark.parametrize("method", DIRECT_METHODS[:3])
 @pytest.mark.parametrize("n", [10, 300])
 def test_singular_systems_raise(make, method, n):
     with pytest.raises(sphkit.SingularSystemError, match="boundary conditions"):

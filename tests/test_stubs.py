@@ -83,12 +83,14 @@ def _recipes() -> dict:
     rhs = np.ones((1, n))
     f = _native.Factorisation(n, *A, "auto")
     report = _native.solve(n, *A, rhs, "auto")
+    iterative = _native.solve_iterative(n, *A, rhs, "gmres", "ilu0")
     instances = {
         "Kernel": k,
         "Particles": p,
         "NeighbourSearch": search,
         "Pattern": kept,
         "SolveReport": report,
+        "IterativeReport": iterative,
         "Factorisation": f,
     }
     return {
@@ -105,6 +107,8 @@ def _recipes() -> dict:
         "stack_rows": lambda: _native.stack_rows(n, n, [(np.array([0, n - 1]), None)], base=A),
         "fold_ghosts": lambda: _native.fold_ghosts(A, n, n - 1, np.array([0]), np.array([-1.0]), np.array([0.5])),
         "solve": lambda: _native.solve(n, *A, rhs, "band_lu"),
+        "solve_iterative": lambda: _native.solve_iterative(n, *A, rhs, "bicgstab", "amg", rtol=1e-8),
+        "choose_method": lambda: _native.choose_method(n, *A),
         "nested_dissection": lambda: _native.nested_dissection(p, 0.2),
         "set_faer_threads": lambda: _native.set_faer_threads(0),
         "Factorisation.refactorise": lambda: f.refactorise(*A),

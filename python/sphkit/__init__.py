@@ -11,9 +11,9 @@ of them the stages of a solve (:mod:`sphkit.pipeline`), boundary value problems
 """
 
 from . import boundary
-from .errors import InsufficientNeighboursError, SingularSystemError, SphkitError
+from .errors import ConvergenceError, InsufficientNeighboursError, SingularSystemError, SphkitError
 from .kernels import KERNELS, Kernel, kernel
-from .linalg import Factorisation, Solution, factorise, solve
+from .linalg import Factorisation, Solution, choose_method, factorise, solve
 from .neighbours import Neighbours, free_cached_memory, neighbours
 from .operators import DEGREES, GRADIENT_FORMS, LAPLACIAN_FORMS, gradient, interpolation, laplacian, linear_operator
 from .ordering import nested_dissection
@@ -25,6 +25,7 @@ __all__ = [
     "GRADIENT_FORMS",
     "KERNELS",
     "LAPLACIAN_FORMS",
+    "ConvergenceError",
     "Factorisation",
     "InsufficientNeighboursError",
     "Kernel",
@@ -33,6 +34,7 @@ __all__ = [
     "Solution",
     "SphkitError",
     "boundary",
+    "choose_method",
     "factorise",
     "free_cached_memory",
     "gradient",

@@ -16,13 +16,17 @@ import numpy.typing as npt
 __all__ = [
     "CONDITION_WARNING",
     "DENSE_MAX_N",
+    "ITERATIVE_MIN_N",
     "KERNEL_NAMES",
+    "KRYLOV_METHODS",
     "MAX_DEGREE",
     "ORDERINGS",
+    "PRECONDITIONERS",
     "SINGULAR_ADVICE",
     "SINGULAR_CONDITION",
     "SOLVE_METHODS",
     "Factorisation",
+    "IterativeReport",
     "Kernel",
     "NeighbourSearch",
     "Particles",
@@ -30,12 +34,14 @@ __all__ = [
     "SolveReport",
     "assemble_pairwise",
     "assemble_reproducing",
+    "choose_method",
     "fold_ghosts",
     "free_cached_memory",
     "kernel_orders",
     "nested_dissection",
     "set_faer_threads",
     "solve",
+    "solve_iterative",
     "stack_rows",
 ]
 
@@ -48,6 +54,9 @@ KERNEL_NAMES: Final[list[str]]
 SOLVE_METHODS: Final[list[str]]
 ORDERINGS: Final[list[str]]
 DENSE_MAX_N: Final[int]
+ITERATIVE_MIN_N: Final[int]
+KRYLOV_METHODS: Final[list[str]]
+PRECONDITIONERS: Final[list[str]]
 MAX_DEGREE: Final[int]
 SINGULAR_CONDITION: Final[float]
 CONDITION_WARNING: Final[float]
@@ -214,6 +223,54 @@ def solve(
     permutation: _I64 | None = None,
 ) -> SolveReport:
     """Solve A X = B for ``rhs`` of shape (k, n)."""
+
+@final
+class IterativeReport:
+    @property
+    def x(self) -> npt.NDArray[np.float64]:
+        """The solution, shape (k, n)."""
+    @property
+    def iterations(self) -> list[int]:
+        """Iterations per column."""
+    @property
+    def residual_history(self) -> list[npt.NDArray[np.float64]]:
+        """Per column, the relative residual after each iteration (the first: the start's)."""
+    @property
+    def relative_residual(self) -> float: ...
+    @property
+    def backward_error(self) -> float: ...
+    @property
+    def method(self) -> str: ...
+    @property
+    def preconditioner(self) -> str: ...
+    @property
+    def levels(self) -> int: ...
+    @property
+    def operator_complexity(self) -> float: ...
+    @property
+    def times(self) -> dict[str, float]: ...
+
+def solve_iterative(
+    n: int,
+    indptr: _I64,
+    indices: _I64,
+    data: _F64,
+    rhs: npt.NDArray[np.float64],
+    method: str,
+    preconditioner: str,
+    *,
+    rtol: float = 1e-10,
+    maxiter: int = 1000,
+    restart: int = 40,
+    equilibrate: bool = False,
+    strength: float | None = None,
+    max_coarse: int | None = None,
+    sweeps: int | None = None,
+) -> IterativeReport:
+    """Solve A X = B iteratively for ``rhs`` of shape (k, n); Ctrl-C ends it."""
+
+def choose_method(n: int, indptr: _I64, indices: _I64, data: _F64) -> str:
+    """The method ``method="auto"`` stands for on this matrix."""
 
 def nested_dissection(points: Particles, radius: float) -> _I64:
     """The nested-dissection elimination order of the particles."""

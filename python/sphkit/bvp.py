@@ -38,7 +38,7 @@ from . import boundary as bc
 from . import kernels as _kernels
 from .boundary import SIDES, TREATMENTS, Condition, evaluate
 from .errors import SingularSystemError
-from .linalg import CONDITION_WARNING, METHODS
+from .linalg import CONDITION_WARNING, KRYLOV_METHODS, METHODS, PRECONDITIONERS
 from .linalg import solve as linear_solve
 from .operators import LAPLACIAN_FORMS, Assembly, Coefficients, check_degree, equation_operator
 from .ordering import nested_dissection
@@ -93,7 +93,10 @@ class Problem:
 @dataclass
 class Method:
     """How to discretise: particles (``n`` per axis), kernel, ``h`` in particle spacings, the
-    Laplacian form and degree, the boundary treatment and the solver."""
+    Laplacian form and degree, the boundary treatment and the solver: ``solver`` is one of
+    :data:`sphkit.linalg.METHODS` (``"auto"`` picks a factorisation or GMRES with multigrid from
+    the system, see :func:`sphkit.choose_method`); ``preconditioner`` and ``rtol`` (the relative
+    residual to reach) apply to the iterative methods."""
 
     n: int = 100
     layout: str = "lattice"
@@ -106,6 +109,8 @@ class Method:
     degree: int = 3
     boundary: str = "rows"
     solver: str = "auto"
+    preconditioner: str = "amg"
+    rtol: float = 1e-10
 
     def __post_init__(self):
         for name, value, choices in (
@@ -113,9 +118,12 @@ class Method:
             ("form", self.form, LAPLACIAN_FORMS),
             ("boundary", self.boundary, TREATMENTS),
             ("solver", self.solver, METHODS),
+            ("preconditioner", self.preconditioner, PRECONDITIONERS),
         ):
             if value not in choices:
                 raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+        if not (isinstance(self.rtol, float | int) and 0 < self.rtol < 1):
+            raise ValueError(f"rtol must be a number in (0, 1), got {self.rtol!r}")
         if not (np.isfinite(self.h) and self.h > 0):
             raise ValueError(f"h must be finite and > 0 (in units of the spacing), got {self.h}")
         if self.form == "corrected":
@@ -126,7 +134,9 @@ class Method:
 class BvpResult:
     """The solution ``u`` at ``points`` (and ``exact`` there when known), ``errors`` (absolute
     ``max`` and volume-weighted ``l2``, with ``exact`` only), ``times`` per stage (seconds),
-    the solve's ``backward_error`` and ``condition`` estimate, ``warnings`` and ``built``."""
+    the solve's ``backward_error`` and ``condition`` estimate (NaN after an iterative solve,
+    which does not estimate it), the solve ``method`` used and its ``iterations`` (0 for a
+    factorisation), ``warnings`` and ``built``."""
 
     points: np.ndarray
     u: np.ndarray
@@ -138,6 +148,8 @@ class BvpResult:
     warnings: list
     built: list[Record]
     n_unknowns: int
+    method: str = ""
+    iterations: int = 0
 
 
 @dataclass(frozen=True)
@@ -456,24 +468,22 @@ def apply_boundary(p: Plan, placed: Placed, ops: Operators) -> tuple[tuple[objec
     return (A, b), records
 
 
-def _column_ordering(points: np.ndarray, radius: float, spacing: float, solver: str):
-    """The sparse LU's column ordering from the particles, and how to describe it.
+def _column_ordering(points: np.ndarray, radius: float, spacing: float) -> tuple[object, str]:
+    """The sparse LU's column ordering from the particles (a function computing it when the
+    sparse LU runs, for :func:`sphkit.solve`), and how to describe it.
 
     Row and column i of the system belong to particle i, coupled to particles within `radius`.
     1D: sorted particles make a band matrix (the band LU's, or the natural order's), else the
     sorting permutation. 2D/3D: nested dissection with separators `radius` either side of each
     cut (the reach of A^T A, which bounds the fill under partial pivoting); measured against
     COLAMD in docs/solve.md."""
-    if solver not in ("auto", "sparse_lu"):
-        return "auto", ""
     if points.shape[1] == 1:
         x = points[:, 0]
         if np.all(np.diff(x) >= 0):
             return "natural", "natural ordering (sorted particles)"
-        return np.argsort(x, kind="stable"), "ordering by position"
-    return nested_dissection(
-        points, radius
-    ), f"nested dissection ordering (separators {radius / spacing:.3g} dx either side of each cut)"
+        return (lambda: np.argsort(x, kind="stable")), "ordering by position"
+    text = f"nested dissection ordering (separators {radius / spacing:.3g} dx either side of each cut)"
+    return (lambda: nested_dissection(points, radius)), text
 
 
 SINGULAR_ADVICE = (
@@ -485,35 +495,51 @@ SINGULAR_ADVICE = (
 def solve_system(p: Plan, placed: Placed, system) -> tuple[tuple[object, list[str]], list[Record]]:
     """The solve stage: the rows equilibrated (each row's largest entry 1: boundary rows ~1 and
     equation rows ~a/dx^2 otherwise make the condition grow with 1/dx^2, e.g. 1e22 on a 1e-8
-    domain) and the linear solve; singular systems raise :class:`sphkit.SingularSystemError`
-    saying what to change, and ill-conditioned ones add a warning."""
+    domain) and the linear solve, by the method ``auto`` chooses unless the method names one;
+    singular systems raise :class:`sphkit.SingularSystemError` and unconverged iterative solves
+    :class:`sphkit.ConvergenceError`, saying what to change; ill-conditioned ones add a warning."""
     A, b = system
-    ps = placed.particles
-    ordering, ordering_text = _column_ordering(ps.points, p.reach, ps.spacing, p.method.solver)
+    m, ps = p.method, placed.particles
+    ordering, ordering_text = _column_ordering(ps.points, p.reach, ps.spacing)
     try:
-        sol = linear_solve(A, b, method=p.method.solver, ordering=ordering, equilibrate=True)
+        sol = linear_solve(
+            A, b, method=m.solver, ordering=ordering, equilibrate=True, preconditioner=m.preconditioner, rtol=m.rtol
+        )
     except SingularSystemError as exc:
         raise SingularSystemError(f"{exc}; {SINGULAR_ADVICE}") from None
-    warnings = []
+    details = {
+        "method": sol.method,
+        "chosen_by": "auto" if m.solver == "auto" else "method.solver",
+        "equilibrated": True,
+        "backward_error": sol.backward_error,
+        "times": sol.times,
+    }
+    warnings = [sol.fallback] if sol.fallback else []
+    if sol.method in KRYLOV_METHODS:
+        details.update(
+            preconditioner=sol.preconditioner,
+            levels=sol.levels,
+            iterations=sol.iterations,
+            rtol=m.rtol,
+            relative_residual=sol.relative_residual,
+        )
+        text = (
+            f"iterative: {sol.method}, preconditioner {sol.preconditioner}"
+            + (f" ({sol.levels} levels)" if sol.levels else "")
+            + f", {sol.iterations} iterations to relative residual {sol.relative_residual:.1e}"
+        )
+        return (sol, warnings), [Record("solve", details, text)]
+    if sol.fallback:
+        details["fallback"] = sol.fallback
+    details.update(ordering=sol.ordering, condition=sol.condition)
     if sol.condition > CONDITION_WARNING:
         warnings.append(
             f"ill-conditioned system (1-norm condition estimate {sol.condition:.2e} > {CONDITION_WARNING:.0e}): results may "
             "carry rounding error of about condition x 1e-16; use fewer particles, h of 1.2-2 dx, the corrected form, or a "
             "domain scaled to order 1"
         )
-    details = {
-        "method": sol.method,
-        "ordering": sol.ordering,
-        "equilibrated": True,
-        "backward_error": sol.backward_error,
-        "condition": sol.condition,
-        "times": sol.times,
-    }
-    text = f"factorisation: {sol.method}" + (f", {ordering_text}" if sol.ordering and ordering_text else "")
-    return (sol, warnings), [
-        Record("solve", {"equilibrated": True}, "row equilibration"),
-        Record("solve", details, text),
-    ]
+    text = f"factorisation: {sol.method}" + (f", {ordering_text}" if sol.ordering else "")
+    return (sol, warnings), [Record("solve", details, text)]
 
 
 def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None = None) -> BvpResult:
@@ -554,4 +580,6 @@ def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None
         warnings=[*p.warnings, *solve_warnings],
         built=run.built,
         n_unknowns=len(ps.points),
+        method=sol.method,
+        iterations=sol.iterations,
     )

@@ -75,10 +75,11 @@ def _run(args) -> int:
     for k, v in report.get("errors", {}).items():
         print(f"  error {k}: {v:.3e}" if v is not None else f"  error {k}: n/a")
     cond = report["condition"]
+    solved = f"  {report['method']}" + (f", {report['iterations']} iterations" if report["iterations"] else "")
     print(
-        f"  backward error {report['backward_error']:.2e}, condition {cond:.2e}"
+        f"{solved}, backward error {report['backward_error']:.2e}, condition {cond:.2e}"
         if cond is not None
-        else f"  backward error {report['backward_error']:.2e}"
+        else f"{solved}, backward error {report['backward_error']:.2e}"
     )
     print(f"  time {report['times']['total']:.3f} s")
     for w in report["warnings"]:

@@ -30,3 +30,19 @@ class InsufficientNeighboursError(SphkitError, ValueError):
 
     def __reduce__(self):
         return (type(self), (str(self), self.particle))
+
+
+class ConvergenceError(SphkitError):
+    """An iterative solve did not reach its tolerance: the message says what to change.
+
+    ``iterations`` is the number of iterations taken and ``relative_residual`` the relative
+    residual ``||b - A u|| / ||b||`` reached (NaN when unknown).
+    """
+
+    def __init__(self, message: str, iterations: int = 0, relative_residual: float = float("nan")):
+        super().__init__(message)
+        self.iterations = iterations
+        self.relative_residual = relative_residual
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.iterations, self.relative_residual))

@@ -1,5 +1,6 @@
-"""Linear solves ``A u = b`` in Rust: faer's sparse LU, sparse Cholesky and dense LU, and a
-band LU for 1D operators.
+"""Linear solves ``A u = b`` in Rust: faer's sparse LU, sparse Cholesky and dense LU, a band LU
+for 1D operators, and preconditioned Krylov methods (GMRES, BiCGStab, CG) with smoothed-aggregation
+multigrid for the systems a factorisation cannot reach.
 
 ``A`` is a scipy.sparse matrix or array in any format, or a dense 2-D array; ``b`` has shape
 ``(n,)`` or ``(n, k)``. Every solve reports the normwise backward error
@@ -18,12 +19,26 @@ method     what it does
 ========== =================================================================================
 auto       ``dense_lu`` for n <= ``DENSE_MAX_N`` (64); ``band_lu`` when the entries lie in a
            band whose storage is within a few times the matrix's own (1D operators on sorted
-           particles); ``sparse_lu`` otherwise
+           particles); ``gmres`` with ``amg`` for other sparse systems from
+           ``ITERATIVE_MIN_N`` (500) unknowns, the measured crossover; ``sparse_lu`` below
+           it. :func:`choose_method` tells which
 sparse_lu  faer sparse LU with partial pivoting, column ordering from ``ordering``
 band_lu    band LU with partial pivoting (LAPACK's ``dgbtrf`` algorithm), work n kl (kl + ku)
 dense_lu   faer dense LU with partial pivoting
 cholesky   faer sparse Cholesky, AMD ordering; A must be symmetric positive definite
+gmres      restarted GMRES (``restart`` basis vectors), right-preconditioned: any non-singular A
+bicgstab   BiCGStab, right-preconditioned: non-symmetric A in constant memory
+cg         conjugate gradients: A and the preconditioner symmetric positive definite
 ========== =================================================================================
+
+The Krylov methods stop when the true residual ``||b - A u||_2 <= rtol ||b||_2``; one that does not
+get there within ``maxiter`` iterations raises :class:`sphkit.ConvergenceError` (never an
+unconverged answer). ``preconditioner`` is one of :data:`PRECONDITIONERS`: ``"amg"`` (one V-cycle of
+smoothed-aggregation multigrid, built in Rust; the default), ``"ilu0"``, ``"jacobi"`` or
+``"none"``. Their solutions report the iterations, the residual history, the relative residual and
+the backward error; the condition number is not estimated (``condition`` is NaN: an estimate
+would need solves with the inverse). Results are the same bits on any number of threads, and
+Ctrl-C ends a long iterative solve within about 0.1 s of an iteration.
 
 ``equilibrate=True`` scales each row and its right-hand side by the inverse of the row's largest
 entry before factorising: the same solution, and the condition estimate and backward error are
@@ -44,11 +59,15 @@ array      an explicit permutation of ``0..n-1`` (integers): ``ordering[k]`` is 
            eliminated ``k``-th, e.g. :func:`sphkit.nested_dissection` of the particles
 ========== =================================================================================
 
-Other methods ignore ``ordering`` (an explicit permutation is still checked).
+Other methods ignore ``ordering`` (an explicit permutation is still checked). ``solve`` also
+takes a function returning one of these, called only when a direct method runs: an ordering
+that costs time to compute (the particles' nested dissection) is then not computed for an
+iterative solve.
 """
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -56,10 +75,18 @@ import scipy.sparse as sp
 
 from . import _native
 from ._validate import choice, real_array
-from .errors import SingularSystemError
+from .errors import ConvergenceError, SingularSystemError
 
-METHODS: tuple[str, ...] = tuple(_native.SOLVE_METHODS)
+#: the direct methods (``"auto"`` among them)
+DIRECT_METHODS: tuple[str, ...] = tuple(_native.SOLVE_METHODS)
+#: the iterative methods
+KRYLOV_METHODS: tuple[str, ...] = tuple(_native.KRYLOV_METHODS)
+METHODS: tuple[str, ...] = DIRECT_METHODS + KRYLOV_METHODS
+#: the preconditioners of the iterative methods
+PRECONDITIONERS: tuple[str, ...] = tuple(_native.PRECONDITIONERS)
 DENSE_MAX_N: int = int(_native.DENSE_MAX_N)
+#: from this many unknowns ``auto`` solves a sparse (non-band) system with GMRES and multigrid
+ITERATIVE_MIN_N: int = int(_native.ITERATIVE_MIN_N)
 #: condition estimates above this make a solve a SingularSystemError (the solve layer's one threshold)
 SINGULAR_CONDITION: float = float(_native.SINGULAR_CONDITION)
 #: condition estimates above this deserve a warning
@@ -73,11 +100,22 @@ class Solution:
     """The result of :func:`sphkit.solve`.
 
     Attributes: ``u``, the solution (shape of ``b``); ``backward_error``, the normwise backward
-    error (worst column); ``condition``, the 1-norm condition estimate; ``method``, the method
-    actually used (never ``"auto"``); ``times``, seconds per stage (``factorisation`` includes the
-    CSR to CSC conversion and the ordering; ``solve``, ``condition``, ``backward_error``);
-    ``ordering``, the sparse LU's column ordering (``"colamd"``, ``"natural"`` or
-    ``"permutation"``; ``""`` for the other methods).
+    error (worst column); ``condition``, the 1-norm condition estimate (NaN for the iterative
+    methods, which do not estimate it); ``method``, the method actually used (never ``"auto"``);
+    ``times``, seconds per stage (direct: ``factorisation``, which includes the CSR to CSC
+    conversion and the ordering, ``solve``, ``condition``, ``backward_error``; iterative:
+    ``setup``, the preconditioner, and ``solve``); ``ordering``, the sparse LU's column ordering
+    (``"colamd"``, ``"natural"`` or ``"permutation"``; ``""`` for the other methods).
+
+    Iterative methods also fill ``iterations`` (the most any column of ``b`` took),
+    ``residual_history`` (``||r_k|| / ||b||`` after each iteration, starting with ``k = 0``: an
+    array, or a list of arrays for ``b`` of shape (n, k)), ``relative_residual`` (the true
+    ``||b - A u||_2 / ||b||_2``, worst column), ``preconditioner`` and ``levels`` (of the
+    multigrid hierarchy; 0 without one). For direct methods ``iterations`` and ``levels`` are 0,
+    ``residual_history`` is None, ``relative_residual`` NaN and ``preconditioner`` ``""``.
+    ``converged`` is always True: a solve that does not converge raises instead, except under
+    ``method="auto"``, which then factorises with ``sparse_lu`` (as when the preconditioner
+    meets a zero diagonal) and says why in ``fallback`` (``""`` otherwise).
     """
 
     u: np.ndarray
@@ -86,6 +124,13 @@ class Solution:
     method: str
     times: dict[str, float] = field(default_factory=dict)
     ordering: str = ""
+    iterations: int = 0
+    residual_history: np.ndarray | list[np.ndarray] | None = None
+    relative_residual: float = float("nan")
+    converged: bool = True
+    preconditioner: str = ""
+    levels: int = 0
+    fallback: str = ""
 
 
 def _ordering(ordering, n: int) -> dict:
@@ -154,32 +199,119 @@ def _as_rhs(b, n: int) -> tuple[np.ndarray, tuple[int, ...]]:
     return cols, arr.shape
 
 
-def solve(A, b, *, method: str = "auto", ordering="auto", equilibrate: bool = False) -> Solution:
-    """Solve ``A u = b`` and report the backward error, the condition estimate and the times.
+def solve(
+    A,
+    b,
+    *,
+    method: str = "auto",
+    ordering="auto",
+    equilibrate: bool = False,
+    preconditioner: str = "amg",
+    rtol: float = 1e-10,
+    maxiter: int = 1000,
+    restart: int = 40,
+) -> Solution:
+    """Solve ``A u = b`` and report the backward error, the condition estimate (direct methods)
+    or the iterations and residuals (iterative methods), and the times.
 
-    ``method`` is one of :data:`METHODS` and ``ordering`` one of :data:`ORDERINGS` or a
-    permutation array (see the module docs); ``equilibrate`` scales the rows first. Raises
-    ValueError/TypeError for bad input (naming the argument), ValueError for
+    ``method`` is one of :data:`METHODS` and ``ordering`` one of :data:`ORDERINGS`, a
+    permutation array, or a function returning one, called only when the sparse LU runs
+    (direct methods; see the module docs); ``equilibrate`` scales the rows first. Under
+    ``"auto"`` an iterative solve that does not converge (or whose preconditioner meets a zero
+    diagonal) is retried with ``sparse_lu``. ``preconditioner`` (one of :data:`PRECONDITIONERS`), ``rtol`` (relative residual in
+    (0, 1)), ``maxiter`` and ``restart`` (GMRES basis size) apply to the iterative methods.
+    Raises ValueError/TypeError for bad input (naming the argument), ValueError for
     ``method="cholesky"`` on a matrix that is not symmetric positive definite,
-    :class:`sphkit.SingularSystemError` for a singular system and MemoryError when the factors
-    do not fit.
+    :class:`sphkit.SingularSystemError` for a singular system (or a zero diagonal the
+    preconditioner divides by), :class:`sphkit.ConvergenceError` for an iterative solve that
+    does not converge and MemoryError when the factors do not fit.
     """
     method = choice(method, "method", METHODS)
     if not isinstance(equilibrate, bool | np.bool_):
         raise TypeError(f"equilibrate must be a bool, got {type(equilibrate).__name__}")
-    n, indptr, indices, data = _as_csr(A)
-    order = _ordering(ordering, n)
+    csr = _as_csr(A)
+    auto = method == "auto"
+    if auto:
+        method = _native.choose_method(*csr)
+    fallback = ""
+    if method in KRYLOV_METHODS:
+        try:
+            return _solve_iterative(csr, b, method, preconditioner, rtol, maxiter, restart, bool(equilibrate))
+        except (ConvergenceError, SingularSystemError) as exc:
+            if not auto:
+                raise
+            failed = "did not converge" if isinstance(exc, ConvergenceError) else "could not be preconditioned"
+            fallback = f"{method} {failed} ({exc}); solved with sparse_lu instead"
+            method = "sparse_lu"
+    n, indptr, indices, data = csr
+    order = _ordering(ordering() if callable(ordering) else ordering, n)
     cols, shape = _as_rhs(b, n)
     report = _native.solve(n, indptr, indices, data, cols, method, equilibrate=bool(equilibrate), **order)
-    u = report.x[0] if len(shape) == 1 else np.ascontiguousarray(report.x.T)
     return Solution(
-        u=u,
+        u=_columns_back(report.x, shape),
         backward_error=float(report.backward_error),
         condition=float(report.condition),
         method=report.method,
         times=dict(report.times),
         ordering=report.ordering,
+        fallback=fallback,
     )
+
+
+def _columns_back(x: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """The (k, n) array of the native calls in the shape of ``b``."""
+    return x[0] if len(shape) == 1 else np.ascontiguousarray(x.T)
+
+
+def choose_method(A) -> str:
+    """The method ``solve(A, b, method="auto")`` uses for ``A``: ``"dense_lu"``, ``"band_lu"``,
+    ``"sparse_lu"`` or ``"gmres"`` (with ``preconditioner="amg"``); see the module docs."""
+    return _native.choose_method(*_as_csr(A))
+
+
+def _solve_iterative(csr, b, method, preconditioner, rtol, maxiter, restart, equilibrate) -> Solution:
+    preconditioner = choice(preconditioner, "preconditioner", PRECONDITIONERS)
+    rtol = _real_in(rtol, "rtol", 0.0, 1.0)
+    maxiter = _count(maxiter, "maxiter")
+    restart = _count(restart, "restart")
+    n, indptr, indices, data = csr
+    cols, shape = _as_rhs(b, n)
+    report = _native.solve_iterative(
+        n, indptr, indices, data, cols, method, preconditioner,
+        rtol=rtol, maxiter=maxiter, restart=restart, equilibrate=equilibrate,
+    )  # fmt: skip
+    history = [np.asarray(h) for h in report.residual_history]
+    return Solution(
+        u=_columns_back(report.x, shape),
+        backward_error=float(report.backward_error),
+        condition=float("nan"),
+        method=report.method,
+        times=dict(report.times),
+        iterations=max(report.iterations),
+        residual_history=history[0] if len(shape) == 1 else history,
+        relative_residual=float(report.relative_residual),
+        preconditioner=report.preconditioner,
+        levels=int(report.levels),
+    )
+
+
+def _real_in(value, name: str, lo: float, hi: float) -> float:
+    """``value`` as a float in the open interval (lo, hi), else TypeError/ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    v = float(value)
+    if not lo < v < hi:
+        raise ValueError(f"{name} must be in ({lo:g}, {hi:g}), got {value!r}")
+    return v
+
+
+def _count(value, name: str) -> int:
+    """``value`` as a positive int, else TypeError/ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
+    if value < 1:
+        raise ValueError(f"{name} must be at least 1, got {value}")
+    return int(value)
 
 
 class Factorisation:
@@ -235,7 +367,7 @@ class Factorisation:
             raise SingularSystemError(
                 "the system is singular: the solution has non-finite entries; " + _native.SINGULAR_ADVICE
             )
-        return x[0] if len(shape) == 1 else np.ascontiguousarray(x.T)
+        return _columns_back(x, shape)
 
     def condition(self) -> float:
         """Hager/Higham estimate of the 1-norm condition number (a lower bound; inf if singular)."""
@@ -249,7 +381,7 @@ def factorise(A, *, method: str = "auto", lu_kernel: str = "auto", ordering="aut
     ``method="sparse_lu"``; "auto" decides from the predicted flops per factor entry, as faer
     does. ``ordering`` is the column ordering (see the module docs); ``refactorise`` keeps it.
     """
-    method = choice(method, "method", METHODS)
+    method = choice(method, "method", DIRECT_METHODS)
     lu_kernel = choice(lu_kernel, "lu_kernel", LU_KERNELS)
     n, indptr, indices, data = _as_csr(A)
     order = _ordering(ordering, n)

@@ -20,7 +20,7 @@ from .boundary import SIDES, TREATMENTS, Condition
 from .bvp import Method, Problem, solve_bvp
 from .expressions import compile_expression
 from .kernels import KERNELS
-from .linalg import METHODS
+from .linalg import METHODS, PRECONDITIONERS
 from .operators import LAPLACIAN_FORMS, check_degree, parse_form_label
 from .particles import LAYOUTS
 
@@ -33,7 +33,7 @@ _SCHEMA = {
     "particles": {"n", "layout", "jitter", "seed"},
     "kernel": {"name", "h", "options"},
     "operator": {"laplacian", "degree", "boundary"},
-    "solver": {"method"},
+    "solver": {"method", "preconditioner", "rtol"},
 }
 
 
@@ -223,6 +223,10 @@ def _parse_method(data: dict, dim: int) -> Method:
     sol = _table(data.get("solver", {}), "solver")
     _unknown(sol, _SCHEMA["solver"], "solver.")
     solver = _choice(sol, "method", "solver.method", METHODS, "auto")
+    preconditioner = _choice(sol, "preconditioner", "solver.preconditioner", PRECONDITIONERS, "amg")
+    rtol = _number(sol, "rtol", "solver.rtol", 1e-10)
+    if not 0 < rtol < 1:
+        raise ValueError(f"solver.rtol: must be in (0, 1), got {rtol!r}")
     try:
         from .kernels import kernel as make_kernel
 
@@ -241,6 +245,8 @@ def _parse_method(data: dict, dim: int) -> Method:
         degree=degree,
         boundary=boundary,
         solver=solver,
+        preconditioner=preconditioner,
+        rtol=float(rtol),
     )
 
 
@@ -278,7 +284,8 @@ def _json_ready(value):
 
 def run_scene(scene: Scene) -> dict:
     """Solve `scene`; return the report: n, dim, kernel, errors (with an exact solution), times,
-    backward_error, condition, warnings and built, the records of what was built (JSON-ready:
+    backward_error, condition (None after an iterative solve), the solve method and its
+    iterations, warnings and built, the records of what was built (JSON-ready:
     non-finite numbers become None)."""
     if not isinstance(scene, Scene):
         raise TypeError(f"run_scene takes a Scene, got {type(scene).__name__}")
@@ -299,6 +306,8 @@ def run_scene(scene: Scene) -> dict:
     out["times"] = {k: float(v) for k, v in res.times.items()}
     out["backward_error"] = _finite_or_none(res.backward_error)
     out["condition"] = _finite_or_none(res.condition)
+    out["method"] = res.method
+    out["iterations"] = int(res.iterations)
     out["warnings"] = list(res.warnings)
     out["built"] = [_json_ready(r.as_dict()) for r in res.built]
     if not np.all(np.isfinite(res.u)):  # pragma: no cover - solve_bvp raises first

@@ -2,7 +2,8 @@
 
 :func:`run_battery` solves every case and records, per case: its family and parameters, a
 status (``ok``, ``warning`` or ``error``), the max error against the exact solution, the
-backward error, the condition estimate, the time and a message (the warnings, or the error,
+backward error, the condition estimate (direct solves; NaN for an iterative one, which does not
+estimate it), the solve method and its iterations, the time and a message (the warnings, or the error,
 which say what to change). sphkit's own errors (``ValueError`` subclasses such as
 :class:`sphkit.InsufficientNeighboursError`, :class:`sphkit.SphkitError` subclasses such as
 :class:`sphkit.SingularSystemError`) and ``MemoryError`` are recorded per case; anything else
@@ -10,8 +11,8 @@ propagates (it is a bug). A finite answer is never reported with a NaN error.
 
 Families: ``stiff_reaction`` (eps u'' - u = -1), ``convection`` (eps u'' + u' = 0),
 ``reaction_k`` (u'' - k^2 u = 0), ``resonance`` (u'' + k^2 u = (k^2 - 1) sin x near k = 1, 2),
-``map`` (u'' = sin x over h/dx x n, per kernel and Laplacian form), ``scale_1d`` and ``scale_2d``
-(1e6 particles in 1D, 1000^2 in 2D), ``irregular`` (jittered and clustered), ``domain_length`` (1e-8 and 1e8),
+``map`` (u'' = sin x over h/dx x n, per kernel and Laplacian form), ``scale_1d``, ``scale_2d`` and
+``scale_3d`` (1e6 particles in 1D, 1000^2 in 2D, 100^3 in 3D), ``irregular`` (jittered and clustered), ``domain_length`` (1e-8 and 1e8),
 ``duplicates`` and ``singular``.
 """
 
@@ -27,15 +28,14 @@ from . import SphkitError
 from .bvp import Condition, Method, Problem, solve_bvp
 from .particles import make_particles
 
-#: the 2D size cap of the full battery (particles). Measured on 2 shared cores (load 3-4) with
-#: the nested-dissection ordering, corrected degree 3 at h = 1.3 dx (2.6 dx reach, 21
-#: neighbours): 250^2 in 1.9 s, 500^2 in 16 s (2.9 GB peak), 707^2 in 37 s (6.4 GB), 1000^2 in
-#: 96 s (13.9 GB), of which the LU is 85 s. The same at h = 2 dx (50 neighbours) takes 33 s and
-#: 5.9 GB at 500^2, and would need about 28 GB at 1000^2 (memory grows like N^1.1)
-MAX_2D_PARTICLES = 1_000_000
-#: h / dx of the scale_2d family: the narrowest stable kernel (see README), which keeps the fill
-#: of the 2D LU (separators 2 x 2.6 dx wide) small enough for 1e6 particles
-SCALE_2D_H = 1.3
+#: the size cap of the full battery's 2D and 3D scale families (particles). Above a few hundred
+#: unknowns ``auto`` solves with GMRES and smoothed-aggregation multigrid: 1000^2 in 2D and
+#: 100^3 in 3D take seconds and a few GB (README, "Iterative solves"), where the sparse LU took
+#: 72-95 s and 14 GB at 1000^2 and could not reach 100^3
+MAX_SCALE_PARTICLES = 1_000_000
+#: h / dx of the scale families: the narrowest stable kernel (see README), the fewest entries
+#: per row (21 neighbours in 2D, about 80 in 3D)
+SCALE_H = 1.3
 
 COLUMNS = (
     "case",
@@ -53,6 +53,8 @@ COLUMNS = (
     "error_rel",
     "backward_error",
     "condition",
+    "method",
+    "iterations",
     "time",
     "message",
 )
@@ -127,6 +129,17 @@ def _poisson_2d():
     )
 
 
+def _poisson_3d():
+    return Problem(
+        3,
+        [[0.0, 1.0]] * 3,
+        lambda p: -3 * np.pi**2 * np.prod(np.sin(np.pi * p), axis=1),
+        _dirichlet(3),
+        exact=lambda p: np.prod(np.sin(np.pi * p), axis=1),
+        name="poisson 3D",
+    )
+
+
 def _cases(quick: bool):
     """(family, param, problem factory, method kwargs, particles factory or None) per case."""
     out = []
@@ -165,9 +178,12 @@ def _cases(quick: bool):
                     out.append(("map", "", _sine_1d, dict(n=n, h=h, kernel=kern, form=form), None))
     for n in [10, 1000, 10_000] if quick else [10, 100, 1000, 10_000, 100_000, 1_000_000]:
         out.append(("scale_1d", "", _sine_1d, dict(n=n, h=2.0), None))
-    n2 = [10, 30] if quick else [n for n in (10, 30, 100, 300, 1000) if n * n <= MAX_2D_PARTICLES]
+    n2 = [10, 30] if quick else [n for n in (10, 30, 100, 300, 1000) if n * n <= MAX_SCALE_PARTICLES]
     for n in n2:
-        out.append(("scale_2d", f"{n * n} particles", _poisson_2d, dict(n=n, h=SCALE_2D_H), None))
+        out.append(("scale_2d", f"{n * n} particles", _poisson_2d, dict(n=n, h=SCALE_H), None))
+    n3 = [6, 10] if quick else [n for n in (10, 20, 50, 100) if n**3 <= MAX_SCALE_PARTICLES]
+    for n in n3:
+        out.append(("scale_3d", f"{n**3} particles", _poisson_3d, dict(n=n, h=SCALE_H), None))
     for layout, jitter in [("jittered", 0.3), ("clustered", 0.0)] + (
         [] if quick else [("jittered", 0.1), ("jittered", 0.6)]
     ):
@@ -234,6 +250,8 @@ def _run_case(k, family, param, problem_factory, kwargs, particles_factory) -> d
         "error_rel": math.nan,
         "backward_error": math.nan,
         "condition": math.nan,
+        "method": "",
+        "iterations": 0,
         "time": math.nan,
         "message": "",
     }
@@ -249,6 +267,8 @@ def _run_case(k, family, param, problem_factory, kwargs, particles_factory) -> d
         error_rel=res.errors["max"] / max(float(np.max(np.abs(res.exact))), 1e-300),
         backward_error=res.backward_error,
         condition=res.condition,
+        method=res.method,
+        iterations=res.iterations,
         time=time.perf_counter() - t0,
     )
     if res.warnings:
@@ -336,7 +356,14 @@ def write_stability_report(out, quick: bool = False, progress=None) -> list[Path
             }
         )
     text = "# Stability battery" + (" (quick)" if quick else "") + "\n\n"
-    text += f"2D sizes capped at {MAX_2D_PARTICLES} particles.\n\n" + markdown(summary) + "\n"
+    text += f"2D and 3D sizes capped at {MAX_SCALE_PARTICLES} particles.\n\n" + markdown(summary) + "\n"
+    scale = [
+        {k: r[k] for k in ("family", "param", "n", "error_rel", "method", "iterations", "time")}
+        for r in rows
+        if r["family"].startswith("scale") and r["status"] != "error"
+    ]
+    if scale:
+        text += "## Scale: error, solver and time\n\n" + markdown(scale) + "\n"
     notable = [
         {k: r[k] for k in ("case", "family", "param", "form", "n", "h", "status", "error_max", "message")}
         for r in rows

@@ -136,3 +136,63 @@ pub fn matrix_to_numpy(py: Python<'_>, matrix: CsrMatrix) -> MatrixArrays<'_> {
     let (indptr, indices) = pattern_to_numpy(py, pattern);
     (indptr, indices, data.into_pyarray(py))
 }
+
+/// How often a thread waiting on interruptible work checks for signals.
+const SIGNAL_CHECK: std::time::Duration = std::time::Duration::from_millis(50);
+
+/// Run `f` with the GIL released on a thread of its own (inside the parallel pool when the
+/// work is large, as [`run`]) while this thread checks for signals every 50 ms. On Ctrl-C the
+/// interrupt is raised, `f` stops at its next check, and the signal's exception
+/// (KeyboardInterrupt) is returned once `f` has returned: nothing is left running.
+pub fn run_interruptible<T: Send>(
+    py: Python<'_>,
+    work_ns: f64,
+    f: impl FnOnce(&crate::interrupt::Interrupt) -> Result<T, SphError> + Send,
+) -> PyResult<T> {
+    let interrupt = crate::interrupt::Interrupt::new();
+    let (result, signal) = py.detach(|| {
+        std::thread::scope(|scope| {
+            let (done, finished) = std::sync::mpsc::channel::<()>();
+            let interrupt = &interrupt;
+            let worker = scope.spawn(move || {
+                let work = || f(interrupt);
+                let result = match PARALLEL.as_ref() {
+                    Some(pool) if work_ns >= PARALLEL_MIN_WORK_NS => pool.install(work),
+                    _ => SERIAL.with(|serial| match serial {
+                        Some(pool) => pool.install(work),
+                        None => work(),
+                    }),
+                };
+                let _ = done.send(());
+                result
+            });
+            let mut signal = None;
+            while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = finished.recv_timeout(SIGNAL_CHECK) {
+                if signal.is_none() {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        interrupt.raise();
+                        signal = Some(e);
+                    }
+                }
+            }
+            (worker.join(), signal)
+        })
+    });
+    let result = match result {
+        Ok(result) => result,
+        Err(panic) => std::panic::resume_unwind(panic),
+    };
+    match (result, signal) {
+        (_, Some(signal)) => Err(signal),
+        (result, None) => result.map_err(to_py),
+    }
+}
+
+/// Stage timings as a Python dict `{stage: seconds}`.
+pub fn seconds_dict<'py>(py: Python<'py>, times: &[(&'static str, f64)]) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    let d = pyo3::types::PyDict::new(py);
+    for &(k, v) in times {
+        d.set_item(k, v)?;
+    }
+    Ok(d)
+}

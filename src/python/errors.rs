@@ -2,7 +2,7 @@
 //! in Python (`sphkit/errors.py`, so that `InsufficientNeighboursError` can be both a
 //! `SphkitError` and a `ValueError`, with a `particle` attribute) and imported once.
 
-use pyo3::exceptions::{PyMemoryError, PyValueError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyType;
@@ -11,6 +11,7 @@ use crate::error::SphError;
 
 static SINGULAR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 static INSUFFICIENT: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+static CONVERGENCE: PyOnceLock<Py<PyType>> = PyOnceLock::new();
 
 /// The Python exception for a core error.
 pub fn to_py(e: SphError) -> PyErr {
@@ -30,6 +31,13 @@ pub fn to_py(e: SphError) -> PyErr {
                     Err(import) => import,
                 }
             }
+            SphError::NotConverged { iterations, relative_residual, .. } => {
+                match class(&CONVERGENCE, "ConvergenceError") {
+                    Ok(ty) => PyErr::from_type(ty, (message, iterations, relative_residual)),
+                    Err(import) => import,
+                }
+            }
+            SphError::Interrupted { .. } => PyKeyboardInterrupt::new_err(message),
         }
     })
 }

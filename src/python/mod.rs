@@ -3,6 +3,7 @@
 mod boundary;
 mod convert;
 mod errors;
+mod iterative;
 mod kernels;
 mod neighbours;
 mod operators;
@@ -42,5 +43,6 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(boundary::stack_rows, m)?)?;
     m.add_function(wrap_pyfunction!(boundary::fold_ghosts, m)?)?;
     solve::register(m)?;
+    iterative::register(m)?;
     Ok(())
 }

@@ -8,7 +8,7 @@ use numpy::{
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::convert::{cost, indices_from_i64, run};
+use super::convert::{cost, indices_from_i64, run, seconds_dict};
 use super::errors::to_py;
 use super::particles::PyParticles;
 use crate::solve::{self, ColumnOrdering, Factorisation, LuKernel, SolveMethod, SolveOptions};
@@ -43,25 +43,29 @@ fn ordering_name(f: &Factorisation) -> &'static str {
 }
 
 /// The CSR pattern converted to `usize` (the only copy the binding makes of the matrix).
-struct Pattern {
-    indptr: Vec<usize>,
-    indices: Vec<usize>,
+pub(super) struct Pattern {
+    pub(super) indptr: Vec<usize>,
+    pub(super) indices: Vec<usize>,
 }
 
 impl Pattern {
-    fn new(indptr: &PyReadonlyArray1<'_, i64>, indices: &PyReadonlyArray1<'_, i64>) -> PyResult<Pattern> {
+    pub(super) fn new(indptr: &PyReadonlyArray1<'_, i64>, indices: &PyReadonlyArray1<'_, i64>) -> PyResult<Pattern> {
         Ok(Pattern {
             indptr: indices_from_i64(indptr.as_slice()?, "indptr").map_err(to_py)?,
             indices: indices_from_i64(indices.as_slice()?, "indices").map_err(to_py)?,
         })
     }
-    fn csr<'a>(&'a self, n: usize, data: &'a [f64]) -> Result<SquareView<'a>, SphError> {
+    pub(super) fn csr<'a>(&'a self, n: usize, data: &'a [f64]) -> Result<SquareView<'a>, SphError> {
         SquareView::try_new(n, &self.indptr, &self.indices, data)
     }
 }
 
 /// A copy of the (k, n) array `rhs` (column after column in the core's layout) and k.
-fn rhs_parts(rhs: &PyReadonlyArray2<'_, f64>, n: usize, argument: &'static str) -> PyResult<(Vec<f64>, usize)> {
+pub(super) fn rhs_parts(
+    rhs: &PyReadonlyArray2<'_, f64>,
+    n: usize,
+    argument: &'static str,
+) -> PyResult<(Vec<f64>, usize)> {
     let shape = rhs.shape();
     if shape[1] != n {
         return Err(to_py(SphError::invalid(argument, format!("must have shape (k, {n}), got {shape:?}"))));
@@ -92,11 +96,7 @@ impl PySolveReport {
     /// Seconds per stage: factorisation, solve, condition, backward_error.
     #[getter]
     fn times<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        for (k, v) in self.times {
-            d.set_item(k, v)?;
-        }
-        Ok(d)
+        seconds_dict(py, &self.times)
     }
 }
 

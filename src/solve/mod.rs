@@ -28,17 +28,21 @@
 //! assert!((report.condition - 8.0).abs() < 1e-12); // ||A||_1 ||A^-1||_1 = 4 * 2
 //! ```
 
+pub mod amg;
+mod auto;
 mod band;
 pub mod condition;
 pub(crate) mod csc;
 mod dense;
 mod factorisation;
+pub mod iterative;
 pub mod nested_dissection;
 mod ordering;
 mod sparse;
 
 use std::time::Instant;
 
+pub use auto::{choose_method, AutoChoice, ITERATIVE_MIN_N};
 pub use band::BandLu;
 pub use dense::DenseLu;
 use factorisation::Factors;
@@ -274,7 +278,7 @@ pub fn solve(
 }
 
 /// The inverse of each row's largest entry: the row equilibration of `matrix`.
-fn row_scales(matrix: &SquareView<'_>) -> Result<Vec<f64>, SphError> {
+pub(crate) fn row_scales(matrix: &SquareView<'_>) -> Result<Vec<f64>, SphError> {
     let (indptr, data) = (matrix.indptr(), matrix.data());
     let mut scale = crate::memory::try_vec(matrix.n(), "row scales")?;
     for i in 0..matrix.n() {

@@ -149,14 +149,12 @@ impl SparseLu {
         qr::postorder(&mut post, tree, stack);
         qr::column_counts_ata(&mut col_counts, &mut min_col, at, Some(perm), tree, &post, stack);
 
+        let (flops, entries) = predicted_work(tree.into_inner(), &col_counts, &min_col);
+        check_fits(entries)?;
         let supernodal = match kernel {
             LuKernel::Simplicial => unreachable!("returned above"),
             LuKernel::Supernodal => true,
-            LuKernel::Auto => {
-                let parent = tree.into_inner();
-                let flops_per_nnz = predicted_flops_per_nonzero(parent, &col_counts, &min_col);
-                flops_per_nnz > SupernodalThreshold::AUTO.0 * SUPERNODAL_RATIO_FACTOR
-            }
+            LuKernel::Auto => flops / entries > SupernodalThreshold::AUTO.0 * SUPERNODAL_RATIO_FACTOR,
         };
         let (symbolic, numeric) = if supernodal {
             let s = factorize_supernodal_symbolic_lu(
@@ -282,9 +280,32 @@ impl SparseLu {
     }
 }
 
-/// faer's predicted flops per nonzero of `L + U` (as in `factorize_symbolic_lu`): `h_j`
-/// counts the rows whose first column is `j`, accumulated up the column elimination tree.
-fn predicted_flops_per_nonzero(parent: &[isize], col_counts: &[usize], min_col: &[usize]) -> f64 {
+/// Bytes per entry of the factors: a value and, at the least, its share of the row indices.
+const FACTOR_ENTRY_BYTES: f64 = 12.0;
+
+/// `OutOfMemory` before the numeric factorisation when the factors' predicted `entries` (a
+/// lower bound: the supernodal kernel stores dense blocks, and pivoting may fill more) would
+/// not fit the memory the system reports available: a clear MemoryError instead of a process
+/// killed, or hit by SIGBUS, halfway through.
+fn check_fits(entries: f64) -> Result<(), SphError> {
+    let needed = entries * FACTOR_ENTRY_BYTES;
+    match crate::memory::available_memory() {
+        Some(available) if needed > available as f64 => Err(SphError::OutOfMemory {
+            what: format!(
+                "the sparse LU's factors (at least {:.1} GB predicted, {:.1} GB available); \
+                 solve iteratively instead (method=\"gmres\", preconditioner=\"amg\")",
+                needed / 1e9,
+                available as f64 / 1e9
+            ),
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// faer's predicted flops and entries of `L + U` (as in `factorize_symbolic_lu`, which
+/// compares their ratio): `h_j` counts the rows whose first column is `j`, accumulated up the
+/// column elimination tree.
+fn predicted_work(parent: &[isize], col_counts: &[usize], min_col: &[usize]) -> (f64, f64) {
     let n = col_counts.len();
     let mut h = vec![0usize; n];
     for &c in min_col {
@@ -303,7 +324,7 @@ fn predicted_flops_per_nonzero(parent: &[isize], col_counts: &[usize], min_col: 
         flops += hj + hj * rj;
         nnz += hj + rj;
     }
-    flops / nnz
+    (flops, nnz.max(1.0))
 }
 
 /// Sparse `P A P^T = L L^T` of a symmetric positive definite matrix (only the lower triangle
@@ -348,5 +369,22 @@ impl SparseCholesky {
     /// Solves `A X = B` in place (also `A^T X = B`: `A` is symmetric).
     pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
         self.llt.solve_in_place(rhs);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn factors_larger_than_the_machine_are_refused_before_the_factorisation() {
+        if crate::memory::available_memory().is_none() {
+            return; // not Linux: nothing to compare with
+        }
+        match check_fits(1e18) {
+            Err(SphError::OutOfMemory { what }) => assert!(what.contains("gmres"), "{what}"),
+            other => panic!("expected OutOfMemory, got {other:?}"),
+        }
+        assert!(check_fits(1e3).is_ok());
     }
 }

@@ -81,33 +81,48 @@ impl CsrMatrix {
             ));
         }
         let nrows = indptr.len() - 1;
-        let canonical = (0..nrows).all(|i| indices[indptr[i]..indptr[i + 1]].windows(2).all(|w| w[0] < w[1]));
-        if canonical {
+        let (mut indices, mut data) = (indices, data);
+        // Sort each row in place (in parallel), and count the repeats it holds.
+        let cols = split_rows_mut(&mut indices, &indptr, 1);
+        let vals = split_rows_mut(&mut data, &indptr, 1);
+        let repeats: usize = cols
+            .into_par_iter()
+            .zip(vals)
+            .with_min_len(ROWS_PER_TASK)
+            .map_init(Vec::<(usize, f64)>::new, |row, (cols, vals)| {
+                if cols.windows(2).all(|w| w[0] < w[1]) {
+                    return 0;
+                }
+                row.clear();
+                row.extend(cols.iter().copied().zip(vals.iter().copied()));
+                row.sort_by_key(|&(j, _)| j);
+                for (k, &(j, v)) in row.iter().enumerate() {
+                    (cols[k], vals[k]) = (j, v);
+                }
+                cols.windows(2).filter(|w| w[0] == w[1]).count()
+            })
+            .sum();
+        if repeats == 0 {
             return Ok(CsrMatrix { pattern: Arc::new(Pattern::from_canonical(ncols, indptr, indices)), data });
         }
-        // Sort each row by column, then merge repeats.
-        let mut out_ptr = try_vec(nrows + 1, "a row pointer")?;
-        let mut out_idx = try_vec(indices.len(), "column indices")?;
-        let mut out_val = try_vec(indices.len(), "matrix values")?;
+        // Merge the repeats (sorted rows: they are adjacent), compacting in one pass.
+        let (mut out_ptr, mut write) = (try_vec(nrows + 1, "a row pointer")?, 0);
         out_ptr.push(0);
-        let mut row: Vec<(usize, f64)> = Vec::new();
         for i in 0..nrows {
-            row.clear();
-            row.extend(
-                indices[indptr[i]..indptr[i + 1]].iter().copied().zip(data[indptr[i]..indptr[i + 1]].iter().copied()),
-            );
-            row.sort_by_key(|&(j, _)| j);
-            for &(j, v) in &row {
-                if out_idx.len() > out_ptr[i] && *out_idx.last().unwrap() == j {
-                    *out_val.last_mut().unwrap() += v;
+            let row_start = write;
+            for p in indptr[i]..indptr[i + 1] {
+                if write > row_start && indices[write - 1] == indices[p] {
+                    data[write - 1] += data[p];
                 } else {
-                    out_idx.push(j);
-                    out_val.push(v);
+                    (indices[write], data[write]) = (indices[p], data[p]);
+                    write += 1;
                 }
             }
-            out_ptr.push(out_idx.len());
+            out_ptr.push(write);
         }
-        Ok(CsrMatrix { pattern: Arc::new(Pattern::from_canonical(ncols, out_ptr, out_idx)), data: out_val })
+        indices.truncate(write);
+        data.truncate(write);
+        Ok(CsrMatrix { pattern: Arc::new(Pattern::from_canonical(ncols, out_ptr, indices)), data })
     }
 
     /// The structure, shared with every matrix assembled on it.

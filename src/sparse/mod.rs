@@ -47,10 +47,12 @@
 
 mod matrix;
 mod pattern;
+pub mod product;
 mod rows;
 mod square;
 
 pub use matrix::{split_rows_mut, CsrMatrix};
 pub use pattern::Pattern;
+pub use product::CsrRef;
 pub use rows::{stack_rows, RowBlock, RowSource};
 pub use square::SquareView;

@@ -108,6 +108,12 @@ impl<'a> SquareView<'a> {
         self.data
     }
 
+    /// Whether every row's columns are strictly ascending (no repeats): scipy's canonical form,
+    /// which ILU(0) and multigrid need.
+    pub fn is_canonical(&self) -> bool {
+        (0..self.n()).all(|i| self.indices[self.indptr[i]..self.indptr[i + 1]].windows(2).all(|w| w[0] < w[1]))
+    }
+
     /// `y = A x`.
     pub fn matvec(&self, x: &[f64], y: &mut [f64]) {
         assert_eq!(x.len(), self.n);

@@ -1,0 +1,163 @@
+//! `sphkit._native.solve_iterative`: the Krylov solves behind `sphkit.solve(method="gmres" |
+//! "bicgstab" | "cg")`. Right-hand sides travel as (k, n) arrays, as for the direct solves; the
+//! preconditioner is built once for all k.
+
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use super::convert::{cost, run_interruptible, seconds_dict};
+use super::solve::{rhs_parts, Pattern};
+use crate::solve::amg::AmgOptions;
+use crate::solve::iterative::{IterativeOptions, IterativeSolver};
+use crate::sparse::CsrMatrix;
+
+/// The outcome of `solve_iterative`: `x` (shape (k, n)), per column the iterations and the
+/// relative residual history, the worst true relative residual and backward error, and the
+/// hierarchy's shape.
+#[pyclass(name = "IterativeReport", module = "sphkit._native", frozen)]
+#[derive(Debug)]
+pub struct PyIterativeReport {
+    #[pyo3(get)]
+    x: Py<PyArray2<f64>>,
+    #[pyo3(get)]
+    iterations: Vec<usize>,
+    histories: Vec<Vec<f64>>,
+    #[pyo3(get)]
+    relative_residual: f64,
+    #[pyo3(get)]
+    backward_error: f64,
+    #[pyo3(get)]
+    method: &'static str,
+    #[pyo3(get)]
+    preconditioner: &'static str,
+    #[pyo3(get)]
+    levels: usize,
+    #[pyo3(get)]
+    operator_complexity: f64,
+    times: [(&'static str, f64); 2],
+}
+
+#[pymethods]
+impl PyIterativeReport {
+    /// One float64 array per column: the relative residual after each iteration.
+    #[getter]
+    fn residual_history<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        PyList::new(py, self.histories.iter().map(|h| PyArray1::from_slice(py, h)))
+    }
+
+    /// Seconds per stage: setup (the preconditioner), solve (the iterations, every column).
+    #[getter]
+    fn times<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        seconds_dict(py, &self.times)
+    }
+}
+
+/// Solves A X = B iteratively for A in CSR form (int64 `indptr`, `indices`; float64 `data`) and
+/// `rhs` of shape (k, n); with `equilibrate`, each row of A and B is first divided by the row's
+/// largest entry. Ctrl-C ends it with KeyboardInterrupt within about 0.1 s of an iteration.
+#[pyfunction]
+#[pyo3(signature = (n, indptr, indices, data, rhs, method, preconditioner, *, rtol=1e-10, maxiter=1000, restart=40, equilibrate=false, strength=None, max_coarse=None, sweeps=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn solve_iterative<'py>(
+    py: Python<'py>,
+    n: usize,
+    indptr: PyReadonlyArray1<'py, i64>,
+    indices: PyReadonlyArray1<'py, i64>,
+    data: PyReadonlyArray1<'py, f64>,
+    rhs: PyReadonlyArray2<'py, f64>,
+    method: &str,
+    preconditioner: &str,
+    rtol: f64,
+    maxiter: usize,
+    restart: usize,
+    equilibrate: bool,
+    strength: Option<f64>,
+    max_coarse: Option<usize>,
+    sweeps: Option<usize>,
+) -> PyResult<PyIterativeReport> {
+    let defaults = AmgOptions::default();
+    let options = IterativeOptions {
+        method: method.parse().map_err(super::errors::to_py)?,
+        preconditioner: preconditioner.parse().map_err(super::errors::to_py)?,
+        rtol,
+        maxiter,
+        restart,
+        amg: AmgOptions {
+            strength: strength.unwrap_or(defaults.strength),
+            max_coarse: max_coarse.unwrap_or(defaults.max_coarse),
+            sweeps: sweeps.unwrap_or(defaults.sweeps),
+            ..defaults
+        },
+    };
+    let mut pattern = Pattern::new(&indptr, &indices)?;
+    let mut data = data.as_slice()?.to_vec();
+    let (mut b, nrhs) = rhs_parts(&rhs, n, "rhs")?;
+    let work = data.len() as f64 * cost::ROW_ENTRY * 50.0;
+    let (x, reports) = run_interruptible(py, work, |interrupt| {
+        if equilibrate {
+            let scale = crate::solve::row_scales(&pattern.csr(n, &data)?)?;
+            for (i, row) in pattern.indptr.windows(2).enumerate() {
+                data[row[0]..row[1]].iter_mut().for_each(|v| *v *= scale[i]);
+            }
+            b.iter_mut().enumerate().for_each(|(p, v)| *v *= scale[p % n]);
+        }
+        // multigrid and ILU(0) need canonical rows: sort and merge (our copies) when they are not
+        let sorted = if pattern.csr(n, &data)?.is_canonical() {
+            None
+        } else {
+            let (indptr, indices) = (std::mem::take(&mut pattern.indptr), std::mem::take(&mut pattern.indices));
+            Some(CsrMatrix::from_unsorted(n, indptr, indices, std::mem::take(&mut data))?)
+        };
+        let a = match &sorted {
+            Some(m) => m.as_square()?,
+            None => pattern.csr(n, &data)?,
+        };
+        let mut solver = IterativeSolver::new(&a, &options, interrupt)?;
+        let mut x = Vec::with_capacity(n * nrhs);
+        let mut reports = Vec::with_capacity(nrhs);
+        for column in b.chunks_exact(n) {
+            let mut report = solver.solve(column, interrupt)?;
+            x.append(&mut report.solution);
+            reports.push(report);
+        }
+        Ok((x, reports))
+    })?;
+    let first = &reports[0];
+    Ok(PyIterativeReport {
+        x: x.into_pyarray(py).reshape([nrhs, n])?.unbind(),
+        iterations: reports.iter().map(|r| r.iterations).collect(),
+        relative_residual: reports.iter().map(|r| r.relative_residual).fold(0.0, f64::max),
+        backward_error: reports.iter().map(|r| r.backward_error).fold(0.0, f64::max),
+        method: first.method.as_str(),
+        preconditioner: first.preconditioner.as_str(),
+        levels: first.levels,
+        operator_complexity: first.operator_complexity,
+        times: [("setup", first.setup_seconds), ("solve", reports.iter().map(|r| r.solve_seconds).sum())],
+        histories: reports.into_iter().map(|r| r.residual_history).collect(),
+    })
+}
+
+/// The method `method="auto"` stands for on the CSR matrix (int64 `indptr`, `indices`;
+/// float64 `data`): `"dense_lu"`, `"band_lu"`, `"sparse_lu"` or `"gmres"` (with multigrid).
+#[pyfunction]
+pub fn choose_method(
+    n: usize,
+    indptr: PyReadonlyArray1<'_, i64>,
+    indices: PyReadonlyArray1<'_, i64>,
+    data: PyReadonlyArray1<'_, f64>,
+) -> PyResult<&'static str> {
+    let pattern = Pattern::new(&indptr, &indices)?;
+    let a = pattern.csr(n, data.as_slice()?).map_err(super::errors::to_py)?;
+    Ok(crate::solve::choose_method(&a).as_str())
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(solve_iterative, m)?)?;
+    m.add_function(wrap_pyfunction!(choose_method, m)?)?;
+    m.add_class::<PyIterativeReport>()?;
+    m.add("KRYLOV_METHODS", crate::solve::iterative::KrylovMethod::NAMES.to_vec())?;
+    m.add("PRECONDITIONERS", crate::solve::iterative::PreconditionerKind::NAMES.to_vec())?;
+    m.add("ITERATIVE_MIN_N", crate::solve::ITERATIVE_MIN_N)?;
+    Ok(())
+}

@@ -1,0 +1,444 @@
+//! Preconditioned Krylov solvers for the large sparse systems a direct factorisation cannot
+//! reach: GMRES with restarts and BiCGStab for the non-symmetric particle operators, conjugate
+//! gradients for symmetric positive definite ones; Jacobi, ILU(0) and smoothed-aggregation
+//! multigrid ([`super::amg`]) as preconditioners.
+//!
+//! Everything runs on the current rayon pool and is deterministic: products sum each row in
+//! stored order and reductions add fixed chunks in order ([`vector`]), so one thread and many
+//! give the same bits. Every solve confirms convergence on the true residual `b - A x`; one that
+//! does not reach `rtol` within `maxiter` is [`SphError::NotConverged`], never a silent answer.
+//!
+//! ```
+//! use sphkit::solve::iterative::{solve_iterative, IterativeOptions, KrylovMethod, PreconditionerKind};
+//! use sphkit::sparse::SquareView;
+//! use sphkit::interrupt::NEVER;
+//! // the 1D Laplacian with Dirichlet ends, n = 50
+//! let n: usize = 50;
+//! let mut indptr = vec![0];
+//! let (mut indices, mut data) = (vec![], vec![]);
+//! for i in 0..n {
+//!     for (j, v) in [(i.wrapping_sub(1), -1.0), (i, 2.0), (i + 1, -1.0)] {
+//!         if j < n {
+//!             indices.push(j);
+//!             data.push(v);
+//!         }
+//!     }
+//!     indptr.push(indices.len());
+//! }
+//! let a = SquareView::try_new(n, &indptr, &indices, &data).unwrap();
+//! let options = IterativeOptions { method: KrylovMethod::Cg, preconditioner: PreconditionerKind::Amg, ..Default::default() };
+//! let report = solve_iterative(&a, &vec![1.0; n], &options, &NEVER).unwrap();
+//! assert!(report.converged && report.relative_residual <= 1e-10);
+//! ```
+
+mod bicgstab;
+mod cg;
+mod gmres;
+mod ilu0;
+mod jacobi;
+mod operator;
+#[cfg(test)]
+mod tests;
+pub mod vector;
+mod workspace;
+
+use std::time::Instant;
+
+pub use ilu0::Ilu0;
+pub use jacobi::Jacobi;
+pub(crate) use jacobi::{diagonal, inverted};
+pub(crate) use operator::csr_product;
+pub use operator::{Identity, LinearOperator, Preconditioner};
+pub use workspace::Workspace;
+
+use super::amg::{Amg, AmgOptions};
+use crate::error::SphError;
+use crate::interrupt::Interrupt;
+use crate::sparse::SquareView;
+
+/// The Krylov method.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum KrylovMethod {
+    /// Restarted GMRES (any non-singular matrix; memory grows with `restart`).
+    #[default]
+    Gmres,
+    /// BiCGStab (non-symmetric; constant memory; may stagnate where GMRES does not).
+    Bicgstab,
+    /// Conjugate gradients (symmetric positive definite matrix and preconditioner).
+    Cg,
+}
+
+impl KrylovMethod {
+    /// Every name, as accepted by [`KrylovMethod::from_str`](std::str::FromStr).
+    pub const NAMES: [&'static str; 3] = ["gmres", "bicgstab", "cg"];
+
+    /// The lower-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            KrylovMethod::Gmres => "gmres",
+            KrylovMethod::Bicgstab => "bicgstab",
+            KrylovMethod::Cg => "cg",
+        }
+    }
+}
+
+impl std::str::FromStr for KrylovMethod {
+    type Err = SphError;
+    fn from_str(s: &str) -> Result<Self, SphError> {
+        match s {
+            "gmres" => Ok(KrylovMethod::Gmres),
+            "bicgstab" => Ok(KrylovMethod::Bicgstab),
+            "cg" => Ok(KrylovMethod::Cg),
+            other => Err(SphError::invalid(
+                "method",
+                format!("unknown Krylov method {other:?}; choose one of {:?}", KrylovMethod::NAMES),
+            )),
+        }
+    }
+}
+
+/// The preconditioner.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum PreconditionerKind {
+    /// None (`M = I`).
+    None,
+    /// `M = diag(A)`.
+    Jacobi,
+    /// Incomplete LU without fill.
+    Ilu0,
+    /// One V-cycle of smoothed-aggregation multigrid.
+    #[default]
+    Amg,
+}
+
+impl PreconditionerKind {
+    /// Every name, as accepted by [`PreconditionerKind::from_str`](std::str::FromStr).
+    pub const NAMES: [&'static str; 4] = ["none", "jacobi", "ilu0", "amg"];
+
+    /// The lower-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PreconditionerKind::None => "none",
+            PreconditionerKind::Jacobi => "jacobi",
+            PreconditionerKind::Ilu0 => "ilu0",
+            PreconditionerKind::Amg => "amg",
+        }
+    }
+}
+
+impl std::str::FromStr for PreconditionerKind {
+    type Err = SphError;
+    fn from_str(s: &str) -> Result<Self, SphError> {
+        match s {
+            "none" => Ok(PreconditionerKind::None),
+            "jacobi" => Ok(PreconditionerKind::Jacobi),
+            "ilu0" => Ok(PreconditionerKind::Ilu0),
+            "amg" => Ok(PreconditionerKind::Amg),
+            other => Err(SphError::invalid(
+                "preconditioner",
+                format!("unknown preconditioner {other:?}; choose one of {:?}", PreconditionerKind::NAMES),
+            )),
+        }
+    }
+}
+
+/// Knobs of [`solve_iterative`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct IterativeOptions {
+    /// The Krylov method.
+    pub method: KrylovMethod,
+    /// The preconditioner.
+    pub preconditioner: PreconditionerKind,
+    /// Stop when `||b - A x||_2 <= rtol ||b||_2`.
+    pub rtol: f64,
+    /// Most iterations (matrix-vector products with the preconditioned operator).
+    pub maxiter: usize,
+    /// GMRES restart length (basis vectors kept: `restart + 1` vectors of `n`).
+    pub restart: usize,
+    /// The multigrid hierarchy's knobs.
+    pub amg: AmgOptions,
+}
+
+impl Default for IterativeOptions {
+    fn default() -> Self {
+        IterativeOptions {
+            method: KrylovMethod::Gmres,
+            preconditioner: PreconditionerKind::Amg,
+            rtol: 1e-10,
+            maxiter: 1000,
+            restart: 40,
+            amg: AmgOptions::default(),
+        }
+    }
+}
+
+/// The outcome of [`solve_iterative`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct IterativeReport {
+    /// `x`.
+    pub solution: Vec<f64>,
+    /// Iterations taken.
+    pub iterations: usize,
+    /// `||r_k||_2 / ||b||_2` after each iteration, starting with the initial guess's (the
+    /// method's own estimate: GMRES's least-squares residual, the recurred residual of
+    /// BiCGStab and CG).
+    pub residual_history: Vec<f64>,
+    /// The true `||b - A x||_2 / ||b||_2` of the returned `x`.
+    pub relative_residual: f64,
+    /// The normwise backward error `||b - A x||_inf / (||A||_inf ||x||_inf + ||b||_inf)`, as
+    /// the direct solves report it.
+    pub backward_error: f64,
+    /// Always true in a returned report (an unconverged solve is an error).
+    pub converged: bool,
+    /// The method and preconditioner used.
+    pub method: KrylovMethod,
+    /// The preconditioner used.
+    pub preconditioner: PreconditionerKind,
+    /// Multigrid levels (0 without multigrid) and the operator complexity (sum of the levels'
+    /// entries over the finest level's; 1 without multigrid).
+    pub levels: usize,
+    /// See `levels`.
+    pub operator_complexity: f64,
+    /// Seconds: building the preconditioner.
+    pub setup_seconds: f64,
+    /// Seconds: the iterations.
+    pub solve_seconds: f64,
+}
+
+/// When to stop.
+pub(crate) struct Stop<'a> {
+    rtol: f64,
+    maxiter: usize,
+    norm_b: f64,
+    interrupt: &'a Interrupt,
+}
+
+impl Stop<'_> {
+    fn target(&self) -> f64 {
+        self.rtol * self.norm_b
+    }
+}
+
+/// Iterations, restarts and the residual history of a running solve.
+pub(crate) struct Progress {
+    iterations: usize,
+    restarts: usize,
+    history: Vec<f64>,
+    scale: f64,
+    converged: bool,
+    /// Iterations at the previous [`Progress::done`], to catch a cycle that makes none.
+    checked_at: Option<usize>,
+}
+
+impl Progress {
+    fn start(norm_b: f64) -> Progress {
+        let scale = if norm_b > 0.0 { 1.0 / norm_b } else { 1.0 };
+        Progress { iterations: 0, restarts: 0, history: Vec::new(), scale, converged: false, checked_at: None }
+    }
+
+    fn record(&mut self, residual_norm: f64) {
+        self.history.push(residual_norm * self.scale);
+    }
+
+    /// Whether to stop, given the true residual norm: converged, out of iterations, or (an
+    /// error) a restart cycle that made no iteration.
+    fn done(&mut self, true_residual: f64, stop: &Stop<'_>) -> Result<bool, SphError> {
+        if true_residual <= stop.target() {
+            self.converged = true;
+            return Ok(true);
+        }
+        if self.iterations >= stop.maxiter {
+            return Ok(true);
+        }
+        if self.checked_at == Some(self.iterations) {
+            return Err(self.breakdown("the Krylov method", "a restart made no progress"));
+        }
+        self.checked_at = Some(self.iterations);
+        Ok(false)
+    }
+
+    fn breakdown(&self, method: &str, why: &str) -> SphError {
+        let last = self.history.last().copied().unwrap_or(f64::NAN);
+        SphError::NotConverged {
+            iterations: self.iterations,
+            relative_residual: last,
+            message: format!(
+                "{method} broke down after {} iterations ({why}; relative residual {last:.3e}); \
+                 try method=\"gmres\", preconditioner=\"amg\", or a direct method",
+                self.iterations
+            ),
+        }
+    }
+}
+
+/// A preconditioner built once for `A`, and the Krylov method to run with it: solve as many
+/// right-hand sides as needed (a time loop with a fixed matrix builds it once).
+pub struct IterativeSolver<'a> {
+    a: SquareView<'a>,
+    preconditioner: Box<dyn Preconditioner + 'a>,
+    options: IterativeOptions,
+    levels: usize,
+    operator_complexity: f64,
+    setup_seconds: f64,
+    /// `||A||_inf` (row sums of absolute values), for the backward error.
+    norm_inf: f64,
+    space: Workspace,
+}
+
+impl std::fmt::Debug for IterativeSolver<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("IterativeSolver")
+            .field("n", &self.a.n())
+            .field("options", &self.options)
+            .field("levels", &self.levels)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'a> IterativeSolver<'a> {
+    /// Checks the options and builds the preconditioner for `a`.
+    ///
+    /// Errors: `InvalidArgument` for options out of range, a non-canonical `a` for ILU(0) or
+    /// multigrid, or CG with a non-symmetric preconditioner; `Singular` when the
+    /// preconditioner cannot be built (a zero diagonal or pivot); `Interrupted`; `OutOfMemory`.
+    pub fn new(a: &SquareView<'a>, options: &IterativeOptions, interrupt: &Interrupt) -> Result<Self, SphError> {
+        check_options(options)?;
+        let t0 = Instant::now();
+        let (preconditioner, levels, operator_complexity): (Box<dyn Preconditioner + 'a>, usize, f64) =
+            match options.preconditioner {
+                PreconditionerKind::None => (Box::new(Identity), 0, 1.0),
+                PreconditionerKind::Jacobi => (Box::new(Jacobi::new(a)?), 0, 1.0),
+                PreconditionerKind::Ilu0 => (Box::new(Ilu0::new(&canonical_or_error(a, "ilu0")?)?), 0, 1.0),
+                PreconditionerKind::Amg => {
+                    let amg = Amg::new(&canonical_or_error(a, "amg")?, &options.amg, interrupt)?;
+                    let (levels, complexity) = (amg.levels(), amg.operator_complexity());
+                    (Box::new(amg), levels, complexity)
+                }
+            };
+        if options.method == KrylovMethod::Cg && !preconditioner.is_symmetric() {
+            return Err(SphError::invalid(
+                "preconditioner",
+                format!("{} is not symmetric, which CG needs; use method=\"gmres\"", options.preconditioner.as_str()),
+            ));
+        }
+        Ok(IterativeSolver {
+            a: *a,
+            preconditioner,
+            options: options.clone(),
+            levels,
+            operator_complexity,
+            setup_seconds: t0.elapsed().as_secs_f64(),
+            norm_inf: row_sum_norm(a),
+            space: Workspace::default(),
+        })
+    }
+
+    /// Solves `A x = b` from `x = 0`.
+    ///
+    /// Errors: `InvalidArgument` for a wrong `rhs` length or non-finite entries;
+    /// `NotConverged` when `rtol` is not reached within `maxiter` iterations or the method
+    /// breaks down; `Interrupted`; `OutOfMemory`.
+    pub fn solve(&mut self, rhs: &[f64], interrupt: &Interrupt) -> Result<IterativeReport, SphError> {
+        let (a, options) = (&self.a, &self.options);
+        let n = a.n();
+        let mut solution = super::factorisation::check_rhs(n, rhs, 1)?;
+        let t0 = Instant::now();
+        solution.iter_mut().for_each(|v| *v = 0.0);
+        let norm_b = vector::norm(rhs);
+        let stop = Stop { rtol: options.rtol, maxiter: options.maxiter, norm_b, interrupt };
+        let (m, space) = (self.preconditioner.as_mut(), &mut self.space);
+        let progress = match options.method {
+            KrylovMethod::Gmres => gmres::gmres(a, m, rhs, &mut solution, options.restart, &stop, space)?,
+            KrylovMethod::Bicgstab => bicgstab::bicgstab(a, m, rhs, &mut solution, &stop, space)?,
+            KrylovMethod::Cg => cg::cg(a, m, rhs, &mut solution, &stop, space)?,
+        };
+        let mut residual = space.take(n)?;
+        a.apply(&solution, &mut residual);
+        vector::residual_from_product(rhs, &mut residual);
+        let relative_residual = vector::norm(&residual) * progress.scale;
+        let inf = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let backward_error = inf(&residual) / (self.norm_inf * inf(&solution) + inf(rhs)).max(f64::MIN_POSITIVE);
+        space.give(residual);
+        if !progress.converged {
+            return Err(SphError::NotConverged {
+                iterations: progress.iterations,
+                relative_residual,
+                message: format!(
+                    "{} with preconditioner {} did not converge: relative residual {relative_residual:.3e} \
+                     after {} iterations, above rtol = {:.1e}; raise maxiter, loosen rtol, use \
+                     preconditioner=\"amg\", or solve directly (method=\"sparse_lu\")",
+                    options.method.as_str(),
+                    options.preconditioner.as_str(),
+                    progress.iterations,
+                    options.rtol
+                ),
+            });
+        }
+        Ok(IterativeReport {
+            solution,
+            iterations: progress.iterations,
+            residual_history: progress.history,
+            relative_residual,
+            backward_error,
+            converged: true,
+            method: options.method,
+            preconditioner: options.preconditioner,
+            levels: self.levels,
+            operator_complexity: self.operator_complexity,
+            setup_seconds: self.setup_seconds,
+            solve_seconds: t0.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// Solves `A x = b` iteratively from `x = 0`: [`IterativeSolver::new`] then
+/// [`IterativeSolver::solve`] (their errors).
+pub fn solve_iterative(
+    a: &SquareView<'_>,
+    rhs: &[f64],
+    options: &IterativeOptions,
+    interrupt: &Interrupt,
+) -> Result<IterativeReport, SphError> {
+    IterativeSolver::new(a, options, interrupt)?.solve(rhs, interrupt)
+}
+
+/// `max_i sum_j |a_ij|` (repeated entries count separately: an upper bound then).
+fn row_sum_norm(a: &SquareView<'_>) -> f64 {
+    use rayon::prelude::*;
+    let (indptr, data) = (a.indptr(), a.data());
+    (0..a.n())
+        .into_par_iter()
+        .with_min_len(vector::CHUNK)
+        .map(|i| data[indptr[i]..indptr[i + 1]].iter().map(|v| v.abs()).sum::<f64>())
+        .reduce(|| 0.0, f64::max)
+}
+
+fn check_options(options: &IterativeOptions) -> Result<(), SphError> {
+    if !(options.rtol > 0.0 && options.rtol < 1.0) {
+        return Err(SphError::invalid("rtol", format!("must be in (0, 1), got {}", options.rtol)));
+    }
+    if options.maxiter == 0 {
+        return Err(SphError::invalid("maxiter", "must be at least 1"));
+    }
+    if options.restart == 0 {
+        return Err(SphError::invalid("restart", "must be at least 1"));
+    }
+    options.amg.check()
+}
+
+/// `a` itself when canonical (ascending columns, no repeats), which ILU(0) and multigrid need.
+fn canonical_or_error<'a>(a: &SquareView<'a>, what: &str) -> Result<SquareView<'a>, SphError> {
+    if a.is_canonical() {
+        Ok(*a)
+    } else {
+        Err(SphError::invalid(
+            "matrix",
+            format!(
+                "preconditioner {what:?} needs canonical CSR (ascending columns, no repeated entries); \
+                 call sum_duplicates() and sort_indices() on the scipy matrix first"
+            ),
+        ))
+    }
+}

@@ -1,0 +1,227 @@
+//! Tests of the Krylov solvers and their preconditioners against direct solutions, on the
+//! particle operators sphkit assembles and on finite-difference matrices.
+
+use std::sync::Arc;
+
+use super::*;
+use crate::error::SphError;
+use crate::interrupt::{Interrupt, NEVER};
+use crate::kernels::{Kernel, KernelName, KernelSpec};
+use crate::neighbours::{NeighbourOptions, NeighbourSearch};
+use crate::operators::{reproducing, Functional, ReproducingOptions};
+use crate::solve::{solve, SolveMethod, SolveOptions};
+use crate::sparse::{stack_rows, CsrMatrix, Pattern, RowBlock, RowSource};
+use crate::Particles;
+
+/// Poisson on the unit interval, square or cube with `m` particles per axis, as `sphkit.bvp`
+/// builds it: the corrected Laplacian (degree 3, Wendland C4, h = 1.3 dx) in the interior,
+/// Dirichlet rows on the walls, each row divided by its largest entry. Right-hand side 1 inside.
+fn poisson(m: usize, dim: usize) -> (CsrMatrix, Vec<f64>) {
+    let dx = 1.0 / (m - 1) as f64;
+    let n = m.pow(dim as u32);
+    let mut x = Vec::with_capacity(n * dim);
+    let (mut interior, mut wall) = (vec![], vec![]);
+    for k in 0..n {
+        let (mut rest, mut on_wall) = (k, false);
+        for _ in 0..dim {
+            let i = rest % m;
+            rest /= m;
+            x.push(i as f64 * dx);
+            on_wall |= i == 0 || i == m - 1;
+        }
+        if on_wall {
+            wall.push(k)
+        } else {
+            interior.push(k)
+        }
+    }
+    let volumes = vec![dx.powi(dim as i32); n];
+    let particles = Particles::new(&x, dim).unwrap().with_volumes(&volumes).unwrap();
+    let kernel = Kernel::new(&KernelSpec::new(KernelName::WendlandC4), dim).unwrap();
+    let h = 1.3 * dx;
+    let search = NeighbourSearch::new(&particles, kernel.support() * h, &NeighbourOptions::default()).unwrap();
+    let inner: Vec<f64> = interior.iter().flat_map(|&k| x[k * dim..(k + 1) * dim].to_vec()).collect();
+    let targets = Particles::new(&inner, dim).unwrap();
+    let pattern = Arc::new(search.query_pattern(&targets).unwrap());
+    let laplacian = Functional::laplacian(dim, 1.0, 0.0);
+    let options = ReproducingOptions::default();
+    let rows = reproducing::assemble(&targets, &particles, &pattern, &kernel, h, &laplacian, &options).unwrap();
+    let blocks = [
+        RowBlock { rows: &interior, source: RowSource::Listed(&rows) },
+        RowBlock { rows: &wall, source: RowSource::Identity },
+    ];
+    let mut a = stack_rows(n, n, &blocks).unwrap();
+    let scale: Vec<f64> = a.row_max_abs().iter().map(|v| 1.0 / v).collect();
+    a.scale_rows(&scale);
+    let mut b = vec![1.0; n];
+    wall.iter().for_each(|&k| b[k] = 0.0);
+    b.iter_mut().zip(&scale).for_each(|(b, s)| *b *= s);
+    (a, b)
+}
+
+/// The 2D 5-point Laplacian on an `m x m` grid (symmetric positive definite).
+fn five_point(m: usize) -> CsrMatrix {
+    let n = m * m;
+    let (mut indptr, mut indices, mut data) = (vec![0], vec![], vec![]);
+    for k in 0..n {
+        let (i, j) = (k / m, k % m);
+        let mut push = |c: usize, v: f64| {
+            indices.push(c);
+            data.push(v);
+        };
+        if i > 0 {
+            push(k - m, -1.0)
+        }
+        if j > 0 {
+            push(k - 1, -1.0)
+        }
+        push(k, 4.0);
+        if j + 1 < m {
+            push(k + 1, -1.0)
+        }
+        if i + 1 < m {
+            push(k + m, -1.0)
+        }
+        indptr.push(indices.len());
+    }
+    CsrMatrix::new(Arc::new(Pattern::try_new(n, indptr, indices).unwrap()), data).unwrap()
+}
+
+fn direct(a: &CsrMatrix, b: &[f64]) -> Vec<f64> {
+    solve(&a.as_square().unwrap(), b, 1, &SolveOptions { method: SolveMethod::SparseLu, ..Default::default() })
+        .unwrap()
+        .solution
+}
+
+fn relative_difference(x: &[f64], y: &[f64]) -> f64 {
+    let diff = x.iter().zip(y).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+    diff / y.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
+fn options(method: KrylovMethod, preconditioner: PreconditionerKind) -> IterativeOptions {
+    IterativeOptions { method, preconditioner, maxiter: 3000, ..Default::default() }
+}
+
+#[test]
+fn non_symmetric_methods_match_the_direct_solution_in_1d_2d_3d() {
+    for (m, dim) in [(200, 1), (30, 2), (10, 3)] {
+        let (a, b) = poisson(m, dim);
+        let reference = direct(&a, &b);
+        let view = a.as_square().unwrap();
+        for method in [KrylovMethod::Gmres, KrylovMethod::Bicgstab] {
+            for preconditioner in [PreconditionerKind::Amg, PreconditionerKind::Ilu0, PreconditionerKind::Jacobi] {
+                if dim == 1 && preconditioner == PreconditionerKind::Jacobi {
+                    continue; // restarted GMRES with Jacobi stalls on 1D (a band solve's case anyway)
+                }
+                let report = solve_iterative(&view, &b, &options(method, preconditioner), &NEVER)
+                    .unwrap_or_else(|e| panic!("{dim}D {method:?} {preconditioner:?}: {e}"));
+                assert!(report.converged && report.relative_residual <= 1e-10, "{dim}D {method:?} {preconditioner:?}");
+                assert_eq!(report.residual_history.len(), report.iterations + 1);
+                let diff = relative_difference(&report.solution, &reference);
+                assert!(diff < 1e-7, "{dim}D {method:?} {preconditioner:?}: differs from LU by {diff:.2e}");
+            }
+        }
+    }
+}
+
+#[test]
+fn multigrid_builds_levels_and_cuts_the_iterations() {
+    let (a, b) = poisson(60, 2);
+    let view = a.as_square().unwrap();
+    let amg = solve_iterative(&view, &b, &options(KrylovMethod::Gmres, PreconditionerKind::Amg), &NEVER).unwrap();
+    let jacobi = solve_iterative(&view, &b, &options(KrylovMethod::Gmres, PreconditionerKind::Jacobi), &NEVER).unwrap();
+    assert!(amg.levels >= 2 && amg.operator_complexity > 1.0, "{} levels", amg.levels);
+    assert!(amg.iterations * 4 < jacobi.iterations, "amg {} vs jacobi {}", amg.iterations, jacobi.iterations);
+}
+
+#[test]
+fn conjugate_gradients_solve_an_spd_matrix() {
+    let a = five_point(40);
+    let b: Vec<f64> = (0..a.nrows()).map(|k| ((k * 7) % 13) as f64 - 6.0).collect();
+    let reference = direct(&a, &b);
+    let view = a.as_square().unwrap();
+    for preconditioner in [PreconditionerKind::None, PreconditionerKind::Jacobi, PreconditionerKind::Amg] {
+        let report = solve_iterative(&view, &b, &options(KrylovMethod::Cg, preconditioner), &NEVER).unwrap();
+        assert!(relative_difference(&report.solution, &reference) < 1e-8, "{preconditioner:?}");
+    }
+    // ILU(0) is not symmetric: CG refuses it rather than converge to nonsense
+    let err = IterativeSolver::new(&view, &options(KrylovMethod::Cg, PreconditionerKind::Ilu0), &NEVER).unwrap_err();
+    assert!(matches!(err, SphError::InvalidArgument { .. }), "{err}");
+}
+
+#[test]
+fn results_are_the_same_bits_on_one_and_two_threads() {
+    let (a, b) = poisson(90, 2);
+    let view = a.as_square().unwrap();
+    let run = |threads: usize, method: KrylovMethod| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| solve_iterative(&view, &b, &options(method, PreconditionerKind::Amg), &NEVER).unwrap())
+    };
+    for method in [KrylovMethod::Gmres, KrylovMethod::Bicgstab] {
+        let (one, two) = (run(1, method), run(2, method));
+        assert_eq!(one.iterations, two.iterations);
+        assert!(one.solution.iter().zip(&two.solution).all(|(x, y)| x.to_bits() == y.to_bits()), "{method:?}");
+        assert_eq!(one.residual_history, two.residual_history);
+    }
+}
+
+#[test]
+fn too_few_iterations_is_an_error_with_the_residual_reached() {
+    let (a, b) = poisson(40, 2);
+    let view = a.as_square().unwrap();
+    for method in [KrylovMethod::Gmres, KrylovMethod::Bicgstab] {
+        let opts = IterativeOptions { maxiter: 2, ..options(method, PreconditionerKind::Jacobi) };
+        match solve_iterative(&view, &b, &opts, &NEVER) {
+            Err(SphError::NotConverged { iterations, relative_residual, message }) => {
+                assert!(iterations <= 2 && relative_residual > 1e-10, "{method:?}: {iterations} {relative_residual}");
+                assert!(message.contains("maxiter"), "{message}");
+            }
+            other => panic!("{method:?}: expected NotConverged, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn a_raised_interrupt_stops_the_solve() {
+    let (a, b) = poisson(40, 2);
+    let view = a.as_square().unwrap();
+    let interrupt = Interrupt::new();
+    let mut solver =
+        IterativeSolver::new(&view, &options(KrylovMethod::Gmres, PreconditionerKind::Jacobi), &NEVER).unwrap();
+    interrupt.raise();
+    assert!(matches!(solver.solve(&b, &interrupt), Err(SphError::Interrupted { .. })));
+    // the solver is still usable after the interrupt
+    assert!(solver.solve(&b, &NEVER).unwrap().converged);
+}
+
+#[test]
+fn zero_right_hand_side_and_bad_options() {
+    let a = five_point(10);
+    let view = a.as_square().unwrap();
+    let report = solve_iterative(&view, &vec![0.0; 100], &IterativeOptions::default(), &NEVER).unwrap();
+    assert!(report.solution.iter().all(|&v| v == 0.0) && report.iterations == 0);
+    for bad in [
+        IterativeOptions { rtol: 0.0, ..Default::default() },
+        IterativeOptions { rtol: f64::NAN, ..Default::default() },
+        IterativeOptions { maxiter: 0, ..Default::default() },
+        IterativeOptions { restart: 0, ..Default::default() },
+    ] {
+        let err = solve_iterative(&view, &vec![1.0; 100], &bad, &NEVER).unwrap_err();
+        assert!(matches!(err, SphError::InvalidArgument { .. }), "{err}");
+    }
+    let err = solve_iterative(&view, &[1.0; 3], &IterativeOptions::default(), &NEVER).unwrap_err();
+    assert!(matches!(err, SphError::InvalidArgument { .. }), "{err}");
+}
+
+#[test]
+fn a_zero_diagonal_is_singular_for_the_preconditioners_that_divide_by_it() {
+    // the first row's diagonal: Jacobi divides by it and it is ILU(0)'s first pivot
+    let mut a = five_point(6);
+    assert_eq!(a.pattern().indices()[0], 0);
+    a.data_mut()[0] = 0.0;
+    let view = a.as_square().unwrap();
+    for p in [PreconditionerKind::Jacobi, PreconditionerKind::Ilu0] {
+        let err = IterativeSolver::new(&view, &options(KrylovMethod::Gmres, p), &NEVER).unwrap_err();
+        assert!(matches!(err, SphError::Singular { .. }), "{p:?}: {err}");
+    }
+}
