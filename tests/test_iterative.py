@@ -184,7 +184,9 @@ def test_ctrl_c_ends_a_long_solve():
     # minutes unless interrupted
     script = textwrap.dedent(
         """
-        import numpy as np, scipy.sparse as sp, sphkit, sys
+        import numpy as np, scipy.sparse as sp, signal, sphkit, sys
+        # a shell's background jobs start with SIGINT ignored: restore Python's own handler
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         m = 700
         T = sp.diags_array([-np.ones(m - 1), 2 * np.ones(m), -np.ones(m - 1)], offsets=[-1, 0, 1])
         A = sp.csr_array(sp.kron(T, sp.eye_array(m)) + sp.kron(sp.eye_array(m), T))
@@ -197,14 +199,17 @@ def test_ctrl_c_ends_a_long_solve():
             print(sphkit.solve(A[:100, :100], np.ones(100)).backward_error < 1e-14, flush=True)
         """
     )
-    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
-    assert proc.stdout.readline().strip() == "ready"
-    time.sleep(1.0)  # into the iterations
-    assert proc.poll() is None
-    start = time.perf_counter()
-    proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=30)
-    elapsed = time.perf_counter() - start
+    with subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True) as proc:
+        try:
+            assert proc.stdout.readline().strip() == "ready"
+            time.sleep(1.0)  # into the iterations
+            assert proc.poll() is None
+            start = time.perf_counter()
+            proc.send_signal(signal.SIGINT)
+            out, _ = proc.communicate(timeout=30)
+            elapsed = time.perf_counter() - start
+        finally:
+            proc.kill()
     assert out.split() == ["interrupted", "True"]
     assert elapsed < 2.0, f"took {elapsed:.2f} s to stop"
 
