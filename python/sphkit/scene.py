@@ -2,7 +2,7 @@
 
 :func:`load_scene` reads TOML (a path or the text itself), :func:`scene_from_dict` validates a
 dict with the same layout and :func:`run_scene` solves it and returns the JSON-ready report.
-The schema (every key, its default, and what it maps to) is documented in ``docs/scenes.md``.
+The schema (every key, its default, and what it maps to) is the table under "Scenes" in the README.
 Validation is strict: unknown keys, missing keys, wrong types, bad expressions and settings
 that contradict each other raise ``ValueError``/``TypeError`` naming the dotted key.
 """
