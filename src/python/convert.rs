@@ -52,12 +52,29 @@ thread_local! {
         rayon::ThreadPoolBuilder::new().num_threads(1).use_current_thread().build().ok();
 }
 
+/// Makes the calling thread (the importing one, at import) the worker of its one-thread pool
+/// now, rather than at its first serial call: the short checks that run outside [`run`] (a
+/// particle set's, say) then stay on this thread, and nothing starts rayon's global pool,
+/// whose threads a `fork()`ed child would not have.
+pub fn serial_on_this_thread() {
+    SERIAL.with(|_| {});
+}
+
 /// The pool of the parallel path: as many threads as rayon's default (`RAYON_NUM_THREADS`, else
-/// the cores), fewer when the system cannot start them, none (the serial path) at worst.
-static PARALLEL: LazyLock<Option<rayon::ThreadPool>> = LazyLock::new(|| {
+/// the cores), fewer when the system cannot start them, none (the serial path) at worst; and
+/// the process that started it.
+static PARALLEL: LazyLock<(u32, Option<rayon::ThreadPool>)> = LazyLock::new(|| {
     let wanted = rayon::ThreadPoolBuilder::new().build();
-    wanted.or_else(|_| rayon::ThreadPoolBuilder::new().num_threads(2).build()).ok()
+    (std::process::id(), wanted.or_else(|_| rayon::ThreadPoolBuilder::new().num_threads(2).build()).ok())
 });
+
+/// The parallel pool, if this process started it. A child made by `fork()` inherits the pool
+/// but not its threads (fork copies only the calling thread): work handed to it would wait
+/// forever, so a forked child runs every call on its calling thread instead.
+fn parallel_pool() -> Option<&'static rayon::ThreadPool> {
+    let (owner, pool) = &*PARALLEL;
+    pool.as_ref().filter(|_| *owner == std::process::id())
+}
 
 /// Run `f` with the GIL released: when its estimated serial work (`work_ns`) reaches
 /// [`PARALLEL_MIN_WORK_NS`] on the parallel pool (the loops inside then split over its threads,
@@ -65,7 +82,7 @@ static PARALLEL: LazyLock<Option<rayon::ThreadPool>> = LazyLock::new(|| {
 pub fn run<T: Send>(py: Python<'_>, work_ns: f64, f: impl FnOnce() -> T + Send) -> T {
     py.detach(|| {
         if work_ns >= PARALLEL_MIN_WORK_NS {
-            if let Some(pool) = PARALLEL.as_ref() {
+            if let Some(pool) = parallel_pool() {
                 return pool.install(f);
             }
         }
@@ -156,7 +173,7 @@ pub fn run_interruptible<T: Send>(
             let interrupt = &interrupt;
             let worker = scope.spawn(move || {
                 let work = || f(interrupt);
-                let result = match PARALLEL.as_ref() {
+                let result = match parallel_pool() {
                     Some(pool) if work_ns >= PARALLEL_MIN_WORK_NS => pool.install(work),
                     _ => SERIAL.with(|serial| match serial {
                         Some(pool) => pool.install(work),

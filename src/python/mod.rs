@@ -30,6 +30,7 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // search takes 0.33 s either way now, while the first touch of fresh large blocks
     // sometimes stalled in the kernel (stacking the 3D 70^3 system's 25 M entries: 2.7-3.3 s
     // in 4 of 7 runs with it, 0.65-0.9 s in 7 of 7 without).
+    convert::serial_on_this_thread();
     m.add_class::<kernels::PyKernel>()?;
     m.add("KERNEL_NAMES", crate::kernels::KERNEL_NAMES.to_vec())?;
     m.add_class::<particles::PyParticles>()?;
