@@ -218,8 +218,9 @@ def solve(
     permutation array, or a function returning one, called only when the sparse LU runs
     (direct methods; see the module docs); ``equilibrate`` scales the rows first. Under
     ``"auto"`` an iterative solve that does not converge (or whose preconditioner meets a zero
-    diagonal) is retried with ``sparse_lu``. ``preconditioner`` (one of :data:`PRECONDITIONERS`), ``rtol`` (relative residual in
-    (0, 1)), ``maxiter`` and ``restart`` (GMRES basis size) apply to the iterative methods.
+    diagonal) is retried with ``sparse_lu``. ``preconditioner`` (one of
+    :data:`PRECONDITIONERS`), ``rtol`` (relative residual in (0, 1)), ``maxiter`` and
+    ``restart`` (GMRES basis size) apply to the iterative methods.
     Raises ValueError/TypeError for bad input (naming the argument), ValueError for
     ``method="cholesky"`` on a matrix that is not symmetric positive definite,
     :class:`sphkit.SingularSystemError` for a singular system (or a zero diagonal the
