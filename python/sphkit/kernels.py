@@ -32,6 +32,8 @@ their smoothness class promises.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from . import _native
@@ -41,12 +43,17 @@ KERNELS: tuple[str, ...] = tuple(_native.KERNEL_NAMES)
 
 
 class Kernel:
-    """A kernel in a fixed dimension. Build one with :func:`sphkit.kernel`."""
+    """A kernel in a fixed dimension. Build one with :func:`sphkit.kernel`. Kernels pickle (a
+    spawn pool can take them): they are rebuilt from their name, dimension and options."""
 
-    __slots__ = ("_native",)
+    __slots__ = ("_native", "_options")
 
-    def __init__(self, native: _native.Kernel):
+    def __init__(self, native: _native.Kernel, options: dict | None = None):
         self._native = native
+        self._options = dict(options or {})
+
+    def __reduce__(self):
+        return (functools.partial(kernel, **self._options), (self.name, self.dim))
 
     @property
     def name(self) -> str:
@@ -142,4 +149,4 @@ def kernel(name: str, dim: int = 1, **options) -> Kernel:
         raise TypeError(f"unknown kernel option(s) {sorted(unknown)}; known: {sorted(allowed)}")
     if "truncation" in options:
         options["truncation"] = positive_scalar(options["truncation"], "truncation")
-    return Kernel(_native.Kernel(name, int(dim), **options))
+    return Kernel(_native.Kernel(name, int(dim), **options), options)

@@ -59,16 +59,25 @@ class Neighbours:
 
     ``indptr`` (int64, rows + 1), ``indices`` (int64, ascending in each row) and ``distances``
     (float64, each ``<= radius``). Build one with :func:`neighbours`; :meth:`query` searches
-    other points (ghost or boundary particles) against the same data.
+    other points (ghost or boundary particles) against the same data. Neighbour lists pickle
+    (a spawn pool can take them): the lists travel as arrays and the search is rebuilt from the
+    data points.
     """
 
-    __slots__ = ("_search", "distances", "indices", "indptr")
+    __slots__ = ("_search", "_source", "distances", "indices", "indptr")
 
-    def __init__(self, search: _native.NeighbourSearch, indptr, indices, distances):
+    def __init__(self, search: _native.NeighbourSearch, source: tuple, indptr, indices, distances):
         self._search = search
+        # (data particles, radius, include_self, periodic): what rebuilds the search
+        self._source = source
         self.indptr: np.ndarray = indptr
         self.indices: np.ndarray = indices
         self.distances: np.ndarray = distances
+
+    def __reduce__(self):
+        data, radius, include_self, periodic = self._source
+        points = data.points.reshape(len(data), data.dim)
+        return (_unpickle, (points, radius, include_self, periodic, self.indptr, self.indices, self.distances))
 
     @property
     def radius(self) -> float:
@@ -116,7 +125,7 @@ class Neighbours:
         """Neighbours among the data points of each point of ``other`` (shape (M, dim), or (M,)
         in 1D): row ``i`` lists every data point within the radius of ``other[i]``."""
         queries = particles(other, name="other", dim=self.dim)
-        return Neighbours(self._search, *self._search.query(queries))
+        return Neighbours(self._search, self._source, *self._search.query(queries))
 
 
 def neighbours(points, radius, *, include_self: bool = True, periodic=None) -> Neighbours:
@@ -135,8 +144,16 @@ def neighbours(points, radius, *, include_self: bool = True, periodic=None) -> N
     r = positive_scalar(radius, "radius")
     if not isinstance(include_self, bool | np.bool_):
         raise TypeError(f"include_self must be a bool, got {type(include_self).__name__}")
-    search = _native.NeighbourSearch(data, r, include_self=bool(include_self), periodic=_periodic(periodic, data.dim))
-    return Neighbours(search, *search.neighbours())
+    box = _periodic(periodic, data.dim)
+    search = _native.NeighbourSearch(data, r, include_self=bool(include_self), periodic=box)
+    return Neighbours(search, (data, r, bool(include_self), box), *search.neighbours())
+
+
+def _unpickle(points, radius, include_self, periodic, indptr, indices, distances) -> Neighbours:
+    """A pickled :class:`Neighbours`: its arrays, and its search rebuilt on the same data."""
+    data = particles(points)
+    search = _native.NeighbourSearch(data, radius, include_self=include_self, periodic=periodic)
+    return Neighbours(search, (data, radius, include_self, periodic), indptr, indices, distances)
 
 
 def free_cached_memory() -> int:
