@@ -347,3 +347,20 @@ def test_bad_arrays():
         k.w(["a"], 1.0)
     with pytest.raises(ValueError, match="order"):
         k.derivative(1.0, 1.0, 4)
+
+
+@pytest.mark.parametrize("h", [1e-310, 1e-200, 1e200])
+def test_an_h_whose_values_are_not_representable_is_an_error(h):
+    # a subnormal h gave 0.0, a small one inf, a huge one all zeros: never silently
+    k = sphkit.kernel("cubic_bspline", 3)
+    with pytest.raises(ValueError, match="h = "):
+        k.w(np.array([0.0, 0.5]), h)
+    with pytest.raises(ValueError, match="h = "):
+        k.gradient(np.ones((2, 3)), h)
+    assert np.isfinite(k.w(np.array([0.0]), 1e-50)).all()  # small, but representable
+
+
+def test_a_renormalised_gaussian_with_a_tiny_truncation_is_an_error():
+    with pytest.raises(ValueError, match="truncation"):
+        sphkit.kernel("gaussian", 3, truncation=1e-10, renormalise=True)
+    assert sphkit.kernel("gaussian", 3, truncation=0.5, renormalise=True).sigma > 0

@@ -33,6 +33,8 @@ their smoothness class promises.
 from __future__ import annotations
 
 import functools
+import math
+import sys
 
 import numpy as np
 
@@ -40,6 +42,10 @@ from . import _native
 from ._validate import positive_scalar, real_array
 
 KERNELS: tuple[str, ...] = tuple(_native.KERNEL_NAMES)
+
+# natural logarithms of the smallest normal and the largest finite float64
+_LOG_NORMAL_MIN = math.log(sys.float_info.min)
+_LOG_FLOAT_MAX = math.log(sys.float_info.max)
 
 
 class Kernel:
@@ -93,10 +99,23 @@ class Kernel:
     def __repr__(self) -> str:
         return f"sphkit.kernel({self.name!r}, dim={self.dim})"
 
+    def _h(self, h, order: int) -> float:
+        """``h`` checked, and checked to give representable values: the order-``order``
+        derivative scales like sigma / h^(h_power + order), which overflows for tiny h (a
+        subnormal h gave 0.0, a small one inf) and underflows for huge h (every value 0)."""
+        h = positive_scalar(h, "h")
+        log_scale = math.log(self.sigma) - (self.h_power + order) * math.log(h)
+        if not _LOG_NORMAL_MIN < log_scale < _LOG_FLOAT_MAX:
+            raise ValueError(
+                f"h = {h:g}: the kernel's values (scale sigma / h^{self.h_power + order} = e^{log_scale:.0f}) are not "
+                "representable in float64; rescale the lengths of the problem (to order 1, say)"
+            )
+        return h
+
     def _eval(self, r, h, order: int):
         shape = np.shape(r)
         arr = real_array(r, "r")
-        out = self._native.eval(arr.reshape(-1), positive_scalar(h, "h"), order)
+        out = self._native.eval(arr.reshape(-1), self._h(h, order), order)
         return out.reshape(shape) if shape else float(out[0])
 
     def w(self, r, h):
@@ -125,10 +144,10 @@ class Kernel:
         """grad W = W'(r) dx / r for displacement vectors ``dx`` of shape (N, dim) (or (N,) in 1D)."""
         arr = real_array(dx, "dx")
         if self.dim == 1 and arr.ndim == 1:
-            return self._native.gradient(arr.reshape(-1, 1), positive_scalar(h, "h")).reshape(-1)
+            return self._native.gradient(arr.reshape(-1, 1), self._h(h, 1)).reshape(-1)
         if arr.ndim != 2 or arr.shape[1] != self.dim:
             raise ValueError(f"dx must have shape (N, {self.dim}), got {arr.shape}")
-        return self._native.gradient(arr, positive_scalar(h, "h"))
+        return self._native.gradient(arr, self._h(h, 1))
 
 
 def kernel(name: str, dim: int = 1, **options) -> Kernel:
@@ -149,4 +168,11 @@ def kernel(name: str, dim: int = 1, **options) -> Kernel:
         raise TypeError(f"unknown kernel option(s) {sorted(unknown)}; known: {sorted(allowed)}")
     if "truncation" in options:
         options["truncation"] = positive_scalar(options["truncation"], "truncation")
-    return Kernel(_native.Kernel(name, int(dim), **options), options)
+    native = _native.Kernel(name, int(dim), **options)
+    if not (math.isfinite(native.sigma) and native.sigma > 0):
+        # the renormalised Gaussian with a tiny truncation: its normalising integral cancels
+        raise ValueError(
+            f"the {name} kernel's normalisation with options {options} is {native.sigma:g}, not a positive number: "
+            "use a truncation of at least 1 (the default is 3)"
+        )
+    return Kernel(native, options)
