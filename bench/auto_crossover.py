@@ -20,7 +20,7 @@ import platform
 import statistics
 
 from iterative import method, poisson
-from machine import cpu_model
+from machine import cpu_model, report
 
 import sphkit.bvp as bvp
 
@@ -62,11 +62,7 @@ def main() -> None:
         )
         print(lines[-1], flush=True)
     lines += ["", f"Worst auto / better: {worst:.2f}."]
-    table = "\n".join(lines)
-    print(table)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(table + "\n")
+    report(lines, args.out)
 
 
 if __name__ == "__main__":

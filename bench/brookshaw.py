@@ -26,7 +26,7 @@ import time
 import numpy as np
 import scipy
 import scipy.sparse as sp
-from machine import cpu_model
+from machine import cpu_model, report
 from scipy.spatial import cKDTree
 
 import sphkit
@@ -105,11 +105,7 @@ def main() -> None:
         f'| sphkit `laplacian(form="brookshaw")` | {a:.4f} | (in the call) | 1.00 |',
         f"| cKDTree + numpy | {b:.4f} | {statistics.median(t_search):.4f} | {b / a:.1f} |",
     ]
-    table = "\n".join(lines)
-    print(table)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(table + "\n")
+    report(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -35,7 +35,7 @@ import sys
 import time
 
 import numpy as np
-from machine import cpu_model
+from machine import cpu_model, report
 
 PYAMG_TOLS = (1e-10, 1e-11, 1e-12, 1e-13, 1e-14)
 
@@ -221,11 +221,7 @@ def main() -> None:
         r = run_child(dim, m, "end_to_end")
         lines += ["", f"End to end, {dim}D {m}^{dim} through `solve_bvp(solver='gmres')`: " + json.dumps(r)]
         print(lines[-1], flush=True)
-    table = "\n".join(lines)
-    print(table)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(table + "\n")
+    report(lines, args.out)
 
 
 if __name__ == "__main__":

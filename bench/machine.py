@@ -1,4 +1,4 @@
-"""What every benchmark prints about the machine it ran on."""
+"""What every benchmark shares: the machine it ran on, and how it reports its table."""
 
 from __future__ import annotations
 
@@ -15,3 +15,12 @@ def cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or "unknown"
+
+
+def report(lines: list[str], out: str | None) -> None:
+    """Print the table (Markdown lines) and, with ``out``, write it there too."""
+    table = "\n".join(lines)
+    print(table)
+    if out:
+        with open(out, "w") as f:
+            f.write(table + "\n")

@@ -25,7 +25,7 @@ import numpy as np
 import scipy
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from machine import cpu_model
+from machine import cpu_model, report
 
 import sphkit
 from sphkit.bvp import Method, solve_bvp
@@ -89,11 +89,7 @@ def main() -> None:
         lines.append(
             f"| {n} | {t_ours * 1e3:.3f} | {t_fd * 1e3:.3f} | {t_ours / t_fd:.2f} | {err:.1e} | {fd_err:.1e} | {parts} |"
         )
-    table = "\n".join(lines)
-    print(table)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(table + "\n")
+    report(lines, args.out)
 
 
 if __name__ == "__main__":

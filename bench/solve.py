@@ -30,7 +30,7 @@ import numpy as np
 import scipy
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from machine import cpu_model
+from machine import cpu_model, report
 
 import sphkit
 from sphkit import _native
@@ -207,11 +207,7 @@ def main() -> None:
             base[name] = tf
         nnz = f"{fill:,}" if fill is not None else ""
         lines.append(f"| {name} | {label} | {tf:.3f} | {ts:.4f} | {tf / base[name]:.2f} | {res:.1e} | {nnz} |")
-    table = "\n".join(lines)
-    print(table)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(table + "\n")
+    report(lines, args.out)
 
 
 if __name__ == "__main__":
