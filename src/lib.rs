@@ -4,6 +4,7 @@
 //!
 //! - [`particles`]: positions and volumes, checked once ([`Particles`]).
 //! - [`kernels`]: kernel functions and their first three radial derivatives.
+//! - [`geometry`]: particle generation on a domain (advancing front, thinning).
 //! - [`neighbours`]: fixed-radius neighbour search (cell-linked list), a [`sparse::Pattern`].
 //! - [`operators`]: particle operators assembled on that pattern ([`sparse::CsrMatrix`]).
 //! - [`sparse`]: the one sparse vocabulary (pattern, owned matrix, square view) and the row
@@ -19,6 +20,7 @@
 
 pub mod boundary;
 pub mod error;
+pub mod geometry;
 pub mod interrupt;
 pub mod kernels;
 pub mod memory;

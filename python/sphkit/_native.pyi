@@ -32,6 +32,7 @@ __all__ = [
     "Particles",
     "Pattern",
     "SolveReport",
+    "advancing_front",
     "assemble_pairwise",
     "assemble_reproducing",
     "choose_method",
@@ -43,6 +44,7 @@ __all__ = [
     "solve",
     "solve_iterative",
     "stack_rows",
+    "thin",
 ]
 
 _F64 = npt.NDArray[np.float64]
@@ -188,6 +190,26 @@ def stack_rows(
     base: _Matrix | None = None,
 ) -> _Matrix:
     """A matrix from rows of others (None: unit rows), the unlisted rows from ``base``."""
+
+def advancing_front(
+    seeds: _F64,
+    lo: list[float],
+    hi: list[float],
+    grid_lo: list[float],
+    cell: float,
+    shape: list[int],
+    spacing: _F64,
+    distance: _F64,
+    margin: float,
+    candidates: int,
+    seed: int,
+    max_points: int,
+) -> _F64:
+    """Points filling a domain outward from ``seeds`` (not returned), known by its spacing and
+    signed distance at grid nodes; (M, d)."""
+
+def thin(points: _F64, spacing: _F64) -> _I64:
+    """Indices kept when each point, in order, is kept unless a kept one lies within its spacing."""
 
 def fold_ghosts(matrix: _Matrix, ncols: int, n: int, source: _I64, sign: _F64, offset: _F64) -> tuple[_Matrix, _F64]:
     """Ghost columns folded onto their sources: ((indptr, indices, data), right-hand side shift)."""

@@ -32,6 +32,7 @@ import scipy.sparse as sp
 from . import _native
 from ._validate import real_array
 from .operators import Assembly, check_degree, csr
+from .particles import BoundaryNodes
 
 TREATMENTS: tuple[str, ...] = ("rows", "ghost")
 KINDS: tuple[str, ...] = ("dirichlet", "neumann")
@@ -99,25 +100,29 @@ class BoundaryRows:
         return np.flatnonzero(keep)
 
 
-def box_rows(points: np.ndarray, on_wall: np.ndarray, conditions: dict[str, Condition]) -> BoundaryRows:
-    """The boundary rows of particles on the walls of a box: ``on_wall`` (N, 2 d) marks the
-    particles on the low and high wall of each axis (as :class:`sphkit.particles.ParticleSet`
-    does), ``conditions`` maps each side name (:data:`SIDES`) to its condition. A corner shared
-    by a Dirichlet and a Neumann wall takes the Dirichlet condition."""
+def boundary_rows(points: np.ndarray, nodes: BoundaryNodes, conditions: dict[str, Condition]) -> BoundaryRows:
+    """The boundary rows of the particles `nodes` marks (:class:`sphkit.particles.BoundaryNodes`:
+    particle, part and outward normal per entry), ``conditions`` mapping each part name to its
+    condition. A particle on several parts (a corner) takes a Dirichlet condition if any of its
+    parts has one, else the first Neumann part's, with that part's normal."""
+    missing = [name for name in nodes.parts if name not in conditions]
+    if missing:
+        raise ValueError(
+            f"boundary part {missing[0]!r} has no condition; conditions are given for {sorted(conditions)}"
+        )
     n, dim = points.shape
     claimed = np.zeros(n, dtype=bool)
     parts: dict[str, list] = {"dirichlet": [], "neumann": []}
-    for kind in KINDS:  # Dirichlet walls first
-        for axis in range(dim):
-            for hi in (0, 1):
-                cond = conditions[SIDES[axis][hi]]
-                if cond.kind != kind:
-                    continue
-                rows = np.flatnonzero(on_wall[:, 2 * axis + hi] & ~claimed)
-                claimed[rows] = True
-                normal = np.zeros(dim)
-                normal[axis] = 1.0 if hi else -1.0
-                parts[kind].append((rows, np.tile(normal, (len(rows), 1)), cond.at(points[rows])))
+    for kind in KINDS:  # Dirichlet parts first
+        for k, name in enumerate(nodes.parts):
+            cond = conditions[name]
+            if cond.kind != kind:
+                continue
+            entries = np.flatnonzero(nodes.part == k)
+            entries = entries[~claimed[nodes.index[entries]]]
+            rows = nodes.index[entries]
+            claimed[rows] = True
+            parts[kind].append((rows, nodes.normals[entries], cond.at(points[rows])))
 
     def join(kind):
         got = parts[kind]

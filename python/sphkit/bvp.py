@@ -1,7 +1,9 @@
-"""Meshless solves of linear boundary value problems on intervals and boxes.
+"""Meshless solves of linear boundary value problems on intervals, boxes and any
+:mod:`sphkit.geometry` domain.
 
 A :class:`Problem` states the equation, ``a u'' + b u' + c u = rhs`` in 1D or
-``a lap u + b . grad u + c u = rhs`` in 2D/3D, and a condition on every side; a
+``a lap u + b . grad u + c u = rhs`` in 2D/3D, its domain (a box as ``[lo, hi]`` per axis, or a
+geometry domain: a disc, a polygon with holes, ...) and a condition on every boundary part; a
 :class:`Method` states how to discretise it. :func:`solve_bvp` is a composition of the stages
 of :mod:`sphkit.pipeline`, each a function below:
 
@@ -24,8 +26,10 @@ backward error and condition estimate, warnings that say what to change, and ``b
 :class:`~sphkit.pipeline.Record` of everything constructed.
 
 ``Method.h`` is in units of the particle spacing dx (the lattice spacing: L/(n-1) with boundary
-nodes, L/n with cell nodes; the mean spacing on clustered layouts); ``Method.n`` counts the
-particles per axis, walls included with boundary rows.
+nodes, L/n with cell nodes; the mean spacing on clustered layouts; ``Method.spacing``, or the
+longest side of the domain's bounding box over n - 1, on a geometry domain, and the largest
+spacing where it varies); ``Method.n`` counts the particles per axis, walls included with
+boundary rows.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import boundary as bc
+from . import geometry
 from . import kernels as _kernels
 from .boundary import SIDES, TREATMENTS, Condition, evaluate
 from .errors import SingularSystemError
@@ -55,8 +60,10 @@ WAVELENGTH_SPACINGS = 8.0
 
 @dataclass
 class Problem:
-    """The equation, its domain (one ``[lo, hi]`` per axis) and a boundary condition on every
-    side (:data:`sphkit.boundary.SIDES`), and the exact solution if known."""
+    """The equation, its domain (one ``[lo, hi]`` per axis, or a :mod:`sphkit.geometry`
+    domain), a boundary condition for every part of its boundary (a box's sides,
+    :data:`sphkit.boundary.SIDES`, or the geometry's ``parts``) and the exact solution if
+    known."""
 
     dim: int
     domain: list
@@ -71,35 +78,55 @@ class Problem:
     def __post_init__(self):
         if isinstance(self.dim, bool) or self.dim not in (1, 2, 3):
             raise ValueError(f"dim must be 1, 2 or 3, got {self.dim!r}")
-        if len(self.domain) != self.dim:
-            raise ValueError(f"domain needs one [lo, hi] per axis ({self.dim}), got {len(self.domain)}")
-        for lo, hi in self.domain:
-            if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
-                raise ValueError(f"domain axis [{lo}, {hi}] must be finite with hi > lo")
-        allowed = {s for axis in SIDES[: self.dim] for s in axis}
+        if isinstance(self.domain, geometry.Domain):
+            if self.domain.dim != self.dim:
+                raise ValueError(f"domain is {self.domain.dim}D but dim is {self.dim}")
+            self.parts = self.domain.parts
+            lo, hi = self.domain.bounds()
+            self.bounds = [[float(a), float(b)] for a, b in zip(lo, hi, strict=True)]
+            what = "part"
+        else:
+            if len(self.domain) != self.dim:
+                raise ValueError(f"domain needs one [lo, hi] per axis ({self.dim}), got {len(self.domain)}")
+            for lo, hi in self.domain:
+                if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+                    raise ValueError(f"domain axis [{lo}, {hi}] must be finite with hi > lo")
+            self.parts = tuple(s for axis in SIDES[: self.dim] for s in axis)
+            self.bounds = [[float(lo), float(hi)] for lo, hi in self.domain]
+            what = "side"
         for side, cond in self.boundary.items():
-            if side not in allowed:
-                raise ValueError(f"boundary side {side!r} does not exist in {self.dim}D; sides: {sorted(allowed)}")
+            if side not in self.parts:
+                where = "the domain" if what == "part" else f"{self.dim}D"
+                raise ValueError(f"boundary {what} {side!r} does not exist in {where}; {what}s: {list(self.parts)}")
             if not isinstance(cond, Condition):
                 raise TypeError(f"boundary[{side!r}] must be a Condition, got {type(cond).__name__}")
-        missing = allowed - set(self.boundary)
+        missing = [s for s in self.parts if s not in self.boundary]
         if missing:
-            raise ValueError(f"boundary conditions missing for sides {sorted(missing)}")
+            raise ValueError(f"boundary conditions missing for {what}s {missing}")
         self.coefficients = Coefficients.of(self.a, self.b, self.c, self.dim)
         if self.coefficients.a == 0:
             raise ValueError("a must be non-zero: the equation must be second order")
 
+    @property
+    def geometry(self) -> geometry.Domain | None:
+        """The geometry domain, or None for a box given as [lo, hi] per axis."""
+        return self.domain if isinstance(self.domain, geometry.Domain) else None
+
 
 @dataclass
 class Method:
-    """How to discretise: particles (``n`` per axis), kernel, ``h`` in particle spacings, the
+    """How to discretise: particles (``n`` per axis, or ``spacing`` on a geometry domain: a
+    length or a function of the points such as :class:`sphkit.geometry.Refinement`) and their
+    ``layout`` ("auto": a lattice on a box, the advancing front on a geometry domain; the box
+    layouts :data:`sphkit.particles.LAYOUTS`, the generated ones
+    :data:`sphkit.geometry.LAYOUTS`), kernel, ``h`` in particle spacings, the
     Laplacian form and degree, the boundary treatment and the solver: ``solver`` is one of
     :data:`sphkit.linalg.METHODS` (``"auto"`` picks a factorisation or GMRES with multigrid from
     the system, see :func:`sphkit.choose_method`); ``preconditioner`` and ``rtol`` (the relative
     residual to reach) apply to the iterative methods."""
 
     n: int = 100
-    layout: str = "lattice"
+    layout: str = "auto"
     jitter: float = 0.1
     seed: int = 0
     kernel: str = "wendland_c4"
@@ -111,10 +138,11 @@ class Method:
     solver: str = "auto"
     preconditioner: str = "amg"
     rtol: float = 1e-10
+    spacing: float | geometry.domain.SpacingField | None = None
 
     def __post_init__(self):
         for name, value, choices in (
-            ("layout", self.layout, LAYOUTS),
+            ("layout", self.layout, ("auto", *LAYOUTS, *geometry.LAYOUTS)),
             ("form", self.form, LAPLACIAN_FORMS),
             ("boundary", self.boundary, TREATMENTS),
             ("solver", self.solver, METHODS),
@@ -167,6 +195,10 @@ class Plan:
     #: the degree of the Neumann rows' normal derivative (None without Neumann rows)
     neumann_degree: int | None
     warnings: tuple[str, ...]
+    #: the layout, "auto" resolved; and the domain particles are generated on (None for the
+    #: box layouts and given particles)
+    layout: str = "lattice"
+    region: geometry.Domain | None = None
 
     @property
     def reach(self) -> float:
@@ -179,27 +211,44 @@ def plan(problem: Problem, method: Method, given: ParticleSet | None = None) -> 
     warnings the problem and method give before anything is built."""
     dim = problem.dim
     nodes = "boundary" if method.boundary == "rows" else "cell"
-    lengths = [hi - lo for lo, hi in problem.domain]
+    lengths = [hi - lo for lo, hi in problem.bounds]
+    layout, region = _layout(problem, method, given)
     if given is not None:
         if given.points.ndim != 2 or given.points.shape[1] != dim:
             raise ValueError(f"particles must be {dim}D points of shape (N, {dim}), got {given.points.shape}")
         spacing = given.spacing
+    elif region is not None and method.spacing is not None:
+        field, _ = geometry.spacing_field(method.spacing, dim)
+        smallest, spacing = geometry.spacing_range(region, field)
+        if spacing > smallest * (1 + 1e-9):
+            raise ValueError(
+                f"spacing varies ({smallest:.3g} to {spacing:.3g}): the operators use one smoothing length, so a refined "
+                "set gets h from its largest spacing and its fine particles no benefit; solve on a uniform spacing (a "
+                "number). geometry.generate_particles makes refined sets for other uses"
+            )
     else:
         if isinstance(method.n, bool) or not isinstance(method.n, int | np.integer) or method.n < 3:
             raise ValueError(f"n must be an integer >= 3, got {method.n!r}")
-        spacing = float(np.mean([L / (method.n - 1 if nodes == "boundary" else method.n) for L in lengths]))
+        if region is not None:
+            spacing = max(lengths) / (method.n - 1)
+        else:
+            spacing = float(np.mean([L / (method.n - 1 if nodes == "boundary" else method.n) for L in lengths]))
     kernel = _kernels.kernel(method.kernel, dim, **method.kernel_options)
     has_neumann = any(c.kind == "neumann" for c in problem.boundary.values())
     # one-sided normal derivatives: the operator's own degree, or second order for the pairwise forms
     neumann_degree = (
         (method.degree if method.form == "corrected" else 2) if has_neumann and nodes == "boundary" else None
     )
-    p = Plan(problem, method, kernel, spacing, method.h * spacing, nodes, neumann_degree, ())
+    p = Plan(problem, method, kernel, spacing, method.h * spacing, nodes, neumann_degree, (), layout, region)
     warnings = tuple(_plan_warnings(p, lengths))
-    p = Plan(problem, method, kernel, spacing, p.h, nodes, neumann_degree, warnings)
+    p = Plan(problem, method, kernel, spacing, p.h, nodes, neumann_degree, warnings, layout, region)
     m = method
     details = {
         "dim": dim,
+        "domain": problem.geometry.describe()
+        if problem.geometry is not None
+        else {"shape": "box", "axes": problem.bounds},
+        "layout": layout,
         "nodes": nodes,
         "kernel": m.kernel,
         "h_over_dx": m.h,
@@ -214,6 +263,37 @@ def plan(problem: Problem, method: Method, given: ParticleSet | None = None) -> 
     form = m.form if m.form != "corrected" else f"corrected (degree {m.degree})"
     text = f"plan: {dim}D, {m.kernel} at h = {m.h:g} dx, {form}, boundary {m.boundary}, solver {m.solver}"
     return p, [Record("plan", details, text)]
+
+
+def _layout(problem: Problem, method: Method, given: ParticleSet | None) -> tuple[str, geometry.Domain | None]:
+    """The layout ("auto" resolved) and the domain to generate particles on, if any."""
+    if given is not None:
+        return "given", None
+    geo = problem.geometry
+    layout = method.layout if method.layout != "auto" else ("front" if geo is not None else "lattice")
+    if geo is None and layout == "front":
+        if problem.dim == 1:
+            raise ValueError(
+                "layout 'front' generates particles in 2D and 3D; in 1D use 'lattice', 'jittered' or 'clustered'"
+            )
+        lo, hi = np.array(problem.bounds).T
+        geo = geometry.Box(lo, hi)
+    if geo is None:
+        if method.spacing is not None:
+            raise ValueError(
+                f"spacing is for generated particles (layout 'front', or a geometry domain); on the {layout} give n"
+            )
+        return layout, None
+    if layout not in geometry.LAYOUTS:
+        raise ValueError(
+            f"layout {layout!r} is for boxes given as [lo, hi] per axis; on a geometry domain use one of {geometry.LAYOUTS}"
+        )
+    if method.boundary == "ghost":
+        raise ValueError(
+            "boundary 'ghost' mirrors particles across straight walls, so it needs a box given as [lo, hi] per axis "
+            "and a box layout; on generated particles use boundary 'rows'"
+        )
+    return layout, geo
 
 
 def _plan_warnings(p: Plan, lengths: list[float]) -> list[str]:
@@ -248,7 +328,7 @@ def _plan_warnings(p: Plan, lengths: list[float]) -> list[str]:
 
 def _needed_n(problem: Problem, width: float, per_width: float, nodes: str) -> int:
     """Particles per axis whose spacing puts `per_width` spacings across `width` on every axis."""
-    longest = max(hi - lo for lo, hi in problem.domain)
+    longest = max(hi - lo for lo, hi in problem.bounds)
     cells = int(np.ceil(per_width * longest / width))
     return cells + 1 if nodes == "boundary" else cells
 
@@ -294,7 +374,7 @@ def _resonance_warning(problem: Problem) -> list[str]:
     if problem.dim != 1 or coef.c == 0 or coef.a * coef.c < 0 or np.any(coef.b != 0):
         return []
     k = np.sqrt(coef.c / coef.a)
-    length = problem.domain[0][1] - problem.domain[0][0]
+    length = problem.bounds[0][1] - problem.bounds[0][0]
     mixed = problem.boundary["left"].kind != problem.boundary["right"].kind
     shift = 0.5 if mixed else 0.0
     m = max(round(k * length / np.pi - shift), 0 if (mixed or problem.boundary["left"].kind == "neumann") else 1)
@@ -322,25 +402,26 @@ def place_particles(p: Plan, given: ParticleSet | None = None) -> tuple[Placed, 
     """The particles stage: the layout of the method (or the `given` set), checked for
     coinciding particles, and the ghosts when the boundary treatment wants them."""
     m, dim = p.method, p.problem.dim
-    if given is None:
-        ps = make_particles(p.problem.domain, m.n, nodes=p.nodes, layout=m.layout, jitter=m.jitter, seed=m.seed)
-    else:
+    if given is not None:
         ps = given
+    elif p.region is not None:
+        spacing = m.spacing if m.spacing is not None else p.spacing
+        ps = geometry.generate_particles(p.region, spacing, layout=p.layout, seed=m.seed)
+    else:
+        ps = make_particles(p.problem.domain, m.n, nodes=p.nodes, layout=p.layout, jitter=m.jitter, seed=m.seed)
     dup = _duplicates(ps.points, ps.spacing)
     if dup.size:
         raise ValueError(
             f"particles: {dup.size} particle(s) coincide with another (first index {int(dup[0])}): "
             "remove duplicated particles; coinciding particles give identical rows and a singular system"
         )
-    layout = m.layout if given is None else "given"
     n = len(ps.points)
-    records = [
-        Record(
-            "particles",
-            {"count": n, "layout": layout, "nodes": p.nodes, "dim": dim, "spacing": ps.spacing},
-            f"particles: {n} ({layout}, {p.nodes} nodes, {dim}D)",
-        )
-    ]
+    details = {"count": n, "layout": p.layout, "nodes": p.nodes, "dim": dim, "spacing": ps.spacing}
+    text = f"particles: {n} ({p.layout}, {p.nodes} nodes, {dim}D)"
+    if ps.report:
+        details.update(ps.report)
+        text = f"particles: {n} ({ps.report['generator']}: {ps.report['boundary']} on the boundary, {dim}D)"
+    records = [Record("particles", details, text)]
     ghosts = None
     if m.boundary == "ghost":
         ghosts = bc.mirror_ghosts(ps.points, p.problem.domain, p.problem.boundary, p.reach)
@@ -396,7 +477,7 @@ def assemble_operators(p: Plan, placed: Placed, asm: Assembly) -> tuple[Operator
     rows = None
     equations = np.arange(n)
     if placed.ghosts is None:
-        rows = bc.box_rows(ps.points, ps.on_wall, p.problem.boundary)
+        rows = bc.boundary_rows(ps.points, ps.boundary_nodes(p.problem.parts), p.problem.boundary)
         equations = rows.equations(n)
     subset = None if len(equations) == n else equations
     L, details = equation_operator(asm, p.problem.coefficients, m.form, m.degree, 0.1, rows=subset)

@@ -70,7 +70,8 @@ def _run(args) -> int:
         print(json.dumps(report, allow_nan=False))
         return 0
     print(
-        f"{report['title']}: n = {report['n']} per axis, {report['dim']}D, {report['kernel']}, {report['laplacian']}, {report['boundary']}"
+        f"{report['title']}: {report['particles']}, {report['dim']}D, {report['kernel']}, {report['laplacian']}, "
+        f"{report['boundary']}"
     )
     for k, v in report.get("errors", {}).items():
         print(f"  error {k}: {v:.3e}" if v is not None else f"  error {k}: n/a")

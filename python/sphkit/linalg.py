@@ -87,6 +87,10 @@ PRECONDITIONERS: tuple[str, ...] = tuple(_native.PRECONDITIONERS)
 DENSE_MAX_N: int = int(_native.DENSE_MAX_N)
 #: from this many unknowns ``auto`` solves a sparse (non-band) system with GMRES and multigrid
 ITERATIVE_MIN_N: int = int(_native.ITERATIVE_MIN_N)
+#: under "auto", the iterations GMRES gets before the sparse LU takes over: GMRES with multigrid
+#: converges in 11-14 on the systems it suits (docs/solve.md), so one that needs more than this
+#: is not among them and the factorisation is the quicker answer
+AUTO_MAXITER: int = 200
 #: condition estimates above this make a solve a SingularSystemError (the solve layer's one threshold)
 SINGULAR_CONDITION: float = float(_native.SINGULAR_CONDITION)
 #: condition estimates above this deserve a warning
@@ -218,7 +222,8 @@ def solve(
     permutation array, or a function returning one, called only when the sparse LU runs
     (direct methods; see the module docs); ``equilibrate`` scales the rows first. Under
     ``"auto"`` an iterative solve that does not converge (or whose preconditioner meets a zero
-    diagonal) is retried with ``sparse_lu``. ``preconditioner`` (one of
+    diagonal) within :data:`AUTO_MAXITER` iterations (or ``maxiter``, if fewer) is retried with
+    ``sparse_lu``. ``preconditioner`` (one of
     :data:`PRECONDITIONERS`), ``rtol`` (relative residual in (0, 1)), ``maxiter`` and
     ``restart`` (GMRES basis size) apply to the iterative methods.
     Raises ValueError/TypeError for bad input (naming the argument), ValueError for
@@ -237,7 +242,8 @@ def solve(
     fallback = ""
     if method in KRYLOV_METHODS:
         try:
-            return _solve_iterative(csr, b, method, preconditioner, rtol, maxiter, restart, bool(equilibrate))
+            cap = min(maxiter, AUTO_MAXITER) if auto and isinstance(maxiter, int) else maxiter
+            return _solve_iterative(csr, b, method, preconditioner, rtol, cap, restart, bool(equilibrate))
         except (ConvergenceError, SingularSystemError) as exc:
             if not auto:
                 raise

@@ -16,7 +16,7 @@ clustered axes).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,12 +24,46 @@ LAYOUTS = ("lattice", "jittered", "clustered")
 CLUSTER_ALPHA = 0.5
 
 
+@dataclass(frozen=True)
+class BoundaryNodes:
+    """Which particles carry which part of the boundary: entry ``k`` puts particle
+    ``index[k]`` on the part ``parts[part[k]]``, with the outward unit normal ``normals[k]``.
+    A particle on several parts (a corner, a box's edge) has one entry per part."""
+
+    index: np.ndarray
+    part: np.ndarray
+    normals: np.ndarray
+    parts: tuple[str, ...]
+
+
 @dataclass
 class ParticleSet:
+    """Particles and their volumes; ``spacing`` is the length h is given in units of (the
+    lattice spacing; the largest spacing of a generated set); boundary particles are marked by
+    ``on_wall`` on a box layout (N, 2 d: the low and high wall of each axis) or by ``boundary``
+    (:class:`BoundaryNodes`); ``report`` says how a generated set was made."""
+
     points: np.ndarray  # (N, d)
     volumes: np.ndarray  # (N,)
-    spacing: float  # mean spacing: h is given in units of it
-    on_wall: np.ndarray  # (N, 2d) bool: on the lo/hi wall of each axis (boundary nodes only)
+    spacing: float
+    on_wall: np.ndarray | None = None
+    boundary: BoundaryNodes | None = None
+    report: dict = field(default_factory=dict)
+
+    def boundary_nodes(self, parts: tuple[str, ...]) -> BoundaryNodes:
+        """The boundary entries, from ``boundary`` or from the box walls ``on_wall`` (whose
+        part names are `parts`: the sides low and high of each axis)."""
+        if self.boundary is not None:
+            return self.boundary
+        if self.on_wall is None:
+            raise ValueError("the particles mark no boundary: give on_wall (a box) or boundary (BoundaryNodes)")
+        index, wall = np.nonzero(self.on_wall)
+        order = np.argsort(wall, kind="stable")
+        index, wall = index[order], wall[order]
+        dim = self.points.shape[1]
+        normals = np.zeros((len(index), dim))
+        normals[np.arange(len(index)), wall // 2] = np.where(wall % 2 == 1, 1.0, -1.0)
+        return BoundaryNodes(index.astype(np.int64), wall.astype(np.int64), normals, tuple(parts))
 
 
 def _axis(lo, hi, n, nodes, layout):

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import geometry
 from .boundary import SIDES, TREATMENTS, Condition
 from .bvp import Method, Problem, solve_bvp
 from .expressions import compile_expression
@@ -25,12 +26,27 @@ from .operators import LAPLACIAN_FORMS, check_degree, parse_form_label
 from .particles import LAYOUTS
 
 DEFAULT_DEGREE = 3
+#: the most particles a scene may ask for
+MAX_PARTICLES = 5_000_000
+#: the keys of each shape of `problem.domain` as a table (besides `shape` and `rename`)
+SHAPES: dict[str, tuple[set[str], set[str]]] = {  # shape: (required, optional)
+    "box": ({"lo", "hi"}, set()),
+    "disc": ({"center", "radius"}, set()),
+    "ball": ({"center", "radius"}, set()),
+    "annulus": ({"center", "inner_radius", "outer_radius"}, set()),
+    "shell": ({"center", "inner_radius", "outer_radius"}, set()),
+    "polygon": ({"vertices"}, {"holes", "labels"}),
+    "sdf": ({"expression", "bounds"}, {"part"}),
+    "union": ({"operands"}, set()),
+    "intersection": ({"operands"}, set()),
+    "difference": ({"operands"}, set()),
+}
 
 _SCHEMA = {
     "title": None,
     "description": None,
     "problem": {"dim", "domain", "a", "b", "c", "rhs", "exact", "name", "boundary"},
-    "particles": {"n", "layout", "jitter", "seed"},
+    "particles": {"n", "spacing", "layout", "jitter", "seed"},
     "kernel": {"name", "h", "options"},
     "operator": {"laplacian", "degree", "boundary"},
     "solver": {"method", "preconditioner", "rtol"},
@@ -101,16 +117,11 @@ def _choice(d, key, full, choices, default):
     return v
 
 
-def _parse_problem(p: dict) -> tuple[Problem, dict]:
-    _unknown(p, _SCHEMA["problem"], "problem.")
-    dim = _number(p, "dim", "problem.dim", integer=True)
-    if dim not in (1, 2, 3):
-        raise ValueError(f"problem.dim: must be 1, 2 or 3, got {dim}")
-    if "domain" not in p:
-        raise ValueError("problem.domain: missing required key")
-    dom = p["domain"]
+def _parse_box(dom, dim: int) -> list:
     if not isinstance(dom, list) or len(dom) != dim:
-        raise ValueError(f"problem.domain: expected {dim} [lo, hi] pair(s) (one per axis), got {dom!r}")
+        raise ValueError(
+            f"problem.domain: expected {dim} [lo, hi] pair(s) (one per axis) or a table with a shape, got {dom!r}"
+        )
     domain = []
     for k, axis in enumerate(dom):
         key = f"problem.domain[{k}]"
@@ -120,6 +131,68 @@ def _parse_problem(p: dict) -> tuple[Problem, dict]:
         if not hi > lo:
             raise ValueError(f"{key}: needs hi > lo, got [{lo}, {hi}]")
         domain.append([float(lo), float(hi)])
+    return domain
+
+
+def _numbers(value, key: str) -> list:
+    """A (nested) list of finite numbers."""
+    if isinstance(value, list):
+        return [_numbers(v, f"{key}[{k}]") for k, v in enumerate(value)]
+    return float(_number({"v": value}, "v", key))
+
+
+def _parse_domain(d: dict, dim: int, key: str) -> geometry.Domain:
+    """A geometry domain from its table (see :data:`SHAPES`); errors name the key."""
+    shape = d.get("shape")
+    if shape not in SHAPES:
+        raise ValueError(f"{key}.shape: must be one of {', '.join(SHAPES)}, got {shape!r}")
+    required, optional = SHAPES[shape]
+    _unknown(d, required | optional | {"shape", "rename"}, f"{key}.")
+    for k in sorted(required - set(d)):
+        raise ValueError(f"{key}.{k}: missing required key (shape {shape!r} needs {', '.join(sorted(required))})")
+    try:
+        if shape in ("union", "intersection", "difference"):
+            ops = d["operands"]
+            if not isinstance(ops, list) or len(ops) < 2:
+                raise ValueError(f"{key}.operands: expected a list of at least two domain tables, got {ops!r}")
+            parts = [
+                _parse_domain(_table(o, f"{key}.operands[{k}]"), dim, f"{key}.operands[{k}]") for k, o in enumerate(ops)
+            ]
+            out = parts[0]
+            for other in parts[1:]:
+                out = {"union": out | other, "intersection": out & other, "difference": out - other}[shape]
+        elif shape == "sdf":
+            part = d.get("part", "boundary")
+            fn = compile_expression(d["expression"], f"{key}.expression", dim)
+            out = geometry.Implicit(fn, _numbers(d["bounds"], f"{key}.bounds"), part, text=d["expression"])
+        elif shape == "polygon":
+            holes = _numbers(d.get("holes", []), f"{key}.holes")
+            out = geometry.Polygon(_numbers(d["vertices"], f"{key}.vertices"), holes, d.get("labels"))
+        else:
+            cls = {"box": geometry.Box, "disc": geometry.Disc, "ball": geometry.Ball,
+                   "annulus": geometry.Annulus, "shell": geometry.Shell}[shape]  # fmt: skip
+            args = {k: _numbers(d[k], f"{key}.{k}") for k in required}
+            out = cls(**args)
+        if "rename" in d:
+            out = out.rename(**_table(d["rename"], f"{key}.rename"))
+    except (ValueError, TypeError) as exc:
+        if str(exc).startswith(key):
+            raise
+        raise type(exc)(f"{key}: {exc}") from None
+    if out.dim != dim:
+        raise ValueError(f"{key}: the {shape} is {out.dim}D but problem.dim is {dim}")
+    return out
+
+
+def _parse_problem(p: dict) -> tuple[Problem, dict]:
+    _unknown(p, _SCHEMA["problem"], "problem.")
+    dim = _number(p, "dim", "problem.dim", integer=True)
+    if dim not in (1, 2, 3):
+        raise ValueError(f"problem.dim: must be 1, 2 or 3, got {dim}")
+    if "domain" not in p:
+        raise ValueError("problem.domain: missing required key")
+    dom = p["domain"]
+    domain = _parse_domain(dom, dim, "problem.domain") if isinstance(dom, dict) else _parse_box(dom, dim)
     a = float(_number(p, "a", "problem.a", 1.0))
     if a == 0:
         raise ValueError("problem.a: must be non-zero (the equation must be second order)")
@@ -145,14 +218,21 @@ def _parse_problem(p: dict) -> tuple[Problem, dict]:
     if "boundary" not in p:
         raise ValueError("problem.boundary: missing required table")
     bd = _table(p["boundary"], "problem.boundary")
-    sides = [s for axis in SIDES[:dim] for s in axis]
+    box = not isinstance(domain, geometry.Domain)
+    sides = [s for axis in SIDES[:dim] for s in axis] if box else list(domain.parts)
+    what = "side" if box else "part"
     boundary = {}
     for side, cond in bd.items():
         key = f"problem.boundary.{side}"
         if side not in sides:
             other = [s for axis in SIDES for s in axis]
-            why = f"does not exist in {dim}D" if side in other else "is not a side"
-            raise ValueError(f"{key}: side {side!r} {why}; sides in {dim}D: {', '.join(sides)}")
+            why = (
+                (f"does not exist in {dim}D" if side in other else "is not a side")
+                if box
+                else "is not a part of the domain"
+            )
+            where = f"sides in {dim}D" if box else "the domain's parts"
+            raise ValueError(f"{key}: {what} {side!r} {why}; {where}: {', '.join(sides)}")
         cond = _table(cond, key)
         if len(cond) != 1 or next(iter(cond)) not in ("dirichlet", "neumann"):
             raise ValueError(
@@ -162,27 +242,48 @@ def _parse_problem(p: dict) -> tuple[Problem, dict]:
         boundary[side] = Condition(kind, compile_expression(value, f"{key}.{kind}", dim))
     missing = [s for s in sides if s not in boundary]
     if missing:
-        raise ValueError(f"problem.boundary.{missing[0]}: missing condition (every side needs one: {', '.join(sides)})")
+        raise ValueError(
+            f"problem.boundary.{missing[0]}: missing condition (every {what} needs one: {', '.join(sides)})"
+        )
     problem = Problem(dim=dim, domain=domain, rhs=rhs, boundary=boundary, a=a, b=b, c=c, exact=exact, name=name)
     return problem, {"dim": dim, "a": a, "b": b, "c": c}
 
 
-def _parse_method(data: dict, dim: int) -> Method:
+def _parse_method(data: dict, problem: Problem) -> Method:
+    dim = problem.dim
     parts = _table(data.get("particles", {}), "particles")
     _unknown(parts, _SCHEMA["particles"], "particles.")
-    n = _number(parts, "n", "particles.n", integer=True)
+    layouts = ("auto", *LAYOUTS, *geometry.LAYOUTS)
+    layout = _choice(parts, "layout", "particles.layout", tuple(dict.fromkeys(layouts)), "auto")
+    region = problem.geometry
+    generated = region is not None or layout == "front"
+    if "spacing" in parts and not generated:
+        raise ValueError("particles.spacing: only for a geometry domain or layout = 'front'; on a box lattice give n")
+    if "n" not in parts and not ("spacing" in parts and generated):
+        raise ValueError("particles.n: missing required key" + (" (or give particles.spacing)" if generated else ""))
+    n = _number(parts, "n", "particles.n", 100, integer=True)
     if n < 3:
         raise ValueError(f"particles.n: must be >= 3 per axis, got {n}")
-    if n**dim > 5_000_000:
-        raise ValueError(f"particles.n: {n} per axis in {dim}D is {n**dim} particles (limit 5e6)")
-    layout = _choice(parts, "layout", "particles.layout", LAYOUTS, "lattice")
+    if not generated and n**dim > MAX_PARTICLES:
+        raise ValueError(f"particles.n: {n} per axis in {dim}D is {n**dim} particles (limit {MAX_PARTICLES:.0e})")
+    spacing = None
+    if "spacing" in parts:
+        spacing = float(_number(parts, "spacing", "particles.spacing"))
+        if spacing <= 0:
+            raise ValueError(f"particles.spacing: must be > 0 (a length), got {spacing}")
+    if generated:
+        _check_count(region, problem, n, spacing)
     for k in ("jitter", "seed"):
-        if k in parts and layout != "jittered":
-            raise ValueError(f"particles.{k}: only used with layout = 'jittered' (layout is {layout!r})")
+        if k in parts and layout not in ("jittered", "front") and not (k == "seed" and layout == "auto" and generated):
+            raise ValueError(
+                f"particles.{k}: only used with layout = 'jittered'{' or front' if k == 'seed' else ''} (layout is {layout!r})"
+            )
     jitter = float(_number(parts, "jitter", "particles.jitter", 0.1))
     if not 0 <= jitter <= 1:
         raise ValueError(f"particles.jitter: must be in [0, 1] (a fraction of the spacing), got {jitter}")
     seed = _number(parts, "seed", "particles.seed", 0, integer=True)
+    if seed < 0:
+        raise ValueError(f"particles.seed: must be >= 0, got {seed}")
 
     kern = _table(data.get("kernel", {}), "kernel")
     _unknown(kern, _SCHEMA["kernel"], "kernel.")
@@ -247,7 +348,22 @@ def _parse_method(data: dict, dim: int) -> Method:
         solver=solver,
         preconditioner=preconditioner,
         rtol=float(rtol),
+        spacing=spacing,
     )
+
+
+def _check_count(region, problem: Problem, n: int, spacing) -> None:
+    """Refuse a generated set larger than MAX_PARTICLES (estimated from the measure)."""
+    lo, hi = np.array(problem.bounds).T
+    if region is None:
+        region = geometry.Box(lo, hi)
+    finest = float(np.max(hi - lo)) / (n - 1) if spacing is None else spacing
+    estimate = region.measure / finest**problem.dim
+    if estimate > MAX_PARTICLES:
+        key = "particles.n" if spacing is None else "particles.spacing"
+        raise ValueError(
+            f"{key}: about {estimate:.3g} particles at the finest spacing {finest:.3g} (limit {MAX_PARTICLES:.0e})"
+        )
 
 
 def scene_from_dict(data: dict) -> Scene:
@@ -260,7 +376,7 @@ def scene_from_dict(data: dict) -> Scene:
     if "problem" not in data:
         raise ValueError("problem: missing required table")
     problem, _ = _parse_problem(_table(data["problem"], "problem"))
-    method = _parse_method(data, problem.dim)
+    method = _parse_method(data, problem)
     return Scene(problem, method, data.get("title", problem.name), data.get("description", ""), data)
 
 
@@ -282,6 +398,16 @@ def _json_ready(value):
     return value
 
 
+def _particles_text(built, n: int) -> str:
+    """How the particles were placed, for the report's header line."""
+    details = next(r.details for r in built if r.stage == "particles")
+    if "generator" in details:
+        return f"{details['count']} particles ({details['generator']}, spacing {details['spacing']:g})"
+    if details["layout"] == "given":
+        return f"{details['count']} particles (given)"
+    return f"n = {n} per axis"
+
+
 def run_scene(scene: Scene) -> dict:
     """Solve `scene`; return the report: n, dim, kernel, errors (with an exact solution), times,
     backward_error, condition (None after an iterative solve), the solve method and its
@@ -294,6 +420,8 @@ def run_scene(scene: Scene) -> dict:
     out = {
         "title": scene.title,
         "n": m.n,
+        "spacing": float(res.built[0].details["h"] / m.h),
+        "particles": _particles_text(res.built, m.n),
         "dim": scene.problem.dim,
         "n_unknowns": int(res.n_unknowns),
         "kernel": m.kernel,

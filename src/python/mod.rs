@@ -3,6 +3,7 @@
 mod boundary;
 mod convert;
 mod errors;
+mod geometry;
 mod iterative;
 mod kernels;
 mod neighbours;
@@ -43,6 +44,8 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_DEGREE", crate::operators::reproducing::MAX_DEGREE)?;
     m.add_function(wrap_pyfunction!(boundary::stack_rows, m)?)?;
     m.add_function(wrap_pyfunction!(boundary::fold_ghosts, m)?)?;
+    m.add_function(wrap_pyfunction!(geometry::advancing_front, m)?)?;
+    m.add_function(wrap_pyfunction!(geometry::thin, m)?)?;
     solve::register(m)?;
     iterative::register(m)?;
     Ok(())

@@ -367,12 +367,13 @@ impl<'a> IterativeSolver<'a> {
                 relative_residual,
                 message: format!(
                     "{} with preconditioner {} did not converge: relative residual {relative_residual:.3e} \
-                     after {} iterations, above rtol = {:.1e}; raise maxiter, loosen rtol, use \
-                     preconditioner=\"amg\", or solve directly (method=\"sparse_lu\")",
+                     after {} iterations, above rtol = {:.1e}; raise maxiter, loosen rtol, {}or solve directly \
+                     (method=\"sparse_lu\")",
                     options.method.as_str(),
                     options.preconditioner.as_str(),
                     progress.iterations,
-                    options.rtol
+                    options.rtol,
+                    if options.preconditioner.as_str() == "amg" { "" } else { "use preconditioner=\"amg\", " }
                 ),
             });
         }

@@ -1,0 +1,252 @@
+"""Particles on any domain: boundary particles with their normals and parts, and an interior
+that fills the domain with a guaranteed minimum separation.
+
+:func:`generate_particles` places the boundary particles (:meth:`Domain.sample_boundary`),
+merges those two parts share (corners) and thins those that crowd where combined domains
+meet, then fills the interior in Rust: ``layout="front"`` grows it outward from the boundary
+particles (:func:`sphkit._native.advancing_front`, after Slak & Kosec 2019), each particle
+proposing candidates one local spacing away, so no two particles are closer than the spacing
+at the older one; ``layout="lattice"`` keeps the points of a square lattice that lie inside
+(uniform spacing only). :func:`quality` measures the result.
+"""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _native
+from ..particles import BoundaryNodes, ParticleSet
+from .domain import Domain, SpacingField
+
+LAYOUTS: tuple[str, ...] = ("front", "lattice")
+#: candidates each particle proposes (Slak & Kosec use about this many in 2D)
+CANDIDATES = {2: 12, 3: 40}
+#: the background grid (spacing and distance) has cells of this many smallest spacings...
+FIELD_CELL = 2.0
+#: ...and at most this many nodes
+FIELD_NODES = 4_000_000
+#: an interior particle closer than this many local spacings to the boundary is dropped
+BOUNDARY_CLEARANCE = 0.5
+#: boundary particles of two parts closer than this many spacings are one (where domains meet)
+BOUNDARY_MERGE = 0.5
+#: the most particles a generation may make before it refuses (a MemoryError-sized request)
+MAX_PARTICLES = 50_000_000
+
+
+def spacing_field(spacing, dim: int) -> tuple[SpacingField, bool]:
+    """`spacing` (a positive length, or a function of (N, d) points returning one per point) as
+    a checked function, and whether it is uniform."""
+    if callable(spacing):
+
+        def field(points):
+            s = np.asarray(spacing(points), dtype=float)
+            if s.shape == ():
+                s = np.full(len(points), float(s))
+            if s.shape != (len(points),):
+                raise ValueError(f"spacing must return one value per point ({len(points)},), got {s.shape}")
+            if not np.all(np.isfinite(s) & (s > 0)):
+                bad = int(np.flatnonzero(~(np.isfinite(s) & (s > 0)))[0])
+                raise ValueError(f"spacing must be positive and finite, got {s[bad]} at {points[bad].tolist()}")
+            return s
+
+        return field, False
+    if isinstance(spacing, bool) or not isinstance(spacing, numbers.Real):
+        raise TypeError(f"spacing must be a length or a function of the points, got {type(spacing).__name__}")
+    value = float(spacing)
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"spacing must be finite and > 0, got {value}")
+    return (lambda points: np.full(len(points), value)), True
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """A spacing that shrinks toward ``point``: ``spacing * factor`` there, growing linearly
+    to ``spacing`` at ``radius`` from it and beyond."""
+
+    spacing: float
+    point: tuple[float, ...]
+    factor: float
+    radius: float
+
+    def __post_init__(self):
+        if not (0 < self.factor <= 1):
+            raise ValueError(f"refine factor must be in (0, 1], got {self.factor}")
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            raise ValueError(f"refine radius must be finite and > 0, got {self.radius}")
+        if not np.all(np.isfinite(self.point)):
+            raise ValueError(f"refine point must be finite, got {list(self.point)}")
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        r = np.linalg.norm(points - np.asarray(self.point), axis=1)
+        return self.spacing * (self.factor + (1 - self.factor) * np.minimum(r / self.radius, 1.0))
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """The background grid: nodes lo + cell * k, `shape` per axis."""
+
+    lo: np.ndarray
+    cell: float
+    shape: tuple[int, ...]
+
+    def nodes(self) -> np.ndarray:
+        axes = [self.lo[a] + self.cell * np.arange(n) for a, n in enumerate(self.shape)]
+        return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+
+
+def _background(domain: Domain, spacing: SpacingField, smallest_guess: float) -> tuple[_Grid, np.ndarray, np.ndarray]:
+    """The grid, the signed distance at its nodes and the spacing there (the largest spacing
+    near the domain stands in where the domain is far)."""
+    lo, hi = domain.bounds()
+    extent = hi - lo
+    cell = max(FIELD_CELL * smallest_guess, float(np.prod(extent) / FIELD_NODES) ** (1 / domain.dim))
+    pad = 2 * cell
+    shape = tuple(int(np.ceil((e + 2 * pad) / cell)) + 1 for e in extent)
+    grid = _Grid(lo - pad, cell, shape)
+    nodes = grid.nodes()
+    dist = domain.distance(nodes)
+    near = dist < cell * np.sqrt(domain.dim)
+    s = np.empty(len(nodes))
+    s[near] = spacing(nodes[near])
+    s[~near] = s[near].max()
+    return grid, dist, s
+
+
+def spacing_range(domain: Domain, spacing: SpacingField) -> tuple[float, float]:
+    """The smallest and largest of the checked `spacing` (:func:`spacing_field`) on a coarse
+    grid over the domain (and near its boundary)."""
+    lo, hi = domain.bounds()
+    m = {2: 65, 3: 17}[domain.dim]
+    axes = [np.linspace(lo[a], hi[a], m) for a in range(domain.dim)]
+    pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    cell = float(np.max(hi - lo)) / (m - 1)
+    pts = pts[domain.distance(pts) < cell]
+    s = spacing(pts)
+    return float(s.min()), float(s.max())
+
+
+def _merge_boundary(sample, spacing: SpacingField) -> tuple[np.ndarray, BoundaryNodes]:
+    """One particle per boundary point: entries at the same place (corners) become entries of
+    one particle; particles closer than BOUNDARY_MERGE spacings (where domains meet) are thinned."""
+    pts = np.ascontiguousarray(sample.points)
+    s = spacing(pts)
+    # entries at exactly the same place (each part's copy of a shared vertex) share a particle
+    _, first, inverse = np.unique(pts, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")  # particles in the order of their first entry
+    unique = first[order]
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    owner = rank[inverse.reshape(-1)]
+    points = pts[unique]
+    kept = _native.thin(points, BOUNDARY_MERGE * s[unique])
+    renumber = np.full(len(points), -1, dtype=np.int64)
+    renumber[kept] = np.arange(len(kept))
+    entry = renumber[owner]
+    on = entry >= 0
+    nodes = BoundaryNodes(entry[on], sample.part[on], sample.normals[on], sample.parts)
+    return points[kept], nodes
+
+
+def generate_particles(
+    domain: Domain, spacing, *, layout: str = "front", seed: int = 0, candidates: int | None = None
+) -> ParticleSet:
+    """Particles on `domain` about `spacing` apart (a length, or a function of the (N, d) points:
+    see :class:`Refinement`): the boundary particles first, marked by part with their outward
+    normals (:attr:`ParticleSet.boundary`), then the interior (`layout` "front" or "lattice",
+    the module docs). Volumes are the local spacing to the power d, scaled to the domain's
+    measure. Deterministic for a `seed`; `candidates` is how many each particle of the front
+    proposes (default :data:`CANDIDATES`: more pack tighter and take longer). ``report`` records the generator and the counts.
+
+    Raises ValueError for a spacing that is not positive, one too large for the domain (no
+    interior particle would fit) and a lattice with a varying spacing; MemoryError when the
+    particles would number more than :data:`MAX_PARTICLES`.
+    """
+    if not isinstance(domain, Domain):
+        raise TypeError(f"domain must be a sphkit.geometry domain, got {type(domain).__name__}")
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS} on a geometry domain, got {layout!r}")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    field, uniform = spacing_field(spacing, domain.dim)
+    lo, hi = domain.bounds()
+    smallest, largest = spacing_range(domain, field)
+    shortest = float(np.min(hi - lo))
+    if largest > 0.5 * shortest:
+        raise ValueError(
+            f"spacing {largest:.4g} is larger than half the domain's smallest extent ({shortest:.4g}): "
+            f"no interior particle would fit; use spacing <= {shortest / 4:.4g}"
+        )
+    grid, dist, s_nodes = _background(domain, field, smallest)
+    smallest = min(smallest, float(s_nodes.min()))
+    estimate = float(np.sum(dist < 0) * grid.cell**domain.dim * np.mean(1 / s_nodes[dist < 0] ** domain.dim))
+    if estimate > MAX_PARTICLES:
+        raise MemoryError(
+            f"spacing: about {estimate:.3g} particles, more than the {MAX_PARTICLES:.0e} sphkit generates; use a larger spacing"
+        )
+    bpoints, nodes = _merge_boundary(domain.sample_boundary(field, smallest), field)
+    if layout == "front":
+        top = grid.lo + grid.cell * (np.array(grid.shape) - 1)
+        inner = _native.advancing_front(
+            bpoints, grid.lo.tolist(), top.tolist(), grid.lo.tolist(), grid.cell, list(grid.shape),
+            s_nodes, dist, grid.cell * np.sqrt(domain.dim), CANDIDATES[domain.dim] if candidates is None else int(candidates), int(seed),
+            int(3 * estimate) + 10_000,
+        )  # fmt: skip
+    else:
+        if not uniform:
+            raise ValueError("layout 'lattice' needs a uniform spacing (a number); use layout 'front' to refine")
+        step = smallest
+        axes = [np.arange(lo[a] + 0.5 * step, hi[a], step) for a in range(domain.dim)]
+        inner = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    inner = inner[domain.distance(inner) < -BOUNDARY_CLEARANCE * field(inner)] if len(inner) else inner
+    if len(inner) == 0:
+        raise ValueError(f"spacing {largest:.4g} leaves no interior particle in the domain: use a smaller spacing")
+    points = np.ascontiguousarray(np.vstack([bpoints, inner]))
+    s = field(points)
+    volumes = s**domain.dim * (domain.measure / np.sum(s**domain.dim))
+    report = {
+        "generator": "advancing front" if layout == "front" else "lattice",
+        "layout": layout,
+        "seed": int(seed),
+        "spacing": {"smallest": smallest, "largest": largest} if not uniform else largest,
+        "boundary": len(bpoints),
+        "interior": len(inner),
+        "domain": domain.describe(),
+    }
+    return ParticleSet(points, volumes, largest, boundary=nodes, report=report)
+
+
+@dataclass(frozen=True)
+class Quality:
+    """How well particles fill their domain, relative to the local spacing s(x):
+    ``min_separation`` is the smallest distance between two particles over s at the one, and
+    ``fill_distance`` the largest distance from a point of the domain (probed on a lattice) to
+    its nearest particle over s there: 1 and about 0.6 for a hexagonal lattice of spacing s."""
+
+    min_separation: float
+    fill_distance: float
+    probes: int
+
+    def as_dict(self) -> dict:
+        return {"min_separation": self.min_separation, "fill_distance": self.fill_distance, "probes": self.probes}
+
+
+def quality(particles: ParticleSet, domain: Domain, spacing, *, probes: int = 1_000_000) -> Quality:
+    """The :class:`Quality` of `particles` on `domain` for the `spacing` they were made with;
+    the fill distance is probed at about `probes` lattice points inside the domain."""
+    from scipy.spatial import cKDTree
+
+    field, _ = spacing_field(spacing, domain.dim)
+    pts = particles.points
+    tree = cKDTree(pts)
+    d, _ = tree.query(pts, k=2)
+    separation = float(np.min(d[:, 1] / field(pts)))
+    lo, hi = domain.bounds()
+    step = (float(np.prod(hi - lo)) / probes) ** (1 / domain.dim)
+    axes = [np.arange(lo[a] + 0.5 * step, hi[a], step) for a in range(domain.dim)]
+    grid = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    grid = grid[domain.contains(grid)]
+    far, _ = tree.query(grid, k=1)
+    return Quality(separation, float(np.max(far / field(grid))), len(grid))

@@ -1,0 +1,520 @@
+"""The primitive domains: box, disc and ball, annulus and spherical shell, polygon with holes,
+and a domain given by a signed-distance function."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from .. import _native
+from .._validate import point_array, positive_scalar, real_array
+from ..boundary import SIDES
+from .domain import BoundarySample, Domain, SpacingField
+
+#: fine parameter steps per spacing when placing points along a curve by arc length
+CURVE_RESOLUTION = 8
+#: Newton steps that project a point near an implicit boundary onto it
+PROJECTION_STEPS = 4
+
+
+def _vector(value, name: str, dim: int | None = None) -> np.ndarray:
+    v = real_array(value, name).reshape(-1)
+    if dim is not None and v.shape != (dim,):
+        raise ValueError(f"{name} must have {dim} entries, got {v.shape[0]}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be finite, got {v.tolist()}")
+    return v
+
+
+def _dimension(center: np.ndarray, name: str) -> int:
+    if len(center) not in (2, 3):
+        raise ValueError(f"{name} must be a 2D or 3D point, got {len(center)} entries")
+    return len(center)
+
+
+def along_curve(at, length: float, spacing: SpacingField, smallest: float, closed: bool):
+    """Points (and normals) of the curve ``at(t)``, t in [0, 1], placed so that consecutive
+    points are one local spacing apart in arc length (both ends kept on an open curve)."""
+    m = max(64, int(np.ceil(CURVE_RESOLUTION * length / smallest)))
+    t = np.linspace(0.0, 1.0, m + 1)
+    p, _ = at(t)
+    mid = 0.5 * (p[1:] + p[:-1])
+    units = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1) / spacing(mid))])
+    k = max(int(np.round(units[-1])), 3 if closed else 1)
+    u = np.linspace(0.0, units[-1], k + 1)
+    tk = np.interp(u[:-1] if closed else u, units, t)
+    if not closed:
+        tk[0], tk[-1] = 0.0, 1.0
+    return at(tk)
+
+
+def _segment(a: np.ndarray, b: np.ndarray, normal: np.ndarray):
+    """The segment a -> b as a curve with a constant normal; exact at both ends."""
+
+    def at(t):
+        t = t[:, None]
+        return (1.0 - t) * a + t * b, np.tile(normal, (len(t), 1))
+
+    return at
+
+
+def _circle(center: np.ndarray, radius: float, sign: float):
+    def at(t):
+        angle = 2 * np.pi * t
+        unit = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+        return center + radius * unit, sign * unit
+
+    return at
+
+
+def _sphere(center: np.ndarray, radius: float, sign: float, spacing: SpacingField, smallest: float):
+    """A Fibonacci lattice on the sphere at the smallest spacing (hexagonal packing's density),
+    thinned to the local spacing where it is larger."""
+    # 0.8: the Fibonacci lattice's nearest neighbours sit closer than a hexagonal packing's
+    n = max(12, int(np.round(0.8 * 4 * np.pi * radius**2 / (smallest**2 * np.sqrt(3) / 2))))
+    j = np.arange(n)
+    z = 1 - (2 * j + 1) / n
+    rho = np.sqrt(1 - z**2)
+    theta = np.pi * (3 - np.sqrt(5)) * j
+    unit = np.stack([rho * np.cos(theta), rho * np.sin(theta), z], axis=1)
+    points = center + radius * unit
+    keep = _native.thin(np.ascontiguousarray(points), 0.9 * spacing(points)) if not _uniform(spacing, points) else j
+    return points[keep], sign * unit[keep]
+
+
+def _uniform(spacing: SpacingField, points: np.ndarray) -> bool:
+    s = spacing(points)
+    return bool(np.ptp(s) <= 1e-9 * s.max())
+
+
+class Box(Domain):
+    """The box [lo, hi] in 2D or 3D, with the sides of :data:`sphkit.boundary.SIDES`
+    (``left``/``right`` on x, ``bottom``/``top`` on y, ``back``/``front`` on z)."""
+
+    def __init__(self, lo, hi):
+        self.lo, self.hi = _vector(lo, "lo"), _vector(hi, "hi")
+        self.dim = _dimension(self.lo, "lo")
+        if self.hi.shape != self.lo.shape or np.any(self.hi <= self.lo):
+            raise ValueError(f"box: needs hi > lo on every axis, got lo {self.lo.tolist()}, hi {self.hi.tolist()}")
+        self.parts = tuple(s for axis in SIDES[: self.dim] for s in axis)
+
+    def distance(self, points):
+        x = self._points(points)
+        q = np.abs(x - 0.5 * (self.lo + self.hi)) - 0.5 * (self.hi - self.lo)
+        return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+
+    def bounds(self):
+        return self.lo.copy(), self.hi.copy()
+
+    @property
+    def measure(self):
+        return float(np.prod(self.hi - self.lo))
+
+    def sample_boundary(self, spacing, smallest):
+        pts, nrm, part = [], [], []
+        for axis in range(self.dim):
+            for hi in (0, 1):
+                normal = np.zeros(self.dim)
+                normal[axis] = 1.0 if hi else -1.0
+                points = self._face(axis, hi, spacing, smallest)
+                pts.append(points)
+                nrm.append(np.tile(normal, (len(points), 1)))
+                part.append(np.full(len(points), 2 * axis + hi, dtype=np.int64))
+        return BoundarySample(np.vstack(pts), np.vstack(nrm), np.concatenate(part), self.parts)
+
+    def _face(self, axis: int, hi: int, spacing, smallest) -> np.ndarray:
+        wall = self.hi[axis] if hi else self.lo[axis]
+        others = [a for a in range(self.dim) if a != axis]
+        if self.dim == 2:
+            (b,) = others
+            a0, a1 = np.zeros(2), np.zeros(2)
+            a0[axis] = a1[axis] = wall
+            a0[b], a1[b] = self.lo[b], self.hi[b]
+            points, _ = along_curve(_segment(a0, a1, np.zeros(2)), self.hi[b] - self.lo[b], spacing, smallest, False)
+            return points
+        lines = [
+            np.linspace(self.lo[b], self.hi[b], int(np.ceil((self.hi[b] - self.lo[b]) / smallest)) + 1) for b in others
+        ]
+        g = np.meshgrid(*lines, indexing="ij")
+        points = np.empty((g[0].size, 3))
+        points[:, axis] = wall
+        for b, grid in zip(others, g, strict=True):
+            points[:, b] = grid.ravel()
+        if _uniform(spacing, points):
+            return points
+        # edges first, so that faces sharing an edge thin it alike
+        on_edge = np.zeros(len(points), dtype=bool)
+        for b in others:
+            on_edge |= (points[:, b] == self.lo[b]) | (points[:, b] == self.hi[b])
+        order = np.argsort(~on_edge, kind="stable")
+        keep = _native.thin(np.ascontiguousarray(points[order]), 0.9 * spacing(points[order]))
+        return points[order][np.sort(keep)]
+
+    def describe(self):
+        return {"shape": "box", "lo": self.lo.tolist(), "hi": self.hi.tolist()}
+
+
+class Disc(Domain):
+    """The disc (2D) of `center` and `radius`; one part, ``outer``. In 3D use :class:`Ball`."""
+
+    shape = "disc"
+
+    def __init__(self, center, radius):
+        self.center = _vector(center, "center")
+        self.dim = _dimension(self.center, "center")
+        self.radius = positive_scalar(radius, "radius")
+        self.parts = ("outer",)
+        if self.dim != self._dim:
+            raise ValueError(f"{self.shape}: center must be a {self._dim}D point, got {self.dim}D")
+
+    _dim = 2
+
+    def distance(self, points):
+        return np.linalg.norm(self._points(points) - self.center, axis=1) - self.radius
+
+    def bounds(self):
+        return self.center - self.radius, self.center + self.radius
+
+    @property
+    def measure(self):
+        return float(np.pi * self.radius**2) if self.dim == 2 else float(4 / 3 * np.pi * self.radius**3)
+
+    def sample_boundary(self, spacing, smallest):
+        points, normals = _round_boundary(self.center, self.radius, 1.0, spacing, smallest)
+        return BoundarySample(points, normals, np.zeros(len(points), dtype=np.int64), self.parts)
+
+    def describe(self):
+        return {"shape": self.shape, "center": self.center.tolist(), "radius": self.radius}
+
+
+class Ball(Disc):
+    """The ball (3D) of `center` and `radius`; one part, ``outer``."""
+
+    shape = "ball"
+    _dim = 3
+
+
+def _round_boundary(center, radius, sign, spacing, smallest):
+    if len(center) == 2:
+        return along_curve(_circle(center, radius, sign), 2 * np.pi * radius, spacing, smallest, True)
+    return _sphere(center, radius, sign, spacing, smallest)
+
+
+class Annulus(Domain):
+    """The annulus (2D) between `inner_radius` and `outer_radius` about `center`; parts
+    ``outer`` and ``inner`` (whose normals point toward the centre). In 3D use :class:`Shell`."""
+
+    shape = "annulus"
+    _dim = 2
+
+    def __init__(self, center, inner_radius, outer_radius):
+        self.center = _vector(center, "center")
+        self.dim = _dimension(self.center, "center")
+        if self.dim != self._dim:
+            raise ValueError(f"{self.shape}: center must be a {self._dim}D point, got {self.dim}D")
+        self.inner = positive_scalar(inner_radius, "inner_radius")
+        self.outer = positive_scalar(outer_radius, "outer_radius")
+        if not self.inner < self.outer:
+            raise ValueError(f"{self.shape}: needs inner_radius < outer_radius, got {self.inner} and {self.outer}")
+        self.parts = ("outer", "inner")
+
+    def distance(self, points):
+        r = np.linalg.norm(self._points(points) - self.center, axis=1)
+        return np.maximum(r - self.outer, self.inner - r)
+
+    def bounds(self):
+        return self.center - self.outer, self.center + self.outer
+
+    @property
+    def measure(self):
+        if self.dim == 2:
+            return float(np.pi * (self.outer**2 - self.inner**2))
+        return float(4 / 3 * np.pi * (self.outer**3 - self.inner**3))
+
+    def sample_boundary(self, spacing, smallest):
+        po, no = _round_boundary(self.center, self.outer, 1.0, spacing, smallest)
+        pi, ni = _round_boundary(self.center, self.inner, -1.0, spacing, smallest)
+        part = np.concatenate([np.zeros(len(po), dtype=np.int64), np.ones(len(pi), dtype=np.int64)])
+        return BoundarySample(np.vstack([po, pi]), np.vstack([no, ni]), part, self.parts)
+
+    def describe(self):
+        return {
+            "shape": self.shape,
+            "center": self.center.tolist(),
+            "inner_radius": self.inner,
+            "outer_radius": self.outer,
+        }
+
+
+class Shell(Annulus):
+    """The spherical shell (3D) between `inner_radius` and `outer_radius`; parts ``outer`` and
+    ``inner``."""
+
+    shape = "shell"
+    _dim = 3
+
+
+def _ring(vertices, name: str) -> np.ndarray:
+    v = point_array(vertices, name, 2)
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be finite")
+    if len(v) > 3 and np.array_equal(v[0], v[-1]):
+        v = v[:-1]  # the closing vertex repeated: the closing edge is implied anyway
+    if len(v) < 3:
+        raise ValueError(f"{name}: a polygon needs at least 3 vertices, got {len(v)}")
+    edge = np.roll(v, -1, axis=0) - v
+    short = np.flatnonzero(np.linalg.norm(edge, axis=1) == 0)
+    if short.size:
+        raise ValueError(f"{name}: vertices {short[0]} and {(short[0] + 1) % len(v)} coincide (a zero-length edge)")
+    return v
+
+
+def _signed_area(v: np.ndarray) -> float:
+    x, y = v[:, 0], v[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _cross(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _crossing_pairs(starts: np.ndarray, ends: np.ndarray, adjacent: np.ndarray) -> np.ndarray:
+    """Pairs (i, j), i < j, of segments that touch or cross, other than the `adjacent` pairs
+    (a boolean matrix) meeting only at their shared vertex."""
+    e = len(starts)
+    i, j = np.triu_indices(e, 1)
+    a0, a1, b0, b1 = starts[i], ends[i], starts[j], ends[j]
+    o1, o2 = np.sign(_cross(a1 - a0, b0 - a0)), np.sign(_cross(a1 - a0, b1 - a0))
+    o3, o4 = np.sign(_cross(b1 - b0, a0 - b0)), np.sign(_cross(b1 - b0, a1 - b0))
+
+    def within(p, q, r):  # r on the segment p-q, given collinear
+        return np.all((np.minimum(p, q) <= r) & (r <= np.maximum(p, q)), axis=1)
+
+    hit = (o1 * o2 < 0) & (o3 * o4 < 0)
+    hit |= (o1 == 0) & within(a0, a1, b0)
+    hit |= (o2 == 0) & within(a0, a1, b1)
+    hit |= (o3 == 0) & within(b0, b1, a0)
+    hit |= (o4 == 0) & within(b0, b1, a1)
+    adj = adjacent[i, j]
+    # adjacent edges share one vertex; they fail only if they fold back over each other
+    fold = adj & (o1 == 0) & (o2 == 0) & (np.sum((a1 - a0) * (b1 - b0), axis=1) < 0)
+    return np.stack([i, j], axis=1)[(hit & ~adj) | fold]
+
+
+class Polygon(Domain):
+    """A polygon (2D) with optional holes. Edge ``k`` runs from vertex ``k`` to ``k + 1`` (the
+    last back to the first) and is the part ``edge<k>``, or ``labels[k]`` (labels may repeat:
+    edges sharing a label are one part); hole ``k`` (all its edges) is the part ``hole<k>``.
+    Vertices go in either orientation; an open list is closed by its last edge. Self-
+    intersecting outlines, holes crossing the outline or each other, and holes outside it are
+    refused."""
+
+    def __init__(self, vertices, holes=(), labels=None):
+        self.dim = 2
+        self.vertices = _ring(vertices, "vertices")
+        self.holes = [_ring(h, f"holes[{k}]") for k, h in enumerate(holes)]
+        n = len(self.vertices)
+        if labels is None:
+            labels = [f"edge{k}" for k in range(n)]
+        labels = list(labels)
+        if len(labels) != n:
+            raise ValueError(f"labels: one per edge ({n}), got {len(labels)}")
+        for lab in labels:
+            if not isinstance(lab, str) or not lab.isidentifier():
+                raise ValueError(f"labels: each must be an identifier, got {lab!r}")
+        hole_names = [f"hole{k}" for k in range(len(self.holes))]
+        clash = sorted(set(labels) & set(hole_names))
+        if clash:
+            raise ValueError(f"labels: {clash[0]!r} is the name of a hole's part; choose another label")
+        self.labels = labels
+        self.parts = tuple(dict.fromkeys(labels + hole_names))
+        self._check_simple()  # a simple outline has a non-zero area, and a sign for the normals
+        starts, ends, normals, part = [], [], [], []
+        for ring, names in [(self.vertices, labels)] + [
+            (h, [hole_names[k]] * len(h)) for k, h in enumerate(self.holes)
+        ]:
+            # outward from the domain: away from the outline's inside, into each hole
+            outward = np.sign(_signed_area(ring)) * (1.0 if ring is self.vertices else -1.0)
+            edge = np.roll(ring, -1, axis=0) - ring
+            nrm = outward * np.stack([edge[:, 1], -edge[:, 0]], axis=1) / np.linalg.norm(edge, axis=1)[:, None]
+            starts.append(ring)
+            ends.append(np.roll(ring, -1, axis=0))
+            normals.append(nrm)
+            part += [self.parts.index(nm) for nm in names]
+        self._starts, self._ends = np.vstack(starts), np.vstack(ends)
+        self._normals, self._part = np.vstack(normals), np.array(part, dtype=np.int64)
+
+    def _check_simple(self):
+        rings = [self.vertices, *self.holes]
+        starts = np.vstack(rings)
+        ends = np.vstack([np.roll(r, -1, axis=0) for r in rings])
+        owner = np.concatenate([np.full(len(r), k) for k, r in enumerate(rings)])
+        local = np.concatenate([np.arange(len(r)) for r in rings])
+        size = np.array([len(r) for r in rings])[owner]
+        same = owner[:, None] == owner[None, :]
+        gap = np.abs(local[:, None] - local[None, :])
+        adjacent = same & ((gap == 1) | (gap == size[:, None] - 1))
+        bad = _crossing_pairs(starts, ends, adjacent)
+        if len(bad):
+            i, j = bad[0]
+
+            def where(k):
+                ring = "the outline" if owner[k] == 0 else f"holes[{owner[k] - 1}]"
+                return f"edge {local[k]} of {ring}"
+
+            raise ValueError(f"polygon: {where(i)} touches or crosses {where(j)}: the outline must be simple")
+        for k, h in enumerate(self.holes):
+            if not _inside_ring(h[:1], self.vertices)[0]:
+                raise ValueError(f"holes[{k}] lies outside the polygon's outline")
+            for m, other in enumerate(self.holes):
+                if m != k and _inside_ring(h[:1], other)[0]:
+                    raise ValueError(f"holes[{k}] lies inside holes[{m}]")
+
+    def distance(self, points):
+        x = self._points(points)
+        out = np.empty(len(x))
+        step = max(1, 2**22 // len(self._starts))
+        for s in range(0, len(x), step):
+            p = x[s : s + step]
+            out[s : s + step] = _segment_distance(p, self._starts, self._ends).min(axis=1)
+        inside = _inside_ring(x, self.vertices)
+        for h in self.holes:
+            inside &= ~_inside_ring(x, h)
+        return np.where(inside, -out, out)
+
+    def bounds(self):
+        return self.vertices.min(axis=0), self.vertices.max(axis=0)
+
+    @property
+    def measure(self):
+        return abs(_signed_area(self.vertices)) - sum(abs(_signed_area(h)) for h in self.holes)
+
+    def sample_boundary(self, spacing, smallest):
+        pts, nrm, part = [], [], []
+        for a, b, n, k in zip(self._starts, self._ends, self._normals, self._part, strict=True):
+            p, q = along_curve(_segment(a, b, n), float(np.linalg.norm(b - a)), spacing, smallest, False)
+            pts.append(p)
+            nrm.append(q)
+            part.append(np.full(len(p), k, dtype=np.int64))
+        return BoundarySample(np.vstack(pts), np.vstack(nrm), np.concatenate(part), self.parts)
+
+    def describe(self):
+        out = {"shape": "polygon", "vertices": self.vertices.tolist()}
+        if self.holes:
+            out["holes"] = [h.tolist() for h in self.holes]
+        if self.labels != [f"edge{k}" for k in range(len(self.vertices))]:
+            out["labels"] = self.labels
+        return out
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (N, E) from points `p` to the segments a[e] -> b[e]."""
+    ab = b - a
+    ap = p[:, None, :] - a[None, :, :]
+    t = np.clip(np.sum(ap * ab, axis=2) / np.sum(ab * ab, axis=1), 0.0, 1.0)
+    return np.linalg.norm(ap - t[:, :, None] * ab, axis=2)
+
+
+def _inside_ring(p: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    """Even-odd test: whether each point lies inside the closed ring."""
+    inside = np.zeros(len(p), dtype=bool)
+    x, y = p[:, 0], p[:, 1]
+    for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):
+        if a[1] == b[1]:
+            continue
+        straddles = (a[1] > y) != (b[1] > y)
+        xc = a[0] + (y - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
+        inside ^= straddles & (x < xc)
+    return inside
+
+
+class Implicit(Domain):
+    """The domain where ``function(points) < 0``: `function` takes (N, d) points and returns a
+    signed distance (or any function with the same sign and about unit slope at the boundary)
+    for each; `bounds` ([lo, hi] per axis) must hold the whole domain. One part, `part`
+    (``boundary``). Normals are the function's normalised gradient (central differences)."""
+
+    def __init__(self, function: Callable[[np.ndarray], np.ndarray], bounds, part: str = "boundary", *, text=None):
+        if not callable(function):
+            raise TypeError(f"function must be callable, got {type(function).__name__}")
+        b = real_array(bounds, "bounds")
+        if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] not in (2, 3) or not np.all(np.isfinite(b)):
+            raise ValueError(f"bounds must be finite [lo, hi] pairs, one per axis (2 or 3), got {b.tolist()}")
+        if np.any(b[:, 1] <= b[:, 0]):
+            raise ValueError(f"bounds: needs hi > lo on every axis, got {b.tolist()}")
+        if not isinstance(part, str) or not part.isidentifier():
+            raise ValueError(f"part must be an identifier, got {part!r}")
+        self.function, self.dim, self.parts, self.text = function, b.shape[0], (part,), text
+        self.lo, self.hi = b[:, 0].copy(), b[:, 1].copy()
+        self._check_interior()
+
+    def _check_interior(self):
+        m = MEASURE_SAMPLES[self.dim]
+        axes = [np.linspace(self.lo[a], self.hi[a], m) for a in range(self.dim)]
+        grid = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+        d = self.distance(grid)
+        if not np.any(d < 0):
+            raise ValueError(
+                f"the signed-distance function is >= 0 at every one of {len(grid)} points sampled in bounds: "
+                "the domain is empty (negative values are inside)"
+            )
+        on_edge = np.any((grid == self.lo) | (grid == self.hi), axis=1)
+        if np.any(d[on_edge] < 0):
+            raise ValueError("the signed-distance function is negative on the edge of bounds: enlarge bounds")
+
+    def distance(self, points):
+        x = self._points(points)
+        d = np.asarray(self.function(x), dtype=float)
+        if d.shape != (len(x),):
+            raise ValueError(f"the signed-distance function must return one value per point ({len(x)},), got {d.shape}")
+        if not np.all(np.isfinite(d)):
+            bad = int(np.flatnonzero(~np.isfinite(d))[0])
+            raise ValueError(f"the signed-distance function is not finite at {x[bad].tolist()}")
+        return d
+
+    def bounds(self):
+        return self.lo.copy(), self.hi.copy()
+
+    def gradient(self, points: np.ndarray, step: float) -> np.ndarray:
+        """The function's gradient at `points` by central differences of `step`."""
+        g = np.empty_like(points)
+        for a in range(self.dim):
+            e = np.zeros(self.dim)
+            e[a] = step
+            g[:, a] = (self.distance(points + e) - self.distance(points - e)) / (2 * step)
+        return g
+
+    def sample_boundary(self, spacing, smallest):
+        # grid nodes near the boundary, refined by 2 per axis, projected onto it, then thinned
+        cell = smallest
+        axes = [np.arange(self.lo[a], self.hi[a] + cell, cell) for a in range(self.dim)]
+        grid = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+        near = grid[np.abs(self.distance(grid)) < cell * np.sqrt(self.dim)]
+        offsets = np.stack(
+            [g.ravel() for g in np.meshgrid(*[[-0.25 * cell, 0.25 * cell]] * self.dim, indexing="ij")], 1
+        )
+        p = (near[:, None, :] + offsets[None, :, :]).reshape(-1, self.dim)
+        step = 1e-6 * float(np.max(self.hi - self.lo))
+        for _ in range(PROJECTION_STEPS):
+            g = self.gradient(p, step)
+            p = p - (self.distance(p) / np.maximum(np.sum(g * g, axis=1), 1e-300))[:, None] * g
+        good = np.abs(self.distance(p)) < 1e-6 * cell
+        p = np.ascontiguousarray(p[good])
+        keep = _native.thin(p, 0.9 * spacing(p))
+        p = p[keep]
+        g = self.gradient(p, step)
+        norm = np.linalg.norm(g, axis=1)
+        if np.any(norm == 0):
+            raise ValueError("the signed-distance function has a zero gradient on its boundary: no normal there")
+        return BoundarySample(p, g / norm[:, None], np.zeros(len(p), dtype=np.int64), self.parts)
+
+    def describe(self):
+        out = {"shape": "sdf", "bounds": np.stack([self.lo, self.hi], axis=1).tolist()}
+        if self.text is not None:
+            out["expression"] = self.text
+        return out
+
+
+#: points per axis of the grid that checks an implicit domain is not empty
+MEASURE_SAMPLES = {2: 257, 3: 65}

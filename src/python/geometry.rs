@@ -1,0 +1,103 @@
+//! Bindings for particle generation: the advancing-front fill and thinning, in 2D and 3D.
+
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
+use pyo3::prelude::*;
+
+use super::convert::{indices_to_numpy, run, run_interruptible};
+use super::errors::to_py;
+use crate::geometry::{self, points_from_flat, Front, NodeField};
+use crate::SphError;
+
+/// A fixed-size coordinate array from a list of `D` numbers, naming `argument`.
+fn fixed<const D: usize>(v: &[f64], argument: &'static str) -> Result<[f64; D], SphError> {
+    <[f64; D]>::try_from(v).map_err(|_| SphError::invalid(argument, format!("needs {D} entries, got {}", v.len())))
+}
+
+/// The points that fill a domain outward from `seeds` (N, d), d = 2 or 3, which are kept and
+/// not returned. The domain is known through two fields at the nodes of one grid (origin
+/// `grid_lo`, cell `cell`, `shape` nodes per axis, values last axis fastest): the `spacing`
+/// (positive lengths) and the signed `distance` to its boundary (negative inside); candidates
+/// leave the box `lo`..`hi` or are outside by more than `margin` are dropped. `candidates`
+/// per point, random rotations from `seed`, at most `max_points` points. Returns (M, d).
+#[pyfunction]
+#[pyo3(signature = (seeds, lo, hi, grid_lo, cell, shape, spacing, distance, margin, candidates, seed, max_points))]
+#[allow(clippy::too_many_arguments)]
+pub fn advancing_front<'py>(
+    py: Python<'py>,
+    seeds: PyReadonlyArray2<'py, f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    grid_lo: Vec<f64>,
+    cell: f64,
+    shape: Vec<usize>,
+    spacing: PyReadonlyArray1<'py, f64>,
+    distance: PyReadonlyArray1<'py, f64>,
+    margin: f64,
+    candidates: usize,
+    seed: u64,
+    max_points: usize,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let dim = seeds.shape()[1];
+    let flat = seeds.as_slice()?;
+    let (spacing, distance) = (spacing.as_slice()?.to_vec(), distance.as_slice()?.to_vec());
+    fn fill<const D: usize>(
+        flat: &[f64],
+        box_: (&[f64], &[f64], &[f64]),
+        cell: f64,
+        shape: &[usize],
+        fields: (Vec<f64>, Vec<f64>),
+        settings: (f64, usize, u64, usize),
+        interrupt: &crate::interrupt::Interrupt,
+    ) -> Result<Vec<f64>, SphError> {
+        let grid_lo = fixed::<D>(box_.2, "grid_lo")?;
+        let shape: [usize; D] =
+            <[usize; D]>::try_from(shape).map_err(|_| SphError::invalid("shape", format!("needs {D} entries")))?;
+        let spacing = NodeField::new(grid_lo, cell, shape, fields.0, "spacing")?;
+        let distance = NodeField::new(grid_lo, cell, shape, fields.1, "distance")?;
+        let (margin, candidates, seed, max_points) = settings;
+        let front = Front {
+            lo: fixed::<D>(box_.0, "lo")?,
+            hi: fixed::<D>(box_.1, "hi")?,
+            spacing: &spacing,
+            distance: &distance,
+            margin,
+            candidates,
+            seed,
+            max_points,
+        };
+        let seeds = points_from_flat::<D>(flat);
+        let points = geometry::advancing_front(&front, &seeds, interrupt)?;
+        Ok(points.into_iter().flatten().collect())
+    }
+    let box_ = (lo.as_slice(), hi.as_slice(), grid_lo.as_slice());
+    let settings = (margin, candidates, seed, max_points);
+    let out = run_interruptible(py, 0.0, |interrupt| match dim {
+        2 => fill::<2>(flat, box_, cell, &shape, (spacing, distance), settings, interrupt),
+        3 => fill::<3>(flat, box_, cell, &shape, (spacing, distance), settings, interrupt),
+        _ => Err(SphError::invalid("seeds", format!("must be 2D or 3D points, got {dim}D"))),
+    })?;
+    let n = out.len() / dim;
+    out.into_pyarray(py).reshape([n, dim])
+}
+
+/// The indices of `points` (N, d) kept when each, in order, is kept exactly when no point kept
+/// before it lies closer than its `spacing` (N,).
+#[pyfunction]
+pub fn thin<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    spacing: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let dim = points.shape()[1];
+    let (flat, spacing) = (points.as_slice()?, spacing.as_slice()?);
+    let kept = run(py, 0.0, || match dim {
+        1 => geometry::thin(&points_from_flat::<1>(flat), spacing),
+        2 => geometry::thin(&points_from_flat::<2>(flat), spacing),
+        3 => geometry::thin(&points_from_flat::<3>(flat), spacing),
+        _ => Err(SphError::invalid("points", format!("must be 1D, 2D or 3D, got {dim}D"))),
+    })
+    .map_err(to_py)?;
+    Ok(indices_to_numpy(py, kept))
+}

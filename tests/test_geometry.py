@@ -1,0 +1,300 @@
+"""Domains, boundary samples, particle generation, and solves on generated particles."""
+
+import numpy as np
+import pytest
+
+from sphkit import geometry as g
+from sphkit.boundary import Condition
+from sphkit.bvp import Method, Problem, solve_bvp
+from sphkit.scene import scene_from_dict
+
+SQUARE_WITH_HOLE = g.Box([0, 0], [1, 1]) - g.Disc([0.5, 0.5], 0.2).rename(outer="hole")
+L_SHAPE = g.Polygon([[-1, -1], [1, -1], [1, 1], [0, 1], [0, 0], [-1, 0]])
+
+DOMAINS = {
+    "box2": g.Box([0, 0], [2, 1]),
+    "box3": g.Box([0, 0, 0], [1, 1, 1]),
+    "disc": g.Disc([0.3, -0.2], 0.7),
+    "ball": g.Ball([0, 0, 0], 1.0),
+    "annulus": g.Annulus([0, 0], 0.3, 1.0),
+    "shell": g.Shell([0, 0, 0], 0.5, 1.0),
+    "lshape": L_SHAPE,
+    "hole": SQUARE_WITH_HOLE,
+    "union": g.Disc([0, 0], 1) | g.Box([0, 0], [2, 1]),
+    "intersection": g.Disc([0, 0], 1) & g.Box([0, -2], [2, 2]),
+    "ellipse": g.Implicit(lambda p: np.hypot(p[:, 0] / 1.5, p[:, 1]) - 1, [[-2, 2], [-2, 2]]),
+}
+
+
+@pytest.mark.parametrize("name", DOMAINS)
+def test_boundary_samples_lie_on_the_boundary_with_outward_unit_normals(name):
+    dom = DOMAINS[name]
+    dx = 0.1
+    s = dom.sample_boundary(lambda p: np.full(len(p), dx), dx)
+    tol = 1e-6 if name == "ellipse" else 1e-9
+    assert np.max(np.abs(dom.distance(s.points))) < tol
+    np.testing.assert_allclose(np.linalg.norm(s.normals, axis=1), 1.0, atol=1e-9)
+    step = 1e-4
+    # at a corner a step along one part's normal may slide along the other part: distance 0
+    out, inward = dom.distance(s.points + step * s.normals), dom.distance(s.points - step * s.normals)
+    assert np.all(out >= 0) and np.all(inward <= 0)
+    _, inverse, counts = np.unique(s.points, axis=0, return_inverse=True, return_counts=True)
+    single = counts[inverse.reshape(-1)] == 1  # on one part only: not a corner or an edge
+    assert single.mean() > 0.5
+    assert np.all(out[single] > 0) and np.all(inward[single] < 0)
+    assert set(s.parts) == set(dom.parts) and set(np.unique(s.part)) <= set(range(len(dom.parts)))
+
+
+def test_parts_keep_their_names():
+    assert g.Box([0, 0], [1, 1]).parts == ("left", "right", "bottom", "top")
+    assert g.Annulus([0, 0], 1, 2).parts == ("outer", "inner")
+    assert SQUARE_WITH_HOLE.parts == ("left", "right", "bottom", "top", "hole")
+    assert L_SHAPE.parts == tuple(f"edge{k}" for k in range(6))
+    labelled = g.Polygon([[0, 0], [1, 0], [0, 1]], labels=["floor", "slope", "wall"])
+    assert labelled.parts == ("floor", "slope", "wall")
+    holed = g.Polygon([[0, 0], [3, 0], [3, 3], [0, 3]], holes=[[[1, 1], [2, 1], [2, 2]]])
+    assert holed.parts[-1] == "hole0"
+    with pytest.raises(ValueError, match="both operands have a boundary part named 'outer'"):
+        _ = g.Disc([0, 0], 1) - g.Disc([0, 0], 0.5)
+
+
+def test_polygon_orientation_does_not_change_the_normals():
+    ccw = g.Polygon([[0, 0], [1, 0], [1, 1], [0, 1]])
+    cw = g.Polygon([[0, 0], [0, 1], [1, 1], [1, 0]])
+    for dom in (ccw, cw):
+        s = dom.sample_boundary(lambda p: np.full(len(p), 0.25), 0.25)
+        assert np.all(dom.distance(s.points + 1e-3 * s.normals) > 0)
+    assert ccw.measure == pytest.approx(1.0) and cw.measure == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(
+    ("vertices", "holes", "match"),
+    [
+        ([[0, 0], [1, 1], [1, 0], [0, 1]], (), "touches or crosses"),
+        ([[0, 0], [1, 0], [1, 0], [0, 1]], (), "coincide"),
+        ([[0, 0], [1, 0]], (), "at least 3 vertices"),
+        ([[0, 0], [1, 0], [2, 0]], (), "touches or crosses"),  # no area: the closing edge lies on the others
+        ([[0, 0], [1, 0], [1, 1], [0, 1]], [[[2, 2], [3, 2], [3, 3]]], "outside the polygon"),
+        ([[0, 0], [4, 0], [4, 4], [0, 4]], [[[1, 1], [5, 1], [5, 2]]], "touches or crosses"),
+        ([[0, 0], [1, 0], [np.nan, 1]], (), "finite"),
+    ],
+)
+def test_bad_polygons_are_refused(vertices, holes, match):
+    with pytest.raises(ValueError, match=match):
+        g.Polygon(vertices, holes)
+
+
+def test_an_implicit_domain_must_have_an_interior_inside_its_bounds():
+    with pytest.raises(ValueError, match="the domain is empty"):
+        g.Implicit(lambda p: np.hypot(p[:, 0], p[:, 1]) + 1, [[-1, 1], [-1, 1]])
+    with pytest.raises(ValueError, match="enlarge bounds"):
+        g.Implicit(lambda p: np.hypot(p[:, 0], p[:, 1]) - 2, [[-1, 1], [-1, 1]])
+    ellipse = DOMAINS["ellipse"]
+    assert ellipse.measure == pytest.approx(1.5 * np.pi, rel=2e-3)
+
+
+@pytest.mark.parametrize("name", ["disc", "annulus", "hole", "lshape", "ball", "shell", "ellipse", "union"])
+def test_generated_particles_are_separated_inside_and_deterministic(name):
+    dom = DOMAINS[name]
+    dx = 0.1 if dom.dim == 3 else 0.05
+    ps = g.generate_particles(dom, dx, seed=3)
+    again = g.generate_particles(dom, dx, seed=3)
+    other = g.generate_particles(dom, dx, seed=4)
+    np.testing.assert_array_equal(ps.points, again.points)
+    assert not np.array_equal(ps.points[ps.report["boundary"] :], other.points[other.report["boundary"] :])
+    assert np.all(dom.distance(ps.points) < 1e-6)
+    q = g.quality(ps, dom, dx, probes=20_000)
+    # the front keeps every interior particle a spacing from the others; boundary samples of a
+    # sphere, an implicit curve or where domains meet may sit closer
+    assert q.min_separation > (0.99 if name in ("disc", "annulus", "hole", "lshape") else 0.45)
+    assert q.fill_distance < 1.5
+    assert ps.volumes.sum() == pytest.approx(dom.measure, rel=1e-9)
+    interior = ps.points[ps.report["boundary"] :]
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(interior).query(interior, k=2)
+    assert d[:, 1].min() >= dx * (1 - 1e-6)
+
+
+def test_polygon_corners_are_one_particle_on_both_edges():
+    ps = g.generate_particles(g.Polygon([[0, 0], [1, 0], [1, 1], [0, 1]]), 0.1)
+    nodes = ps.boundary
+    corner = np.flatnonzero(np.all(ps.points == [1.0, 1.0], axis=1))
+    assert len(corner) == 1
+    entries = np.flatnonzero(nodes.index == corner[0])
+    assert sorted(nodes.parts[k] for k in nodes.part[entries]) == ["edge1", "edge2"]
+
+
+def test_refined_spacing_is_finer_near_the_point():
+    ref = g.Refinement(0.05, (0.0, 0.0), 0.2, 0.5)
+    ps = g.generate_particles(L_SHAPE, ref)
+    r = np.hypot(*ps.points.T)
+    near, far = np.sum(r < 0.2), np.sum((r > 0.8) & (r < 1.0))
+    # density ~ 1/s^2: near the corner s <= 0.026, between 0.8 and 1 it is 0.05
+    assert near / (0.75 * np.pi * 0.2**2) > 2.5 * far / (0.75 * np.pi * (1.0**2 - 0.8**2))
+    # the front keeps each new particle its parent's spacing away, a little less than its own
+    assert g.quality(ps, L_SHAPE, ref, probes=20_000).min_separation > 0.8
+
+
+def test_bad_spacings_are_refused():
+    disc = DOMAINS["disc"]
+    with pytest.raises(ValueError, match="larger than half"):
+        g.generate_particles(disc, 1.0)
+    with pytest.raises(ValueError, match="spacing must be finite and > 0"):
+        g.generate_particles(disc, -0.1)
+    with pytest.raises(ValueError, match="spacing must be positive"):
+        g.generate_particles(disc, lambda p: np.where(p[:, 0] > 0, 0.05, -1.0))
+    with pytest.raises(MemoryError, match="use a larger spacing"):
+        g.generate_particles(disc, 1e-6)
+    with pytest.raises(ValueError, match="needs a uniform spacing"):
+        g.generate_particles(disc, g.Refinement(0.05, (0, 0), 0.5, 0.3), layout="lattice")
+
+
+U = {
+    2: (lambda p: np.sin(2 * p[:, 0]) * np.cos(p[:, 1]) + p[:, 0] ** 2,
+        lambda p: -5 * np.sin(2 * p[:, 0]) * np.cos(p[:, 1]) + 2),
+    3: (lambda p: np.sin(p[:, 0]) * np.cos(p[:, 1]) * np.exp(p[:, 2] / 2),
+        lambda p: -1.75 * np.sin(p[:, 0]) * np.cos(p[:, 1]) * np.exp(p[:, 2] / 2)),
+}  # fmt: skip
+
+
+def _grad2(p):
+    return np.stack(
+        [2 * np.cos(2 * p[:, 0]) * np.cos(p[:, 1]) + 2 * p[:, 0], -np.sin(2 * p[:, 0]) * np.sin(p[:, 1])], axis=1
+    )
+
+
+def _hole_flux(p):
+    """du/dn on the hole: n points into the hole, toward its centre."""
+    n = (np.array([0.5, 0.5]) - p) / np.linalg.norm(np.array([0.5, 0.5]) - p, axis=1)[:, None]
+    return np.sum(_grad2(p) * n, axis=1)
+
+
+def _errors(dom, spacings, degree, h, neumann=None):
+    u, f = U[dom.dim]
+    bd = {part: Condition("dirichlet", u) for part in dom.parts}
+    if neumann:
+        bd[neumann[0]] = Condition("neumann", neumann[1])
+    prob = Problem(dim=dom.dim, domain=dom, rhs=f, boundary=bd, exact=u)
+    return np.array([solve_bvp(prob, Method(spacing=dx, h=h, degree=degree)).errors["max"] for dx in spacings])
+
+
+@pytest.mark.parametrize(
+    ("name", "spacings", "neumann"),
+    [
+        ("disc", (0.08, 0.04, 0.02), None),
+        ("annulus", (0.08, 0.04, 0.02), None),
+        ("hole", (0.08, 0.04, 0.02), ("hole", _hole_flux)),
+        ("ball", (0.2, 0.14, 0.1), None),
+    ],
+)
+@pytest.mark.parametrize(("degree", "h", "order"), [(3, 2.0, 1.8), (5, 2.6, 3.5)])
+def test_observed_orders_on_generated_particles(name, spacings, neumann, degree, h, order):
+    e = _errors(DOMAINS[name], spacings, degree, h, neumann)
+    observed = np.log(e[0] / e[-1]) / np.log(spacings[0] / spacings[-1])
+    assert observed > order, f"errors {e}"
+
+
+def test_the_l_shape_converges_at_the_rate_its_corner_allows():
+    """u = r^(2/3) sin(2 theta / 3) about the re-entrant corner: the max error falls like dx^(2/3)."""
+
+    def u(p):
+        theta = np.mod(np.arctan2(p[:, 1], p[:, 0]) - np.pi, 2 * np.pi)
+        return np.hypot(p[:, 0], p[:, 1]) ** (2 / 3) * np.sin(2 * theta / 3)
+
+    prob = Problem(
+        dim=2, domain=L_SHAPE, rhs=0.0, boundary={p: Condition("dirichlet", u) for p in L_SHAPE.parts}, exact=u
+    )
+    e = np.array([solve_bvp(prob, Method(spacing=dx, h=2.0)).errors["max"] for dx in (0.08, 0.04, 0.02)])
+    observed = np.log2(e[0] / e[-1]) / 2
+    assert 0.4 < observed < 1.0, f"errors {e}"
+
+
+def test_bad_problems_on_domains_name_what_to_fix():
+    u, f = U[2]
+    disc = DOMAINS["disc"]
+    with pytest.raises(ValueError, match=r"boundary conditions missing for parts \['outer'\]"):
+        Problem(dim=2, domain=disc, rhs=f, boundary={})
+    with pytest.raises(ValueError, match="boundary part 'left' does not exist in the domain"):
+        Problem(
+            dim=2, domain=disc, rhs=f, boundary={"outer": Condition("dirichlet", u), "left": Condition("dirichlet")}
+        )
+    with pytest.raises(ValueError, match="domain is 2D but dim is 3"):
+        Problem(dim=3, domain=disc, rhs=f, boundary={"outer": Condition("dirichlet")})
+    prob = Problem(dim=2, domain=disc, rhs=f, boundary={"outer": Condition("dirichlet", u)})
+    with pytest.raises(ValueError, match="boundary 'ghost' mirrors particles across straight walls"):
+        solve_bvp(prob, Method(spacing=0.05, boundary="ghost"))
+    with pytest.raises(ValueError, match="layout 'jittered' is for boxes"):
+        solve_bvp(prob, Method(spacing=0.05, layout="jittered"))
+    with pytest.raises(ValueError, match="spacing varies"):
+        solve_bvp(prob, Method(spacing=g.Refinement(0.05, (0.3, -0.2), 0.5, 0.3)))
+    box = Problem(
+        dim=2, domain=[[0, 1], [0, 1]], rhs=f, boundary={s: Condition("dirichlet", u) for s in DOMAINS["box2"].parts}
+    )
+    with pytest.raises(ValueError, match="spacing is for generated particles"):
+        solve_bvp(box, Method(n=20, spacing=0.05))
+
+
+def test_a_box_with_the_front_layout_solves_like_the_lattice():
+    u, f = U[2]
+    box = Problem(
+        dim=2,
+        domain=[[0, 1], [0, 1]],
+        rhs=f,
+        boundary={s: Condition("dirichlet", u) for s in DOMAINS["box2"].parts},
+        exact=u,
+    )
+    front = solve_bvp(box, Method(n=41, layout="front", degree=5, h=2.6))
+    lattice = solve_bvp(box, Method(n=41, degree=5, h=2.6))
+    assert front.errors["max"] < 10 * lattice.errors["max"]
+    assert next(r for r in front.built if r.stage == "particles").details["generator"] == "advancing front"
+
+
+def _scene(domain, boundary, **particles):
+    return {
+        "problem": {"dim": 2, "rhs": "0", "domain": domain, "boundary": boundary},
+        "particles": particles or {"spacing": 0.05},
+    }
+
+
+def test_scene_domains_parse_and_errors_name_the_key():
+    plate = {
+        "shape": "difference",
+        "operands": [
+            {"shape": "box", "lo": [0, 0], "hi": [1, 1]},
+            {"shape": "disc", "center": [0.5, 0.5], "radius": 0.2, "rename": {"outer": "hole"}},
+        ],
+    }
+    sides = {s: {"dirichlet": "0"} for s in ("left", "right", "bottom", "top", "hole")}
+    scene = scene_from_dict(_scene(plate, sides))
+    assert scene.problem.geometry.parts == ("left", "right", "bottom", "top", "hole")
+    assert scene.method.spacing == 0.05
+    cases = [
+        ({"shape": "circle"}, {}, "problem.domain.shape: must be one of"),
+        ({"shape": "disc", "center": [0, 0]}, {}, r"problem.domain.radius: missing required key"),
+        ({"shape": "disc", "center": [0, 0], "radius": 1, "size": 2}, {}, "problem.domain.size: unknown key"),
+        ({"shape": "disc", "center": [0, 0], "radius": -1}, {}, "problem.domain: radius must be finite and > 0"),
+        ({"shape": "polygon", "vertices": [[0, 0], [1, 1], [1, 0], [0, 1]]}, {}, "problem.domain: polygon: edge"),
+        ({"shape": "ball", "center": [0, 0, 0], "radius": 1}, {}, "problem.domain: the ball is 3D but problem.dim is 2"),
+        ({"shape": "sdf", "expression": "sqrt(x**2 + y**2) + 1", "bounds": [[-1, 1], [-1, 1]]}, {}, "the domain is empty"),
+        ({"shape": "disc", "center": [0, 0], "radius": 1}, {"outer": {"dirichlet": "0"}, "inner": {"dirichlet": "0"}},
+         "problem.boundary.inner: part 'inner' is not a part of the domain"),
+        ({"shape": "annulus", "center": [0, 0], "inner_radius": 0.5, "outer_radius": 1}, {"outer": {"dirichlet": "0"}},
+         "problem.boundary.inner: missing condition"),
+    ]  # fmt: skip
+    for domain, boundary, match in cases:
+        with pytest.raises((ValueError, TypeError), match=match):
+            scene_from_dict(_scene(domain, boundary or {"outer": {"dirichlet": "0"}}))
+    disc = {"shape": "disc", "center": [0, 0], "radius": 1}
+    with pytest.raises(ValueError, match="particles.spacing: about .* particles"):
+        scene_from_dict(_scene(disc, {"outer": {"dirichlet": "0"}}, spacing=1e-4))
+    with pytest.raises(ValueError, match="particles.n: missing required key .or give particles.spacing."):
+        scene_from_dict(_scene(disc, {"outer": {"dirichlet": "0"}}, layout="front"))
+
+
+def test_thin_keeps_a_separated_cover():
+    from sphkit import _native
+
+    x = np.linspace(0, 1, 101).reshape(-1, 1)
+    kept = _native.thin(np.ascontiguousarray(x), np.full(101, 0.035))
+    np.testing.assert_array_equal(kept, np.arange(0, 101, 4))
