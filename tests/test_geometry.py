@@ -227,7 +227,7 @@ def test_bad_problems_on_domains_name_what_to_fix():
     with pytest.raises(ValueError, match="layout 'jittered' is for boxes"):
         solve_bvp(prob, Method(spacing=0.05, layout="jittered"))
     with pytest.raises(ValueError, match="spacing varies"):
-        solve_bvp(prob, Method(spacing=g.Refinement(0.05, (0.3, -0.2), 0.5, 0.3)))
+        solve_bvp(prob, Method(spacing=g.Refinement(0.05, (0.3, -0.2), 0.5, 0.3), form="brookshaw"))
     box = Problem(
         dim=2, domain=[[0, 1], [0, 1]], rhs=f, boundary={s: Condition("dirichlet", u) for s in DOMAINS["box2"].parts}
     )
@@ -298,3 +298,57 @@ def test_thin_keeps_a_separated_cover():
     x = np.linspace(0, 1, 101).reshape(-1, 1)
     kept = _native.thin(np.ascontiguousarray(x), np.full(101, 0.035))
     np.testing.assert_array_equal(kept, np.arange(0, 101, 4))
+
+
+def test_a_per_particle_h_keeps_the_corrected_laplacian_exact():
+    import sphkit
+
+    ref = g.Refinement(0.06, (0.0, 0.0), 0.25, 0.6)
+    ps = g.generate_particles(DOMAINS["disc"], ref)
+    kernel = sphkit.kernel("wendland_c4", 2)
+    L = sphkit.laplacian(ps.points, ps.volumes, kernel, 2.0 * ps.spacings, degree=3)
+    x, y = ps.points.T
+    np.testing.assert_allclose(L @ (x**2 * y + 3 * y**2), 2 * y + 6, atol=1e-8)
+    with pytest.raises(ValueError, match="per-particle h needs form 'corrected'"):
+        sphkit.laplacian(ps.points, ps.volumes, kernel, 2.0 * ps.spacings, form="brookshaw")
+    with pytest.raises(ValueError, match="one length or one per target"):
+        sphkit.laplacian(ps.points, ps.volumes, kernel, np.ones(3), degree=3)
+
+
+def test_grading_toward_the_l_shape_corner_beats_uniform_spacing():
+    """Spacing graded as r^(1 - lambda/q) toward the re-entrant corner (lambda = 2/3, q = 2 for
+    degree 3: the grading that equidistributes the error of r^lambda), floored at dx^2: smaller
+    errors with fewer particles than a uniform spacing."""
+
+    def u(p):
+        theta = np.mod(np.arctan2(p[:, 1], p[:, 0]) - np.pi, 2 * np.pi)
+        return np.hypot(p[:, 0], p[:, 1]) ** (2 / 3) * np.sin(2 * theta / 3)
+
+    prob = Problem(
+        dim=2, domain=L_SHAPE, rhs=0.0, boundary={p: Condition("dirichlet", u) for p in L_SHAPE.parts}, exact=u
+    )
+    uniform = solve_bvp(prob, Method(spacing=0.02, h=2.0))
+    graded = solve_bvp(prob, Method(spacing=g.Refinement(0.04, (0.0, 0.0), 0.04, 1.0, 2 / 3), h=2.0))
+    assert len(graded.u) < len(uniform.u)
+    assert graded.errors["l2"] < 0.5 * uniform.errors["l2"]
+    assert graded.errors["max"] < 0.5 * uniform.errors["max"]
+
+
+def test_given_particles_solve_on_their_domain_and_must_carry_its_parts():
+    disc = DOMAINS["disc"]
+    ps = g.generate_particles(disc, 0.05, seed=1)
+
+    def u(p):
+        return p[:, 0] ** 2 - p[:, 1] ** 3
+
+    def lap(p):
+        return 2 - 6 * p[:, 1]
+
+    prob = Problem(dim=2, domain=disc, rhs=lap, boundary={"outer": Condition("dirichlet", u)}, exact=u)
+    res = solve_bvp(prob, Method(h=2.0), particles=ps)
+    assert res.errors["max"] < 1e-9  # a cubic: exact for degree 3, to rounding
+    assert next(r for r in res.built if r.stage == "particles").details["layout"] == "given"
+    ring = g.Annulus([0.3, -0.2], 0.2, 0.7)
+    bad = Problem(dim=2, domain=ring, rhs=lap, boundary={p: Condition("dirichlet", u) for p in ring.parts})
+    with pytest.raises(ValueError, match="boundary part 'inner' has a condition but no particle"):
+        solve_bvp(bad, Method(h=2.0), particles=ps)

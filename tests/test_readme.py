@@ -15,6 +15,7 @@ def test_tour_runs():
     exec(compile(blocks[0], "README.md", "exec"), namespace)  # our own documentation, not user input
     assert namespace["res"].errors["max"] < 1e-9
     assert namespace["sol"].backward_error < 1e-12
+    assert namespace["on_plate"].errors["max"] < 1e-3  # degree 3 at spacing 0.02: about 1e-4
     # the tour's hand-assembled system is the one the pipeline builds (which also equilibrates
     # the rows): the same solution to rounding, condition (~2e5) x eps x max|u| (~10) ~ 4e-10
     np.testing.assert_allclose(namespace["sol"].u, namespace["res"].u, rtol=0, atol=2e-9)

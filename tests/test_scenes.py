@@ -328,3 +328,13 @@ def test_examples_run(path):
     report = json.loads(out)
     assert report["errors"]["max"] < 0.05
     assert not report["warnings"]
+
+
+def test_run_plot_draws_a_figure_and_refuses_1d(tmp_path):
+    png = tmp_path / "plate.png"
+    rc, out, err = run_cli(["run", str(EXAMPLES[0].parent / "disc_2d.toml"), "--plot", str(png)])
+    assert rc == 0, err
+    assert "particles (advancing front, spacing 0.02)" in out
+    assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+    rc, _, err = run_cli(["run", str(EXAMPLES[0].parent / "sine_1d.toml"), "--plot", str(tmp_path / "x.png")])
+    assert rc == 2 and "--plot draws 2D and 3D problems" in err

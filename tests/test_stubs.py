@@ -111,6 +111,7 @@ def _recipes() -> dict:
         "choose_method": lambda: _native.choose_method(n, *A),
         "nested_dissection": lambda: _native.nested_dissection(p, 0.2),
         "set_faer_threads": lambda: _native.set_faer_threads(0),
+        "polygon_distance": lambda: _native.polygon_distance(np.zeros((3, 2)), np.eye(2), np.eye(2)[::-1].copy()),
         "thin": lambda: _native.thin(np.linspace(0, 1, 12).reshape(-1, 1), np.full(12, 0.2)),
         "advancing_front": lambda: _native.advancing_front(
             np.zeros((1, 2)),

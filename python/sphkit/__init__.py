@@ -2,7 +2,8 @@
 
 Kernels and their derivatives (:func:`kernel`), neighbour search (:func:`neighbours`), particle
 operators as sparse matrices (:func:`interpolation`, :func:`gradient`, :func:`laplacian`,
-:func:`linear_operator`), boundary conditions (:mod:`sphkit.boundary`), linear solves
+:func:`linear_operator`), domains and particle generation (:mod:`sphkit.geometry`), boundary
+conditions (:mod:`sphkit.boundary`), linear solves
 (:func:`solve`, :func:`factorise`, with orderings such as :func:`nested_dissection`), and on top
 of them the stages of a solve (:mod:`sphkit.pipeline`), boundary value problems
 (:mod:`sphkit.bvp`), scenes (:mod:`sphkit.scene`) and the paper's reproduction
@@ -10,7 +11,7 @@ of them the stages of a solve (:mod:`sphkit.pipeline`), boundary value problems
 (:mod:`sphkit.errors`).
 """
 
-from . import boundary
+from . import boundary, geometry
 from .errors import ConvergenceError, InsufficientNeighboursError, SingularSystemError, SphkitError
 from .kernels import KERNELS, Kernel, kernel
 from .linalg import Factorisation, Solution, choose_method, factorise, solve
@@ -37,6 +38,7 @@ __all__ = [
     "choose_method",
     "factorise",
     "free_cached_memory",
+    "geometry",
     "gradient",
     "interpolation",
     "kernel",

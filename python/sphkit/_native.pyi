@@ -40,6 +40,7 @@ __all__ = [
     "free_cached_memory",
     "kernel_orders",
     "nested_dissection",
+    "polygon_distance",
     "set_faer_threads",
     "solve",
     "solve_iterative",
@@ -207,6 +208,9 @@ def advancing_front(
 ) -> _F64:
     """Points filling a domain outward from ``seeds`` (not returned), known by its spacing and
     signed distance at grid nodes; (M, d)."""
+
+def polygon_distance(points: _F64, starts: _F64, ends: _F64) -> _F64:
+    """Signed distance (negative inside) to the polygon of edges starts[e] -> ends[e], even-odd rule."""
 
 def thin(points: _F64, spacing: _F64) -> _I64:
     """Indices kept when each point, in order, is kept unless a kept one lies within its spacing."""

@@ -110,6 +110,13 @@ def boundary_rows(points: np.ndarray, nodes: BoundaryNodes, conditions: dict[str
         raise ValueError(
             f"boundary part {missing[0]!r} has no condition; conditions are given for {sorted(conditions)}"
         )
+    present = {nodes.parts[k] for k in np.unique(nodes.part)}
+    empty = [name for name in conditions if name not in present]
+    if empty:
+        raise ValueError(
+            f"boundary part {empty[0]!r} has a condition but no particle: it is not part of the particles' boundary "
+            f"(parts with particles: {sorted(present)}), or too small for their spacing"
+        )
     n, dim = points.shape
     claimed = np.zeros(n, dtype=bool)
     parts: dict[str, list] = {"dirichlet": [], "neumann": []}

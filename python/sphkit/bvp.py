@@ -27,8 +27,8 @@ backward error and condition estimate, warnings that say what to change, and ``b
 
 ``Method.h`` is in units of the particle spacing dx (the lattice spacing: L/(n-1) with boundary
 nodes, L/n with cell nodes; the mean spacing on clustered layouts; ``Method.spacing``, or the
-longest side of the domain's bounding box over n - 1, on a geometry domain, and the largest
-spacing where it varies); ``Method.n`` counts the particles per axis, walls included with
+longest side of the domain's bounding box over n - 1, on a geometry domain; where the spacing
+varies, each particle's own, so that h varies with it); ``Method.n`` counts the particles per axis, walls included with
 boundary rows.
 """
 
@@ -164,7 +164,8 @@ class BvpResult:
     ``max`` and volume-weighted ``l2``, with ``exact`` only), ``times`` per stage (seconds),
     the solve's ``backward_error`` and ``condition`` estimate (NaN after an iterative solve,
     which does not estimate it), the solve ``method`` used and its ``iterations`` (0 for a
-    factorisation), ``warnings`` and ``built``."""
+    factorisation), ``warnings``, ``built`` and the ``particles`` (a
+    :class:`~sphkit.particles.ParticleSet`, boundary parts and normals included)."""
 
     points: np.ndarray
     u: np.ndarray
@@ -178,6 +179,8 @@ class BvpResult:
     n_unknowns: int
     method: str = ""
     iterations: int = 0
+    #: the particles solved on (with their boundary parts and normals)
+    particles: ParticleSet | None = None
 
 
 @dataclass(frozen=True)
@@ -220,11 +223,10 @@ def plan(problem: Problem, method: Method, given: ParticleSet | None = None) -> 
     elif region is not None and method.spacing is not None:
         field, _ = geometry.spacing_field(method.spacing, dim)
         smallest, spacing = geometry.spacing_range(region, field)
-        if spacing > smallest * (1 + 1e-9):
+        if spacing > smallest * (1 + 1e-9) and method.form != "corrected":
             raise ValueError(
-                f"spacing varies ({smallest:.3g} to {spacing:.3g}): the operators use one smoothing length, so a refined "
-                "set gets h from its largest spacing and its fine particles no benefit; solve on a uniform spacing (a "
-                "number). geometry.generate_particles makes refined sets for other uses"
+                f"spacing varies ({smallest:.3g} to {spacing:.3g}): h then varies with it, which needs "
+                f"form 'corrected' (the {method.form} form takes one h for all particles)"
             )
     else:
         if isinstance(method.n, bool) or not isinstance(method.n, int | np.integer) or method.n < 3:
@@ -267,9 +269,14 @@ def plan(problem: Problem, method: Method, given: ParticleSet | None = None) -> 
 
 def _layout(problem: Problem, method: Method, given: ParticleSet | None) -> tuple[str, geometry.Domain | None]:
     """The layout ("auto" resolved) and the domain to generate particles on, if any."""
+    geo = problem.geometry
+    if method.boundary == "ghost" and (geo is not None or method.layout == "front"):
+        raise ValueError(
+            "boundary 'ghost' mirrors particles across straight walls, so it needs a box given as [lo, hi] per axis "
+            "and a box layout; on a geometry domain or generated particles use boundary 'rows'"
+        )
     if given is not None:
         return "given", None
-    geo = problem.geometry
     layout = method.layout if method.layout != "auto" else ("front" if geo is not None else "lattice")
     if geo is None and layout == "front":
         if problem.dim == 1:
@@ -287,11 +294,6 @@ def _layout(problem: Problem, method: Method, given: ParticleSet | None) -> tupl
     if layout not in geometry.LAYOUTS:
         raise ValueError(
             f"layout {layout!r} is for boxes given as [lo, hi] per axis; on a geometry domain use one of {geometry.LAYOUTS}"
-        )
-    if method.boundary == "ghost":
-        raise ValueError(
-            "boundary 'ghost' mirrors particles across straight walls, so it needs a box given as [lo, hi] per axis "
-            "and a box layout; on generated particles use boundary 'rows'"
         )
     return layout, geo
 
@@ -419,7 +421,7 @@ def place_particles(p: Plan, given: ParticleSet | None = None) -> tuple[Placed, 
     details = {"count": n, "layout": p.layout, "nodes": p.nodes, "dim": dim, "spacing": ps.spacing}
     text = f"particles: {n} ({p.layout}, {p.nodes} nodes, {dim}D)"
     if ps.report:
-        details.update(ps.report)
+        details.update({k: v for k, v in ps.report.items() if k != "layout"})
         text = f"particles: {n} ({ps.report['generator']}: {ps.report['boundary']} on the boundary, {dim}D)"
     records = [Record("particles", details, text)]
     ghosts = None
@@ -442,7 +444,8 @@ def find_neighbours(p: Plan, placed: Placed) -> tuple[Assembly, list[Record]]:
     pattern of every source within the kernel's reach of each particle."""
     ps, ghosts = placed.particles, placed.ghosts
     if ghosts is None:
-        asm = Assembly(ps.points, ps.volumes, p.kernel, p.h)
+        h = p.h if ps.spacings is None else p.method.h * ps.spacings
+        asm = Assembly(ps.points, ps.volumes, p.kernel, h)
     else:
         sources = np.vstack([ps.points, ghosts.points])
         volumes = np.concatenate([ps.volumes, ps.volumes[ghosts.source]])
@@ -663,4 +666,5 @@ def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None
         n_unknowns=len(ps.points),
         method=sol.method,
         iterations=sol.iterations,
+        particles=ps,
     )

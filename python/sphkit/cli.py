@@ -18,6 +18,7 @@ def main(argv: list[str] | None = None) -> int:
     run = sub.add_parser("run", help="solve one scene file (TOML) and report errors, times and what was built")
     run.add_argument("scene", help="path to a scene .toml file")
     run.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
+    run.add_argument("--plot", metavar="PNG", help="also draw the particles, normals, solution and error (2D/3D) here")
     stab = sub.add_parser("stability", help="run the stiff and extreme battery; write CSV, Markdown and plots")
     stab.add_argument("--out", default="sphkit-stability", help="output folder (default: sphkit-stability)")
     stab.add_argument("--quick", action="store_true", help="a small battery (well under a minute)")
@@ -59,10 +60,17 @@ def _run(args) -> int:
     import json
 
     from . import SphkitError
-    from .scene import load_scene, run_scene
+    from .bvp import solve_bvp
+    from .scene import load_scene, scene_report
 
     try:
-        report = run_scene(load_scene(args.scene))
+        scene = load_scene(args.scene)
+        result = solve_bvp(scene.problem, scene.method)
+        report = scene_report(scene, result)
+        if args.plot:
+            from .figures.solution import plot_solution
+
+            plot_solution(result, scene.problem.parts, args.plot, scene.title)
     except (ValueError, TypeError, SphkitError, MemoryError) as exc:
         print(f"sphkit run: {args.scene}: {exc}", file=sys.stderr)
         return 2

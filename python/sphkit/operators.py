@@ -2,7 +2,9 @@
 
 Every function takes particle positions (shape (N,) in 1D or (N, d)), volumes V = m/rho
 (shape (N,), or one number for all), a kernel from :func:`sphkit.kernel` and the smoothing length
-``h`` (a length, in the units of the positions), and returns matrices acting on nodal values:
+``h`` (a length, in the units of the positions; for the corrected form also one per particle,
+where the spacing varies: row i then weighs its neighbours by W(x_j - x_i, h_i)), and returns
+matrices acting on nodal values:
 row ``i`` gives the operator at particle ``i``. Neighbours are all particles within
 ``kernel.support * h``; pass ``neighbours=`` (a :class:`sphkit.Neighbours` of the same points,
 found within at least that radius) to reuse a search.
@@ -27,12 +29,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _native
-from ._validate import choice, particles, positive_scalar
+from ._validate import choice, particles, positive_scalar, real_array
 from .kernels import Kernel
 from .neighbours import Neighbours
 
 LAPLACIAN_FORMS: tuple[str, ...] = ("direct", "brookshaw", "corrected")
 GRADIENT_FORMS: tuple[str, ...] = ("plain", "corrected")
+#: a per-particle h is searched in bands of h this factor wide (rows of a band share a search)
+VARYING_BAND = 1.5
 #: the polynomial degrees the corrected operators reproduce (a Laplacian needs at least 2)
 DEGREES = range(1, int(_native.MAX_DEGREE) + 1)
 
@@ -97,7 +101,17 @@ class Assembly:
         if self.sources.dim != self.dim:
             raise ValueError(f"sources are {self.sources.dim}D but the points are {self.dim}D")
         self.kernel = _check_kernel(kernel, self.dim)
-        self.h = positive_scalar(h, "h")
+        #: h per target where it varies (None: one h for all), and the largest h
+        self.target_h = None
+        if np.ndim(h) == 0:
+            self.h = positive_scalar(h, "h")
+        else:
+            hs = real_array(h, "h")
+            if hs.shape != (len(self.targets),):
+                raise ValueError(f"h must be one length or one per target ({len(self.targets)},), got shape {hs.shape}")
+            if not np.all(np.isfinite(hs) & (hs > 0)):
+                raise ValueError("h must be finite and > 0 at every target")
+            self.target_h, self.h = hs, float(hs.max())
         self.shape = (len(self.targets), len(self.sources))
         self.pattern = None if neighbours is None else self._given(neighbours)
 
@@ -123,6 +137,8 @@ class Assembly:
 
     def pairwise(self, form: str, eta: float = 0.1) -> list[sp.csr_array]:
         """The kernel-sum operators of `form` (one matrix, or one per axis for the gradients)."""
+        if self.target_h is not None:
+            raise ValueError(f"the {form} form needs one h for all particles; a per-particle h needs form 'corrected'")
         indptr, indices, data = _native.assemble_pairwise(
             form, self.targets, self.sources, self.kernel._native, self.h, pattern=self.pattern, eta=eta
         )
@@ -141,23 +157,47 @@ class Assembly:
             extra["directions"] = np.ascontiguousarray(directions, dtype=np.float64)
         else:
             extra.update(second=[float(v) for v in second], first=[float(v) for v in first], value=float(value))
-        if self.pattern is None and rows is None:
+        h = self.h if self.target_h is None else self.target_h
+        if self.pattern is None and rows is None and self.target_h is None:
             indptr, indices, data = _native.assemble_reproducing(
-                self.targets, self.sources, self.kernel._native, self.h, int(degree), **extra
+                self.targets, self.sources, self.kernel._native, h, int(degree), **extra
             )
         else:
             self.find_neighbours()
             indptr, indices, data = _native.assemble_reproducing(
-                self.targets, self.sources, self.kernel._native, self.h, int(degree), pattern=self.pattern, **extra
+                self.targets, self.sources, self.kernel._native, h, int(degree), pattern=self.pattern, **extra
             )
         nrows = self.shape[0] if rows is None else len(extra["rows"])
         return csr(indptr, indices, data, (nrows, self.shape[1]))
 
     def find_neighbours(self) -> None:
         """Find the neighbour pattern now, once for every operator assembled after."""
+        if self.pattern is None and self.target_h is not None:
+            self.pattern = self._varying_pattern()
         if self.pattern is None:
             search = _native.NeighbourSearch(self.sources, self.radius)
             self.pattern = search.pattern() if self.targets is self.sources else search.query_pattern(self.targets)
+
+    def _varying_pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each target's sources within kernel.support * h_i: one search per band of h (a factor
+        VARYING_BAND wide), its lists cut to each row's own reach."""
+        reach = self.kernel.support * self.target_h
+        band = np.floor(np.log(reach / reach.min()) / np.log(VARYING_BAND)).astype(np.int64)
+        points = self.targets.points.reshape(len(self.targets), self.dim)
+        counts = np.zeros(len(points), dtype=np.int64)
+        lists: list[tuple[np.ndarray, np.ndarray]] = []
+        for b in np.unique(band):
+            rows = np.flatnonzero(band == b)
+            search = _native.NeighbourSearch(self.sources, float(reach[rows].max()))
+            indptr, indices, distances = search.query(particles(points[rows]))
+            row = np.repeat(rows, np.diff(indptr))
+            keep = distances <= reach[row]
+            np.add.at(counts, row[keep], 1)
+            lists.append((row[keep], indices[keep]))
+        row = np.concatenate([r for r, _ in lists])
+        col = np.concatenate([c for _, c in lists])
+        order = np.lexsort((col, row))
+        return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), col[order].astype(np.int64)
 
     @property
     def pairs(self) -> int:

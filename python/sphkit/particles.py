@@ -41,13 +41,15 @@ class ParticleSet:
     """Particles and their volumes; ``spacing`` is the length h is given in units of (the
     lattice spacing; the largest spacing of a generated set); boundary particles are marked by
     ``on_wall`` on a box layout (N, 2 d: the low and high wall of each axis) or by ``boundary``
-    (:class:`BoundaryNodes`); ``report`` says how a generated set was made."""
+    (:class:`BoundaryNodes`); ``spacings`` is each particle's own spacing where it varies (a
+    refined set: h then varies with it); ``report`` says how a generated set was made."""
 
     points: np.ndarray  # (N, d)
     volumes: np.ndarray  # (N,)
     spacing: float
     on_wall: np.ndarray | None = None
     boundary: BoundaryNodes | None = None
+    spacings: np.ndarray | None = None
     report: dict = field(default_factory=dict)
 
     def boundary_nodes(self, parts: tuple[str, ...]) -> BoundaryNodes:

@@ -46,7 +46,7 @@ _SCHEMA = {
     "title": None,
     "description": None,
     "problem": {"dim", "domain", "a", "b", "c", "rhs", "exact", "name", "boundary"},
-    "particles": {"n", "spacing", "layout", "jitter", "seed"},
+    "particles": {"n", "spacing", "refine", "layout", "jitter", "seed"},
     "kernel": {"name", "h", "options"},
     "operator": {"laplacian", "degree", "boundary"},
     "solver": {"method", "preconditioner", "rtol"},
@@ -271,6 +271,8 @@ def _parse_method(data: dict, problem: Problem) -> Method:
         spacing = float(_number(parts, "spacing", "particles.spacing"))
         if spacing <= 0:
             raise ValueError(f"particles.spacing: must be > 0 (a length), got {spacing}")
+    if "refine" in parts:
+        spacing = _parse_refine(_table(parts["refine"], "particles.refine"), spacing, dim)
     if generated:
         _check_count(region, problem, n, spacing)
     for k in ("jitter", "seed"):
@@ -352,12 +354,33 @@ def _parse_method(data: dict, problem: Problem) -> Method:
     )
 
 
+def _parse_refine(r: dict, spacing: float | None, dim: int) -> geometry.Refinement:
+    """particles.refine: the spacing shrinking toward a point (:class:`sphkit.geometry.Refinement`)."""
+    _unknown(r, {"point", "factor", "radius", "power"}, "particles.refine.")
+    if spacing is None:
+        raise ValueError("particles.refine: needs particles.spacing (the spacing away from the refined point)")
+    point = _numbers(r.get("point"), "particles.refine.point") if "point" in r else None
+    if not isinstance(point, list) or len(point) != dim:
+        raise ValueError(f"particles.refine.point: expected {dim} coordinates, got {r.get('point')!r}")
+    values = {
+        k: float(_number(r, k, f"particles.refine.{k}", None if k != "power" else 1.0))
+        for k in ("factor", "radius", "power")
+    }
+    try:
+        return geometry.Refinement(spacing, tuple(point), **values)
+    except ValueError as exc:
+        raise ValueError(f"particles.refine: {exc}") from None
+
+
 def _check_count(region, problem: Problem, n: int, spacing) -> None:
     """Refuse a generated set larger than MAX_PARTICLES (estimated from the measure)."""
     lo, hi = np.array(problem.bounds).T
     if region is None:
         region = geometry.Box(lo, hi)
-    finest = float(np.max(hi - lo)) / (n - 1) if spacing is None else spacing
+    if spacing is None:
+        finest = float(np.max(hi - lo)) / (n - 1)
+    else:
+        finest = spacing.spacing * spacing.factor if isinstance(spacing, geometry.Refinement) else spacing
     estimate = region.measure / finest**problem.dim
     if estimate > MAX_PARTICLES:
         key = "particles.n" if spacing is None else "particles.spacing"
@@ -402,7 +425,9 @@ def _particles_text(built, n: int) -> str:
     """How the particles were placed, for the report's header line."""
     details = next(r.details for r in built if r.stage == "particles")
     if "generator" in details:
-        return f"{details['count']} particles ({details['generator']}, spacing {details['spacing']:g})"
+        s = details["spacing"]
+        spacing = f"{s['smallest']:.3g} to {s['largest']:.3g}" if isinstance(s, dict) else f"{s:g}"
+        return f"{details['count']} particles ({details['generator']}, spacing {spacing})"
     if details["layout"] == "given":
         return f"{details['count']} particles (given)"
     return f"n = {n} per axis"
@@ -415,7 +440,12 @@ def run_scene(scene: Scene) -> dict:
     non-finite numbers become None)."""
     if not isinstance(scene, Scene):
         raise TypeError(f"run_scene takes a Scene, got {type(scene).__name__}")
-    res = solve_bvp(scene.problem, scene.method)
+    return scene_report(scene, solve_bvp(scene.problem, scene.method))
+
+
+def scene_report(scene: Scene, res) -> dict:
+    """The report of :func:`run_scene` from a solve of `scene` already made (`res`, its
+    :class:`~sphkit.bvp.BvpResult`)."""
     m = scene.method
     out = {
         "title": scene.title,

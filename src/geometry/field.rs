@@ -44,6 +44,11 @@ impl<const D: usize> NodeField<D> {
         self.values.iter().copied().fold(f64::INFINITY, f64::min)
     }
 
+    /// The largest node value.
+    pub fn max(&self) -> f64 {
+        self.values.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+    }
+
     /// The field at `x`: multilinear in the cell holding `x` (clamped to the grid).
     pub fn at(&self, x: &[f64; D]) -> f64 {
         let mut base = [0usize; D];
@@ -81,6 +86,7 @@ mod tests {
         assert!((f.at(&[0.3, 0.7]) - (0.3 + 2.0 * 0.7)).abs() < 1e-12);
         assert!((f.at(&[-1.0, 0.2]) - 0.4).abs() < 1e-12);
         assert_eq!(f.min(), 0.0);
+        assert_eq!(f.max(), 1.5 + 2.0);
     }
 
     #[test]

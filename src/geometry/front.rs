@@ -56,8 +56,9 @@ pub fn advancing_front<const D: usize>(
     if front.candidates < D {
         return Err(SphError::invalid("candidates", format!("must be at least {D}, got {}", front.candidates)));
     }
-    let mut grid = SeparationGrid::new(front.lo, front.hi, smallest * ROUNDING)?;
-    grid.reserve(seeds.len().saturating_add(front.max_points))?;
+    let capacity = seeds.len().saturating_add(front.max_points);
+    let mut grid = SeparationGrid::new(front.lo, front.hi, smallest * ROUNDING, front.spacing.max(), capacity)?;
+    grid.reserve(capacity)?;
     for s in seeds {
         grid.insert(*s);
     }
@@ -161,6 +162,7 @@ mod tests {
     use super::*;
     use crate::interrupt::NEVER;
 
+    /// The unit disc's distance and a 0.05 spacing on an n x n grid over [-1.2, 1.2]^2.
     fn unit_disc(n: usize) -> (NodeField<2>, NodeField<2>, f64) {
         let cell = 2.4 / (n - 1) as f64;
         let lo = [-1.2, -1.2];
@@ -176,9 +178,9 @@ mod tests {
         (d, s, cell)
     }
 
-    #[test]
-    fn fills_a_disc_with_separated_points_deterministically() {
-        let (d, s, cell) = unit_disc(49);
+    /// The fill of the unit disc from its centre, with `seed` and at most `max_points`.
+    fn fill_disc(n: usize, seed: u64, max_points: usize) -> Result<Vec<[f64; 2]>, SphError> {
+        let (d, s, cell) = unit_disc(n);
         let front = Front {
             lo: [-1.2, -1.2],
             hi: [1.2, 1.2],
@@ -186,18 +188,22 @@ mod tests {
             distance: &d,
             margin: cell * 2f64.sqrt(),
             candidates: 12,
-            seed: 7,
-            max_points: 100_000,
+            seed,
+            max_points,
         };
-        let seeds = [[0.0, 0.0]];
-        let a = advancing_front(&front, &seeds, &NEVER).unwrap();
-        let b = advancing_front(&front, &seeds, &NEVER).unwrap();
-        assert_eq!(a, b);
+        advancing_front(&front, &[[0.0, 0.0]], &NEVER)
+    }
+
+    #[test]
+    fn fills_a_disc_with_separated_points_deterministically() {
+        let a = fill_disc(49, 7, 100_000).unwrap();
+        assert_eq!(a, fill_disc(49, 7, 100_000).unwrap());
+        assert_ne!(a, fill_disc(49, 8, 100_000).unwrap());
         // about one point per 0.05^2 * (a packing factor near 1), over an area of pi
         let inside = a.iter().filter(|p| p[0] * p[0] + p[1] * p[1] < 1.0).count();
         assert!(inside > 1000 && inside < 1600, "{inside} points inside");
         let mut all = a.clone();
-        all.push(seeds[0]);
+        all.push([0.0, 0.0]);
         for (i, p) in all.iter().enumerate() {
             for q in &all[i + 1..] {
                 let r = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
@@ -208,18 +214,7 @@ mod tests {
 
     #[test]
     fn stops_at_max_points_with_an_error() {
-        let (d, s, cell) = unit_disc(25);
-        let front = Front {
-            lo: [-1.2, -1.2],
-            hi: [1.2, 1.2],
-            spacing: &s,
-            distance: &d,
-            margin: cell * 2f64.sqrt(),
-            candidates: 12,
-            seed: 0,
-            max_points: 100,
-        };
-        assert!(advancing_front(&front, &[[0.0, 0.0]], &NEVER).is_err());
+        assert!(fill_disc(25, 0, 100).is_err());
     }
 
     #[test]

@@ -13,11 +13,13 @@
 
 mod field;
 mod front;
+mod polygon;
 mod separation;
 mod thin;
 
 pub use field::NodeField;
 pub use front::{advancing_front, Front};
+pub use polygon::polygon_distance;
 pub use separation::SeparationGrid;
 pub use thin::thin;
 

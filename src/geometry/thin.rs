@@ -22,7 +22,8 @@ pub fn thin<const D: usize>(points: &[[f64; D]], spacing: &[f64]) -> Result<Vec<
     let lo: [f64; D] = std::array::from_fn(|a| points.iter().map(|p| p[a]).fold(f64::INFINITY, f64::min));
     let hi: [f64; D] = std::array::from_fn(|a| points.iter().map(|p| p[a]).fold(f64::NEG_INFINITY, f64::max));
     let smallest = spacing.iter().copied().fold(f64::INFINITY, f64::min);
-    let mut grid = SeparationGrid::new(lo, hi, smallest)?;
+    let largest = spacing.iter().copied().fold(0.0, f64::max);
+    let mut grid = SeparationGrid::new(lo, hi, smallest, largest, points.len())?;
     let mut kept = Vec::new();
     for (k, p) in points.iter().enumerate() {
         if grid.is_clear(p, spacing[k]) {

@@ -21,7 +21,7 @@ pub mod pairwise;
 mod qr;
 pub mod reproducing;
 
-pub use reproducing::{Functional, ReproducingOptions, RowFunctionals};
+pub use reproducing::{Functional, ReproducingOptions, RowFunctionals, Smoothing};
 
 use crate::error::SphError;
 use crate::kernels::{check_h, Kernel};

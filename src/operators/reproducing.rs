@@ -88,6 +88,32 @@ impl Functional {
     }
 }
 
+/// The smoothing length of each row's kernel.
+#[derive(Clone, Copy, Debug)]
+pub enum Smoothing<'a> {
+    /// One h for every row.
+    Uniform(f64),
+    /// One h per target: target i's row weighs its neighbours by W(x_j - x_i, h_i), for
+    /// particles whose spacing varies (the pattern must reach `support * h_i` in row i).
+    PerTarget(&'a [f64]),
+}
+
+impl From<f64> for Smoothing<'_> {
+    fn from(h: f64) -> Self {
+        Smoothing::Uniform(h)
+    }
+}
+
+impl Smoothing<'_> {
+    /// The largest h.
+    pub fn largest(&self) -> f64 {
+        match self {
+            Smoothing::Uniform(h) => *h,
+            Smoothing::PerTarget(hs) => hs.iter().copied().fold(0.0, f64::max),
+        }
+    }
+}
+
 /// The functional of each assembled row.
 #[derive(Clone, Copy, Debug)]
 pub enum RowFunctionals<'a> {
@@ -117,12 +143,12 @@ impl Default for ReproducingOptions {
 /// Errors: `InvalidArgument` for inconsistent inputs or a degree outside
 /// `functional.order()..=MAX_DEGREE`; `InsufficientNeighbours` naming the lowest target whose
 /// neighbours cannot carry the correction; `OutOfMemory`.
-pub fn assemble(
+pub fn assemble<'s>(
     targets: &Particles,
     sources: &Particles,
     pattern: &Arc<Pattern>,
     kernel: &Kernel,
-    h: f64,
+    h: impl Into<Smoothing<'s>>,
     functional: &Functional,
     options: &ReproducingOptions,
 ) -> Result<CsrMatrix, SphError> {
@@ -133,7 +159,7 @@ pub fn assemble(
         pattern,
         None,
         kernel,
-        h,
+        h.into(),
         RowFunctionals::Same(*functional),
         options,
         true,
@@ -148,19 +174,19 @@ pub fn assemble(
 /// Errors as [`assemble`]; also `InvalidArgument` for a row out of range or a `PerRow` list
 /// of the wrong length. A particle named in an error is a target index (`rows[k]`).
 #[allow(clippy::too_many_arguments)]
-pub fn assemble_rows(
+pub fn assemble_rows<'s>(
     targets: &Particles,
     sources: &Particles,
     pattern: &Pattern,
     rows: &[usize],
     kernel: &Kernel,
-    h: f64,
+    h: impl Into<Smoothing<'s>>,
     functionals: RowFunctionals<'_>,
     options: &ReproducingOptions,
 ) -> Result<CsrMatrix, SphError> {
     let selected = Arc::new(pattern.select_rows(rows)?);
     let mut values = try_filled(selected.nnz(), 0.0, "operator values")?;
-    fill_with(targets, sources, pattern, Some(rows), kernel, h, functionals, options, true, &mut values)?;
+    fill_with(targets, sources, pattern, Some(rows), kernel, h.into(), functionals, options, true, &mut values)?;
     CsrMatrix::new(selected, values)
 }
 
@@ -173,13 +199,21 @@ fn fill_with(
     pattern: &Pattern,
     rows: Option<&[usize]>,
     kernel: &Kernel,
-    h: f64,
+    h: Smoothing<'_>,
     functionals: RowFunctionals<'_>,
     options: &ReproducingOptions,
     fast: bool,
     out: &mut [f64],
 ) -> Result<(), SphError> {
-    check_assembly(targets, sources, pattern, kernel, h, false)?;
+    if let Smoothing::PerTarget(hs) = h {
+        if hs.len() != targets.len() {
+            return Err(SphError::invalid("h", format!("has {} values for {} targets", hs.len(), targets.len())));
+        }
+        if let Some(i) = hs.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(SphError::invalid("h", format!("must be finite and > 0, got {} at target {i}", hs[i])));
+        }
+    }
+    check_assembly(targets, sources, pattern, kernel, h.largest(), false)?;
     let dim = targets.dim();
     let n_rows = rows.map_or(pattern.nrows(), <[usize]>::len);
     let order = match functionals {
@@ -212,15 +246,20 @@ fn fill_with(
         return Err(SphError::invalid("rows", format!("row {r} is out of range for {} targets", pattern.nrows())));
     }
     let basis = Basis::new(dim, options.degree);
-    let scale = kernel.support() * h;
+    let (scale, evaluator) = match h {
+        Smoothing::Uniform(h) => (kernel.support() * h, kernel.evaluator(h, 0)),
+        // each row's distances are in units of its own h: a constant factor per row, which the
+        // correction's weights do not depend on, turns W(r, h_i) into W(r / h_i, 1)
+        Smoothing::PerTarget(_) => (kernel.support(), kernel.evaluator(1.0, 0)),
+    };
     let rhs_of =
         |f: &Functional| -> Vec<f64> { basis.exponents.iter().map(|alpha| f.on_monomial(alpha, scale)).collect() };
-    let rhs = match functionals {
-        RowFunctionals::Same(f) => Rhs::Same(rhs_of(&f)),
-        RowFunctionals::PerRow(fs) => Rhs::PerRow(fs.iter().flat_map(rhs_of).collect()),
+    let rhs = match (h, functionals) {
+        (Smoothing::PerTarget(hs), f) => Rhs::Scaled(hs, f),
+        (_, RowFunctionals::Same(f)) => Rhs::Same(rhs_of(&f)),
+        (_, RowFunctionals::PerRow(fs)) => Rhs::PerRow(fs.iter().flat_map(rhs_of).collect()),
     };
-    let assembly =
-        Rows { targets, sources, pattern, rows, kernel: kernel.evaluator(h, 0), scale, basis, rhs, options, fast };
+    let assembly = Rows { targets, sources, pattern, rows, kernel: evaluator, scale, basis, rhs, options, fast };
     match dim {
         1 => assembly.fill::<1>(out),
         2 => assembly.fill::<2>(out),
@@ -228,10 +267,12 @@ fn fill_with(
     }
 }
 
-/// L[P_k](0) for every monomial: one list for all rows, or one after another per row.
-enum Rhs {
+/// L[P_k](0) for every monomial: one list for all rows, one after another per row, or computed
+/// for each row at its own h (in units of which its distances are then measured).
+enum Rhs<'a> {
     Same(Vec<f64>),
     PerRow(Vec<f64>),
+    Scaled(&'a [f64], RowFunctionals<'a>),
 }
 
 /// Rows per parallel task: enough to make scheduling free, few enough to balance two threads.
@@ -247,7 +288,7 @@ struct Rows<'a> {
     kernel: RadialEvaluator<'a>,
     scale: f64,
     basis: Basis,
-    rhs: Rhs,
+    rhs: Rhs<'a>,
     options: &'a ReproducingOptions,
     fast: bool,
 }
@@ -257,11 +298,23 @@ impl Rows<'_> {
         self.rows.map_or(k, |rows| rows[k])
     }
 
-    fn rhs(&self, k: usize) -> &[f64] {
+    /// Row k's right-hand side (written into `scratch` when computed per row), and the
+    /// factor that turns its distances into the kernel's argument (1 but for per-target h).
+    fn rhs<'s>(&'s self, k: usize, scratch: &'s mut Vec<f64>) -> (&'s [f64], f64) {
         let m = self.basis.len();
         match &self.rhs {
-            Rhs::Same(r) => r,
-            Rhs::PerRow(r) => &r[k * m..(k + 1) * m],
+            Rhs::Same(r) => (r, 1.0),
+            Rhs::PerRow(r) => (&r[k * m..(k + 1) * m], 1.0),
+            Rhs::Scaled(hs, functionals) => {
+                let h = hs[self.target(k)];
+                let f = match functionals {
+                    RowFunctionals::Same(f) => f,
+                    RowFunctionals::PerRow(fs) => &fs[k],
+                };
+                scratch.clear();
+                scratch.extend(self.basis.exponents.iter().map(|alpha| f.on_monomial(alpha, self.scale * h)));
+                (scratch, 1.0 / h)
+            }
         }
     }
 
@@ -324,8 +377,9 @@ impl Rows<'_> {
             )));
         }
         let xi = self.targets.point(i);
+        let (rhs, unit) = self.rhs(k, &mut s.rhs);
         let (y, w) = (&mut s.y[..n * D], &mut s.w[..n]);
-        let inv_scale = 1.0 / self.scale;
+        let inv_scale = unit / self.scale;
         for ((&j, ye), we) in cols.iter().zip(y.chunks_exact_mut(D)).zip(w.iter_mut()) {
             let xj = self.sources.point(j);
             let mut r2 = 0.0;
@@ -335,13 +389,12 @@ impl Rows<'_> {
                 ye[a] = d * inv_scale;
             }
             // sqrt(fl(d^2)) = |d| exactly in binary floating point: 1D needs no square root
-            *we = if D == 1 { (xj[0] - xi[0]).abs() } else { r2.sqrt() };
+            *we = unit * if D == 1 { (xj[0] - xi[0]).abs() } else { r2.sqrt() };
         }
         self.kernel.values_in_place(w);
         for (we, &j) in w.iter_mut().zip(cols) {
             *we = (self.sources.volume(j) * *we).max(0.0);
         }
-        let rhs = self.rhs(k);
         let solved = small.is_some_and(|solve| solve(y, w, rhs, out, &mut s.fast));
         if !solved && !qr_row::<D>(&self.basis, y, w, rhs, self.options.rank_tolerance, &mut s.qr, out) {
             return Err(insufficient(format!(
@@ -363,12 +416,20 @@ struct Scratch {
     w: Vec<f64>,
     /// The fast paths' own (the Chebyshev values of a row's neighbours).
     fast: Vec<f64>,
+    /// A row's right-hand side when computed per row.
+    rhs: Vec<f64>,
     qr: QrScratch,
 }
 
 impl Scratch {
     fn new(rows: usize, dim: usize) -> Scratch {
-        Scratch { y: vec![0.0; rows * dim], w: vec![0.0; rows], fast: Vec::new(), qr: QrScratch::default() }
+        Scratch {
+            y: vec![0.0; rows * dim],
+            w: vec![0.0; rows],
+            fast: Vec::new(),
+            rhs: Vec::new(),
+            qr: QrScratch::default(),
+        }
     }
 }
 
@@ -471,8 +532,8 @@ mod tests {
         let mut fast = vec![0.0; indices.len()];
         let mut qr = vec![0.0; indices.len()];
         let f = RowFunctionals::Same(*functional);
-        fill_with(&p, &p, &pattern, None, kernel, h, f, &options, true, &mut fast).unwrap();
-        fill_with(&p, &p, &pattern, None, kernel, h, f, &options, false, &mut qr).unwrap();
+        fill_with(&p, &p, &pattern, None, kernel, h.into(), f, &options, true, &mut fast).unwrap();
+        fill_with(&p, &p, &pattern, None, kernel, h.into(), f, &options, false, &mut qr).unwrap();
         (fast, qr)
     }
 
@@ -605,8 +666,8 @@ mod tests {
         );
         let mut auto = vec![0.0; 4];
         let mut qr = vec![0.0; 4];
-        fill_with(&targets, &p, &pattern, None, &kernel, h, same, &options, true, &mut auto).unwrap();
-        fill_with(&targets, &p, &pattern, None, &kernel, h, same, &options, false, &mut qr).unwrap();
+        fill_with(&targets, &p, &pattern, None, &kernel, h.into(), same, &options, true, &mut auto).unwrap();
+        fill_with(&targets, &p, &pattern, None, &kernel, h.into(), same, &options, false, &mut qr).unwrap();
         assert_eq!(auto, qr);
         // and the QR weights (about 1/delta in size) still reproduce 1'' = x'' = 0, x^2'' = 2, x^3'' = 0
         let size: f64 = auto.iter().map(|a| a.abs()).sum();
@@ -614,5 +675,37 @@ mod tests {
             let got: f64 = auto.iter().zip(&points).map(|(a, x)| a * x.powi(k)).sum();
             assert!((got - want).abs() < 1e-10 * size, "moment {k}: {got} (weights {auto:?})");
         }
+    }
+
+    #[test]
+    fn per_target_h_reproduces_polynomials_and_matches_a_uniform_h() {
+        // 2D jittered lattice; the pattern reaches 2.4 dx * support, each row uses its own h in 2..2.4 dx
+        let (side, dx) = (12, 1.0 / 11.0);
+        let kernel = Kernel::new(&KernelSpec::new(KernelName::WendlandC4), 2).unwrap();
+        let (points, indptr, indices) = layout(2, side, 0.3, 2.4 * dx * kernel.support(), 5);
+        let n = side * side;
+        let volumes = vec![dx * dx; n];
+        let p = Particles::new(&points, 2).unwrap().with_volumes(&volumes).unwrap();
+        let pattern = Arc::new(Pattern::try_new(n, indptr, indices).unwrap());
+        let lap = Functional::laplacian(2, 1.0, 0.0);
+        let options = ReproducingOptions { degree: 3, ..Default::default() };
+        let hs: Vec<f64> = (0..n).map(|i| dx * (2.0 + 0.4 * (i % 7) as f64 / 6.0)).collect();
+        let varying = assemble(&p, &p, &pattern, &kernel, Smoothing::PerTarget(&hs), &lap, &options).unwrap();
+        // lap (x^2 y + x^3) = 2 y + 6 x, exact for degree 3
+        let u: Vec<f64> = (0..n).map(|i| points[2 * i].powi(2) * points[2 * i + 1] + points[2 * i].powi(3)).collect();
+        for i in 0..n {
+            let (x, y) = (points[2 * i], points[2 * i + 1]);
+            let (cols, vals) = varying.row(i);
+            let got: f64 = cols.iter().zip(vals).map(|(&j, v)| v * u[j]).sum();
+            assert!((got - (2.0 * y + 6.0 * x)).abs() < 1e-8, "row {i}: {got}");
+        }
+        let same = vec![2.0 * dx; n];
+        let per = assemble(&p, &p, &pattern, &kernel, Smoothing::PerTarget(&same), &lap, &options).unwrap();
+        let uniform = assemble(&p, &p, &pattern, &kernel, 2.0 * dx, &lap, &options).unwrap();
+        for (a, b) in per.data().iter().zip(uniform.data()) {
+            assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0 / (dx * dx)), "{a} vs {b}");
+        }
+        let short = vec![dx; 3];
+        assert!(assemble(&p, &p, &pattern, &kernel, Smoothing::PerTarget(&short), &lap, &options).is_err());
     }
 }

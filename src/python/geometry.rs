@@ -82,6 +82,27 @@ pub fn advancing_front<'py>(
     out.into_pyarray(py).reshape([n, dim])
 }
 
+/// The signed distance (negative inside) from each of `points` (N, 2) to the polygon whose
+/// edges run from `starts[e]` to `ends[e]` (E, 2): outline and holes together, even-odd rule.
+#[pyfunction]
+pub fn polygon_distance<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    starts: PyReadonlyArray2<'py, f64>,
+    ends: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    for (name, a) in [("points", &points), ("starts", &starts), ("ends", &ends)] {
+        if a.shape()[1] != 2 {
+            return Err(to_py(SphError::invalid("points", format!("{name} must be 2D points, got {}D", a.shape()[1]))));
+        }
+    }
+    let (p, s, e) = (points_from_flat::<2>(points.as_slice()?), starts.as_slice()?, ends.as_slice()?);
+    let (s, e) = (points_from_flat::<2>(s), points_from_flat::<2>(e));
+    let work = (p.len() * s.len()) as f64 * 2.0;
+    let d = run(py, work, || geometry::polygon_distance(&p, &s, &e)).map_err(to_py)?;
+    Ok(d.into_pyarray(py))
+}
+
 /// The indices of `points` (N, d) kept when each, in order, is kept exactly when no point kept
 /// before it lies closer than its `spacing` (N,).
 #[pyfunction]

@@ -46,6 +46,7 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(boundary::fold_ghosts, m)?)?;
     m.add_function(wrap_pyfunction!(geometry::advancing_front, m)?)?;
     m.add_function(wrap_pyfunction!(geometry::thin, m)?)?;
+    m.add_function(wrap_pyfunction!(geometry::polygon_distance, m)?)?;
     solve::register(m)?;
     iterative::register(m)?;
     Ok(())

@@ -16,7 +16,7 @@ use super::particles::PyParticles;
 use super::sparse::PyPattern;
 use crate::neighbours::{NeighbourOptions, NeighbourSearch};
 use crate::operators::pairwise::{self, PairwiseForm};
-use crate::operators::reproducing::{self, KERNEL_ORDERS as REPRODUCING_ORDERS};
+use crate::operators::reproducing::{self, Smoothing, KERNEL_ORDERS as REPRODUCING_ORDERS};
 use crate::operators::{bonet_lok, Functional, ReproducingOptions, RowFunctionals};
 use crate::particles::Particles;
 use crate::sparse::Pattern;
@@ -137,10 +137,18 @@ pub fn kernel_orders(form: &str, dim: usize) -> PyResult<Vec<usize>> {
     })
 }
 
+/// A smoothing length from Python: one number for every row, or one per target.
+#[derive(FromPyObject)]
+pub enum SmoothingIn<'py> {
+    Uniform(f64),
+    PerTarget(PyReadonlyArray1<'py, f64>),
+}
+
 /// Polynomial-reproducing weights of `sum_a second[a] u_aa + sum_a first[a] u_a + value u`, or
 /// with `directions` (k, dim) the derivative along each row's own direction (Neumann rows), at
 /// every target or at the targets `rows` only (row k of the result is target `rows[k]`).
-/// Returns `(indptr, indices, data)`.
+/// `h` is one length, or one per target (each row then weighs by its own h). Returns
+/// `(indptr, indices, data)`.
 #[pyfunction]
 #[pyo3(signature = (targets, sources, kernel, h, degree, *, pattern=None, rows=None, second=[0.0; 3], first=[0.0; 3], value=0.0, directions=None))]
 #[allow(clippy::too_many_arguments)]
@@ -149,7 +157,7 @@ pub fn assemble_reproducing<'py>(
     targets: &Bound<'py, PyParticles>,
     sources: &Bound<'py, PyParticles>,
     kernel: &PyKernel,
-    h: f64,
+    h: SmoothingIn<'py>,
     degree: usize,
     pattern: Option<PatternIn<'py>>,
     rows: Option<PyReadonlyArray1<'py, i64>>,
@@ -158,7 +166,11 @@ pub fn assemble_reproducing<'py>(
     value: f64,
     directions: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<MatrixArrays<'py>> {
-    let arc = neighbour_pattern(py, targets, sources, support_radius(kernel, h)?, &pattern)?;
+    let h = match &h {
+        SmoothingIn::Uniform(v) => Smoothing::Uniform(*v),
+        SmoothingIn::PerTarget(a) => Smoothing::PerTarget(a.as_slice()?),
+    };
+    let arc = neighbour_pattern(py, targets, sources, support_radius(kernel, h.largest())?, &pattern)?;
     let (t, s, k) = (targets.get().view(), sources.get().view(), &kernel.inner);
     let rows = match &rows {
         Some(r) => Some(indices_from_i64(r.as_slice()?, "rows").map_err(to_py)?),
@@ -195,7 +207,7 @@ fn assemble_rows(
     pattern: &Arc<Pattern>,
     rows: Option<&[usize]>,
     k: &crate::Kernel,
-    h: f64,
+    h: Smoothing<'_>,
     functionals: RowFunctionals<'_>,
     options: &ReproducingOptions,
 ) -> Result<crate::sparse::CsrMatrix, SphError> {

@@ -26,8 +26,10 @@ LAYOUTS: tuple[str, ...] = ("front", "lattice")
 CANDIDATES = {2: 12, 3: 40}
 #: the background grid (spacing and distance) has cells of this many smallest spacings...
 FIELD_CELL = 2.0
-#: ...and at most this many nodes
-FIELD_NODES = 4_000_000
+#: ...and at most this many nodes, or this many per expected particle if fewer (a refined
+#: spacing's grid follows its typical spacing, not its smallest)
+FIELD_NODES = 1 << 20
+FIELD_NODES_PER_PARTICLE = 4
 #: an interior particle closer than this many local spacings to the boundary is dropped
 BOUNDARY_CLEARANCE = 0.5
 #: boundary particles of two parts closer than this many spacings are one (where domains meet)
@@ -63,13 +65,15 @@ def spacing_field(spacing, dim: int) -> tuple[SpacingField, bool]:
 
 @dataclass(frozen=True)
 class Refinement:
-    """A spacing that shrinks toward ``point``: ``spacing * factor`` there, growing linearly
-    to ``spacing`` at ``radius`` from it and beyond."""
+    """A spacing that shrinks toward ``point``: ``spacing * factor`` there, growing as
+    ``(r / radius)^power`` (linearly by default) to ``spacing`` at ``radius`` from it and beyond:
+    spacing * (factor + (1 - factor) * min(r / radius, 1)^power)."""
 
     spacing: float
     point: tuple[float, ...]
     factor: float
     radius: float
+    power: float = 1.0
 
     def __post_init__(self):
         if not (0 < self.factor <= 1):
@@ -78,10 +82,12 @@ class Refinement:
             raise ValueError(f"refine radius must be finite and > 0, got {self.radius}")
         if not np.all(np.isfinite(self.point)):
             raise ValueError(f"refine point must be finite, got {list(self.point)}")
+        if not (np.isfinite(self.power) and self.power > 0):
+            raise ValueError(f"refine power must be finite and > 0, got {self.power}")
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         r = np.linalg.norm(points - np.asarray(self.point), axis=1)
-        return self.spacing * (self.factor + (1 - self.factor) * np.minimum(r / self.radius, 1.0))
+        return self.spacing * (self.factor + (1 - self.factor) * np.minimum(r / self.radius, 1.0) ** self.power)
 
 
 @dataclass(frozen=True)
@@ -97,12 +103,15 @@ class _Grid:
         return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
 
 
-def _background(domain: Domain, spacing: SpacingField, smallest_guess: float) -> tuple[_Grid, np.ndarray, np.ndarray]:
+def _background(
+    domain: Domain, spacing: SpacingField, smallest_guess: float, expected: float
+) -> tuple[_Grid, np.ndarray, np.ndarray]:
     """The grid, the signed distance at its nodes and the spacing there (the largest spacing
     near the domain stands in where the domain is far)."""
     lo, hi = domain.bounds()
     extent = hi - lo
-    cell = max(FIELD_CELL * smallest_guess, float(np.prod(extent) / FIELD_NODES) ** (1 / domain.dim))
+    nodes_wanted = min(FIELD_NODES, max(FIELD_NODES_PER_PARTICLE * expected, 4096))
+    cell = max(FIELD_CELL * smallest_guess, float(np.prod(extent) / nodes_wanted) ** (1 / domain.dim))
     pad = 2 * cell
     shape = tuple(int(np.ceil((e + 2 * pad) / cell)) + 1 for e in extent)
     grid = _Grid(lo - pad, cell, shape)
@@ -118,14 +127,24 @@ def _background(domain: Domain, spacing: SpacingField, smallest_guess: float) ->
 def spacing_range(domain: Domain, spacing: SpacingField) -> tuple[float, float]:
     """The smallest and largest of the checked `spacing` (:func:`spacing_field`) on a coarse
     grid over the domain (and near its boundary)."""
+    return _probe(domain, spacing)[:2]
+
+
+def _probe(domain: Domain, spacing: SpacingField) -> tuple[float, float, float]:
+    """The spacing's smallest and largest value on a coarse grid over the domain (and near its
+    boundary), and the particles it makes, roughly (the box's measure times the mean of 1/s^d
+    inside)."""
     lo, hi = domain.bounds()
     m = {2: 65, 3: 17}[domain.dim]
     axes = [np.linspace(lo[a], hi[a], m) for a in range(domain.dim)]
     pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
     cell = float(np.max(hi - lo)) / (m - 1)
-    pts = pts[domain.distance(pts) < cell]
-    s = spacing(pts)
-    return float(s.min()), float(s.max())
+    d = domain.distance(pts)
+    near = d < cell
+    s = spacing(pts[near])
+    inside = d[near] < 0
+    density = np.sum(1 / s[inside] ** domain.dim) / len(pts) if np.any(inside) else 0.0
+    return float(s.min()), float(s.max()), float(np.prod(hi - lo) * density)
 
 
 def _merge_boundary(sample, spacing: SpacingField) -> tuple[np.ndarray, BoundaryNodes]:
@@ -172,14 +191,14 @@ def generate_particles(
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     field, uniform = spacing_field(spacing, domain.dim)
     lo, hi = domain.bounds()
-    smallest, largest = spacing_range(domain, field)
+    smallest, largest, expected = _probe(domain, field)
     shortest = float(np.min(hi - lo))
     if largest > 0.5 * shortest:
         raise ValueError(
             f"spacing {largest:.4g} is larger than half the domain's smallest extent ({shortest:.4g}): "
             f"no interior particle would fit; use spacing <= {shortest / 4:.4g}"
         )
-    grid, dist, s_nodes = _background(domain, field, smallest)
+    grid, dist, s_nodes = _background(domain, field, smallest, expected)
     smallest = min(smallest, float(s_nodes.min()))
     estimate = float(np.sum(dist < 0) * grid.cell**domain.dim * np.mean(1 / s_nodes[dist < 0] ** domain.dim))
     if estimate > MAX_PARTICLES:
@@ -215,7 +234,8 @@ def generate_particles(
         "interior": len(inner),
         "domain": domain.describe(),
     }
-    return ParticleSet(points, volumes, largest, boundary=nodes, report=report)
+    spacings = None if uniform else s
+    return ParticleSet(points, volumes, largest, boundary=nodes, spacings=spacings, report=report)
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,8 @@ from .domain import BoundarySample, Domain, SpacingField
 CURVE_RESOLUTION = 8
 #: Newton steps that project a point near an implicit boundary onto it
 PROJECTION_STEPS = 4
+#: points per axis of the grid that checks an implicit domain is not empty
+INTERIOR_SAMPLES = {2: 257, 3: 65}
 
 
 def _vector(value, name: str, dim: int | None = None) -> np.ndarray:
@@ -372,16 +374,8 @@ class Polygon(Domain):
                     raise ValueError(f"holes[{k}] lies inside holes[{m}]")
 
     def distance(self, points):
-        x = self._points(points)
-        out = np.empty(len(x))
-        step = max(1, 2**22 // len(self._starts))
-        for s in range(0, len(x), step):
-            p = x[s : s + step]
-            out[s : s + step] = _segment_distance(p, self._starts, self._ends).min(axis=1)
-        inside = _inside_ring(x, self.vertices)
-        for h in self.holes:
-            inside &= ~_inside_ring(x, h)
-        return np.where(inside, -out, out)
+        x = np.ascontiguousarray(self._points(points))
+        return _native.polygon_distance(x, np.ascontiguousarray(self._starts), np.ascontiguousarray(self._ends))
 
     def bounds(self):
         return self.vertices.min(axis=0), self.vertices.max(axis=0)
@@ -408,25 +402,10 @@ class Polygon(Domain):
         return out
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distances (N, E) from points `p` to the segments a[e] -> b[e]."""
-    ab = b - a
-    ap = p[:, None, :] - a[None, :, :]
-    t = np.clip(np.sum(ap * ab, axis=2) / np.sum(ab * ab, axis=1), 0.0, 1.0)
-    return np.linalg.norm(ap - t[:, :, None] * ab, axis=2)
-
-
 def _inside_ring(p: np.ndarray, ring: np.ndarray) -> np.ndarray:
-    """Even-odd test: whether each point lies inside the closed ring."""
-    inside = np.zeros(len(p), dtype=bool)
-    x, y = p[:, 0], p[:, 1]
-    for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):
-        if a[1] == b[1]:
-            continue
-        straddles = (a[1] > y) != (b[1] > y)
-        xc = a[0] + (y - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
-        inside ^= straddles & (x < xc)
-    return inside
+    """Whether each point lies inside the closed ring."""
+    edges = np.ascontiguousarray(ring), np.ascontiguousarray(np.roll(ring, -1, axis=0))
+    return _native.polygon_distance(np.ascontiguousarray(p), *edges) < 0
 
 
 class Implicit(Domain):
@@ -450,7 +429,7 @@ class Implicit(Domain):
         self._check_interior()
 
     def _check_interior(self):
-        m = MEASURE_SAMPLES[self.dim]
+        m = INTERIOR_SAMPLES[self.dim]
         axes = [np.linspace(self.lo[a], self.hi[a], m) for a in range(self.dim)]
         grid = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
         d = self.distance(grid)
@@ -514,7 +493,3 @@ class Implicit(Domain):
         if self.text is not None:
             out["expression"] = self.text
         return out
-
-
-#: points per axis of the grid that checks an implicit domain is not empty
-MEASURE_SAMPLES = {2: 257, 3: 65}
