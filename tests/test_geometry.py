@@ -352,3 +352,56 @@ def test_given_particles_solve_on_their_domain_and_must_carry_its_parts():
     bad = Problem(dim=2, domain=ring, rhs=lap, boundary={p: Condition("dirichlet", u) for p in ring.parts})
     with pytest.raises(ValueError, match="boundary part 'inner' has a condition but no particle"):
         solve_bvp(bad, Method(h=2.0), particles=ps)
+
+
+def _square_mesh(path, m=17):
+    """A triangulated unit square written with meshio: sides tagged by gmsh physical groups."""
+    import meshio
+
+    x = np.linspace(0, 1, m)
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    points = np.stack([X.ravel(), Y.ravel(), np.zeros(m * m)], axis=1)
+    k = np.arange(m * m).reshape(m, m)
+    a, b, c, d = k[:-1, :-1].ravel(), k[1:, :-1].ravel(), k[1:, 1:].ravel(), k[:-1, 1:].ravel()
+    triangles = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    sides = {"south": k[:, 0], "east": k[-1, :], "north": k[:, -1], "west": k[0, :]}
+    lines = np.concatenate([np.stack([s[:-1], s[1:]], 1) for s in sides.values()])
+    tags = np.repeat(np.arange(1, 5), m - 1)
+    mesh = meshio.Mesh(
+        points,
+        [("triangle", triangles), ("line", lines)],
+        cell_data={"gmsh:physical": [np.zeros(len(triangles), dtype=int), tags],
+                   "gmsh:geometrical": [np.zeros(len(triangles), dtype=int), tags]},
+        field_data={name: np.array([t, 1]) for t, name in enumerate(sides, start=1)},
+    )  # fmt: skip
+    mesh.write(path, file_format="gmsh22", binary=False)
+
+
+def test_particles_from_a_mesh_file_carry_its_parts_and_outward_normals(tmp_path):
+    path = tmp_path / "square.msh"
+    _square_mesh(str(path))
+    cloud, ps = g.read_particles(path)
+    assert cloud.parts == ("south", "east", "north", "west") and cloud.dim == 2
+    assert ps.volumes.sum() == pytest.approx(1.0)
+    nodes = ps.boundary
+    outward = {"south": [0, -1], "east": [1, 0], "north": [0, 1], "west": [-1, 0]}
+    for k, name in enumerate(nodes.parts):
+        np.testing.assert_allclose(nodes.normals[nodes.part == k], np.tile(outward[name], (17, 1)), atol=1e-12)
+
+    def u(p):
+        return p[:, 0] ** 3 - 2 * p[:, 0] * p[:, 1] ** 2
+
+    def lap(p):
+        return 6 * p[:, 0] - 4 * p[:, 0]
+
+    def flux(p):  # du/dn on the east side, x = 1
+        return 3 * p[:, 0] ** 2 - 2 * p[:, 1] ** 2
+
+    bd = {name: Condition("dirichlet", u) for name in cloud.parts}
+    bd["east"] = Condition("neumann", flux)
+    res = solve_bvp(Problem(dim=2, domain=cloud, rhs=lap, boundary=bd, exact=u), Method(h=2.0), particles=ps)
+    assert res.errors["max"] < 1e-8  # a cubic: exact for degree 3, to rounding
+    with pytest.raises(ValueError, match="no signed distance"):
+        solve_bvp(Problem(dim=2, domain=cloud, rhs=lap, boundary=bd), Method(spacing=0.1))
+    with pytest.raises(ValueError, match="path: no file"):
+        g.read_particles(tmp_path / "missing.msh")

@@ -6,13 +6,15 @@ Domains (2D and 3D) with named boundary parts and outward unit normals: :class:`
 and ``hole0``, ...), :class:`Implicit` (a signed-distance function; ``boundary``), and their
 union ``a | b``, intersection ``a & b`` and difference ``a - b`` (parts keep their operands'
 names; :meth:`Domain.rename` renames). :func:`generate_particles` puts particles on any of them
-and :func:`quality` measures how well they fill it::
+and :func:`quality` measures how well they fill it; :func:`read_particles` takes them from a
+mesh file instead (meshio)::
 
     plate = geometry.Box([0, 0], [1, 1]) - geometry.Disc([0.5, 0.5], 0.2).rename(outer="hole")
     ps = geometry.generate_particles(plate, 0.02)
 """
 
 from .domain import BoundarySample, Difference, Domain, Intersection, Union
+from .files import PointCloud, read_particles
 from .generate import LAYOUTS, Quality, Refinement, generate_particles, quality, spacing_field, spacing_range
 from .shapes import Annulus, Ball, Box, Disc, Implicit, Polygon, Shell
 
@@ -27,6 +29,7 @@ __all__ = [
     "Domain",
     "Implicit",
     "Intersection",
+    "PointCloud",
     "Polygon",
     "Quality",
     "Refinement",
@@ -34,6 +37,7 @@ __all__ = [
     "Union",
     "generate_particles",
     "quality",
+    "read_particles",
     "spacing_field",
     "spacing_range",
 ]

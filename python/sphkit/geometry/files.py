@@ -1,0 +1,150 @@
+"""Particles read from a mesh file (meshio, the optional ``mesh`` extra): the mesh's nodes are
+the particles, its boundary facets give the boundary parts (gmsh physical groups by name, or one
+part ``boundary``) and the outward normals."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..particles import BoundaryNodes, ParticleSet
+from .domain import Domain
+
+#: the volume cells of each dimension, and their boundary facets
+CELLS = {2: ("triangle", "line"), 3: ("tetra", "triangle")}
+
+
+class PointCloud(Domain):
+    """The domain of particles read from a file: its dimension, boundary parts and bounding box,
+    and the measure of its mesh. It has no signed distance: its particles are given (pass them
+    to :func:`sphkit.bvp.solve_bvp` as ``particles=``), not generated."""
+
+    def __init__(self, dim: int, parts: tuple[str, ...], lo, hi, measure: float, source: str):
+        self.dim, self.parts, self.source = dim, parts, source
+        self._lo, self._hi, self._measure = np.asarray(lo, float), np.asarray(hi, float), float(measure)
+
+    def distance(self, points):
+        raise ValueError(
+            f"the particles read from {self.source} have no signed distance to generate more on: "
+            "solve on them with solve_bvp(problem, method, particles=...)"
+        )
+
+    def sample_boundary(self, spacing, smallest):
+        return self.distance(None)
+
+    def bounds(self):
+        return self._lo.copy(), self._hi.copy()
+
+    @property
+    def measure(self):
+        return self._measure
+
+    def describe(self):
+        return {"shape": "file", "path": self.source, "parts": list(self.parts)}
+
+
+def read_particles(path) -> tuple[PointCloud, ParticleSet]:
+    """The domain and the particles of the 2D (triangles) or 3D (tetrahedra) mesh at `path`,
+    in any format meshio reads. Volumes are each element's measure shared among its vertices;
+    the spacing is the mean edge length. Boundary parts are the facet cells' gmsh physical
+    groups (named from the file's field data, else ``tag<n>``), or one part ``boundary`` made of
+    the facets only one element has. A node's normal on a part is the mean of the outward
+    normals of its facets there."""
+    try:
+        import meshio
+    except ImportError:
+        raise ImportError('reading mesh files needs meshio: pip install "sphkit[mesh]"') from None
+    source = str(path)
+    if not Path(source).is_file():
+        raise ValueError(f"path: no file {source!r}")
+    mesh = meshio.read(source)
+    dim = 3 if "tetra" in mesh.cells_dict else 2
+    volume_type, facet_type = CELLS[dim]
+    if volume_type not in mesh.cells_dict:
+        raise ValueError(f"{source}: no {volume_type} cells: sphkit reads triangle (2D) and tetrahedron (3D) meshes")
+    cells = mesh.cells_dict[volume_type]
+    used = np.unique(cells)
+    renumber = np.full(len(mesh.points), -1, dtype=np.int64)
+    renumber[used] = np.arange(len(used))
+    points = np.ascontiguousarray(mesh.points[used, :dim], dtype=float)
+    cells = renumber[cells]
+    corners = points[cells]  # (E, d + 1, d)
+    edges = corners[:, 1:] - corners[:, :1]
+    measure = np.abs(np.linalg.det(edges)) / (2.0 if dim == 2 else 6.0)
+    volumes = np.zeros(len(points))
+    np.add.at(volumes, cells.ravel(), np.repeat(measure / (dim + 1), dim + 1))
+    pairs = [(a, b) for a in range(dim + 1) for b in range(a + 1, dim + 1)]
+    spacing = float(np.mean([np.linalg.norm(corners[:, a] - corners[:, b], axis=1).mean() for a, b in pairs]))
+    facets, tags, names = _facets(mesh, facet_type, cells, renumber, dim)
+    normals = _outward(points, facets, cells, dim)
+    part_names = tuple(names[t] for t in np.unique(tags))
+    index, part, normal = [], [], []
+    for k, name in enumerate(part_names):
+        mine = np.flatnonzero(np.array([names[t] for t in tags]) == name)
+        nodes = facets[mine].ravel()
+        sums = np.zeros((len(points), dim))
+        np.add.at(sums, nodes, np.repeat(normals[mine], dim, axis=0))
+        on = np.unique(nodes)
+        n = sums[on] / np.linalg.norm(sums[on], axis=1)[:, None]
+        index.append(on)
+        part.append(np.full(len(on), k, dtype=np.int64))
+        normal.append(n)
+    boundary = BoundaryNodes(np.concatenate(index), np.concatenate(part), np.vstack(normal), part_names)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    cloud = PointCloud(dim, part_names, lo, hi, float(measure.sum()), source)
+    n_boundary = len(np.unique(boundary.index))
+    report = {"generator": "file", "path": source, "boundary": n_boundary, "interior": len(points) - n_boundary}
+    return cloud, ParticleSet(points, volumes, spacing, boundary=boundary, report=report)
+
+
+def _facets(mesh, facet_type, cells, renumber, dim):
+    """The boundary facets (F, d) in the particles' numbering, their tags and the tags' names."""
+    dict_ = mesh.cells_dict
+    physical = mesh.cell_data_dict.get("gmsh:physical", {})
+    if facet_type in dict_ and (dim == 2 or "tetra" in dict_):
+        facets = renumber[dict_[facet_type]]
+        if np.any(facets < 0):
+            raise ValueError("a boundary facet uses a node no element has")
+        tags = np.asarray(physical.get(facet_type, np.zeros(len(facets), dtype=int)))
+        names = {int(t): f"tag{int(t)}" for t in np.unique(tags)}
+        for name, (tag, fdim) in getattr(mesh, "field_data", {}).items():
+            if int(fdim) == dim - 1 and int(tag) in names:
+                names[int(tag)] = name
+        if len(names) == 1 and not physical:
+            names = {int(tags[0]): "boundary"}
+        return facets, tags.astype(int), names
+    # no facet cells: the facets only one element has
+    faces, _ = _cell_facets(cells, dim)
+    unique, counts = np.unique(faces, axis=0, return_counts=True)
+    facets = unique[counts == 1]
+    return facets, np.zeros(len(facets), dtype=int), {0: "boundary"}
+
+
+def _cell_facets(cells: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every element's facets (nodes sorted) and the element each belongs to."""
+    local = [[b for b in range(dim + 1) if b != a] for a in range(dim + 1)]
+    faces = np.sort(np.vstack([cells[:, f] for f in local]), axis=1)
+    return faces, np.tile(np.arange(len(cells)), dim + 1)
+
+
+def _outward(points, facets, cells, dim):
+    """Unit normals of the facets, each pointing away from the element it bounds."""
+    p = points[facets]
+    if dim == 2:
+        e = p[:, 1] - p[:, 0]
+        n = np.stack([e[:, 1], -e[:, 0]], axis=1)
+    else:
+        n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    # the element holding each facet: the one with the same nodes among all elements' facets
+    faces, element = _cell_facets(cells, dim)
+    _, inverse = np.unique(np.vstack([faces, np.sort(facets, axis=1)]), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    holder = np.full(inverse.max() + 1, -1, dtype=np.int64)
+    holder[inverse[: len(faces)]] = element
+    owner = holder[inverse[len(faces) :]]
+    if np.any(owner < 0):
+        raise ValueError("a boundary facet belongs to no element: the mesh's facets and elements disagree")
+    away = p.mean(axis=1) - points[cells[owner]].mean(axis=1)
+    return np.where((np.sum(n * away, axis=1) < 0)[:, None], -n, n)
