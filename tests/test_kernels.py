@@ -364,3 +364,8 @@ def test_a_renormalised_gaussian_with_a_tiny_truncation_is_an_error():
     with pytest.raises(ValueError, match="truncation"):
         sphkit.kernel("gaussian", 3, truncation=1e-10, renormalise=True)
     assert sphkit.kernel("gaussian", 3, truncation=0.5, renormalise=True).sigma > 0
+
+
+def test_kernel_dimension_is_checked_before_it_reaches_rust():
+    with pytest.raises(ValueError, match="dim must be 1, 2 or 3, got -1"):
+        sphkit.kernel("gaussian", -1)

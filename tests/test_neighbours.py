@@ -212,6 +212,8 @@ def test_thread_count_does_not_change_result():
         ([0.0, 1.0], 0.1, {"periodic": [np.nan]}, ValueError, "periodic"),
         ([0.0, 1.0], 0.1, {"periodic": [-1.0]}, ValueError, "periodic"),
         ([0.0, 1.0], 0.1, {"periodic": "x"}, TypeError, "periodic"),
+        # a square that underflows would let pairs 1.9 radii apart through
+        ([0.0, 1.9e-200], 1e-200, {}, ValueError, "its square underflows"),
     ],
 )
 def test_bad_input(points, radius, kwargs, error, match):

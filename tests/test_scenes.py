@@ -338,3 +338,85 @@ def test_run_plot_draws_a_figure_and_refuses_1d(tmp_path):
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
     rc, _, err = run_cli(["run", str(EXAMPLES[0].parent / "sine_1d.toml"), "--plot", str(tmp_path / "x.png")])
     assert rc == 2 and "--plot draws 2D and 3D problems" in err
+
+
+def test_scene_files_are_found_and_read_whatever_their_name_and_encoding(tmp_path):
+    text = (EXAMPLES[0].parent / "sine_1d.toml").read_text()
+    for name, data in [
+        ("scene.txt", text.encode()),
+        ("SCENE.TOML", text.encode()),
+        ("bom.toml", b"\xef\xbb\xbf" + text.encode()),
+    ]:
+        (tmp_path / name).write_bytes(data)
+        assert load_scene(str(tmp_path / name)).problem.dim == 1
+    (tmp_path / "latin.toml").write_bytes(text.encode() + b"\n# caf\xe9\n")
+    (tmp_path / "dir.toml").mkdir()
+    cases = [
+        (str(tmp_path / "latin.toml"), r"is not UTF-8 text \(byte 0xe9"),
+        (str(tmp_path / "dir.toml"), "is not a regular file"),
+        (str(tmp_path / "scene.txt") + " ", r"does not exist \(the name ends in a space\)"),
+        ("a = " + "[" * 3000 + "]" * 3000, "nested too deeply"),
+    ]
+    for source, match in cases:
+        with pytest.raises(ValueError, match=match):
+            load_scene(source)
+
+
+def test_huge_numbers_in_scenes_are_errors_naming_the_key():
+    base = {
+        "problem": {
+            "dim": 1,
+            "domain": [[0, 1]],
+            "rhs": "0",
+            "boundary": {"left": {"dirichlet": "0"}, "right": {"dirichlet": "0"}},
+        }
+    }
+    with pytest.raises(ValueError, match="problem.rhs: the number 9999.* is too large for float64"):
+        scene_from_dict({**base, "problem": {**base["problem"], "rhs": "9" * 400 + " + x"}})
+    with pytest.raises(ValueError, match=r"particles.seed: 1000.* is too large \(at most 18446744073709551615\)"):
+        scene_from_dict({**base, "particles": {"n": 10, "layout": "jittered", "seed": 10**400}})
+    with pytest.raises(ValueError, match="problem.rhs: the number"):
+        scene_from_dict({**base, "problem": {**base["problem"], "rhs": 10**400}})
+
+
+def test_kernel_options_take_booleans_and_strings():
+    base = {
+        "problem": {
+            "dim": 1,
+            "domain": [[0, 1]],
+            "rhs": "0",
+            "boundary": {"left": {"dirichlet": "0"}, "right": {"dirichlet": "0"}},
+        }
+    }
+    scene = scene_from_dict(
+        {**base, "particles": {"n": 20}, "kernel": {"name": "gaussian", "options": {"renormalise": True}}}
+    )
+    assert scene.method.kernel_options == {"renormalise": True}
+    scene = scene_from_dict(
+        {**base, "particles": {"n": 20}, "kernel": {"name": "w_eps", "options": {"normalisation": "paper"}}}
+    )
+    assert scene.method.kernel_options == {"normalisation": "paper"}
+
+
+def test_bad_output_folders_are_refused_before_any_work(tmp_path):
+    (tmp_path / "file").write_text("x")
+    for out, match in [
+        (str(tmp_path / "file"), "exists and is not a folder"),
+        ("", "give a folder name"),
+        ("/proc/sphkit", "cannot write there"),
+    ]:
+        for command in ("stability", "kernels", "paper"):
+            rc, _, err = run_cli([command, "--out", out] + (["--quick"] if command != "kernels" else []))
+            assert rc == 2 and match in err, (command, out, err)
+
+
+def test_a_scene_title_cannot_send_escape_sequences_to_the_terminal(tmp_path):
+    text = (EXAMPLES[0].parent / "sine_1d.toml").read_text()
+    path = tmp_path / "title.toml"
+    path.write_text(
+        'title = "\\u001b[31mred\\u001b[0m"\n'
+        + "\n".join(line for line in text.splitlines() if not line.startswith("title"))
+    )
+    rc, out, err = run_cli(["run", str(path)])
+    assert rc == 0, err
+    assert "\x1b" not in out and out.startswith("\\x1b[31mred\\x1b[0m")

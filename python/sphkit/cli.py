@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import re
 import sys
+from pathlib import Path
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -24,19 +26,50 @@ def main(argv: list[str] | None = None) -> int:
     stab.add_argument("--quick", action="store_true", help="a small battery (well under a minute)")
     # --- end scenes and stability ---------------------------------------------------------
     args = parser.parse_args(argv)
+    if args.command in ("paper", "kernels", "stability"):
+        problem = _unusable_folder(args.out)
+        if problem:
+            print(f"sphkit {args.command}: --out {args.out!r}: {problem}", file=sys.stderr)
+            return 2
+        try:
+            return _write(args)
+        except OSError as exc:  # a full disk, a folder removed meanwhile
+            print(f"sphkit {args.command}: writing to {args.out!r} failed: {exc.strerror or exc}", file=sys.stderr)
+            return 2
+    return _run(args)
+
+
+def _unusable_folder(out: str) -> str:
+    """Why `out` cannot take the output files (checked before any work), or "" when it can: it
+    is created if missing, and a file is written and removed in it."""
+    if not out.strip():
+        return "give a folder name"
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        return "exists and is not a folder"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".sphkit-write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        return f"cannot write there ({exc.strerror or exc})"
+    return ""
+
+
+def _write(args) -> int:
+    """The commands that write a report folder."""
     if args.command == "paper":
         from .paper import run_paper
 
         paths = run_paper(args.out, quick=args.quick)
         print(f"wrote {len(paths)} files to {args.out}; start with {args.out}/report.md")
-    if args.command == "kernels":
+    elif args.command == "kernels":
         from .figures.kernels import write_kernel_report
 
         for path in write_kernel_report(args.out):
             print(path)
     # --- scenes and stability (issue 6) -------------------------------------------------
-    elif args.command == "run":
-        return _run(args)
     elif args.command == "stability":
         from .stability import write_stability_report
 
@@ -71,34 +104,43 @@ def _run(args) -> int:
             from .figures.solution import plot_solution
 
             plot_solution(result, scene.problem.parts, args.plot, scene.title)
-    except (ValueError, TypeError, SphkitError, MemoryError) as exc:
-        print(f"sphkit run: {args.scene}: {exc}", file=sys.stderr)
+    except (ValueError, TypeError, SphkitError, MemoryError, OSError) as exc:
+        _say(f"sphkit run: {args.scene}: {exc}", file=sys.stderr)
         return 2
     if args.json:
         print(json.dumps(report, allow_nan=False))
         return 0
-    print(
+    _say(
         f"{report['title']}: {report['particles']}, {report['dim']}D, {report['kernel']}, {report['laplacian']}, "
         f"{report['boundary']}"
     )
     for k, v in report.get("errors", {}).items():
-        print(f"  error {k}: {v:.3e}" if v is not None else f"  error {k}: n/a")
+        _say(f"  error {k}: {v:.3e}" if v is not None else f"  error {k}: n/a")
     cond = report["condition"]
     solved = f"  {report['method']}" + (f", {report['iterations']} iterations" if report["iterations"] else "")
-    print(
+    _say(
         f"{solved}, backward error {report['backward_error']:.2e}, condition {cond:.2e}"
         if cond is not None
         else f"{solved}, backward error {report['backward_error']:.2e}"
     )
-    print(f"  time {report['times']['total']:.3f} s")
+    _say(f"  time {report['times']['total']:.3f} s")
     for w in report["warnings"]:
-        print(f"  warning: {w}")
+        _say(f"  warning: {w}")
     for b in report["built"]:
-        print(f"  built: {b['text']}")
+        _say(f"  built: {b['text']}")
     return 0
 
 
 # --- end scenes and stability ------------------------------------------------------------
+
+#: control characters (C0 but tab and newline, DEL, C1): a scene's text must not reach the
+#: terminal as escape sequences
+_CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
+def _say(text: str, file=None) -> None:
+    """Print `text` with control characters shown as escapes (\\x1b), not sent to the terminal."""
+    print(_CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", text), file=file)
 
 
 def console() -> int:

@@ -50,6 +50,8 @@ FUNCTIONS: dict[str, tuple[Callable, int]] = {
 CONSTANTS = {"pi": float(np.pi), "e": float(np.e)}
 AXES = ("x", "y", "z")
 MAX_LENGTH = 2000
+#: integer constants beyond float64's range (an overflow, not infinity, when converted)
+MAX_INTEGER = int(np.finfo(float).max)
 MAX_NODES = 500
 
 _BINARY = {
@@ -93,7 +95,10 @@ def compile_expression(text, key: str, dim: int = 3) -> Expression:
     if isinstance(text, bool) or not isinstance(text, str | int | float):
         raise TypeError(f"{key}: expected an expression string or a number, got {type(text).__name__}")
     if not isinstance(text, str):
-        text = repr(float(text))
+        try:
+            text = repr(float(text))
+        except OverflowError:
+            raise ValueError(f"{key}: the number {str(text)[:20]}... is too large for float64") from None
     if len(text) > MAX_LENGTH:
         raise ValueError(f"{key}: expression longer than {MAX_LENGTH} characters")
     if not text.strip():
@@ -127,6 +132,8 @@ def _check(node, key, dim):
     if isinstance(node, ast.Constant):
         if isinstance(node.value, bool) or not isinstance(node.value, int | float):
             raise ValueError(f"{key}: only real numbers are allowed as constants, got {node.value!r}")
+        if isinstance(node.value, int) and abs(node.value) > MAX_INTEGER:
+            raise ValueError(f"{key}: the number {str(node.value)[:20]}... is too large for float64")
         return
     if isinstance(node, ast.Name):
         if node.id in allowed or node.id in CONSTANTS:

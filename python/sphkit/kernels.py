@@ -162,6 +162,8 @@ def kernel(name: str, dim: int = 1, **options) -> Kernel:
         raise TypeError(f"name must be a str, got {type(name).__name__}")
     if isinstance(dim, bool) or not isinstance(dim, int | np.integer):
         raise TypeError(f"dim must be an int, got {type(dim).__name__}")
+    if dim not in (1, 2, 3):
+        raise ValueError(f"dim must be 1, 2 or 3, got {dim}")
     allowed = {"truncation", "renormalise", "normalisation"}
     unknown = set(options) - allowed
     if unknown:

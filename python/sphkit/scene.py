@@ -28,6 +28,8 @@ from .particles import LAYOUTS
 DEFAULT_DEGREE = 3
 #: the most particles a scene may ask for
 MAX_PARTICLES = 5_000_000
+#: the largest integer a scene may hold (a seed is an unsigned 64-bit number)
+MAX_INTEGER = 2**64 - 1
 #: the keys of each shape of `problem.domain` as a table (besides `shape` and `rename`)
 SHAPES: dict[str, tuple[set[str], set[str]]] = {  # shape: (required, optional)
     "box": ({"lo", "hi"}, set()),
@@ -66,12 +68,11 @@ class Scene:
 
 
 def load_scene(source) -> Scene:
-    """A scene from a TOML file path (``str`` or ``Path`` ending in ``.toml`` that exists) or TOML text."""
-    if isinstance(source, Path) or (isinstance(source, str) and source.endswith(".toml") and "\n" not in source):
-        path = Path(source)
-        if not path.is_file():
-            raise ValueError(f"scene file {str(path)!r} does not exist")
-        text = path.read_text()
+    """A scene from a file (a ``Path``, or a ``str`` naming an existing file, or one without
+    newlines and ``=`` signs: a path either way) or from TOML text; the file is UTF-8 (a byte-order
+    mark is allowed)."""
+    if isinstance(source, Path) or (isinstance(source, str) and _names_a_file(source)):
+        text = _read_scene_file(Path(source))
     elif isinstance(source, str):
         text = source
     else:
@@ -80,7 +81,36 @@ def load_scene(source) -> Scene:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"scene is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ValueError("scene is nested too deeply to be a scene (arrays or tables within each other)") from None
     return scene_from_dict(data)
+
+
+def _names_a_file(source: str) -> bool:
+    """Whether `source` is meant as a path rather than TOML text."""
+    if "\n" in source:
+        return False
+    try:
+        exists = Path(source).exists()
+    except (OSError, ValueError):  # a name too long for a path, or with a NUL byte
+        exists = False
+    return exists or "=" not in source
+
+
+def _read_scene_file(path: Path) -> str:
+    if not path.exists():
+        hint = " (the name ends in a space)" if str(path) != str(path).rstrip() else ""
+        raise ValueError(f"scene file {str(path)!r} does not exist{hint}")
+    if not path.is_file():
+        raise ValueError(f"scene file {str(path)!r} is not a regular file")
+    data = path.read_bytes()
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"scene file {str(path)!r} is not UTF-8 text (byte {data[exc.start]:#04x} at offset {exc.start}): "
+            "save it as UTF-8"
+        ) from None
 
 
 def _table(d, key) -> dict:
@@ -105,6 +135,8 @@ def _number(d, key, full, default=None, *, integer=False):
         raise TypeError(f"{full}: expected a number, got {type(v).__name__} {v!r}")
     if integer and not isinstance(v, int):
         raise TypeError(f"{full}: expected an integer, got {v!r}")
+    if isinstance(v, int) and abs(v) > MAX_INTEGER:
+        raise ValueError(f"{full}: {str(v)[:20]}... is too large (at most {MAX_INTEGER})")
     if not math.isfinite(v):
         raise ValueError(f"{full}: must be finite, got {v!r}")
     return v
@@ -295,8 +327,8 @@ def _parse_method(data: dict, problem: Problem) -> Method:
         raise ValueError(f"kernel.h: must be > 0 (in units of the particle spacing), got {h}")
     options = _table(kern.get("options", {}), "kernel.options")
     for k, v in options.items():
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise TypeError(f"kernel.options.{k}: expected a number, got {v!r}")
+        if not isinstance(v, bool | int | float | str):
+            raise TypeError(f"kernel.options.{k}: expected a number, a boolean or a string, got {v!r}")
 
     op = _table(data.get("operator", {}), "operator")
     _unknown(op, _SCHEMA["operator"], "operator.")

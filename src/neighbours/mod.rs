@@ -174,13 +174,24 @@ fn build_search<const D: usize>(
 impl NeighbourSearch {
     /// Build the cell list over `points` for searches within `radius`.
     ///
-    /// Errors (all [`SphError::InvalidArgument`]): `radius` not finite and > 0; `periodic`
+    /// Errors (all [`SphError::InvalidArgument`]): `radius` not finite and > 0, or below sqrt(f64::MIN_POSITIVE); `periodic`
     /// with other than `dim` entries, an entry not > 0 (NaN included), or `radius > L/2` on a
     /// periodic axis; `reach` outside 1..=8.
     pub fn new(points: &Particles, radius: f64, opts: &NeighbourOptions) -> Result<NeighbourSearch, SphError> {
         let dim = points.dim();
         if !(radius.is_finite() && radius > 0.0) {
             return Err(SphError::invalid("radius", format!("must be finite and > 0, got {radius}")));
+        }
+        if radius * radius < f64::MIN_POSITIVE {
+            // below this, squared distances underflow to zero and far pairs would pass the test
+            return Err(SphError::invalid(
+                "radius",
+                format!(
+                    "{radius:e} is below {:.2e}: its square underflows in float64, so distances that small cannot be \
+                     compared; rescale the coordinates (divide them by the radius)",
+                    f64::MIN_POSITIVE.sqrt()
+                ),
+            ));
         }
         let mut box_len = [f64::INFINITY; 3];
         if let Some(p) = &opts.periodic {
