@@ -360,10 +360,17 @@ def test_an_h_whose_values_are_not_representable_is_an_error(h):
     assert np.isfinite(k.w(np.array([0.0]), 1e-50)).all()  # small, but representable
 
 
-def test_a_renormalised_gaussian_with_a_tiny_truncation_is_an_error():
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_renormalised_gaussian_keeps_unit_mass_at_tiny_truncations(dim):
+    from scipy.integrate import quad
+
+    surface = {2: lambda r: 2 * np.pi * r, 3: lambda r: 4 * np.pi * r * r}[dim]
+    for t in (1e-3, 1e-6, 1e-9, 1e-12):  # the closed forms lost every digit by 1e-8
+        k = sphkit.kernel("gaussian", dim, truncation=t, renormalise=True)
+        mass = quad(lambda r, k=k: k.w(np.array([r]), 1.0)[0] * surface(r), 0, t, epsabs=0, epsrel=1e-12)[0]
+        assert mass == pytest.approx(1.0, rel=1e-9), t
     with pytest.raises(ValueError, match="truncation"):
-        sphkit.kernel("gaussian", 3, truncation=1e-10, renormalise=True)
-    assert sphkit.kernel("gaussian", 3, truncation=0.5, renormalise=True).sigma > 0
+        sphkit.kernel("gaussian", 3, truncation=1e-120, renormalise=True)  # its mass underflows
 
 
 def test_kernel_dimension_is_checked_before_it_reaches_rust():

@@ -172,9 +172,9 @@ def kernel(name: str, dim: int = 1, **options) -> Kernel:
         options["truncation"] = positive_scalar(options["truncation"], "truncation")
     native = _native.Kernel(name, int(dim), **options)
     if not (math.isfinite(native.sigma) and native.sigma > 0):
-        # the renormalised Gaussian with a tiny truncation: its normalising integral cancels
+        # the renormalised Gaussian with a truncation so small that its mass underflows
         raise ValueError(
             f"the {name} kernel's normalisation with options {options} is {native.sigma:g}, not a positive number: "
-            "use a truncation of at least 1 (the default is 3)"
+            "use a larger truncation (the default is 3)"
         )
     return Kernel(native, options)
