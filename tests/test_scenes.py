@@ -250,7 +250,8 @@ def test_built_neumann_rows_record_their_normal_derivative():
     built = built_of(problem__boundary__right={"neumann": "-cos(pi)"}, kernel__h=2.0)
     ops = stage(built, "operators")
     assert [o["form"] for o in ops] == ["corrected", "normal derivative"]
-    assert ops[1] == {"form": "normal derivative", "degree": 3, "rows": 1, "kernel_orders": [0]}
+    # the one-sided row's own h: (degree + 2) particles on one side over the support (2 h)
+    assert ops[1] == {"form": "normal derivative", "degree": 3, "h_over_dx": 2.5, "rows": 1, "kernel_orders": [0]}
     assert stage(built, "boundary") == [{"kind": "dirichlet", "rows": 1}, {"kind": "neumann", "rows": 1, "degree": 3}]
 
 
@@ -420,3 +421,26 @@ def test_a_scene_title_cannot_send_escape_sequences_to_the_terminal(tmp_path):
     rc, out, err = run_cli(["run", str(path)])
     assert rc == 0, err
     assert "\x1b" not in out and out.startswith("\\x1b[31mred\\x1b[0m")
+
+
+def test_neumann_sides_work_at_the_default_h_in_1d_2d_and_3d():
+    """A one-sided Neumann row needs more neighbours than the centred rows at h = 1.3 give: the
+    rows choose their own, wider support."""
+    from sphkit.bvp import Condition, Method, Problem, solve_bvp
+
+    def u(p):
+        return np.sin(p[:, 0]) * np.exp(p[:, 1:].sum(axis=1) / 2)
+
+    for dim in (1, 2, 3):
+        sides = [s for axis in (("left", "right"), ("bottom", "top"), ("back", "front"))[:dim] for s in axis]
+        bd = {s: Condition("dirichlet", u) for s in sides}
+        bd["right"] = Condition("neumann", lambda p: np.cos(p[:, 0]) * np.exp(p[:, 1:].sum(axis=1) / 2))
+
+        def rhs(p, dim=dim):
+            return (-1 + 0.25 * (dim - 1)) * u(p)
+
+        errors = [
+            solve_bvp(Problem(dim, [(0, 1)] * dim, rhs=rhs, boundary=bd, exact=u), Method(n=n)).errors["max"]
+            for n in ((20, 40) if dim < 3 else (8, 12))
+        ]
+        assert errors[1] < errors[0] < 1e-3, (dim, errors)

@@ -34,6 +34,7 @@ boundary rows.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,7 +43,7 @@ from . import boundary as bc
 from . import geometry
 from . import kernels as _kernels
 from .boundary import SIDES, TREATMENTS, Condition, evaluate
-from .errors import SingularSystemError
+from .errors import InsufficientNeighboursError, SingularSystemError
 from .linalg import CONDITION_WARNING, KRYLOV_METHODS, METHODS, PRECONDITIONERS
 from .linalg import solve as linear_solve
 from .operators import LAPLACIAN_FORMS, Assembly, Coefficients, check_degree, equation_operator
@@ -202,6 +203,9 @@ class Plan:
     #: box layouts and given particles)
     layout: str = "lattice"
     region: geometry.Domain | None = None
+    #: the Neumann rows' h in spacings (None without them): at least the method's, and wide
+    #: enough for their one-sided fit (:func:`one_sided_h`)
+    neumann_h: float | None = None
 
     @property
     def reach(self) -> float:
@@ -241,9 +245,10 @@ def plan(problem: Problem, method: Method, given: ParticleSet | None = None) -> 
     neumann_degree = (
         (method.degree if method.form == "corrected" else 2) if has_neumann and nodes == "boundary" else None
     )
-    p = Plan(problem, method, kernel, spacing, method.h * spacing, nodes, neumann_degree, (), layout, region)
+    neumann_h = None if neumann_degree is None else max(method.h, one_sided_h(kernel.support, neumann_degree, dim))
+    p = Plan(problem, method, kernel, spacing, method.h * spacing, nodes, neumann_degree, (), layout, region, neumann_h)
     warnings = tuple(_plan_warnings(p, lengths))
-    p = Plan(problem, method, kernel, spacing, p.h, nodes, neumann_degree, warnings, layout, region)
+    p = Plan(problem, method, kernel, spacing, p.h, nodes, neumann_degree, warnings, layout, region, neumann_h)
     m = method
     details = {
         "dim": dim,
@@ -260,6 +265,7 @@ def plan(problem: Problem, method: Method, given: ParticleSet | None = None) -> 
         "terms": problem.coefficients.terms(),
         "boundary": m.boundary,
         "neumann_degree": neumann_degree,
+        "neumann_h_over_dx": neumann_h,
         "solver": m.solver,
     }
     form = m.form if m.form != "corrected" else f"corrected (degree {m.degree})"
@@ -296,6 +302,23 @@ def _layout(problem: Problem, method: Method, given: ParticleSet | None) -> tupl
             f"layout {layout!r} is for boxes given as [lo, hi] per axis; on a geometry domain use one of {geometry.LAYOUTS}"
         )
     return layout, geo
+
+
+#: a one-sided row's half-ball holds about this many times its monomials (2D/3D)
+ONE_SIDED_OVERSAMPLING = 2.0
+
+
+def one_sided_h(support: float, degree: int, dim: int) -> float:
+    """The h (in spacings) whose kernel reach ``support * h`` gives a boundary particle's
+    one-sided fit of `degree` enough neighbours on a lattice: ONE_SIDED_OVERSAMPLING times the
+    monomials in the half disc (2D) or half ball (3D), and one more than the monomials on one
+    side in 1D (no geometry there to make the fit degenerate); and never fewer than degree + 1
+    layers of particles inward."""
+    m = math.comb(degree + dim, dim)
+    count = m + 1 if dim == 1 else ONE_SIDED_OVERSAMPLING * m
+    radius = {1: count, 2: math.sqrt(2 * count / math.pi), 3: (3 * count / (2 * math.pi)) ** (1 / 3)}[dim]
+    # and degree + 1 layers of particles along the normal, which a lattice needs for the normal's powers
+    return max(radius, degree + 0.5) / support
 
 
 def _plan_warnings(p: Plan, lengths: list[float]) -> list[str]:
@@ -498,17 +521,32 @@ def assemble_operators(p: Plan, placed: Placed, asm: Assembly) -> tuple[Operator
     ]
     N = None
     if rows is not None and len(rows.neumann):
-        N = bc.normal_derivative(asm, rows.neumann, rows.normals, p.neumann_degree)
+        # the rows' own, wider support: a one-sided fit needs more neighbours than a centred one
+        spacing = p.spacing if ps.spacings is None else ps.spacings[rows.neumann]
+        rows_asm = Assembly(
+            ps.points[rows.neumann], None, p.kernel, p.neumann_h * spacing, sources=ps.points, source_volumes=ps.volumes
+        )
+        try:
+            N = bc.normal_derivative(rows_asm, np.arange(len(rows.neumann)), rows.normals, p.neumann_degree)
+        except InsufficientNeighboursError as exc:  # name the particle, not the row among the Neumann rows
+            particle = int(rows.neumann[exc.particle]) if exc.particle is not None else None
+            raise InsufficientNeighboursError(
+                f"Neumann row at particle {particle} ({ps.points[particle].tolist()}): {exc}; the rows use h = "
+                f"{p.neumann_h:.3g} dx: raise h or lower the degree",
+                particle,
+            ) from None
         records.append(
             Record(
                 "operators",
                 {
                     "form": "normal derivative",
                     "degree": p.neumann_degree,
+                    "h_over_dx": p.neumann_h,
                     "rows": len(rows.neumann),
                     "kernel_orders": [0],
                 },
-                f"operator: normal derivative (reproducing degree {p.neumann_degree}) at {len(rows.neumann)} rows",
+                f"operator: normal derivative (reproducing degree {p.neumann_degree}, h = {p.neumann_h:.3g} dx) at "
+                f"{len(rows.neumann)} rows",
             )
         )
     return Operators(rows, equations, L, N), records
