@@ -444,3 +444,34 @@ def test_neumann_sides_work_at_the_default_h_in_1d_2d_and_3d():
             for n in ((20, 40) if dim < 3 else (8, 12))
         ]
         assert errors[1] < errors[0] < 1e-3, (dim, errors)
+
+
+def test_run_json_prints_the_error_as_json(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(
+        '[problem]\ndim = 2\nrhs = "0"\ndomain = { shape = "disc", center = [0.0, 0.0], radius = -1.0 }\n'
+        '[problem.boundary]\nouter = { dirichlet = "0" }\n[particles]\nspacing = 0.1\n'
+    )
+    rc, out, err = run_cli(["run", str(path), "--json"])
+    assert rc == 2 and "radius must be finite and > 0" in err
+    error = json.loads(out)["error"]
+    assert error["type"] == "ValueError" and error["key"] == "problem.domain"
+    assert "radius must be finite and > 0" in error["message"]
+    rc, out, _ = run_cli(["run", str(tmp_path / "missing.toml"), "--json"])
+    assert rc == 2 and json.loads(out)["error"]["key"] is None
+
+
+def test_run_out_writes_the_solution_field(tmp_path):
+    out = tmp_path / "disc"
+    rc, _, err = run_cli(["run", str(EXAMPLES[0].parent / "disc_2d.toml"), "--out", str(out)])
+    assert rc == 0, err
+    table = np.loadtxt(out / "solution.csv", delimiter=",", skiprows=1)
+    header = (out / "solution.csv").read_text().splitlines()[0]
+    assert header == "x,y,u,exact,error"
+    np.testing.assert_allclose(table[:, 4], table[:, 2] - table[:, 3], atol=1e-15)
+    report = json.loads((out / "report.json").read_text())
+    assert report["n_unknowns"] == len(table) and abs(table[:, 4]).max() == pytest.approx(report["errors"]["max"])
+    assert (out / "solution.png").stat().st_size > 10_000
+    (tmp_path / "file").write_text("x")
+    rc, _, err = run_cli(["run", str(EXAMPLES[0].parent / "disc_2d.toml"), "--out", str(tmp_path / "file")])
+    assert rc == 2 and "exists and is not a folder" in err

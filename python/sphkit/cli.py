@@ -21,6 +21,11 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("scene", help="path to a scene .toml file")
     run.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     run.add_argument("--plot", metavar="PNG", help="also draw the particles, normals, solution and error (2D/3D) here")
+    run.add_argument(
+        "--out",
+        metavar="DIR",
+        help="also write solution.csv (points, u, exact, error), report.json and, in 2D/3D, solution.png",
+    )
     stab = sub.add_parser("stability", help="run the stiff and extreme battery; write CSV, Markdown and plots")
     stab.add_argument("--out", default="sphkit-stability", help="output folder (default: sphkit-stability)")
     stab.add_argument("--quick", action="store_true", help="a small battery (well under a minute)")
@@ -35,6 +40,11 @@ def main(argv: list[str] | None = None) -> int:
             return _write(args)
         except OSError as exc:  # a full disk, a folder removed meanwhile
             print(f"sphkit {args.command}: writing to {args.out!r} failed: {exc.strerror or exc}", file=sys.stderr)
+            return 2
+    if args.out is not None:
+        problem = _unusable_folder(args.out)
+        if problem:
+            print(f"sphkit run: --out {args.out!r}: {problem}", file=sys.stderr)
             return 2
     return _run(args)
 
@@ -89,7 +99,8 @@ def _write(args) -> int:
 
 # --- scenes and stability (issue 6) -----------------------------------------------------
 def _run(args) -> int:
-    """`sphkit run`: errors in the scene or the solve go to stderr with exit status 2."""
+    """`sphkit run`: errors in the scene or the solve go to stderr with exit status 2 (and, with
+    --json, to stdout as ``{"error": {"type", "message", "key"}}``)."""
     import json
 
     from . import SphkitError
@@ -104,8 +115,12 @@ def _run(args) -> int:
             from .figures.solution import plot_solution
 
             plot_solution(result, scene.problem.parts, args.plot, scene.title)
+        if args.out is not None:
+            _write_solution(Path(args.out), scene, result, report)
     except (ValueError, TypeError, SphkitError, MemoryError, OSError) as exc:
         _say(f"sphkit run: {args.scene}: {exc}", file=sys.stderr)
+        if args.json:  # a driver script gets something to parse
+            print(json.dumps({"error": _error_json(exc)}))
         return 2
     if args.json:
         print(json.dumps(report, allow_nan=False))
@@ -132,6 +147,46 @@ def _run(args) -> int:
 
 
 # --- end scenes and stability ------------------------------------------------------------
+
+#: a scene error's message starts with the dotted key it is about
+_KEY = re.compile(r"^([A-Za-z_][\w\[\]]*(?:\.[\w\[\]]+)*): ")
+
+
+def _error_json(exc: BaseException) -> dict:
+    """The error as `sphkit run --json` prints it: its type, message and the scene key named
+    (None when the message names none)."""
+    message = str(exc)
+    match = _KEY.match(message)
+    named = match.group(1) if match else ""
+    key = named if named.split(".")[0].split("[")[0] in _TOP_KEYS else None
+    return {"type": type(exc).__name__, "message": message, "key": key}
+
+
+#: the top-level keys of a scene: a message starting with one of them names a key
+_TOP_KEYS = ("title", "description", "problem", "particles", "kernel", "operator", "solver")
+
+
+def _write_solution(out: Path, scene, result, report: dict) -> None:
+    """solution.csv, report.json and (2D/3D) solution.png in `out`."""
+    import json
+
+    import numpy as np
+
+    dim = result.points.shape[1]
+    columns = [result.points, result.u[:, None]]
+    names = [*("x", "y", "z")[:dim], "u"]
+    if result.exact is not None:
+        columns += [result.exact[:, None], (result.u - result.exact)[:, None]]
+        names += ["exact", "error"]
+    np.savetxt(
+        out / "solution.csv", np.hstack(columns), delimiter=",", header=",".join(names), comments="", fmt="%.17g"
+    )
+    (out / "report.json").write_text(json.dumps(report, allow_nan=False, indent=1) + "\n")
+    if dim > 1:
+        from .figures.solution import plot_solution
+
+        plot_solution(result, scene.problem.parts, out / "solution.png", scene.title)
+
 
 #: control characters (C0 but tab and newline, DEL, C1): a scene's text must not reach the
 #: terminal as escape sequences
