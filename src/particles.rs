@@ -17,13 +17,18 @@ use rayon::prelude::*;
 use crate::error::SphError;
 
 /// Validated particle positions (row-major, `dim` coordinates per particle) and volumes
-/// V = m / rho (empty when not given).
+/// V = m / rho (empty when not given), in a space periodic along some axes (box lengths
+/// `period`, infinite on open axes): the operators then measure minimum-image displacements.
 #[derive(Clone, Copy, Debug)]
 pub struct Particles<'a> {
     points: &'a [f64],
     volumes: &'a [f64],
     dim: usize,
+    period: [f64; 3],
 }
+
+/// No axis periodic.
+pub const OPEN: [f64; 3] = [f64::INFINITY; 3];
 
 /// Inputs at least this long are checked in parallel blocks of this size.
 const CHECK_BLOCK: usize = 1 << 14;
@@ -63,7 +68,19 @@ impl<'a> Particles<'a> {
                 format!("particle {} has a non-finite coordinate ({})", k / dim, points[k]),
             ));
         }
-        Ok(Particles { points, volumes: &[], dim })
+        Ok(Particles { points, volumes: &[], dim, period: OPEN })
+    }
+
+    /// The same particles in a space periodic with box length `period[a]` along axis `a`
+    /// (infinite: open). Coordinates should lie in `[0, period[a])`; displacements are folded
+    /// to the minimum image once, which holds for any two points of one box.
+    ///
+    /// Errors (`InvalidArgument`, argument `periodic`): a length that is not > 0 (NaN included).
+    pub fn periodic(self, period: [f64; 3]) -> Result<Particles<'a>, SphError> {
+        if let Some(a) = period.iter().position(|l| l.is_nan() || *l <= 0.0) {
+            return Err(SphError::invalid("periodic", format!("box length {} on axis {a} must be > 0", period[a])));
+        }
+        Ok(Particles { period, ..self })
     }
 
     /// The same particles with volumes, one finite `> 0` value per particle.
@@ -86,9 +103,34 @@ impl<'a> Particles<'a> {
     /// Particles whose owner validated them with [`Particles::new`] and
     /// [`Particles::with_volumes`] when it made its copy (checked in debug builds only).
     #[cfg_attr(not(feature = "python"), allow(dead_code))]
-    pub(crate) fn trusted(points: &'a [f64], volumes: &'a [f64], dim: usize) -> Particles<'a> {
+    pub(crate) fn trusted(points: &'a [f64], volumes: &'a [f64], dim: usize, period: [f64; 3]) -> Particles<'a> {
         debug_assert!(Particles::new(points, dim).is_ok_and(|p| volumes.is_empty() || p.with_volumes(volumes).is_ok()));
-        Particles { points, volumes, dim }
+        Particles { points, volumes, dim, period }
+    }
+
+    /// The box length per axis (infinite on open axes).
+    pub fn period(&self) -> [f64; 3] {
+        self.period
+    }
+
+    /// Whether no axis is periodic.
+    #[inline]
+    pub fn is_open(&self) -> bool {
+        self.period == OPEN
+    }
+
+    /// `d`, a difference of coordinates along `axis`, folded to the minimum image.
+    #[inline]
+    pub fn image(&self, axis: usize, d: f64) -> f64 {
+        let l = self.period[axis];
+        // on an open axis l is infinite and neither branch fires
+        if d > 0.5 * l {
+            d - l
+        } else if d < -0.5 * l {
+            d + l
+        } else {
+            d
+        }
     }
 
     /// Number of particles.

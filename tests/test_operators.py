@@ -12,6 +12,7 @@ from scipy.spatial import cKDTree
 
 import sphkit
 from sphkit.bvp import Condition, Method, Problem, solve_bvp
+from sphkit.operators import Assembly, Coefficients, equation_operator
 
 E_PI = math.exp(math.pi)
 
@@ -255,3 +256,44 @@ def test_linear_operator_is_exact_for_cubics_and_builds_only_its_terms():
     np.testing.assert_allclose(direct.toarray(), (parts + 0.5 * sp.eye_array(len(x))).toarray(), atol=1e-9)
     only_lap = sphkit.linear_operator(x, vol, k, h, a=1.0, form="brookshaw")
     np.testing.assert_allclose(only_lap.toarray(), sphkit.laplacian(x, vol, k, h, form="brookshaw").toarray())
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+@pytest.mark.parametrize("form", ["corrected", "brookshaw"])
+def test_a_periodic_operator_equals_the_operator_on_the_tiled_points(dim, form):
+    """On a periodic box the operator at a particle is the open-space one on the particles and
+    their images in the neighbouring boxes, each image's column folded onto its particle."""
+    rng = np.random.default_rng(dim)
+    n = {1: 40, 2: 16, 3: 8}[dim]
+    box = np.array([1.0, 1.3, 0.9][:dim])
+    dx = box / n
+    lattice = np.stack(np.meshgrid(*[np.arange(n) for _ in range(dim)], indexing="ij"), -1).reshape(-1, dim)
+    points = (lattice + 0.5 + rng.uniform(-0.2, 0.2, lattice.shape)) * dx
+    volumes = np.full(len(points), np.prod(dx))
+    kernel = sphkit.kernel("wendland_c4", dim)
+    h = {1: 1.6, 2: 1.6, 3: 1.3}[dim] * dx.max()  # the reach stays within half the box
+    periodic = sphkit.laplacian(points, volumes, kernel, h, form=form, periodic=list(box)).toarray()
+    shifts = np.stack(np.meshgrid(*[[0, -1, 1]] * dim, indexing="ij"), -1).reshape(-1, dim) * box
+    tiled = np.vstack([points + s for s in shifts])  # the box itself first: the diagonal forms need it
+    asm = Assembly(points, None, kernel, h, sources=tiled, source_volumes=np.tile(volumes, len(shifts)))
+    rows = equation_operator(asm, Coefficients.of(1.0, 0.0, 0.0, dim), form, 3, 0.1)[0].toarray()
+    folded = rows.reshape(len(points), len(shifts), len(points)).sum(axis=1)
+    np.testing.assert_allclose(periodic, folded, rtol=0, atol=1e-9 * np.abs(folded).max())
+    # a periodic field's Laplacian has no error at the box's faces (an open operator's is O(1) there)
+    x = points[:, 0]
+    f = np.sin(2 * np.pi * x / box[0])
+    lap = -((2 * np.pi / box[0]) ** 2) * f
+    if form == "corrected":
+        assert np.max(np.abs(periodic @ f - lap)) < 0.2 * np.max(np.abs(lap))
+
+
+def test_periodic_operators_check_their_box_and_neighbours():
+    kernel = sphkit.kernel("wendland_c4", 1)
+    x = np.linspace(0, 1, 20, endpoint=False)
+    with pytest.raises(ValueError, match="half the box"):
+        sphkit.laplacian(x, 0.05, kernel, 0.3, periodic=1.0)
+    nb = sphkit.neighbours(x, 0.2)
+    with pytest.raises(ValueError, match="neighbours were found with periodic=None"):
+        sphkit.laplacian(x, 0.05, kernel, 0.1, periodic=1.0, neighbours=nb)
+    nb = sphkit.neighbours(x, 0.2, periodic=1.0)
+    assert sphkit.laplacian(x, 0.05, kernel, 0.1, periodic=1.0, neighbours=nb).shape == (20, 20)

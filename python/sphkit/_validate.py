@@ -49,18 +49,26 @@ def point_array(value, name: str, dim: int | None = None) -> np.ndarray:
     return arr
 
 
-def particles(points, volumes=None, *, name: str = "points", dim: int | None = None) -> _native.Particles:
+def particles(
+    points, volumes=None, *, name: str = "points", dim: int | None = None, periodic: list[float] | None = None
+) -> _native.Particles:
     """Positions (and volumes: an array of one per particle, or one number for all) as checked
-    native particles."""
+    native particles; with `periodic` (a box length per axis, inf for an open axis) the
+    coordinates are wrapped into the box and the operators use minimum images."""
     arr = point_array(points, name, dim)
+    if periodic is not None:
+        arr = arr.copy()
+        for a, length in enumerate(periodic):
+            if np.isfinite(length):
+                arr[:, a] = np.mod(arr[:, a], length)
     if volumes is None:
-        return _native.Particles(arr, name=name)
+        return _native.Particles(arr, name=name, periodic=periodic)
     vol = real_array(volumes, "volumes")
     if vol.ndim == 0:
         vol = np.full(arr.shape[0], float(vol))
     if vol.shape != (arr.shape[0],):
         raise ValueError(f"volumes must have shape ({arr.shape[0]},), got {vol.shape}")
-    return _native.Particles(arr, vol, name=name)
+    return _native.Particles(arr, vol, name=name, periodic=periodic)
 
 
 def choice(value, name: str, choices) -> str:
@@ -70,3 +78,26 @@ def choice(value, name: str, choices) -> str:
     if value not in choices:
         raise ValueError(f"unknown {name} {value!r}; choose one of {list(choices)}")
     return value
+
+
+def periodic_box(value, dim: int) -> list[float] | None:
+    """Box lengths per axis as floats (inf for an open axis), or None."""
+    if value is None:
+        return None
+    if isinstance(value, numbers.Real | np.floating | np.integer) and not isinstance(value, bool):
+        return [float(value)] * dim
+    try:
+        entries = list(value)
+    except TypeError:
+        raise TypeError(f"periodic must be None, a box length or one per axis, got {type(value).__name__}") from None
+    if len(entries) != dim:
+        raise ValueError(f"periodic needs one box length per axis ({dim}), got {len(entries)}")
+    out = []
+    for a, e in enumerate(entries):
+        if e is None:
+            out.append(float("inf"))
+        elif isinstance(e, bool) or not isinstance(e, numbers.Real | np.floating | np.integer):
+            raise TypeError(f"periodic[{a}] must be a real box length or None, got {type(e).__name__}")
+        else:
+            out.append(float(e))
+    return out

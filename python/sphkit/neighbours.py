@@ -23,35 +23,10 @@ overwritten in full: nothing of an earlier result shows through.
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 
 from . import _native
-from ._validate import particles, positive_scalar
-
-
-def _periodic(value, dim: int) -> list[float] | None:
-    """Box lengths per axis as floats (inf for an open axis), or None."""
-    if value is None:
-        return None
-    if isinstance(value, numbers.Real | np.floating | np.integer) and not isinstance(value, bool):
-        return [float(value)] * dim
-    try:
-        entries = list(value)
-    except TypeError:
-        raise TypeError(f"periodic must be None, a box length or one per axis, got {type(value).__name__}") from None
-    if len(entries) != dim:
-        raise ValueError(f"periodic needs one box length per axis ({dim}), got {len(entries)}")
-    out = []
-    for a, e in enumerate(entries):
-        if e is None:
-            out.append(float("inf"))
-        elif isinstance(e, bool) or not isinstance(e, numbers.Real | np.floating | np.integer):
-            raise TypeError(f"periodic[{a}] must be a real box length or None, got {type(e).__name__}")
-        else:
-            out.append(float(e))
-    return out
+from ._validate import particles, periodic_box, positive_scalar
 
 
 class Neighbours:
@@ -83,6 +58,11 @@ class Neighbours:
     def radius(self) -> float:
         """The search radius."""
         return self._search.radius
+
+    @property
+    def periodic(self) -> list[float] | None:
+        """The box lengths per axis (inf on open axes) of a periodic search, or None."""
+        return self._source[3]
 
     @property
     def dim(self) -> int:
@@ -144,7 +124,7 @@ def neighbours(points, radius, *, include_self: bool = True, periodic=None) -> N
     r = positive_scalar(radius, "radius")
     if not isinstance(include_self, bool | np.bool_):
         raise TypeError(f"include_self must be a bool, got {type(include_self).__name__}")
-    box = _periodic(periodic, data.dim)
+    box = periodic_box(periodic, data.dim)
     search = _native.NeighbourSearch(data, r, include_self=bool(include_self), periodic=box)
     return Neighbours(search, (data, r, bool(include_self), box), *search.neighbours())
 

@@ -7,7 +7,10 @@ where the spacing varies: row i then weighs its neighbours by W(x_j - x_i, h_i))
 matrices acting on nodal values:
 row ``i`` gives the operator at particle ``i``. Neighbours are all particles within
 ``kernel.support * h``; pass ``neighbours=`` (a :class:`sphkit.Neighbours` of the same points,
-found within at least that radius) to reuse a search.
+found within at least that radius) to reuse a search. ``periodic=`` (a box length, or one per
+axis, None or inf for an open axis, as :func:`sphkit.neighbours` takes it) assembles on a
+periodic box: coordinates are wrapped into it and displacements are minimum images, which
+needs the kernel's reach at most half the box.
 
 Laplacian forms (:data:`LAPLACIAN_FORMS`):
 
@@ -29,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import _native
-from ._validate import choice, particles, positive_scalar, real_array
+from ._validate import choice, particles, periodic_box, point_array, positive_scalar, real_array
 from .kernels import Kernel
 from .neighbours import Neighbours
 
@@ -91,12 +94,16 @@ class Assembly:
     read-only); otherwise each assembly finds its neighbours itself, in the same Rust call.
     """
 
-    def __init__(self, points, volumes, kernel, h, *, sources=None, source_volumes=None, neighbours=None):
+    def __init__(
+        self, points, volumes, kernel, h, *, sources=None, source_volumes=None, neighbours=None, periodic=None
+    ):
+        dim = point_array(points, "points").shape[1]
+        self.periodic = periodic_box(periodic, dim)
         if sources is None:
-            self.targets = self.sources = particles(points, volumes)
+            self.targets = self.sources = particles(points, volumes, periodic=self.periodic)
         else:
-            self.targets = particles(points)
-            self.sources = particles(sources, source_volumes, name="sources")
+            self.targets = particles(points, periodic=self.periodic)
+            self.sources = particles(sources, source_volumes, name="sources", periodic=self.periodic)
         self.dim = self.targets.dim
         if self.sources.dim != self.dim:
             raise ValueError(f"sources are {self.sources.dim}D but the points are {self.dim}D")
@@ -114,6 +121,8 @@ class Assembly:
             self.target_h, self.h = hs, float(hs.max())
         self.shape = (len(self.targets), len(self.sources))
         self.pattern = None if neighbours is None else self._given(neighbours)
+        if self.periodic is not None:
+            self.find_neighbours()  # the periodic search: the assemblies' own one is open
 
     def _given(self, nb) -> tuple[np.ndarray, np.ndarray]:
         if not isinstance(nb, Neighbours):
@@ -123,6 +132,10 @@ class Assembly:
                 f"neighbours are lists of {nb.shape[0]} rows x {nb.shape[1]} points, the operator {self.shape}"
             )
         reach = self.kernel.support * self.h
+        if nb.periodic != self.periodic:
+            raise ValueError(
+                f"neighbours were found with periodic={nb.periodic}, the operator has periodic={self.periodic}"
+            )
         if nb.radius < reach:
             raise ValueError(
                 f"neighbours were found within {nb.radius:g}, less than the kernel's reach {reach:g} "
@@ -175,7 +188,7 @@ class Assembly:
         if self.pattern is None and self.target_h is not None:
             self.pattern = self._varying_pattern()
         if self.pattern is None:
-            search = _native.NeighbourSearch(self.sources, self.radius)
+            search = _native.NeighbourSearch(self.sources, self.radius, periodic=self.periodic)
             self.pattern = search.pattern() if self.targets is self.sources else search.query_pattern(self.targets)
 
     def _varying_pattern(self) -> tuple[np.ndarray, np.ndarray]:
@@ -188,8 +201,8 @@ class Assembly:
         lists: list[tuple[np.ndarray, np.ndarray]] = []
         for b in np.unique(band):
             rows = np.flatnonzero(band == b)
-            search = _native.NeighbourSearch(self.sources, float(reach[rows].max()))
-            indptr, indices, distances = search.query(particles(points[rows]))
+            search = _native.NeighbourSearch(self.sources, float(reach[rows].max()), periodic=self.periodic)
+            indptr, indices, distances = search.query(particles(points[rows], periodic=self.periodic))
             row = np.repeat(rows, np.diff(indptr))
             keep = distances <= reach[row]
             np.add.at(counts, row[keep], 1)
@@ -207,28 +220,44 @@ class Assembly:
         return self.pattern.nnz if isinstance(self.pattern, _native.Pattern) else len(self.pattern[1])
 
 
-def interpolation(points, volumes, kernel, h, *, shepard: bool = False, neighbours=None) -> sp.csr_array:
+def interpolation(points, volumes, kernel, h, *, shepard: bool = False, neighbours=None, periodic=None) -> sp.csr_array:
     """The SPH interpolant: (A f)_i = sum_j V_j f_j W(x_i - x_j, h); rows normalised if ``shepard``."""
-    asm = Assembly(points, volumes, kernel, h, neighbours=neighbours)
+    asm = Assembly(points, volumes, kernel, h, neighbours=neighbours, periodic=periodic)
     return asm.pairwise("shepard" if shepard else "interpolation")[0]
 
 
-def gradient(points, volumes, kernel, h, *, form: str = "plain", neighbours=None) -> list[sp.csr_array]:
+def gradient(points, volumes, kernel, h, *, form: str = "plain", neighbours=None, periodic=None) -> list[sp.csr_array]:
     """One matrix per axis. ``"plain"``: sum_j V_j f_j grad W_ij; ``"corrected"``: Bonet & Lok
     (1999), sum_j V_j (f_j - f_i) M_i^-1 grad W_ij, exact for linear fields."""
     choice(form, "form", GRADIENT_FORMS)
-    asm = Assembly(points, volumes, kernel, h, neighbours=neighbours)
+    asm = Assembly(points, volumes, kernel, h, neighbours=neighbours, periodic=periodic)
     return asm.pairwise("gradient" if form == "plain" else "corrected_gradient")
 
 
-def laplacian(points, volumes, kernel, h, *, form="corrected", degree=3, eta=0.1, neighbours=None) -> sp.csr_array:
+def laplacian(
+    points, volumes, kernel, h, *, form="corrected", degree=3, eta=0.1, neighbours=None, periodic=None
+) -> sp.csr_array:
     """The Laplacian in one of :data:`LAPLACIAN_FORMS` (see the module docs); ``degree`` for
     the corrected form, ``eta`` (in units of h) for Brookshaw's."""
-    return linear_operator(points, volumes, kernel, h, a=1.0, form=form, degree=degree, eta=eta, neighbours=neighbours)
+    return linear_operator(
+        points, volumes, kernel, h, a=1.0, form=form, degree=degree, eta=eta, neighbours=neighbours, periodic=periodic
+    )
 
 
 def linear_operator(
-    points, volumes, kernel, h, *, a=1.0, b=0.0, c=0.0, form="corrected", degree=3, eta=0.1, neighbours=None
+    points,
+    volumes,
+    kernel,
+    h,
+    *,
+    a=1.0,
+    b=0.0,
+    c=0.0,
+    form="corrected",
+    degree=3,
+    eta=0.1,
+    neighbours=None,
+    periodic=None,
 ) -> sp.csr_array:
     """a u'' + b u' + c u in 1D, a lap u + b . grad u + c u in 2D/3D (b a scalar or per-axis).
 
@@ -236,7 +265,7 @@ def linear_operator(
     operator is one polynomial-reproducing functional; otherwise the Laplacian of ``form`` plus
     the plain gradient and the identity.
     """
-    asm = Assembly(points, volumes, kernel, h, neighbours=neighbours)
+    asm = Assembly(points, volumes, kernel, h, neighbours=neighbours, periodic=periodic)
     return equation_operator(asm, Coefficients.of(a, b, c, asm.dim), form, degree, eta)[0]
 
 

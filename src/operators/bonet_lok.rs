@@ -64,13 +64,13 @@ fn assemble_dim<const D: usize>(
             let xi = targets.point(i);
             let cols = pattern.row(i);
             let grad = |j: usize| -> SVector<f64, D> {
-                let (d, r) = displacement::<D>(xi, sources.point(j));
+                let (d, r) = displacement::<D>(sources, xi, sources.point(j));
                 let c = if r > 0.0 { sources.volume(j) * w1.at(r) / r } else { 0.0 };
                 SVector::<f64, D>::from_fn(|a, _| c * d[a])
             };
             let mut m = SMatrix::<f64, D, D>::zeros();
             for &j in cols {
-                let (d, _) = displacement::<D>(sources.point(j), xi);
+                let (d, _) = displacement::<D>(sources, sources.point(j), xi);
                 m += grad(j) * SVector::<f64, D>::from_fn(|a, _| d[a]).transpose();
             }
             let Some(inv) = m.try_inverse().filter(|inv| inv.iter().all(|v| v.is_finite())) else {

@@ -64,6 +64,9 @@ pub(crate) fn check_assembly(
     if diagonal && sources.len() < targets.len() {
         return Err(SphError::invalid("sources", "must start with the targets for a form that weights the diagonal"));
     }
+    if targets.period() != sources.period() {
+        return Err(SphError::invalid("sources", "are periodic in another box than the targets"));
+    }
     Ok(())
 }
 
@@ -88,12 +91,14 @@ pub(crate) fn check_finite(values: &[f64], h: f64) -> Result<(), SphError> {
     ))
 }
 
-/// Displacement x_i - x_j and its length.
+/// Displacement x_i - x_j (the minimum image in `space`'s periodic axes) and its length.
 #[inline]
-pub(crate) fn displacement<const D: usize>(xi: &[f64], xj: &[f64]) -> ([f64; D], f64) {
+pub(crate) fn displacement<const D: usize>(space: &Particles, xi: &[f64], xj: &[f64]) -> ([f64; D], f64) {
     let mut d = [0.0; D];
+    let open = space.is_open(); // one predictable branch; the folds only where an axis wraps
     for a in 0..D {
-        d[a] = xi[a] - xj[a];
+        let raw = xi[a] - xj[a];
+        d[a] = if open { raw } else { space.image(a, raw) };
     }
     let r = d.iter().map(|v| v * v).sum::<f64>().sqrt();
     (d, r)

@@ -125,7 +125,7 @@ fn assemble_dim<const D: usize>(
                 s.d.resize(n * D, 0.0);
             }
             for (e, &j) in cols.iter().enumerate() {
-                let (d, r) = displacement::<D>(xi, sources.point(j));
+                let (d, r) = displacement::<D>(sources, xi, sources.point(j));
                 s.r[e] = r;
                 if form == PairwiseForm::Gradient {
                     s.d[e * D..(e + 1) * D].copy_from_slice(&d);

@@ -358,6 +358,32 @@ impl Rows<'_> {
         }
     }
 
+    /// The scaled offsets `y` of a row's neighbours and their distances (times `unit`) in `w`,
+    /// folded to minimum images when `WRAP`.
+    #[inline(always)]
+    fn offsets<const D: usize, const WRAP: bool>(
+        &self,
+        xi: &[f64],
+        cols: &[usize],
+        unit: f64,
+        inv_scale: f64,
+        y: &mut [f64],
+        w: &mut [f64],
+    ) {
+        let fold = |a: usize, d: f64| if WRAP { self.sources.image(a, d) } else { d };
+        for ((&j, ye), we) in cols.iter().zip(y.chunks_exact_mut(D)).zip(w.iter_mut()) {
+            let xj = self.sources.point(j);
+            let mut r2 = 0.0;
+            for a in 0..D {
+                let d = fold(a, xj[a] - xi[a]);
+                r2 += d * d;
+                ye[a] = d * inv_scale;
+            }
+            // sqrt(fl(d^2)) = |d| exactly in binary floating point: 1D needs no square root
+            *we = unit * if D == 1 { fold(0, xj[0] - xi[0]).abs() } else { r2.sqrt() };
+        }
+    }
+
     fn row<const D: usize>(
         &self,
         k: usize,
@@ -380,16 +406,11 @@ impl Rows<'_> {
         let (rhs, unit) = self.rhs(k, &mut s.rhs);
         let (y, w) = (&mut s.y[..n * D], &mut s.w[..n]);
         let inv_scale = unit / self.scale;
-        for ((&j, ye), we) in cols.iter().zip(y.chunks_exact_mut(D)).zip(w.iter_mut()) {
-            let xj = self.sources.point(j);
-            let mut r2 = 0.0;
-            for a in 0..D {
-                let d = xj[a] - xi[a];
-                r2 += d * d;
-                ye[a] = d * inv_scale;
-            }
-            // sqrt(fl(d^2)) = |d| exactly in binary floating point: 1D needs no square root
-            *we = unit * if D == 1 { (xj[0] - xi[0]).abs() } else { r2.sqrt() };
+        // the open space's loop has no minimum-image folds (they cost it 5-12%)
+        if self.sources.is_open() {
+            self.offsets::<D, false>(xi, cols, unit, inv_scale, y, w);
+        } else {
+            self.offsets::<D, true>(xi, cols, unit, inv_scale, y, w);
         }
         self.kernel.values_in_place(w);
         for (we, &j) in w.iter_mut().zip(cols) {

@@ -16,12 +16,13 @@ pub struct PyParticles {
     points: Vec<f64>,
     volumes: Vec<f64>,
     dim: usize,
+    period: [f64; 3],
 }
 
 impl PyParticles {
     /// The validated particles.
     pub fn view(&self) -> Particles<'_> {
-        Particles::trusted(&self.points, &self.volumes, self.dim)
+        Particles::trusted(&self.points, &self.volumes, self.dim, self.period)
     }
 }
 
@@ -38,13 +39,15 @@ fn named(e: SphError, name: &str) -> PyErr {
 #[pymethods]
 impl PyParticles {
     /// Copy and check `points` (N, d), C-contiguous float64, and optional `volumes` (N,);
-    /// errors about the points name them `name`.
+    /// errors about the points name them `name`. `periodic` (box length per axis, inf for an
+    /// open axis) makes the operators measure minimum-image displacements.
     #[new]
-    #[pyo3(signature = (points, volumes=None, *, name="points"))]
+    #[pyo3(signature = (points, volumes=None, *, name="points", periodic=None))]
     fn new(
         points: PyReadonlyArray2<'_, f64>,
         volumes: Option<PyReadonlyArray1<'_, f64>>,
         name: &str,
+        periodic: Option<Vec<f64>>,
     ) -> PyResult<Self> {
         let dim = points.shape()[1];
         let copy = points.as_slice()?.to_vec();
@@ -56,7 +59,15 @@ impl PyParticles {
         if volumes.is_some() {
             checked.with_volumes(&vols).map_err(to_py)?;
         }
-        Ok(PyParticles { points: copy, volumes: vols, dim })
+        let mut period = crate::particles::OPEN;
+        if let Some(p) = periodic {
+            if p.len() != dim {
+                return Err(to_py(SphError::invalid("periodic", format!("needs {dim} box lengths, got {}", p.len()))));
+            }
+            period[..dim].copy_from_slice(&p);
+            checked.periodic(period).map_err(to_py)?;
+        }
+        Ok(PyParticles { points: copy, volumes: vols, dim, period })
     }
 
     fn __len__(&self) -> usize {
