@@ -21,12 +21,55 @@ fn out_of_memory(what: &str, n: usize) -> SphError {
     SphError::OutOfMemory { what: format!("{what} ({n} elements)") }
 }
 
-/// Bytes of memory the system reports available (Linux `MemAvailable`), if known.
+/// Bytes of memory this process can still use, if known (Linux): the least of what the system
+/// reports available (`MemAvailable`), what the process's memory cgroup leaves (v2 `memory.max`
+/// less `memory.current`, or v1 `memory.limit_in_bytes` less `memory.usage_in_bytes`) and what
+/// its address-space limit (`ulimit -v`) leaves beyond its current size.
 pub fn available_memory() -> Option<u128> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    [system_available(), cgroup_available(), address_space_available()].into_iter().flatten().min()
+}
+
+fn read_number(path: &str) -> Option<u128> {
+    std::fs::read_to_string(path).ok()?.trim().parse().ok()
+}
+
+/// A `/proc/...` file's `key:` line value, in kB, as bytes.
+fn kilobytes(path: &str, key: &str) -> Option<u128> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let line = text.lines().find(|l| l.starts_with(key))?;
     let kb: u128 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
+}
+
+fn system_available() -> Option<u128> {
+    kilobytes("/proc/meminfo", "MemAvailable:")
+}
+
+fn cgroup_available() -> Option<u128> {
+    // v2 (a limit of "max" does not parse: no limit), then v1 (an unlimited group reports ~2^63)
+    let limited = |limit: u128, used: u128| (limit < 1u128 << 60).then(|| limit.saturating_sub(used));
+    if let (Some(limit), Some(used)) =
+        (read_number("/sys/fs/cgroup/memory.max"), read_number("/sys/fs/cgroup/memory.current"))
+    {
+        return limited(limit, used);
+    }
+    let v1 = "/sys/fs/cgroup/memory/memory";
+    limited(read_number(&format!("{v1}.limit_in_bytes"))?, read_number(&format!("{v1}.usage_in_bytes"))?)
+}
+
+fn address_space_available() -> Option<u128> {
+    #[cfg(target_os = "linux")]
+    {
+        let mut limit = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+        // SAFETY: getrlimit only writes the struct it is given, which lives on this stack.
+        if unsafe { libc::getrlimit(libc::RLIMIT_AS, &mut limit) } != 0 || limit.rlim_cur == libc::RLIM_INFINITY {
+            return None;
+        }
+        let size = kilobytes("/proc/self/status", "VmSize:")?;
+        Some((limit.rlim_cur as u128).saturating_sub(size))
+    }
+    #[cfg(not(target_os = "linux"))]
+    None
 }
 
 /// Ask the kernel to back a large, freshly reserved vector with transparent huge pages: filling

@@ -279,3 +279,25 @@ def test_free_cached_memory_reports_the_released_bytes():
     del nb
     assert sphkit.free_cached_memory() >= 16 * nnz
     assert sphkit.free_cached_memory() == 0
+
+
+def test_the_memory_guard_respects_the_address_space_limit():
+    """Under ulimit -v 3 GB a search whose lists need 6 GB is a MemoryError naming a limit
+    below 3 GB (the guard read only the machine's free memory before)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import resource\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (3 << 30, resource.RLIM_INFINITY))\n"
+        "import numpy as np, sphkit\n"
+        "x = np.random.default_rng(0).random((60_000, 3))\n"
+        "try:\n"
+        "    sphkit.neighbours(x, 0.3)\n"
+        "except MemoryError as e:\n"
+        "    print(e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    limit = float(out.stdout.split("limit ")[1].split(" GB")[0])
+    assert "neighbour pairs" in out.stdout and limit < 3.0
