@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from .. import KERNELS
 from ..figures.kernels import plot_kernel
@@ -19,23 +20,16 @@ from .report import write_report
 
 
 class Progress:
-    """A one-line progress bar on stderr."""
+    """A progress bar on stderr (tqdm: the rate and the time left, and nothing where stderr is
+    not a terminal), closed when `total` steps are done."""
 
     def __init__(self, total: int, label: str):
-        self.total, self.done, self.label, self.t0 = max(total, 1), 0, label, time.perf_counter()
+        self.bar = tqdm(total=max(total, 1), desc=label, unit="run", file=sys.stderr, disable=None, leave=True)
 
     def __call__(self):
-        self.done += 1
-        if not sys.stderr.isatty() and self.done != self.total:
-            return  # logs get one line, at the end
-        frac = self.done / self.total
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(
-            f"\r{self.label:<22} [{bar:<30}] {self.done}/{self.total} {time.perf_counter() - self.t0:5.1f}s"
-        )
-        if self.done == self.total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        self.bar.update(1)
+        if self.bar.n >= self.bar.total:
+            self.bar.close()
 
 
 def consistent_table(ns, problems=("sin", "exp")) -> list[dict]:
