@@ -405,3 +405,24 @@ def test_particles_from_a_mesh_file_carry_its_parts_and_outward_normals(tmp_path
         solve_bvp(Problem(dim=2, domain=cloud, rhs=lap, boundary=bd), Method(spacing=0.1))
     with pytest.raises(ValueError, match="path: no file"):
         g.read_particles(tmp_path / "missing.msh")
+
+
+def test_a_scene_takes_its_particles_from_a_mesh_file(tmp_path):
+    from sphkit.scene import load_scene, run_scene
+
+    _square_mesh(str(tmp_path / "square.msh"))
+    scene = tmp_path / "mesh.toml"
+    scene.write_text(
+        '[problem]\ndim = 2\nrhs = "2*x"\nexact = "x**3 - 2*x*y**2"\n'
+        'domain = { shape = "mesh", path = "square.msh" }\n'
+        "[problem.boundary]\n"
+        + "".join(f'{s} = {{ dirichlet = "x**3 - 2*x*y**2" }}\n' for s in ("south", "north", "west"))
+        + 'east = { neumann = "3*x**2 - 2*y**2" }\n[kernel]\nh = 2.0\n'
+    )
+    report = run_scene(load_scene(str(scene)))
+    assert report["errors"]["max"] < 1e-8 and report["n_unknowns"] == 17 * 17
+    text = scene.read_text().replace("square.msh", str(tmp_path / "square.msh"))  # text: no folder to start from
+    with pytest.raises(ValueError, match="particles.spacing: the particles come from the mesh file"):
+        load_scene(text.replace("[kernel]", "[particles]\nspacing = 0.1\n[kernel]"))
+    with pytest.raises(ValueError, match="problem.domain.path: path: no file"):
+        load_scene(scene.read_text().replace("square.msh", "nothing.msh"))

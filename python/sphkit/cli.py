@@ -109,7 +109,7 @@ def _run(args) -> int:
 
     try:
         scene = load_scene(args.scene)
-        result = solve_bvp(scene.problem, scene.method)
+        result = solve_bvp(scene.problem, scene.method, particles=scene.particles)
         report = scene_report(scene, result)
         if args.plot:
             from .figures.solution import plot_solution

@@ -23,7 +23,7 @@ from .expressions import compile_expression
 from .kernels import KERNELS
 from .linalg import METHODS, PRECONDITIONERS
 from .operators import LAPLACIAN_FORMS, check_degree, parse_form_label
-from .particles import LAYOUTS
+from .particles import LAYOUTS, ParticleSet
 
 DEFAULT_DEGREE = 3
 #: the most particles a scene may ask for
@@ -65,6 +65,8 @@ class Scene:
     title: str = ""
     description: str = ""
     settings: dict = field(default_factory=dict)
+    #: the particles read from a mesh file (``problem.domain.shape = "mesh"``), else None
+    particles: ParticleSet | None = None
 
 
 def load_scene(source) -> Scene:
@@ -83,7 +85,8 @@ def load_scene(source) -> Scene:
         raise ValueError(f"scene is not valid TOML: {exc}") from None
     except RecursionError:
         raise ValueError("scene is nested too deeply to be a scene (arrays or tables within each other)") from None
-    return scene_from_dict(data)
+    folder = Path(source).parent if isinstance(source, Path) or _names_a_file(source) else None
+    return scene_from_dict(data, folder=folder)
 
 
 def _names_a_file(source: str) -> bool:
@@ -216,7 +219,24 @@ def _parse_domain(d: dict, dim: int, key: str) -> geometry.Domain:
     return out
 
 
-def _parse_problem(p: dict) -> tuple[Problem, dict]:
+def _read_mesh(d: dict, dim: int, folder: Path | None) -> tuple[geometry.PointCloud, ParticleSet]:
+    """problem.domain = { shape = "mesh", path = "..." }: the particles of a mesh file (relative
+    paths from the scene file's folder)."""
+    _unknown(d, {"shape", "path"}, "problem.domain.")
+    path = d.get("path")
+    if not isinstance(path, str):
+        raise ValueError(f"problem.domain.path: expected the mesh file's path, got {path!r}")
+    full = Path(path) if Path(path).is_absolute() or folder is None else folder / path
+    try:
+        cloud, ps = geometry.read_particles(full)
+    except (ValueError, ImportError) as exc:
+        raise ValueError(f"problem.domain.path: {exc}") from None
+    if cloud.dim != dim:
+        raise ValueError(f"problem.domain.path: the mesh is {cloud.dim}D but problem.dim is {dim}")
+    return cloud, ps
+
+
+def _parse_problem(p: dict, folder: Path | None = None) -> tuple[Problem, ParticleSet | None]:
     _unknown(p, _SCHEMA["problem"], "problem.")
     dim = _number(p, "dim", "problem.dim", integer=True)
     if dim not in (1, 2, 3):
@@ -224,7 +244,11 @@ def _parse_problem(p: dict) -> tuple[Problem, dict]:
     if "domain" not in p:
         raise ValueError("problem.domain: missing required key")
     dom = p["domain"]
-    domain = _parse_domain(dom, dim, "problem.domain") if isinstance(dom, dict) else _parse_box(dom, dim)
+    given = None
+    if isinstance(dom, dict) and dom.get("shape") == "mesh":
+        domain, given = _read_mesh(dom, dim, folder)
+    else:
+        domain = _parse_domain(dom, dim, "problem.domain") if isinstance(dom, dict) else _parse_box(dom, dim)
     a = float(_number(p, "a", "problem.a", 1.0))
     if a == 0:
         raise ValueError("problem.a: must be non-zero (the equation must be second order)")
@@ -278,13 +302,17 @@ def _parse_problem(p: dict) -> tuple[Problem, dict]:
             f"problem.boundary.{missing[0]}: missing condition (every {what} needs one: {', '.join(sides)})"
         )
     problem = Problem(dim=dim, domain=domain, rhs=rhs, boundary=boundary, a=a, b=b, c=c, exact=exact, name=name)
-    return problem, {"dim": dim, "a": a, "b": b, "c": c}
+    return problem, given
 
 
-def _parse_method(data: dict, problem: Problem) -> Method:
+def _parse_method(data: dict, problem: Problem, given: bool = False) -> Method:
     dim = problem.dim
     parts = _table(data.get("particles", {}), "particles")
     _unknown(parts, _SCHEMA["particles"], "particles.")
+    if given:
+        for k in parts:
+            raise ValueError(f"particles.{k}: the particles come from the mesh file (problem.domain.path)")
+        parts = {"n": 100}
     layouts = ("auto", *LAYOUTS, *geometry.LAYOUTS)
     layout = _choice(parts, "layout", "particles.layout", tuple(dict.fromkeys(layouts)), "auto")
     region = problem.geometry
@@ -421,8 +449,9 @@ def _check_count(region, problem: Problem, n: int, spacing) -> None:
         )
 
 
-def scene_from_dict(data: dict) -> Scene:
-    """Validate a scene dict (the TOML layout) and build its :class:`Scene`."""
+def scene_from_dict(data: dict, *, folder: Path | None = None) -> Scene:
+    """Validate a scene dict (the TOML layout) and build its :class:`Scene`; a mesh file's
+    relative path starts from `folder` (the scene file's, under :func:`load_scene`)."""
     data = _table(data, "scene")
     _unknown(data, _SCHEMA, "")
     for k in ("title", "description"):
@@ -430,9 +459,9 @@ def scene_from_dict(data: dict) -> Scene:
             raise TypeError(f"{k}: expected a string, got {type(data[k]).__name__}")
     if "problem" not in data:
         raise ValueError("problem: missing required table")
-    problem, _ = _parse_problem(_table(data["problem"], "problem"))
-    method = _parse_method(data, problem)
-    return Scene(problem, method, data.get("title", problem.name), data.get("description", ""), data)
+    problem, given = _parse_problem(_table(data["problem"], "problem"), folder)
+    method = _parse_method(data, problem, given is not None)
+    return Scene(problem, method, data.get("title", problem.name), data.get("description", ""), data, given)
 
 
 def _finite_or_none(v):
@@ -472,7 +501,7 @@ def run_scene(scene: Scene) -> dict:
     non-finite numbers become None)."""
     if not isinstance(scene, Scene):
         raise TypeError(f"run_scene takes a Scene, got {type(scene).__name__}")
-    return scene_report(scene, solve_bvp(scene.problem, scene.method))
+    return scene_report(scene, solve_bvp(scene.problem, scene.method, particles=scene.particles))
 
 
 def scene_report(scene: Scene, res) -> dict:
