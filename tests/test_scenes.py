@@ -363,15 +363,19 @@ def test_scene_files_are_found_and_read_whatever_their_name_and_encoding(tmp_pat
             load_scene(source)
 
 
-def test_huge_numbers_in_scenes_are_errors_naming_the_key():
-    base = {
-        "problem": {
-            "dim": 1,
-            "domain": [[0, 1]],
-            "rhs": "0",
-            "boundary": {"left": {"dirichlet": "0"}, "right": {"dirichlet": "0"}},
-        }
+#: the least a 1D scene needs, as a dict
+MINIMAL_1D = {
+    "problem": {
+        "dim": 1,
+        "domain": [[0, 1]],
+        "rhs": "0",
+        "boundary": {"left": {"dirichlet": "0"}, "right": {"dirichlet": "0"}},
     }
+}
+
+
+def test_huge_numbers_in_scenes_are_errors_naming_the_key():
+    base = MINIMAL_1D
     with pytest.raises(ValueError, match="problem.rhs: the number 9999.* is too large for float64"):
         scene_from_dict({**base, "problem": {**base["problem"], "rhs": "9" * 400 + " + x"}})
     with pytest.raises(ValueError, match=r"particles.seed: 1000.* is too large \(at most 18446744073709551615\)"):
@@ -381,14 +385,7 @@ def test_huge_numbers_in_scenes_are_errors_naming_the_key():
 
 
 def test_kernel_options_take_booleans_and_strings():
-    base = {
-        "problem": {
-            "dim": 1,
-            "domain": [[0, 1]],
-            "rhs": "0",
-            "boundary": {"left": {"dirichlet": "0"}, "right": {"dirichlet": "0"}},
-        }
-    }
+    base = MINIMAL_1D
     scene = scene_from_dict(
         {**base, "particles": {"n": 20}, "kernel": {"name": "gaussian", "options": {"renormalise": True}}}
     )

@@ -24,6 +24,11 @@ ON_BOUNDARY = 1e-9
 MEASURE_GRID = {2: 512, 3: 96}
 
 
+def lattice(axes) -> np.ndarray:
+    """The points (N, d) of the tensor grid of `axes` (one coordinate array per axis)."""
+    return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+
+
 @dataclass(frozen=True)
 class BoundarySample:
     """Points on a domain's boundary: ``points`` (B, d), their outward unit ``normals`` and
@@ -87,8 +92,7 @@ class Domain:
         axes = [lo[a] + (hi[a] - lo[a]) * (np.arange(m) + 0.5) / m for a in range(self.dim)]
         cell = float(np.prod((hi - lo) / m))
         inside = 0
-        grids = np.meshgrid(*axes[:-1], indexing="ij")
-        base = np.stack([g.ravel() for g in grids], axis=1)
+        base = lattice(axes[:-1])
         for last in axes[-1]:  # one slab at a time: memory stays at m^(d-1) points
             pts = np.hstack([base, np.full((len(base), 1), last)])
             inside += int(np.count_nonzero(self.distance(pts) < 0))

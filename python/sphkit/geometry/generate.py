@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import _native
 from ..particles import BoundaryNodes, ParticleSet
-from .domain import Domain, SpacingField
+from .domain import Domain, SpacingField, lattice
 
 LAYOUTS: tuple[str, ...] = ("front", "lattice")
 #: candidates each particle proposes (Slak & Kosec use about this many in 2D)
@@ -100,7 +100,7 @@ class _Grid:
 
     def nodes(self) -> np.ndarray:
         axes = [self.lo[a] + self.cell * np.arange(n) for a, n in enumerate(self.shape)]
-        return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+        return lattice(axes)
 
 
 def _background(
@@ -137,7 +137,7 @@ def _probe(domain: Domain, spacing: SpacingField) -> tuple[float, float, float]:
     lo, hi = domain.bounds()
     m = {2: 65, 3: 17}[domain.dim]
     axes = [np.linspace(lo[a], hi[a], m) for a in range(domain.dim)]
-    pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    pts = lattice(axes)
     cell = float(np.max(hi - lo)) / (m - 1)
     d = domain.distance(pts)
     near = d < cell
@@ -177,7 +177,8 @@ def generate_particles(
     normals (:attr:`ParticleSet.boundary`), then the interior (`layout` "front" or "lattice",
     the module docs). Volumes are the local spacing to the power d, scaled to the domain's
     measure. Deterministic for a `seed`; `candidates` is how many each particle of the front
-    proposes (default :data:`CANDIDATES`: more pack tighter and take longer). ``report`` records the generator and the counts.
+    proposes (default :data:`CANDIDATES`: more pack tighter and take longer). ``report``
+    records the generator and the counts.
 
     Raises ValueError for a spacing that is not positive, one too large for the domain (no
     interior particle would fit) and a lattice with a varying spacing; MemoryError when the
@@ -187,8 +188,15 @@ def generate_particles(
         raise TypeError(f"domain must be a sphkit.geometry domain, got {type(domain).__name__}")
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {LAYOUTS} on a geometry domain, got {layout!r}")
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
+        raise ValueError(f"seed must be an integer in 0..2^64-1, got {seed!r}")
+    proposals = CANDIDATES[domain.dim] if candidates is None else candidates
+    if (
+        isinstance(proposals, bool)
+        or not isinstance(proposals, numbers.Integral)
+        or not domain.dim <= proposals <= 10_000
+    ):
+        raise ValueError(f"candidates must be an integer in {domain.dim}..10000, got {candidates!r}")
     field, uniform = spacing_field(spacing, domain.dim)
     lo, hi = domain.bounds()
     smallest, largest, expected = _probe(domain, field)
@@ -207,18 +215,29 @@ def generate_particles(
         )
     bpoints, nodes = _merge_boundary(domain.sample_boundary(field, smallest), field)
     if layout == "front":
-        top = grid.lo + grid.cell * (np.array(grid.shape) - 1)
+        corner = grid.lo.tolist()
+        top = (grid.lo + grid.cell * (np.array(grid.shape) - 1)).tolist()
+        margin = grid.cell * np.sqrt(domain.dim)  # the interpolated distance's error bound
         inner = _native.advancing_front(
-            bpoints, grid.lo.tolist(), top.tolist(), grid.lo.tolist(), grid.cell, list(grid.shape),
-            s_nodes, dist, grid.cell * np.sqrt(domain.dim), CANDIDATES[domain.dim] if candidates is None else int(candidates), int(seed),
+            bpoints,
+            corner,
+            top,
+            corner,
+            grid.cell,
+            list(grid.shape),
+            s_nodes,
+            dist,
+            margin,
+            int(proposals),
+            int(seed),
             int(3 * estimate) + 10_000,
-        )  # fmt: skip
+        )
     else:
         if not uniform:
             raise ValueError("layout 'lattice' needs a uniform spacing (a number); use layout 'front' to refine")
         step = smallest
         axes = [np.arange(lo[a] + 0.5 * step, hi[a], step) for a in range(domain.dim)]
-        inner = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+        inner = lattice(axes)
     inner = inner[domain.distance(inner) < -BOUNDARY_CLEARANCE * field(inner)] if len(inner) else inner
     if len(inner) == 0:
         raise ValueError(f"spacing {largest:.4g} leaves no interior particle in the domain: use a smaller spacing")
@@ -266,7 +285,7 @@ def quality(particles: ParticleSet, domain: Domain, spacing, *, probes: int = 1_
     lo, hi = domain.bounds()
     step = (float(np.prod(hi - lo)) / probes) ** (1 / domain.dim)
     axes = [np.arange(lo[a] + 0.5 * step, hi[a], step) for a in range(domain.dim)]
-    grid = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    grid = lattice(axes)
     grid = grid[domain.contains(grid)]
     far, _ = tree.query(grid, k=1)
     return Quality(separation, float(np.max(far / field(grid))), len(grid))

@@ -10,7 +10,7 @@ import numpy as np
 from .. import _native
 from .._validate import point_array, positive_scalar, real_array
 from ..boundary import SIDES
-from .domain import BoundarySample, Domain, SpacingField
+from .domain import BoundarySample, Domain, SpacingField, lattice
 
 #: fine parameter steps per spacing when placing points along a curve by arc length
 CURVE_RESOLUTION = 8
@@ -18,6 +18,8 @@ CURVE_RESOLUTION = 8
 PROJECTION_STEPS = 4
 #: points per axis of the grid that checks an implicit domain is not empty
 INTERIOR_SAMPLES = {2: 257, 3: 65}
+#: an implicit boundary is located on a grid this many spacings wide before the spacing's own
+BAND_COARSENING = 4
 
 
 def _vector(value, name: str, dim: int | None = None) -> np.ndarray:
@@ -431,7 +433,7 @@ class Implicit(Domain):
     def _check_interior(self):
         m = INTERIOR_SAMPLES[self.dim]
         axes = [np.linspace(self.lo[a], self.hi[a], m) for a in range(self.dim)]
-        grid = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+        grid = lattice(axes)
         d = self.distance(grid)
         if not np.any(d < 0):
             raise ValueError(
@@ -465,14 +467,17 @@ class Implicit(Domain):
         return g
 
     def sample_boundary(self, spacing, smallest):
-        # grid nodes near the boundary, refined by 2 per axis, projected onto it, then thinned
+        # grid nodes near the boundary (found on a grid BAND_COARSENING times coarser first, so
+        # the fine grid is never built whole), refined by 2 per axis, projected onto it, thinned
         cell = smallest
-        axes = [np.arange(self.lo[a], self.hi[a] + cell, cell) for a in range(self.dim)]
-        grid = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
-        near = grid[np.abs(self.distance(grid)) < cell * np.sqrt(self.dim)]
-        offsets = np.stack(
-            [g.ravel() for g in np.meshgrid(*[[-0.25 * cell, 0.25 * cell]] * self.dim, indexing="ij")], 1
-        )
+        coarse = BAND_COARSENING * cell
+        axes = [np.arange(self.lo[a], self.hi[a] + coarse, coarse) for a in range(self.dim)]
+        grid = lattice(axes)
+        band = grid[np.abs(self.distance(grid)) < coarse * np.sqrt(self.dim)]
+        block = lattice([cell * (np.arange(BAND_COARSENING) - 0.5 * (BAND_COARSENING - 1))] * self.dim)
+        fine = (band[:, None, :] + block[None, :, :]).reshape(-1, self.dim)
+        near = fine[np.abs(self.distance(fine)) < cell * np.sqrt(self.dim)]
+        offsets = lattice([[-0.25 * cell, 0.25 * cell]] * self.dim)
         p = (near[:, None, :] + offsets[None, :, :]).reshape(-1, self.dim)
         step = 1e-6 * float(np.max(self.hi - self.lo))
         for _ in range(PROJECTION_STEPS):
