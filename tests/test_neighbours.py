@@ -301,3 +301,43 @@ def test_the_memory_guard_respects_the_address_space_limit():
     assert out.returncode == 0, out.stderr
     limit = float(out.stdout.split("limit ")[1].split(" GB")[0])
     assert "neighbour pairs" in out.stdout and limit < 3.0
+
+
+def test_ctrl_c_stops_a_long_neighbour_search():
+    """1e10 candidate pairs take tens of seconds to count; SIGINT ends the search within the
+    50 ms the watcher takes, with KeyboardInterrupt, and the process stays usable."""
+    import signal
+    import subprocess
+    import sys
+    import textwrap
+    import time
+
+    script = textwrap.dedent(
+        """
+        import numpy as np, signal, sphkit
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # background jobs start with it ignored
+        x = np.random.default_rng(0).random((200_000, 3))
+        print("ready", flush=True)
+        try:
+            sphkit.neighbours(x, 0.4)
+            print("finished", flush=True)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+            print(sphkit.neighbours(x[:100], 0.1).nnz > 0, flush=True)
+        except MemoryError:
+            print("memory", flush=True)
+        """
+    )
+    with subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True) as proc:
+        try:
+            assert proc.stdout.readline().strip() == "ready"
+            time.sleep(1.0)  # into the count
+            assert proc.poll() is None
+            start = time.perf_counter()
+            proc.send_signal(signal.SIGINT)
+            out, _ = proc.communicate(timeout=60)
+            elapsed = time.perf_counter() - start
+        finally:
+            proc.kill()
+    assert out.split() == ["interrupted", "True"]
+    assert elapsed < 2.0, f"took {elapsed:.2f} s to stop"

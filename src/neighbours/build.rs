@@ -20,6 +20,7 @@ use super::pool::{BufferPool, Pooled};
 use super::queries::Queries;
 use super::sink::Sink;
 use crate::error::SphError;
+use crate::interrupt::Interrupt;
 use crate::memory::{advise_huge_pages, available_memory, try_vec};
 use crate::sparse::Pattern;
 
@@ -63,7 +64,12 @@ pub(crate) struct Request<'a> {
     pub(crate) distances: bool,
     pub(crate) limit: Limit,
     pub(crate) pool: Option<&'a BufferPool>,
+    /// Checked by every task of both passes: a raised one ends the search with `Interrupted`.
+    pub(crate) interrupt: &'a Interrupt,
 }
+
+/// What an interrupted search reports.
+const WHAT: &str = "the neighbour search";
 
 /// `OutOfMemory` for `pairs` neighbour pairs over `limit` bytes.
 pub(crate) fn too_many_pairs(pairs: u128, distances: bool, limit: u128, at_least: bool) -> SphError {
@@ -113,6 +119,7 @@ fn build_p<const D: usize, const P: bool>(
         unsafe { counts.write(0, 0) };
         task_blocks(n)
             .map(|ts| {
+                request.interrupt.check(WHAT)?;
                 crate::simd::with_best(
                     #[inline(always)]
                     || count_task::<D, P>(q, ts, request.skip_self, &counts),
@@ -150,6 +157,9 @@ fn build_p<const D: usize, const P: bool>(
         blocks
             .par_iter()
             .map(|block| {
+                if request.interrupt.is_raised() {
+                    return 0; // the lengths are never set below: the unwritten slots are dropped
+                }
                 crate::simd::with_best(
                     #[inline(always)]
                     || fill_task::<D, P>(q, block, request.skip_self, &out),
@@ -157,6 +167,7 @@ fn build_p<const D: usize, const P: bool>(
             })
             .sum()
     };
+    request.interrupt.check(WHAT)?;
     // Both passes see the same immutable points, so every slot was written; this guards the
     // lengths set below.
     assert_eq!(written, total, "the fill pass must write every counted slot");

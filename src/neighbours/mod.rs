@@ -53,6 +53,7 @@ mod radix;
 mod screen;
 mod sink;
 
+use crate::interrupt::{Interrupt, NEVER};
 use build::{Limit, Request};
 use cell_list::CellList;
 use geometry::Geometry;
@@ -266,7 +267,7 @@ impl NeighbourSearch {
     /// [`SphError::OutOfMemory`] if the lists would exceed the memory limit: a cheap lower bound
     /// is checked before any distance is computed, the exact count before allocating.
     pub fn neighbours(&self) -> Result<Neighbours, SphError> {
-        let (pattern, distances) = self.search_pooled(None, true, None)?;
+        let (pattern, distances) = self.search_pooled(None, true, None, &NEVER)?;
         Ok(Neighbours { pattern, distances: distances.unwrap_or_default() })
     }
 
@@ -274,7 +275,7 @@ impl NeighbourSearch {
     ///
     /// Errors as [`NeighbourSearch::neighbours`].
     pub fn pattern(&self) -> Result<Pattern, SphError> {
-        Ok(self.search_pooled(None, false, None)?.0)
+        Ok(self.search_pooled(None, false, None, &NEVER)?.0)
     }
 
     /// Neighbour lists of other points (ghost or boundary particles) among the data points,
@@ -284,25 +285,26 @@ impl NeighbourSearch {
     /// Errors: `InvalidArgument` (argument `other`) when its dimension differs; as
     /// [`NeighbourSearch::neighbours`].
     pub fn query(&self, other: &Particles) -> Result<Neighbours, SphError> {
-        let (pattern, distances) = self.search_pooled(Some(other), true, None)?;
+        let (pattern, distances) = self.search_pooled(Some(other), true, None, &NEVER)?;
         Ok(Neighbours { pattern, distances: distances.unwrap_or_default() })
     }
 
     /// [`NeighbourSearch::query`] without distances.
     pub fn query_pattern(&self, other: &Particles) -> Result<Pattern, SphError> {
-        Ok(self.search_pooled(Some(other), false, None)?.0)
+        Ok(self.search_pooled(Some(other), false, None, &NEVER)?.0)
     }
 
     /// The general search: of `other` (or the data itself when `None`), with distances if
     /// `distances`, output buffers taken from `pool` when one fits (for callers that give the
-    /// buffers of dropped results back to it).
+    /// buffers of dropped results back to it); `interrupt`, when raised, ends it early.
     ///
-    /// Errors as [`NeighbourSearch::query`].
+    /// Errors as [`NeighbourSearch::query`]; `Interrupted` once `interrupt` is raised.
     pub fn search_pooled(
         &self,
         other: Option<&Particles>,
         distances: bool,
         pool: Option<&BufferPool>,
+        interrupt: &Interrupt,
     ) -> Result<(Pattern, Option<Vec<f64>>), SphError> {
         if let Some(o) = other {
             if o.dim() != self.dim {
@@ -317,6 +319,7 @@ impl NeighbourSearch {
             distances,
             limit: self.opts.max_bytes.map_or(Limit::Available, Limit::Bytes),
             pool,
+            interrupt,
         };
         match &self.inner {
             AnySearch::D1(s) => s.run(other, &request),

@@ -227,7 +227,7 @@ fn a_pooled_search_reuses_the_buffers_it_was_given() {
     let (at_i, at_d) = (indices.as_ptr(), distances.as_ptr());
     pool.give(indices);
     pool.give(distances);
-    let (pattern, dist) = search.search_pooled(None, true, Some(&pool)).unwrap();
+    let (pattern, dist) = search.search_pooled(None, true, Some(&pool), &crate::interrupt::NEVER).unwrap();
     // The poisoned buffers were taken and overwritten in full.
     assert_eq!((pattern.indices().as_ptr(), dist.as_ref().unwrap().as_ptr()), (at_i, at_d));
     assert_eq!(Neighbours { pattern, distances: dist.unwrap() }, want);

@@ -205,6 +205,24 @@ pub fn run_interruptible<T: Send>(
     }
 }
 
+/// Below this estimated serial work a cancellable call runs as [`run`] does: a call that short
+/// ends before Ctrl-C could matter, and the watcher thread would cost more than it saves.
+const CANCELLABLE_MIN_WORK_NS: f64 = 5e6;
+
+/// [`run_interruptible`] for calls whose work (`work_ns`, estimated) is long enough to be worth
+/// cancelling, [`run`] with an interrupt nobody raises for the rest.
+pub fn run_cancellable<T: Send>(
+    py: Python<'_>,
+    work_ns: f64,
+    f: impl FnOnce(&crate::interrupt::Interrupt) -> Result<T, SphError> + Send,
+) -> PyResult<T> {
+    if work_ns < CANCELLABLE_MIN_WORK_NS {
+        run(py, work_ns, || f(&crate::interrupt::NEVER)).map_err(to_py)
+    } else {
+        run_interruptible(py, work_ns, f)
+    }
+}
+
 /// Stage timings as a Python dict `{stage: seconds}`.
 pub fn seconds_dict<'py>(py: Python<'py>, times: &[(&'static str, f64)]) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
     let d = pyo3::types::PyDict::new(py);

@@ -8,7 +8,7 @@ use numpy::ndarray::ArrayView1;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
-use super::convert::{cost, indices_to_numpy, run};
+use super::convert::{cost, indices_to_numpy, run, run_cancellable};
 use super::errors::to_py;
 use super::particles::PyParticles;
 use super::sparse::PyPattern;
@@ -91,10 +91,9 @@ impl PyNeighbourSearch {
     fn search(&self, py: Python<'_>, other: Option<&PyParticles>, distances: bool) -> PyResult<(Pattern, Vec<f64>)> {
         let other = other.map(PyParticles::view);
         let rows = other.as_ref().map_or(self.inner.len(), Particles::len);
-        let (pattern, dist) = run(py, rows as f64 * cost::SEARCH_ROW, || {
-            self.inner.search_pooled(other.as_ref(), distances, Some(&POOL))
-        })
-        .map_err(to_py)?;
+        let (pattern, dist) = run_cancellable(py, rows as f64 * cost::SEARCH_ROW, |interrupt| {
+            self.inner.search_pooled(other.as_ref(), distances, Some(&POOL), interrupt)
+        })?;
         Ok((pattern, dist.unwrap_or_default()))
     }
 
