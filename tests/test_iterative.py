@@ -3,15 +3,11 @@
 from __future__ import annotations
 
 import pickle
-import signal
-import subprocess
-import sys
-import textwrap
-import time
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from interrupting import interrupt_after_ready
 
 import sphkit
 from sphkit.boundary import Condition
@@ -182,8 +178,7 @@ def test_scene_solver_settings():
 def test_ctrl_c_ends_a_long_solve():
     # Jacobi-preconditioned GMRES on a large grid, asked for more than it can reach: runs for
     # minutes unless interrupted
-    script = textwrap.dedent(
-        """
+    script = """
         import numpy as np, scipy.sparse as sp, signal, sphkit, sys
         # a shell's background jobs start with SIGINT ignored: restore Python's own handler
         signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -198,19 +193,8 @@ def test_ctrl_c_ends_a_long_solve():
             # the process is still usable
             print(sphkit.solve(A[:100, :100], np.ones(100)).backward_error < 1e-14, flush=True)
         """
-    )
-    with subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True) as proc:
-        try:
-            assert proc.stdout.readline().strip() == "ready"
-            time.sleep(1.0)  # into the iterations
-            assert proc.poll() is None
-            start = time.perf_counter()
-            proc.send_signal(signal.SIGINT)
-            out, _ = proc.communicate(timeout=30)
-            elapsed = time.perf_counter() - start
-        finally:
-            proc.kill()
-    assert out.split() == ["interrupted", "True"]
+    out, elapsed = interrupt_after_ready(script)
+    assert out == ["interrupted", "True"]
     assert elapsed < 2.0, f"took {elapsed:.2f} s to stop"
 
 

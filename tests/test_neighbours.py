@@ -7,6 +7,7 @@ import pytest
 import scipy.sparse
 from hypothesis import given
 from hypothesis import strategies as st
+from interrupting import interrupt_after_ready
 from scipy.spatial import cKDTree
 
 import sphkit
@@ -306,14 +307,7 @@ def test_the_memory_guard_respects_the_address_space_limit():
 def test_ctrl_c_stops_a_long_neighbour_search():
     """1e10 candidate pairs take tens of seconds to count; SIGINT ends the search within the
     50 ms the watcher takes, with KeyboardInterrupt, and the process stays usable."""
-    import signal
-    import subprocess
-    import sys
-    import textwrap
-    import time
-
-    script = textwrap.dedent(
-        """
+    script = """
         import numpy as np, signal, sphkit
         signal.signal(signal.SIGINT, signal.default_int_handler)  # background jobs start with it ignored
         x = np.random.default_rng(0).random((200_000, 3))
@@ -327,17 +321,6 @@ def test_ctrl_c_stops_a_long_neighbour_search():
         except MemoryError:
             print("memory", flush=True)
         """
-    )
-    with subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True) as proc:
-        try:
-            assert proc.stdout.readline().strip() == "ready"
-            time.sleep(1.0)  # into the count
-            assert proc.poll() is None
-            start = time.perf_counter()
-            proc.send_signal(signal.SIGINT)
-            out, _ = proc.communicate(timeout=60)
-            elapsed = time.perf_counter() - start
-        finally:
-            proc.kill()
-    assert out.split() == ["interrupted", "True"]
+    out, elapsed = interrupt_after_ready(script)
+    assert out == ["interrupted", "True"]
     assert elapsed < 2.0, f"took {elapsed:.2f} s to stop"
