@@ -54,6 +54,10 @@ PROBLEMS = {
     ),
 }
 
+TITLES = {
+    "disc": "unit disc: lap u = -3u, u = exp(x) cos(2y), Dirichlet",
+    "lshape": "L-shape: lap u = 0, u = r^(2/3) sin(2 theta/3), Dirichlet",
+}
 #: (label, degree, h / dx)
 SPHKIT = [("sphkit deg 3", 3, 2.0), ("sphkit deg 5", 5, 2.6), ("sphkit deg 7", 7, 3.5)]
 SPACINGS = {"disc": (0.08, 0.04, 0.02, 0.01), "lshape": (0.08, 0.04, 0.02, 0.01)}
@@ -166,9 +170,15 @@ def main():
                 pts = sorted((t, e) for p, m, _, e, t in rows if p == name and m == method)
                 style = "--" if method.startswith("scikit") else "-"
                 ax.loglog(*zip(*pts, strict=True), style, marker="o", label=method)
-            ax.set(title=name, xlabel="time (s), from nothing to the solution", ylabel="max error")
+            ax.set(title=TITLES[name], xlabel="time (s), from nothing to the solution (median)",
+                   ylabel="largest absolute error at the unknowns")  # fmt: skip
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=8)
+        fig.suptitle(
+            "sphkit (generated particles, corrected Laplacian, h = 2 / 2.6 / 3.5 dx for degree 3 / 5 / 7) against\n"
+            f"scikit-fem P1/P2 on its own uniformly refined meshes; {cpu_model()}, 2 cores",
+            fontsize=9,
+        )
         fig.tight_layout()
         fig.savefig(args.plot, dpi=120)
 

@@ -49,6 +49,8 @@ def plot_solution(result, parts: tuple[str, ...], path: Path, title: str = "") -
         art = ax.scatter(*points[keep, :2].T, c=v, s=4, cmap=cmap, lw=0, vmin=low)
         fig.colorbar(art, ax=ax, shrink=0.85)
         ax.set(title=label + where, aspect="equal")
-    if title:
-        fig.suptitle(title, fontsize=10)
+    summary = f"{len(points)} particles ({len(np.unique(nodes.index))} on the boundary), {dim}D"
+    if result.errors:
+        summary += f"; max |error| {result.errors['max']:.2e}, l2 {result.errors['l2']:.2e}"
+    fig.suptitle(f"{title}\n{summary}" if title else summary, fontsize=10)
     return save(fig, Path(path))
