@@ -6,18 +6,22 @@ operators as sparse matrices (:func:`interpolation`, :func:`gradient`, :func:`la
 conditions (:mod:`sphkit.boundary`), linear solves
 (:func:`solve`, :func:`factorise`, with orderings such as :func:`nested_dissection`), and on top
 of them the stages of a solve (:mod:`sphkit.pipeline`), boundary value problems
-(:mod:`sphkit.bvp`), scenes (:mod:`sphkit.scene`) and the paper's reproduction
+(:mod:`sphkit.bvp`), time-dependent problems (:func:`evolve`, :mod:`sphkit.integrators`) and
+operator spectra (:func:`spectrum`, :func:`stencil_symbol`), scenes (:mod:`sphkit.scene`) and the paper's reproduction
 (:mod:`sphkit.paper`). Every sphkit exception derives from :class:`SphkitError`
 (:mod:`sphkit.errors`).
 """
 
 from . import boundary, geometry
-from .errors import ConvergenceError, InsufficientNeighboursError, SingularSystemError, SphkitError
+from .errors import ConvergenceError, InsufficientNeighboursError, SingularSystemError, SphkitError, StabilityError
+from .evolve import EvolveResult, evolve
 from .kernels import KERNELS, Kernel, kernel
 from .linalg import Factorisation, Solution, choose_method, factorise, solve
 from .neighbours import Neighbours, free_cached_memory, neighbours
 from .operators import DEGREES, GRADIENT_FORMS, LAPLACIAN_FORMS, gradient, interpolation, laplacian, linear_operator
 from .ordering import nested_dissection
+from .spectrum import Spectrum, spectrum
+from .symbol import Symbol, stencil_symbol
 
 __version__ = "0.1.0"
 
@@ -27,15 +31,20 @@ __all__ = [
     "KERNELS",
     "LAPLACIAN_FORMS",
     "ConvergenceError",
+    "EvolveResult",
     "Factorisation",
     "InsufficientNeighboursError",
     "Kernel",
     "Neighbours",
     "SingularSystemError",
     "Solution",
+    "Spectrum",
     "SphkitError",
+    "StabilityError",
+    "Symbol",
     "boundary",
     "choose_method",
+    "evolve",
     "factorise",
     "free_cached_memory",
     "geometry",
@@ -47,4 +56,6 @@ __all__ = [
     "neighbours",
     "nested_dissection",
     "solve",
+    "spectrum",
+    "stencil_symbol",
 ]

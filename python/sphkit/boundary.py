@@ -23,6 +23,7 @@ paper's code and a user's own assembly::
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -42,9 +43,15 @@ SIDES: tuple[tuple[str, str], ...] = (("left", "right"), ("bottom", "top"), ("ba
 Field = Callable[[np.ndarray], np.ndarray]
 
 
-def evaluate(f, points: np.ndarray, what: str) -> np.ndarray:
-    """`f` (a function of the (N, d) points, or a number) at `points`, one finite value each."""
+def evaluate(f, points: np.ndarray, what: str, t: float | None = None) -> np.ndarray:
+    """`f` (a function of the (N, d) points, or of the points and the time t, or a number) at
+    `points` (and time `t`), one finite value each. A field of time needs `t`: a steady solve
+    has none."""
     n = points.shape[0]
+    if takes_time(f):
+        if t is None:
+            raise ValueError(f"{what} depends on the time t: a boundary value problem has none; use sphkit.evolve")
+        f = at_time(f, t)
     if callable(f):
         v = np.asarray(f(points), dtype=float)
         if v.shape != (n,):
@@ -57,6 +64,30 @@ def evaluate(f, points: np.ndarray, what: str) -> np.ndarray:
         bad = int(np.flatnonzero(~np.isfinite(v))[0])
         raise ValueError(f"{what} is not finite at the point {points[bad].tolist()} ({v[bad]})")
     return v
+
+
+def takes_time(f) -> bool:
+    """Whether the field `f` depends on time: a scene expression that uses ``t``, or a callable
+    with two positional parameters without defaults, ``f(points, t)``, or one named ``t``."""
+    if hasattr(f, "uses_time"):
+        return bool(f.uses_time)
+    if not callable(f):
+        return False
+    try:
+        params = inspect.signature(f).parameters.values()
+    except (TypeError, ValueError):  # a builtin or ufunc without a signature: points only
+        return False
+    kinds = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    required = [p for p in params if p.kind in kinds and p.default is inspect.Parameter.empty]
+    return len(required) >= 2 or any(p.name == "t" for p in params)
+
+
+def at_time(f, t: float):
+    """The field `f` at time `t` as a field of the points alone (`f` itself when it does not
+    depend on time, see :func:`takes_time`)."""
+    if not takes_time(f):
+        return f
+    return lambda points: f(points, t)
 
 
 @dataclass
@@ -72,9 +103,9 @@ class Condition:
         if self.kind not in KINDS:
             raise ValueError(f"boundary kind must be one of {KINDS}, got {self.kind!r}")
 
-    def at(self, points: np.ndarray) -> np.ndarray:
-        """g at `points`."""
-        return evaluate(self.value, points, f"boundary value ({self.kind})")
+    def at(self, points: np.ndarray, t: float | None = None) -> np.ndarray:
+        """g at `points` (at time `t`, for a condition that depends on it)."""
+        return evaluate(self.value, points, f"boundary value ({self.kind})", t)
 
 
 @dataclass(frozen=True)
@@ -100,11 +131,14 @@ class BoundaryRows:
         return np.flatnonzero(keep)
 
 
-def boundary_rows(points: np.ndarray, nodes: BoundaryNodes, conditions: dict[str, Condition]) -> BoundaryRows:
+def boundary_rows(
+    points: np.ndarray, nodes: BoundaryNodes, conditions: dict[str, Condition], t: float | None = None
+) -> BoundaryRows:
     """The boundary rows of the particles `nodes` marks (:class:`sphkit.particles.BoundaryNodes`:
     particle, part and outward normal per entry), ``conditions`` mapping each part name to its
-    condition. A particle on several parts (a corner) takes a Dirichlet condition if any of its
-    parts has one, else the first Neumann part's, with that part's normal."""
+    condition (values at time `t` when they depend on it). A particle on several parts (a
+    corner) takes a Dirichlet condition if any of its parts has one, else the first Neumann
+    part's, with that part's normal."""
     missing = [name for name in nodes.parts if name not in conditions]
     if missing:
         raise ValueError(
@@ -129,7 +163,7 @@ def boundary_rows(points: np.ndarray, nodes: BoundaryNodes, conditions: dict[str
             entries = entries[~claimed[nodes.index[entries]]]
             rows = nodes.index[entries]
             claimed[rows] = True
-            parts[kind].append((rows, nodes.normals[entries], cond.at(points[rows])))
+            parts[kind].append((rows, nodes.normals[entries], cond.at(points[rows], t)))
 
     def join(kind):
         got = parts[kind]

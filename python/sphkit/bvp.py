@@ -75,6 +75,8 @@ class Problem:
     c: float = 0.0
     exact: bc.Field | None = None
     name: str = "problem"
+    #: the initial condition u(x, 0) of a time-dependent problem (:func:`sphkit.evolve`)
+    initial: bc.Field | float | None = None
 
     def __post_init__(self):
         if isinstance(self.dim, bool) or self.dim not in (1, 2, 3):
@@ -213,9 +215,12 @@ class Plan:
         return self.kernel.support * self.h
 
 
-def plan(problem: Problem, method: Method, given: ParticleSet | None = None) -> tuple[Plan, list[Record]]:
+def plan(
+    problem: Problem, method: Method, given: ParticleSet | None = None, *, steady: bool = True
+) -> tuple[Plan, list[Record]]:
     """The plan stage: the kernel, the spacing and h, what the boundary needs, and the
-    warnings the problem and method give before anything is built."""
+    warnings the problem and method give before anything is built (``steady=False`` for a
+    time-dependent problem: no resonance warning, which concerns steady solves)."""
     dim = problem.dim
     nodes = "boundary" if method.boundary == "rows" else "cell"
     lengths = [hi - lo for lo, hi in problem.bounds]
@@ -247,7 +252,7 @@ def plan(problem: Problem, method: Method, given: ParticleSet | None = None) -> 
     )
     neumann_h = None if neumann_degree is None else max(method.h, one_sided_h(kernel.support, neumann_degree, dim))
     p = Plan(problem, method, kernel, spacing, method.h * spacing, nodes, neumann_degree, (), layout, region, neumann_h)
-    warnings = tuple(_plan_warnings(p, lengths))
+    warnings = tuple(_plan_warnings(p, lengths, steady))
     p = Plan(problem, method, kernel, spacing, p.h, nodes, neumann_degree, warnings, layout, region, neumann_h)
     m = method
     details = {
@@ -321,7 +326,7 @@ def one_sided_h(support: float, degree: int, dim: int) -> float:
     return max(radius, degree + 0.5) / support
 
 
-def _plan_warnings(p: Plan, lengths: list[float]) -> list[str]:
+def _plan_warnings(p: Plan, lengths: list[float], steady: bool = True) -> list[str]:
     m, prob, k = p.method, p.problem, p.kernel
     out = []
     if k.support * m.h < 2.0:
@@ -330,7 +335,8 @@ def _plan_warnings(p: Plan, lengths: list[float]) -> list[str]:
             "neighbours a side; expect an inaccurate or singular operator: increase h"
         )
     out += _scale_warnings(prob, p.spacing, p.nodes)
-    out += _resonance_warning(prob)
+    if steady:
+        out += _resonance_warning(prob)
     if m.h > 8.0:
         out.append(
             f"h = {m.h} dx is a wide kernel: the smoothing error grows like h^2 (Brookshaw reaches O(1) errors by "
@@ -495,15 +501,18 @@ class Operators:
     neumann: object | None
 
 
-def assemble_operators(p: Plan, placed: Placed, asm: Assembly) -> tuple[Operators, list[Record]]:
+def assemble_operators(
+    p: Plan, placed: Placed, asm: Assembly, t: float | None = None
+) -> tuple[Operators, list[Record]]:
     """The operators stage: a lap u + b . grad u + c u at the equation rows, assembling only the
-    non-zero terms, and the one-sided normal derivative at the Neumann rows."""
+    non-zero terms, and the one-sided normal derivative at the Neumann rows (the boundary
+    values at time `t`, for a time-dependent problem)."""
     ps, n = placed.particles, len(placed.particles.points)
     m = p.method
     rows = None
     equations = np.arange(n)
     if placed.ghosts is None:
-        rows = bc.boundary_rows(ps.points, ps.boundary_nodes(p.problem.parts), p.problem.boundary)
+        rows = bc.boundary_rows(ps.points, ps.boundary_nodes(p.problem.parts), p.problem.boundary, t)
         equations = rows.equations(n)
     subset = None if len(equations) == n else equations
     L, details = equation_operator(asm, p.problem.coefficients, m.form, m.degree, 0.1, rows=subset)
@@ -664,6 +673,18 @@ def solve_system(p: Plan, placed: Placed, system) -> tuple[tuple[object, list[st
     return (sol, warnings), [Record("solve", details, text)]
 
 
+def errors_against(u: np.ndarray, exact: np.ndarray | None, volumes: np.ndarray) -> dict:
+    """The absolute ``max`` error and the volume-weighted ``l2`` error of `u` (empty without
+    an exact solution)."""
+    if exact is None:
+        return {}
+    err = np.abs(u - exact)
+    largest = float(err.max())
+    scaled = err / largest if largest > 0 and np.isfinite(largest) else err  # no overflow in the squares
+    l2 = float(np.sqrt(np.sum(volumes * scaled**2) / np.sum(volumes)))
+    return {"max": largest, "l2": l2 * largest if scaled is not err else l2}
+
+
 def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None = None) -> BvpResult:
     """Discretise and solve `problem` with `method`: the stages of the module docs, in order.
 
@@ -683,19 +704,12 @@ def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None
     sol, solve_warnings = run.stage("solve", solve_system, p, placed, system)
     ps = placed.particles
     exact = evaluate(problem.exact, ps.points, "exact") if problem.exact is not None else None
-    errors = {}
-    if exact is not None:
-        err = sol.u - exact
-        errors = {
-            "max": float(np.max(np.abs(err))),
-            "l2": float(np.sqrt(np.sum(ps.volumes * err**2) / np.sum(ps.volumes))),
-        }
     times = run.finish()
     return BvpResult(
         points=ps.points,
         u=sol.u,
         exact=exact,
-        errors=errors,
+        errors=errors_against(sol.u, exact, ps.volumes),
         times=times,
         backward_error=sol.backward_error,
         condition=sol.condition,

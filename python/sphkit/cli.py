@@ -104,12 +104,11 @@ def _run(args) -> int:
     import json
 
     from . import SphkitError
-    from .bvp import solve_bvp
-    from .scene import load_scene, scene_report
+    from .scene import load_scene, scene_report, solve_scene
 
     try:
         scene = load_scene(args.scene)
-        result = solve_bvp(scene.problem, scene.method, particles=scene.particles)
+        result = solve_scene(scene)
         report = scene_report(scene, result)
         if args.plot:
             from .figures.solution import plot_solution
@@ -131,13 +130,16 @@ def _run(args) -> int:
     )
     for k, v in report.get("errors", {}).items():
         _say(f"  error {k}: {v:.3e}" if v is not None else f"  error {k}: n/a")
-    cond = report["condition"]
-    solved = f"  {report['method']}" + (f", {report['iterations']} iterations" if report["iterations"] else "")
-    _say(
-        f"{solved}, backward error {report['backward_error']:.2e}, condition {cond:.2e}"
-        if cond is not None
-        else f"{solved}, backward error {report['backward_error']:.2e}"
-    )
+    if "integrator" in report:
+        _say(f"  {report['integrator']}: {report['steps']} steps of {report['dt']:.4g} to t = {report['t_end']:g}")
+    else:
+        cond = report["condition"]
+        solved = f"  {report['method']}" + (f", {report['iterations']} iterations" if report["iterations"] else "")
+        _say(
+            f"{solved}, backward error {report['backward_error']:.2e}, condition {cond:.2e}"
+            if cond is not None
+            else f"{solved}, backward error {report['backward_error']:.2e}"
+        )
     _say(f"  time {report['times']['total']:.3f} s")
     for w in report["warnings"]:
         _say(f"  warning: {w}")
@@ -163,7 +165,7 @@ def _error_json(exc: BaseException) -> dict:
 
 
 #: the top-level keys of a scene: a message starting with one of them names a key
-_TOP_KEYS = ("title", "description", "problem", "particles", "kernel", "operator", "solver")
+_TOP_KEYS = ("title", "description", "problem", "particles", "kernel", "operator", "solver", "time")
 
 
 def _write_solution(out: Path, scene, result, report: dict) -> None:

@@ -46,3 +46,18 @@ class ConvergenceError(SphkitError):
 
     def __reduce__(self):
         return (type(self), (str(self), self.iterations, self.relative_residual))
+
+
+class StabilityError(SphkitError):
+    """A time integration would be, or became, unstable: an explicit step above the limit the
+    operator's spectrum allows, or non-finite values during a run.
+
+    ``limit`` is the largest stable step the spectrum gave (NaN when unknown).
+    """
+
+    def __init__(self, message: str, limit: float = float("nan")):
+        super().__init__(message)
+        self.limit = limit
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.limit))

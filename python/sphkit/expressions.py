@@ -5,7 +5,8 @@
 evaluates the tree on numpy arrays. The text is never handed to ``eval`` or ``exec``.
 
 Allowed: numbers (evaluated as float64, so ``9**9**9`` is ``inf`` and rejected, not a hang),
-the names ``x``, ``y``, ``z`` (only those of the scene's dimension), ``pi`` and ``e``, the
+the names ``x``, ``y``, ``z`` (only those of the scene's dimension), the time ``t`` where the
+key allows it (a time-dependent scene's ``rhs``, boundary values and ``exact``), ``pi`` and ``e``, the
 operators ``+ - * / ** %`` and unary ``+``/``-``, and calls with positional arguments to
 :data:`FUNCTIONS`. Anything else (attributes, subscripts, keywords, lambdas, comprehensions,
 comparisons, strings) is rejected with a ``ValueError`` that names the key the text came from.
@@ -49,6 +50,7 @@ FUNCTIONS: dict[str, tuple[Callable, int]] = {
 }
 CONSTANTS = {"pi": float(np.pi), "e": float(np.e)}
 AXES = ("x", "y", "z")
+TIME = "t"
 MAX_LENGTH = 2000
 #: integer constants beyond float64's range (an overflow, not infinity, when converted)
 MAX_INTEGER = int(np.finfo(float).max)
@@ -66,17 +68,20 @@ _UNARY = {ast.UAdd: np.positive, ast.USub: np.negative}
 
 
 class Expression:
-    """A compiled expression: call it with points of shape (N, d) to get N float values."""
+    """A compiled expression: call it with points of shape (N, d) (and the time ``t``, when
+    ``uses_time``) to get N float values."""
 
     def __init__(self, text: str, key: str, dim: int, tree: ast.AST):
         self.text, self.key, self.dim = text, key, dim
+        self.uses_time = any(isinstance(n, ast.Name) and n.id == TIME for n in ast.walk(tree))
         self._fn = _build(tree)
 
-    def __call__(self, points) -> np.ndarray:
+    def __call__(self, points, t: float = 0.0) -> np.ndarray:
         pts = np.asarray(points, dtype=float)
         if pts.ndim == 1:
             pts = pts.reshape(-1, 1)
         env = {AXES[k]: pts[:, k] for k in range(pts.shape[1])}
+        env[TIME] = np.float64(t)
         with np.errstate(all="ignore"):
             v = np.broadcast_to(np.asarray(self._fn(env), dtype=float), (pts.shape[0],))
         bad = ~np.isfinite(v)
@@ -89,9 +94,10 @@ class Expression:
         return f"Expression({self.text!r})"
 
 
-def compile_expression(text, key: str, dim: int = 3) -> Expression:
+def compile_expression(text, key: str, dim: int = 3, *, time: bool = False) -> Expression:
     """Compile `text` (a string or a number) into an :class:`Expression` of the first `dim`
-    coordinates; errors are ``ValueError``/``TypeError`` starting with `key`."""
+    coordinates (and of ``t`` with `time`); errors are ``ValueError``/``TypeError`` starting
+    with `key`."""
     if isinstance(text, bool) or not isinstance(text, str | int | float):
         raise TypeError(f"{key}: expected an expression string or a number, got {type(text).__name__}")
     if not isinstance(text, str):
@@ -117,12 +123,12 @@ def compile_expression(text, key: str, dim: int = 3) -> Expression:
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in FUNCTIONS:
             node.func.checked_function = True  # the callee's name is checked with the call
         if not getattr(node, "checked_function", False):
-            _check(node, key, dim)
+            _check(node, key, dim, time)
     return Expression(text, key, dim, tree.body)
 
 
-def _check(node, key, dim):
-    allowed = AXES[:dim]
+def _check(node, key, dim, time=False):
+    allowed = AXES[:dim] + ((TIME,) if time else ())
     if isinstance(node, ast.Expression | ast.Load | ast.operator | ast.unaryop):
         if isinstance(node, ast.operator) and type(node) not in _BINARY:
             raise ValueError(f"{key}: operator {type(node).__name__} is not allowed")
@@ -138,6 +144,8 @@ def _check(node, key, dim):
     if isinstance(node, ast.Name):
         if node.id in allowed or node.id in CONSTANTS:
             return
+        if node.id == TIME:
+            raise ValueError(f"{key}: the time t is allowed only in a time-dependent scene (one with a [time] table)")
         if node.id in AXES:
             raise ValueError(f"{key}: coordinate {node.id!r} does not exist in {dim}D (use {', '.join(allowed)})")
         if node.id in FUNCTIONS:

@@ -1,4 +1,5 @@
-"""Scenes: one boundary value problem and how to solve it, from a TOML file or a dict.
+"""Scenes: one boundary value problem (or, with a ``[time]`` table, a time-dependent one) and
+how to solve it, from a TOML file or a dict.
 
 :func:`load_scene` reads TOML (a path or the text itself), :func:`scene_from_dict` validates a
 dict with the same layout and :func:`run_scene` solves it and returns the JSON-ready report.
@@ -19,7 +20,9 @@ import numpy as np
 from . import geometry
 from .boundary import SIDES, TREATMENTS, Condition
 from .bvp import Method, Problem, solve_bvp
+from .evolve import EvolveResult, evolve
 from .expressions import compile_expression
+from .integrators import INTEGRATORS
 from .kernels import KERNELS
 from .linalg import METHODS, PRECONDITIONERS
 from .operators import LAPLACIAN_FORMS, check_degree, parse_form_label
@@ -47,12 +50,25 @@ SHAPES: dict[str, tuple[set[str], set[str]]] = {  # shape: (required, optional)
 _SCHEMA = {
     "title": None,
     "description": None,
-    "problem": {"dim", "domain", "a", "b", "c", "rhs", "exact", "name", "boundary"},
+    "problem": {"dim", "domain", "a", "b", "c", "rhs", "exact", "name", "boundary", "initial"},
     "particles": {"n", "spacing", "refine", "layout", "jitter", "seed"},
     "kernel": {"name", "h", "options"},
     "operator": {"laplacian", "degree", "boundary"},
     "solver": {"method", "preconditioner", "rtol"},
+    "time": {"t_end", "dt", "cfl", "integrator", "outputs", "check"},
 }
+
+
+@dataclass(frozen=True)
+class TimeSettings:
+    """A scene's ``[time]`` table: the arguments of :func:`sphkit.evolve`."""
+
+    t_end: float
+    dt: float | None = None
+    cfl: float | None = None
+    integrator: str = "bdf2"
+    outputs: tuple[float, ...] | None = None
+    check: bool = True
 
 
 @dataclass
@@ -67,6 +83,8 @@ class Scene:
     settings: dict = field(default_factory=dict)
     #: the particles read from a mesh file (``problem.domain.shape = "mesh"``), else None
     particles: ParticleSet | None = None
+    #: the ``[time]`` table of a time-dependent scene, else None
+    time: TimeSettings | None = None
 
 
 def load_scene(source) -> Scene:
@@ -236,7 +254,38 @@ def _read_mesh(d: dict, dim: int, folder: Path | None) -> tuple[geometry.PointCl
     return cloud, ps
 
 
-def _parse_problem(p: dict, folder: Path | None = None) -> tuple[Problem, ParticleSet | None]:
+def _parse_time(t: dict) -> TimeSettings:
+    """The ``[time]`` table."""
+    _unknown(t, _SCHEMA["time"], "time.")
+    if "t_end" not in t:
+        raise ValueError("time.t_end: missing required key")
+    values = {}
+    for k in ("t_end", "dt", "cfl"):
+        if k in t:
+            v = float(_number(t, k, f"time.{k}"))
+            if not v > 0:
+                raise ValueError(f"time.{k}: must be > 0, got {v}")
+            values[k] = v
+    if "dt" in values and "cfl" in values:
+        raise ValueError("time.cfl: give time.dt or time.cfl, not both")
+    integrator = _choice(t, "integrator", "time.integrator", tuple(INTEGRATORS), "bdf2")
+    outputs = None
+    if "outputs" in t:
+        raw = t["outputs"]
+        if not isinstance(raw, list) or any(isinstance(v, list) for v in raw):
+            raise TypeError(f"time.outputs: expected a list of times, got {raw!r}")
+        outputs = tuple(_numbers(raw, "time.outputs"))
+        if not outputs or any(not 0 < v <= values["t_end"] for v in outputs):
+            raise ValueError(f"time.outputs: times in (0, t_end = {values['t_end']:g}], got {t['outputs']!r}")
+    check = t.get("check", True)
+    if not isinstance(check, bool):
+        raise TypeError(f"time.check: expected true or false, got {check!r}")
+    return TimeSettings(integrator=integrator, outputs=outputs, check=check, **values)
+
+
+def _parse_problem(p: dict, folder: Path | None = None, timed: bool = False) -> tuple[Problem, ParticleSet | None]:
+    """The problem table; with `timed` (a ``[time]`` table) ``initial`` is required and ``t``
+    may appear in ``rhs``, boundary values and ``exact``."""
     _unknown(p, _SCHEMA["problem"], "problem.")
     dim = _number(p, "dim", "problem.dim", integer=True)
     if dim not in (1, 2, 3):
@@ -266,8 +315,13 @@ def _parse_problem(p: dict, folder: Path | None = None) -> tuple[Problem, Partic
             raise ValueError(f"problem.b: in {dim}D give one coefficient per axis, e.g. b = [{b}, 0.0]")
     if "rhs" not in p:
         raise ValueError("problem.rhs: missing required key")
-    rhs = compile_expression(p["rhs"], "problem.rhs", dim)
-    exact = compile_expression(p["exact"], "problem.exact", dim) if "exact" in p else None
+    if timed and "initial" not in p:
+        raise ValueError("problem.initial: missing required key (u at t = 0 of a time-dependent scene)")
+    if "initial" in p and not timed:
+        raise ValueError("problem.initial: only for a time-dependent scene (add a [time] table with t_end)")
+    rhs = compile_expression(p["rhs"], "problem.rhs", dim, time=timed)
+    exact = compile_expression(p["exact"], "problem.exact", dim, time=timed) if "exact" in p else None
+    initial = compile_expression(p["initial"], "problem.initial", dim) if timed else None
     name = p.get("name", "scene")
     if not isinstance(name, str):
         raise TypeError(f"problem.name: expected a string, got {type(name).__name__}")
@@ -295,13 +349,15 @@ def _parse_problem(p: dict, folder: Path | None = None) -> tuple[Problem, Partic
                 f"{key}: expected exactly one of {{ dirichlet = ... }} or {{ neumann = ... }}, got {cond!r}"
             )
         kind, value = next(iter(cond.items()))
-        boundary[side] = Condition(kind, compile_expression(value, f"{key}.{kind}", dim))
+        boundary[side] = Condition(kind, compile_expression(value, f"{key}.{kind}", dim, time=timed))
     missing = [s for s in sides if s not in boundary]
     if missing:
         raise ValueError(
             f"problem.boundary.{missing[0]}: missing condition (every {what} needs one: {', '.join(sides)})"
         )
-    problem = Problem(dim=dim, domain=domain, rhs=rhs, boundary=boundary, a=a, b=b, c=c, exact=exact, name=name)
+    problem = Problem(
+        dim=dim, domain=domain, rhs=rhs, boundary=boundary, a=a, b=b, c=c, exact=exact, name=name, initial=initial
+    )
     return problem, given
 
 
@@ -459,9 +515,12 @@ def scene_from_dict(data: dict, *, folder: Path | None = None) -> Scene:
             raise TypeError(f"{k}: expected a string, got {type(data[k]).__name__}")
     if "problem" not in data:
         raise ValueError("problem: missing required table")
-    problem, given = _parse_problem(_table(data["problem"], "problem"), folder)
+    time = _parse_time(_table(data["time"], "time")) if "time" in data else None
+    problem, given = _parse_problem(_table(data["problem"], "problem"), folder, time is not None)
     method = _parse_method(data, problem, given is not None)
-    return Scene(problem, method, data.get("title", problem.name), data.get("description", ""), data, given)
+    if time is not None and method.boundary != "rows":
+        raise ValueError("operator.boundary: a time-dependent scene needs 'rows' (ghost values cannot follow g(t))")
+    return Scene(problem, method, data.get("title", problem.name), data.get("description", ""), data, given, time)
 
 
 def _finite_or_none(v):
@@ -495,18 +554,39 @@ def _particles_text(built, n: int) -> str:
 
 
 def run_scene(scene: Scene) -> dict:
-    """Solve `scene`; return the report: n, dim, kernel, errors (with an exact solution), times,
-    backward_error, condition (None after an iterative solve), the solve method and its
-    iterations, warnings and built, the records of what was built (JSON-ready:
+    """Solve `scene`; return the report: n, dim, kernel, errors (with an exact solution; at
+    t_end for a time-dependent scene), times, warnings and built, the records of what was
+    built, and for a boundary value problem backward_error, condition (None after an
+    iterative solve), the solve method and its iterations, for a time-dependent one the
+    integrator, dt, steps, the output times and the spectrum's summary (JSON-ready:
     non-finite numbers become None)."""
     if not isinstance(scene, Scene):
         raise TypeError(f"run_scene takes a Scene, got {type(scene).__name__}")
-    return scene_report(scene, solve_bvp(scene.problem, scene.method, particles=scene.particles))
+    return scene_report(scene, solve_scene(scene))
+
+
+def solve_scene(scene: Scene):
+    """The :class:`~sphkit.bvp.BvpResult` of `scene`, or its
+    :class:`~sphkit.evolve.EvolveResult` when it has a ``[time]`` table."""
+    if scene.time is None:
+        return solve_bvp(scene.problem, scene.method, particles=scene.particles)
+    t = scene.time
+    return evolve(
+        scene.problem,
+        scene.method,
+        t.t_end,
+        dt=t.dt,
+        cfl=t.cfl,
+        integrator=t.integrator,
+        outputs=t.outputs,
+        check=t.check,
+        particles=scene.particles,
+    )
 
 
 def scene_report(scene: Scene, res) -> dict:
-    """The report of :func:`run_scene` from a solve of `scene` already made (`res`, its
-    :class:`~sphkit.bvp.BvpResult`)."""
+    """The report of :func:`run_scene` from a solve of `scene` already made (`res`, from
+    :func:`solve_scene`)."""
     m = scene.method
     out = {
         "title": scene.title,
@@ -514,7 +594,7 @@ def scene_report(scene: Scene, res) -> dict:
         "spacing": float(res.built[0].details["h"] / m.h),
         "particles": _particles_text(res.built, m.n),
         "dim": scene.problem.dim,
-        "n_unknowns": int(res.n_unknowns),
+        "n_unknowns": len(res.points),
         "kernel": m.kernel,
         "h": m.h,
         "laplacian": m.form if m.form != "corrected" else f"corrected (degree {m.degree})",
@@ -523,10 +603,23 @@ def scene_report(scene: Scene, res) -> dict:
     if res.errors:
         out["errors"] = {k: _finite_or_none(v) for k, v in res.errors.items()}
     out["times"] = {k: float(v) for k, v in res.times.items()}
-    out["backward_error"] = _finite_or_none(res.backward_error)
-    out["condition"] = _finite_or_none(res.condition)
-    out["method"] = res.method
-    out["iterations"] = int(res.iterations)
+    if isinstance(res, EvolveResult):
+        out.update(integrator=res.integrator, t_end=float(res.t[-1]), dt=res.dt, steps=res.steps, t=res.t.tolist())
+        spec = res.spectrum
+        if spec is not None:
+            out["spectrum"] = _json_ready(
+                {
+                    "method": spec.method,
+                    "rightmost": [spec.rightmost.real, spec.rightmost.imag],
+                    "radius": spec.radius,
+                    "growing": len(spec.growing),
+                }
+            )
+    else:
+        out["backward_error"] = _finite_or_none(res.backward_error)
+        out["condition"] = _finite_or_none(res.condition)
+        out["method"] = res.method
+        out["iterations"] = int(res.iterations)
     out["warnings"] = list(res.warnings)
     out["built"] = [_json_ready(r.as_dict()) for r in res.built]
     if not np.all(np.isfinite(res.u)):  # pragma: no cover - solve_bvp raises first

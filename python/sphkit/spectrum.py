@@ -1,0 +1,191 @@
+"""Eigenvalues of assembled operators: the rightmost ones, the spectral radius, and from them
+the largest stable explicit time step.
+
+A boundary value solve never shows a mode that grows in time; a time integration of
+``du/dt = A u`` does, like ``exp(lambda t)`` for every eigenvalue lambda with a positive real
+part. :func:`spectrum` finds them. With ``constraints`` (the rows that hold a boundary
+condition rather than the equation) it is the spectrum of the reduced operator
+``K = A_EE - A_EC A_CC^-1 A_CE`` on the equation rows E: the operator a time integration
+really steps, once the boundary values follow from the boundary rows (for Dirichlet rows,
+``K`` is the interior block).
+
+Up to :data:`DENSE_MAX` rows the spectrum is complete (LAPACK's dense eigenvalues). Beyond, it
+is ARPACK's implicitly restarted Arnoldi (``scipy.sparse.linalg.eigs``): the ``k`` eigenvalues
+of largest magnitude (the spectral radius, which bounds explicit steps) and, by shift-invert
+with faer's sparse LU of ``A - sigma M`` (``M`` the identity on the equation rows, zero on the
+constraints), the ``k`` nearest the shift ``sigma`` (default 0): the near-null and growing
+modes of a diffusion operator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .errors import SingularSystemError
+from .integrators import integrator
+from .linalg import SINGULAR_CONDITION, factorise
+from .linalg import solve as linear_solve
+
+#: reduced operators up to this many rows get every eigenvalue (a dense eigensolve)
+DENSE_MAX = 2000
+#: an eigenvalue whose real part exceeds NEUTRAL x the spectral radius is a growing mode;
+#: below it, round-off of a neutral or decaying one
+NEUTRAL = 1e-9
+
+
+@dataclass(frozen=True)
+class Spectrum:
+    """The eigenvalues found (``eigenvalues``, sorted by real part, largest first; all of them
+    when ``complete``), the spectral ``radius`` (largest magnitude), the ``method`` ("dense" or
+    "arnoldi") and the ``shift`` of the shift-invert search (None when dense)."""
+
+    eigenvalues: np.ndarray
+    radius: float
+    complete: bool
+    method: str
+    shift: float | None = None
+
+    @property
+    def rightmost(self) -> complex:
+        """The eigenvalue with the largest real part."""
+        return complex(self.eigenvalues[0])
+
+    @property
+    def growing(self) -> np.ndarray:
+        """The eigenvalues whose real part is positive beyond round-off (NEUTRAL x radius):
+        modes a time integration amplifies like exp(Re lambda t)."""
+        return self.eigenvalues[self.eigenvalues.real > NEUTRAL * self.radius]
+
+    def stable_dt(self, name: str) -> float:
+        """The largest time step for which the integrator `name` (see
+        :mod:`sphkit.integrators`) keeps every eigenvalue found, growing modes excepted, in
+        its stability region (real parts within round-off of 0 count as 0); inf for the
+        implicit integrators. Without a complete spectrum it rests on the eigenvalues found:
+        those of largest magnitude bound it for diffusion operators."""
+        method = integrator(name)
+        if method.implicit:
+            return float("inf")
+        lam = self.eigenvalues[self.eigenvalues.real <= NEUTRAL * self.radius]
+        lam = np.where(lam.real > 0, 1j * lam.imag, lam)
+        return float(min((method.largest_dt(v) for v in lam), default=float("inf")))
+
+
+def _square(A, name: str = "A"):
+    if sp.issparse(A):
+        A = sp.csr_array(A, dtype=float)
+    else:
+        A = np.asarray(A, dtype=float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"{name} must be a square matrix, got shape {A.shape}")
+    data = A.data if sp.issparse(A) else A
+    if not np.all(np.isfinite(data)):
+        raise ValueError(f"{name} has non-finite entries")
+    return A
+
+
+def _split(n: int, constraints) -> tuple[np.ndarray, np.ndarray]:
+    if constraints is None:
+        return np.arange(n), np.empty(0, dtype=np.int64)
+    c = np.asarray(constraints)
+    if c.dtype == bool or not np.issubdtype(c.dtype, np.integer):
+        raise TypeError(f"constraints must be integer row indices, got dtype {c.dtype}")
+    c = np.unique(c.astype(np.int64))
+    if c.size and (c[0] < 0 or c[-1] >= n):
+        raise ValueError(f"constraints must be rows in 0..{n - 1}")
+    keep = np.ones(n, dtype=bool)
+    keep[c] = False
+    if not keep.any():
+        raise ValueError("constraints cover every row: no equation row is left")
+    return np.flatnonzero(keep), c
+
+
+def spectrum(A, *, constraints=None, k: int = 6, shift: float | None = None, dense_max: int = DENSE_MAX) -> Spectrum:
+    """The eigenvalues of ``A`` (a square scipy.sparse matrix or dense array), or with
+    ``constraints`` (row indices) of the reduced operator on the other rows (see the module
+    docs): every eigenvalue when the reduced size is at most ``dense_max``, else the ``k`` of
+    largest magnitude and the ``k`` nearest ``shift`` (default 0). Raises ValueError for a
+    non-square or non-finite matrix and :class:`sphkit.SingularSystemError` when the
+    constraint block ``A_CC`` is singular."""
+    A = _square(A)
+    n = A.shape[0]
+    if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
+        raise ValueError(f"k must be a positive integer, got {k!r}")
+    equations, fixed = _split(n, constraints)
+    m = len(equations)
+    if m <= dense_max:
+        lam = scipy.linalg.eigvals(_reduced_dense(A, equations, fixed), check_finite=False)
+        return _sorted(lam, complete=True, method="dense")
+    k = min(int(k), m - 2)
+    if shift is not None:
+        return _arnoldi(A, equations, fixed, k, float(shift))
+    try:
+        return _arnoldi(A, equations, fixed, k, 0.0)
+    except SingularSystemError:  # a null space (pure Neumann): look just right of it instead
+        return _arnoldi(A, equations, fixed, k, None)
+
+
+def _reduced_dense(A, equations, fixed) -> np.ndarray:
+    """K = A_EE - A_EC A_CC^-1 A_CE as a dense array."""
+    dense = A.toarray() if sp.issparse(A) else A
+    K = dense[np.ix_(equations, equations)]
+    if fixed.size:
+        try:
+            coupled = linear_solve(dense[np.ix_(fixed, fixed)], dense[np.ix_(fixed, equations)]).u
+        except SingularSystemError as exc:
+            raise SingularSystemError(f"the constraint rows' block A_CC is singular ({exc})") from None
+        K = K - dense[np.ix_(equations, fixed)] @ coupled
+    return K
+
+
+def _sorted(lam: np.ndarray, *, complete: bool, method: str, shift: float | None = None) -> Spectrum:
+    lam = np.asarray(lam, dtype=complex)
+    order = np.lexsort((-lam.imag, -lam.real))
+    radius = float(np.abs(lam).max()) if lam.size else 0.0
+    return Spectrum(lam[order], radius, complete, method, shift)
+
+
+def _arnoldi(A, equations, fixed, k: int, shift: float | None) -> Spectrum:
+    """The k of largest magnitude, and by shift-invert the k nearest `shift` (None: a
+    thousandth of the spectral radius right of 0)."""
+    A = sp.csr_array(A)
+    m = len(equations)
+    A_EE = A[equations][:, equations]
+    if fixed.size:
+        A_EC, A_CE = A[equations][:, fixed], A[fixed][:, equations]
+        lu_CC = factorise(A[fixed][:, fixed])
+
+        def apply(v):
+            return A_EE @ v - A_EC @ lu_CC.solve(A_CE @ v)
+    else:
+
+        def apply(v):
+            return A_EE @ v
+
+    K = spla.LinearOperator((m, m), matvec=apply, dtype=float)
+    v0 = np.random.default_rng(0).standard_normal(m)  # a fixed start: the same answer every run
+    largest = spla.eigs(K, k=k, which="LM", v0=v0, return_eigenvectors=False, tol=1e-8)
+    if shift is None:
+        shift = 1e-3 * float(np.abs(largest).max())
+    # shift-invert on the pencil (A, M): (A - sigma M) x = M v gives x_E = (K - sigma)^-1 v_E
+    mass = np.zeros(A.shape[0])
+    mass[equations] = 1.0
+    pencil = sp.csr_array(A - shift * sp.diags_array(mass))
+    lu = factorise(pencil)
+    if not lu.condition() < SINGULAR_CONDITION:
+        raise SingularSystemError(f"A - {shift:g} M is singular: pass another shift")
+
+    def inverse(v):
+        rhs = np.zeros(A.shape[0])
+        rhs[equations] = v
+        return lu.solve(rhs)[equations]
+
+    inv = spla.LinearOperator((m, m), matvec=inverse, dtype=float)
+    mu = spla.eigs(inv, k=k, which="LM", v0=v0, return_eigenvectors=False, tol=1e-8)
+    nearest = shift + 1 / mu
+    found = np.concatenate([largest, nearest])
+    return _sorted(found, complete=False, method="arnoldi", shift=shift)

@@ -1,0 +1,86 @@
+"""The symbol of an operator's lattice stencil: a von Neumann analysis of one row.
+
+On a lattice of spacing dx every interior row of a Laplacian is the same stencil, weights w_j
+at the offsets j (in spacings), and its action on the Fourier mode exp(i j . theta) is the
+symbol ``S(theta) = dx^2 sum_j w_j cos(j . theta)`` (the stencil is symmetric, so the sine part
+vanishes). The exact Laplacian's is ``-|theta|^2``: a second-derivative stencil must have
+S <= 0 at every frequency, or the operator has modes that grow in time (``du/dt = L u``);
+where S is about 0 away from theta = 0 (often at the checkerboard theta = pi) the operator
+barely sees that mode, which shows as near-null eigenvalues and poorly determined boundary
+value solves. The symbol is exact for lattices and cheap (one row); :func:`sphkit.spectrum`
+covers any particles, walls included.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kernels as _kernels
+from ._validate import choice, positive_scalar
+from .operators import LAPLACIAN_FORMS, Assembly, Coefficients, equation_operator
+
+#: frequencies per axis on [0, pi] by dimension
+SAMPLES = {1: 1025, 2: 129, 3: 33}
+
+
+@dataclass(frozen=True)
+class Symbol:
+    """The symbol ``values`` on the frequency grid ``theta`` (one array of frequencies in
+    [0, pi] per axis; ``values`` has one axis per dimension), its ``largest`` value away from
+    theta = 0 and the frequency ``at`` which it is reached, its value at the checkerboard
+    frequency (pi, ..., pi), and the stencil: ``offsets`` (in spacings) and ``weights``
+    (times dx^2)."""
+
+    theta: tuple[np.ndarray, ...]
+    values: np.ndarray
+    largest: float
+    at: tuple[float, ...]
+    checkerboard: float
+    offsets: np.ndarray
+    weights: np.ndarray
+
+    @property
+    def stable(self) -> bool:
+        """Whether S <= 0 at every frequency (to round-off: 1e-12 of the largest |S|)."""
+        return self.largest <= 1e-12 * float(np.abs(self.values).max())
+
+
+def stencil_symbol(kernel, degree: int = 3, h: float = 1.3, dim: int = 1, *, form: str = "corrected") -> Symbol:
+    """The symbol of the Laplacian of `form` (degree `degree` for the corrected form) with
+    `kernel` (a :class:`sphkit.Kernel` or a kernel name) at h = `h` spacings, on the lattice of
+    `dim` dimensions; see the module docs."""
+    if isinstance(dim, bool) or dim not in (1, 2, 3):
+        raise ValueError(f"dim must be 1, 2 or 3, got {dim!r}")
+    k = _kernels.kernel(kernel, dim) if isinstance(kernel, str) else kernel
+    if not isinstance(k, _kernels.Kernel) or k.dim != dim:
+        raise TypeError(f"kernel must be a kernel name or a {dim}D sphkit.Kernel, got {kernel!r}")
+    form = choice(form, "form", LAPLACIAN_FORMS)
+    h = positive_scalar(h, "h")
+    half = math.ceil(k.support * h) + 2  # every neighbour of the middle particle is interior
+    axis = np.arange(-half, half + 1, dtype=float)
+    points = np.stack(np.meshgrid(*([axis] * dim), indexing="ij"), axis=-1).reshape(-1, dim)
+    middle = len(points) // 2
+    asm = Assembly(points, np.ones(len(points)), k, h)
+    row, _ = equation_operator(asm, Coefficients.of(1.0, 0.0, 0.0, dim), form, degree, 0.1, rows=[middle])
+    row = row.tocsr()
+    offsets = points[row.indices] - points[middle]
+    weights = row.data.copy()
+    theta = tuple(np.linspace(0, np.pi, SAMPLES[dim]) for _ in range(dim))
+    grid = np.stack(np.meshgrid(*theta, indexing="ij"), axis=-1)
+    values = np.cos(grid @ offsets.T) @ weights
+    away = values.copy()
+    away[(0,) * dim] = -np.inf
+    where = np.unravel_index(int(np.argmax(away)), away.shape)
+    corner = float(np.cos(np.pi * offsets.sum(axis=1)) @ weights)
+    return Symbol(
+        theta=theta,
+        values=values,
+        largest=float(away[where]),
+        at=tuple(float(theta[a][i]) for a, i in enumerate(where)),
+        checkerboard=corner,
+        offsets=offsets,
+        weights=weights,
+    )
