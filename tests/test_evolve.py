@@ -67,7 +67,7 @@ def orders(errors) -> np.ndarray:
         ("bdf2", 2, (20, 40, 80)),
         ("forward_euler", 1, (2000, 4000)),
         ("ssp_rk3", 3, (1000, 2000)),
-        ("rk4", 4, (250, 500)),
+        ("rk4", 4, (600, 1200)),
     ],
 )
 def test_observed_orders_in_time(name, order, steps):
@@ -155,10 +155,15 @@ def test_disc_with_a_boundary_value_in_time():
     assert set(res.times) >= {"plan", "particles", "neighbours", "operators", "system", "spectrum", "integrate"}
 
 
-def test_growing_modes_are_warned_about():
-    res = sphkit.evolve(heat_1d(), Method(n=100, h=3.0, degree=5), 0.01, integrator="bdf2", dt=0.001)
+def test_growing_modes_are_warned_about_and_damped_by_default():
+    undamped = Method(n=100, h=3.0, degree=5, damping="none")
+    res = sphkit.evolve(heat_1d(), undamped, 0.01, integrator="bdf2", dt=0.001)
     assert any("growing mode" in w for w in res.warnings)
-    assert res.spectrum.rightmost.real > 0
+    assert res.spectrum.rightmost.real > 50  # the issue's +74
+    damped = sphkit.evolve(heat_1d(), Method(n=100, h=3.0, degree=5), 0.1, integrator="bdf2", dt=0.001)
+    assert not damped.warnings and damped.spectrum.rightmost.real == pytest.approx(-np.pi**2, rel=1e-4)
+    assert damped.errors["max"] < 5e-5  # bdf2 at dt = 1e-3 (the spatial error is below 1e-6)
+    assert "residual damping" in str(next(r for r in damped.built if r.stage == "operators"))
 
 
 def test_bad_time_input_is_named():

@@ -38,11 +38,13 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
 from . import boundary as bc
 from . import geometry
 from . import kernels as _kernels
 from .boundary import SIDES, TREATMENTS, Condition, evaluate
+from .damping import DAMPING, damping_strength, residual_damping
 from .errors import InsufficientNeighboursError, SingularSystemError
 from .linalg import CONDITION_WARNING, KRYLOV_METHODS, METHODS, PRECONDITIONERS
 from .linalg import solve as linear_solve
@@ -50,6 +52,7 @@ from .operators import LAPLACIAN_FORMS, Assembly, Coefficients, check_degree, eq
 from .ordering import nested_dissection
 from .particles import LAYOUTS, ParticleSet, make_particles
 from .pipeline import Record, Run
+from .symbol import stencil_symbol
 
 __all__ = ["BvpResult", "Condition", "Method", "Plan", "Problem", "solve_bvp"]
 
@@ -126,7 +129,10 @@ class Method:
     Laplacian form and degree, the boundary treatment and the solver: ``solver`` is one of
     :data:`sphkit.linalg.METHODS` (``"auto"`` picks a factorisation or GMRES with multigrid from
     the system, see :func:`sphkit.choose_method`); ``preconditioner`` and ``rtol`` (the relative
-    residual to reach) apply to the iterative methods."""
+    residual to reach) apply to the iterative methods. ``damping`` (one of
+    :data:`sphkit.damping.DAMPING`) adds residual damping to the corrected Laplacian
+    (:mod:`sphkit.damping`): ``"auto"`` damps time-dependent problems always and boundary value
+    problems where the lattice symbol of the kernel, degree and h is positive somewhere."""
 
     n: int = 100
     layout: str = "auto"
@@ -142,9 +148,11 @@ class Method:
     preconditioner: str = "amg"
     rtol: float = 1e-10
     spacing: float | geometry.domain.SpacingField | None = None
+    damping: str = "auto"
 
     def __post_init__(self):
         for name, value, choices in (
+            ("damping", self.damping, DAMPING),
             ("layout", self.layout, ("auto", *LAYOUTS, *geometry.LAYOUTS)),
             ("form", self.form, LAPLACIAN_FORMS),
             ("boundary", self.boundary, TREATMENTS),
@@ -159,6 +167,8 @@ class Method:
             raise ValueError(f"h must be finite and > 0 (in units of the spacing), got {self.h}")
         if self.form == "corrected":
             check_degree(self.degree)
+        elif self.damping == "residual":
+            raise ValueError(f"damping 'residual' is for form 'corrected' (its fits match the degree), not {self.form!r}")
 
 
 @dataclass
@@ -208,6 +218,8 @@ class Plan:
     #: the Neumann rows' h in spacings (None without them): at least the method's, and wide
     #: enough for their one-sided fit (:func:`one_sided_h`)
     neumann_h: float | None = None
+    #: "residual" or "none": the damping the equation rows get, "auto" resolved
+    damping: str = "none"
 
     @property
     def reach(self) -> float:
@@ -251,9 +263,12 @@ def plan(
         (method.degree if method.form == "corrected" else 2) if has_neumann and nodes == "boundary" else None
     )
     neumann_h = None if neumann_degree is None else max(method.h, one_sided_h(kernel.support, neumann_degree, dim))
-    p = Plan(problem, method, kernel, spacing, method.h * spacing, nodes, neumann_degree, (), layout, region, neumann_h)
+    damping = _damping(method, kernel, problem, steady)
+    p = Plan(
+        problem, method, kernel, spacing, method.h * spacing, nodes, neumann_degree, (), layout, region, neumann_h, damping
+    )
     warnings = tuple(_plan_warnings(p, lengths, steady))
-    p = Plan(problem, method, kernel, spacing, p.h, nodes, neumann_degree, warnings, layout, region, neumann_h)
+    p = Plan(problem, method, kernel, spacing, p.h, nodes, neumann_degree, warnings, layout, region, neumann_h, damping)
     m = method
     details = {
         "dim": dim,
@@ -271,11 +286,25 @@ def plan(
         "boundary": m.boundary,
         "neumann_degree": neumann_degree,
         "neumann_h_over_dx": neumann_h,
+        "damping": damping,
         "solver": m.solver,
     }
     form = m.form if m.form != "corrected" else f"corrected (degree {m.degree})"
     text = f"plan: {dim}D, {m.kernel} at h = {m.h:g} dx, {form}, boundary {m.boundary}, solver {m.solver}"
     return p, [Record("plan", details, text)]
+
+
+def _damping(method: Method, kernel: _kernels.Kernel, problem: Problem, steady: bool) -> str:
+    """The damping the method's "auto" means here: residual damping of the corrected Laplacian
+    for every time-dependent problem (jittered particles have growing modes the lattice symbol
+    does not show), and for a steady one where the lattice symbol is positive somewhere."""
+    if method.damping != "auto":
+        return method.damping
+    if method.form != "corrected" or problem.coefficients.a == 0:
+        return "none"
+    if not steady:
+        return "residual"
+    return "none" if stencil_symbol(kernel, method.degree, method.h, problem.dim).stable else "residual"
 
 
 def _layout(problem: Problem, method: Method, given: ParticleSet | None) -> tuple[str, geometry.Domain | None]:
@@ -516,16 +545,26 @@ def assemble_operators(
         equations = rows.equations(n)
     subset = None if len(equations) == n else equations
     L, details = equation_operator(asm, p.problem.coefficients, m.form, m.degree, 0.1, rows=subset)
+    if p.damping == "residual":
+        spacing = p.spacing if ps.spacings is None else ps.spacings
+        gamma = damping_strength(p.kernel, m.degree, m.h)
+        S = residual_damping(ps.points, ps.volumes, p.kernel, m.h, m.degree, spacing, gamma=gamma)
+        S = S[equations]
+        if L.shape[1] > n:  # ghost columns: the damping acts on the particles alone
+            S = sp.csr_array((S.data, S.indices, S.indptr), shape=(len(equations), L.shape[1]))
+        L = sp.csr_array(L + p.problem.coefficients.a * S)
+        details["damping"] = {"kind": "residual", "gamma": gamma}
     form = (
         f"corrected (degree {m.degree}) for {' + '.join(details['terms'])}"
         if m.form == "corrected"
         else _pairwise_text(details)
     )
+    damped = f", residual damping (gamma {details['damping']['gamma']:.3g})" if "damping" in details else ""
     records = [
         Record(
             "operators",
             {**details, "rows": len(equations)},
-            f"operator: {form}; kernel orders {details['kernel_orders']}",
+            f"operator: {form}{damped}; kernel orders {details['kernel_orders']}",
         )
     ]
     N = None

@@ -123,10 +123,15 @@ def semi_discrete(p: Plan, placed: Placed, ops) -> tuple[SemiDiscrete, list[Reco
     nodes = ps.boundary_nodes(prob.parts)
     eq_points = ps.points[ops.equations]
 
-    def source(t: float) -> np.ndarray:
+    def source_at(t: float) -> np.ndarray:
         f = np.zeros(n)
         f[ops.equations] = bc.evaluate(prob.rhs, eq_points, "rhs", t)
         return f
+
+    steady_source = None if bc.takes_time(prob.rhs) else source_at(0.0)
+
+    def source(t: float) -> np.ndarray:
+        return source_at(t) if steady_source is None else steady_source
 
     timed = any(bc.takes_time(c.value) for c in prob.boundary.values())
     fixed = np.zeros(n)

@@ -31,9 +31,10 @@ def h_over_dx(name: str, form: str, degree: int) -> float:
 
 
 def sweep(
-    ns, kernels=KERNELS, forms=FORMS, boundaries=BOUNDARIES, problems=tuple(PROBLEMS), progress=None
+    ns, kernels=KERNELS, forms=FORMS, boundaries=BOUNDARIES, problems=tuple(PROBLEMS), progress=None, damping="auto"
 ) -> list[dict]:
-    """Rows of error_vs_time.csv (failures recorded with a message, never dropped)."""
+    """Rows of error_vs_time.csv (failures recorded with a message, never dropped); `damping`
+    is :class:`sphkit.bvp.Method`'s, for the corrected forms."""
     rows = []
     for pname in problems:
         prob = PROBLEMS[pname]()
@@ -42,7 +43,15 @@ def sweep(
                 for boundary in boundaries:
                     for n in ns:
                         h = h_over_dx(name, form, degree)
-                        method = Method(n=n, kernel=name, h=h, form=form, degree=degree, boundary=boundary)
+                        method = Method(
+                            n=n,
+                            kernel=name,
+                            h=h,
+                            form=form,
+                            degree=degree,
+                            boundary=boundary,
+                            damping=damping if form == "corrected" else "none",
+                        )
                         row = {
                             "problem": pname,
                             "kernel": name,

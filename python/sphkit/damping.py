@@ -1,0 +1,129 @@
+"""Residual damping: the remedy for the spurious growing and near-null modes of the corrected
+Laplacian.
+
+The corrected Laplacian of degree p has, on most kernels and h, a lattice symbol that is
+positive at some frequencies (degree 5 and 7 everywhere in 1D; degree 3 in 1D from h = 3 dx;
+the splines and the bump at degree 3 in 2D: :func:`sphkit.stencil_symbol`), and on jittered
+particles modes the symbol cannot see. Such an operator has eigenvalues with a positive real part
+(a time integration grows like exp(lambda t)) or near zero (a boundary value solve is then
+poorly determined). The damping added to it is
+
+    S = -R^T diag(gamma / dx_i^2) R,    R = I - P,
+
+with row i of P the value at x_i of the weighted least-squares polynomial of degree p fitted to
+the particles within rho = (p + 3) / 2 spacings of x_i (one ring more than the smallest
+over-determined lattice stencil: the smaller one leaves jittered modes undamped), weighted by
+Wendland C2 over 1.25 rho. R vanishes on every polynomial of degree p on any layout, walls
+included, so S u = O(gamma dx^(p - 1)) for smooth u and the operator keeps its order; S is
+symmetric negative semidefinite, and on a lattice its symbol is -gamma r(theta)^2 / dx^2 with
+r(theta) ~ theta^(p + 1): it acts on the high frequencies only.
+
+``gamma`` comes from the lattice symbols alone (:func:`damping_strength`): twice the largest
+ratio s_L(theta) / r(theta)^2 where the Laplacian's symbol s_L is positive, and at least
+:data:`GAMMA_FLOOR` (measured on eigenvalues of jittered particles, never on solve errors).
+
+Cost: R^T R reaches p + 3 spacings, so the operator has up to twice the entries when 2 h < p + 3
+spacings, and a sparse LU 40-60% more fill (2D, 41^2); one extra least-squares fit per particle.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import _native
+from . import kernels as _kernels
+from .errors import InsufficientNeighboursError
+from .operators import Assembly
+from .symbol import stencil_symbol
+
+#: the smallest gamma: below about 0.05, degree 7 at h = 5 dx on 30% jittered particles keeps
+#: modes at +25..+35 (1D, n = 100); 0.25 times the safety factor 2 cleared every case measured
+GAMMA_FLOOR = 0.25
+SAFETY = 2.0
+#: the least-squares weight's reach over the fit's radius: every particle in the fit weighs > 0
+TAPER = 1.25
+#: DAMPING choices of :class:`sphkit.bvp.Method`
+DAMPING: tuple[str, ...] = ("auto", "none", "residual")
+
+
+def fit_radius(degree: int) -> float:
+    """rho, the radius in spacings of the least-squares fits of R: (degree + 3) / 2 (and a
+    hundredth more, so that lattice particles at exactly that distance are in)."""
+    return (degree + 3) / 2 + 0.01
+
+
+def residual_matrix(points, volumes, degree: int, spacing, *, rows=None, periodic=None) -> sp.csr_array:
+    """R = I - P (see the module docs) on `points` (with `volumes`, the fits' weights) for
+    `spacing` (one length, or one per particle), at every particle or at `rows` only (row k of
+    the result is particle ``rows[k]``). A particle whose fit radius holds too few particles to
+    determine the fit well (at walls and corners) gets a wider radius, up to 1.3^5 rho, so
+    that every row annihilates the polynomials of `degree`."""
+    pts = np.asarray(points, dtype=float)
+    pts = pts.reshape(len(pts), -1)
+    n, dim = pts.shape
+    targets = np.arange(n) if rows is None else np.asarray(rows, dtype=np.int64)
+    s = np.broadcast_to(np.asarray(spacing, dtype=float), (n,))[targets]
+    radius = fit_radius(degree) * s
+    needed = 2 * math.comb(degree + dim, dim)
+    kernel = _kernels.kernel("wendland_c2", dim)
+    vol = np.broadcast_to(np.asarray(volumes, dtype=float), (n,))
+    for _ in range(6):
+        asm = Assembly(
+            pts[targets], None, kernel, TAPER * radius / kernel.support, sources=pts, source_volumes=vol, periodic=periodic
+        )
+        search = _native.NeighbourSearch(asm.sources, float(radius.max()), periodic=asm.periodic)
+        indptr, indices, distances = search.query(asm.targets)
+        row = np.repeat(np.arange(len(targets)), np.diff(indptr))
+        keep = distances <= radius[row]
+        counts = np.bincount(row[keep], minlength=len(targets))
+        short = counts < needed
+        if not short.any():
+            asm.pattern = (np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), indices[keep].astype(np.int64))
+            try:
+                P = asm.reproducing(value=1.0, degree=degree)
+            except InsufficientNeighboursError as exc:  # a degenerate spread (collinear): widen that row
+                if exc.particle is None:
+                    raise
+                radius[exc.particle] *= 1.3
+                continue
+            identity = sp.csr_array((np.ones(len(targets)), (np.arange(len(targets)), targets)), shape=P.shape)
+            return sp.csr_array(identity - P)
+        radius[short] *= 1.3
+    raise InsufficientNeighboursError(
+        f"residual damping: the degree-{degree} fits need {needed} particles within a radius of at most "
+        f"{radius.max() / s.max():.3g} spacings; lower the degree",
+        int(targets[np.flatnonzero(short)[0]]) if short.any() else None,
+    )
+
+
+def damping_strength(kernel, degree: int, h: float) -> float:
+    """gamma for the corrected Laplacian of `degree` with `kernel` at h = `h` spacings:
+    SAFETY x max(GAMMA_FLOOR, the largest s_L / r^2 where s_L > 0) on the lattice."""
+    dim = kernel.dim
+    sym = stencil_symbol(kernel, degree, h, dim)
+    half = math.ceil(TAPER * fit_radius(degree)) + 2
+    axis = np.arange(-half, half + 1, dtype=float)
+    lattice = np.stack(np.meshgrid(*([axis] * dim), indexing="ij"), axis=-1).reshape(-1, dim)
+    middle = len(lattice) // 2
+    R = residual_matrix(lattice, 1.0, degree, 1.0, rows=[middle]).tocsr()
+    grid = np.stack(np.meshgrid(*sym.theta, indexing="ij"), axis=-1)
+    r = np.cos(grid @ (lattice[R.indices] - lattice[middle]).T) @ R.data
+    positive = sym.values > 1e-12 * np.abs(sym.values).max()
+    ratio = float(np.max(sym.values[positive] / np.maximum(r[positive] ** 2, 1e-300))) if positive.any() else 0.0
+    return SAFETY * max(GAMMA_FLOOR, ratio)
+
+
+def residual_damping(
+    points, volumes, kernel, h: float, degree: int, spacing, *, gamma: float | None = None, periodic=None
+) -> sp.csr_array:
+    """S = -R^T diag(gamma / dx_i^2) R for the corrected Laplacian of `degree` with `kernel` at
+    h = `h` spacings (module docs; `gamma` by :func:`damping_strength` unless given); add it
+    to the Laplacian's rows (times its coefficient a)."""
+    if gamma is None:
+        gamma = damping_strength(kernel, degree, h)
+    R = residual_matrix(points, volumes, degree, spacing, periodic=periodic)
+    s = np.broadcast_to(np.asarray(spacing, dtype=float), (R.shape[0],))
+    return sp.csr_array(-(R.T @ sp.diags_array(gamma / s**2) @ R))
