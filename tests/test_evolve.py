@@ -161,7 +161,7 @@ def test_growing_modes_are_warned_about_and_damped_by_default():
     assert any("growing mode" in w for w in res.warnings)
     assert res.spectrum.rightmost.real > 50  # the issue's +74
     damped = sphkit.evolve(heat_1d(), Method(n=100, h=3.0, degree=5), 0.1, integrator="bdf2", dt=0.001)
-    assert not damped.warnings and damped.spectrum.rightmost.real == pytest.approx(-np.pi**2, rel=1e-4)
+    assert not damped.warnings and damped.spectrum.rightmost.real == pytest.approx(-(np.pi**2), rel=1e-4)
     assert damped.errors["max"] < 5e-5  # bdf2 at dt = 1e-3 (the spatial error is below 1e-6)
     assert "residual damping" in str(next(r for r in damped.built if r.stage == "operators"))
 

@@ -168,7 +168,9 @@ class Method:
         if self.form == "corrected":
             check_degree(self.degree)
         elif self.damping == "residual":
-            raise ValueError(f"damping 'residual' is for form 'corrected' (its fits match the degree), not {self.form!r}")
+            raise ValueError(
+                f"damping 'residual' is for form 'corrected' (its fits match the degree), not {self.form!r}"
+            )
 
 
 @dataclass
@@ -265,7 +267,18 @@ def plan(
     neumann_h = None if neumann_degree is None else max(method.h, one_sided_h(kernel.support, neumann_degree, dim))
     damping = _damping(method, kernel, problem, steady)
     p = Plan(
-        problem, method, kernel, spacing, method.h * spacing, nodes, neumann_degree, (), layout, region, neumann_h, damping
+        problem,
+        method,
+        kernel,
+        spacing,
+        method.h * spacing,
+        nodes,
+        neumann_degree,
+        (),
+        layout,
+        region,
+        neumann_h,
+        damping,
     )
     warnings = tuple(_plan_warnings(p, lengths, steady))
     p = Plan(problem, method, kernel, spacing, p.h, nodes, neumann_degree, warnings, layout, region, neumann_h, damping)
@@ -377,6 +390,15 @@ def _plan_warnings(p: Plan, lengths: list[float], steady: bool = True) -> list[s
             f"the kernel reaches {p.reach / shortest:.2g} of the domain's shortest side (h = {m.h} dx, "
             f"support {k.support:g} h): the operator smooths over the whole problem; use h of 1.2-4 dx or more particles"
         )
+    if m.form == "corrected" and p.damping == "none" and prob.coefficients.a != 0:
+        sym = stencil_symbol(k, m.degree, m.h, prob.dim)
+        if not sym.stable:
+            where = ", ".join(f"{t / np.pi:.2g} pi" for t in sym.at)
+            out.append(
+                f"the {m.kernel} Laplacian of degree {m.degree} at h = {m.h:g} dx amplifies a mode: its lattice symbol is "
+                f"+{sym.largest:.2g} at theta = ({where}) where it must be <= 0, so the operator has growing or near-null "
+                "modes (a poorly determined solve, a time integration that blows up); use damping 'residual' (or 'auto')"
+            )
     if m.form == "direct":
         out.append(
             "the direct Laplacian (sum of V_j W''_ij) is not consistent: its rows do not sum to zero near walls, on "

@@ -59,7 +59,7 @@ def residual_matrix(points, volumes, degree: int, spacing, *, rows=None, periodi
     """R = I - P (see the module docs) on `points` (with `volumes`, the fits' weights) for
     `spacing` (one length, or one per particle), at every particle or at `rows` only (row k of
     the result is particle ``rows[k]``). A particle whose fit radius holds too few particles to
-    determine the fit well (at walls and corners) gets a wider radius, up to 1.3^5 rho, so
+    determine the fit well (at walls and corners) gets a wider radius, step by step, so
     that every row annihilates the polynomials of `degree`."""
     pts = np.asarray(points, dtype=float)
     pts = pts.reshape(len(pts), -1)
@@ -70,9 +70,15 @@ def residual_matrix(points, volumes, degree: int, spacing, *, rows=None, periodi
     needed = 2 * math.comb(degree + dim, dim)
     kernel = _kernels.kernel("wendland_c2", dim)
     vol = np.broadcast_to(np.asarray(volumes, dtype=float), (n,))
-    for _ in range(6):
+    for _ in range(12):
         asm = Assembly(
-            pts[targets], None, kernel, TAPER * radius / kernel.support, sources=pts, source_volumes=vol, periodic=periodic
+            pts[targets],
+            None,
+            kernel,
+            TAPER * radius / kernel.support,
+            sources=pts,
+            source_volumes=vol,
+            periodic=periodic,
         )
         search = _native.NeighbourSearch(asm.sources, float(radius.max()), periodic=asm.periodic)
         indptr, indices, distances = search.query(asm.targets)
@@ -84,10 +90,10 @@ def residual_matrix(points, volumes, degree: int, spacing, *, rows=None, periodi
             asm.pattern = (np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), indices[keep].astype(np.int64))
             try:
                 P = asm.reproducing(value=1.0, degree=degree)
-            except InsufficientNeighboursError as exc:  # a degenerate spread (collinear): widen that row
+            except InsufficientNeighboursError as exc:  # a degenerate spread: widen that row and its likes
                 if exc.particle is None:
                     raise
-                radius[exc.particle] *= 1.3
+                radius[counts <= counts[exc.particle]] *= 1.3
                 continue
             identity = sp.csr_array((np.ones(len(targets)), (np.arange(len(targets)), targets)), shape=P.shape)
             return sp.csr_array(identity - P)

@@ -61,14 +61,14 @@ from .particles import ParticleSet
 from .pipeline import Record, Run
 from .spectrum import Spectrum, spectrum
 
-__all__ = ["EvolveResult", "evolve"]
+__all__ = ["EvolveResult", "discretise", "evolve"]
 
 #: implicit runs without dt or cfl take this many steps
 DEFAULT_STEPS = 100
 #: explicit runs without dt or cfl step at this fraction of the spectral limit
 DEFAULT_CFL = 0.9
 #: the spectrum of operators with up to this many equation rows is computed in full
-SPECTRUM_DENSE_MAX = 1500
+SPECTRUM_DENSE_MAX = 400
 
 
 @dataclass
@@ -111,6 +111,9 @@ class SemiDiscrete:
     dirichlet_only: bool
     #: the sparse LU's column ordering for systems with S's pattern
     ordering: object
+    #: the plan and the particles it was built from
+    plan: Plan
+    particles: ParticleSet
 
 
 def semi_discrete(p: Plan, placed: Placed, ops) -> tuple[SemiDiscrete, list[Record]]:
@@ -146,7 +149,7 @@ def semi_discrete(p: Plan, placed: Placed, ops) -> tuple[SemiDiscrete, list[Reco
         return g
 
     ordering, _ = _column_ordering(ps.points, p.reach, ps.spacing)
-    semi = SemiDiscrete(S, ops.equations, boundary, source, values, len(rows.neumann) == 0, ordering)
+    semi = SemiDiscrete(S, ops.equations, boundary, source, values, len(rows.neumann) == 0, ordering, p, ps)
     details = {
         "equation_rows": len(ops.equations),
         "boundary_rows": len(boundary),
@@ -154,6 +157,19 @@ def semi_discrete(p: Plan, placed: Placed, ops) -> tuple[SemiDiscrete, list[Reco
     }
     text = f"semi-discrete system: {len(ops.equations)} equation rows, {len(boundary)} boundary rows"
     return semi, [Record("system", details, text)]
+
+
+def discretise(problem: Problem, method: Method, particles: ParticleSet | None = None) -> tuple[SemiDiscrete, Run]:
+    """The stages up to the system (plan, particles, neighbours, operators, system) of a
+    time-dependent problem, with the run that timed them: the semi-discrete operator that
+    :func:`sphkit.spectrum` analyses (``spectrum(semi.S, constraints=semi.boundary)``)."""
+    run = Run()
+    p = run.stage("plan", plan, problem, method, particles, steady=False)
+    placed = run.stage("particles", place_particles, p, particles)
+    asm = run.stage("neighbours", find_neighbours, p, placed)
+    ops = run.stage("operators", assemble_operators, p, placed, asm, 0.0)
+    semi = run.stage("system", semi_discrete, p, placed, ops)
+    return semi, run
 
 
 def choose_step(
@@ -297,22 +313,23 @@ def _implicit_step(semi, system: _Implicit, name, u, previous, t, dt) -> np.ndar
 
 
 def integrate(
-    semi: SemiDiscrete, p: Plan, method: Integrator, u0: np.ndarray, dt: float, steps: int, keep: np.ndarray
+    semi: SemiDiscrete, method: Integrator, u0: np.ndarray, dt: float, steps: int, keep: np.ndarray
 ) -> tuple[tuple[np.ndarray, np.ndarray], list[Record]]:
     """The integrate stage: `steps` steps of `dt` from u0 (its boundary values set from the
     boundary rows at t = 0), keeping the solution after the steps listed in `keep`."""
     bnd = _Boundary(semi)
     u = bnd.project(u0.copy(), 0.0)
-    system = _Implicit(semi, p.method) if method.implicit else None
+    system = _Implicit(semi, semi.plan.method) if method.implicit else None
     history = [u.copy()]
     previous = None
     wanted = set(int(s) for s in keep)
     for step in range(steps):
         t = step * dt
-        if method.implicit:
-            u, previous = _implicit_step(semi, system, method.name, u, previous, t, dt), u
-        else:
-            u = _explicit_step(semi, bnd, method.name, u, t, dt)
+        with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is caught below, with its step
+            if method.implicit:
+                u, previous = _implicit_step(semi, system, method.name, u, previous, t, dt), u
+            else:
+                u = _explicit_step(semi, bnd, method.name, u, t, dt)
         if not np.all(np.isfinite(u)):
             raise StabilityError(
                 f"the solution became non-finite at step {step + 1} (t = {t + dt:.4g}) with {method.name}, dt = {dt:.4g}: "
@@ -371,17 +388,12 @@ def evolve(
     out_times = np.array([t_end] if outputs is None else np.atleast_1d(np.asarray(outputs, dtype=float)))
     if out_times.ndim != 1 or not np.all(np.isfinite(out_times)) or np.any((out_times <= 0) | (out_times > t_end)):
         raise ValueError(f"outputs must be times in (0, t_end = {t_end:g}], got {outputs!r}")
-    run = Run()
-    p = run.stage("plan", plan, problem, method, particles, steady=False)
-    placed = run.stage("particles", place_particles, p, particles)
-    asm = run.stage("neighbours", find_neighbours, p, placed)
-    ops = run.stage("operators", assemble_operators, p, placed, asm, 0.0)
-    semi = run.stage("system", semi_discrete, p, placed, ops)
+    semi, run = discretise(problem, method, particles)
     dt, steps, spec, step_warnings = run.stage("spectrum", choose_step, semi, scheme, t_end, dt, cfl, check)
     keep = np.unique(np.clip(np.rint(out_times / dt).astype(np.int64), 1, steps))
-    ps = placed.particles
+    ps = semi.particles
     u0 = bc.evaluate(problem.initial, ps.points, "initial", 0.0)
-    u, history = run.stage("integrate", integrate, semi, p, scheme, u0, dt, steps, keep)
+    u, history = run.stage("integrate", integrate, semi, scheme, u0, dt, steps, keep)
     exact = None if problem.exact is None else bc.evaluate(problem.exact, ps.points, "exact", t_end)
     return EvolveResult(
         points=ps.points,
@@ -395,7 +407,7 @@ def evolve(
         integrator=scheme.name,
         spectrum=spec,
         times=run.finish(),
-        warnings=[*p.warnings, *step_warnings],
+        warnings=[*semi.plan.warnings, *step_warnings],
         built=run.built,
         particles=ps,
     )

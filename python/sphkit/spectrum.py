@@ -72,7 +72,11 @@ class Spectrum:
             return float("inf")
         lam = self.eigenvalues[self.eigenvalues.real <= NEUTRAL * self.radius]
         lam = np.where(lam.real > 0, 1j * lam.imag, lam)
-        return float(min((method.largest_dt(v) for v in lam), default=float("inf")))
+        real = lam[lam.imag == 0].real
+        # on the negative real axis the limit is one number over |lambda|: the largest decides
+        limit = method.largest_dt(-1.0) / -real.min() if real.size and real.min() < 0 else float("inf")
+        complex_ = lam[lam.imag > 0]  # one of each conjugate pair: the regions are symmetric
+        return float(min([limit, *(method.largest_dt(v) for v in complex_)]))
 
 
 def _square(A, name: str = "A"):

@@ -13,7 +13,9 @@ Families: ``stiff_reaction`` (eps u'' - u = -1), ``convection`` (eps u'' + u' = 
 ``reaction_k`` (u'' - k^2 u = 0), ``resonance`` (u'' + k^2 u = (k^2 - 1) sin x near k = 1, 2),
 ``map`` (u'' = sin x over h/dx x n, per kernel and Laplacian form), ``scale_1d``, ``scale_2d`` and
 ``scale_3d`` (1e6 particles in 1D, 1000^2 in 2D, 100^3 in 3D), ``irregular`` (jittered and clustered), ``domain_length`` (1e-8 and 1e8),
-``duplicates`` and ``singular``.
+``duplicates`` and ``singular``. The report adds the time-dependent families of
+:mod:`sphkit.stability_time` (spectra with and without damping, explicit limits, stiff
+problems, non-smooth data).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import numpy as np
 from . import SphkitError
 from .bvp import Condition, Method, Problem, solve_bvp
 from .particles import make_particles
+from .stability_time import write_time_report
 
 #: the size cap of the full battery's 2D and 3D scale families (particles). Above a few hundred
 #: unknowns ``auto`` solves with GMRES and smoothed-aggregation multigrid: 1000^2 in 2D and
@@ -371,8 +374,10 @@ def write_stability_report(out, quick: bool = False, progress=None) -> list[Path
     ]
     if notable:
         text += "## Warnings and errors outside the map\n\n" + markdown(notable)
+    time_text, time_paths = write_time_report(out, quick)
+    paths += time_paths
     md = out / "stability.md"
-    md.write_text(text)
+    md.write_text(text + "\n" + time_text)
     paths.append(md)
     paths.append(plot_map(rows, "error_max", out / "stability_map_error.png"))
     paths.append(plot_map(rows, "condition", out / "stability_map_condition.png"))

@@ -43,6 +43,15 @@ class Symbol:
     weights: np.ndarray
 
     @property
+    def weakest(self) -> float:
+        """The smallest -S(theta) / |theta|^2 over the high frequencies (some theta_a >= pi/2):
+        1 for the exact Laplacian; near 0 where the stencil barely sees a mode (a near-null
+        eigenvalue), negative where it amplifies one."""
+        grid = np.stack(np.meshgrid(*self.theta, indexing="ij"), axis=-1)
+        high = grid.max(axis=-1) >= np.pi / 2
+        return float(np.min(-self.values[high] / np.sum(grid[high] ** 2, axis=-1)))
+
+    @property
     def stable(self) -> bool:
         """Whether S <= 0 at every frequency (to round-off: 1e-12 of the largest |S|)."""
         return self.largest <= 1e-12 * float(np.abs(self.values).max())
