@@ -15,7 +15,7 @@ from .. import KERNELS
 from ..figures.kernels import plot_kernel
 from ..figures.tables import markdown, write_csv
 from ..operators import form_label
-from . import figures, sweep, table1
+from . import figures, heat, sweep, table1
 from .report import write_report
 
 
@@ -86,13 +86,24 @@ def run_paper(out: str | Path = "sphkit-report", quick: bool = False) -> list[Pa
     for p in sweep.PROBLEMS:
         paths.append(figures.error_vs_time(out / f"error_vs_time_{p}.png", rows, refs, p))
 
+    heat_rows = heat.heat_sweep(
+        [30, 60, 125] if quick else [30, 60, 125, 250, 500],
+        [25, 50, 100] if quick else [25, 50, 100, 200, 400, 800],
+        kernels=("wendland_c4",) if quick else ("wendland_c4", "cubic_bspline", "gaussian"),
+    )
+    paths.append(write_csv(heat_rows, out / "heat_error_vs_time.csv"))
+    for p in heat.HEAT_PROBLEMS:
+        paths.append(heat.plot_heat(out / f"heat_error_vs_time_{p}.png", heat_rows, p))
+    heat_orders = heat.observed_orders(heat_rows) + heat.rk4_time_orders(125 if quick else 250)
+    heat_lines = heat.heat_section(heat_rows, heat.best_times(heat_rows), heat_orders)
+
     meta = {
         "quick": quick,
         "seconds": time.perf_counter() - t_start,
         "python": platform.python_version(),
         "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores",
     }
-    paths.append(write_report(out / "report.md", t1, cons, eps_rows, rows, refs, orders, meta))
+    paths.append(write_report(out / "report.md", t1, cons, eps_rows, rows, refs, orders, meta, heat_lines))
     for name, rows_ in (("table1.md", t1), ("table1_consistent.md", cons), ("convergence_orders.md", orders)):
         (out / name).write_text(markdown(rows_))
         paths.append(out / name)
