@@ -52,7 +52,7 @@ from .operators import LAPLACIAN_FORMS, Assembly, Coefficients, check_degree, eq
 from .ordering import nested_dissection
 from .particles import LAYOUTS, ParticleSet, make_particles
 from .pipeline import Record, Run
-from .symbol import stencil_symbol
+from .symbol import lattice_symbol
 
 __all__ = ["BvpResult", "Condition", "Method", "Plan", "Problem", "solve_bvp"]
 
@@ -317,7 +317,7 @@ def _damping(method: Method, kernel: _kernels.Kernel, problem: Problem, steady: 
         return "none"
     if not steady:
         return "residual"
-    return "none" if stencil_symbol(kernel, method.degree, method.h, problem.dim).stable else "residual"
+    return "none" if lattice_symbol(kernel, method.degree, method.h).stable else "residual"
 
 
 def _layout(problem: Problem, method: Method, given: ParticleSet | None) -> tuple[str, geometry.Domain | None]:
@@ -391,7 +391,7 @@ def _plan_warnings(p: Plan, lengths: list[float], steady: bool = True) -> list[s
             f"support {k.support:g} h): the operator smooths over the whole problem; use h of 1.2-4 dx or more particles"
         )
     if m.form == "corrected" and p.damping == "none" and prob.coefficients.a != 0:
-        sym = stencil_symbol(k, m.degree, m.h, prob.dim)
+        sym = lattice_symbol(k, m.degree, m.h)
         if not sym.stable:
             where = ", ".join(f"{t / np.pi:.2g} pi" for t in sym.at)
             out.append(

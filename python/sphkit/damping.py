@@ -28,6 +28,7 @@ spacings, and a sparse LU 40-60% more fill (2D, 41^2); one extra least-squares f
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -35,9 +36,10 @@ import scipy.sparse as sp
 
 from . import _native
 from . import kernels as _kernels
+from ._validate import particles, periodic_box
 from .errors import InsufficientNeighboursError
 from .operators import Assembly
-from .symbol import stencil_symbol
+from .symbol import lattice_symbol
 
 #: the smallest gamma: below about 0.05, degree 7 at h = 5 dx on 30% jittered particles keeps
 #: modes at +25..+35 (1D, n = 100); 0.25 times the safety factor 2 cleared every case measured
@@ -45,6 +47,9 @@ GAMMA_FLOOR = 0.25
 SAFETY = 2.0
 #: the least-squares weight's reach over the fit's radius: every particle in the fit weighs > 0
 TAPER = 1.25
+#: how many times a row's fit radius may grow, and by what factor each time
+WIDENINGS = 12
+WIDEN = 1.3
 #: DAMPING choices of :class:`sphkit.bvp.Method`
 DAMPING: tuple[str, ...] = ("auto", "none", "residual")
 
@@ -70,7 +75,23 @@ def residual_matrix(points, volumes, degree: int, spacing, *, rows=None, periodi
     needed = 2 * math.comb(degree + dim, dim)
     kernel = _kernels.kernel("wendland_c2", dim)
     vol = np.broadcast_to(np.asarray(volumes, dtype=float), (n,))
-    for _ in range(12):
+    sources = particles(pts, vol, periodic=periodic)
+    check = np.arange(len(targets))
+    for _ in range(WIDENINGS):
+        # widen the rows whose fit radius holds too few particles, looking at those rows alone
+        if check.size:
+            search = _native.NeighbourSearch(sources, float(radius[check].max()), periodic=periodic_box(periodic, dim))
+            indptr, _, distances = search.query(particles(pts[targets[check]], periodic=periodic))
+            row = np.repeat(np.arange(len(check)), np.diff(indptr))
+            counts = np.bincount(row[distances <= radius[check][row]], minlength=len(check))
+            check = check[counts < needed]
+            radius[check] *= WIDEN
+            continue
+        search = _native.NeighbourSearch(sources, float(radius.max()), periodic=periodic_box(periodic, dim))
+        indptr, indices, distances = search.query(particles(pts[targets], periodic=periodic))
+        row = np.repeat(np.arange(len(targets)), np.diff(indptr))
+        keep = distances <= radius[row]
+        counts = np.bincount(row[keep], minlength=len(targets))
         asm = Assembly(
             pts[targets],
             None,
@@ -80,36 +101,34 @@ def residual_matrix(points, volumes, degree: int, spacing, *, rows=None, periodi
             source_volumes=vol,
             periodic=periodic,
         )
-        search = _native.NeighbourSearch(asm.sources, float(radius.max()), periodic=asm.periodic)
-        indptr, indices, distances = search.query(asm.targets)
-        row = np.repeat(np.arange(len(targets)), np.diff(indptr))
-        keep = distances <= radius[row]
-        counts = np.bincount(row[keep], minlength=len(targets))
-        short = counts < needed
-        if not short.any():
-            asm.pattern = (np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), indices[keep].astype(np.int64))
-            try:
-                P = asm.reproducing(value=1.0, degree=degree)
-            except InsufficientNeighboursError as exc:  # a degenerate spread: widen that row and its likes
-                if exc.particle is None:
-                    raise
-                radius[counts <= counts[exc.particle]] *= 1.3
-                continue
-            identity = sp.csr_array((np.ones(len(targets)), (np.arange(len(targets)), targets)), shape=P.shape)
-            return sp.csr_array(identity - P)
-        radius[short] *= 1.3
+        asm.pattern = (np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), indices[keep].astype(np.int64))
+        try:
+            P = asm.reproducing(value=1.0, degree=degree)
+        except InsufficientNeighboursError as exc:  # a degenerate spread: widen that row and its likes
+            if exc.particle is None:
+                raise
+            radius[counts <= counts[exc.particle]] *= WIDEN
+            continue
+        identity = sp.csr_array((np.ones(len(targets)), (np.arange(len(targets)), targets)), shape=P.shape)
+        return sp.csr_array(identity - P)
     raise InsufficientNeighboursError(
-        f"residual damping: the degree-{degree} fits need {needed} particles within a radius of at most "
-        f"{radius.max() / s.max():.3g} spacings; lower the degree",
-        int(targets[np.flatnonzero(short)[0]]) if short.any() else None,
+        f"residual damping: the degree-{degree} fits need {needed} well-spread particles within a radius of at most "
+        f"{(radius / s).max():.3g} spacings; lower the degree",
+        int(targets[check[0]]) if check.size else None,
     )
 
 
 def damping_strength(kernel, degree: int, h: float) -> float:
     """gamma for the corrected Laplacian of `degree` with `kernel` at h = `h` spacings:
-    SAFETY x max(GAMMA_FLOOR, the largest s_L / r^2 where s_L > 0) on the lattice."""
-    dim = kernel.dim
-    sym = stencil_symbol(kernel, degree, h, dim)
+    SAFETY x max(GAMMA_FLOOR, the largest s_L / r^2 where s_L > 0) on the lattice (computed
+    once per kernel, degree and h)."""
+    return _strength(kernel.name, kernel.dim, tuple(sorted(kernel._options.items())), int(degree), float(h))
+
+
+@functools.lru_cache(maxsize=256)
+def _strength(name: str, dim: int, options: tuple, degree: int, h: float) -> float:
+    kernel = _kernels.kernel(name, dim, **dict(options))
+    sym = lattice_symbol(kernel, degree, h)
     half = math.ceil(TAPER * fit_radius(degree)) + 2
     axis = np.arange(-half, half + 1, dtype=float)
     lattice = np.stack(np.meshgrid(*([axis] * dim), indexing="ij"), axis=-1).reshape(-1, dim)

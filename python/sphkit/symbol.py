@@ -13,6 +13,7 @@ covers any particles, walls included.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -93,3 +94,17 @@ def stencil_symbol(kernel, degree: int = 3, h: float = 1.3, dim: int = 1, *, for
         offsets=offsets,
         weights=weights,
     )
+
+
+def lattice_symbol(kernel: _kernels.Kernel, degree: int, h: float) -> Symbol:
+    """:func:`stencil_symbol` of the corrected Laplacian, computed once per kernel, degree and h
+    (its arrays read-only): for the checks every solve makes."""
+    return _cached(kernel.name, kernel.dim, tuple(sorted(kernel._options.items())), int(degree), float(h))
+
+
+@functools.lru_cache(maxsize=256)
+def _cached(name: str, dim: int, options: tuple, degree: int, h: float) -> Symbol:
+    sym = stencil_symbol(_kernels.kernel(name, dim, **dict(options)), degree, h, dim)
+    for array in (sym.values, sym.offsets, sym.weights, *sym.theta):
+        array.flags.writeable = False
+    return sym
