@@ -161,3 +161,17 @@ def test_symbol_flags_the_stencils_that_amplify_modes():
         sphkit.stencil_symbol("wendland_c4", 3, 2.0, 4)
     with pytest.raises(TypeError, match="kernel"):
         sphkit.stencil_symbol(sphkit.kernel("wendland_c4", 2), 3, 2.0, 1)
+
+
+def test_advection_symbol_is_i_b_theta_and_neutral():
+    sym = sphkit.stencil_symbol("wendland_c4", 3, 2.0, 1, a=0.0, b=2.0)
+    theta = sym.theta[0]
+    small = theta < 0.2
+    assert np.iscomplexobj(sym.values)
+    assert sym.values.imag[small] == pytest.approx(2 * theta[small], rel=1e-3, abs=1e-12)
+    assert np.abs(sym.values.real).max() < 1e-12 and sym.stable  # a centred stencil neither grows nor damps
+    with_diffusion = sphkit.stencil_symbol("wendland_c4", 3, 2.0, 2, a=1.0, b=[1.0, 0.5])
+    assert with_diffusion.values.shape == (129, 257) and with_diffusion.stable
+    # the Laplacian's real part, the advection's imaginary part
+    plain = sphkit.stencil_symbol("wendland_c4", 3, 2.0, 2)
+    assert with_diffusion.values[:, 128:].real == pytest.approx(plain.values, abs=1e-12)

@@ -9,6 +9,13 @@ where S is about 0 away from theta = 0 (often at the checkerboard theta = pi) th
 barely sees that mode, which shows as near-null eigenvalues and poorly determined boundary
 value solves. The symbol is exact for lattices and cheap (one row); :func:`sphkit.spectrum`
 covers any particles, walls included.
+
+With a first-derivative term (``b``, as in ``a lap u + b . grad u + c u``) the stencil is not
+symmetric and the symbol is complex, ``sum_j w_j exp(i j . theta)`` in lattice units (dx = 1); the
+exact one is ``-a |theta|^2 + i b . theta + c``, and the condition becomes Re S <= max(c, 0), the
+fastest growth the equation itself allows. The corrected form spreads ``c u`` over the stencil
+(a least-squares value, not the particle's own), so at high frequencies its share of the symbol
+is c times that interpolation's symbol; in lattice units c is c dx^2 of the physical problem.
 """
 
 from __future__ import annotations
@@ -29,11 +36,12 @@ SAMPLES = {1: 1025, 2: 129, 3: 33}
 
 @dataclass(frozen=True)
 class Symbol:
-    """The symbol ``values`` on the frequency grid ``theta`` (one array of frequencies in
-    [0, pi] per axis; ``values`` has one axis per dimension), its ``largest`` value away from
-    theta = 0 and the frequency ``at`` which it is reached, its value at the checkerboard
-    frequency (pi, ..., pi), and the stencil: ``offsets`` (in spacings) and ``weights``
-    (times dx^2)."""
+    """The symbol ``values`` on the frequency grid ``theta`` (one array of frequencies per
+    axis, [0, pi], or [-pi, pi] on every axis after the first for a complex symbol;
+    ``values`` has one axis per dimension), its ``largest`` real part away from theta = 0
+    (less max(c, 0)) and the frequency ``at`` which it is reached, its value at
+    the checkerboard frequency (pi, ..., pi), and the stencil: ``offsets`` (in spacings) and
+    ``weights`` (in lattice units, dx = 1)."""
 
     theta: tuple[np.ndarray, ...]
     values: np.ndarray
@@ -45,23 +53,26 @@ class Symbol:
 
     @property
     def weakest(self) -> float:
-        """The smallest -S(theta) / |theta|^2 over the high frequencies (some theta_a >= pi/2):
-        1 for the exact Laplacian; near 0 where the stencil barely sees a mode (a near-null
-        eigenvalue), negative where it amplifies one."""
+        """The smallest -Re S(theta) / |theta|^2 over the high frequencies (some |theta_a| >=
+        pi/2): 1 for the exact Laplacian; near 0 where the stencil barely sees a mode (a
+        near-null eigenvalue), negative where it amplifies one."""
         grid = np.stack(np.meshgrid(*self.theta, indexing="ij"), axis=-1)
-        high = grid.max(axis=-1) >= np.pi / 2
-        return float(np.min(-self.values[high] / np.sum(grid[high] ** 2, axis=-1)))
+        high = np.abs(grid).max(axis=-1) >= np.pi / 2
+        return float(np.min(-np.real(self.values[high]) / np.sum(grid[high] ** 2, axis=-1)))
 
     @property
     def stable(self) -> bool:
-        """Whether S <= 0 at every frequency (to round-off: 1e-12 of the largest |S|)."""
+        """Whether Re S <= max(c, 0) at every frequency (to round-off: 1e-12 of the largest |S|)."""
         return self.largest <= 1e-12 * float(np.abs(self.values).max())
 
 
-def stencil_symbol(kernel, degree: int = 3, h: float = 1.3, dim: int = 1, *, form: str = "corrected") -> Symbol:
-    """The symbol of the Laplacian of `form` (degree `degree` for the corrected form) with
-    `kernel` (a :class:`sphkit.Kernel` or a kernel name) at h = `h` spacings, on the lattice of
-    `dim` dimensions; see the module docs."""
+def stencil_symbol(
+    kernel, degree: int = 3, h: float = 1.3, dim: int = 1, *, form: str = "corrected", a=1.0, b=0.0, c=0.0
+) -> Symbol:
+    """The symbol of ``a lap u + b . grad u + c u`` (by default the Laplacian) in `form`
+    (degree `degree` for the corrected form) with `kernel` (a :class:`sphkit.Kernel` or a
+    kernel name) at h = `h` spacings, on the lattice of `dim` dimensions, coefficients in
+    lattice units (dx = 1); see the module docs."""
     if isinstance(dim, bool) or dim not in (1, 2, 3):
         raise ValueError(f"dim must be 1, 2 or 3, got {dim!r}")
     k = _kernels.kernel(kernel, dim) if isinstance(kernel, str) else kernel
@@ -74,17 +85,25 @@ def stencil_symbol(kernel, degree: int = 3, h: float = 1.3, dim: int = 1, *, for
     points = np.stack(np.meshgrid(*([axis] * dim), indexing="ij"), axis=-1).reshape(-1, dim)
     middle = len(points) // 2
     asm = Assembly(points, np.ones(len(points)), k, h)
-    row, _ = equation_operator(asm, Coefficients.of(1.0, 0.0, 0.0, dim), form, degree, 0.1, rows=[middle])
+    coef = Coefficients.of(a, b, c, dim)
+    row, _ = equation_operator(asm, coef, form, degree, 0.1, rows=[middle])
     row = row.tocsr()
     offsets = points[row.indices] - points[middle]
     weights = row.data.copy()
-    theta = tuple(np.linspace(0, np.pi, SAMPLES[dim]) for _ in range(dim))
+    skew = bool(np.any(coef.b != 0))
+    # a symmetric stencil's symbol is even in every theta_a; a skew one is only conjugate-symmetric
+    theta = tuple(
+        np.linspace(-np.pi if skew and axis else 0.0, np.pi, (2 * SAMPLES[dim] - 1) if skew and axis else SAMPLES[dim])
+        for axis in range(dim)
+    )
     grid = np.stack(np.meshgrid(*theta, indexing="ij"), axis=-1)
-    values = np.cos(grid @ offsets.T) @ weights
-    away = values.copy()
-    away[(0,) * dim] = -np.inf
+    phase = grid @ offsets.T
+    values = (np.exp(1j * phase) @ weights) if skew else (np.cos(phase) @ weights)
+    away = np.real(values) - max(coef.c, 0.0)
+    origin = tuple(int(np.argmin(np.abs(t))) for t in theta)
+    away[origin] = -np.inf
     where = np.unravel_index(int(np.argmax(away)), away.shape)
-    corner = float(np.cos(np.pi * offsets.sum(axis=1)) @ weights)
+    corner = complex(np.exp(1j * np.pi * offsets.sum(axis=1)) @ weights).real
     return Symbol(
         theta=theta,
         values=values,
