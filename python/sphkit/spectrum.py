@@ -14,7 +14,9 @@ is ARPACK's implicitly restarted Arnoldi (``scipy.sparse.linalg.eigs``): the ``k
 of largest magnitude (the spectral radius, which bounds explicit steps) and, by shift-invert
 with faer's sparse LU of ``A - sigma M`` (``M`` the identity on the equation rows, zero on the
 constraints), the ``k`` nearest the shift ``sigma`` (default 0): the near-null and growing
-modes of a diffusion operator.
+modes of a diffusion operator. Where the largest ones cluster so tightly that ARPACK does not
+converge (a strong reaction term), it keeps those that did, or else Gershgorin's bound on the
+equation rows, an upper bound on the radius (so a step limit that errs safe).
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ DENSE_MAX = 2000
 #: an eigenvalue whose real part exceeds NEUTRAL x the spectral radius is a growing mode;
 #: below it, round-off of a neutral or decaying one
 NEUTRAL = 1e-9
+#: ARPACK's restarts before it settles for the eigenvalues that converged
+ARNOLDI_RESTARTS = 300
 
 
 @dataclass(frozen=True)
@@ -153,6 +157,25 @@ def _sorted(lam: np.ndarray, *, complete: bool, method: str, shift: float | None
     return Spectrum(lam[order], radius, complete, method, shift)
 
 
+def _eigs(op, k: int, v0: np.ndarray) -> np.ndarray:
+    """ARPACK's k eigenvalues of largest magnitude of `op`, or those that converged when not
+    all did (clustered eigenvalues)."""
+    m = op.shape[0]
+    try:
+        return spla.eigs(
+            op,
+            k=k,
+            which="LM",
+            v0=v0,
+            ncv=min(m, max(2 * k + 1, 30)),
+            maxiter=ARNOLDI_RESTARTS,
+            return_eigenvectors=False,
+            tol=1e-8,
+        )
+    except spla.ArpackNoConvergence as exc:
+        return np.asarray(exc.eigenvalues, dtype=complex)
+
+
 def _arnoldi(A, equations, fixed, k: int, shift: float | None) -> Spectrum:
     """The k of largest magnitude, and by shift-invert the k nearest `shift` (None: a
     thousandth of the spectral radius right of 0)."""
@@ -172,7 +195,9 @@ def _arnoldi(A, equations, fixed, k: int, shift: float | None) -> Spectrum:
 
     K = spla.LinearOperator((m, m), matvec=apply, dtype=float)
     v0 = np.random.default_rng(0).standard_normal(m)  # a fixed start: the same answer every run
-    largest = spla.eigs(K, k=k, which="LM", v0=v0, return_eigenvectors=False, tol=1e-8)
+    largest = _eigs(K, k, v0)
+    if largest.size == 0:  # clustered extremes (a strong reaction term): Gershgorin's bound instead
+        largest = np.array([-float(abs(A_EE).sum(axis=1).max())], dtype=complex)
     if shift is None:
         shift = 1e-3 * float(np.abs(largest).max())
     # shift-invert on the pencil (A, M): (A - sigma M) x = M v gives x_E = (K - sigma)^-1 v_E
@@ -189,7 +214,7 @@ def _arnoldi(A, equations, fixed, k: int, shift: float | None) -> Spectrum:
         return lu.solve(rhs)[equations]
 
     inv = spla.LinearOperator((m, m), matvec=inverse, dtype=float)
-    mu = spla.eigs(inv, k=k, which="LM", v0=v0, return_eigenvectors=False, tol=1e-8)
-    nearest = shift + 1 / mu
+    mu = _eigs(inv, k, v0)
+    nearest = shift + 1 / mu[mu != 0]
     found = np.concatenate([largest, nearest])
     return _sorted(found, complete=False, method="arnoldi", shift=shift)

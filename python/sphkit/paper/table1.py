@@ -2,14 +2,16 @@
 
 The paper leaves six things unstated. The *primary reading* (first row of every table) is:
 
-| unstated | primary reading | alternatives measured |
-| --- | --- | --- |
-| volumes m_j/rho_j | dx (uniform) | end volumes dx/2: they multiply u = 0 at the ends, so no effect (shown) |
-| node placement | n nodes from 0 to pi inclusive | n interior nodes j pi/(n+1), no end nodes |
-| boundary conditions | end rows replaced by u = 0 | odd ghost images across each end (cell-centred nodes) |
-| h for W_G, W_B | h = dx | h = 1.3 dx, h = 2 dx |
-| eps = c h^3 | h = 1 (eps = c: 0.249 ... 0.008, about 20 dx at every n) | h = dx (eps = c dx^3, far below dx) |
-| error | max over nodes of abs error | root mean square over nodes |
+===================  ========================================================  =======================================================================
+unstated             primary reading                                           alternatives measured
+===================  ========================================================  =======================================================================
+volumes m_j/rho_j    dx (uniform)                                              end volumes dx/2: they multiply u = 0 at the ends, so no effect (shown)
+node placement       n nodes from 0 to pi inclusive                            n interior nodes j pi/(n+1), no end nodes
+boundary conditions  end rows replaced by u = 0                                odd ghost images across each end (cell-centred nodes)
+h for W_G, W_B       h = dx                                                    h = 1.3 dx, h = 2 dx
+eps = c h^3          h = 1 (eps = c: 0.249 ... 0.008, about 20 dx at every n)  h = dx (eps = c dx^3, far below dx)
+error                max over nodes of abs error                               root mean square over nodes
+===================  ========================================================  =======================================================================
 
 W_eps is used with the printed constant 4/pi (``normalisation="paper"``) unless a row says unit.
 """
