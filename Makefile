@@ -1,5 +1,5 @@
 # sphkit developer targets. `make help` lists them.
-.PHONY: help dev test test-rust test-python bench lint
+.PHONY: help dev test test-rust test-python bench lint docs
 
 PY ?= python3
 export PYO3_BUILD_EXTENSION_MODULE = 1
@@ -29,3 +29,6 @@ lint:  ## the quality gates CI runs: formatters, linters, the stub check, the do
 	ruff check python tests bench
 	ruff format --check python tests bench
 	$(PY) -m mypy.stubtest sphkit._native
+
+docs:  ## the API reference from the docstrings (docs/api/_build/html), warnings as errors; needs the docs extra
+	$(PY) -m sphinx -W --keep-going -b html docs/api docs/api/_build/html

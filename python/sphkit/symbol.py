@@ -53,8 +53,8 @@ class Symbol:
 
     @property
     def weakest(self) -> float:
-        """The smallest -Re S(theta) / |theta|^2 over the high frequencies (some |theta_a| >=
-        pi/2): 1 for the exact Laplacian; near 0 where the stencil barely sees a mode (a
+        """The smallest ``-Re S(theta) / |theta|^2`` over the high frequencies (some
+        ``|theta_a| >= pi/2``): 1 for the exact Laplacian; near 0 where the stencil barely sees a mode (a
         near-null eigenvalue), negative where it amplifies one."""
         grid = np.stack(np.meshgrid(*self.theta, indexing="ij"), axis=-1)
         high = np.abs(grid).max(axis=-1) >= np.pi / 2
@@ -62,7 +62,7 @@ class Symbol:
 
     @property
     def stable(self) -> bool:
-        """Whether Re S <= max(c, 0) at every frequency (to round-off: 1e-12 of the largest |S|)."""
+        """Whether Re S <= max(c, 0) at every frequency (to round-off: 1e-12 of the largest ``|S|``)."""
         return self.largest <= 1e-12 * float(np.abs(self.values).max())
 
 
