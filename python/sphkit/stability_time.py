@@ -9,9 +9,10 @@ Families, each a list of row dicts:
   (1D), -2 pi^2 (2D).
 - :func:`explicit_limits`: the largest stable explicit step measured by bisection on long runs
   from rough initial data, against the spectral prediction, per kernel, form and integrator.
-- :func:`stiff`: u_t = u'' - k u + f with a boundary layer of width 1/sqrt(k) and stiffness
-  ratios (spectral radius x t_end) from 1e2 to 1e10: the implicit integrators' errors and the
-  explicit limit that would be needed.
+- :func:`stiff`: u_t = u'' - k u + f from u = 0, relaxing within 1/k to a boundary layer of
+  width 1/sqrt(k), stiffness ratios (spectral radius x t_end) from 2e4 to 1e10: the implicit
+  integrators' errors after 100 steps (the L-stable ones damp the transient, Crank-Nicolson
+  carries it undamped) and the explicit limit that would be needed.
 - :func:`nonsmooth`: the heat equation from a step (discontinuous initial data) with a large
   step: Crank-Nicolson leaves the highest modes undamped (its amplification tends to -1),
   backward Euler and BDF2 damp them.
@@ -158,8 +159,10 @@ def explicit_limits(quick: bool = False) -> list[dict]:
 
 
 def _layer_problem(k: float) -> Problem:
-    """u = (1 + sin(2 pi t) / 2) (1 - cosh((x - 1/2) sqrt k) / cosh(sqrt k / 2)) of
-    u_t = u'' - k u + f: a boundary layer of width 1/sqrt(k) at each wall."""
+    """u_t = u'' - k u + f from u = 0, whose solution relaxes within about 1/k to
+    (1 + t / 2) (1 - cosh((x - 1/2) sqrt k) / cosh(sqrt k / 2)), a boundary layer of width
+    1/sqrt(k) at each wall (the exact solution at t = 1 to within exp(-k), k >= 100): the
+    initial transient is the stiff part."""
     root = math.sqrt(k)
 
     def layer(x):
@@ -168,10 +171,10 @@ def _layer_problem(k: float) -> Problem:
         return 1 - (np.exp(a) + np.exp(-2 * np.abs(x - 0.5) * root + a)) / (1 + math.exp(-root))
 
     def exact(p, t):
-        return (1 + 0.5 * np.sin(2 * np.pi * t)) * layer(p[:, 0])
+        return (1 + t / 2) * layer(p[:, 0])
 
     def f(p, t):
-        return np.pi * np.cos(2 * np.pi * t) * layer(p[:, 0]) + (1 + 0.5 * np.sin(2 * np.pi * t)) * k
+        return 0.5 * layer(p[:, 0]) + (1 + t / 2) * k
 
     return Problem(
         1,
@@ -180,7 +183,7 @@ def _layer_problem(k: float) -> Problem:
         c=-k,
         boundary={"left": Condition("dirichlet", 0.0), "right": Condition("dirichlet", 0.0)},
         exact=exact,
-        initial=lambda p: exact(p, 0.0),
+        initial=0.0,
     )
 
 

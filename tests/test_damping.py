@@ -1,0 +1,83 @@
+"""Residual damping: consistent, symmetric negative semidefinite, and it removes growing modes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import sphkit
+from sphkit.bvp import Condition, Method, Problem, solve_bvp
+from sphkit.damping import GAMMA_FLOOR, SAFETY, damping_strength, residual_damping, residual_matrix
+from sphkit.evolve import discretise
+from sphkit.particles import make_particles
+
+
+def jittered_square(n=14, jitter=0.3):
+    ps = make_particles([(0, 1), (0, 1)], n, layout="jittered", jitter=jitter, seed=3)
+    return ps.points, ps.volumes, ps.spacing
+
+
+@pytest.mark.parametrize("degree", [3, 5])
+def test_residual_annihilates_the_polynomials_of_its_degree_walls_included(degree):
+    pts, vol, dx = jittered_square()
+    R = residual_matrix(pts, vol, degree, dx)
+    rng = np.random.default_rng(0)
+    for _ in range(3):  # a random polynomial of the degree
+        coef = rng.standard_normal((degree + 1, degree + 1))
+        u = sum(coef[i, j] * pts[:, 0] ** i * pts[:, 1] ** j for i in range(degree + 1) for j in range(degree + 1 - i))
+        assert np.abs(R @ u).max() < 1e-9 * np.abs(u).max()
+    # and not a higher one: it is a residual, not zero
+    u = pts[:, 0] ** (degree + 1)
+    assert np.abs(R @ u).max() > 1e-6
+
+
+def test_damping_is_symmetric_negative_semidefinite():
+    pts, vol, dx = jittered_square()
+    S = residual_damping(pts, vol, sphkit.kernel("wendland_c4", 2), 2.5, 5, dx).toarray()
+    assert np.abs(S - S.T).max() < 1e-12 * np.abs(S).max()
+    assert np.linalg.eigvalsh(S).max() < 1e-9 * np.abs(S).max()
+
+
+def test_strength_follows_the_symbol_rule():
+    k = sphkit.kernel("wendland_c4", 1)
+    floor = SAFETY * GAMMA_FLOOR
+    assert damping_strength(k, 3, 2.0) == pytest.approx(floor)  # a stable symbol: the floor
+    # bump's symbol is far above 0: gamma grows past the floor
+    assert damping_strength(sphkit.kernel("bump", 2), 3, 1.3) > floor
+
+
+@pytest.mark.parametrize(("degree", "h", "jitter"), [(5, 3.0, 0.0), (5, 3.0, 0.3), (7, 5.0, 0.3), (3, 3.5, 0.0)])
+def test_damping_moves_every_eigenvalue_left_in_1d(degree, h, jitter):
+    heat = Problem(
+        1, [(0, 1)], rhs=0.0, boundary={"left": Condition("dirichlet", 0.0), "right": Condition("dirichlet", 0.0)}
+    )
+    layout = {"layout": "jittered", "jitter": jitter, "seed": 1} if jitter else {}
+    spectra = {}
+    for damping in ("none", "residual"):
+        semi, _ = discretise(heat, Method(n=100, h=h, degree=degree, damping=damping, **layout))
+        spectra[damping] = sphkit.spectrum(semi.S, constraints=semi.boundary)
+    assert spectra["none"].rightmost.real > 0  # the issue's growing modes
+    assert len(spectra["residual"].growing) == 0
+    assert spectra["residual"].rightmost.real == pytest.approx(-(np.pi**2), rel=1e-2)
+
+
+def test_auto_damps_steady_solves_only_where_the_symbol_is_positive():
+    def u(p):
+        return np.sin(2 * p[:, 0]) * np.cos(p[:, 1]) + p[:, 0] * p[:, 1]
+
+    sides = {s: Condition("dirichlet", u) for s in ("left", "right", "bottom", "top")}
+    prob = Problem(
+        2, [(0, 1), (0, 1)], rhs=lambda p: -5 * np.sin(2 * p[:, 0]) * np.cos(p[:, 1]), boundary=sides, exact=u
+    )
+    spline = {m: solve_bvp(prob, Method(n=21, kernel="cubic_bspline", h=3.0, damping=m)) for m in ("none", "auto")}
+    assert spline["auto"].built[0].details["damping"] == "residual"
+    assert any("amplifies a mode" in w for w in spline["none"].warnings)
+    assert spline["auto"].errors["max"] < 0.5 * spline["none"].errors["max"]
+    wendland = solve_bvp(prob, Method(n=21, kernel="wendland_c4", h=2.0))
+    assert wendland.built[0].details["damping"] == "none" and not wendland.warnings
+    forced = solve_bvp(prob, Method(n=21, kernel="wendland_c4", h=2.0, damping="residual"))
+    assert forced.errors["max"] < 2 * wendland.errors["max"]  # the order is kept: no worse than 2x
+    with pytest.raises(ValueError, match="damping 'residual' is for form 'corrected'"):
+        Method(form="brookshaw", damping="residual")
+    with pytest.raises(ValueError, match="damping must be one of"):
+        Method(damping="hyper")
