@@ -9,7 +9,10 @@ help:  ## list the targets
 
 dev:  ## build the extension in release mode into python/sphkit (use with PYTHONPATH=python)
 	cargo build --release --features python
-	cp target/release/libsphkit.so python/sphkit/_native.abi3.so
+	# copied beside it and renamed over it: a running process keeps the file it loaded (cp onto
+	# a loaded extension rewrites its pages in place and crashes the process)
+	cp target/release/libsphkit.so python/sphkit/_native.abi3.so.new
+	mv -f python/sphkit/_native.abi3.so.new python/sphkit/_native.abi3.so
 
 test-python: dev  ## run pytest against the in-tree build
 	PYTHONPATH=python $(PY) -m pytest -q
