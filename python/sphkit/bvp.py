@@ -41,6 +41,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from . import boundary as bc
+from . import estimate as _estimate
 from . import geometry
 from . import kernels as _kernels
 from .boundary import SIDES, TREATMENTS, Condition, evaluate
@@ -196,6 +197,12 @@ class BvpResult:
     iterations: int = 0
     #: the particles solved on (with their boundary parts and normals)
     particles: ParticleSet | None = None
+    #: the estimate's reference solve, two degrees higher on the same particles (None without
+    #: an estimate)
+    reference: BvpResult | None = None
+    #: with ``tolerance``: every configuration tried (n, degree, h, particles, estimate, time,
+    #: and the true error when ``exact`` is given)
+    attempts: list = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -746,16 +753,31 @@ def errors_against(u: np.ndarray, exact: np.ndarray | None, volumes: np.ndarray)
     return {"max": largest, "l2": l2 * largest if scaled is not err else l2}
 
 
-def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None = None) -> BvpResult:
+def solve_bvp(
+    problem: Problem, method: Method, *, particles: ParticleSet | None = None, estimate="auto", tolerance=None
+) -> BvpResult:
     """Discretise and solve `problem` with `method`: the stages of the module docs, in order.
 
     `particles` replaces the layout of `method` with a prepared :class:`ParticleSet` (its nodes
     must match the boundary treatment: wall nodes for "rows", cell centres for "ghost").
+    ``estimate`` adds the a posteriori error estimate (:mod:`sphkit.estimate`: ``errors``
+    gains ``estimate`` and ``estimate_l2``, and ``effectivity`` with an exact solution): True,
+    False, or "auto", on when the problem has no exact solution. ``tolerance`` (a max error)
+    lets sphkit choose n, h and degree instead (:func:`sphkit.adapt.solve_to_tolerance`;
+    `method` then gives the kernel, layout and the rest).
     Raises ``ValueError`` for bad input or coinciding particles,
     :class:`sphkit.InsufficientNeighboursError` when a particle's neighbours cannot carry the
     operator and :class:`sphkit.SingularSystemError` when the system cannot be solved; warnings
     (under-resolved layers, h below the spacing, ill-conditioning) are returned in ``warnings``
     and say what to change."""
+    if tolerance is not None:
+        from .adapt import solve_to_tolerance
+
+        if particles is not None:
+            raise ValueError("tolerance chooses the particles: give tolerance or particles, not both")
+        return solve_to_tolerance(problem, tolerance, method)
+    if estimate not in (True, False, "auto"):
+        raise ValueError(f"estimate must be True, False or 'auto', got {estimate!r}")
     run = Run()
     p = run.stage("plan", plan, problem, method, particles)
     placed = run.stage("particles", place_particles, p, particles)
@@ -765,19 +787,35 @@ def solve_bvp(problem: Problem, method: Method, *, particles: ParticleSet | None
     sol, solve_warnings = run.stage("solve", solve_system, p, placed, system)
     ps = placed.particles
     exact = evaluate(problem.exact, ps.points, "exact") if problem.exact is not None else None
+    errors = errors_against(sol.u, exact, ps.volumes)
+    warnings = [*p.warnings, *solve_warnings]
+    reference = None
+    if estimate is True or (estimate == "auto" and exact is None):
+
+        def again(prob, m, given):
+            return solve_bvp(prob, m, particles=given, estimate=False)
+
+        entries, estimate_warnings, reference = run.stage(
+            "estimate", _estimate.estimate_stage, problem, method, p.kernel, ps, sol.u, again
+        )
+        errors.update(entries)
+        if exact is not None:
+            errors["effectivity"] = entries["estimate"] / errors["max"] if errors["max"] > 0 else math.inf
+        warnings += estimate_warnings
     times = run.finish()
     return BvpResult(
         points=ps.points,
         u=sol.u,
         exact=exact,
-        errors=errors_against(sol.u, exact, ps.volumes),
+        errors=errors,
         times=times,
         backward_error=sol.backward_error,
         condition=sol.condition,
-        warnings=[*p.warnings, *solve_warnings],
+        warnings=warnings,
         built=run.built,
         n_unknowns=len(ps.points),
         method=sol.method,
         iterations=sol.iterations,
         particles=ps,
+        reference=reference,
     )

@@ -1,0 +1,65 @@
+"""A posteriori error estimates and solves to a tolerance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sphkit.bvp import Method, solve_bvp
+from sphkit.effectivity import PROBLEMS, _method, effectivity_battery
+from sphkit.paper.problems import PROBLEMS as PAPER
+
+
+@pytest.mark.parametrize("name", ["sin", "exp", "mixed"])
+@pytest.mark.parametrize(("degree", "h"), [(3, 2.5), (5, 3.75), (7, 5.0)])
+def test_estimate_tracks_the_true_error_on_the_paper_problems(name, degree, h):
+    res = solve_bvp(PAPER[name](), Method(n=60, h=h, degree=degree), estimate=True)
+    assert 1 / 3 <= res.errors["effectivity"] <= 3
+    assert res.errors["estimate"] == pytest.approx(np.abs(res.u - res.reference.u).max())
+    assert res.reference.built[0].details["degree"] == degree + 2
+    assert [r.stage for r in res.built][-1] == "estimate" and "estimate" in res.times
+
+
+def test_estimate_is_on_without_an_exact_solution_and_off_with_one():
+    prob = PAPER["exp"]()
+    with_exact = solve_bvp(prob, Method(n=60, h=2.5))
+    assert "estimate" not in with_exact.errors and with_exact.reference is None
+    prob.exact = None
+    without = solve_bvp(prob, Method(n=60, h=2.5))
+    assert without.errors["estimate"] > 0 and "max" not in without.errors
+    with pytest.raises(ValueError, match="estimate must be"):
+        solve_bvp(prob, Method(n=60), estimate="yes")
+
+
+def test_effectivity_goal_on_the_quick_battery():
+    rows = [r for r in effectivity_battery(quick=True) if r["status"] == "ok"]
+    assert len(rows) >= 40
+    inside = [r for r in rows if 1 / 3 <= r["effectivity"] <= 3]
+    assert len(inside) >= 0.9 * len(rows)
+    assert all(r["effectivity"] >= 0.1 or r["warned"] for r in rows)
+
+
+def test_unresolved_layers_keep_the_estimate_honest_or_warn():
+    make, _, layout = PROBLEMS["1d layer 5 dx"]
+    thin = make(1000)  # a layer 5 spacings wide at n = 1000, solved at n = 20 and 40: under a spacing
+    for n in (20, 40):
+        res = solve_bvp(thin, _method(layout, n, 5), estimate=True)
+        assert any("boundary layer under-resolved" in w for w in res.warnings)
+        low = any("estimate may be too low" in w for w in res.warnings)
+        assert res.errors["effectivity"] >= 1 / 3 or low
+
+
+@pytest.mark.parametrize("tol", [1e-4, 1e-8])
+def test_tolerance_is_met_and_every_attempt_reported(tol):
+    res = solve_bvp(PAPER["mixed"](), Method(), tolerance=tol)
+    assert res.errors["max"] <= tol and res.errors["estimate"] <= tol
+    assert res.attempts and all({"n", "degree", "h", "estimate", "time", "error"} <= set(a) for a in res.attempts)
+    assert not res.warnings
+
+
+def test_an_unreachable_tolerance_says_so_and_returns_the_best():
+    res = solve_bvp(PAPER["sin"](), Method(), tolerance=1e-15)
+    assert any("not reached" in w for w in res.warnings)
+    assert res.errors["max"] < 1e-9
+    with pytest.raises(ValueError, match="tolerance must be"):
+        solve_bvp(PAPER["sin"](), Method(), tolerance=2.0)
