@@ -293,11 +293,13 @@ def test_run_json_reports_errors_that_match_a_known_accuracy(tmp_path):
     assert 1 <= report["condition"] < 1e12
 
 
-def test_run_without_exact_has_no_errors(tmp_path):
+def test_run_without_exact_reports_only_the_estimate(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text(BASE.replace('exact = "-sin(x)"\n', ""))
     rc, out, _ = run_cli(["run", str(path), "--json"])
-    assert rc == 0 and "errors" not in json.loads(out)
+    errors = json.loads(out)["errors"]
+    assert rc == 0 and set(errors) == {"estimate", "estimate_l2"}
+    assert 0 < errors["estimate"] < 1e-3  # u'' = sin x at n = 60, degree 3: the error is about 2e-4
 
 
 def test_run_bad_scene_exits_2_naming_the_key(tmp_path):
