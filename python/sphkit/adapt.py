@@ -45,7 +45,8 @@ def _start(dim: int, degree: int) -> int:
 
 def solve_to_tolerance(problem, tolerance, method=None):
     """Solve `problem` to a max error of `tolerance` (see the module docs); `method` gives the
-    kernel, layout, boundary treatment and solver (its n, h, form and degree are chosen here)."""
+    kernel, layout and solver (its n, h, form and degree are chosen here, and the boundary
+    treatment is boundary rows: the estimate cannot see a ghost wall's error)."""
     from .bvp import Method, solve_bvp
 
     if isinstance(tolerance, bool) or not isinstance(tolerance, int | float) or not 0 < tolerance < 1:
@@ -61,7 +62,7 @@ def solve_to_tolerance(problem, tolerance, method=None):
     reason = ""
     started = time.perf_counter()
     for _ in range(MAX_ATTEMPTS):
-        m = replace(base, n=n, spacing=None, form="corrected", degree=degree, h=h)
+        m = replace(base, n=n, spacing=None, form="corrected", degree=degree, h=h, boundary="rows")
         t0 = time.perf_counter()
         res = solve_bvp(problem, m, estimate=True)
         contraction = next(r.details.get("contraction", 1.0) for r in res.built if r.stage == "estimate")

@@ -7,7 +7,8 @@ lower solve's error to leading order. A solve of another form (Brookshaw, direct
 with the corrected degree-3 solve. The higher solve uses h = max(h, the sweep's rule for its
 degree) so that its fits have the neighbours they need.
 
-An estimate is only as good as the higher solve. A third solve, of degree p - 2, checks that
+An estimate is only as good as the higher solve, and blind to what both share: with ghost
+walls (second order at the walls whatever the degree) it warns that it may be far too low. A third solve, of degree p - 2, checks that
 the sequence converges: where |u_p - u_{p+2}| is not well below |u_{p-2} - u_p| (above
 :data:`CONVERGING`) the particles do not resolve the solution (a layer, a singularity, the
 round-off floor) and the result carries a warning that the estimate may be too low.
@@ -65,6 +66,11 @@ def estimate_stage(
         "estimate_l2": float(np.sqrt(np.sum(volumes * diff**2) / np.sum(volumes))),
     }
     warnings: list[str] = []
+    if method.boundary == "ghost":
+        warnings.append(
+            "the error estimate does not see the ghost treatment's own error (second order at the walls, the same for "
+            "every degree): it may be far too low; use boundary 'rows' for an estimate that covers the walls"
+        )
     details = {
         "method": f"difference to degree {ref.degree}",
         "degree": ref.degree,

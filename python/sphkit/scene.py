@@ -54,7 +54,7 @@ _SCHEMA = {
     "particles": {"n", "spacing", "refine", "layout", "jitter", "seed"},
     "kernel": {"name", "h", "options"},
     "operator": {"laplacian", "degree", "boundary"},
-    "solver": {"method", "preconditioner", "rtol"},
+    "solver": {"method", "preconditioner", "rtol", "tolerance"},
     "time": {"t_end", "dt", "cfl", "integrator", "outputs", "check"},
 }
 
@@ -85,6 +85,8 @@ class Scene:
     particles: ParticleSet | None = None
     #: the ``[time]`` table of a time-dependent scene, else None
     time: TimeSettings | None = None
+    #: ``solver.tolerance``: the max error to reach, sphkit choosing n, h and degree
+    tolerance: float | None = None
 
 
 def load_scene(source) -> Scene:
@@ -520,7 +522,23 @@ def scene_from_dict(data: dict, *, folder: Path | None = None) -> Scene:
     method = _parse_method(data, problem, given is not None)
     if time is not None and method.boundary != "rows":
         raise ValueError("operator.boundary: a time-dependent scene needs 'rows' (ghost values cannot follow g(t))")
-    return Scene(problem, method, data.get("title", problem.name), data.get("description", ""), data, given, time)
+    tolerance = _tolerance(data, time is not None, given is not None)
+    title = data.get("title", problem.name)
+    return Scene(problem, method, title, data.get("description", ""), data, given, time, tolerance)
+
+
+def _tolerance(data: dict, timed: bool, given: bool) -> float | None:
+    """``solver.tolerance``: a max error in (0, 1), for a steady scene on generated particles."""
+    sol = data.get("solver", {})
+    if "tolerance" not in sol:
+        return None
+    tol = float(_number(sol, "tolerance", "solver.tolerance"))
+    if not 0 < tol < 1:
+        raise ValueError(f"solver.tolerance: must be in (0, 1) (a max error), got {tol!r}")
+    if timed or given:
+        why = "a time-dependent scene" if timed else "particles read from a mesh file"
+        raise ValueError(f"solver.tolerance: chooses n, h and degree, which {why} does not allow")
+    return tol
 
 
 def _finite_or_none(v):
@@ -569,6 +587,8 @@ def solve_scene(scene: Scene):
     """The :class:`~sphkit.bvp.BvpResult` of `scene`, or its
     :class:`~sphkit.evolve.EvolveResult` when it has a ``[time]`` table."""
     if scene.time is None:
+        if scene.tolerance is not None:
+            return solve_bvp(scene.problem, scene.method, tolerance=scene.tolerance)
         return solve_bvp(scene.problem, scene.method, particles=scene.particles)
     t = scene.time
     return evolve(
@@ -620,6 +640,8 @@ def scene_report(scene: Scene, res) -> dict:
         out["condition"] = _finite_or_none(res.condition)
         out["method"] = res.method
         out["iterations"] = int(res.iterations)
+        if res.attempts:
+            out["attempts"] = _json_ready(res.attempts)
     out["warnings"] = list(res.warnings)
     out["built"] = [_json_ready(r.as_dict()) for r in res.built]
     if not np.all(np.isfinite(res.u)):  # pragma: no cover - solve_bvp raises first

@@ -246,16 +246,23 @@ def heat_section(rows: list[dict], best: list[dict], orders: list[dict]) -> list
         "",
         markdown(orders),
     ]
-    space = {o["problem"]: o for o in orders if o["refinement"] == "rk4: space, degree 7"}
+    space = {
+        problem: float(
+            np.median(
+                [o["order"] for o in orders if o["problem"] == problem and o["refinement"] == "rk4: space, degree 7"]
+            )
+        )
+        for problem in HEAT_PROBLEMS
+    }
     time = [o for o in orders if o["refinement"].startswith("rk4: time") and o["problem"] == "driven"]
-    if "driven" in space and "decay" in space and time:
+    if all(math.isfinite(v) for v in space.values()) and time:
         lines.append(
-            f"rk4's degree-7 runs converge at order {g(space['decay']['order'])} in space on `decay` but"
-            f" {g(space['driven']['order'])} on `driven`. There the error at 0.9 of the limit is rk4's own: halving"
-            f" dt lowers it at orders {', '.join(g(o['order']) for o in time)}. The walls moving in time drive the"
-            " stiff modes, which rk4 at its stability limit integrates inaccurately. The implicit integrators take"
-            " the step the accuracy needs, not the one the limit allows, and win wherever the limit sets the"
-            " explicit step."
+            f"rk4's degree-7 runs converge at order {g(space['decay'])} in space on `decay` (the median over the"
+            f" refinements; the last reaches round-off) but {g(space['driven'])} on `driven`. There the error at 0.9"
+            f" of the limit is rk4's own: halving dt lowers it at orders {', '.join(g(o['order']) for o in time)}. The"
+            " walls moving in time drive the stiff modes, which rk4 at its stability limit integrates inaccurately."
+            " The implicit integrators take the step the accuracy needs, not the one the limit allows, and win"
+            " wherever the limit sets the explicit step."
         )
     return lines
 
