@@ -42,7 +42,7 @@ def _interior_row_sums(n=250):
     return out
 
 
-def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_lines=()) -> Path:
+def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_lines=(), estimate_lines=()) -> Path:
     ns = sorted({r["n"] for r in t1})
     n0 = ns[0]
     prim = [r for r in t1 if r["reading"] == "primary reading"]
@@ -198,6 +198,8 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_
         f" {sum(1 for r in rows if r['status'] == 'ok' and r['message'])} finished with a warning.",
         "",
         *heat_lines,
+        "",
+        *estimate_lines,
     ]
     path.write_text("\n".join(lines) + "\n")
     return path

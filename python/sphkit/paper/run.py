@@ -15,7 +15,7 @@ from .. import KERNELS
 from ..figures.kernels import plot_kernel
 from ..figures.tables import markdown, write_csv
 from ..operators import form_label
-from . import figures, heat, sweep, table1
+from . import estimates, figures, heat, sweep, table1
 from .report import write_report
 
 
@@ -97,13 +97,26 @@ def run_paper(out: str | Path = "sphkit-report", quick: bool = False) -> list[Pa
     heat_orders = heat.observed_orders(heat_rows) + heat.rk4_time_orders(125 if quick else 250)
     heat_lines = heat.heat_section(heat_rows, heat.best_times(heat_rows), heat_orders)
 
+    est_rows = estimates.estimate_rows(
+        [60, 250] if quick else [60, 125, 250, 500, 1000],
+        kernels=("wendland_c4",) if quick else ("wendland_c4", "cubic_bspline", "gaussian"),
+    )
+    paths.append(write_csv(est_rows, out / "estimates.csv"))
+    tol_rows = estimates.tolerance_rows(
+        rows, estimates.TOLERANCES[:2] if quick else estimates.TOLERANCES, two_d=not quick
+    )
+    paths.append(write_csv(tol_rows, out / "tolerance.csv"))
+    estimate_lines = estimates.estimates_section(est_rows, tol_rows)
+
     meta = {
         "quick": quick,
         "seconds": time.perf_counter() - t_start,
         "python": platform.python_version(),
         "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores",
     }
-    paths.append(write_report(out / "report.md", t1, cons, eps_rows, rows, refs, orders, meta, heat_lines))
+    paths.append(
+        write_report(out / "report.md", t1, cons, eps_rows, rows, refs, orders, meta, heat_lines, estimate_lines)
+    )
     for name, rows_ in (("table1.md", t1), ("table1_consistent.md", cons), ("convergence_orders.md", orders)):
         (out / name).write_text(markdown(rows_))
         paths.append(out / name)
