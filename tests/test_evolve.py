@@ -235,3 +235,16 @@ def test_t_is_only_for_time_dependent_scenes():
     missing = {**TIME_SCENE, "problem": {k: v for k, v in TIME_SCENE["problem"].items() if k != "initial"}}
     with pytest.raises(ValueError, match="problem.initial: missing"):
         scene_from_dict(missing)
+
+
+@pytest.mark.parametrize("name", ["bdf2", "crank_nicolson", "rk4", "backward_euler"])
+def test_time_dependent_runs_estimate_their_error(name):
+    res = sphkit.evolve(
+        heat_1d(), Method(n=21, h=2.0), 0.5, dt=None if name == "rk4" else 0.01, integrator=name, estimate=True
+    )
+    assert 1 / 3 <= res.errors["effectivity"] <= 3
+    assert [r.stage for r in res.built][-1] == "estimate"
+    free = heat_1d()
+    free.exact = None  # no exact solution: the estimate is on by default
+    assert "estimate" in sphkit.evolve(free, Method(n=21, h=2.0), 0.1, dt=0.01).errors
+    assert "estimate" not in sphkit.evolve(heat_1d(), Method(n=21, h=2.0), 0.1, dt=0.01).errors

@@ -53,6 +53,7 @@ from .bvp import (
     plan,
 )
 from .errors import StabilityError
+from .estimate import reference_method
 from .integrators import Integrator
 from .integrators import integrator as _integrator
 from .linalg import KRYLOV_METHODS, factorise
@@ -346,6 +347,24 @@ def integrate(
     return (u, np.array(history)), [Record("integrate", details, text)]
 
 
+def _estimate_run(problem, p: Plan, ps: ParticleSet, u, t_end, dt, cfl, scheme) -> tuple[dict, list[Record]]:
+    """The estimate stage: a reference run (two degrees higher, half the step) on the same
+    particles, and the difference at t_end."""
+    ref = reference_method(p.method, p.kernel)
+    if scheme.implicit:
+        high = evolve(problem, ref, t_end, dt=dt / 2, integrator=scheme.name, check=False, particles=ps, estimate=False)
+    else:
+        high = evolve(problem, ref, t_end, cfl=cfl or DEFAULT_CFL, integrator=scheme.name, particles=ps, estimate=False)
+    diff = np.abs(u - high.u)
+    entries = {
+        "estimate": float(diff.max()),
+        "estimate_l2": float(np.sqrt(np.sum(ps.volumes * diff**2) / np.sum(ps.volumes))),
+    }
+    details = {"method": f"difference to degree {ref.degree}, dt {high.dt:.4g}", "degree": ref.degree, "dt": high.dt}
+    text = f"estimate: difference to degree {ref.degree} at dt = {high.dt:.4g}, {entries['estimate']:.2e}"
+    return entries, [Record("estimate", details, text)]
+
+
 def _time(value, name: str, positive: bool = True) -> float | None:
     if value is None:
         return None
@@ -368,11 +387,16 @@ def evolve(
     outputs=None,
     check: bool = True,
     particles: ParticleSet | None = None,
+    estimate="auto",
 ) -> EvolveResult:
     """Integrate `problem` (with ``initial``) from t = 0 to `t_end` with `method`'s particles
     and operators and the ``integrator`` (one of
     :data:`sphkit.integrators.INTEGRATORS`); see the module docs for dt, cfl, outputs and
-    check. Raises ValueError/TypeError for bad input and :class:`sphkit.StabilityError` for
+    check. ``estimate`` (True, False, or "auto": when there is no exact solution) adds the
+    error estimate at ``t_end``: the difference to a run two degrees higher on the same
+    particles with half the step (for an explicit integrator, at the same fraction of its own
+    limit), ``errors["estimate"]`` (and ``"effectivity"`` with an exact solution).
+    Raises ValueError/TypeError for bad input and :class:`sphkit.StabilityError` for
     an explicit step above the limit or a run that blows up."""
     t_end = _time(t_end, "t_end")
     dt, cfl = _time(dt, "dt"), _time(cfl, "cfl")
@@ -395,11 +419,19 @@ def evolve(
     u0 = bc.evaluate(problem.initial, ps.points, "initial", 0.0)
     u, history = run.stage("integrate", integrate, semi, scheme, u0, dt, steps, keep)
     exact = None if problem.exact is None else bc.evaluate(problem.exact, ps.points, "exact", t_end)
+    errors = errors_against(u, exact, ps.volumes)
+    if estimate not in (True, False, "auto"):
+        raise ValueError(f"estimate must be True, False or 'auto', got {estimate!r}")
+    if estimate is True or (estimate == "auto" and exact is None):
+        entries = run.stage("estimate", _estimate_run, problem, semi.plan, ps, u, t_end, dt, cfl, scheme)
+        errors.update(entries)
+        if exact is not None:
+            errors["effectivity"] = entries["estimate"] / errors["max"] if errors["max"] > 0 else math.inf
     return EvolveResult(
         points=ps.points,
         u=u,
         exact=exact,
-        errors=errors_against(u, exact, ps.volumes),
+        errors=errors,
         t=np.concatenate([[0.0], keep * dt]),
         history=history,
         dt=dt,
