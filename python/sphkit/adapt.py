@@ -1,8 +1,8 @@
 """Solves to a requested accuracy: sphkit chooses n, h and degree (``solve_bvp(..., tolerance=)``).
 
 The path follows the paper sweep's error-against-time fronts (``sphkit paper``): the corrected
-form, degree 5 for tolerances down to 1e-6 and 7 below, at the sweep's h (a support radius of
-1.25 (degree + 1) spacings). Each attempt solves at degrees p - 2, p and p + 2 on the same
+form, degree 5 for tolerances down to 1e-6 and 7 below, at the sweep's h
+(:func:`sphkit.operators.reach_for_degree`). Each attempt solves at degrees p - 2, p and p + 2 on the same
 particles (:mod:`sphkit.estimate`), and the answer is the degree p + 2 solve. The stopping test
 uses the estimate of degree p, |u_p - u_{p+2}| (effectivity about 1 for u_p, measured in
 :mod:`sphkit.effectivity`), as an upper estimate of the answer's error: the higher degree is
@@ -24,6 +24,7 @@ import time
 from dataclasses import replace
 
 from .estimate import CONVERGING, STEP
+from .operators import reach_for_degree
 
 #: the most particles an attempt may use
 MAX_PARTICLES = 2_000_000
@@ -54,7 +55,7 @@ def solve_to_tolerance(problem, tolerance, method=None):
     base = Method() if method is None else method
     kernel_support = _support(base, problem.dim)
     degree = degree_for(tolerance)
-    h = 1.25 * (degree + 1) / kernel_support
+    h = reach_for_degree(degree) / kernel_support
     n = _start(problem.dim, degree)
     attempts: list[dict] = []
     results = []

@@ -19,7 +19,9 @@ import time
 import numpy as np
 
 from . import SphkitError, geometry
+from . import kernels as _kernels
 from .bvp import Condition, Method, Problem, solve_bvp
+from .operators import reach_for_degree
 
 
 def _smooth_1d(neumann: bool) -> Problem:
@@ -94,7 +96,7 @@ PROBLEMS = {
 
 
 def _method(layout: str, n: int, degree: int, kernel: str = "wendland_c4") -> Method:
-    h = 1.25 * (degree + 1) / 2.0  # the sweep's rule: support radius 1.25 (degree + 1) spacings
+    h = reach_for_degree(degree) / _kernels.kernel(kernel, 1).support  # the sweep's rule
     return Method(n=n, kernel=kernel, h=h, degree=degree, layout=layout, jitter=0.3, seed=1)
 
 

@@ -24,7 +24,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .operators import DEGREES
+from .operators import DEGREES, reach_for_degree
 from .pipeline import Record
 
 #: degrees added for the reference solve
@@ -35,10 +35,10 @@ CONVERGING = 0.5
 
 def reference_method(method, kernel):
     """The method of the reference solve: degree + STEP (corrected; degree 3 for the pairwise
-    forms), h at least the sweep's rule for that degree (support radius 1.25 (degree + 1)
-    spacings), and no estimate of its own."""
+    forms), h at least the sweep's rule for that degree
+    (:func:`sphkit.operators.reach_for_degree`), and no estimate of its own."""
     degree = min(method.degree + STEP, DEGREES[-1]) if method.form == "corrected" else 3
-    h = max(method.h, 1.25 * (degree + 1) / kernel.support)
+    h = max(method.h, reach_for_degree(degree) / kernel.support)
     return replace(method, form="corrected", degree=degree, h=h, damping="auto")
 
 

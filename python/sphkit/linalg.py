@@ -353,6 +353,13 @@ class Factorisation:
         """The sparse LU kernel faer ran ("simplicial" or "supernodal"; "" otherwise)."""
         return self._native.lu_kernel
 
+    @property
+    def fill(self) -> int | None:
+        """Entries of the sparse LU's ``L + U`` (the supernodal kernel stores its predicted
+        bound, the Cholesky factor of ``Q^T A^T A Q``; the simplicial one what pivoting
+        fills); None for the other methods."""
+        return self._native.fill
+
     def __repr__(self) -> str:
         return f"<sphkit.Factorisation n={self.n} method={self.method!r} ordering={self.ordering!r}>"
 

@@ -44,6 +44,14 @@ VARYING_BAND = 1.5
 DEGREES = range(1, int(_native.MAX_DEGREE) + 1)
 
 
+def reach_for_degree(degree: int) -> float:
+    """The kernel reach (support radius, in particle spacings) the paper sweep gives the
+    corrected Laplacian of `degree`: max(2.6, 1.25 (degree + 1)), 5, 7.5 and 10 for degrees 3, 5
+    and 7; fixed before any error was seen, and used wherever sphkit chooses h itself (the
+    error estimate's reference solves, ``tolerance``)."""
+    return max(2.6, 1.25 * (degree + 1))
+
+
 def form_label(form: str, degree: int | None = None) -> str:
     """The Laplacian's name in reports and scenes: the form, or ``corrected<degree>`` for the
     corrected form of a given degree (``"corrected"`` alone means the default degree, 3)."""
