@@ -117,7 +117,7 @@ def test_refactorise_keeps_a_custom_ordering(kernel):
         (np.arange(10).astype(bool), "array of integers"),
         (np.arange(10).reshape(2, 5), "1-D"),
         (None, "array of integers"),
-        ("amd", "unknown ordering"),
+        ("metis", "unknown ordering"),
     ],
 )
 @pytest.mark.parametrize("call", ["solve", "factorise"])

@@ -268,3 +268,52 @@ def test_lu_kernels_agree(kernel):
 def test_factorisation_on_singular_dense_raises():
     with pytest.raises(sphkit.SingularSystemError):
         sphkit.factorise(np.ones((3, 3)), method="dense_lu")
+
+
+def grid_poisson(m: int, shift: float = 0.0) -> sp.csr_array:
+    """The 2D 5-point matrix on an m x m grid plus a varying diagonal (structurally symmetric,
+    not banded in the sense of ``ordering="auto"``)."""
+    T = sp.diags_array([-np.ones(m - 1), 2 * np.ones(m), -np.ones(m - 1)], offsets=[-1, 0, 1])
+    eye = sp.eye_array(m)
+    return sp.csr_array(sp.kron(T, eye) + sp.kron(eye, T) + sp.diags_array(np.linspace(shift, 1 + shift, m * m)))
+
+
+@pytest.mark.parametrize("kernel", ["auto", "simplicial", "supernodal"])
+def test_refactorise_equals_a_fresh_factorisation_and_keeps_its_ordering(kernel):
+    # the time loop's matrices: I - dt L on one pattern, new dt each step
+    L = grid_poisson(24)
+    eye = sp.eye_array(L.shape[0], format="csr")
+    step = lambda dt: sp.csr_array(eye + dt * L)  # noqa: E731
+    b = np.random.default_rng(4).normal(size=L.shape[0])
+    f = sphkit.factorise(step(0.1), method="sparse_lu", lu_kernel=kernel, ordering="amd")
+    assert f.ordering == "amd" and isinstance(f.fill, int) and f.fill >= L.nnz
+    for dt in (0.05, 0.2, 0.05):
+        f.refactorise(step(dt))
+        fresh = sphkit.factorise(step(dt), method="sparse_lu", lu_kernel=kernel, ordering="amd")
+        assert f.ordering == "amd" and f.lu_kernel == fresh.lu_kernel
+        np.testing.assert_allclose(f.solve(b), fresh.solve(b), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(step(dt) @ f.solve(b), b, rtol=1e-10, atol=1e-12)
+    bad = step(0.1)
+    bad.data[3] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        f.refactorise(bad)
+    assert sphkit.factorise(np.eye(3), method="dense_lu").fill is None
+
+
+def test_amd_ordering_is_named_and_agrees_with_colamd():
+    A = grid_poisson(30)
+    b = np.random.default_rng(5).normal(size=A.shape[0])
+    assert "amd" in sphkit.linalg.ORDERINGS
+    amd = sphkit.solve(A, b, method="sparse_lu", ordering="amd")
+    colamd = sphkit.solve(A, b, method="sparse_lu", ordering="colamd")
+    assert (amd.ordering, colamd.ordering) == ("amd", "colamd")
+    np.testing.assert_allclose(amd.u, colamd.u, rtol=1e-12, atol=1e-14)
+    assert amd.backward_error < 1e-15
+    # auto keeps COLAMD on a structurally symmetric, non-banded pattern: AMD on A + A^T loses
+    # at scale with faer's LU, whose storage is bounded by A^T A (docs/solve.md)
+    assert sphkit.solve(A, b, method="sparse_lu").ordering == "colamd"
+    assert sphkit.factorise(A, method="sparse_lu").ordering == "colamd"
+    # non-symmetric pattern: AMD still orders A + A^T, and the solve is still right
+    N = dominant(400, 0.01, 6)
+    x = sphkit.solve(N, np.ones(400), method="sparse_lu", ordering="amd")
+    np.testing.assert_allclose(N @ x.u, np.ones(400), rtol=1e-10)

@@ -54,6 +54,9 @@ ordering   columns in the order
 auto       ``natural`` when ``A`` is banded (every entry within max(8, 2 x the longest
            column) of the diagonal), else ``colamd``: the pattern alone tells nothing better
 colamd     faer's COLAMD (approximate minimum degree on ``A^T A``, from the pattern)
+amd        faer's AMD on the pattern of ``A + A^T`` (the Cholesky ordering): 0.5-0.9x COLAMD's
+           time below ~5,000 unknowns on SPH patterns, 3.5x at 19,000 (faer's LU stores the
+           ``A^T A`` bound, which AMD does not minimise), so ``auto`` keeps COLAMD
 natural    as given: right for band matrices (1D operators on sorted particles)
 array      an explicit permutation of ``0..n-1`` (integers): ``ordering[k]`` is the column
            eliminated ``k``-th, e.g. :func:`sphkit.nested_dissection` of the particles
@@ -109,7 +112,7 @@ class Solution:
     ``times``, seconds per stage (direct: ``factorisation``, which includes the CSR to CSC
     conversion and the ordering, ``solve``, ``condition``, ``backward_error``; iterative:
     ``setup``, the preconditioner, and ``solve``); ``ordering``, the sparse LU's column ordering
-    (``"colamd"``, ``"natural"`` or ``"permutation"``; ``""`` for the other methods).
+    (``"amd"``, ``"colamd"``, ``"natural"`` or ``"permutation"``; ``""`` for the other methods).
 
     Iterative methods also fill ``iterations`` (the most any column of ``b`` took),
     ``residual_history`` (``||r_k|| / ||b||`` after each iteration, starting with ``k = 0``: an
@@ -325,7 +328,9 @@ class Factorisation:
     """A kept factorisation of ``A``: solve many right-hand sides, refactorise new values.
 
     Build one with :func:`sphkit.factorise`. :meth:`refactorise` takes a matrix with the same
-    sparsity pattern and reuses the ordering and symbolic analysis.
+    sparsity pattern and reuses the ordering and symbolic analysis (and the transposed pattern,
+    the workspace and the factors' storage): 0.5-0.9x a fresh factorisation with the supernodal
+    kernel, about 1x with the simplicial one, which has no analysis to skip (docs/solve.md).
     """
 
     __slots__ = ("_native",)
@@ -345,7 +350,7 @@ class Factorisation:
 
     @property
     def ordering(self) -> str:
-        """The sparse LU's column ordering ("colamd", "natural", "permutation"; "" otherwise)."""
+        """The sparse LU's column ordering ("amd", "colamd", "natural", "permutation"; "" otherwise)."""
         return self._native.ordering
 
     @property

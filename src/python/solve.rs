@@ -191,11 +191,17 @@ impl PyFactorisation {
         indices: PyReadonlyArray1<'_, i64>,
         data: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<()> {
-        let pattern = Pattern::new(&indptr, &indices)?;
+        // the pattern is compared as given (no converted copy of it: a time loop calls this)
+        if !self.inner.has_pattern(indptr.as_slice()?, indices.as_slice()?) {
+            let pattern = Pattern::new(&indptr, &indices)?;
+            let data = data.as_slice()?;
+            let n = self.inner.n();
+            return self.inner.refactorise(&pattern.csr(n, data).map_err(to_py)?).map_err(to_py);
+        }
         let data = data.as_slice()?.to_vec();
         let n = self.inner.n();
         let inner = &mut self.inner;
-        run(py, n as f64 * cost::SOLVE_ROW, || inner.refactorise(&pattern.csr(n, &data)?)).map_err(to_py)
+        run(py, n as f64 * cost::SOLVE_ROW, || inner.refactorise_values(&data)).map_err(to_py)
     }
 
     /// X for `rhs` of shape (k, n) (no checks of the solution: the Python wrapper does them).
@@ -236,6 +242,12 @@ impl PyFactorisation {
     #[getter]
     fn ordering(&self) -> &'static str {
         ordering_name(&self.inner)
+    }
+
+    /// Entries of the sparse LU's L + U (None unless sparse LU).
+    #[getter]
+    fn fill(&self) -> Option<usize> {
+        self.inner.fill()
     }
 
     /// The sparse LU kernel faer ran ("simplicial", "supernodal"; "" unless sparse LU).

@@ -91,11 +91,11 @@ impl Factors {
                 (*lu, self.norms) = BandLu::factorise(matrix, None, kl, ku)?;
             }
             Kind::SparseLu(lu, csc) => {
-                let mut updated = csc.clone();
-                updated.set_values(matrix.data());
-                lu.refactorise(updated.as_faer())?;
-                self.norms = Norms { one: updated.norm_1(), inf: updated.norm_inf() };
-                *csc = updated;
+                // in place: no copy of the CSC (after a failure the factors are unusable
+                // whatever the values kept, so the old ones need not survive)
+                csc.set_values(matrix.data());
+                self.norms = Norms { one: csc.norm_1(), inf: csc.norm_inf() };
+                lu.refactorise(csc.as_faer())?;
             }
             Kind::Cholesky(llt, csc) => {
                 let mut updated = csc.clone();
@@ -116,6 +116,13 @@ impl Factors {
     pub(crate) fn ordering(&self) -> Option<&ColumnOrdering> {
         match &self.kind {
             Kind::SparseLu(lu, _) => Some(lu.ordering()),
+            _ => None,
+        }
+    }
+
+    fn fill(&self) -> Option<usize> {
+        match &self.kind {
+            Kind::SparseLu(lu, _) => Some(lu.fill()),
             _ => None,
         }
     }
@@ -286,6 +293,30 @@ impl Factorisation {
         Ok(())
     }
 
+    /// True when `indptr` and `indices` (any integer type, e.g. numpy's int64) are the CSR
+    /// pattern this was built from: compared in place, without a converted copy.
+    pub fn has_pattern<T: Copy + TryInto<usize>>(&self, indptr: &[T], indices: &[T]) -> bool {
+        fn same<T: Copy + TryInto<usize>>(given: &[T], kept: &[usize]) -> bool {
+            given.len() == kept.len() && given.iter().zip(kept).all(|(&g, &k)| g.try_into().ok() == Some(k))
+        }
+        same(indptr, &self.indptr) && same(indices, &self.indices)
+    }
+
+    /// [`Factorisation::refactorise`] with new values (`data`, in the CSR order of the kept
+    /// pattern, every entry finite) on the kept pattern: what a time loop calls.
+    pub fn refactorise_values(&mut self, data: &[f64]) -> Result<(), SphError> {
+        let (n, indptr, indices) =
+            (self.factors.n, std::mem::take(&mut self.indptr), std::mem::take(&mut self.indices));
+        let result = match SquareView::try_new(n, &indptr, &indices, data) {
+            Ok(view) => self.factors.refactorise(&view),
+            Err(e) => Err(e),
+        };
+        (self.indptr, self.indices) = (indptr, indices);
+        result?;
+        self.data.copy_from_slice(data);
+        Ok(())
+    }
+
     fn matrix(&self) -> SquareView<'_> {
         SquareView::trusted(self.factors.n, &self.indptr, &self.indices, &self.data)
     }
@@ -313,6 +344,12 @@ impl Factorisation {
     /// Whether the sparse LU runs faer's supernodal kernel; `None` for other methods.
     pub fn is_supernodal(&self) -> Option<bool> {
         self.factors.is_supernodal()
+    }
+
+    /// Entries of the sparse LU's `L + U` (the predicted bound the supernodal kernel stores, or
+    /// the simplicial factors' entries); `None` for other methods.
+    pub fn fill(&self) -> Option<usize> {
+        self.factors.fill()
     }
 
     /// `||A||_1`, the largest absolute column sum.

@@ -6,7 +6,7 @@
 //! dissection, [`super::nested_dissection`]).
 
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::colamd;
+use faer::sparse::linalg::{amd, colamd};
 use faer::sparse::SymbolicSparseColMatRef;
 
 use crate::error::SphError;
@@ -19,6 +19,9 @@ pub enum ColumnOrdering {
     Auto,
     /// faer's COLAMD (approximate minimum degree on `A^T A`, from the pattern alone).
     Colamd,
+    /// faer's AMD on the pattern of `A + A^T` (symmetric approximate minimum degree, the
+    /// ordering of its Cholesky): far less fill than COLAMD when the pattern is symmetric.
+    Amd,
     /// The identity: columns in their given order.
     Natural,
     /// An explicit permutation: `perm[k]` is the column eliminated `k`-th.
@@ -27,12 +30,13 @@ pub enum ColumnOrdering {
 
 impl ColumnOrdering {
     /// The ordering names accepted by [`ColumnOrdering::from_name`].
-    pub const NAMES: [&'static str; 3] = ["auto", "colamd", "natural"];
+    pub const NAMES: [&'static str; 4] = ["auto", "amd", "colamd", "natural"];
 
-    /// `"auto"`, `"colamd"` or `"natural"`.
+    /// `"auto"`, `"amd"`, `"colamd"` or `"natural"`.
     pub fn from_name(name: &str) -> Result<ColumnOrdering, SphError> {
         match name {
             "auto" => Ok(ColumnOrdering::Auto),
+            "amd" => Ok(ColumnOrdering::Amd),
             "colamd" => Ok(ColumnOrdering::Colamd),
             "natural" => Ok(ColumnOrdering::Natural),
             other => Err(SphError::invalid(
@@ -55,6 +59,7 @@ impl ColumnOrdering {
     pub fn as_str(&self) -> &'static str {
         match self {
             ColumnOrdering::Auto => "auto",
+            ColumnOrdering::Amd => "amd",
             ColumnOrdering::Colamd => "colamd",
             ColumnOrdering::Natural => "natural",
             ColumnOrdering::Given(_) => "permutation",
@@ -84,6 +89,13 @@ impl ColumnOrdering {
                 let req = colamd::order_scratch::<usize>(a.nrows(), n, a.compute_nnz());
                 let mut mem = MemBuffer::try_new(req).map_err(|_| oom())?;
                 colamd::order(&mut fwd, &mut inv, a, Default::default(), MemStack::new(&mut mem)).map_err(|_| oom())?;
+                return Ok((fwd, inv));
+            }
+            ColumnOrdering::Amd => {
+                // `order` forms the pattern of A + A^T itself (at most twice the entries of A)
+                let req = amd::order_scratch::<usize>(n, a.compute_nnz());
+                let mut mem = MemBuffer::try_new(req).map_err(|_| oom())?;
+                amd::order(&mut fwd, &mut inv, a, Default::default(), MemStack::new(&mut mem)).map_err(|_| oom())?;
                 return Ok((fwd, inv));
             }
             ColumnOrdering::Natural => fwd.iter_mut().enumerate().for_each(|(k, p)| *p = k),
@@ -156,7 +168,7 @@ mod tests {
                 other => panic!("{bad:?}: {other:?}"),
             }
         }
-        assert!(ColumnOrdering::from_name("amd").is_err());
+        assert!(ColumnOrdering::from_name("metis").is_err());
         for name in ColumnOrdering::NAMES {
             assert_eq!(ColumnOrdering::from_name(name).unwrap().as_str(), name);
         }

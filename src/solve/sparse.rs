@@ -76,27 +76,94 @@ pub struct SparseLu {
     numeric: Numeric,
     row_fwd: Vec<usize>,
     row_inv: Vec<usize>,
+    /// `A^T`, which the supernodal kernel reads, with the map from `A`'s value slots to its
+    /// own: a refactorisation scatters the new values instead of transposing again.
+    transposed: Option<Transposed>,
+    /// The numeric factorisation's workspace, kept for the next refactorisation (its pages
+    /// are then already touched).
+    workspace: Workspace,
+    /// Entries of `L + U`: faer's supernodal kernel stores the predicted bound (the Cholesky
+    /// factor of `Q^T A^T A Q`), the simplicial one what pivoting fills.
+    fill: usize,
+}
+
+/// A kept scratch buffer (`MemBuffer` is not `Debug`).
+#[derive(Default)]
+struct Workspace(Option<(StackReq, MemBuffer)>);
+
+impl std::fmt::Debug for Workspace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_tuple("Workspace").field(&self.0.as_ref().map(|(req, _)| req.size_bytes())).finish()
+    }
+}
+
+impl Workspace {
+    /// The buffer for `req`, reused when the kept one was made for the same request.
+    fn get(&mut self, req: StackReq, what: &str) -> Result<&mut MemBuffer, SphError> {
+        if self.0.as_ref().is_none_or(|(kept, _)| *kept != req) {
+            self.0 = None; // free the old one first
+            self.0 = Some((req, scratch(req, what)?));
+        }
+        Ok(&mut self.0.as_mut().expect("set above").1)
+    }
 }
 
 fn scratch(req: StackReq, what: &str) -> Result<MemBuffer, SphError> {
     MemBuffer::try_new(req).map_err(|_| oom(what))
 }
 
-/// `A^T` (sorted, values included) in its own buffers.
+/// `A^T` (sorted, values included) in its own buffers, and where each value of `A` goes.
+#[derive(Debug)]
 struct Transposed {
     n: usize,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
     values: Vec<f64>,
+    /// `slot[q]`: the position in `values` of entry `q` of `A` (column-major).
+    slot: Vec<usize>,
 }
 
 impl Transposed {
+    /// A counting sort over the rows of `a` (square, sorted columns): its columns come out
+    /// sorted because the columns of `a` are visited in order.
     fn of(a: SparseColMatRef<'_, usize, f64>) -> Result<Transposed, SphError> {
         let (n, nnz) = (a.nrows(), a.compute_nnz());
-        let mut t = Transposed { n, col_ptr: vec![0; n + 1], row_idx: vec![0; nnz], values: vec![0.0; nnz] };
-        let mut mem = scratch(StackReq::new::<usize>(n), "a transpose")?;
-        faer::sparse::utils::transpose(&mut t.values, &mut t.col_ptr, &mut t.row_idx, a, MemStack::new(&mut mem));
+        let mut col_ptr = crate::memory::try_filled(n + 1, 0usize, "a transpose")?;
+        for j in 0..a.ncols() {
+            for &i in a.row_idx_of_col_raw(j) {
+                col_ptr[i + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            col_ptr[i + 1] += col_ptr[i];
+        }
+        let mut next = col_ptr[..n].to_vec();
+        let mut row_idx = crate::memory::try_filled(nnz, 0usize, "a transpose")?;
+        let mut slot = crate::memory::try_filled(nnz, 0usize, "a transpose")?;
+        let mut q = 0;
+        for j in 0..a.ncols() {
+            for &i in a.row_idx_of_col_raw(j) {
+                row_idx[next[i]] = j;
+                slot[q] = next[i];
+                next[i] += 1;
+                q += 1;
+            }
+        }
+        let values = crate::memory::try_filled(nnz, 0.0, "a transpose")?;
+        let mut t = Transposed { n, col_ptr, row_idx, values, slot };
+        t.set_values(a);
         Ok(t)
+    }
+
+    /// The values of `a` (the pattern this was built from) scattered to their slots.
+    fn set_values(&mut self, a: SparseColMatRef<'_, usize, f64>) {
+        let mut q = 0;
+        for j in 0..a.ncols() {
+            for &v in a.val_of_col(j) {
+                self.values[self.slot[q]] = v;
+                q += 1;
+            }
+        }
     }
 
     fn as_faer(&self) -> SparseColMatRef<'_, usize, f64> {
@@ -126,6 +193,9 @@ impl SparseLu {
                 numeric: Numeric::Simplicial(SimplicialLu::new()),
                 row_fwd: vec![0; m],
                 row_inv: vec![0; m],
+                transposed: None,
+                workspace: Workspace::default(),
+                fill: 0,
             };
             lu.refactorise(a)?;
             return Ok(lu);
@@ -172,8 +242,19 @@ impl SparseLu {
             (Symbolic::Simplicial, Numeric::Simplicial(SimplicialLu::new()))
         };
         drop(mem);
-        let mut lu =
-            SparseLu { col_fwd, col_inv, ordering, symbolic, numeric, row_fwd: vec![0; m], row_inv: vec![0; m] };
+        let mut lu = SparseLu {
+            col_fwd,
+            col_inv,
+            ordering,
+            symbolic,
+            numeric,
+            row_fwd: vec![0; m],
+            row_inv: vec![0; m],
+            // the supernodal kernel reads A^T at every factorisation: keep this one
+            transposed: supernodal.then_some(transposed),
+            workspace: Workspace::default(),
+            fill: entries as usize,
+        };
         lu.refactorise(a)?;
         Ok(lu)
     }
@@ -181,6 +262,12 @@ impl SparseLu {
     /// The column ordering used (`Auto` resolved).
     pub fn ordering(&self) -> &ColumnOrdering {
         &self.ordering
+    }
+
+    /// Entries of `L + U`: the predicted bound the supernodal kernel stores, or the entries of
+    /// the simplicial factors.
+    pub fn fill(&self) -> usize {
+        self.fill
     }
 
     /// True when faer's supernodal kernel was chosen (else simplicial).
@@ -196,7 +283,8 @@ impl SparseLu {
         PermRef::new_checked(&self.row_fwd, &self.row_inv, self.row_fwd.len())
     }
 
-    /// Factorises new values on the pattern analysed before (the symbolic part is reused).
+    /// Factorises new values on the pattern analysed before (the symbolic part is reused, and
+    /// so are the transpose's structure, the workspace and the factors' storage).
     pub fn refactorise(&mut self, a: SparseColMatRef<'_, usize, f64>) -> Result<(), SphError> {
         let par = faer::get_global_parallelism();
         let (m, n) = (a.nrows(), a.ncols());
@@ -204,21 +292,28 @@ impl SparseLu {
         let result = match (&self.symbolic, &mut self.numeric) {
             (Symbolic::Simplicial, Numeric::Simplicial(lu)) => {
                 let req = factorize_simplicial_numeric_lu_scratch::<usize, f64>(m, n);
-                let mut mem = scratch(req, "the sparse LU workspace")?;
-                factorize_simplicial_numeric_lu(
+                let mem = self.workspace.get(req, "the sparse LU workspace")?;
+                let r = factorize_simplicial_numeric_lu(
                     &mut self.row_fwd,
                     &mut self.row_inv,
                     lu,
                     a,
                     col_perm,
-                    MemStack::new(&mut mem),
-                )
+                    MemStack::new(mem),
+                );
+                if r.is_ok() {
+                    self.fill = lu.l_factor_unsorted().compute_nnz() + lu.u_factor_unsorted().compute_nnz();
+                }
+                r
             }
             (Symbolic::Supernodal(symbolic), Numeric::Supernodal(lu)) => {
-                let transposed = Transposed::of(a)?;
-                let at = transposed.as_faer();
+                match &mut self.transposed {
+                    Some(t) if t.slot.len() == a.compute_nnz() => t.set_values(a),
+                    other => *other = Some(Transposed::of(a)?),
+                }
+                let at = self.transposed.as_ref().expect("set above").as_faer();
                 let req = factorize_supernodal_numeric_lu_scratch::<usize, f64>(symbolic, Default::default());
-                let mut mem = scratch(req, "the sparse LU workspace")?;
+                let mem = self.workspace.get(req, "the sparse LU workspace")?;
                 factorize_supernodal_numeric_lu(
                     &mut self.row_fwd,
                     &mut self.row_inv,
@@ -228,7 +323,7 @@ impl SparseLu {
                     col_perm,
                     symbolic,
                     par,
-                    MemStack::new(&mut mem),
+                    MemStack::new(mem),
                     Default::default(),
                 )
             }
