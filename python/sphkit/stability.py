@@ -293,43 +293,101 @@ def run_battery(quick: bool = False, progress=None) -> list[dict]:
 
 
 def plot_map(rows: list[dict], what: str, path: Path) -> Path:
-    """Heatmaps of log10 `what` ("error_max" or "condition") over h/dx x n, one panel per
-    kernel x Laplacian form; failed cases are grey."""
+    """The stability map of the ``map`` family (u'' = sin x on (0, pi), Dirichlet): `what`
+    ("error_max" or "condition") against h/dx on a log axis at the measured h, one line per n,
+    one panel per kernel x Laplacian form; filled markers are clean runs, open ones returned
+    warnings, crosses at the foot of a panel failed."""
     import matplotlib
+    from matplotlib.lines import Line2D
 
-    from .figures._plot import figure, save
+    from .figures._plot import caption, figure, save
 
     rows = [r for r in rows if r["family"] == "map"]
     kernels = sorted({r["kernel"] for r in rows})
     forms = ["direct", "brookshaw", "corrected"]
     hs = sorted({r["h"] for r in rows})
     ns = sorted({r["n"] for r in rows})
-    fig, axes = figure(len(kernels), len(forms), figsize=(3.2 * len(forms), 2.6 * len(kernels)), squeeze=False)
+    label = "absolute max error  max_i |u_i - u(x_i)|" if what == "error_max" else "1-norm condition estimate"
+    values = [r[what] for r in rows if r["status"] != "error" and np.isfinite(r[what]) and r[what] > 0]
+    lo = 10.0 ** (math.floor(math.log10(min(values))) - 2) if values else 1e-16
+    hi = 10.0 ** math.ceil(math.log10(max(values))) if values else 1.0
+    cmap = matplotlib.colormaps["viridis"]
+    colour = {n: cmap(0.85 * k / max(len(ns) - 1, 1)) for k, n in enumerate(ns)}
+    fig, axes = figure(
+        len(kernels),
+        len(forms),
+        figsize=(3.6 * len(forms), 2.7 * len(kernels) + 0.6),
+        squeeze=False,
+        sharex=True,
+        sharey=True,
+    )
     for i, kern in enumerate(kernels):
         for j, form in enumerate(forms):
-            grid = np.full((len(ns), len(hs)), np.nan)
-            for r in rows:
-                if r["kernel"] == kern and r["form"] == form and r["status"] != "error" and r[what] > 0:
-                    grid[ns.index(r["n"]), hs.index(r["h"])] = math.log10(r[what])
             ax = axes[i][j]
-            cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.8")
-            im = ax.imshow(
-                grid,
-                origin="lower",
-                aspect="auto",
-                cmap=cmap,
-                vmin=(-12 if what == "error_max" else 0),
-                vmax=(1 if what == "error_max" else 16),
-            )
-            ax.set_xticks(range(len(hs)), [f"{h:g}" for h in hs], fontsize=7)
-            ax.set_yticks(range(len(ns)), [str(n) for n in ns], fontsize=7)
-            ax.set_title(f"{kern}, {form}", fontsize=8)
+            for n in ns:
+                sel = sorted(
+                    (r for r in rows if r["kernel"] == kern and r["form"] == form and r["n"] == n),
+                    key=lambda r: r["h"],
+                )
+                good = [r for r in sel if r["status"] != "error" and np.isfinite(r[what]) and r[what] > 0]
+                if good:
+                    x = [r["h"] for r in good]
+                    y = [r[what] for r in good]
+                    ax.plot(x, y, "-", color=colour[n], lw=1.0)
+                    for r, yy in zip(good, y, strict=True):
+                        ax.plot(
+                            r["h"],
+                            yy,
+                            "o",
+                            ms=4,
+                            color=colour[n],
+                            mfc=colour[n] if r["status"] == "ok" else "white",
+                        )
+                bad = [r["h"] for r in sel if r not in good]
+                if bad:
+                    foot = lo * 2 * 3.0 ** ns.index(n)  # one row of crosses per n
+                    ax.plot(bad, [foot] * len(bad), "x", color=colour[n], ms=5, mew=1.3)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_ylim(lo, hi)
+            ax.set_xticks(hs, [f"{h:g}" for h in hs], fontsize=6.5)
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+            ax.tick_params(axis="y", labelsize=7)
+            ax.grid(alpha=0.3, which="major")
+            form_text = "corrected, degree 3" if form == "corrected" else form
+            ax.set_title(f"{kern}, {form_text}", fontsize=8)
             if i == len(kernels) - 1:
-                ax.set_xlabel("h / dx", fontsize=8)
+                ax.set_xlabel("h / dx (log scale, measured values)", fontsize=8)
             if j == 0:
-                ax.set_ylabel("n", fontsize=8)
-    fig.colorbar(
-        im, ax=axes, label=f"log10 {'max error' if what == 'error_max' else 'condition estimate'} (grey: error)"
+                ax.set_ylabel(label, fontsize=7)
+    handles = [Line2D([], [], color=colour[n], marker="o", lw=1.0, label=f"n = {n}") for n in ns]
+    handles += [
+        Line2D([], [], ls="", color="0.3", marker="o", label="solved"),
+        Line2D([], [], ls="", color="0.3", marker="o", mfc="white", label="solved with a warning"),
+        Line2D([], [], ls="", color="0.3", marker="x", mew=1.5, label="solve failed (drawn at the foot)"),
+    ]
+    height = fig.get_figheight()
+    fig.legend(
+        handles=handles, loc="upper center", ncol=len(handles), fontsize=7, bbox_to_anchor=(0.5, 1 - 0.3 / height)
+    )
+    fig.suptitle(
+        "Stability map, "
+        + ("absolute max error" if what == "error_max" else "condition estimate of the assembled system")
+        + ": u'' = sin x on (0, pi), u(0) = u(pi) = 0 (exact u = -sin x)",
+        fontsize=10,
+        y=1 - 0.05 / height,
+    )
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / height))
+    caption(
+        fig,
+        "n particles on a uniform lattice including both walls (dx = pi/(n - 1)), boundary rows, h in units of dx; "
+        "one line per n (colour), one panel per kernel and Laplacian form. "
+        + (
+            "Error: max over the particles of |u_i - u(x_i)| (absolute; max |u| = 1, so also relative)."
+            if what == "error_max"
+            else "Condition: 1-norm estimate of the direct factorisation (absent for iterative solves)."
+        ),
+        width=150,
     )
     return save(fig, path)
 
