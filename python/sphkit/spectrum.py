@@ -146,7 +146,10 @@ def _reduced_dense(A, equations, fixed) -> np.ndarray:
             coupled = linear_solve(dense[np.ix_(fixed, fixed)], dense[np.ix_(fixed, equations)]).u
         except SingularSystemError as exc:
             raise SingularSystemError(f"the constraint rows' block A_CC is singular ({exc})") from None
-        K = K - dense[np.ix_(equations, fixed)] @ coupled
+        with np.errstate(over="ignore", invalid="ignore"):
+            K = K - dense[np.ix_(equations, fixed)] @ coupled
+        if not np.all(np.isfinite(K)):
+            raise ValueError("A: the reduced operator A_EE - A_EC A_CC^-1 A_CE overflows; scale A to moderate entries")
     return K
 
 

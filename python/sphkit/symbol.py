@@ -30,6 +30,8 @@ from . import kernels as _kernels
 from ._validate import choice, positive_scalar
 from .operators import LAPLACIAN_FORMS, Assembly, Coefficients, equation_operator
 
+#: the most lattice points one row's symbol may need
+MAX_LATTICE = 2_000_000
 #: frequencies per axis on [0, pi] by dimension
 SAMPLES = {1: 1025, 2: 129, 3: 33}
 
@@ -80,6 +82,10 @@ def stencil_symbol(
         raise TypeError(f"kernel must be a kernel name or a {dim}D sphkit.Kernel, got {kernel!r}")
     form = choice(form, "form", LAPLACIAN_FORMS)
     h = positive_scalar(h, "h")
+    if dim * math.log(2 * k.support * h + 5) > math.log(MAX_LATTICE):
+        raise ValueError(
+            f"h = {h:g} spacings needs a lattice of more than {MAX_LATTICE:.0e} points for its row: use h <= 50"
+        )
     half = math.ceil(k.support * h) + 2  # every neighbour of the middle particle is interior
     axis = np.arange(-half, half + 1, dtype=float)
     points = np.stack(np.meshgrid(*([axis] * dim), indexing="ij"), axis=-1).reshape(-1, dim)
