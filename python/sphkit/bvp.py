@@ -741,16 +741,22 @@ def solve_system(p: Plan, placed: Placed, system) -> tuple[tuple[object, list[st
     return (sol, warnings), [Record("solve", details, text)]
 
 
+def norms(values: np.ndarray, volumes: np.ndarray) -> tuple[float, float]:
+    """The max and the volume-weighted l2 norm of `values`, without overflow in the squares."""
+    size = np.abs(values)
+    largest = float(size.max())
+    if not (largest > 0 and np.isfinite(largest)):
+        return largest, largest
+    return largest, largest * float(np.sqrt(np.sum(volumes * (size / largest) ** 2) / np.sum(volumes)))
+
+
 def errors_against(u: np.ndarray, exact: np.ndarray | None, volumes: np.ndarray) -> dict:
     """The absolute ``max`` error and the volume-weighted ``l2`` error of `u` (empty without
     an exact solution)."""
     if exact is None:
         return {}
-    err = np.abs(u - exact)
-    largest = float(err.max())
-    scaled = err / largest if largest > 0 and np.isfinite(largest) else err  # no overflow in the squares
-    l2 = float(np.sqrt(np.sum(volumes * scaled**2) / np.sum(volumes)))
-    return {"max": largest, "l2": l2 * largest if scaled is not err else l2}
+    largest, l2 = norms(u - exact, volumes)
+    return {"max": largest, "l2": l2}
 
 
 def solve_bvp(

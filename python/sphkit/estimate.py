@@ -59,12 +59,10 @@ def estimate_stage(
     record."""
     ref = reference_method(method, kernel)
     high = solve(problem, ref, particles)
-    diff = np.abs(u - high.u)
-    volumes = particles.volumes
-    entries = {
-        "estimate": float(diff.max()),
-        "estimate_l2": float(np.sqrt(np.sum(volumes * diff**2) / np.sum(volumes))),
-    }
+    from .bvp import norms
+
+    largest, l2 = norms(u - high.u, particles.volumes)
+    entries = {"estimate": largest, "estimate_l2": l2}
     warnings: list[str] = []
     if method.boundary == "ghost":
         warnings.append(

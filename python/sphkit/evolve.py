@@ -49,6 +49,7 @@ from .bvp import (
     assemble_operators,
     errors_against,
     find_neighbours,
+    norms,
     place_particles,
     plan,
 )
@@ -355,11 +356,8 @@ def _estimate_run(problem, p: Plan, ps: ParticleSet, u, t_end, dt, cfl, scheme) 
         high = evolve(problem, ref, t_end, dt=dt / 2, integrator=scheme.name, check=False, particles=ps, estimate=False)
     else:
         high = evolve(problem, ref, t_end, cfl=cfl or DEFAULT_CFL, integrator=scheme.name, particles=ps, estimate=False)
-    diff = np.abs(u - high.u)
-    entries = {
-        "estimate": float(diff.max()),
-        "estimate_l2": float(np.sqrt(np.sum(ps.volumes * diff**2) / np.sum(ps.volumes))),
-    }
+    largest, l2 = norms(u - high.u, ps.volumes)
+    entries = {"estimate": largest, "estimate_l2": l2}
     details = {"method": f"difference to degree {ref.degree}, dt {high.dt:.4g}", "degree": ref.degree, "dt": high.dt}
     text = f"estimate: difference to degree {ref.degree} at dt = {high.dt:.4g}, {entries['estimate']:.2e}"
     return entries, [Record("estimate", details, text)]

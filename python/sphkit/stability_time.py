@@ -107,7 +107,7 @@ def spectra(quick: bool = False) -> list[dict]:
 
 def _grows(problem: Problem, method: Method, name: str, dt: float, steps: int, size: float) -> bool:
     try:
-        res = evolve(problem, method, steps * dt, dt=dt, integrator=name, check=False)
+        res = evolve(problem, method, steps * dt, dt=dt, integrator=name, check=False, estimate=False)
     except StabilityError:  # overflowed: it grew
         return True
     return bool(np.abs(res.u).max() > size)
