@@ -376,3 +376,26 @@ def test_a_renormalised_gaussian_keeps_unit_mass_at_tiny_truncations(dim):
 def test_kernel_dimension_is_checked_before_it_reaches_rust():
     with pytest.raises(ValueError, match="dim must be 1, 2 or 3, got -1"):
         sphkit.kernel("gaussian", -1)
+
+
+def test_an_output_numpy_cannot_allocate_is_a_memory_error_not_a_panic():
+    """Under an address-space limit the kernel's output (1.2 GB here) cannot be allocated:
+    numpy's MemoryError reaches the caller (it was a PanicException, which `except Exception`
+    misses, when the output was made in Rust)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import resource, numpy as np, sphkit\n"
+        "r = np.zeros(150_000_000)\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (int(2.6e9), resource.RLIM_INFINITY))\n"
+        "k = sphkit.kernel('wendland_c4', 1)\n"
+        "for f in (k.w, lambda r, h: k.gradient(r, h)):\n"
+        "    try:\n"
+        "        f(r, 1.0)\n"
+        "    except MemoryError:\n"
+        "        print('MemoryError')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["MemoryError", "MemoryError"]

@@ -297,3 +297,17 @@ def test_periodic_operators_check_their_box_and_neighbours():
         sphkit.laplacian(x, 0.05, kernel, 0.1, periodic=1.0, neighbours=nb)
     nb = sphkit.neighbours(x, 0.2, periodic=1.0)
     assert sphkit.laplacian(x, 0.05, kernel, 0.1, periodic=1.0, neighbours=nb).shape == (20, 20)
+
+
+def test_particles_on_a_line_in_3d_are_told_their_dimension_not_to_raise_h():
+    x = np.zeros((20, 3))
+    x[:, 0] = np.linspace(0, 1, 20)
+    with pytest.raises(sphkit.InsufficientNeighboursError, match="on one line .* as 1D coordinates"):
+        sphkit.laplacian(x, 0.05, sphkit.kernel("wendland_c4", 3), 0.2, degree=3)
+    flat = np.random.default_rng(0).random((40, 3))
+    flat[:, 2] = 0.5
+    with pytest.raises(sphkit.InsufficientNeighboursError, match="in one plane"):
+        sphkit.laplacian(flat, 0.05, sphkit.kernel("wendland_c4", 3), 0.5, degree=2)
+    # and a genuinely sparse 3D set still gets the usual advice
+    with pytest.raises(sphkit.InsufficientNeighboursError, match="increase h"):
+        sphkit.laplacian(np.random.default_rng(1).random((30, 3)), 0.05, sphkit.kernel("wendland_c4", 3), 0.05)

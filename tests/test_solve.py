@@ -317,3 +317,14 @@ def test_amd_ordering_is_named_and_agrees_with_colamd():
     N = dominant(400, 0.01, 6)
     x = sphkit.solve(N, np.ones(400), method="sparse_lu", ordering="amd")
     np.testing.assert_allclose(N @ x.u, np.ones(400), rtol=1e-10)
+
+
+def test_a_tiny_but_regular_matrix_is_told_to_be_scaled():
+    with pytest.raises(sphkit.SingularSystemError, match="every entry is tiny") as info:
+        sphkit.solve(np.eye(3) * 1e-310, np.full(3, 1e-310), method="dense_lu")
+    assert "2**600" in str(info.value)
+    scaled = sphkit.solve(np.eye(3) * 1e-310 * 2.0**600, np.full(3, 1e-310) * 2.0**600, method="dense_lu")
+    assert scaled.u == pytest.approx(np.ones(3), rel=1e-12)  # following the advice works
+    with pytest.raises(sphkit.SingularSystemError) as singular:  # a singular matrix gets no such hint
+        sphkit.solve(np.zeros((2, 2)) + np.array([[1.0, 1.0], [1.0, 1.0]]), np.ones(2), method="dense_lu")
+    assert "tiny" not in str(singular.value)

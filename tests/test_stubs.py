@@ -94,8 +94,8 @@ def _recipes() -> dict:
         "Factorisation": f,
     }
     return {
-        "Kernel.eval": lambda: k.eval(np.linspace(0, 1, 5), 1.0, 0),
-        "Kernel.gradient": lambda: k.gradient(np.ones((3, 1)), 1.0),
+        "Kernel.eval": lambda: k.eval(np.linspace(0, 1, 5), 1.0, 0, np.empty(5)),
+        "Kernel.gradient": lambda: k.gradient(np.ones((3, 1)), 1.0, np.empty((3, 1))),
         "NeighbourSearch.neighbours": search.neighbours,
         "NeighbourSearch.pattern": search.pattern,
         "NeighbourSearch.query": lambda: search.query(p),

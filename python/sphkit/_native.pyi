@@ -90,10 +90,13 @@ class Kernel:
     def continuous_at_edge(self) -> bool: ...
     @property
     def smoothness(self) -> int | None: ...
-    def eval(self, r: _F64, h: float, order: int) -> _F64:
-        """d^order W / dr^order at the distances ``r`` (1-D, contiguous float64)."""
-    def gradient(self, dx: _F64, h: float) -> _F64:
-        """Gradient of W at displacement vectors ``dx`` of shape (N, dim)."""
+    def eval(self, r: _F64, h: float, order: int, out: _F64) -> None:
+        """d^order W / dr^order at the distances ``r`` (1-D, contiguous float64), written into
+        ``out`` (same length; allocated by the caller, so that numpy's own MemoryError reaches
+        Python)."""
+    def gradient(self, dx: _F64, h: float, out: _F64) -> None:
+        """Gradient of W at displacement vectors ``dx`` of shape (N, dim), written into ``out``
+        (the same shape, allocated by the caller)."""
 
 @final
 class Particles:

@@ -114,8 +114,10 @@ class Kernel:
 
     def _eval(self, r, h, order: int):
         shape = np.shape(r)
-        arr = real_array(r, "r")
-        out = self._native.eval(arr.reshape(-1), self._h(h, order), order)
+        arr = real_array(r, "r").reshape(-1)
+        h = self._h(h, order)
+        out = np.empty(arr.size)  # numpy allocates: a MemoryError if it cannot
+        self._native.eval(arr, h, order, out)
         return out.reshape(shape) if shape else float(out[0])
 
     def w(self, r, h):
@@ -143,11 +145,15 @@ class Kernel:
     def gradient(self, dx, h):
         """grad W = W'(r) dx / r for displacement vectors ``dx`` of shape (N, dim) (or (N,) in 1D)."""
         arr = real_array(dx, "dx")
-        if self.dim == 1 and arr.ndim == 1:
-            return self._native.gradient(arr.reshape(-1, 1), self._h(h, 1)).reshape(-1)
+        flat = self.dim == 1 and arr.ndim == 1
+        if flat:
+            arr = arr.reshape(-1, 1)
         if arr.ndim != 2 or arr.shape[1] != self.dim:
             raise ValueError(f"dx must have shape (N, {self.dim}), got {arr.shape}")
-        return self._native.gradient(arr, self._h(h, 1))
+        h = self._h(h, 1)
+        out = np.empty(arr.shape)
+        self._native.gradient(np.ascontiguousarray(arr), h, out)
+        return out.reshape(-1) if flat else out
 
 
 def kernel(name: str, dim: int = 1, **options) -> Kernel:

@@ -256,7 +256,10 @@ def solve(
     n, indptr, indices, data = csr
     order = _ordering(ordering() if callable(ordering) else ordering, n)
     cols, shape = _as_rhs(b, n)
-    report = _native.solve(n, indptr, indices, data, cols, method, equilibrate=bool(equilibrate), **order)
+    try:
+        report = _native.solve(n, indptr, indices, data, cols, method, equilibrate=bool(equilibrate), **order)
+    except SingularSystemError as exc:
+        raise SingularSystemError(f"{exc}{_scale_hint(data)}") from None
     return Solution(
         u=_columns_back(report.x, shape),
         backward_error=float(report.backward_error),
@@ -266,6 +269,21 @@ def solve(
         ordering=report.ordering,
         fallback=fallback,
     )
+
+
+#: entries all below this are subnormal-scale: a factorisation flushes their pivots to zero
+TINY_SCALE = 1e-290
+
+
+def _scale_hint(data: np.ndarray) -> str:
+    """What to add to a singular-system message when the matrix is only tiny, not singular."""
+    largest = float(np.abs(data).max()) if data.size else 0.0
+    if 0 < largest < TINY_SCALE:
+        return (
+            f"; but every entry is tiny (largest {largest:.3g}, near float64's subnormal range, where pivots lose "
+            "their digits and 1 / entry overflows): multiply A and b by a large power of two (2**600, say) first"
+        )
+    return ""
 
 
 def _columns_back(x: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:

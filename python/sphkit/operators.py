@@ -33,6 +33,7 @@ import scipy.sparse as sp
 
 from . import _native
 from ._validate import choice, particles, periodic_box, point_array, positive_scalar, real_array
+from .errors import InsufficientNeighboursError
 from .kernels import Kernel
 from .neighbours import Neighbours
 
@@ -179,17 +180,32 @@ class Assembly:
         else:
             extra.update(second=[float(v) for v in second], first=[float(v) for v in first], value=float(value))
         h = self.h if self.target_h is None else self.target_h
-        if self.pattern is None and rows is None and self.target_h is None:
+        if self.pattern is not None or rows is not None or self.target_h is not None:
+            self.find_neighbours()
+            extra["pattern"] = self.pattern
+        try:
             indptr, indices, data = _native.assemble_reproducing(
                 self.targets, self.sources, self.kernel._native, h, int(degree), **extra
             )
-        else:
-            self.find_neighbours()
-            indptr, indices, data = _native.assemble_reproducing(
-                self.targets, self.sources, self.kernel._native, h, int(degree), pattern=self.pattern, **extra
-            )
+        except InsufficientNeighboursError as exc:
+            span = self._span()
+            if span < self.dim:
+                where = {0: "at one point", 1: "on one line", 2: "in one plane"}[span]
+                raise InsufficientNeighboursError(
+                    f"the particles all lie {where} ({span}-dimensional) in {self.dim}D: no h gives them a degree-{degree} "
+                    f"fit in {self.dim}D; give the points as {max(span, 1)}D coordinates",
+                    exc.particle,
+                ) from None
+            raise
         nrows = self.shape[0] if rows is None else len(extra["rows"])
         return csr(indptr, indices, data, (nrows, self.shape[1]))
+
+    def _span(self) -> int:
+        """The dimension of the affine hull of the sources (0 for one point, 1 for a line...)."""
+        pts = self.sources.points.reshape(len(self.sources), self.dim)
+        centred = pts - pts.mean(axis=0)
+        s = np.linalg.svd(centred.T @ centred, compute_uv=False) if len(pts) > 1 else np.zeros(1)
+        return int(np.sum(s > 1e-20 * max(float(s.max()), 1e-300)))
 
     def find_neighbours(self) -> None:
         """Find the neighbour pattern now, once for every operator assembled after."""

@@ -1,6 +1,6 @@
 //! `sphkit._native.Kernel`: the Rust kernel behind `sphkit.Kernel`.
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use super::errors::to_py;
@@ -85,46 +85,41 @@ impl PyKernel {
         self.inner.smoothness()
     }
 
-    /// d^order W / dr^order at the distances `r` (1-D, contiguous float64).
-    fn eval<'py>(
+    /// d^order W / dr^order at the distances `r` (1-D, contiguous float64), written into `out`
+    /// (same length; allocated by the caller, so that numpy's own MemoryError reaches Python).
+    fn eval(
         &self,
-        py: Python<'py>,
-        r: PyReadonlyArray1<'py, f64>,
+        py: Python<'_>,
+        r: PyReadonlyArray1<'_, f64>,
         h: f64,
         order: usize,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        mut out: PyReadwriteArray1<'_, f64>,
+    ) -> PyResult<()> {
         let r = r.as_slice()?;
-        let out = output(py, r.len());
-        {
-            let mut rw = out.readwrite();
-            let o = rw.as_slice_mut()?;
-            py.detach(|| self.inner.eval_many(r, h, order, o)).map_err(to_py)?;
+        let o = out.as_slice_mut()?;
+        if o.len() != r.len() {
+            return Err(to_py(SphError::invalid("out", format!("must have {} entries, got {}", r.len(), o.len()))));
         }
-        Ok(out)
+        py.detach(|| self.inner.eval_many(r, h, order, o)).map_err(to_py)
     }
 
-    /// Gradient of W at displacement vectors `dx` of shape (N, dim).
-    fn gradient<'py>(
+    /// Gradient of W at displacement vectors `dx` of shape (N, dim), written into `out` (the
+    /// same shape, allocated by the caller).
+    fn gradient(
         &self,
-        py: Python<'py>,
-        dx: PyReadonlyArray2<'py, f64>,
+        py: Python<'_>,
+        dx: PyReadonlyArray2<'_, f64>,
         h: f64,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let shape = dx.shape().to_vec();
-        let dx = dx.as_slice()?;
-        let out = output(py, dx.len());
-        {
-            let mut rw = out.readwrite();
-            let o = rw.as_slice_mut()?;
-            py.detach(|| self.inner.gradient_many(dx, h, o)).map_err(to_py)?;
+        mut out: PyReadwriteArray2<'_, f64>,
+    ) -> PyResult<()> {
+        if out.shape() != dx.shape() {
+            return Err(to_py(SphError::invalid(
+                "out",
+                format!("must have shape {:?}, got {:?}", dx.shape(), out.shape()),
+            )));
         }
-        out.reshape([shape[0], shape[1]])
+        let dx = dx.as_slice()?;
+        let o = out.as_slice_mut()?;
+        py.detach(|| self.inner.gradient_many(dx, h, o)).map_err(to_py)
     }
-}
-
-/// A numpy-allocated output (numpy asks the kernel for huge pages on large arrays, which saves
-/// most of the page faults a fresh Vec would take), every entry written before it is read.
-fn output(py: Python<'_>, len: usize) -> Bound<'_, PyArray1<f64>> {
-    // SAFETY: the caller fills every element before the array reaches Python.
-    unsafe { PyArray1::<f64>::new(py, len, false) }
 }
