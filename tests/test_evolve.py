@@ -248,3 +248,16 @@ def test_time_dependent_runs_estimate_their_error(name):
     free.exact = None  # no exact solution: the estimate is on by default
     assert "estimate" in sphkit.evolve(free, Method(n=21, h=2.0), 0.1, dt=0.01).errors
     assert "estimate" not in sphkit.evolve(heat_1d(), Method(n=21, h=2.0), 0.1, dt=0.01).errors
+
+
+def test_implicit_steps_with_a_krylov_solver_match_the_factorisation():
+    def exact(p, t):
+        return np.exp(-2 * np.pi**2 * t) * np.sin(np.pi * p[:, 0]) * np.sin(np.pi * p[:, 1])
+
+    sides = {s: Condition("dirichlet", 0.0) for s in ("left", "right", "bottom", "top")}
+    prob = Problem(2, [(0, 1), (0, 1)], rhs=0.0, boundary=sides, exact=exact, initial=lambda p: exact(p, 0.0))
+    direct = sphkit.evolve(prob, Method(n=17, h=2.0), 0.05, dt=0.005, check=False)
+    krylov = sphkit.evolve(prob, Method(n=17, h=2.0, solver="gmres", rtol=1e-12), 0.05, dt=0.005, check=False)
+    assert np.abs(krylov.u - direct.u).max() < 1e-9
+    assert direct.errors["max"] < 0.05  # n = 17: a coarse solve, the point is the agreement above
+    assert next(r for r in krylov.built if r.stage == "integrate").details["factorisations"] == 2  # cached systems

@@ -256,7 +256,7 @@ def _rate(semi: SemiDiscrete, u: np.ndarray, t: float) -> np.ndarray:
 
 
 def _explicit_step(semi: SemiDiscrete, bnd: _Boundary, name: str, u: np.ndarray, t: float, dt: float) -> np.ndarray:
-    def rate(v, s):
+    def rate(v, s):  # the equation rows' du/dt at state v and time s
         return _rate(semi, v, s)
 
     if name == "forward_euler":
