@@ -4,7 +4,7 @@ The path follows the paper sweep's error-against-time fronts (``sphkit paper``):
 form, degree 5 for tolerances down to 1e-6 and 7 below, at the sweep's h
 (:func:`sphkit.operators.reach_for_degree`). Each attempt solves at degrees p - 2, p and p + 2 on the same
 particles (:mod:`sphkit.estimate`), and the answer is the degree p + 2 solve. The stopping test
-uses the estimate of degree p, |u_p - u_{p+2}| (effectivity about 1 for u_p, measured in
+uses the estimate of degree p, ``|u_p - u_{p+2}|`` (effectivity about 1 for u_p, measured in
 :mod:`sphkit.effectivity`), as an upper estimate of the answer's error: the higher degree is
 more accurate wherever the degrees converge (the three contract by at least half; an attempt
 where they do not is not counted as converged). Extrapolating the contraction one degree

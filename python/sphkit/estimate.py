@@ -9,7 +9,7 @@ degree) so that its fits have the neighbours they need.
 
 An estimate is only as good as the higher solve, and blind to what both share: with ghost
 walls (second order at the walls whatever the degree) it warns that it may be far too low. A third solve, of degree p - 2, checks that
-the sequence converges: where |u_p - u_{p+2}| is not well below |u_{p-2} - u_p| (above
+the sequence converges: where ``|u_p - u_{p+2}|`` is not well below ``|u_{p-2} - u_p|`` (above
 :data:`CONVERGING`) the particles do not resolve the solution (a layer, a singularity, the
 round-off floor) and the result carries a warning that the estimate may be too low.
 
@@ -29,7 +29,7 @@ from .pipeline import Record
 
 #: degrees added for the reference solve
 STEP = 2
-#: |u_p - u_{p+2}| / |u_{p-2} - u_p| above this: the degrees do not converge, the estimate is suspect
+#: ``|u_p - u_{p+2}|`` / ``|u_{p-2} - u_p|`` above this: the degrees do not converge, the estimate is suspect
 CONVERGING = 0.5
 
 
