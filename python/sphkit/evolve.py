@@ -200,7 +200,8 @@ def choose_step(
             warnings.append(
                 f"the operator has {len(spec.growing)} growing mode(s), the rightmost at {lam.real:.4g}"
                 f"{lam.imag:+.3g}i: any time integration amplifies it like exp({lam.real:.3g} t); it is spurious for a "
-                "diffusion operator: lower the degree, change h or the kernel (see the README's stability advice)"
+                "diffusion operator: use damping 'residual' (or 'auto', the default, which damps time-dependent problems), "
+                "or a kernel, degree and h whose lattice symbol is <= 0 (sphkit.stencil_symbol)"
             )
     if dt is None:
         if cfl is None and method.implicit:
