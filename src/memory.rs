@@ -17,6 +17,25 @@ pub fn try_filled<T: Clone>(n: usize, value: T, what: &str) -> Result<Vec<T>, Sp
     Ok(v)
 }
 
+/// `n` zeros, or `OutOfMemory` naming `what`: from the allocator's zeroed memory, which for
+/// large sizes is fresh pages the system zeroes when first touched. The zeroing then happens
+/// where the values are first written (in parallel, by a loop that can be interrupted),
+/// instead of in one serial pass here: 0.4 s for 480 MB on the development machine.
+pub fn try_zeros(n: usize, what: &str) -> Result<Vec<f64>, SphError> {
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    let layout = std::alloc::Layout::array::<f64>(n).map_err(|_| out_of_memory(what, n))?;
+    // SAFETY: the layout's size is not zero (n > 0).
+    let ptr = unsafe { std::alloc::alloc_zeroed(layout) }.cast::<f64>();
+    if ptr.is_null() {
+        return Err(out_of_memory(what, n));
+    }
+    // SAFETY: `ptr` comes from the global allocator with the layout of n f64s (which is what
+    // Vec frees with), and all its bytes are zero: n valid values 0.0.
+    Ok(unsafe { Vec::from_raw_parts(ptr, n, n) })
+}
+
 fn out_of_memory(what: &str, n: usize) -> SphError {
     SphError::OutOfMemory { what: format!("{what} ({n} elements)") }
 }

@@ -140,7 +140,11 @@ def test_gradient_is_odd_and_radial(data, h):
     r = (m * np.linalg.norm(dx / np.where(m > 0, m, 1.0), axis=1, keepdims=True)).ravel()  # no subnormal loss
     with np.errstate(invalid="ignore", divide="ignore"):
         expected = np.where(r[:, None] > 0, k.dw(r, h)[:, None] * (dx / r[:, None]), 0.0)
-    np.testing.assert_allclose(g, expected, rtol=1e-12, atol=1e-300)
+    # the two compute r in different orders (one ulp apart); the bump's W' = d/dr exp(-1/(1-q^2))
+    # magnifies a relative change of r by about 2 q^2 / (1 - q^2)^2 near its edge
+    q = np.minimum(r / h / k.support, 1 - 1e-3)
+    magnify = 1 + 2 * q**2 / (1 - q**2) ** 2 if name == "bump" else np.ones_like(q)
+    np.testing.assert_allclose(g, expected, rtol=1e-12 * float(magnify.max()), atol=1e-300)
     # W depends on |x| only: W(x) = W(-x) and W of a rotated copy in 2D
     np.testing.assert_array_equal(k.w(np.linalg.norm(-dx, axis=1), h), k.w(np.linalg.norm(dx, axis=1), h))
 

@@ -8,6 +8,7 @@ import pytest
 import scipy.sparse as sp
 from hypothesis import given
 from hypothesis import strategies as st
+from interrupting import interrupt_after_ready
 from scipy.spatial import cKDTree
 
 import sphkit
@@ -311,3 +312,47 @@ def test_particles_on_a_line_in_3d_are_told_their_dimension_not_to_raise_h():
     # and a genuinely sparse 3D set still gets the usual advice
     with pytest.raises(sphkit.InsufficientNeighboursError, match="increase h"):
         sphkit.laplacian(np.random.default_rng(1).random((30, 3)), 0.05, sphkit.kernel("wendland_c4", 3), 0.05)
+
+
+# ---------------------------------------------------------------- Ctrl-C
+
+
+LONG_ASSEMBLY = """
+    import numpy as np, signal, sphkit
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # background jobs start with it ignored
+    n, hf = {n}, {hf}
+    g = np.linspace(0, 1, n)
+    x = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    x += np.random.default_rng(0).uniform(-0.1, 0.1, x.shape) / (n - 1)
+    v, k, h = np.full(len(x), (n - 1) ** -3.0), sphkit.kernel("wendland_c4", 3), hf / (n - 1)
+    nb = sphkit.neighbours(x, k.support * h) if {given} else None
+    print("ready", flush=True)
+    try:
+        {call}
+        print("finished", flush=True)
+    except KeyboardInterrupt:
+        print("interrupted", flush=True)
+        small = sphkit.laplacian(x[:500], v[:500], k, 0.2, degree=3)
+        print(bool(np.isfinite(small.data).all()), flush=True)
+    """
+
+
+@pytest.mark.parametrize(
+    "n, hf, given, call",
+    [
+        # a degree-5 corrected Laplacian of 27k particles with ~300 neighbours: ~10 s on two cores
+        (30, 2.2, True, "sphkit.laplacian(x, v, k, h, degree=5, neighbours=nb)"),
+        # the Bonet-Lok gradient of 64k particles with ~320 neighbours: ~3 s
+        (40, 2.2, True, "sphkit.gradient(x, v, k, h, form='corrected', neighbours=nb)"),
+        # the assembly's own neighbour search, then the assembly
+        (30, 2.2, False, "sphkit.laplacian(x, v, k, h, degree=5)"),
+    ],
+    ids=["reproducing", "corrected_gradient", "with_search"],
+)
+def test_ctrl_c_stops_a_long_assembly(n, hf, given, call):
+    """SIGINT ends a long 3D assembly within the 50 ms the watcher takes (plus a row block),
+    with KeyboardInterrupt, and the process stays usable."""
+    out, elapsed = interrupt_after_ready(LONG_ASSEMBLY.format(n=n, hf=hf, given=given, call=call))
+    print(f"stopped {elapsed:.3f} s after SIGINT")
+    assert out == ["interrupted", "True"]
+    assert elapsed < 2.0, f"took {elapsed:.2f} s to stop"

@@ -8,6 +8,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from hypothesis import given
 from hypothesis import strategies as st
+from interrupting import interrupt_after_ready
 
 import sphkit
 from sphkit.linalg import DENSE_MAX_N, DIRECT_METHODS, METHODS
@@ -328,3 +329,28 @@ def test_a_tiny_but_regular_matrix_is_told_to_be_scaled():
     with pytest.raises(sphkit.SingularSystemError) as singular:  # a singular matrix gets no such hint
         sphkit.solve(np.zeros((2, 2)) + np.array([[1.0, 1.0], [1.0, 1.0]]), np.ones(2), method="dense_lu")
     assert "tiny" not in str(singular.value)
+
+
+@pytest.mark.parametrize("call", ["sphkit.solve(A, np.ones(m**3), method='sparse_lu')", "sphkit.factorise(A)"])
+def test_ctrl_c_returns_at_once_from_a_long_factorisation(call):
+    """faer's factorisation cannot stop part-way: it runs on a worker that owns its inputs, and
+    SIGINT returns KeyboardInterrupt at once (the worker finishes in the background)."""
+    script = f"""
+        import numpy as np, scipy.sparse as sp, signal, sphkit
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # background jobs start with it ignored
+        m = 35  # a 3D 7-point Laplacian of 43k unknowns: several seconds of sparse LU
+        T = sp.diags_array([-np.ones(m - 1), 2 * np.ones(m), -np.ones(m - 1)], offsets=[-1, 0, 1])
+        I = sp.eye_array(m)
+        A = sp.csr_array(sp.kron(sp.kron(T, I), I) + sp.kron(sp.kron(I, T), I) + sp.kron(sp.kron(I, I), T))
+        print("ready", flush=True)
+        try:
+            {call}
+            print("finished", flush=True)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+            print(sphkit.solve(A[:100, :100], np.ones(100)).backward_error < 1e-14, flush=True)
+        """
+    out, elapsed = interrupt_after_ready(script)
+    print(f"stopped {elapsed:.3f} s after SIGINT")
+    assert out == ["interrupted", "True"]
+    assert elapsed < 2.0, f"took {elapsed:.2f} s to stop"

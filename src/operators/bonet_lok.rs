@@ -7,8 +7,9 @@ use std::sync::Arc;
 use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
-use super::{check_assembly, check_finite, displacement, first_error};
+use super::{check_assembly, check_finite, displacement, first_error, WHAT};
 use crate::error::SphError;
+use crate::interrupt::{Interrupt, NEVER};
 use crate::kernels::Kernel;
 use crate::particles::Particles;
 use crate::sparse::{split_rows_mut, CsrMatrix, Pattern};
@@ -28,11 +29,26 @@ pub fn assemble(
     kernel: &Kernel,
     h: f64,
 ) -> Result<Vec<CsrMatrix>, SphError> {
+    assemble_interruptible(targets, sources, pattern, kernel, h, &NEVER)
+}
+
+/// [`assemble`], ending early with `Interrupted` once `interrupt` is raised (checked before
+/// every row).
+///
+/// Errors as [`assemble`]; `Interrupted`.
+pub fn assemble_interruptible(
+    targets: &Particles,
+    sources: &Particles,
+    pattern: &Arc<Pattern>,
+    kernel: &Kernel,
+    h: f64,
+    interrupt: &Interrupt,
+) -> Result<Vec<CsrMatrix>, SphError> {
     check_assembly(targets, sources, pattern, kernel, h, true)?;
     let mats = match targets.dim() {
-        1 => assemble_dim::<1>(targets, sources, pattern, kernel, h),
-        2 => assemble_dim::<2>(targets, sources, pattern, kernel, h),
-        _ => assemble_dim::<3>(targets, sources, pattern, kernel, h),
+        1 => assemble_dim::<1>(targets, sources, pattern, kernel, h, interrupt),
+        2 => assemble_dim::<2>(targets, sources, pattern, kernel, h, interrupt),
+        _ => assemble_dim::<3>(targets, sources, pattern, kernel, h, interrupt),
     }?;
     for m in &mats {
         check_finite(m.data(), h)?;
@@ -46,6 +62,7 @@ fn assemble_dim<const D: usize>(
     pattern: &Arc<Pattern>,
     kernel: &Kernel,
     h: f64,
+    interrupt: &Interrupt,
 ) -> Result<Vec<CsrMatrix>, SphError> {
     let mut mats: Vec<CsrMatrix> = (0..D).map(|_| CsrMatrix::zeros(pattern.clone())).collect::<Result<_, _>>()?;
     let mut per_axis: Vec<Vec<&mut [f64]>> =
@@ -61,6 +78,9 @@ fn assemble_dim<const D: usize>(
         .par_iter_mut()
         .enumerate()
         .filter_map(|(i, out)| {
+            if interrupt.is_raised() {
+                return None; // reported below, before any row's error
+            }
             let xi = targets.point(i);
             let cols = pattern.row(i);
             let grad = |j: usize| -> SVector<f64, D> {
@@ -101,6 +121,7 @@ fn assemble_dim<const D: usize>(
         })
         .collect();
     drop(per_row);
+    interrupt.check(WHAT)?;
     match first_error(errors.into_iter()) {
         Some(e) => Err(e),
         None => Ok(mats),

@@ -28,6 +28,9 @@ use crate::kernels::{check_h, Kernel};
 use crate::particles::Particles;
 use crate::sparse::Pattern;
 
+/// What an interrupted assembly reports.
+pub(crate) const WHAT: &str = "the operator assembly";
+
 /// The checks every assembly shares: a valid h, one dimension for the kernel and the particles,
 /// volumes on the sources, a pattern with one row per target and one column per source and,
 /// for forms that weight the diagonal, targets that are the first sources.

@@ -13,8 +13,9 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use super::{check_assembly, displacement};
+use super::{check_assembly, displacement, WHAT};
 use crate::error::SphError;
+use crate::interrupt::{Interrupt, NEVER};
 use crate::kernels::{Kernel, RadialEvaluator};
 use crate::memory::{advise_huge_pages, try_vec};
 use crate::particles::Particles;
@@ -63,6 +64,22 @@ pub fn assemble(
     kernel: &Kernel,
     h: f64,
 ) -> Result<Vec<CsrMatrix>, SphError> {
+    assemble_interruptible(form, targets, sources, pattern, kernel, h, &NEVER)
+}
+
+/// [`assemble`], ending early with `Interrupted` once `interrupt` is raised (checked before
+/// every row: an atomic load, against a row's hundreds of nanoseconds of kernel sums).
+///
+/// Errors as [`assemble`]; `Interrupted`.
+pub fn assemble_interruptible(
+    form: PairwiseForm,
+    targets: &Particles,
+    sources: &Particles,
+    pattern: &Arc<Pattern>,
+    kernel: &Kernel,
+    h: f64,
+    interrupt: &Interrupt,
+) -> Result<Vec<CsrMatrix>, SphError> {
     check_assembly(targets, sources, pattern, kernel, h, matches!(form, PairwiseForm::Brookshaw { .. }))?;
     if let PairwiseForm::Brookshaw { eta } = form {
         if !(eta.is_finite() && eta > 0.0) {
@@ -70,9 +87,9 @@ pub fn assemble(
         }
     }
     let values = match targets.dim() {
-        1 => assemble_dim::<1>(form, targets, sources, pattern, kernel, h)?,
-        2 => assemble_dim::<2>(form, targets, sources, pattern, kernel, h)?,
-        _ => assemble_dim::<3>(form, targets, sources, pattern, kernel, h)?,
+        1 => assemble_dim::<1>(form, targets, sources, pattern, kernel, h, interrupt)?,
+        2 => assemble_dim::<2>(form, targets, sources, pattern, kernel, h, interrupt)?,
+        _ => assemble_dim::<3>(form, targets, sources, pattern, kernel, h, interrupt)?,
     };
     values.into_iter().map(|v| CsrMatrix::new(pattern.clone(), v)).collect()
 }
@@ -96,6 +113,7 @@ fn assemble_dim<const D: usize>(
     pattern: &Pattern,
     kernel: &Kernel,
     h: f64,
+    interrupt: &Interrupt,
 ) -> Result<Vec<Vec<f64>>, SphError> {
     // One value per entry, or D interleaved values for the gradient, filled row by row in parallel.
     let width = if form == PairwiseForm::Gradient { D } else { 1 };
@@ -115,6 +133,9 @@ fn assemble_dim<const D: usize>(
     split_rows_mut(slots, pattern.indptr(), width).into_par_iter().enumerate().with_min_len(256).for_each_init(
         RowScratch::default,
         |s, (i, slots)| {
+            if interrupt.is_raised() {
+                return; // the length is never set below: the unwritten slots are dropped
+            }
             let xi = targets.point(i);
             let cols = pattern.row(i);
             let n = cols.len();
@@ -200,7 +221,9 @@ fn assemble_dim<const D: usize>(
             }
         },
     );
-    // SAFETY: the rows partition the nnz * width slots, and each row wrote all of its own above.
+    interrupt.check(WHAT)?;
+    // SAFETY: the rows partition the nnz * width slots, and each row wrote all of its own above
+    // (none was skipped: the interrupt was not raised).
     unsafe { values.set_len(nnz * width) };
     super::check_finite(&values, h)?;
     if width == 1 {

@@ -23,10 +23,11 @@ use std::sync::Arc;
 use rayon::prelude::*;
 
 use super::monomials::Basis;
-use super::{check_assembly, first_error, moments, qr};
+use super::{check_assembly, first_error, moments, qr, WHAT};
 use crate::error::SphError;
+use crate::interrupt::{Interrupt, NEVER};
 use crate::kernels::{Kernel, RadialEvaluator};
-use crate::memory::try_filled;
+use crate::memory::try_zeros;
 use crate::particles::Particles;
 use crate::sparse::{split_rows_mut, CsrMatrix, Pattern};
 
@@ -152,20 +153,8 @@ pub fn assemble<'s>(
     functional: &Functional,
     options: &ReproducingOptions,
 ) -> Result<CsrMatrix, SphError> {
-    let mut values = try_filled(pattern.nnz(), 0.0, "operator values")?;
-    fill_with(
-        targets,
-        sources,
-        pattern,
-        None,
-        kernel,
-        h.into(),
-        RowFunctionals::Same(*functional),
-        options,
-        true,
-        &mut values,
-    )?;
-    CsrMatrix::new(pattern.clone(), values)
+    let same = RowFunctionals::Same(*functional);
+    assemble_interruptible(targets, sources, pattern, None, kernel, h.into(), same, options, &NEVER)
 }
 
 /// The rows at the targets `rows` only (row `k` of the result belongs to target `rows[k]`,
@@ -185,8 +174,35 @@ pub fn assemble_rows<'s>(
     options: &ReproducingOptions,
 ) -> Result<CsrMatrix, SphError> {
     let selected = Arc::new(pattern.select_rows(rows)?);
-    let mut values = try_filled(selected.nnz(), 0.0, "operator values")?;
-    fill_with(targets, sources, pattern, Some(rows), kernel, h.into(), functionals, options, true, &mut values)?;
+    let mut values = try_zeros(selected.nnz(), "operator values")?;
+    let h = h.into();
+    fill_with(targets, sources, pattern, Some(rows), kernel, h, functionals, options, true, &NEVER, &mut values)?;
+    CsrMatrix::new(selected, values)
+}
+
+/// [`assemble`] (`rows` None: every target, on `pattern` itself) or [`assemble_rows`] (the
+/// targets `rows`, on their rows of `pattern`), with one functional or one per row, ending
+/// early with `Interrupted` once `interrupt` is raised (checked before every row).
+///
+/// Errors as [`assemble_rows`]; `Interrupted`.
+#[allow(clippy::too_many_arguments)]
+pub fn assemble_interruptible(
+    targets: &Particles,
+    sources: &Particles,
+    pattern: &Arc<Pattern>,
+    rows: Option<&[usize]>,
+    kernel: &Kernel,
+    h: Smoothing<'_>,
+    functionals: RowFunctionals<'_>,
+    options: &ReproducingOptions,
+    interrupt: &Interrupt,
+) -> Result<CsrMatrix, SphError> {
+    let selected = match rows {
+        Some(rows) => Arc::new(pattern.select_rows(rows)?),
+        None => pattern.clone(),
+    };
+    let mut values = try_zeros(selected.nnz(), "operator values")?;
+    fill_with(targets, sources, pattern, rows, kernel, h, functionals, options, true, interrupt, &mut values)?;
     CsrMatrix::new(selected, values)
 }
 
@@ -203,6 +219,7 @@ fn fill_with(
     functionals: RowFunctionals<'_>,
     options: &ReproducingOptions,
     fast: bool,
+    interrupt: &Interrupt,
     out: &mut [f64],
 ) -> Result<(), SphError> {
     if let Smoothing::PerTarget(hs) = h {
@@ -259,7 +276,8 @@ fn fill_with(
         (_, RowFunctionals::Same(f)) => Rhs::Same(rhs_of(&f)),
         (_, RowFunctionals::PerRow(fs)) => Rhs::PerRow(fs.iter().flat_map(rhs_of).collect()),
     };
-    let assembly = Rows { targets, sources, pattern, rows, kernel: evaluator, scale, basis, rhs, options, fast };
+    let assembly =
+        Rows { targets, sources, pattern, rows, kernel: evaluator, scale, basis, rhs, options, fast, interrupt };
     match dim {
         1 => assembly.fill::<1>(out),
         2 => assembly.fill::<2>(out),
@@ -291,6 +309,8 @@ struct Rows<'a> {
     rhs: Rhs<'a>,
     options: &'a ReproducingOptions,
     fast: bool,
+    /// Checked before every row: a raised one ends the assembly with `Interrupted`.
+    interrupt: &'a Interrupt,
 }
 
 impl Rows<'_> {
@@ -344,6 +364,7 @@ impl Rows<'_> {
                 |s, (b, block)| {
                     let first = b * BLOCK;
                     for k in first..(first + BLOCK).min(n) {
+                        self.interrupt.check(WHAT)?;
                         let row = &mut block[start[k] - bounds[b]..start[k + 1] - bounds[b]];
                         self.row::<D>(k, small, s, row)?;
                     }
@@ -352,6 +373,8 @@ impl Rows<'_> {
             )
             .filter_map(Result::err)
             .collect();
+        // the rows an interrupt skipped may hide a lower row's error: Interrupted comes first
+        self.interrupt.check(WHAT)?;
         match first_error(errors.into_iter()) {
             Some(e) => Err(e),
             None => Ok(()),
@@ -512,6 +535,7 @@ mod tests {
 
     use super::*;
     use crate::kernels::{KernelName, KernelSpec};
+    use crate::operators::pairwise::PairwiseForm;
 
     /// A jittered lattice in the unit box (walls included), with the neighbour CSR by brute force.
     fn layout(dim: usize, side: usize, jitter: f64, radius: f64, seed: u64) -> (Vec<f64>, Vec<usize>, Vec<usize>) {
@@ -553,8 +577,8 @@ mod tests {
         let mut fast = vec![0.0; indices.len()];
         let mut qr = vec![0.0; indices.len()];
         let f = RowFunctionals::Same(*functional);
-        fill_with(&p, &p, &pattern, None, kernel, h.into(), f, &options, true, &mut fast).unwrap();
-        fill_with(&p, &p, &pattern, None, kernel, h.into(), f, &options, false, &mut qr).unwrap();
+        fill_with(&p, &p, &pattern, None, kernel, h.into(), f, &options, true, &NEVER, &mut fast).unwrap();
+        fill_with(&p, &p, &pattern, None, kernel, h.into(), f, &options, false, &NEVER, &mut qr).unwrap();
         (fast, qr)
     }
 
@@ -687,8 +711,8 @@ mod tests {
         );
         let mut auto = vec![0.0; 4];
         let mut qr = vec![0.0; 4];
-        fill_with(&targets, &p, &pattern, None, &kernel, h.into(), same, &options, true, &mut auto).unwrap();
-        fill_with(&targets, &p, &pattern, None, &kernel, h.into(), same, &options, false, &mut qr).unwrap();
+        fill_with(&targets, &p, &pattern, None, &kernel, h.into(), same, &options, true, &NEVER, &mut auto).unwrap();
+        fill_with(&targets, &p, &pattern, None, &kernel, h.into(), same, &options, false, &NEVER, &mut qr).unwrap();
         assert_eq!(auto, qr);
         // and the QR weights (about 1/delta in size) still reproduce 1'' = x'' = 0, x^2'' = 2, x^3'' = 0
         let size: f64 = auto.iter().map(|a| a.abs()).sum();
@@ -728,5 +752,45 @@ mod tests {
         }
         let short = vec![dx; 3];
         assert!(assemble(&p, &p, &pattern, &kernel, Smoothing::PerTarget(&short), &lap, &options).is_err());
+    }
+
+    #[test]
+    fn a_raised_interrupt_ends_every_assembly_and_an_unraised_one_changes_nothing() {
+        use crate::operators::{bonet_lok, pairwise};
+        let kernel = Kernel::new(&KernelSpec::new(KernelName::WendlandC4), 2).unwrap();
+        let (dx, h) = (1.0 / 11.0, 1.6 / 11.0);
+        let (points, indptr, indices) = layout(2, 12, 0.3, kernel.support() * h, 3);
+        let volumes = vec![dx * dx; 144];
+        let p = Particles::new(&points, 2).unwrap().with_volumes(&volumes).unwrap();
+        let pattern = Arc::new(Pattern::try_new(144, indptr, indices).unwrap());
+        let lap = RowFunctionals::Same(Functional::laplacian(2, 1.0, 0.0));
+        let options = ReproducingOptions::default();
+        let (raised, unraised) = (Interrupt::new(), Interrupt::new());
+        raised.raise();
+        let interrupted = |e: SphError| matches!(e, SphError::Interrupted { .. });
+        let h_ = Smoothing::Uniform(h);
+        let run = |i: &Interrupt| assemble_interruptible(&p, &p, &pattern, None, &kernel, h_, lap, &options, i);
+        assert!(interrupted(run(&raised).unwrap_err()));
+        let plain = assemble(&p, &p, &pattern, &kernel, h, &Functional::laplacian(2, 1.0, 0.0), &options).unwrap();
+        assert_eq!(run(&unraised).unwrap().data(), plain.data());
+        let rows = [3, 50, 7];
+        let some =
+            assemble_interruptible(&p, &p, &pattern, Some(&rows), &kernel, h_, lap, &options, &unraised).unwrap();
+        let selected = assemble_rows(&p, &p, &pattern, &rows, &kernel, h, lap, &options).unwrap();
+        assert_eq!(some.data(), selected.data());
+        assert_eq!(some.pattern().indices(), selected.pattern().indices());
+        for form in
+            [PairwiseForm::Interpolation { shepard: true }, PairwiseForm::Gradient, PairwiseForm::DirectLaplacian]
+        {
+            let e = pairwise::assemble_interruptible(form, &p, &p, &pattern, &kernel, h, &raised).unwrap_err();
+            assert!(interrupted(e));
+            let a = pairwise::assemble_interruptible(form, &p, &p, &pattern, &kernel, h, &unraised).unwrap();
+            let b = pairwise::assemble(form, &p, &p, &pattern, &kernel, h).unwrap();
+            assert!(a.iter().zip(&b).all(|(a, b)| a.data() == b.data()));
+        }
+        assert!(interrupted(bonet_lok::assemble_interruptible(&p, &p, &pattern, &kernel, h, &raised).unwrap_err()));
+        let a = bonet_lok::assemble_interruptible(&p, &p, &pattern, &kernel, h, &unraised).unwrap();
+        let b = bonet_lok::assemble(&p, &p, &pattern, &kernel, h).unwrap();
+        assert!(a.iter().zip(&b).all(|(a, b)| a.data() == b.data()));
     }
 }

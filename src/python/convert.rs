@@ -42,6 +42,8 @@ pub mod cost {
     pub const ROW_ENTRY: f64 = 2.0;
     /// One row of a linear solve (factorisation, condition estimate, backward error).
     pub const SOLVE_ROW: f64 = 100.0;
+    /// A dense LU per n^3 (2/3 n^3 flops).
+    pub const DENSE_LU_CUBE: f64 = 0.1;
 }
 
 thread_local! {
@@ -154,6 +156,18 @@ pub fn matrix_to_numpy(py: Python<'_>, matrix: CsrMatrix) -> MatrixArrays<'_> {
     (indptr, indices, data.into_pyarray(py))
 }
 
+/// `f` inside the parallel pool when its work is large (as [`run`]), else inside this thread's
+/// one-thread pool.
+fn on_a_pool<T: Send>(work_ns: f64, f: impl FnOnce() -> T + Send) -> T {
+    match parallel_pool() {
+        Some(pool) if work_ns >= PARALLEL_MIN_WORK_NS => pool.install(f),
+        _ => SERIAL.with(|serial| match serial {
+            Some(pool) => pool.install(f),
+            None => f(),
+        }),
+    }
+}
+
 /// How often a thread waiting on interruptible work checks for signals.
 const SIGNAL_CHECK: std::time::Duration = std::time::Duration::from_millis(50);
 
@@ -172,14 +186,7 @@ pub fn run_interruptible<T: Send>(
             let (done, finished) = std::sync::mpsc::channel::<()>();
             let interrupt = &interrupt;
             let worker = scope.spawn(move || {
-                let work = || f(interrupt);
-                let result = match parallel_pool() {
-                    Some(pool) if work_ns >= PARALLEL_MIN_WORK_NS => pool.install(work),
-                    _ => SERIAL.with(|serial| match serial {
-                        Some(pool) => pool.install(work),
-                        None => work(),
-                    }),
-                };
+                let result = on_a_pool(work_ns, || f(interrupt));
                 let _ = done.send(());
                 result
             });
@@ -220,6 +227,47 @@ pub fn run_cancellable<T: Send>(
         run(py, work_ns, || f(&crate::interrupt::NEVER)).map_err(to_py)
     } else {
         run_interruptible(py, work_ns, f)
+    }
+}
+
+/// For work that cannot stop part-way (a faer factorisation): `f`, which owns its inputs, runs
+/// on a thread of its own (inside the parallel pool when large, as [`run`]) while this thread,
+/// the GIL released, checks for signals every 50 ms. On Ctrl-C the signal's exception
+/// (KeyboardInterrupt) is returned at once and `f` is abandoned: it runs to its end in the
+/// background, keeping its cores (and the parallel pool, which later calls then wait for)
+/// busy until then, and its inputs and result are freed when it ends. Calls estimated below
+/// [`CANCELLABLE_MIN_WORK_NS`] run as [`run`] does.
+pub fn run_abandonable<T: Send + 'static>(
+    py: Python<'_>,
+    work_ns: f64,
+    f: impl FnOnce() -> Result<T, SphError> + Send + 'static,
+) -> PyResult<T> {
+    if work_ns < CANCELLABLE_MIN_WORK_NS {
+        return run(py, work_ns, f).map_err(to_py);
+    }
+    let (done, finished) = std::sync::mpsc::channel();
+    let spawned = std::thread::Builder::new().name("sphkit-worker".into()).spawn(move || {
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| on_a_pool(work_ns, f)));
+        // the receiver is gone when the caller was interrupted: the result is dropped here
+        let _ = done.send(result);
+    });
+    if let Err(e) = spawned {
+        // the system is out of threads or of memory for their stacks
+        return Err(pyo3::exceptions::PyMemoryError::new_err(format!("could not start a worker thread: {e}")));
+    }
+    let outcome = py.detach(move || loop {
+        match finished.recv_timeout(SIGNAL_CHECK) {
+            Ok(result) => return Ok(result),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => Python::attach(|py| py.check_signals())?,
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                unreachable!("the worker sends its result, or its panic, before it ends")
+            }
+        }
+    });
+    match outcome {
+        Ok(Ok(result)) => result.map_err(to_py),
+        Ok(Err(panic)) => std::panic::resume_unwind(panic),
+        Err(signal) => Err(signal),
     }
 }
 

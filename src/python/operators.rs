@@ -9,7 +9,9 @@ use std::sync::Arc;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-use super::convert::{cost, indices_from_i64, pattern_from_numpy, pattern_to_numpy, run, MatrixArrays, PatternArrays};
+use super::convert::{
+    cost, indices_from_i64, pattern_from_numpy, pattern_to_numpy, run_cancellable, MatrixArrays, PatternArrays,
+};
 use super::errors::to_py;
 use super::kernels::PyKernel;
 use super::particles::PyParticles;
@@ -56,15 +58,11 @@ fn neighbour_pattern(
         None => {
             let same = targets.is(sources);
             let work = s.len() as f64 * cost::BIN_POINT + t.len() as f64 * cost::SEARCH_ROW;
-            run(py, work, || -> Result<Pattern, SphError> {
+            run_cancellable(py, work, |interrupt| -> Result<Pattern, SphError> {
                 let search = NeighbourSearch::new(&s, radius, &NeighbourOptions::default())?;
-                if same {
-                    search.pattern()
-                } else {
-                    search.query_pattern(&t)
-                }
+                let other = if same { None } else { Some(&t) };
+                Ok(search.search_pooled(other, false, None, interrupt)?.0)
             })
-            .map_err(to_py)
             .map(Arc::new)?
         }
     };
@@ -114,11 +112,10 @@ pub fn assemble_pairwise<'py>(
     let form = pairwise_form(form, eta).map_err(to_py)?;
     let arc = neighbour_pattern(py, targets, sources, support_radius(kernel, h)?, &pattern)?;
     let (t, s, k) = (targets.get().view(), sources.get().view(), &kernel.inner);
-    let mats = run(py, arc.nnz() as f64 * cost::PAIRWISE_ENTRY, || match form {
-        None => bonet_lok::assemble(&t, &s, &arc, k, h),
-        Some(form) => pairwise::assemble(form, &t, &s, &arc, k, h),
-    })
-    .map_err(to_py)?;
+    let mats = run_cancellable(py, arc.nnz() as f64 * cost::PAIRWISE_ENTRY, |interrupt| match form {
+        None => bonet_lok::assemble_interruptible(&t, &s, &arc, k, h, interrupt),
+        Some(form) => pairwise::assemble_interruptible(form, &t, &s, &arc, k, h, interrupt),
+    })?;
     let data: Vec<_> = mats.into_iter().map(|m| m.into_parts().1.into_pyarray(py)).collect();
     let (indptr, indices) = pattern_out(py, arc, &pattern);
     Ok((indptr, indices, data))
@@ -190,35 +187,22 @@ pub fn assemble_reproducing<'py>(
         None => arc.nnz(),
     };
     let terms = crate::operators::reproducing::basis_size(t.dim(), degree) as f64;
-    let matrix = run(py, entries as f64 * terms * cost::REPRODUCING_ENTRY_TERM, || {
-        assemble_rows(&t, &s, &arc, rows.as_deref(), k, h, functionals, &options)
-    })
-    .map_err(to_py)?;
+    let matrix = run_cancellable(py, entries as f64 * terms * cost::REPRODUCING_ENTRY_TERM, |interrupt| {
+        // every row with its own functional: selected (a pattern of its own), as before
+        let all: Vec<usize>;
+        let rows = match (&rows, functionals) {
+            (None, RowFunctionals::PerRow(_)) => {
+                all = (0..t.len()).collect();
+                Some(all.as_slice())
+            }
+            (rows, _) => rows.as_deref(),
+        };
+        reproducing::assemble_interruptible(&t, &s, &arc, rows, k, h, functionals, &options, interrupt)
+    })?;
     drop(arc);
     let (result_pattern, data) = matrix.into_parts();
     let (indptr, indices) = pattern_out(py, result_pattern, &pattern);
     Ok((indptr, indices, data.into_pyarray(py)))
-}
-
-#[allow(clippy::too_many_arguments)]
-fn assemble_rows(
-    t: &Particles,
-    s: &Particles,
-    pattern: &Arc<Pattern>,
-    rows: Option<&[usize]>,
-    k: &crate::Kernel,
-    h: Smoothing<'_>,
-    functionals: RowFunctionals<'_>,
-    options: &ReproducingOptions,
-) -> Result<crate::sparse::CsrMatrix, SphError> {
-    match (rows, functionals) {
-        (None, RowFunctionals::Same(f)) => reproducing::assemble(t, s, pattern, k, h, &f, options),
-        (None, per_row) => {
-            let all: Vec<usize> = (0..t.len()).collect();
-            reproducing::assemble_rows(t, s, pattern, &all, k, h, per_row, options)
-        }
-        (Some(rows), f) => reproducing::assemble_rows(t, s, pattern, rows, k, h, f, options),
-    }
 }
 
 /// One directional functional per row from `directions` (k, dim); the uniform coefficients

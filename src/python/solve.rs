@@ -8,7 +8,7 @@ use numpy::{
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::convert::{cost, indices_from_i64, run, seconds_dict};
+use super::convert::{cost, indices_from_i64, run, run_abandonable, seconds_dict};
 use super::errors::to_py;
 use super::particles::PyParticles;
 use crate::solve::{self, ColumnOrdering, Factorisation, LuKernel, SolveMethod, SolveOptions};
@@ -100,6 +100,18 @@ impl PySolveReport {
     }
 }
 
+/// The estimated serial work (ns) of factorising and solving an `n` x `n` system with `nnz`
+/// stored entries by `method`, for deciding where it runs: a row's cost grows with its entries
+/// (a 3D 7-point Laplacian of 27k rows takes 2.6 s to LU-factorise), and a dense LU's with n^3.
+fn solve_work(n: usize, nnz: usize, method: SolveMethod) -> f64 {
+    let n = n as f64;
+    let rows = n * cost::SOLVE_ROW * (1.0 + nnz as f64 / n.max(1.0));
+    match method {
+        SolveMethod::DenseLu => rows + n * n * n * cost::DENSE_LU_CUBE,
+        _ => rows,
+    }
+}
+
 /// Solves A X = B for A in CSR form (int64 `indptr`, `indices`; float64 `data`) and `rhs` of
 /// shape (k, n). `ordering` names the column ordering, or `permutation` (int64) gives one.
 #[pyfunction]
@@ -130,8 +142,9 @@ pub fn solve_system<'py>(
     let pattern = Pattern::new(&indptr, &indices)?;
     let data = data.as_slice()?.to_vec();
     let (b, nrhs) = rhs_parts(&rhs, n, "rhs")?;
-    let report = run(py, n as f64 * cost::SOLVE_ROW, || solve::solve(&pattern.csr(n, &data)?, &b, nrhs, &options))
-        .map_err(to_py)?;
+    let work = solve_work(n, pattern.indices.len(), options.method);
+    // on a worker that owns its inputs, abandoned on Ctrl-C: faer's factorisations cannot stop
+    let report = run_abandonable(py, work, move || solve::solve(&pattern.csr(n, &data)?, &b, nrhs, &options))?;
     let t = report.times;
     Ok(PySolveReport {
         x: report.solution.into_pyarray(py).reshape([nrhs, n])?.unbind(),
@@ -176,10 +189,10 @@ impl PyFactorisation {
         let ordering = parse_ordering(ordering, permutation.as_ref(), n)?;
         let pattern = Pattern::new(&indptr, &indices)?;
         let data = data.as_slice()?.to_vec();
-        let inner = run(py, n as f64 * cost::SOLVE_ROW, || {
+        let work = solve_work(n, pattern.indices.len(), method);
+        let inner = run_abandonable(py, work, move || {
             Factorisation::with_ordering(&pattern.csr(n, &data)?, method, kernel, &ordering)
-        })
-        .map_err(to_py)?;
+        })?;
         Ok(PyFactorisation { inner })
     }
 

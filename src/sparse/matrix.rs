@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use super::pattern::check_indptr;
 use super::{Pattern, SquareView};
 use crate::error::SphError;
-use crate::memory::{try_filled, try_vec};
+use crate::memory::try_vec;
 
 /// Rows per parallel task in the row-wise loops below.
 const ROWS_PER_TASK: usize = 2048;
@@ -47,7 +47,7 @@ impl CsrMatrix {
 
     /// Zeros on `pattern`.
     pub fn zeros(pattern: Arc<Pattern>) -> Result<CsrMatrix, SphError> {
-        let data = try_filled(pattern.nnz(), 0.0, "matrix values")?;
+        let data = crate::memory::try_zeros(pattern.nnz(), "matrix values")?;
         Ok(CsrMatrix { pattern, data })
     }
 
