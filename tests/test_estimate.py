@@ -63,3 +63,13 @@ def test_an_unreachable_tolerance_says_so_and_returns_the_best():
     assert res.errors["max"] < 1e-9
     with pytest.raises(ValueError, match="tolerance must be"):
         solve_bvp(PAPER["sin"](), Method(), tolerance=2.0)
+
+
+def test_tolerance_stops_before_an_attempt_too_large_to_assemble(monkeypatch):
+    import sphkit.adapt
+
+    monkeypatch.setattr(sphkit.adapt, "MAX_ENTRIES", 200_000)
+    make, _, layout = PROBLEMS["2d dirichlet"]
+    res = solve_bvp(make(0), Method(layout=layout), tolerance=1e-12)
+    assert any("operator entries (limit 2e+05)" in w for w in res.warnings)
+    assert len(res.attempts) >= 1 and res.errors["max"] < 1e-4

@@ -28,6 +28,9 @@ from .operators import reach_for_degree
 
 #: the most particles an attempt may use
 MAX_PARTICLES = 2_000_000
+#: the most operator entries an attempt's reference solve may assemble (its stencil reaches
+#: reach_for_degree(p + 2) spacings): about 250 MB a matrix, a few GB with its factors and damping
+MAX_ENTRIES = 30_000_000
 #: the most attempts
 MAX_ATTEMPTS = 8
 #: aim below the tolerance by this factor
@@ -66,7 +69,8 @@ def solve_to_tolerance(problem, tolerance, method=None):
         m = replace(base, n=n, spacing=None, form="corrected", degree=degree, h=h, boundary="rows")
         t0 = time.perf_counter()
         res = solve_bvp(problem, m, estimate=True)
-        contraction = next(r.details.get("contraction", 1.0) for r in res.built if r.stage == "estimate")
+        # without a lower degree to check against (degree 3) the attempt counts as converging
+        contraction = next(r.details.get("contraction", 0.0) for r in res.built if r.stage == "estimate")
         converging = contraction <= CONVERGING
         est = res.errors["estimate"]  # of degree p: an upper estimate of the answer's (degree p + 2)
         row = {"n": n, "degree": degree + STEP, "h": h, "particles": len(res.points), "estimate": est}
@@ -93,6 +97,10 @@ def solve_to_tolerance(problem, tolerance, method=None):
             order = min(observed, order + 1)
         factor = (est / (MARGIN * tolerance)) ** (1 / order) if converging else 2.0
         n_next = math.ceil(n * min(max(factor, 1.3), 4.0))
+        entries = n_next**problem.dim * _stencil(problem.dim, reach_for_degree(degree + STEP))
+        if entries > MAX_ENTRIES:
+            reason = f"the next attempt would assemble about {entries:.2g} operator entries (limit {MAX_ENTRIES:.0e})"
+            break
         if n_next**problem.dim > MAX_PARTICLES:
             reason = (
                 f"the next attempt would need about {n_next**problem.dim:.2g} particles (limit {MAX_PARTICLES:.0e})"
@@ -115,6 +123,11 @@ def solve_to_tolerance(problem, tolerance, method=None):
     final.attempts = attempts
     final.times = {**final.times, "total": time.perf_counter() - started}
     return final
+
+
+def _stencil(dim: int, reach: float) -> float:
+    """Particles within `reach` spacings of one, on a lattice."""
+    return {1: 2 * reach + 1, 2: math.pi * reach**2, 3: 4 / 3 * math.pi * reach**3}[dim]
 
 
 def _kernel(method, dim):
