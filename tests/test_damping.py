@@ -81,3 +81,26 @@ def test_auto_damps_steady_solves_only_where_the_symbol_is_positive():
         Method(form="brookshaw", damping="residual")
     with pytest.raises(ValueError, match="damping must be one of"):
         Method(damping="hyper")
+
+
+def test_damping_too_large_for_the_process_is_a_memory_error():
+    """R^T R runs in scipy, outside the Rust guard: under ulimit -v 3 GB a 2D set whose product
+    needs more is refused with MemoryError before scipy allocates (it used to fill the machine)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import resource\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (3 << 30, resource.RLIM_INFINITY))\n"
+        "import numpy as np, sphkit\n"
+        "from sphkit.damping import residual_damping\n"
+        "g = np.linspace(0, 1, 150)\n"
+        "pts = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)\n"
+        "try:\n"
+        "    residual_damping(pts, g[1] ** 2, sphkit.kernel('wendland_c4', 2), 3.75, 7, g[1])\n"
+        "except MemoryError as e:\n"
+        "    print('MemoryError', e)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("MemoryError residual damping: R^T R needs")

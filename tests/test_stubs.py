@@ -101,6 +101,7 @@ def _recipes() -> dict:
         "NeighbourSearch.query": lambda: search.query(p),
         "NeighbourSearch.query_pattern": lambda: search.query_pattern(p),
         "free_cached_memory": _native.free_cached_memory,
+        "available_memory": _native.available_memory,
         "assemble_pairwise": lambda: _native.assemble_pairwise("gradient", p, p, k, 0.1, pattern=kept),
         "assemble_reproducing": lambda: _native.assemble_reproducing(p, p, k, 0.1, 3, rows=np.array([0, 5])),
         "kernel_orders": lambda: _native.kernel_orders("direct", 2),

@@ -35,6 +35,7 @@ __all__ = [
     "advancing_front",
     "assemble_pairwise",
     "assemble_reproducing",
+    "available_memory",
     "choose_method",
     "fold_ghosts",
     "free_cached_memory",
@@ -154,6 +155,11 @@ class NeighbourSearch:
         """(indptr, indices, distances) of ``other`` among the data points."""
     def query_pattern(self, other: Particles) -> Pattern:
         """The pattern of ``other`` among the data points (no distances computed)."""
+
+def available_memory() -> int | None:
+    """Bytes this process can still use (the least of the system's available memory, its memory
+    cgroup's and its address-space limit's), or None where unknown: the guard the Rust
+    allocations check, for the Python-side work that must check it too."""
 
 def free_cached_memory() -> int:
     """Free the buffers kept for the next neighbour search; returns the bytes released."""

@@ -150,5 +150,14 @@ def residual_damping(
     if gamma is None:
         gamma = damping_strength(kernel, degree, h)
     R = residual_matrix(points, volumes, degree, spacing, periodic=periodic)
+    # R^T R runs in scipy, outside the Rust allocations' guard: check its size here. Its
+    # entries are at most sum_k (entries of column k)^2, each 12 bytes, with scipy's copies
+    need = 3 * 12 * float(np.sum(np.bincount(R.indices, minlength=R.shape[1]).astype(float) ** 2))
+    have = _native.available_memory()
+    if have is not None and need > have:
+        raise MemoryError(
+            f"residual damping: R^T R needs up to {need / 1e9:.3g} GB and {have / 1e9:.3g} GB is available; use fewer "
+            "particles, a lower degree, or damping 'none'"
+        )
     s = np.broadcast_to(np.asarray(spacing, dtype=float), (R.shape[0],))
     return sp.csr_array(-(R.T @ sp.diags_array(gamma / s**2) @ R))
