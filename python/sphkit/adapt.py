@@ -62,7 +62,6 @@ def solve_to_tolerance(problem, tolerance, method=None):
     n = _start(problem.dim, degree)
     attempts: list[dict] = []
     results = []
-    methods = []
     reason = ""
     started = time.perf_counter()
     for _ in range(MAX_ATTEMPTS):
@@ -79,7 +78,6 @@ def solve_to_tolerance(problem, tolerance, method=None):
             row["error"] = res.reference.errors["max"]
         attempts.append(row)
         results.append(res)
-        methods.append(m)
         if est <= tolerance and converging:
             break
         order = degree - 1.0
