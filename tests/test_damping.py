@@ -84,23 +84,29 @@ def test_auto_damps_steady_solves_only_where_the_symbol_is_positive():
 
 
 def test_damping_too_large_for_the_process_is_a_memory_error():
-    """R^T R runs in scipy, outside the Rust guard: under ulimit -v 3 GB a 2D set whose product
-    needs more is refused with MemoryError before scipy allocates (it used to fill the machine)."""
+    """Under ulimit -v 2 GB a 2D set whose damping needs more is refused with MemoryError (its
+    product used to run in scipy and fill the machine; it runs in Rust now, allocations
+    fallible), and one that fits is the product scipy computes."""
     import subprocess
     import sys
 
     code = (
-        "import resource\n"
-        "resource.setrlimit(resource.RLIMIT_AS, (3 << 30, resource.RLIM_INFINITY))\n"
-        "import numpy as np, sphkit\n"
-        "from sphkit.damping import residual_damping\n"
-        "g = np.linspace(0, 1, 150)\n"
-        "pts = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)\n"
-        "try:\n"
-        "    residual_damping(pts, g[1] ** 2, sphkit.kernel('wendland_c4', 2), 3.75, 7, g[1])\n"
-        "except MemoryError as e:\n"
-        "    print('MemoryError', e)\n"
+        "import resource, sys\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (2 << 30, resource.RLIM_INFINITY))\n"
+        "import numpy as np, scipy.sparse as sp, sphkit\n"
+        "from sphkit.damping import residual_damping, residual_matrix\n"
+        "for n in (40, 400):\n"
+        "    g = np.linspace(0, 1, n)\n"
+        "    pts = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)\n"
+        "    try:\n"
+        "        S = residual_damping(pts, g[1] ** 2, sphkit.kernel('wendland_c4', 2), 3.75, 7, g[1], gamma=1.0)\n"
+        "    except MemoryError as e:\n"
+        "        print('MemoryError', e)\n"
+        "        continue\n"
+        "    R = residual_matrix(pts, g[1] ** 2, 7, g[1])\n"
+        "    print(abs(S + R.T @ R / g[1] ** 2).max() < 1e-9 * abs(S).max())\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.startswith("MemoryError residual damping: R^T R needs")
+    lines = out.stdout.splitlines()
+    assert lines[0] == "True" and lines[1].startswith("MemoryError") and "memory" in lines[1], out.stdout

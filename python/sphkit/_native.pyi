@@ -35,7 +35,6 @@ __all__ = [
     "advancing_front",
     "assemble_pairwise",
     "assemble_reproducing",
-    "available_memory",
     "choose_method",
     "fold_ghosts",
     "free_cached_memory",
@@ -47,6 +46,7 @@ __all__ = [
     "solve_iterative",
     "stack_rows",
     "thin",
+    "weighted_gram",
 ]
 
 _F64 = npt.NDArray[np.float64]
@@ -156,11 +156,6 @@ class NeighbourSearch:
     def query_pattern(self, other: Particles) -> Pattern:
         """The pattern of ``other`` among the data points (no distances computed)."""
 
-def available_memory() -> int | None:
-    """Bytes this process can still use (the least of the system's available memory, its memory
-    cgroup's and its address-space limit's), or None where unknown: the guard the Rust
-    allocations check, for the Python-side work that must check it too."""
-
 def free_cached_memory() -> int:
     """Free the buffers kept for the next neighbour search; returns the bytes released."""
 
@@ -194,6 +189,9 @@ def assemble_reproducing(
 
 def kernel_orders(form: str, dim: int) -> list[int]:
     """The radial kernel derivatives the named assembly evaluates."""
+
+def weighted_gram(ncols: int, indptr: _I64, indices: _I64, data: _F64, weights: _F64) -> _Matrix:
+    """R^T diag(weights) R for the CSR matrix R, as (indptr, indices, data)."""
 
 def stack_rows(
     nrows: int,

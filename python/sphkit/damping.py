@@ -77,21 +77,29 @@ def residual_matrix(points, volumes, degree: int, spacing, *, rows=None, periodi
     vol = np.broadcast_to(np.asarray(volumes, dtype=float), (n,))
     sources = particles(pts, vol, periodic=periodic)
     check = np.arange(len(targets))
+    found = None  # the first search, when it was over every row and none needed widening
     for _ in range(WIDENINGS):
         # widen the rows whose fit radius holds too few particles, looking at those rows alone
         if check.size:
             search = _native.NeighbourSearch(sources, float(radius[check].max()), periodic=periodic_box(periodic, dim))
-            indptr, _, distances = search.query(particles(pts[targets[check]], periodic=periodic))
+            indptr, indices, distances = search.query(particles(pts[targets[check]], periodic=periodic))
             row = np.repeat(np.arange(len(check)), np.diff(indptr))
-            counts = np.bincount(row[distances <= radius[check][row]], minlength=len(check))
-            check = check[counts < needed]
+            within = distances <= radius[check][row]
+            counts = np.bincount(row[within], minlength=len(check))
+            lacking = counts < needed
+            if check.size == len(targets) and not lacking.any():
+                found = counts, indices[within]
+            check = check[lacking]
             radius[check] *= WIDEN
-            continue
-        search = _native.NeighbourSearch(sources, float(radius.max()), periodic=periodic_box(periodic, dim))
-        indptr, indices, distances = search.query(particles(pts[targets], periodic=periodic))
-        row = np.repeat(np.arange(len(targets)), np.diff(indptr))
-        keep = distances <= radius[row]
-        counts = np.bincount(row[keep], minlength=len(targets))
+            if found is None:
+                continue
+        if found is None:
+            search = _native.NeighbourSearch(sources, float(radius.max()), periodic=periodic_box(periodic, dim))
+            indptr, indices, distances = search.query(particles(pts[targets], periodic=periodic))
+            row = np.repeat(np.arange(len(targets)), np.diff(indptr))
+            keep = distances <= radius[row]
+            found = np.bincount(row[keep], minlength=len(targets)), indices[keep]
+        (counts, kept), found = found, None
         asm = Assembly(
             pts[targets],
             None,
@@ -101,7 +109,7 @@ def residual_matrix(points, volumes, degree: int, spacing, *, rows=None, periodi
             source_volumes=vol,
             periodic=periodic,
         )
-        asm.pattern = (np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), indices[keep].astype(np.int64))
+        asm.pattern = (np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), kept.astype(np.int64))
         try:
             P = asm.reproducing(value=1.0, degree=degree)
         except InsufficientNeighboursError as exc:  # a degenerate spread: widen that row and its likes
@@ -150,14 +158,8 @@ def residual_damping(
     if gamma is None:
         gamma = damping_strength(kernel, degree, h)
     R = residual_matrix(points, volumes, degree, spacing, periodic=periodic)
-    # R^T R runs in scipy, outside the Rust allocations' guard: check its size here. Its
-    # entries are at most sum_k (entries of column k)^2, each 12 bytes, with scipy's copies
-    need = 3 * 12 * float(np.sum(np.bincount(R.indices, minlength=R.shape[1]).astype(float) ** 2))
-    have = _native.available_memory()
-    if have is not None and need > have:
-        raise MemoryError(
-            f"residual damping: R^T R needs up to {need / 1e9:.3g} GB and {have / 1e9:.3g} GB is available; use fewer "
-            "particles, a lower degree, or damping 'none'"
-        )
     s = np.broadcast_to(np.asarray(spacing, dtype=float), (R.shape[0],))
-    return sp.csr_array(-(R.T @ sp.diags_array(gamma / s**2) @ R))
+    indptr, indices, data = _native.weighted_gram(
+        R.shape[1], R.indptr.astype(np.int64), R.indices.astype(np.int64), R.data, -gamma / s**2
+    )
+    return sp.csr_array((data, indices, indptr), shape=(R.shape[1], R.shape[1]))

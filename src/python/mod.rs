@@ -23,14 +23,6 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 // Index arrays cross as numpy int64 views of the core's `usize` vectors.
 const _: () = assert!(std::mem::size_of::<usize>() == 8, "the Python bindings need a 64-bit platform");
 
-/// Bytes this process can still use (the least of the system's available memory, its memory
-/// cgroup's and its address-space limit's), or None where unknown: the guard the Rust
-/// allocations check, for the Python-side work that must check it too.
-#[pyfunction]
-fn available_memory() -> Option<u64> {
-    crate::memory::available_memory().map(|b| b.min(u64::MAX as u128) as u64)
-}
-
 #[pymodule]
 #[pyo3(name = "_native")]
 fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -46,10 +38,10 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<neighbours::PyNeighbourSearch>()?;
     m.add_class::<sparse::PyPattern>()?;
     m.add_function(wrap_pyfunction!(neighbours::free_cached_memory, m)?)?;
-    m.add_function(wrap_pyfunction!(available_memory, m)?)?;
     m.add_function(wrap_pyfunction!(operators::assemble_pairwise, m)?)?;
     m.add_function(wrap_pyfunction!(operators::assemble_reproducing, m)?)?;
     m.add_function(wrap_pyfunction!(operators::kernel_orders, m)?)?;
+    m.add_function(wrap_pyfunction!(operators::weighted_gram, m)?)?;
     m.add("MAX_DEGREE", crate::operators::reproducing::MAX_DEGREE)?;
     m.add_function(wrap_pyfunction!(boundary::stack_rows, m)?)?;
     m.add_function(wrap_pyfunction!(boundary::fold_ghosts, m)?)?;

@@ -10,7 +10,8 @@ use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntyped
 use pyo3::prelude::*;
 
 use super::convert::{
-    cost, indices_from_i64, pattern_from_numpy, pattern_to_numpy, run_cancellable, MatrixArrays, PatternArrays,
+    cost, indices_from_i64, matrix_from_numpy, matrix_to_numpy, pattern_from_numpy, pattern_to_numpy, run_cancellable,
+    MatrixArrays, PatternArrays,
 };
 use super::errors::to_py;
 use super::kernels::PyKernel;
@@ -232,4 +233,29 @@ fn directional(
             Functional::directional(first)
         })
         .collect())
+}
+
+/// `R^T diag(weights) R` for the CSR matrix `R` (`ncols` columns; int64 `indptr`, `indices`,
+/// float64 `data`) and one finite weight per row: the residual damping's matrix, as CSR arrays
+/// in canonical form. Interruptible; an allocation that fails is a MemoryError.
+#[pyfunction]
+pub fn weighted_gram<'py>(
+    py: Python<'py>,
+    ncols: usize,
+    indptr: PyReadonlyArray1<'py, i64>,
+    indices: PyReadonlyArray1<'py, i64>,
+    data: PyReadonlyArray1<'py, f64>,
+    weights: PyReadonlyArray1<'py, f64>,
+) -> PyResult<MatrixArrays<'py>> {
+    let r = matrix_from_numpy(ncols, &indptr, &indices, &data)?;
+    let weights = weights.as_slice()?;
+    if let Some(bad) = weights.iter().position(|w| !w.is_finite()) {
+        return Err(to_py(SphError::invalid("weights", format!("must be finite, got {} at row {bad}", weights[bad]))));
+    }
+    // each entry of R meets about a row's worth of entries of R^T
+    let rows = r.nrows().max(1) as f64;
+    let work = r.nnz() as f64 * (r.nnz() as f64 / rows) * cost::ROW_ENTRY;
+    let gram =
+        run_cancellable(py, work, |interrupt| crate::sparse::product::weighted_gram(r.csr(), weights, interrupt))?;
+    Ok(matrix_to_numpy(py, gram))
 }

@@ -10,6 +10,7 @@ use rayon::prelude::*;
 
 use super::{CsrMatrix, Pattern, SquareView};
 use crate::error::SphError;
+use crate::interrupt::{Interrupt, NEVER};
 use crate::memory::{try_filled, try_vec};
 
 /// Rows per parallel task of [`multiply`].
@@ -62,6 +63,12 @@ pub(crate) type RowsOut = (Vec<usize>, Vec<usize>, Vec<f64>);
 ///
 /// Errors: `InvalidArgument` when `a` has not as many columns as `b` rows; `OutOfMemory`.
 pub fn multiply(a: CsrRef<'_>, b: CsrRef<'_>) -> Result<CsrMatrix, SphError> {
+    multiply_interruptible(a, b, &NEVER)
+}
+
+/// [`multiply`], ending early with `Interrupted` once `interrupt` is raised (checked before
+/// each block of rows).
+pub fn multiply_interruptible(a: CsrRef<'_>, b: CsrRef<'_>, interrupt: &Interrupt) -> Result<CsrMatrix, SphError> {
     if a.ncols != b.nrows() {
         return Err(SphError::invalid("b", format!("a product of {} columns with {} rows", a.ncols, b.nrows())));
     }
@@ -71,6 +78,7 @@ pub fn multiply(a: CsrRef<'_>, b: CsrRef<'_>) -> Result<CsrMatrix, SphError> {
     let parts: Vec<Result<RowsOut, SphError>> = (0..blocks)
         .into_par_iter()
         .map_init(scratch, |(marker, acc, cols), block| {
+            interrupt.check(WHAT)?;
             let rows = block * ROWS_PER_TASK..((block + 1) * ROWS_PER_TASK).min(nrows);
             let mut lengths = try_vec(rows.len(), "a sparse product")?;
             let (mut idx, mut val) = (Vec::new(), Vec::new());
@@ -105,6 +113,27 @@ pub fn multiply(a: CsrRef<'_>, b: CsrRef<'_>) -> Result<CsrMatrix, SphError> {
     }
     concatenate(b.ncols, nrows, parts_ok)
 }
+
+/// `r^T diag(weights) r` (`weights`: one per row of `r`) in canonical form: the Gram matrix
+/// of the rows of `r`, each weighted, as the residual damping of the corrected Laplacian takes.
+///
+/// Errors: `InvalidArgument` (argument `weights`) when `weights` has not one entry per row;
+/// `OutOfMemory`; `Interrupted`.
+pub fn weighted_gram(r: CsrRef<'_>, weights: &[f64], interrupt: &Interrupt) -> Result<CsrMatrix, SphError> {
+    if weights.len() != r.nrows() {
+        return Err(SphError::invalid("weights", format!("needs one per row ({}), got {}", r.nrows(), weights.len())));
+    }
+    let mut scaled = try_vec(r.nnz(), "a weighted Gram matrix")?;
+    for (row, &w) in r.indptr.windows(2).zip(weights) {
+        scaled.extend(r.data[row[0]..row[1]].iter().map(|v| v * w));
+    }
+    let rt = transpose(r)?;
+    interrupt.check(WHAT)?;
+    multiply_interruptible(rt.csr(), CsrRef { data: &scaled, ..r }, interrupt)
+}
+
+/// What an interrupted product reports.
+const WHAT: &str = "a sparse product";
 
 fn oom(n: usize) -> SphError {
     SphError::OutOfMemory { what: format!("a sparse product ({n} more entries)") }
@@ -212,5 +241,23 @@ mod tests {
             pool.install(|| multiply(a.csr(), b.csr()).unwrap())
         };
         assert_eq!(on(1), on(3));
+    }
+
+    #[test]
+    fn weighted_gram_matches_dense_algebra_and_stops_when_interrupted() {
+        let r = sample(300, 40, 3);
+        let weights: Vec<f64> = (0..300).map(|i| 0.5 + (i % 7) as f64).collect();
+        let g = weighted_gram(r.csr(), &weights, &NEVER).unwrap();
+        let (dr, dg) = (dense(r.csr()), dense(g.csr()));
+        for i in 0..40 {
+            for j in 0..40 {
+                let want: f64 = (0..300).map(|k| dr[k][i] * weights[k] * dr[k][j]).sum();
+                assert!((dg[i][j] - want).abs() <= 1e-12 * want.abs().max(1.0));
+            }
+        }
+        assert!(matches!(weighted_gram(r.csr(), &weights[1..], &NEVER), Err(SphError::InvalidArgument { .. })));
+        let raised = Interrupt::new();
+        raised.raise();
+        assert!(matches!(weighted_gram(r.csr(), &weights, &raised), Err(SphError::Interrupted { .. })));
     }
 }
