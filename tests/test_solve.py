@@ -354,3 +354,33 @@ def test_ctrl_c_returns_at_once_from_a_long_factorisation(call):
     print(f"stopped {elapsed:.3f} s after SIGINT")
     assert out == ["interrupted", "True"]
     assert elapsed < 2.0, f"took {elapsed:.2f} s to stop"
+
+
+def test_ctrl_c_returns_at_once_from_a_long_refactorisation_and_the_next_call_waits_for_it():
+    """An abandoned refactorisation finishes in the background; the next call on the same
+    Factorisation waits for it and sees the new values."""
+    script = """
+        import numpy as np, scipy.sparse as sp, signal, sphkit
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        m = 33  # a 3D 7-point Laplacian of 36k unknowns: seconds of sparse LU
+        T = sp.diags_array([-np.ones(m - 1), 2 * np.ones(m), -np.ones(m - 1)], offsets=[-1, 0, 1])
+        I = sp.eye_array(m)
+        A = sp.csr_array(sp.kron(sp.kron(T, I), I) + sp.kron(sp.kron(I, T), I) + sp.kron(sp.kron(I, I), T))
+        F = sphkit.factorise(A)
+        B = sp.csr_array(A * 2.0)
+        import time
+        print("ready", flush=True)
+        t0 = time.perf_counter()
+        try:
+            F.refactorise(B)
+            print("finished", flush=True)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+        print(time.perf_counter() - t0, flush=True)  # about the 1 s before SIGINT: not the whole refactorisation
+        b = np.ones(m**3)
+        x = F.solve(b)  # waits for the refactorisation of B
+        print(bool(np.abs(B @ x - b).max() < 1e-8 * np.abs(b).max()), flush=True)
+        """
+    out, _ = interrupt_after_ready(script, timeout=120.0)
+    assert out[0] == "interrupted" and out[2] == "True"
+    assert float(out[1]) < 1.5, f"the refactorisation returned {float(out[1]):.2f} s after it started"

@@ -7,6 +7,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::sync::{Arc, Mutex, MutexGuard, TryLockError};
 
 use super::convert::{cost, indices_from_i64, run, run_abandonable, seconds_dict};
 use super::errors::to_py;
@@ -162,10 +163,47 @@ pub fn solve_system<'py>(
 }
 
 /// A kept factorisation: solve many right-hand sides, refactorise on the same pattern.
+///
+/// The factors sit behind a mutex shared with the worker thread of each long call, so that
+/// a refactorisation, solve or condition estimate abandoned on Ctrl-C finishes in the
+/// background and the next call on this object waits for it (checking for signals).
 #[pyclass(name = "Factorisation", module = "sphkit._native")]
 #[derive(Debug)]
 pub struct PyFactorisation {
-    inner: Factorisation,
+    inner: Arc<Mutex<Factorisation>>,
+    n: usize,
+    /// the estimated serial work of a factorisation (ns), for [`run_abandonable`]
+    work: f64,
+}
+
+/// `inner`, waited for on a worker thread (the caller checks for signals meanwhile).
+fn lock(inner: &Mutex<Factorisation>) -> Result<MutexGuard<'_, Factorisation>, SphError> {
+    inner.lock().map_err(|_| {
+        SphError::invalid("factorisation", "an earlier call on this factorisation failed part-way; factorise again")
+    })
+}
+
+impl PyFactorisation {
+    /// The factors, waited for on this thread while work abandoned earlier holds them: tries
+    /// every few milliseconds with the GIL released, checking for signals between tries.
+    fn wait(&self, py: Python<'_>) -> PyResult<MutexGuard<'_, Factorisation>> {
+        loop {
+            match self.inner.try_lock() {
+                Ok(guard) => return Ok(guard),
+                Err(TryLockError::Poisoned(_)) => return Err(to_py(lock(&self.inner).unwrap_err())),
+                Err(TryLockError::WouldBlock) => {
+                    py.detach(|| std::thread::sleep(std::time::Duration::from_millis(5)));
+                    py.check_signals()?;
+                }
+            }
+        }
+    }
+
+    /// The estimated serial work of `nrhs` solves with the factors (ns).
+    fn solve_work(&self, py: Python<'_>, nrhs: usize) -> PyResult<f64> {
+        let entries = self.wait(py)?.fill().unwrap_or(self.n * self.n.min(64));
+        Ok((entries + self.n) as f64 * nrhs as f64 * cost::ROW_ENTRY)
+    }
 }
 
 #[pymethods]
@@ -193,36 +231,36 @@ impl PyFactorisation {
         let inner = run_abandonable(py, work, move || {
             Factorisation::with_ordering(&pattern.csr(n, &data)?, method, kernel, &ordering)
         })?;
-        Ok(PyFactorisation { inner })
+        Ok(PyFactorisation { inner: Arc::new(Mutex::new(inner)), n, work })
     }
 
     /// Refactorise new values on the same CSR pattern (the symbolic analysis is reused).
     fn refactorise(
-        &mut self,
+        &self,
         py: Python<'_>,
         indptr: PyReadonlyArray1<'_, i64>,
         indices: PyReadonlyArray1<'_, i64>,
         data: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<()> {
-        // the pattern is compared as given (no converted copy of it: a time loop calls this)
-        if !self.inner.has_pattern(indptr.as_slice()?, indices.as_slice()?) {
-            let pattern = Pattern::new(&indptr, &indices)?;
-            let data = data.as_slice()?;
-            let n = self.inner.n();
-            return self.inner.refactorise(&pattern.csr(n, data).map_err(to_py)?).map_err(to_py);
+        {
+            // the pattern is compared as given (no converted copy of it: a time loop calls this)
+            let mut kept = self.wait(py)?;
+            if !kept.has_pattern(indptr.as_slice()?, indices.as_slice()?) {
+                let pattern = Pattern::new(&indptr, &indices)?;
+                return kept.refactorise(&pattern.csr(self.n, data.as_slice()?).map_err(to_py)?).map_err(to_py);
+            }
         }
         let data = data.as_slice()?.to_vec();
-        let n = self.inner.n();
-        let inner = &mut self.inner;
-        run(py, n as f64 * cost::SOLVE_ROW, || inner.refactorise_values(&data)).map_err(to_py)
+        let inner = Arc::clone(&self.inner);
+        run_abandonable(py, self.work, move || lock(&inner)?.refactorise_values(&data))
     }
 
     /// X for `rhs` of shape (k, n) (no checks of the solution: the Python wrapper does them).
     fn solve<'py>(&self, py: Python<'py>, rhs: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let (b, nrhs) = rhs_parts(&rhs, self.inner.n(), "rhs")?;
-        let x =
-            run(py, (self.inner.n() * nrhs) as f64 * cost::SOLVE_ROW, || self.inner.solve(&b, nrhs)).map_err(to_py)?;
-        x.into_pyarray(py).reshape([nrhs, self.inner.n()])
+        let (b, nrhs) = rhs_parts(&rhs, self.n, "rhs")?;
+        let inner = Arc::clone(&self.inner);
+        let x = run_abandonable(py, self.solve_work(py, nrhs)?, move || lock(&inner)?.solve(&b, nrhs))?;
+        x.into_pyarray(py).reshape([nrhs, self.n])
     }
 
     /// The normwise backward error of X for B, both of shape (k, n).
@@ -232,50 +270,55 @@ impl PyFactorisation {
         x: PyReadonlyArray2<'_, f64>,
         rhs: PyReadonlyArray2<'_, f64>,
     ) -> PyResult<f64> {
-        let n = self.inner.n();
+        let n = self.n;
         let (b, nrhs) = rhs_parts(&rhs, n, "rhs")?;
         let (x, kx) = rhs_parts(&x, n, "x")?;
         if kx != nrhs {
             return Err(to_py(SphError::invalid("x", format!("must have the shape of rhs ({nrhs}, {n})"))));
         }
-        Ok(run(py, (n * nrhs) as f64 * cost::SOLVE_ROW, || self.inner.backward_error(&x, &b, nrhs)))
+        let kept = self.wait(py)?;
+        let kept: &Factorisation = &kept;
+        Ok(run(py, (n * nrhs) as f64 * cost::SOLVE_ROW, || kept.backward_error(&x, &b, nrhs)))
     }
 
     /// Hager/Higham estimate of the 1-norm condition number (inf on a zero pivot).
-    fn condition(&self, py: Python<'_>) -> f64 {
-        run(py, self.inner.n() as f64 * cost::SOLVE_ROW, || self.inner.condition_estimate())
+    fn condition(&self, py: Python<'_>) -> PyResult<f64> {
+        // about ten solves with the factors
+        let work = self.solve_work(py, 10)?;
+        let inner = Arc::clone(&self.inner);
+        run_abandonable(py, work, move || Ok(lock(&inner)?.condition_estimate()))
     }
 
     #[getter]
-    fn method(&self) -> &'static str {
-        self.inner.method().as_str()
+    fn method(&self, py: Python<'_>) -> PyResult<&'static str> {
+        Ok(self.wait(py)?.method().as_str())
     }
 
     /// The column ordering used ("colamd", "natural", "permutation"; "" unless sparse LU).
     #[getter]
-    fn ordering(&self) -> &'static str {
-        ordering_name(&self.inner)
+    fn ordering(&self, py: Python<'_>) -> PyResult<&'static str> {
+        Ok(ordering_name(&*self.wait(py)?))
     }
 
     /// Entries of the sparse LU's L + U (None unless sparse LU).
     #[getter]
-    fn fill(&self) -> Option<usize> {
-        self.inner.fill()
+    fn fill(&self, py: Python<'_>) -> PyResult<Option<usize>> {
+        Ok(self.wait(py)?.fill())
     }
 
     /// The sparse LU kernel faer ran ("simplicial", "supernodal"; "" unless sparse LU).
     #[getter]
-    fn lu_kernel(&self) -> &'static str {
-        match self.inner.is_supernodal() {
+    fn lu_kernel(&self, py: Python<'_>) -> PyResult<&'static str> {
+        Ok(match self.wait(py)?.is_supernodal() {
             Some(true) => "supernodal",
             Some(false) => "simplicial",
             None => "",
-        }
+        })
     }
 
     #[getter]
     fn n(&self) -> usize {
-        self.inner.n()
+        self.n
     }
 }
 

@@ -25,7 +25,7 @@ use super::iterative::{diagonal, inverted, Preconditioner};
 use super::{ColumnOrdering, LuKernel, SolveMethod};
 use crate::error::SphError;
 use crate::interrupt::Interrupt;
-use crate::sparse::product::{multiply, transpose};
+use crate::sparse::product::{multiply_interruptible, transpose};
 use crate::sparse::{CsrMatrix, SquareView};
 
 /// Knobs of the multigrid hierarchy.
@@ -134,16 +134,22 @@ impl Amg {
             }
             let diag = diagonal(&SquareView::trusted(n, op.indptr, op.indices, op.data))?;
             let inv_diag = inverted(diag, "the multigrid smoother")?;
+            // a level's steps each take up to about a second on a fine 3D level: check between them
+            let stage = "the multigrid setup";
             let aggregates = aggregation::aggregate(op, options.strength);
             if aggregates.count == 0 || aggregates.count * 10 > n * 9 {
                 break; // no coarsening left to gain
             }
+            interrupt.check(stage)?;
             let (t, coarse_null) = prolongation::tentative(&aggregates, &near_null);
             let rho = prolongation::spectral_radius(op, &inv_diag);
+            interrupt.check(stage)?;
             let weight = if rho > 0.0 { options.prolongator_weight / rho } else { 0.0 };
             let p = prolongation::smoothed(op, &inv_diag, &aggregates, &t, weight)?;
+            interrupt.check(stage)?;
             let r = transpose(p.csr())?;
-            let next = multiply(r.csr(), multiply(op, p.csr())?.csr())?;
+            let ap = multiply_interruptible(op, p.csr(), interrupt)?;
+            let next = multiply_interruptible(r.csr(), ap.csr(), interrupt)?;
             let compact = Compact::new(op)?;
             levels.push(Level {
                 smoother: Smoother::new(&compact, inv_diag),
