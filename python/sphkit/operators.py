@@ -204,7 +204,11 @@ class Assembly:
         """The dimension of the affine hull of the sources (0 for one point, 1 for a line...)."""
         pts = self.sources.points.reshape(len(self.sources), self.dim)
         centred = pts - pts.mean(axis=0)
-        s = np.linalg.svd(centred.T @ centred, compute_uv=False) if len(pts) > 1 else np.zeros(1)
+        scale = float(np.abs(centred).max()) if len(pts) > 1 else 0.0
+        if not (scale > 0 and np.isfinite(scale)):
+            return 0 if scale == 0 else self.dim
+        centred = centred / scale  # coordinates near the float range would overflow the squares
+        s = np.linalg.svd(centred.T @ centred, compute_uv=False)
         return int(np.sum(s > 1e-20 * max(float(s.max()), 1e-300)))
 
     def find_neighbours(self) -> None:
