@@ -41,3 +41,32 @@ def test_neighbour_lists_round_trip_and_still_query(periodic):
     np.testing.assert_array_equal(q_again.distances, q.distances)
     # a query result pickles too (its search is the data's)
     np.testing.assert_array_equal(pickle.loads(pickle.dumps(q)).indices, q.indices)
+
+
+def test_assemblies_round_trip_with_their_particles_and_pattern():
+    from sphkit.operators import Assembly
+
+    rng = np.random.default_rng(4)
+    x = rng.random((300, 2))
+    asm = Assembly(x, np.full(300, 1 / 300), sphkit.kernel("wendland_c4", 2), 0.08, periodic=1.0)
+    asm.find_neighbours()  # a pattern kept in Rust
+    again = pickle.loads(pickle.dumps(asm))
+    assert again.pairs == asm.pairs and again.sources.has_volumes
+    for kw in ({"value": 1.0}, {"second": (1.0, 1.0, 0.0)}):
+        a, b = asm.reproducing(degree=2, **kw), again.reproducing(degree=2, **kw)
+        np.testing.assert_array_equal(a.toarray(), b.toarray())
+
+
+def test_a_scene_problem_round_trips_and_evaluates_the_same():
+    from pathlib import Path
+
+    from sphkit.scene import load_scene
+
+    scene = load_scene(Path(__file__).parents[1] / "examples" / "heat_1d.toml")
+    again = pickle.loads(pickle.dumps(scene))
+    x = np.linspace(0.0, 1.0, 7).reshape(-1, 1)
+    for field in ("rhs", "initial"):
+        f, g = getattr(scene.problem, field), getattr(again.problem, field)
+        if callable(f):
+            np.testing.assert_array_equal(g(x, 0.3) if f.uses_time else g(x), f(x, 0.3) if f.uses_time else f(x))
+    assert again.method == scene.method

@@ -114,6 +114,8 @@ class Particles:
     @property
     def points(self) -> _F64:
         """A copy of the positions, row-major (flat)."""
+    def __getnewargs_ex__(self) -> tuple[tuple[_F64, _F64 | None], dict[str, list[float]]]:
+        """For pickle: the constructor's arguments."""
 
 @final
 class Pattern:

@@ -93,6 +93,14 @@ class Expression:
     def __repr__(self) -> str:
         return f"Expression({self.text!r})"
 
+    def __reduce__(self):
+        # compiled again from its text when unpickled (its compiled form is closures)
+        return _recompile, (self.text, self.key, self.dim, self.uses_time)
+
+
+def _recompile(text: str, key: str, dim: int, uses_time: bool) -> Expression:
+    return compile_expression(text, key, dim, time=uses_time)
+
 
 def compile_expression(text, key: str, dim: int = 3, *, time: bool = False) -> Expression:
     """Compile `text` (a string or a number) into an :class:`Expression` of the first `dim`

@@ -133,6 +133,13 @@ class Assembly:
         if self.periodic is not None:
             self.find_neighbours()  # the periodic search: the assemblies' own one is open
 
+    def __getstate__(self) -> dict:
+        # a pattern kept in Rust travels as its (indptr, indices) arrays
+        state = dict(self.__dict__)
+        if isinstance(self.pattern, _native.Pattern):
+            state["pattern"] = (np.array(self.pattern.indptr), np.array(self.pattern.indices))
+        return state
+
     def _given(self, nb) -> tuple[np.ndarray, np.ndarray]:
         if not isinstance(nb, Neighbours):
             raise TypeError(f"neighbours must be a sphkit.Neighbours (from sphkit.neighbours), got {type(nb).__name__}")

@@ -2,9 +2,10 @@
 //! later core call on them trusts them, and no other thread's writes to the caller's arrays
 //! can reach a search or an assembly.
 
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
 
 use super::errors::to_py;
 use crate::particles::Particles;
@@ -89,5 +90,23 @@ impl PyParticles {
     #[getter]
     fn points<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         self.points.clone().into_pyarray(py)
+    }
+
+    /// For pickle: the constructor's arguments, `(points (N, d), volumes or None)` and the
+    /// keyword `periodic` when an axis is periodic.
+    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let n = self.points.len() / self.dim.max(1);
+        let points = self.points.clone().into_pyarray(py).reshape([n, self.dim])?.into_any();
+        let volumes = if self.view().has_volumes() {
+            self.volumes.clone().into_pyarray(py).into_any()
+        } else {
+            py.None().into_bound(py)
+        };
+        let kwargs = PyDict::new(py);
+        let period = &self.period[..self.dim];
+        if period.iter().any(|p| p.is_finite()) {
+            kwargs.set_item("periodic", period.to_vec())?;
+        }
+        Ok((PyTuple::new(py, [points, volumes])?, kwargs))
     }
 }
