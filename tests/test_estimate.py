@@ -73,3 +73,33 @@ def test_tolerance_stops_before_an_attempt_too_large_to_assemble(monkeypatch):
     res = solve_bvp(make(0), Method(layout=layout), tolerance=1e-12)
     assert any("operator entries (limit 2e+05)" in w for w in res.warnings)
     assert len(res.attempts) >= 1 and res.errors["max"] < 1e-4
+
+
+@pytest.mark.parametrize("q", [1.0, 2.0, 4.0, 6.0])
+def test_observed_order_recovers_the_order_of_model_differences(q):
+    from sphkit.estimate import observed_order
+
+    ns = [20, 40, 52]  # differences C (h_k^q - h_{k-1}^q) between successive sets, h = 1/n
+    d = [abs(ns[k] ** -q - ns[k - 1] ** -q) for k in (1, 2)]
+    assert observed_order(d[0], d[1], ns[1] / ns[0], ns[2] / ns[1]) == pytest.approx(q, rel=1e-6)
+
+
+def test_richardson_estimate_of_a_finer_solve_tracks_its_error():
+    from sphkit.estimate import richardson
+    from sphkit.kernels import kernel
+
+    prob = PAPER["exp"]()
+    coarse, fine = (solve_bvp(prob, Method(n=n, h=2.5, degree=3, layout="jittered", jitter=0.3)) for n in (80, 160))
+    difference, l2, ratio = richardson(fine, coarse, kernel("wendland_c4", 1), 3)
+    assert ratio == pytest.approx(159 / 79)
+    estimate = difference / (ratio**2 - 1)  # degree 3: second order
+    assert 1 / 3 <= estimate / fine.errors["max"] <= 3 and 0 < l2 <= difference
+
+
+def test_tolerance_reports_its_richardson_estimate_and_the_coarser_solve():
+    res = solve_bvp(PAPER["sin"](), Method(), tolerance=1e-6)
+    last = res.attempts[-1]
+    assert res.reference is not None and len(res.reference.points) == res.attempts[-2]["particles"]
+    assert res.built[-1].stage == "estimate" and res.built[-1].details["method"] == "richardson"
+    assert res.errors["estimate"] == last["estimate"] <= 1e-6 and res.attempts[0]["estimate"] == np.inf
+    assert 1 / 3 <= res.errors["effectivity"] <= 3 * 10  # upper: q = 1 at the second set is an upper estimate

@@ -1,20 +1,33 @@
 """Solves to a requested accuracy: sphkit chooses n, h and degree (``solve_bvp(..., tolerance=)``).
 
-The path follows the paper sweep's error-against-time fronts (``sphkit paper``): the corrected
-form, degree 5 for tolerances down to 1e-6 and 7 below, at the sweep's h
-(:func:`sphkit.operators.reach_for_degree`). Each attempt solves at degrees p - 2, p and p + 2 on the same
-particles (:mod:`sphkit.estimate`), and the answer is the degree p + 2 solve. The stopping test
-uses the estimate of degree p, ``|u_p - u_{p+2}|`` (effectivity about 1 for u_p, measured in
-:mod:`sphkit.effectivity`), as an upper estimate of the answer's error: the higher degree is
-more accurate wherever the degrees converge (the three contract by at least half; an attempt
-where they do not is not counted as converged). Extrapolating the contraction one degree
-further was measured to underestimate the answer's error about 3 times, so it is not used. The
-next n comes from the estimate and the order observed over the attempts so far (degree - 1
-before there are two), aiming at half the tolerance and growing by 1.3 to 4 times. The run stops when
-the estimate is below the tolerance; when the estimate stops falling (the round-off floor, or an
-order below 1) or the next set would pass :data:`MAX_PARTICLES`, it stops, says so in a warning
-and returns the best attempt. ``attempts`` lists every configuration tried with its estimate
-and time (and true error, when ``exact`` is given).
+The path solves the corrected form at one degree (:func:`degree_for`, from the sweep's
+cheapest configurations) and the sweep's h (:func:`sphkit.operators.reach_for_degree`) on a
+sequence of particle sets, each finer than the last, and estimates each solve's error from the
+one before (:func:`sphkit.estimate.richardson`): the difference d of the two over r^q - 1, r
+the ratio of their spacings and q the order.
+
+- From the third set on, q is observed from the last two differences
+  (:func:`sphkit.estimate.observed_order`) and clamped to [1, p - 1], p - 1 being the
+  corrected operator's order at degree p (measured 2, 4 and 6 at degrees 3, 5 and 7).
+- At the second set, with one difference, q = 1: an upper estimate wherever the solves
+  converge at all.
+- A difference below the solves' round-off (:func:`round_off`) is the estimate itself: there
+  the error no longer falls with n.
+
+That is one solve per set, against three for the degree-difference estimate of
+:mod:`sphkit.estimate`, which cost 2.6-26x the cheapest sweep configuration (median 9.7x) on
+the battery of :mod:`sphkit.effectivity` when this path used it.
+
+The first set has :func:`start` particles per axis (in 1D many: 1D solves of up to a few
+hundred particles all cost about the fixed per-solve time), the second :data:`GROWTH` times as
+many; each later one aims at :data:`MARGIN` times the tolerance with the observed order (at
+least (p - 1) / 2 for this aim), growing 1.3 to :data:`MAX_GROWTH` times. The run stops when
+the estimate is below the tolerance. When the differences stop falling (an observed order below
+:data:`FLOOR_ORDER` twice running: the round-off floor), or the next set would pass
+:data:`MAX_PARTICLES` or :data:`MAX_ENTRIES`, it stops, says so in a warning and returns the
+attempt with the smallest estimate. ``attempts`` lists every configuration tried with its
+estimate, order and time (and true error, when ``exact`` is given); ``reference`` is the
+coarser solve of the last estimate.
 """
 
 from __future__ import annotations
@@ -23,28 +36,41 @@ import math
 import time
 from dataclasses import replace
 
-from .estimate import CONVERGING, STEP
+from .estimate import observed_order, richardson
 from .operators import reach_for_degree
+from .pipeline import Record
 
 #: the most particles an attempt may use
 MAX_PARTICLES = 2_000_000
-#: the most operator entries an attempt's reference solve may assemble (its stencil reaches
-#: reach_for_degree(p + 2) spacings): about 250 MB a matrix, a few GB with its factors and damping
+#: the most operator entries an attempt may assemble (its stencil reaches reach_for_degree(p)
+#: spacings): about 250 MB a matrix, a few GB with its factors and damping
 MAX_ENTRIES = 30_000_000
 #: the most attempts
-MAX_ATTEMPTS = 8
+MAX_ATTEMPTS = 10
 #: aim below the tolerance by this factor
 MARGIN = 0.5
+#: the second set's particles per axis over the first's
+GROWTH = 2.0
+#: the most a later set grows per axis, by dimension: a set's cost grows about as n^dim, so at 2
+#: in 2D and 3D the sets before the last cost under a third of it (2.5 in 2D overshot a layer 2x)
+MAX_GROWTH = {1: 4.0, 2: 2.0, 3: 2.0}
+#: differences falling at an observed order below this twice running: the floor
+FLOOR_ORDER = 0.5
 
 
-def degree_for(tolerance: float) -> int:
-    """The corrected degree the path uses for `tolerance`."""
+def degree_for(tolerance: float, dim: int) -> int:
+    """The corrected degree the path uses for `tolerance`: the cheapest degree of the sweeps
+    (the paper sweep in 1D; :func:`sphkit.effectivity.tolerance_battery` in 2D) for that error:
+    3 down to 1e-5 in 1D (its solves need no damping, and cost the fixed per-solve time up to
+    about a thousand particles), 5 down to 1e-6, and 7 below."""
+    if dim == 1 and tolerance >= 1e-5:
+        return 3
     return 5 if tolerance >= 1e-6 else 7
 
 
-def _start(dim: int, degree: int) -> int:
-    """The first attempt's particles per axis: a few stencils across."""
-    return {1: 8 * (degree + 1), 2: 4 * (degree + 1), 3: 2 * (degree + 1)}[dim]
+def start(dim: int, degree: int) -> int:
+    """The first set's particles per axis: 128 in 1D, a few stencils across in 2D and 3D."""
+    return {1: 128, 2: 2 * (degree + 1), 3: 2 * (degree + 1)}[dim]
 
 
 def solve_to_tolerance(problem, tolerance, method=None):
@@ -52,14 +78,16 @@ def solve_to_tolerance(problem, tolerance, method=None):
     kernel, layout and solver (its n, h, form and degree are chosen here, and the boundary
     treatment is boundary rows: the estimate cannot see a ghost wall's error)."""
     from .bvp import Method, solve_bvp
+    from .kernels import kernel as make_kernel
 
     if isinstance(tolerance, bool) or not isinstance(tolerance, int | float) or not 0 < tolerance < 1:
         raise ValueError(f"tolerance must be a number in (0, 1) (a max error), got {tolerance!r}")
     base = Method() if method is None else method
-    kernel_support = _support(base, problem.dim)
-    degree = degree_for(tolerance)
-    h = reach_for_degree(degree) / kernel_support
-    n = _start(problem.dim, degree)
+    kernel = make_kernel(base.kernel, problem.dim, **base.kernel_options)
+    degree = degree_for(tolerance, problem.dim)
+    h = reach_for_degree(degree) / kernel.support
+    nominal = degree - 1.0
+    n = start(problem.dim, degree)
     attempts: list[dict] = []
     results = []
     reason = ""
@@ -67,35 +95,44 @@ def solve_to_tolerance(problem, tolerance, method=None):
     for _ in range(MAX_ATTEMPTS):
         m = replace(base, n=n, spacing=None, form="corrected", degree=degree, h=h, boundary="rows")
         t0 = time.perf_counter()
-        res = solve_bvp(problem, m, estimate=True)
-        # without a lower degree to check against (degree 3) the attempt counts as converging
-        contraction = next(r.details.get("contraction", 0.0) for r in res.built if r.stage == "estimate")
-        converging = contraction <= CONVERGING
-        est = res.errors["estimate"]  # of degree p: an upper estimate of the answer's (degree p + 2)
-        row = {"n": n, "degree": degree + STEP, "h": h, "particles": len(res.points), "estimate": est}
+        res = solve_bvp(problem, m, estimate=False)
+        row = {"n": n, "degree": degree, "h": h, "particles": len(res.points), "estimate": math.inf}
+        row["order"] = math.nan
+        if results:
+            previous = attempts[-1]
+            row["difference"], difference_l2, row["ratio"] = richardson(res, results[-1], kernel, degree)
+            if "difference" in previous:
+                row["order"] = observed_order(
+                    previous["difference"], row["difference"], previous["ratio"], row["ratio"]
+                )
+            order = 1.0 if math.isnan(row["order"]) else min(max(row["order"], 1.0), nominal)
+            if row["difference"] <= max(round_off(res), round_off(results[-1])):
+                order = 0.0  # a difference at the solves' round-off is no smaller than the error: not divided
+            scale = math.expm1(order * math.log(row["ratio"])) if order > 0 else 1.0
+            row["estimate"], row["estimate_l2"] = row["difference"] / scale, difference_l2 / scale
+            row["estimate_order"] = order
         row["time"] = time.perf_counter() - t0
-        if res.reference.errors:
-            row["error"] = res.reference.errors["max"]
+        if res.errors:
+            row["error"] = res.errors["max"]
         attempts.append(row)
         results.append(res)
-        if est <= tolerance and converging:
+        if row["estimate"] <= tolerance:
             break
-        order = degree - 1.0
-        if len(attempts) >= 2:
-            a, b = attempts[-2], attempts[-1]
-            observed = (
-                math.log(a["estimate"] / b["estimate"]) / math.log(b["n"] / a["n"]) if b["estimate"] > 0 else order
+        if row["order"] < FLOOR_ORDER and attempts[-2]["order"] < FLOOR_ORDER:
+            a = attempts[-3]
+            reason = (
+                f"the differences stopped falling ({a['difference']:.2g} at n = {a['n']}, {row['difference']:.2g} "
+                f"at n = {n}: the round-off floor or an unresolved feature)"
             )
-            if observed < 1.0:
-                reason = (
-                    f"the estimate stopped falling ({a['estimate']:.2g} at n = {a['n']}, {b['estimate']:.2g} at "
-                    f"n = {b['n']}: the round-off floor or an unresolved feature)"
-                )
-                break
-            order = min(observed, order + 1)
-        factor = (est / (MARGIN * tolerance)) ** (1 / order) if converging else 2.0
-        n_next = math.ceil(n * min(max(factor, 1.3), 4.0))
-        entries = n_next**problem.dim * _stencil(problem.dim, reach_for_degree(degree + STEP))
+            break
+        if len(results) == 1:
+            n_next = math.ceil(n * GROWTH)
+        else:
+            aim = nominal if math.isnan(row["order"]) else min(max(row["order"], nominal / 2), nominal)
+            predicted = row["difference"] / math.expm1(aim * math.log(row["ratio"]))
+            factor = (predicted / (MARGIN * tolerance)) ** (1 / aim)
+            n_next = math.ceil(n * min(max(factor, 1.3), MAX_GROWTH[problem.dim]))
+        entries = n_next**problem.dim * _stencil(problem.dim, reach_for_degree(degree))
         if entries > MAX_ENTRIES:
             reason = f"the next attempt would assemble about {entries:.2g} operator entries (limit {MAX_ENTRIES:.0e})"
             break
@@ -108,31 +145,45 @@ def solve_to_tolerance(problem, tolerance, method=None):
     else:
         reason = f"{MAX_ATTEMPTS} attempts"
     best = min(range(len(attempts)), key=lambda k: attempts[k]["estimate"]) if reason else len(attempts) - 1
-    chosen = results[best]
-    final = chosen.reference  # two degrees higher: its error is below the estimate
-    warnings = list(chosen.warnings)
+    final = results[best]
+    chosen = attempts[best]
+    warnings = list(final.warnings)
     if reason:
         warnings.append(
             f"tolerance {tolerance:g} not reached: {reason}; returning the best attempt (estimate "
-            f"{attempts[best]['estimate']:.2g} at n = {attempts[best]['n']})"
+            f"{chosen['estimate']:.2g} at n = {chosen['n']})"
         )
-    final.errors = {**final.errors, "estimate": attempts[best]["estimate"]}
+    errors = {**final.errors, "estimate": chosen["estimate"], "estimate_l2": chosen.get("estimate_l2", math.inf)}
+    if "max" in final.errors:
+        errors["effectivity"] = chosen["estimate"] / final.errors["max"] if final.errors["max"] > 0 else math.inf
+    final.errors = errors
     final.warnings = warnings
     final.attempts = attempts
+    if best > 0:
+        final.reference = results[best - 1]
+        details = {
+            "method": "richardson",
+            "coarser_n": attempts[best - 1]["n"],
+            "ratio": chosen["ratio"],
+            "order": chosen["estimate_order"],
+        }
+        text = (
+            f"estimate: Richardson from n = {attempts[best - 1]['n']} (spacing ratio {chosen['ratio']:.3g}, "
+            f"order {chosen['estimate_order']:.2g}), {chosen['estimate']:.2e}"
+        )
+        final.built = [*final.built, Record("estimate", details, text)]
     final.times = {**final.times, "total": time.perf_counter() - started}
     return final
+
+
+def round_off(result) -> float:
+    """The error round-off alone may leave in a direct solve: condition x backward error x
+    ``max(abs(u))`` (a bound, about 10 times the error measured at the round-off floor of the paper's
+    problems); 0 after an iterative solve, which estimates no condition."""
+    bound = result.condition * result.backward_error * float(abs(result.u).max())
+    return bound if math.isfinite(bound) else 0.0
 
 
 def _stencil(dim: int, reach: float) -> float:
     """Particles within `reach` spacings of one, on a lattice."""
     return {1: 2 * reach + 1, 2: math.pi * reach**2, 3: 4 / 3 * math.pi * reach**3}[dim]
-
-
-def _kernel(method, dim):
-    from .kernels import kernel
-
-    return kernel(method.kernel, dim, **method.kernel_options)
-
-
-def _support(method, dim) -> float:
-    return _kernel(method, dim).support

@@ -23,6 +23,7 @@ paper's code and a user's own assembly::
 
 from __future__ import annotations
 
+import functools
 import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -73,6 +74,16 @@ def takes_time(f) -> bool:
         return bool(f.uses_time)
     if not callable(f):
         return False
+    try:
+        return _signature_takes_time(f)
+    except TypeError:  # an unhashable callable: not cached
+        return _signature_takes_time.__wrapped__(f)
+
+
+@functools.lru_cache(maxsize=256)
+def _signature_takes_time(f) -> bool:
+    """:func:`takes_time` from the signature of the callable `f` (cached: a solve asks for
+    every field several times)."""
     try:
         params = inspect.signature(f).parameters.values()
     except (TypeError, ValueError):  # a builtin or ufunc without a signature: points only

@@ -197,11 +197,13 @@ class BvpResult:
     iterations: int = 0
     #: the particles solved on (with their boundary parts and normals)
     particles: ParticleSet | None = None
-    #: the estimate's reference solve, two degrees higher on the same particles (None without
-    #: an estimate)
+    #: the estimate's reference solve: two degrees higher on the same particles, or with
+    #: ``tolerance`` the coarser solve its Richardson estimate compares with (None without an
+    #: estimate)
     reference: BvpResult | None = None
-    #: with ``tolerance``: every configuration tried (n, degree, h, particles, estimate, time,
-    #: and the true error when ``exact`` is given)
+    #: with ``tolerance``: every configuration tried (n, degree, h, particles, estimate (inf
+    #: for the first: nothing to compare with), the Richardson difference, spacing ratio and
+    #: observed order, time, and the true error when ``exact`` is given)
     attempts: list = field(default_factory=list)
 
 

@@ -150,6 +150,17 @@ def cheapest(make, dim: int, layout: str, tolerance: float, ns) -> dict | None:
     return best
 
 
+def median_time(call, *args, runs: int = 3, **kwargs):
+    """``call(*args, **kwargs)``'s result and the median of `runs` timings of it (seconds), as
+    the sweep's configurations are timed."""
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        result = call(*args, **kwargs)
+        times.append(time.perf_counter() - t0)
+    return result, float(np.median(times))
+
+
 def tolerance_battery(quick: bool = False) -> list[dict]:
     """One row per problem x tolerance: met, true error, time, attempts, the cheapest sweep
     configuration and the time ratio."""
@@ -167,13 +178,13 @@ def tolerance_battery(quick: bool = False) -> list[dict]:
         ns = [round(v) for v in np.geomspace(20, 4000 if dim == 1 else 160, 14 if dim == 1 else 8)]
         for tol in tolerances[:2] if quick else tolerances:
             row = {"problem": name, "tolerance": tol}
-            t0 = time.perf_counter()
             try:
-                res = solve_bvp(make(100), Method(layout=layout, jitter=0.3, seed=1), tolerance=tol)
+                res, elapsed = median_time(
+                    solve_bvp, make(100), Method(layout=layout, jitter=0.3, seed=1), tolerance=tol
+                )
             except (ValueError, SphkitError) as exc:
                 rows.append({**row, "status": "error", "message": f"{type(exc).__name__}: {exc}"})
                 continue
-            elapsed = time.perf_counter() - t0
             ref = cheapest(make, dim, layout, tol, ns)
             rows.append(
                 {

@@ -15,6 +15,12 @@ round-off floor) and the result carries a warning that the estimate may be too l
 
 With ``exact`` the result also gives ``errors["effectivity"]``: estimate / true max error (1 is
 exact; the goal is within [1/3, 3]).
+
+The solves to a tolerance (:mod:`sphkit.adapt`) estimate more cheaply, from a sequence of
+particle sets at one degree (:func:`richardson`): a finer solve u_f against the coarser u_c
+interpolated onto its particles, d = u_f - I u_c, is (r^q - 1) times u_f's error to leading
+order, where r is the ratio of the spacings and q the order of convergence
+(:func:`observed_order` measures it from two such differences).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+from scipy.optimize import brentq
 
 from .operators import DEGREES, reach_for_degree
 from .pipeline import Record
@@ -31,6 +38,52 @@ from .pipeline import Record
 STEP = 2
 #: ``|u_p - u_{p+2}|`` / ``|u_{p-2} - u_p|`` above this: the degrees do not converge, the estimate is suspect
 CONVERGING = 0.5
+
+
+def richardson(fine, coarse, kernel, degree: int) -> tuple[float, float, float]:
+    """The Richardson difference of the solve `fine` from the coarser solve `coarse` (two
+    :class:`~sphkit.bvp.BvpResult` of one problem): the max and l2 norms of u_f - I u_c (I:
+    `coarse` interpolated onto `fine`'s particles by the degree-`degree` reproducing fit over
+    its own h, whose error is two orders below the solves'), and r, the ratio of their spacings.
+    At order q, u_f's error is about the difference over r^q - 1."""
+    from .bvp import norms
+    from .operators import Assembly
+
+    src = coarse.particles
+    fit = Assembly(fine.points, None, kernel, smoothing_length(coarse), sources=src.points, source_volumes=src.volumes)
+    largest, l2 = norms(fine.u - fit.reproducing(value=1.0, degree=degree) @ coarse.u, fine.particles.volumes)
+    return largest, l2, src.spacing / fine.particles.spacing
+
+
+def smoothing_length(result) -> float:
+    """The smoothing length (a length) `result` was solved with, from its plan's record."""
+    plan = next(r for r in result.built if r.stage == "plan")
+    return plan.details["h"]
+
+
+def observed_order(previous: float, latest: float, r_previous: float, r_latest: float) -> float:
+    """The order q at which two successive Richardson differences (max norms `previous` and
+    `latest`, at spacing ratios `r_previous` and `r_latest`) agree: previous / latest =
+    r_latest^q (r_previous^q - 1) / (r_latest^q - 1), solved on [1/20, 20]; an end of that
+    range when the differences fall slower or faster (and for zero differences)."""
+    lo, hi = 0.05, 20.0
+    if not (previous > 0 and latest > 0):
+        return hi if latest == 0 else lo
+    target = math.log(previous / latest)
+
+    def excess(q: float) -> float:
+        return (
+            q * math.log(r_latest)
+            + math.log(math.expm1(q * math.log(r_previous)))
+            - math.log(math.expm1(q * math.log(r_latest)))
+            - target
+        )
+
+    if excess(lo) >= 0:
+        return lo
+    if excess(hi) <= 0:
+        return hi
+    return float(brentq(excess, lo, hi, xtol=1e-12))
 
 
 def reference_method(method, kernel):

@@ -5,14 +5,13 @@ sphkit.adapt)."""
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
 from .. import SphkitError
 from ..bvp import Method, solve_bvp
 from ..effectivity import PROBLEMS as BATTERY
-from ..effectivity import cheapest
+from ..effectivity import cheapest, median_time
 from ..figures.tables import markdown
 from .problems import PROBLEMS
 from .sweep import h_over_dx
@@ -56,9 +55,7 @@ def tolerance_rows(sweep_rows: list[dict], tolerances=TOLERANCES, two_d: bool = 
     cases = [(p, PROBLEMS[p]) for p in PROBLEMS]
     for pname, make in cases:
         for tol in tolerances:
-            t0 = time.perf_counter()
-            res = solve_bvp(make(), Method(), tolerance=tol)
-            elapsed = time.perf_counter() - t0
+            res, elapsed = median_time(solve_bvp, make(), Method(), tolerance=tol)
             meeting = [r for r in sweep_rows if r["problem"] == pname and r["status"] == "ok" and r["error_max"] <= tol]
             best = min(meeting, key=lambda r: r["time_total"]) if meeting else None
             out.append(
@@ -73,9 +70,7 @@ def tolerance_rows(sweep_rows: list[dict], tolerances=TOLERANCES, two_d: bool = 
     if two_d:
         make, dim, layout = BATTERY["2d dirichlet"]
         for tol in tolerances[:2]:
-            t0 = time.perf_counter()
-            res = solve_bvp(make(0), Method(), tolerance=tol)
-            elapsed = time.perf_counter() - t0
+            res, elapsed = median_time(solve_bvp, make(0), Method(), tolerance=tol)
             ref = cheapest(make, dim, layout, tol, [round(v) for v in np.geomspace(16, 160, 8)])
             out.append(
                 _row(
@@ -111,6 +106,7 @@ def estimates_section(est: list[dict], tol: list[dict]) -> list[str]:
     inside = float(np.mean((eff >= 1 / 3) & (eff <= 3))) if eff.size else math.nan
     met = sum(r["met"] for r in tol)
     ratios = [r["ratio"] for r in tol if math.isfinite(r["ratio"])]
+    within = sum(r <= 3 for r in ratios)
     return [
         "## 7. Error estimates and solves to a tolerance",
         "",
@@ -122,8 +118,10 @@ def estimates_section(est: list[dict], tol: list[dict]) -> list[str]:
         "",
         f"`solve_bvp(..., tolerance=)` chose n, h and degree and met the tolerance in {met} of {len(tol)} cases"
         f" (`tolerance.csv`); its time over the fastest sweep run meeting the same tolerance: median"
-        f" {np.median(ratios):.3g}, range {min(ratios):.3g} to {max(ratios):.3g} (each attempt is three solves, of degrees"
-        " p - 2, p and p + 2; the goal of 3x is not met).",
+        f" {np.median(ratios):.3g}, range {min(ratios):.3g} to {max(ratios):.3g}, {within} of {len(ratios)} within the"
+        " goal of 3x. It solves at one degree on particle sets of growing n and estimates each solve from the one"
+        " before (Richardson with the observed order, `sphkit.adapt`): at least two solves where the fastest"
+        " configuration, chosen knowing the exact solution, is one.",
         "",
         markdown([{k: v for k, v in r.items() if k != "warning"} for r in tol]),
     ]
