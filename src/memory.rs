@@ -76,7 +76,9 @@ fn cgroup_available() -> Option<u128> {
     limited(read_number(&format!("{v1}.limit_in_bytes"))?, read_number(&format!("{v1}.usage_in_bytes"))?)
 }
 
-fn address_space_available() -> Option<u128> {
+/// Bytes of address space the process's limit (`ulimit -v`) leaves beyond its current size; `None`
+/// without a limit.
+pub fn address_space_available() -> Option<u128> {
     #[cfg(target_os = "linux")]
     {
         let mut limit = libc::rlimit { rlim_cur: 0, rlim_max: 0 };

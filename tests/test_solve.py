@@ -384,3 +384,28 @@ def test_ctrl_c_returns_at_once_from_a_long_refactorisation_and_the_next_call_wa
     out, _ = interrupt_after_ready(script, timeout=120.0)
     assert out[0] == "interrupted" and out[2] == "True"
     assert float(out[1]) < 1.5, f"the refactorisation returned {float(out[1]):.2f} s after it started"
+
+
+def test_an_address_space_limit_too_small_for_faers_products_is_a_memory_error():
+    """faer's dense products reserve twice the L3 cache of address space per thread (960 MiB on
+    the development VM), and a refused reservation aborted the process: under ulimit -v 2 GB a
+    300 x 300 dense solve ended in SIGABRT. It is now a MemoryError naming the cause, or (with a
+    small L3 cache) a correct solve; with room for the buffers it solves."""
+    import subprocess
+    import sys
+
+    code = (
+        "import resource, sys\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (int(sys.argv[1]) << 20, resource.RLIM_INFINITY))\n"
+        "import numpy as np, sphkit\n"
+        "A = np.random.default_rng(0).random((300, 300)) + 300 * np.eye(300)\n"
+        "try:\n"
+        "    print('ok', sphkit.solve(A, np.ones(300), method='dense_lu').backward_error < 1e-14)\n"
+        "except MemoryError as e:\n"
+        "    print('MemoryError', e)\n"
+    )
+    for limit in (2000, 8000):
+        out = subprocess.run([sys.executable, "-c", code, str(limit)], capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr[-500:]
+        said = out.stdout.strip()
+        assert said == "ok True" or (limit == 2000 and "address-space limit (ulimit -v)" in said), said

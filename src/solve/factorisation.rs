@@ -10,6 +10,7 @@ use super::csc::CscMatrix;
 use super::dense::DenseLu;
 use super::ordering::ColumnOrdering;
 use super::sparse::{LuKernel, SparseCholesky, SparseLu};
+use super::workspace::reserve_dense_workspace;
 use super::{Norms, SolveMethod};
 use crate::error::SphError;
 use crate::sparse::SquareView;
@@ -53,6 +54,9 @@ impl Factors {
         }
         let (kl, ku, widest) = bandwidths(matrix);
         let method = method.resolve(matrix.n(), (kl, ku), widest);
+        if method != SolveMethod::BandLu {
+            reserve_dense_workspace()?;
+        }
         let sparse_norms = |csc: &CscMatrix| Norms { one: csc.norm_1(), inf: csc.norm_inf() };
         let (kind, norms) = match method {
             SolveMethod::DenseLu => {
@@ -367,6 +371,7 @@ impl Factorisation {
     /// [`super::solve`] checks it (finite, condition estimate, backward error).
     pub fn solve(&self, rhs: &[f64], nrhs: usize) -> Result<Vec<f64>, SphError> {
         let mut x = check_rhs(self.n(), rhs, nrhs)?;
+        reserve_dense_workspace()?; // this call may run on other threads than the factorisation
         self.factors.solve_in_place(&mut x, nrhs, false);
         Ok(x)
     }
@@ -374,6 +379,7 @@ impl Factorisation {
     /// Solves `A^T X = B`, layout as in [`Factorisation::solve`].
     pub fn solve_transpose(&self, rhs: &[f64], nrhs: usize) -> Result<Vec<f64>, SphError> {
         let mut x = check_rhs(self.n(), rhs, nrhs)?;
+        reserve_dense_workspace()?;
         self.factors.solve_in_place(&mut x, nrhs, true);
         Ok(x)
     }

@@ -39,6 +39,7 @@ pub mod iterative;
 pub mod nested_dissection;
 mod ordering;
 mod sparse;
+mod workspace;
 
 use std::time::Instant;
 
