@@ -5,9 +5,9 @@
 //! and keeps it. The buffer is address space that products use a corner of, so without a limit
 //! it costs nothing; under an address-space limit a refused reservation aborts the process
 //! (`handle_alloc_error` in a thread-local initialiser: no Rust error to catch). So, under a
-//! limit only, [`reserve_dense_workspace`] has every thread of the current pool that has no
-//! buffer yet make one with a small product first, after checking that the limit leaves room
-//! for all of them; otherwise it is `OutOfMemory`.
+//! limit only, [`reserve_dense_workspace`] has every thread of the current pool (or the calling
+//! thread, outside a pool) that has no buffer yet make one with a small product first, after
+//! checking that the limit leaves room for all of them; otherwise it is `OutOfMemory`.
 
 use std::cell::Cell;
 
@@ -34,7 +34,14 @@ pub(crate) fn reserve_dense_workspace() -> Result<(), SphError> {
     if address_space_available().is_none() {
         return Ok(());
     }
-    let missing: usize = rayon::broadcast(|_| usize::from(!RESERVED.get())).into_iter().sum();
+    // outside a pool (a thread Python started, a forked child) only this thread: a broadcast
+    // would start rayon's global pool for nothing
+    let in_pool = rayon::current_thread_index().is_some();
+    let missing: usize = if in_pool {
+        rayon::broadcast(|_| usize::from(!RESERVED.get())).into_iter().sum()
+    } else {
+        usize::from(!RESERVED.get())
+    };
     if missing == 0 {
         return Ok(());
     }
@@ -52,12 +59,17 @@ pub(crate) fn reserve_dense_workspace() -> Result<(), SphError> {
             ),
         });
     }
-    rayon::broadcast(|_| {
+    let reserve = || {
         if !RESERVED.get() {
             first_product();
             RESERVED.set(true);
         }
-    });
+    };
+    if in_pool {
+        rayon::broadcast(|_| reserve());
+    } else {
+        reserve();
+    }
     Ok(())
 }
 
