@@ -474,3 +474,13 @@ def test_run_out_writes_the_solution_field(tmp_path):
     (tmp_path / "file").write_text("x")
     rc, _, err = run_cli(["run", str(EXAMPLES[0].parent / "disc_2d.toml"), "--out", str(tmp_path / "file")])
     assert rc == 2 and "exists and is not a folder" in err
+
+
+def test_a_tolerance_scene_reports_the_configuration_it_solved():
+    scene = load_scene(Path(__file__).parents[1] / "examples" / "sine_1d.toml")
+    scene.tolerance = 1e-6
+    report = run_scene(scene)
+    answer = [a for a in report["attempts"] if a.get("answer")]
+    assert len(answer) == 1 and report["n"] == answer[0]["n"] != scene.method.n
+    assert report["boundary"] == "rows" and report["laplacian"] == f"corrected (degree {answer[0]['degree']})"
+    assert report["errors"]["max"] <= 1e-6 and report["n_unknowns"] == answer[0]["particles"]

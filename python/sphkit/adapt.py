@@ -26,8 +26,8 @@ the estimate is below the tolerance. When the differences stop falling (an obser
 :data:`FLOOR_ORDER` twice running: the round-off floor), or the next set would pass
 :data:`MAX_PARTICLES` or :data:`MAX_ENTRIES`, it stops, says so in a warning and returns the
 attempt with the smallest estimate. ``attempts`` lists every configuration tried with its
-estimate, order and time (and true error, when ``exact`` is given); ``reference`` is the
-coarser solve of the last estimate.
+estimate, order and time (and true error, when ``exact`` is given), the one returned marked
+``answer``; ``reference`` is the coarser solve of its estimate.
 """
 
 from __future__ import annotations
@@ -147,6 +147,7 @@ def solve_to_tolerance(problem, tolerance, method=None):
     best = min(range(len(attempts)), key=lambda k: attempts[k]["estimate"]) if reason else len(attempts) - 1
     final = results[best]
     chosen = attempts[best]
+    chosen["answer"] = True
     warnings = list(final.warnings)
     if reason:
         warnings.append(

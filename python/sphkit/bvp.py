@@ -203,7 +203,8 @@ class BvpResult:
     reference: BvpResult | None = None
     #: with ``tolerance``: every configuration tried (n, degree, h, particles, estimate (inf
     #: for the first: nothing to compare with), the Richardson difference, spacing ratio and
-    #: observed order, time, and the true error when ``exact`` is given)
+    #: observed order, time, and the true error when ``exact`` is given); ``answer`` is True on
+    #: the one returned
     attempts: list = field(default_factory=list)
 
 

@@ -607,18 +607,20 @@ def solve_scene(scene: Scene):
 def scene_report(scene: Scene, res) -> dict:
     """The report of :func:`run_scene` from a solve of `scene` already made (`res`, from
     :func:`solve_scene`)."""
-    m = scene.method
+    # what was solved, from the plan's record: with solver.tolerance it is not the scene's method
+    plan = res.built[0].details
+    n = next((a["n"] for a in getattr(res, "attempts", ()) if a.get("answer")), scene.method.n)
     out = {
         "title": scene.title,
-        "n": m.n,
-        "spacing": float(res.built[0].details["h"] / m.h),
-        "particles": _particles_text(res.built, m.n),
+        "n": n,
+        "spacing": float(plan["h"] / plan["h_over_dx"]),
+        "particles": _particles_text(res.built, n),
         "dim": scene.problem.dim,
         "n_unknowns": len(res.points),
-        "kernel": m.kernel,
-        "h": m.h,
-        "laplacian": m.form if m.form != "corrected" else f"corrected (degree {m.degree})",
-        "boundary": m.boundary,
+        "kernel": plan["kernel"],
+        "h": plan["h_over_dx"],
+        "laplacian": plan["form"] if plan["form"] != "corrected" else f"corrected (degree {plan['degree']})",
+        "boundary": plan["boundary"],
     }
     if res.errors:
         out["errors"] = {k: _finite_or_none(v) for k, v in res.errors.items()}
