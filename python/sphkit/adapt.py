@@ -54,6 +54,10 @@ GROWTH = 2.0
 #: the most a later set grows per axis, by dimension: a set's cost grows about as n^dim, so at 2
 #: in 2D and 3D the sets before the last cost under a third of it (2.5 in 2D overshot a layer 2x)
 MAX_GROWTH = {1: 4.0, 2: 2.0, 3: 2.0}
+#: the order the second set's estimate assumes, with one difference and so no order observed:
+#: 1 is an upper estimate wherever the solves converge at all (2 changed one case of the battery,
+#: a 1D layer at 1e-3 stopping one set earlier, for that risk)
+SECOND_SET_ORDER = 1.0
 #: differences falling at an observed order below this twice running: the floor
 FLOOR_ORDER = 0.5
 
@@ -105,7 +109,8 @@ def solve_to_tolerance(problem, tolerance, method=None):
                 row["order"] = observed_order(
                     previous["difference"], row["difference"], previous["ratio"], row["ratio"]
                 )
-            order = 1.0 if math.isnan(row["order"]) else min(max(row["order"], 1.0), nominal)
+            observed = row["order"]
+            order = min(SECOND_SET_ORDER, nominal) if math.isnan(observed) else min(max(observed, 1.0), nominal)
             if row["difference"] <= max(round_off(res), round_off(results[-1])):
                 order = 0.0  # a difference at the solves' round-off is no smaller than the error: not divided
             scale = math.expm1(order * math.log(row["ratio"])) if order > 0 else 1.0
