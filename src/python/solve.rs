@@ -200,7 +200,7 @@ impl PyFactorisation {
     }
 
     /// The estimated serial work of `nrhs` solves with the factors (ns).
-    fn solve_work(&self, py: Python<'_>, nrhs: usize) -> PyResult<f64> {
+    fn work_of_solves(&self, py: Python<'_>, nrhs: usize) -> PyResult<f64> {
         let entries = self.wait(py)?.fill().unwrap_or(self.n * self.n.min(64));
         Ok((entries + self.n) as f64 * nrhs as f64 * cost::ROW_ENTRY)
     }
@@ -259,7 +259,7 @@ impl PyFactorisation {
     fn solve<'py>(&self, py: Python<'py>, rhs: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (b, nrhs) = rhs_parts(&rhs, self.n, "rhs")?;
         let inner = Arc::clone(&self.inner);
-        let x = run_abandonable(py, self.solve_work(py, nrhs)?, move || lock(&inner)?.solve(&b, nrhs))?;
+        let x = run_abandonable(py, self.work_of_solves(py, nrhs)?, move || lock(&inner)?.solve(&b, nrhs))?;
         x.into_pyarray(py).reshape([nrhs, self.n])
     }
 
@@ -284,7 +284,7 @@ impl PyFactorisation {
     /// Hager/Higham estimate of the 1-norm condition number (inf on a zero pivot).
     fn condition(&self, py: Python<'_>) -> PyResult<f64> {
         // about ten solves with the factors
-        let work = self.solve_work(py, 10)?;
+        let work = self.work_of_solves(py, 10)?;
         let inner = Arc::clone(&self.inner);
         run_abandonable(py, work, move || Ok(lock(&inner)?.condition_estimate()))
     }
