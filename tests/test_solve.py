@@ -331,17 +331,25 @@ def test_a_tiny_but_regular_matrix_is_told_to_be_scaled():
     assert "tiny" not in str(singular.value)
 
 
+#: the start of a child's script: Python's SIGINT handler back (background jobs start with it
+#: ignored) and A, the 3D 7-point Laplacian on m^3 points (m = 33: 36k unknowns, seconds of LU)
+LAPLACIAN_3D = """
+        import numpy as np, scipy.sparse as sp, signal, sphkit
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        m = {m}
+        T = sp.diags_array([-np.ones(m - 1), 2 * np.ones(m), -np.ones(m - 1)], offsets=[-1, 0, 1])
+        I = sp.eye_array(m)
+        A = sp.csr_array(sp.kron(sp.kron(T, I), I) + sp.kron(sp.kron(I, T), I) + sp.kron(sp.kron(I, I), T))
+"""
+
+
 @pytest.mark.parametrize("call", ["sphkit.solve(A, np.ones(m**3), method='sparse_lu')", "sphkit.factorise(A)"])
 def test_ctrl_c_returns_at_once_from_a_long_factorisation(call):
     """faer's factorisation cannot stop part-way: it runs on a worker that owns its inputs, and
     SIGINT returns KeyboardInterrupt at once (the worker finishes in the background)."""
-    script = f"""
-        import numpy as np, scipy.sparse as sp, signal, sphkit
-        signal.signal(signal.SIGINT, signal.default_int_handler)  # background jobs start with it ignored
-        m = 35  # a 3D 7-point Laplacian of 43k unknowns: several seconds of sparse LU
-        T = sp.diags_array([-np.ones(m - 1), 2 * np.ones(m), -np.ones(m - 1)], offsets=[-1, 0, 1])
-        I = sp.eye_array(m)
-        A = sp.csr_array(sp.kron(sp.kron(T, I), I) + sp.kron(sp.kron(I, T), I) + sp.kron(sp.kron(I, I), T))
+    script = (
+        LAPLACIAN_3D.format(m=35)
+        + f"""
         print("ready", flush=True)
         try:
             {call}
@@ -350,6 +358,7 @@ def test_ctrl_c_returns_at_once_from_a_long_factorisation(call):
             print("interrupted", flush=True)
             print(sphkit.solve(A[:100, :100], np.ones(100)).backward_error < 1e-14, flush=True)
         """
+    )
     out, elapsed = interrupt_after_ready(script)
     print(f"stopped {elapsed:.3f} s after SIGINT")
     assert out == ["interrupted", "True"]
@@ -359,13 +368,9 @@ def test_ctrl_c_returns_at_once_from_a_long_factorisation(call):
 def test_ctrl_c_returns_at_once_from_a_long_refactorisation_and_the_next_call_waits_for_it():
     """An abandoned refactorisation finishes in the background; the next call on the same
     Factorisation waits for it and sees the new values."""
-    script = """
-        import numpy as np, scipy.sparse as sp, signal, sphkit
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        m = 33  # a 3D 7-point Laplacian of 36k unknowns: seconds of sparse LU
-        T = sp.diags_array([-np.ones(m - 1), 2 * np.ones(m), -np.ones(m - 1)], offsets=[-1, 0, 1])
-        I = sp.eye_array(m)
-        A = sp.csr_array(sp.kron(sp.kron(T, I), I) + sp.kron(sp.kron(I, T), I) + sp.kron(sp.kron(I, I), T))
+    script = (
+        LAPLACIAN_3D.format(m=33)
+        + """
         F = sphkit.factorise(A)
         B = sp.csr_array(A * 2.0)
         import time
@@ -381,6 +386,7 @@ def test_ctrl_c_returns_at_once_from_a_long_refactorisation_and_the_next_call_wa
         x = F.solve(b)  # waits for the refactorisation of B
         print(bool(np.abs(B @ x - b).max() < 1e-8 * np.abs(b).max()), flush=True)
         """
+    )
     out, _ = interrupt_after_ready(script, timeout=120.0)
     assert out[0] == "interrupted" and out[2] == "True"
     assert float(out[1]) < 1.5, f"the refactorisation returned {float(out[1]):.2f} s after it started"
