@@ -303,6 +303,7 @@ def solve_iterative(
     strength: float | None = None,
     max_coarse: int | None = None,
     sweeps: int | None = None,
+    give_up_early: bool = False,
 ) -> IterativeReport:
     """Solve A X = B iteratively for ``rhs`` of shape (k, n); Ctrl-C ends it."""
 

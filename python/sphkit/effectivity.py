@@ -130,31 +130,36 @@ def effectivity_battery(quick: bool = False) -> list[dict]:
 
 
 def cheapest(make, dim: int, layout: str, tolerance: float, ns) -> dict | None:
-    """The fastest configuration of the sweep (n in `ns` x degree 3/5/7, median of 3 timings,
-    no estimate) whose true error meets `tolerance`."""
+    """The fastest configuration of the sweep (n in `ns` x degree 3/5/7, timed by
+    :func:`median_time`, no estimate) whose true error meets `tolerance`."""
     best = None
     for degree in (3, 5, 7) if dim == 1 else (3, 5):
         for n in ns:
             try:
-                times = []
-                for _ in range(3):
-                    res = solve_bvp(make(n), _method(layout, n, degree), estimate=False)
-                    times.append(res.times["total"])
+                res, t = median_time(solve_bvp, make(n), _method(layout, n, degree), estimate=False)
             except (ValueError, SphkitError):
                 continue
             if res.errors["max"] <= tolerance:
-                t = float(np.median(times))
                 if best is None or t < best["time"]:
                     best = {"n": n, "degree": degree, "time": t, "error": res.errors["max"]}
                 break  # larger n at this degree only cost more
     return best
 
 
-def median_time(call, *args, runs: int = 3, **kwargs):
-    """``call(*args, **kwargs)``'s result and the median of `runs` timings of it (seconds), as
-    the sweep's configurations are timed."""
-    times = []
-    for _ in range(runs):
+#: :func:`median_time` repeats a call at least this many times, and more while they are short
+RUNS = 3
+#: ... until the calls have taken this long in all (seconds), or :data:`MAX_RUNS` calls
+TIMED = 0.3
+MAX_RUNS = 15
+
+
+def median_time(call, *args, **kwargs):
+    """``call(*args, **kwargs)``'s result and the median of its wall-clock timings (seconds):
+    :data:`RUNS` calls, and more, up to :data:`MAX_RUNS`, while they have taken under
+    :data:`TIMED` (a millisecond call on a shared machine needs many runs for a steady median).
+    The path and the sweep's configurations are timed alike."""
+    times: list[float] = []
+    while len(times) < RUNS or (sum(times) < TIMED and len(times) < MAX_RUNS):
         t0 = time.perf_counter()
         result = call(*args, **kwargs)
         times.append(time.perf_counter() - t0)

@@ -70,6 +70,7 @@ iterative solve.
 
 from __future__ import annotations
 
+import math
 import numbers
 from dataclasses import dataclass, field
 
@@ -90,10 +91,15 @@ PRECONDITIONERS: tuple[str, ...] = tuple(_native.PRECONDITIONERS)
 DENSE_MAX_N: int = int(_native.DENSE_MAX_N)
 #: from this many unknowns ``auto`` solves a sparse (non-band) system with GMRES and multigrid
 ITERATIVE_MIN_N: int = int(_native.ITERATIVE_MIN_N)
-#: under "auto", the iterations GMRES gets before the sparse LU takes over: GMRES with multigrid
-#: converges in 11-14 on the systems it suits (docs/solve.md), so one that needs more than this
-#: is not among them and the factorisation is the quicker answer
+#: under "auto", the most iterations GMRES gets before the sparse LU takes over; fewer on small
+#: systems (:func:`auto_maxiter`), and GMRES gives up as soon as its residual's rate projects
+#: past them. GMRES with multigrid converges in 10-17 on the systems it suits best (narrow
+#: stencils, degree 7), 43-75 on wide degree-3 stencils (where it still beats the LU from a few
+#: thousand unknowns) and 124-161 or not at all on the undamped degree-5 Laplacian at the
+#: sweep's h, 3.5-4.8x slower than the LU at 576-2401 unknowns (docs/solve.md)
 AUTO_MAXITER: int = 200
+#: ... and at least this many
+AUTO_MIN_MAXITER: int = 60
 #: condition estimates above this make a solve a SingularSystemError (the solve layer's one threshold)
 SINGULAR_CONDITION: float = float(_native.SINGULAR_CONDITION)
 #: condition estimates above this deserve a warning
@@ -225,8 +231,8 @@ def solve(
     permutation array, or a function returning one, called only when the sparse LU runs
     (direct methods; see the module docs); ``equilibrate`` scales the rows first. Under
     ``"auto"`` an iterative solve that does not converge (or whose preconditioner meets a zero
-    diagonal) within :data:`AUTO_MAXITER` iterations (or ``maxiter``, if fewer) is retried with
-    ``sparse_lu``. ``preconditioner`` (one of
+    diagonal) within :func:`auto_maxiter` iterations (or ``maxiter``, if fewer), or whose
+    residual's rate projects past them, is retried with ``sparse_lu``. ``preconditioner`` (one of
     :data:`PRECONDITIONERS`), ``rtol`` (relative residual in (0, 1)), ``maxiter`` and
     ``restart`` (GMRES basis size) apply to the iterative methods.
     Raises ValueError/TypeError for bad input (naming the argument), ValueError for
@@ -245,8 +251,8 @@ def solve(
     fallback = ""
     if method in KRYLOV_METHODS:
         try:
-            cap = min(maxiter, AUTO_MAXITER) if auto and isinstance(maxiter, int) else maxiter
-            return _solve_iterative(csr, b, method, preconditioner, rtol, cap, restart, bool(equilibrate))
+            cap = min(maxiter, auto_maxiter(csr[0])) if auto and isinstance(maxiter, int) else maxiter
+            return _solve_iterative(csr, b, method, preconditioner, rtol, cap, restart, bool(equilibrate), auto)
         except (ConvergenceError, SingularSystemError) as exc:
             if not auto:
                 raise
@@ -291,13 +297,22 @@ def _columns_back(x: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     return x[0] if len(shape) == 1 else np.ascontiguousarray(x.T)
 
 
+def auto_maxiter(n: int) -> int:
+    """The iterations ``auto`` lets GMRES take on `n` unknowns: 2 sqrt(n), clamped to
+    [:data:`AUTO_MIN_MAXITER`, :data:`AUTO_MAXITER`]. Measured in 2D, GMRES + multigrid breaks
+    even with the sparse LU at about 1.1 sqrt(n) iterations (the LU's work grows as n^1.5, an
+    iteration's as n); in 3D at about n / 50, above this cap, so the cap errs towards GMRES where
+    the LU is the costlier mistake."""
+    return int(min(max(2 * math.sqrt(n), AUTO_MIN_MAXITER), AUTO_MAXITER))
+
+
 def choose_method(A) -> str:
     """The method ``solve(A, b, method="auto")`` uses for ``A``: ``"dense_lu"``, ``"band_lu"``,
     ``"sparse_lu"`` or ``"gmres"`` (with ``preconditioner="amg"``); see the module docs."""
     return _native.choose_method(*_as_csr(A))
 
 
-def _solve_iterative(csr, b, method, preconditioner, rtol, maxiter, restart, equilibrate) -> Solution:
+def _solve_iterative(csr, b, method, preconditioner, rtol, maxiter, restart, equilibrate, give_up_early) -> Solution:
     preconditioner = choice(preconditioner, "preconditioner", PRECONDITIONERS)
     rtol = _real_in(rtol, "rtol", 0.0, 1.0)
     maxiter = _count(maxiter, "maxiter")
@@ -306,7 +321,7 @@ def _solve_iterative(csr, b, method, preconditioner, rtol, maxiter, restart, equ
     cols, shape = _as_rhs(b, n)
     report = _native.solve_iterative(
         n, indptr, indices, data, cols, method, preconditioner,
-        rtol=rtol, maxiter=maxiter, restart=restart, equilibrate=equilibrate,
+        rtol=rtol, maxiter=maxiter, restart=restart, equilibrate=equilibrate, give_up_early=give_up_early,
     )  # fmt: skip
     history = [np.asarray(h) for h in report.residual_history]
     return Solution(

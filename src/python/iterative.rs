@@ -55,9 +55,11 @@ impl PyIterativeReport {
 
 /// Solves A X = B iteratively for A in CSR form (int64 `indptr`, `indices`; float64 `data`) and
 /// `rhs` of shape (k, n); with `equilibrate`, each row of A and B is first divided by the row's
-/// largest entry. Ctrl-C ends it with KeyboardInterrupt within about 0.1 s of an iteration.
+/// largest entry; with `give_up_early`, GMRES stops unconverged once its residual's rate
+/// projects past `maxiter`. Ctrl-C ends it with KeyboardInterrupt within about 0.1 s of an
+/// iteration.
 #[pyfunction]
-#[pyo3(signature = (n, indptr, indices, data, rhs, method, preconditioner, *, rtol=1e-10, maxiter=1000, restart=40, equilibrate=false, strength=None, max_coarse=None, sweeps=None))]
+#[pyo3(signature = (n, indptr, indices, data, rhs, method, preconditioner, *, rtol=1e-10, maxiter=1000, restart=40, equilibrate=false, strength=None, max_coarse=None, sweeps=None, give_up_early=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_iterative<'py>(
     py: Python<'py>,
@@ -75,6 +77,7 @@ pub fn solve_iterative<'py>(
     strength: Option<f64>,
     max_coarse: Option<usize>,
     sweeps: Option<usize>,
+    give_up_early: bool,
 ) -> PyResult<PyIterativeReport> {
     let defaults = AmgOptions::default();
     let options = IterativeOptions {
@@ -89,6 +92,7 @@ pub fn solve_iterative<'py>(
             sweeps: sweeps.unwrap_or(defaults.sweeps),
             ..defaults
         },
+        give_up_early,
     };
     let mut pattern = Pattern::new(&indptr, &indices)?;
     let mut data = data.as_slice()?.to_vec();

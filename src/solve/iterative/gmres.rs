@@ -99,8 +99,8 @@ fn cycles(
             progress.iterations += 1;
             progress.record(g[j + 1].abs());
             stop.interrupt.check("the GMRES solve")?;
-            // lucky breakdown (the space is invariant) or the estimate has converged
-            if next == 0.0 || g[j + 1].abs() <= stop.target() {
+            // lucky breakdown (the space is invariant), the estimate has converged, or it will not in time
+            if next == 0.0 || g[j + 1].abs() <= stop.target() || progress.hopeless(stop) {
                 break;
             }
         }

@@ -159,7 +159,18 @@ pub struct IterativeOptions {
     pub restart: usize,
     /// The multigrid hierarchy's knobs.
     pub amg: AmgOptions,
+    /// GMRES only: stop, not converged, as soon as the residual's recent rate of decrease
+    /// projects past `maxiter` ([`PROJECTION_FROM`] iterations on), instead of running out
+    /// `maxiter` first; for a caller with a cheaper fallback (`auto`'s sparse LU).
+    pub give_up_early: bool,
 }
+
+/// With `give_up_early`, the first iteration at which GMRES projects its total, and the
+/// window of iterations whose residual reduction the projection extrapolates: GMRES's
+/// residual falls irregularly over its first few iterations and then at a steady rate.
+pub const PROJECTION_FROM: usize = 20;
+/// See [`PROJECTION_FROM`].
+pub const PROJECTION_WINDOW: usize = 10;
 
 impl Default for IterativeOptions {
     fn default() -> Self {
@@ -170,6 +181,7 @@ impl Default for IterativeOptions {
             maxiter: 1000,
             restart: 40,
             amg: AmgOptions::default(),
+            give_up_early: false,
         }
     }
 }
@@ -213,6 +225,7 @@ pub(crate) struct Stop<'a> {
     maxiter: usize,
     norm_b: f64,
     interrupt: &'a Interrupt,
+    give_up_early: bool,
 }
 
 impl Stop<'_> {
@@ -230,12 +243,39 @@ pub(crate) struct Progress {
     converged: bool,
     /// Iterations at the previous [`Progress::done`], to catch a cycle that makes none.
     checked_at: Option<usize>,
+    /// The total iterations projected when the solve gave up early (`give_up_early`).
+    projected: Option<f64>,
 }
 
 impl Progress {
     fn start(norm_b: f64) -> Progress {
         let scale = if norm_b > 0.0 { 1.0 / norm_b } else { 1.0 };
-        Progress { iterations: 0, restarts: 0, history: Vec::new(), scale, converged: false, checked_at: None }
+        Progress {
+            iterations: 0,
+            restarts: 0,
+            history: Vec::new(),
+            scale,
+            converged: false,
+            checked_at: None,
+            projected: None,
+        }
+    }
+
+    /// With `give_up_early`, whether the residual's rate over the last [`PROJECTION_WINDOW`]
+    /// iterations projects the solve past `maxiter` (a stalled residual projects forever);
+    /// records the projection.
+    fn hopeless(&mut self, stop: &Stop<'_>) -> bool {
+        let k = self.iterations;
+        if !stop.give_up_early || k < PROJECTION_FROM || k % PROJECTION_WINDOW != 0 {
+            return false;
+        }
+        let (now, before) = (self.history[k], self.history[k - PROJECTION_WINDOW]);
+        let rate = (now / before).ln() / PROJECTION_WINDOW as f64;
+        let projected = if rate < 0.0 { k as f64 + (stop.rtol / now).ln() / rate } else { f64::INFINITY };
+        if projected > stop.maxiter as f64 {
+            self.projected = Some(projected);
+        }
+        self.projected.is_some()
     }
 
     fn record(&mut self, residual_norm: f64) {
@@ -249,7 +289,7 @@ impl Progress {
             self.converged = true;
             return Ok(true);
         }
-        if self.iterations >= stop.maxiter {
+        if self.iterations >= stop.maxiter || self.projected.is_some() {
             return Ok(true);
         }
         if self.checked_at == Some(self.iterations) {
@@ -347,7 +387,13 @@ impl<'a> IterativeSolver<'a> {
         let t0 = Instant::now();
         solution.iter_mut().for_each(|v| *v = 0.0);
         let norm_b = vector::norm(rhs);
-        let stop = Stop { rtol: options.rtol, maxiter: options.maxiter, norm_b, interrupt };
+        let stop = Stop {
+            rtol: options.rtol,
+            maxiter: options.maxiter,
+            norm_b,
+            interrupt,
+            give_up_early: options.give_up_early,
+        };
         let (m, space) = (self.preconditioner.as_mut(), &mut self.space);
         let progress = match options.method {
             KrylovMethod::Gmres => gmres::gmres(a, m, rhs, &mut solution, options.restart, &stop, space)?,
@@ -362,13 +408,17 @@ impl<'a> IterativeSolver<'a> {
         let backward_error = inf(&residual) / (self.norm_inf * inf(&solution) + inf(rhs)).max(f64::MIN_POSITIVE);
         space.give(residual);
         if !progress.converged {
+            let projection = match progress.projected {
+                Some(total) => format!(" (its rate then projected {total:.0} iterations in all)"),
+                None => String::new(),
+            };
             return Err(SphError::NotConverged {
                 iterations: progress.iterations,
                 relative_residual,
                 message: format!(
                     "{} with preconditioner {} did not converge: relative residual {relative_residual:.3e} \
-                     after {} iterations, above rtol = {:.1e}; raise maxiter, loosen rtol, {}or solve directly \
-                     (method=\"sparse_lu\")",
+                     after {} iterations{projection}, above rtol = {:.1e}; raise maxiter, loosen rtol, {}or solve \
+                     directly (method=\"sparse_lu\")",
                     options.method.as_str(),
                     options.preconditioner.as_str(),
                     progress.iterations,

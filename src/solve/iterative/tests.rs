@@ -182,6 +182,30 @@ fn too_few_iterations_is_an_error_with_the_residual_reached() {
 }
 
 #[test]
+fn giving_up_early_stops_a_slow_gmres_at_its_projection() {
+    // Jacobi-preconditioned GMRES on a 60^2 Poisson needs hundreds of iterations
+    let (a, b) = poisson(60, 2);
+    let view = a.as_square().unwrap();
+    let slow = IterativeOptions { maxiter: 100, ..options(KrylovMethod::Gmres, PreconditionerKind::Jacobi) };
+    let run = |give_up_early| solve_iterative(&view, &b, &IterativeOptions { give_up_early, ..slow.clone() }, &NEVER);
+    match (run(false), run(true)) {
+        (
+            Err(SphError::NotConverged { iterations: all, .. }),
+            Err(SphError::NotConverged { iterations: early, message, .. }),
+        ) => {
+            assert_eq!(all, 100);
+            assert_eq!(early, PROJECTION_FROM, "gave up at {early}");
+            assert!(message.contains("projected"), "{message}");
+        }
+        other => panic!("expected two NotConverged, got {other:?}"),
+    }
+    // a solve that converges in time is not stopped
+    let fast =
+        IterativeOptions { give_up_early: true, maxiter: 60, ..options(KrylovMethod::Gmres, PreconditionerKind::Amg) };
+    assert!(solve_iterative(&view, &b, &fast, &NEVER).unwrap().converged);
+}
+
+#[test]
 fn a_raised_interrupt_stops_the_solve() {
     let (a, b) = poisson(40, 2);
     let view = a.as_square().unwrap();
