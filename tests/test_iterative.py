@@ -205,11 +205,11 @@ def test_auto_falls_back_to_the_lu_when_the_iteration_fails():
     with pytest.raises(sphkit.ConvergenceError):
         sphkit.solve(A, b, method="gmres", maxiter=20)
     sol = sphkit.solve(A, b, maxiter=20)
-    assert sol.method == "sparse_lu" and "gmres did not converge" in sol.fallback
+    assert sol.method == "sparse_lu" and "gmres did not converge" in sol.fallback and sol.fallback_kind == "failed"
     # with auto's own cap, GMRES stops once its rate projects past it, not at the cap
     sol = sphkit.solve(A, b)
     cap = sphkit.linalg.auto_maxiter(900)
-    assert sol.method == "sparse_lu" and "projected" in sol.fallback
+    assert sol.method == "sparse_lu" and "projected" in sol.fallback and sol.fallback_kind == "slow"
     assert int(sol.fallback.split(" after ")[1].split()[0]) < cap, sol.fallback
     np.testing.assert_allclose(sol.u, sphkit.solve(A, b, method="sparse_lu").u, rtol=1e-10, atol=1e-12)
     assert sphkit.solve(laplacian_2d(30), b).fallback == ""

@@ -19,9 +19,9 @@ That is one solve per set, against three for the degree-difference estimate of
 the battery of :mod:`sphkit.effectivity` when this path used it.
 
 The first set has :func:`start` particles per axis (in 1D many: 1D solves of up to a few
-hundred particles all cost about the fixed per-solve time), the second :data:`GROWTH` times as
-many; each later one aims at :data:`MARGIN` times the tolerance with the observed order (at
-least (p - 1) / 2 for this aim), growing 1.3 to :data:`MAX_GROWTH` times. The run stops when
+hundred particles all cost about the fixed per-solve time), the second :func:`growth` times
+as many; each later one aims at :data:`MARGIN` times the tolerance with the observed order
+(clamped to [1, p - 1]), growing 1.3 to :data:`MAX_GROWTH` times. The run stops when
 the estimate is below the tolerance. When the differences stop falling (an observed order below
 :data:`FLOOR_ORDER` twice running: the round-off floor), or the next set would pass
 :data:`MAX_PARTICLES` or :data:`MAX_ENTRIES`, it stops, says so in a warning and returns the
@@ -49,11 +49,13 @@ MAX_ENTRIES = 30_000_000
 MAX_ATTEMPTS = 10
 #: aim below the tolerance by this factor
 MARGIN = 0.5
-#: the second set's particles per axis over the first's
-GROWTH = 2.0
+#: the second set's particles per axis over the first's, by dimension (and 4 for 1D degree 3,
+#: :func:`growth`): in 3D a set's cost grows about as n^3, 8x for a 2x finer set
+GROWTH = {1: 2.0, 2: 2.0, 3: 1.5}
 #: the most a later set grows per axis, by dimension: a set's cost grows about as n^dim, so at 2
-#: in 2D and 3D the sets before the last cost under a third of it (2.5 in 2D overshot a layer 2x)
-MAX_GROWTH = {1: 4.0, 2: 2.0, 3: 2.0}
+#: in 2D and 1.5 in 3D the sets before the last cost under a third of it (2.5 in 2D overshot a
+#: layer 2x)
+MAX_GROWTH = {1: 4.0, 2: 2.0, 3: 1.5}
 #: the order the second set's estimate assumes, with one difference and so no order observed:
 #: 1 is an upper estimate wherever the solves converge at all (2 changed one case of the battery,
 #: a 1D layer at 1e-3 stopping one set earlier, for that risk)
@@ -62,19 +64,52 @@ SECOND_SET_ORDER = 1.0
 FLOOR_ORDER = 0.5
 
 
+#: the kernel reach (in spacings) of the 3D path, by degree: the sweep's rule
+#: (:func:`sphkit.operators.reach_for_degree`: 5 and 7.5) gives 3D stencils of 500-1800
+#: entries, on which GMRES with multigrid does not converge at degree 3 (relative residual 0.4
+#: after 200 iterations at n = 24, Poisson on the cube) and the sparse LU takes 13-217 s; at
+#: these reaches GMRES converges in 8-12 (degree 3) and 54-109 (degree 5) iterations, and degree
+#: 5 has the neighbours it needs at the cube's corners (at reach 4 it does not)
+REACH_3D = {3: 2.6, 5: 5.0}
+
+
+def reach(dim: int, degree: int) -> float:
+    """The kernel reach (support radius, in spacings) the path uses: the sweep's rule in 1D
+    and 2D, :data:`REACH_3D` in 3D."""
+    return REACH_3D[degree] if dim == 3 else reach_for_degree(degree)
+
+
 def degree_for(tolerance: float, dim: int) -> int:
     """The corrected degree the path uses for `tolerance`: the cheapest degree of the sweeps
-    (the paper sweep in 1D; :func:`sphkit.effectivity.tolerance_battery` in 2D) for that error:
-    3 down to 1e-5 in 1D (its solves need no damping, and cost the fixed per-solve time up to
-    about a thousand particles), 5 down to 1e-6, and 7 below."""
-    if dim == 1 and tolerance >= 1e-5:
-        return 3
+    (the paper sweep in 1D; :func:`sphkit.effectivity.tolerance_battery` in 2D) for that error.
+    In 1D, 3 down to 1e-4 (its solves need no damping and cost the fixed per-solve time up to
+    about a thousand particles) and 7 below (a degree-7 solve of under a hundred particles
+    meets 1e-7 on the battery's smooth problems, where degree 3 needs thousands); in 2D 5 down
+    to 1e-6 and 7 below; in 3D (at :data:`REACH_3D`), 3 down to 5e-3 and 5 below (Poisson on
+    the cube: degree 3 meets 7.7e-3 at n = 24 in 0.3 s, degree 5 1.9e-3 at n = 16 in 1.3 s,
+    where degree 3 needs n = 48 and 1.8 s)."""
+    if dim == 1:
+        return 3 if tolerance >= 1e-4 else 7
+    if dim == 3:  # degree 7 needs a reach no 3D solve affords
+        return 3 if tolerance >= 5e-3 else 5
     return 5 if tolerance >= 1e-6 else 7
 
 
 def start(dim: int, degree: int) -> int:
-    """The first set's particles per axis: 128 in 1D, a few stencils across in 2D and 3D."""
-    return {1: 128, 2: 2 * (degree + 1), 3: 2 * (degree + 1)}[dim]
+    """The first set's particles per axis: in 1D 128 at degree 3 and 64 above it (a degree-7
+    solve's cost grows with n from there, a degree-3 one's hardly below a thousand); a few
+    stencils across in 2D and 3D."""
+    if dim == 1:
+        return 128 if degree == 3 else 64
+    return 2 * (degree + 1)
+
+
+def growth(dim: int, degree: int) -> float:
+    """The second set's particles per axis over the first's: :data:`GROWTH`, and 4 for a 1D
+    degree-3 path, whose solves cost about the fixed per-solve time up to about a thousand
+    particles: there a 4x finer second set costs little more than a 2x one, and its estimate
+    (at :data:`SECOND_SET_ORDER`) is 3x sharper."""
+    return 4.0 if dim == 1 and degree == 3 else GROWTH[dim]
 
 
 def solve_to_tolerance(problem, tolerance, method=None):
@@ -89,7 +124,7 @@ def solve_to_tolerance(problem, tolerance, method=None):
     base = Method() if method is None else method
     kernel = make_kernel(base.kernel, problem.dim, **base.kernel_options)
     degree = degree_for(tolerance, problem.dim)
-    h = reach_for_degree(degree) / kernel.support
+    h = reach(problem.dim, degree) / kernel.support
     nominal = degree - 1.0
     n = start(problem.dim, degree)
     attempts: list[dict] = []
@@ -131,13 +166,13 @@ def solve_to_tolerance(problem, tolerance, method=None):
             )
             break
         if len(results) == 1:
-            n_next = math.ceil(n * GROWTH)
+            n_next = math.ceil(n * growth(problem.dim, degree))
         else:
-            aim = nominal if math.isnan(row["order"]) else min(max(row["order"], nominal / 2), nominal)
+            aim = nominal if math.isnan(row["order"]) else min(max(row["order"], 1.0), nominal)
             predicted = row["difference"] / math.expm1(aim * math.log(row["ratio"]))
             factor = (predicted / (MARGIN * tolerance)) ** (1 / aim)
             n_next = math.ceil(n * min(max(factor, 1.3), MAX_GROWTH[problem.dim]))
-        entries = n_next**problem.dim * _stencil(problem.dim, reach_for_degree(degree))
+        entries = n_next**problem.dim * _stencil(problem.dim, reach(problem.dim, degree))
         if entries > MAX_ENTRIES:
             reason = f"the next attempt would assemble about {entries:.2g} operator entries (limit {MAX_ENTRIES:.0e})"
             break
@@ -190,6 +225,6 @@ def round_off(result) -> float:
     return bound if math.isfinite(bound) else 0.0
 
 
-def _stencil(dim: int, reach: float) -> float:
-    """Particles within `reach` spacings of one, on a lattice."""
-    return {1: 2 * reach + 1, 2: math.pi * reach**2, 3: 4 / 3 * math.pi * reach**3}[dim]
+def _stencil(dim: int, radius: float) -> float:
+    """Particles within `radius` spacings of one, on a lattice."""
+    return {1: 2 * radius + 1, 2: math.pi * radius**2, 3: 4 / 3 * math.pi * radius**3}[dim]

@@ -716,7 +716,7 @@ def solve_system(p: Plan, placed: Placed, system) -> tuple[tuple[object, list[st
         "backward_error": sol.backward_error,
         "times": sol.times,
     }
-    warnings = [sol.fallback] if sol.fallback else []
+    warnings = [sol.fallback] if sol.fallback_kind == "failed" else []
     if sol.method in KRYLOV_METHODS:
         details.update(
             preconditioner=sol.preconditioner,
@@ -732,7 +732,7 @@ def solve_system(p: Plan, placed: Placed, system) -> tuple[tuple[object, list[st
         )
         return (sol, warnings), [Record("solve", details, text)]
     if sol.fallback:
-        details["fallback"] = sol.fallback
+        details.update(fallback=sol.fallback, fallback_kind=sol.fallback_kind)
     details.update(ordering=sol.ordering, condition=sol.condition)
     if sol.condition > CONDITION_WARNING:
         warnings.append(

@@ -31,6 +31,7 @@ from dataclasses import replace
 import numpy as np
 from scipy.optimize import brentq
 
+from .errors import InsufficientNeighboursError
 from .operators import DEGREES, reach_for_degree
 from .pipeline import Record
 
@@ -45,13 +46,36 @@ def richardson(fine, coarse, kernel, degree: int) -> tuple[float, float, float]:
     :class:`~sphkit.bvp.BvpResult` of one problem): the max and l2 norms of u_f - I u_c (I:
     `coarse` interpolated onto `fine`'s particles by the degree-`degree` reproducing fit over
     its own h, whose error is two orders below the solves'), and r, the ratio of their spacings.
-    At order q, u_f's error is about the difference over r^q - 1."""
+    At order q, u_f's error is about the difference over r^q - 1. Where a fine particle's
+    coarse neighbours do not determine the fit (at 3D edges and corners), h widens at it and at
+    every particle with fewer neighbours than the median, by :data:`sphkit.damping.WIDEN` as
+    the damping's fits do, until the fit holds."""
     from .bvp import norms
+    from .damping import WIDEN, WIDENINGS
     from .operators import Assembly
 
     src = coarse.particles
-    fit = Assembly(fine.points, None, kernel, smoothing_length(coarse), sources=src.points, source_volumes=src.volumes)
-    largest, l2 = norms(fine.u - fit.reproducing(value=1.0, degree=degree) @ coarse.u, fine.particles.volumes)
+    h = np.full(len(fine.points), smoothing_length(coarse))
+    for _ in range(WIDENINGS):
+        fit = Assembly(fine.points, None, kernel, h, sources=src.points, source_volumes=src.volumes)
+        try:
+            interpolation = fit.reproducing(value=1.0, degree=degree)
+            break
+        except InsufficientNeighboursError as exc:
+            if exc.particle is None:
+                raise
+            fit.find_neighbours()
+            counts = np.diff(fit.pattern[0])
+            # that particle, and every one with fewer neighbours than most (near walls, edges, corners)
+            short = counts < np.median(counts)
+            short[exc.particle] = True
+            h[short] *= WIDEN
+    else:
+        raise InsufficientNeighboursError(
+            f"the Richardson estimate's degree-{degree} fit of the coarser solve lacks neighbours at some particles "
+            f"even at {WIDEN**WIDENINGS:.3g} times its h; lower the degree"
+        )
+    largest, l2 = norms(fine.u - interpolation @ coarse.u, fine.particles.volumes)
     return largest, l2, src.spacing / fine.particles.spacing
 
 

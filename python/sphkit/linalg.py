@@ -128,7 +128,10 @@ class Solution:
     ``residual_history`` is None, ``relative_residual`` NaN and ``preconditioner`` ``""``.
     ``converged`` is always True: a solve that does not converge raises instead, except under
     ``method="auto"``, which then factorises with ``sparse_lu`` (as when the preconditioner
-    meets a zero diagonal) and says why in ``fallback`` (``""`` otherwise).
+    meets a zero diagonal) and says why in ``fallback`` (``""`` otherwise); ``fallback_kind``
+    is ``"slow"`` when GMRES gave up early because its rate projected past
+    :func:`auto_maxiter` (auto's choice, not a failure), ``"failed"`` when it did not converge
+    within them or could not be preconditioned, ``""`` without a fallback.
     """
 
     u: np.ndarray
@@ -144,6 +147,7 @@ class Solution:
     preconditioner: str = ""
     levels: int = 0
     fallback: str = ""
+    fallback_kind: str = ""
 
 
 def _ordering(ordering, n: int) -> dict:
@@ -248,7 +252,7 @@ def solve(
     auto = method == "auto"
     if auto:
         method = _native.choose_method(*csr)
-    fallback = ""
+    fallback = kind = ""
     if method in KRYLOV_METHODS:
         try:
             cap = min(maxiter, auto_maxiter(csr[0])) if auto and isinstance(maxiter, int) else maxiter
@@ -256,8 +260,12 @@ def solve(
         except (ConvergenceError, SingularSystemError) as exc:
             if not auto:
                 raise
-            failed = "did not converge" if isinstance(exc, ConvergenceError) else "could not be preconditioned"
-            fallback = f"{method} {failed} ({exc}); solved with sparse_lu instead"
+            if isinstance(exc, ConvergenceError) and exc.iterations < cap:
+                kind, why = "slow", f"would take more than its {cap} iterations"
+            else:
+                kind = "failed"
+                why = "did not converge" if isinstance(exc, ConvergenceError) else "could not be preconditioned"
+            fallback = f"{method} {why} ({exc}); solved with sparse_lu instead"
             method = "sparse_lu"
     n, indptr, indices, data = csr
     order = _ordering(ordering() if callable(ordering) else ordering, n)
@@ -274,6 +282,7 @@ def solve(
         times=dict(report.times),
         ordering=report.ordering,
         fallback=fallback,
+        fallback_kind=kind,
     )
 
 
