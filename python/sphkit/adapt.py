@@ -19,7 +19,7 @@ That is one solve per set, against three for the degree-difference estimate of
 the battery of :mod:`sphkit.effectivity` when this path used it.
 
 The first set has :func:`start` particles per axis (in 1D many: 1D solves of up to a few
-hundred particles all cost about the fixed per-solve time), the second :func:`growth` times
+hundred particles all cost about the fixed per-solve time), the second :data:`GROWTH` times
 as many; each later one aims at :data:`MARGIN` times the tolerance with the observed order
 (clamped to [1, p - 1]), growing 1.3 to :data:`MAX_GROWTH` times. The run stops when
 the estimate is below the tolerance. When the differences stop falling (an observed order below
@@ -49,8 +49,13 @@ MAX_ENTRIES = 30_000_000
 MAX_ATTEMPTS = 10
 #: aim below the tolerance by this factor
 MARGIN = 0.5
-#: the second set's particles per axis over the first's, by dimension (and 4 for 1D degree 3,
-#: :func:`growth`): in 3D a set's cost grows about as n^3, 8x for a 2x finer set
+#: the second set's particles per axis over the first's, by dimension: in 3D a set's cost grows
+#: about as n^3, 8x for a 2x finer set. Tried on the battery and not adopted: 4 in 1D (nearly
+#: free at degree 3, it stopped the 1D layer 5 spacings wide at 1e-3 a set earlier but cost
+#: every other 1D case more: the interpolation onto 4x the particles costs a third of a solve),
+#: and 1.5 in 2D (1.6-1.8x the cheapest configuration at 1e-3 instead of 2.8-3.3x, but 3-5.6x
+#: at 1e-5 instead of 1.8-2.5x, and the disc at 1e-5 missed, its order observed over the close
+#: sets 12, 18 and 25 too high)
 GROWTH = {1: 2.0, 2: 2.0, 3: 1.5}
 #: the most a later set grows per axis, by dimension: a set's cost grows about as n^dim, so at 2
 #: in 2D and 1.5 in 3D the sets before the last cost under a third of it (2.5 in 2D overshot a
@@ -102,14 +107,6 @@ def start(dim: int, degree: int) -> int:
     if dim == 1:
         return 128 if degree == 3 else 64
     return 2 * (degree + 1)
-
-
-def growth(dim: int, degree: int) -> float:
-    """The second set's particles per axis over the first's: :data:`GROWTH`, and 4 for a 1D
-    degree-3 path, whose solves cost about the fixed per-solve time up to about a thousand
-    particles: there a 4x finer second set costs little more than a 2x one, and its estimate
-    (at :data:`SECOND_SET_ORDER`) is 3x sharper."""
-    return 4.0 if dim == 1 and degree == 3 else GROWTH[dim]
 
 
 def solve_to_tolerance(problem, tolerance, method=None):
@@ -166,7 +163,7 @@ def solve_to_tolerance(problem, tolerance, method=None):
             )
             break
         if len(results) == 1:
-            n_next = math.ceil(n * growth(problem.dim, degree))
+            n_next = math.ceil(n * GROWTH[problem.dim])
         else:
             aim = nominal if math.isnan(row["order"]) else min(max(row["order"], 1.0), nominal)
             predicted = row["difference"] / math.expm1(aim * math.log(row["ratio"]))

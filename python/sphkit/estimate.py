@@ -55,7 +55,7 @@ def richardson(fine, coarse, kernel, degree: int) -> tuple[float, float, float]:
     from .operators import Assembly
 
     src = coarse.particles
-    h = np.full(len(fine.points), smoothing_length(coarse))
+    h = smoothing_length(coarse)  # one length until some particle needs more (a varying h costs more)
     for _ in range(WIDENINGS):
         fit = Assembly(fine.points, None, kernel, h, sources=src.points, source_volumes=src.volumes)
         try:
@@ -69,7 +69,7 @@ def richardson(fine, coarse, kernel, degree: int) -> tuple[float, float, float]:
             # that particle, and every one with fewer neighbours than most (near walls, edges, corners)
             short = counts < np.median(counts)
             short[exc.particle] = True
-            h[short] *= WIDEN
+            h = np.where(short, WIDEN, 1.0) * h
     else:
         raise InsufficientNeighboursError(
             f"the Richardson estimate's degree-{degree} fit of the coarser solve lacks neighbours at some particles "
