@@ -96,6 +96,25 @@ def test_richardson_estimate_of_a_finer_solve_tracks_its_error():
     assert 1 / 3 <= estimate / fine.errors["max"] <= 3 and 0 < l2 <= difference
 
 
+def test_richardson_widens_the_fit_where_the_coarser_particles_do_not_determine_it():
+    # 3D corners: the coarse neighbours of a fine corner particle sit in one octant of its
+    # support, too few for a degree-3 fit at the solve's h (this raised before the fit widened)
+    from sphkit.bvp import Condition, Problem
+    from sphkit.estimate import richardson
+    from sphkit.kernels import kernel
+
+    def u(p):
+        return np.prod(np.sin(np.pi * p), axis=1)
+
+    walls = {side: Condition("dirichlet", u) for side in ("left", "right", "bottom", "top", "back", "front")}
+    prob = Problem(3, [(0, 1)] * 3, rhs=lambda p: -3 * np.pi**2 * u(p), boundary=walls, exact=u)
+    coarse, fine = (solve_bvp(prob, Method(n=n, degree=3, h=1.3)) for n in (8, 12))
+    difference, _, ratio = richardson(fine, coarse, kernel("wendland_c4", 3), 3)
+    # the two solves' difference lies between their errors' difference and sum
+    e_c, e_f = coarse.errors["max"], fine.errors["max"]
+    assert 0.5 * (e_c - e_f) <= difference <= 1.5 * (e_c + e_f) and ratio == pytest.approx(11 / 7)
+
+
 def test_tolerance_reports_its_richardson_estimate_and_the_coarser_solve():
     res = solve_bvp(PAPER["sin"](), Method(), tolerance=1e-6)
     last = res.attempts[-1]

@@ -64,8 +64,7 @@ def richardson(fine, coarse, kernel, degree: int) -> tuple[float, float, float]:
         except InsufficientNeighboursError as exc:
             if exc.particle is None:
                 raise
-            fit.find_neighbours()
-            counts = np.diff(fit.pattern[0])
+            counts = fit.neighbour_counts()
             # that particle, and every one with fewer neighbours than most (near walls, edges, corners)
             short = counts < np.median(counts)
             short[exc.particle] = True

@@ -254,6 +254,12 @@ class Assembly:
             return 0
         return self.pattern.nnz if isinstance(self.pattern, _native.Pattern) else len(self.pattern[1])
 
+    def neighbour_counts(self) -> np.ndarray:
+        """The neighbours of each target (int64; the pattern is found first if it is not yet)."""
+        self.find_neighbours()
+        indptr = self.pattern.indptr if isinstance(self.pattern, _native.Pattern) else self.pattern[0]
+        return np.diff(indptr)
+
 
 def interpolation(points, volumes, kernel, h, *, shepard: bool = False, neighbours=None, periodic=None) -> sp.csr_array:
     """The SPH interpolant: (A f)_i = sum_j V_j f_j W(x_i - x_j, h); rows normalised if ``shepard``."""
