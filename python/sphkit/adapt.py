@@ -1,8 +1,8 @@
 """Solves to a requested accuracy: sphkit chooses n, h and degree (``solve_bvp(..., tolerance=)``).
 
 The path solves the corrected form at one degree (:func:`degree_for`, from the sweep's
-cheapest configurations) and the sweep's h (:func:`sphkit.operators.reach_for_degree`) on a
-sequence of particle sets, each finer than the last, and estimates each solve's error from the
+cheapest configurations) and h (:func:`reach`: the sweep's rule in 1D and 2D, narrower in 3D)
+on a sequence of particle sets, each finer than the last, and estimates each solve's error from the
 one before (:func:`sphkit.estimate.richardson`): the difference d of the two over r^q - 1, r
 the ratio of their spacings and q the order.
 
@@ -42,7 +42,7 @@ from .pipeline import Record
 
 #: the most particles an attempt may use
 MAX_PARTICLES = 2_000_000
-#: the most operator entries an attempt may assemble (its stencil reaches reach_for_degree(p)
+#: the most operator entries an attempt may assemble (its stencil reaches :func:`reach`
 #: spacings): about 250 MB a matrix, a few GB with its factors and damping
 MAX_ENTRIES = 30_000_000
 #: the most attempts
@@ -62,8 +62,9 @@ GROWTH = {1: 2.0, 2: 2.0, 3: 1.5}
 #: layer 2x)
 MAX_GROWTH = {1: 4.0, 2: 2.0, 3: 1.5}
 #: the order the second set's estimate assumes, with one difference and so no order observed:
-#: 1 is an upper estimate wherever the solves converge at all (2 changed one case of the battery,
-#: a 1D layer at 1e-3 stopping one set earlier, for that risk)
+#: 1 is an upper estimate wherever the solves converge at all. 2 would underestimate where they
+#: converge slower: u = x^1.5 converges at order 1.4-1.5 at degrees 3 and 7, and q = 2 would put
+#: its error at 0.58 of the truth (r = 2)
 SECOND_SET_ORDER = 1.0
 #: differences falling at an observed order below this twice running: the floor
 FLOOR_ORDER = 0.5
@@ -91,8 +92,8 @@ def degree_for(tolerance: float, dim: int) -> int:
     about a thousand particles) and 7 below (a degree-7 solve of under a hundred particles
     meets 1e-7 on the battery's smooth problems, where degree 3 needs thousands); in 2D 5 down
     to 1e-6 and 7 below; in 3D (at :data:`REACH_3D`), 3 down to 5e-3 and 5 below (Poisson on
-    the cube: degree 3 meets 7.7e-3 at n = 24 in 0.3 s, degree 5 1.9e-3 at n = 16 in 1.3 s,
-    where degree 3 needs n = 48 and 1.8 s)."""
+    the cube: degree 3 meets 7.7e-3 at n = 24 in 0.2 s, degree 5 1.9e-3 at n = 16 in 1.3 s,
+    where degree 3 needs n = 48 and 2.3 s)."""
     if dim == 1:
         return 3 if tolerance >= 1e-4 else 7
     if dim == 3:  # degree 7 needs a reach no 3D solve affords
