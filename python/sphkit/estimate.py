@@ -43,21 +43,26 @@ CONVERGING = 0.5
 
 def richardson(fine, coarse, kernel, degree: int) -> tuple[float, float, float]:
     """The Richardson difference of the solve `fine` from the coarser solve `coarse` (two
-    :class:`~sphkit.bvp.BvpResult` of one problem): the max and l2 norms of u_f - I u_c (I:
-    `coarse` interpolated onto `fine`'s particles by the degree-`degree` reproducing fit over
-    its own h, whose error is two orders below the solves'), and r, the ratio of their spacings.
-    At order q, u_f's error is about the difference over r^q - 1. Where a fine particle's
-    coarse neighbours do not determine the fit (at 3D edges and corners), h widens at it and at
+    :class:`~sphkit.bvp.BvpResult` of one problem): the max and l2 norms over the coarse
+    particles of I u_f - u_c (I: `fine` interpolated onto them by the degree-`degree`
+    reproducing fit over its own h, whose error is two orders below the solves'), and r, the
+    ratio of their spacings. At order q, u_f's error is about the difference over r^q - 1.
+
+    The comparison sits at the coarse particles, where the coarser solution lives: the other
+    way round, the coarse interpolant's own error entered the difference (on the disc of
+    :mod:`sphkit.effectivity` it came out 5x below u_c - u_f at the particles, on jittered
+    ones 2x), and a fit at every fine particle cost twice as much. Where a coarse particle's
+    fine neighbours do not determine the fit (at 3D edges and corners), h widens at it and at
     every particle with fewer neighbours than the median, by :data:`sphkit.damping.WIDEN` as
     the damping's fits do, until the fit holds."""
     from .bvp import norms
     from .damping import WIDEN, WIDENINGS
     from .operators import Assembly
 
-    src = coarse.particles
-    h = smoothing_length(coarse)  # one length until some particle needs more (a varying h costs more)
+    src = fine.particles
+    h = smoothing_length(fine)  # one length until some particle needs more (a varying h costs more)
     for _ in range(WIDENINGS):
-        fit = Assembly(fine.points, None, kernel, h, sources=src.points, source_volumes=src.volumes)
+        fit = Assembly(coarse.points, None, kernel, h, sources=src.points, source_volumes=src.volumes)
         try:
             interpolation = fit.reproducing(value=1.0, degree=degree)
             break
@@ -71,11 +76,11 @@ def richardson(fine, coarse, kernel, degree: int) -> tuple[float, float, float]:
             h = np.where(short, WIDEN, 1.0) * h
     else:
         raise InsufficientNeighboursError(
-            f"the Richardson estimate's degree-{degree} fit of the coarser solve lacks neighbours at some particles "
+            f"the Richardson estimate's degree-{degree} fit of the finer solve lacks neighbours at some particles "
             f"even at {WIDEN**WIDENINGS:.3g} times its h; lower the degree"
         )
-    largest, l2 = norms(fine.u - interpolation @ coarse.u, fine.particles.volumes)
-    return largest, l2, src.spacing / fine.particles.spacing
+    largest, l2 = norms(interpolation @ fine.u - coarse.u, coarse.particles.volumes)
+    return largest, l2, coarse.particles.spacing / src.spacing
 
 
 def smoothing_length(result) -> float:
