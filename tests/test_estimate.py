@@ -121,7 +121,9 @@ def test_tolerance_reports_its_richardson_estimate_and_the_coarser_solve():
     assert res.reference is not None and len(res.reference.points) == res.attempts[-2]["particles"]
     assert res.built[-1].stage == "estimate" and res.built[-1].details["method"] == "richardson"
     assert res.errors["estimate"] == last["estimate"] <= 1e-6 and res.attempts[0]["estimate"] == np.inf
-    # q = 1 at the second set overestimates an error falling at the nominal order p - 1 by
-    # (r^(p-1) - 1) / (r - 1): 63x at degree 7 and r = 2
+    # the second set's order q overestimates an error falling at the nominal order p - 1 by
+    # (r^(p-1) - 1) / (r^q - 1): 34x at degree 7, q = 1.5 and r = 2
+    from sphkit.adapt import SECOND_SET_ORDER
+
     r, p = last["ratio"], last["degree"]
-    assert 1 / 3 <= res.errors["effectivity"] <= 3 * (r ** (p - 1) - 1) / (r - 1)
+    assert 1 / 3 <= res.errors["effectivity"] <= 3 * (r ** (p - 1) - 1) / (r**SECOND_SET_ORDER - 1)

@@ -9,8 +9,8 @@ the ratio of their spacings and q the order.
 - From the third set on, q is observed from the last two differences
   (:func:`sphkit.estimate.observed_order`) and clamped to [1, p - 1], p - 1 being the
   corrected operator's order at degree p (measured 2, 4 and 6 at degrees 3, 5 and 7).
-- At the second set, with one difference, q = 1: an upper estimate wherever the solves
-  converge at all.
+- At the second set, with one difference, q = :data:`SECOND_SET_ORDER` (1.5): an upper
+  estimate wherever the error falls at least that fast.
 - A difference below the solves' round-off (:func:`round_off`) is the estimate itself: there
   the error no longer falls with n.
 
@@ -62,10 +62,13 @@ GROWTH = {1: 2.0, 2: 2.0, 3: 1.5}
 #: layer 2x)
 MAX_GROWTH = {1: 4.0, 2: 2.0, 3: 1.5}
 #: the order the second set's estimate assumes, with one difference and so no order observed:
-#: 1 is an upper estimate wherever the solves converge at all. 2 would underestimate where they
-#: converge slower: u = x^1.5 converges at order 1.4-1.5 at degrees 3 and 7, and q = 2 would put
-#: its error at 0.58 of the truth (r = 2)
-SECOND_SET_ORDER = 1.0
+#: an upper estimate wherever the error falls at least this fast. The battery's errors fall at
+#: orders 2-6; u = x^1.5 (orders 1.4-1.5 at degrees 3 and 7) is met with effectivity 0.88. 1
+#: (safe for any converging solve) overestimated the battery's answers up to 64x (median 3.0,
+#: against 35x and 1.9 at 1.5); 2 puts x^1.5's error at 0.54 of the truth; the nominal p - 1
+#: missed the 2D Dirichlet and Neumann problems at 1e-5 (effectivity 0.6: between n = 12 and
+#: 24 their order is 3.7, not 4) and x^2.5 at degree 7 by 14x
+SECOND_SET_ORDER = 1.5
 #: differences falling at an observed order below this twice running: the floor
 FLOOR_ORDER = 0.5
 

@@ -4,7 +4,8 @@
 error (the effectivity index, estimate / error; the goal is [1/3, 3] in 90% of the cases, and
 never below 1/10 without a warning). :func:`tolerance_battery`: for tolerances 1e-3 to 1e-7,
 whether ``solve_bvp(..., tolerance=)`` meets it, and its time against the cheapest
-configuration of a sweep (n x degree at the sweep's h, solves without an estimate) that does.
+configuration of a sweep (n x degree at the sweep's h, solves without an estimate) that does,
+the two timed again alternately (:func:`alternated_times`).
 
 Problems (:data:`PROBLEMS`): 1D and 2D, Dirichlet and Neumann, smooth solutions and boundary
 layers 5, 10 and 20 particle spacings wide (eps u'' - u = -1, width sqrt(eps)), lattices and 30%
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from functools import partial
 
 import numpy as np
 
@@ -153,6 +155,19 @@ TIMED = 0.3
 MAX_RUNS = 15
 
 
+def alternated_times(*calls) -> list[float]:
+    """The median wall-clock times (seconds) of the argument-free `calls`, run in turn so that
+    the machine's slow spells fall on all of them alike: as many rounds as :func:`median_time`
+    gives the slowest."""
+    times: list[list[float]] = [[] for _ in calls]
+    while len(times[0]) < RUNS or (max(map(sum, times)) < TIMED and len(times[0]) < MAX_RUNS):
+        for call, kept in zip(calls, times, strict=True):
+            t0 = time.perf_counter()
+            call()
+            kept.append(time.perf_counter() - t0)
+    return [float(np.median(t)) for t in times]
+
+
 def median_time(call, *args, **kwargs):
     """``call(*args, **kwargs)``'s result and the median of its wall-clock timings (seconds):
     :data:`RUNS` calls, and more, up to :data:`MAX_RUNS`, while they have taken under
@@ -191,6 +206,11 @@ def tolerance_battery(quick: bool = False) -> list[dict]:
                 rows.append({**row, "status": "error", "message": f"{type(exc).__name__}: {exc}"})
                 continue
             ref = cheapest(make, dim, layout, tol, ns)
+            if ref:  # the path and its reference timed again, alternately
+                elapsed, ref["time"] = alternated_times(
+                    partial(solve_bvp, make(100), Method(layout=layout, jitter=0.3, seed=1), tolerance=tol),
+                    partial(solve_bvp, make(ref["n"]), _method(layout, ref["n"], ref["degree"]), estimate=False),
+                )
             rows.append(
                 {
                     **row,
