@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sphkit.bvp import Method, solve_bvp
-from sphkit.effectivity import PROBLEMS, _method, effectivity_battery
+from sphkit.effectivity import PROBLEMS, battery_method, effectivity_battery
 from sphkit.paper.problems import PROBLEMS as PAPER
 
 
@@ -43,7 +43,7 @@ def test_unresolved_layers_keep_the_estimate_honest_or_warn():
     make, _, layout = PROBLEMS["1d layer 5 dx"]
     thin = make(1000)  # a layer 5 spacings wide at n = 1000, solved at n = 20 and 40: under a spacing
     for n in (20, 40):
-        res = solve_bvp(thin, _method(layout, n, 5), estimate=True)
+        res = solve_bvp(thin, battery_method(layout, n, 5), estimate=True)
         assert any("boundary layer under-resolved" in w for w in res.warnings)
         low = any("estimate may be too low" in w for w in res.warnings)
         assert res.errors["effectivity"] >= 1 / 3 or low

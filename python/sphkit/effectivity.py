@@ -97,7 +97,8 @@ PROBLEMS = {
 }
 
 
-def _method(layout: str, n: int, degree: int, kernel: str = "wendland_c4") -> Method:
+def battery_method(layout: str, n: int, degree: int, kernel: str = "wendland_c4") -> Method:
+    """The battery's method: `layout` (30% jitter, seed 1), n, corrected `degree` at the sweep's h."""
     h = reach_for_degree(degree) / _kernels.kernel(kernel, 1).support  # the sweep's rule
     return Method(n=n, kernel=kernel, h=h, degree=degree, layout=layout, jitter=0.3, seed=1)
 
@@ -112,7 +113,7 @@ def effectivity_battery(quick: bool = False) -> list[dict]:
             for n in ns:
                 row = {"problem": name, "dim": dim, "degree": degree, "n": n}
                 try:
-                    res = solve_bvp(make(n), _method(layout, n, degree), estimate=True)
+                    res = solve_bvp(make(n), battery_method(layout, n, degree), estimate=True)
                 except (ValueError, SphkitError) as exc:
                     rows.append({**row, "status": "error", "message": f"{type(exc).__name__}: {exc}"})
                     continue
@@ -138,7 +139,7 @@ def cheapest(make, dim: int, layout: str, tolerance: float, ns) -> dict | None:
     for degree in (3, 5, 7) if dim == 1 else (3, 5):
         for n in ns:
             try:
-                res, t = median_time(solve_bvp, make(n), _method(layout, n, degree), estimate=False)
+                res, t = median_time(solve_bvp, make(n), battery_method(layout, n, degree), estimate=False)
             except (ValueError, SphkitError):
                 continue
             if res.errors["max"] <= tolerance:
@@ -198,19 +199,20 @@ def tolerance_battery(quick: bool = False) -> list[dict]:
         ns = [round(v) for v in np.geomspace(20, 4000 if dim == 1 else 160, 14 if dim == 1 else 8)]
         for tol in tolerances[:2] if quick else tolerances:
             row = {"problem": name, "tolerance": tol}
+            path = partial(solve_bvp, make(100), Method(layout=layout, jitter=0.3, seed=1), tolerance=tol)
             try:
-                res, elapsed = median_time(
-                    solve_bvp, make(100), Method(layout=layout, jitter=0.3, seed=1), tolerance=tol
-                )
+                res = path()
             except (ValueError, SphkitError) as exc:
                 rows.append({**row, "status": "error", "message": f"{type(exc).__name__}: {exc}"})
                 continue
             ref = cheapest(make, dim, layout, tol, ns)
-            if ref:  # the path and its reference timed again, alternately
-                elapsed, ref["time"] = alternated_times(
-                    partial(solve_bvp, make(100), Method(layout=layout, jitter=0.3, seed=1), tolerance=tol),
-                    partial(solve_bvp, make(ref["n"]), _method(layout, ref["n"], ref["degree"]), estimate=False),
+            if ref:  # the path and its reference timed alternately
+                reference = partial(
+                    solve_bvp, make(ref["n"]), battery_method(layout, ref["n"], ref["degree"]), estimate=False
                 )
+                elapsed, ref["time"] = alternated_times(path, reference)
+            else:
+                (elapsed,) = alternated_times(path)
             rows.append(
                 {
                     **row,

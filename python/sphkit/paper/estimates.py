@@ -5,14 +5,16 @@ sphkit.adapt)."""
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 
 from .. import SphkitError
 from ..bvp import Method, solve_bvp
 from ..effectivity import PROBLEMS as BATTERY
-from ..effectivity import cheapest, median_time
+from ..effectivity import alternated_times, battery_method, cheapest
 from ..figures.tables import markdown
+from ..operators import parse_form_label
 from .problems import PROBLEMS
 from .sweep import h_over_dx
 
@@ -55,33 +57,49 @@ def tolerance_rows(sweep_rows: list[dict], tolerances=TOLERANCES, two_d: bool = 
     cases = [(p, PROBLEMS[p]) for p in PROBLEMS]
     for pname, make in cases:
         for tol in tolerances:
-            res, elapsed = median_time(solve_bvp, make(), Method(), tolerance=tol)
+            path = partial(solve_bvp, make(), Method(), tolerance=tol)
+            res = path()
             meeting = [r for r in sweep_rows if r["problem"] == pname and r["status"] == "ok" and r["error_max"] <= tol]
             best = min(meeting, key=lambda r: r["time_total"]) if meeting else None
-            out.append(
-                _row(
-                    pname,
-                    tol,
-                    res,
-                    elapsed,
-                    best and (best["time_total"], f"{best['kernel']}/{best['form']}/{best['boundary']} n={best['n']}"),
+            reference = None
+            if best:  # the sweep timed each run once: the fastest, and the path, timed again alternately
+                elapsed, best_time = alternated_times(
+                    path, partial(solve_bvp, make(), sweep_method(best), estimate=False)
                 )
-            )
+                reference = (best_time, f"{best['kernel']}/{best['form']}/{best['boundary']} n={best['n']}")
+            else:
+                (elapsed,) = alternated_times(path)
+            out.append(_row(pname, tol, res, elapsed, reference))
     if two_d:
         make, dim, layout = BATTERY["2d dirichlet"]
         for tol in tolerances[:2]:
-            res, elapsed = median_time(solve_bvp, make(0), Method(), tolerance=tol)
+            path = partial(solve_bvp, make(0), Method(), tolerance=tol)
+            res = path()
             ref = cheapest(make, dim, layout, tol, [round(v) for v in np.geomspace(16, 160, 8)])
-            out.append(
-                _row(
-                    "2d dirichlet",
-                    tol,
-                    res,
-                    elapsed,
-                    ref and (ref["time"], f"wendland_c4/corrected{ref['degree']} n={ref['n']}"),
+            if ref:
+                reference = partial(
+                    solve_bvp, make(ref["n"]), battery_method(layout, ref["n"], ref["degree"]), estimate=False
                 )
-            )
+                elapsed, ref["time"] = alternated_times(path, reference)
+            else:
+                (elapsed,) = alternated_times(path)
+            reference = ref and (ref["time"], f"wendland_c4/corrected{ref['degree']} n={ref['n']}")
+            out.append(_row("2d dirichlet", tol, res, elapsed, reference))
     return out
+
+
+def sweep_method(row: dict) -> Method:
+    """The :class:`~sphkit.bvp.Method` of a row of the paper sweep (its default damping)."""
+    form, degree = parse_form_label(row["form"])
+    return Method(
+        n=row["n"],
+        kernel=row["kernel"],
+        h=h_over_dx(row["kernel"], form, 3 if degree is None else degree),
+        form=form,
+        degree=3 if degree is None else degree,
+        boundary=row["boundary"],
+        damping="auto" if form == "corrected" else "none",
+    )
 
 
 def _row(problem, tol, res, elapsed, best) -> dict:

@@ -266,7 +266,7 @@ impl Progress {
     /// records the projection.
     fn hopeless(&mut self, stop: &Stop<'_>) -> bool {
         let k = self.iterations;
-        if !stop.give_up_early || k < PROJECTION_FROM || k % PROJECTION_WINDOW != 0 {
+        if !stop.give_up_early || k < PROJECTION_FROM || !k.is_multiple_of(PROJECTION_WINDOW) {
             return false;
         }
         let (now, before) = (self.history[k], self.history[k - PROJECTION_WINDOW]);
