@@ -58,8 +58,8 @@ MARGIN = 0.5
 #: sets 12, 18 and 25 too high)
 GROWTH = {1: 2.0, 2: 2.0, 3: 1.5}
 #: the most a later set grows per axis, by dimension: a set's cost grows about as n^dim, so at 2
-#: in 2D and 1.5 in 3D the sets before the last cost under a third of it (2.5 in 2D overshot a
-#: layer 2x)
+#: in 2D the sets before the last cost under a third of it, at 1.5 in 3D under a half (2.5 in 2D
+#: overshot a layer 2x)
 MAX_GROWTH = {1: 4.0, 2: 2.0, 3: 1.5}
 #: the order the second set's estimate assumes, with one difference and so no order observed:
 #: an upper estimate wherever the error falls at least this fast. The battery's errors fall at

@@ -173,7 +173,7 @@ def median_time(call, *args, **kwargs):
     """``call(*args, **kwargs)``'s result and the median of its wall-clock timings (seconds):
     :data:`RUNS` calls, and more, up to :data:`MAX_RUNS`, while they have taken under
     :data:`TIMED` (a millisecond call on a shared machine needs many runs for a steady median).
-    The path and the sweep's configurations are timed alike."""
+    The sweep's configurations are timed so, to find the cheapest."""
     times: list[float] = []
     while len(times) < RUNS or (sum(times) < TIMED and len(times) < MAX_RUNS):
         t0 = time.perf_counter()
