@@ -117,13 +117,27 @@ def residual_matrix(points, volumes, degree: int, spacing, *, rows=None, periodi
                 raise
             radius[counts <= counts[exc.particle]] *= WIDEN
             continue
-        identity = sp.csr_array((np.ones(len(targets)), (np.arange(len(targets)), targets)), shape=P.shape)
-        return sp.csr_array(identity - P)
+        return _identity_minus(P, targets)
     raise InsufficientNeighboursError(
         f"residual damping: the degree-{degree} fits need {needed} well-spread particles within a radius of at most "
         f"{(radius / s).max():.3g} spacings; lower the degree",
         int(targets[check[0]]) if check.size else None,
     )
+
+
+def _identity_minus(P: sp.csr_array, targets: np.ndarray) -> sp.csr_array:
+    """I - P, row k of I holding 1 at column ``targets[k]``: P's own pattern, which holds every
+    row's own particle (the fits' searches include it), in canonical order, as scipy's
+    subtraction would give it at a fifth of its cost."""
+    own = P.indices == np.repeat(targets, np.diff(P.indptr))
+    if np.count_nonzero(own) != len(targets):  # some row lacks its own particle, or holds it twice
+        identity = sp.csr_array((np.ones(len(targets)), (np.arange(len(targets)), targets)), shape=P.shape)
+        return sp.csr_array(identity - P)
+    data = -P.data
+    data[own] += 1.0
+    R = sp.csr_array((data, P.indices.copy(), P.indptr.copy()), shape=P.shape)
+    R.sort_indices()
+    return R
 
 
 def damping_strength(kernel, degree: int, h: float) -> float:
