@@ -207,10 +207,10 @@ def tolerance_battery(quick: bool = False) -> list[dict]:
                 continue
             ref = cheapest(make, dim, layout, tol, ns)
             if ref:  # the path and its reference timed alternately
-                reference = partial(
+                fastest = partial(
                     solve_bvp, make(ref["n"]), battery_method(layout, ref["n"], ref["degree"]), estimate=False
                 )
-                elapsed, ref["time"] = alternated_times(path, reference)
+                elapsed, ref["time"] = alternated_times(path, fastest)
             else:
                 (elapsed,) = alternated_times(path)
             rows.append(

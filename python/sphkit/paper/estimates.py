@@ -77,10 +77,10 @@ def tolerance_rows(sweep_rows: list[dict], tolerances=TOLERANCES, two_d: bool = 
             res = path()
             ref = cheapest(make, dim, layout, tol, [round(v) for v in np.geomspace(16, 160, 8)])
             if ref:
-                reference = partial(
+                fastest = partial(
                     solve_bvp, make(ref["n"]), battery_method(layout, ref["n"], ref["degree"]), estimate=False
                 )
-                elapsed, ref["time"] = alternated_times(path, reference)
+                elapsed, ref["time"] = alternated_times(path, fastest)
             else:
                 (elapsed,) = alternated_times(path)
             reference = ref and (ref["time"], f"wendland_c4/corrected{ref['degree']} n={ref['n']}")
