@@ -127,3 +127,18 @@ def test_tolerance_reports_its_richardson_estimate_and_the_coarser_solve():
 
     r, p = last["ratio"], last["degree"]
     assert 1 / 3 <= res.errors["effectivity"] <= 3 * (r ** (p - 1) - 1) / (r**SECOND_SET_ORDER - 1)
+
+
+def test_tolerance_says_when_the_error_falls_far_slower_than_the_degree_promises():
+    from sphkit.bvp import Condition, Problem
+
+    def u(p):
+        return p[:, 0] ** 1.5  # u'' is singular at 0: every degree converges at order 1.5
+
+    ends = {side: Condition("dirichlet", u) for side in ("left", "right")}
+    rough = Problem(1, [(0, 1)], rhs=lambda p: 0.75 / np.sqrt(np.maximum(p[:, 0], 1e-300)), boundary=ends, exact=u)
+    res = solve_bvp(rough, Method(), tolerance=1e-5)
+    assert res.errors["max"] <= 1e-5
+    assert any("not smooth at this resolution" in w for w in res.warnings), res.warnings
+    smooth = solve_bvp(PAPER["sin"](), Method(), tolerance=1e-5)
+    assert not any("not smooth" in w for w in smooth.warnings), smooth.warnings

@@ -25,7 +25,9 @@ as many; each later one aims at :data:`MARGIN` times the tolerance with the obse
 the estimate is below the tolerance. When the differences stop falling (an observed order below
 :data:`FLOOR_ORDER` twice running: the round-off floor), or the next set would pass
 :data:`MAX_PARTICLES` or :data:`MAX_ENTRIES`, it stops, says so in a warning and returns the
-attempt with the smallest estimate. ``attempts`` lists every configuration tried with its
+attempt with the smallest estimate. Observed orders below :data:`SLOW_ORDER` of the nominal
+twice running add a warning that the solution is not smooth at the sets' resolution.
+``attempts`` lists every configuration tried with its
 estimate, order and time (and true error, when ``exact`` is given), the one returned marked
 ``answer``; ``reference`` is the coarser solve of its estimate.
 """
@@ -71,6 +73,9 @@ MAX_GROWTH = {1: 4.0, 2: 2.0, 3: 1.5}
 SECOND_SET_ORDER = 1.5
 #: differences falling at an observed order below this twice running: the floor
 FLOOR_ORDER = 0.5
+#: observed orders below this fraction of the nominal p - 1 twice running: the solution is not
+#: smooth at the sets' resolution, and the result says so (u = x^1.5: 1.4-1.5 at degree 7)
+SLOW_ORDER = 0.5
 
 
 #: the kernel reach (in spacings) of the 3D path, by degree: the sweep's rule
@@ -194,6 +199,15 @@ def solve_to_tolerance(problem, tolerance, method=None):
         warnings.append(
             f"tolerance {tolerance:g} not reached: {reason}; returning the best attempt (estimate "
             f"{chosen['estimate']:.2g} at n = {chosen['n']})"
+        )
+    slow = [a["order"] for a in attempts if not math.isnan(a["order"])][-2:]
+    if len(slow) == 2 and max(slow) < SLOW_ORDER * nominal:
+        warnings.append(
+            f"the error fell at order {slow[-1]:.2g} over the last sets, not the {nominal:.0f} of degree {degree}: the "
+            "solution is not smooth at this resolution (a singularity, a kink or an unresolved layer), and uniform "
+            "refinement gains little; particles closer together where it is rough do better: solve without "
+            "tolerance on layout 'clustered' (closer at the walls of a box) or, in 2D and 3D, with a spacing field "
+            "(sphkit.geometry.Refinement) on a geometry domain"
         )
     errors = {**final.errors, "estimate": chosen["estimate"], "estimate_l2": chosen.get("estimate_l2", math.inf)}
     if "max" in final.errors:
