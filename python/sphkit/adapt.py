@@ -27,9 +27,9 @@ the estimate is below the tolerance. When the differences stop falling (an obser
 :data:`MAX_PARTICLES` or :data:`MAX_ENTRIES`, it stops, says so in a warning and returns the
 attempt with the smallest estimate. Observed orders below :data:`SLOW_ORDER` of the nominal
 twice running add a warning that the solution is not smooth at the sets' resolution.
-``attempts`` lists every configuration tried with its
-estimate, order and time (and true error, when ``exact`` is given), the one returned marked
-``answer``; ``reference`` is the coarser solve of its estimate.
+``attempts`` lists every configuration tried with its estimate, order and time (and true
+error, when ``exact`` is given), the one returned marked ``answer``; ``reference`` is the
+coarser solve of its estimate.
 """
 
 from __future__ import annotations
