@@ -50,8 +50,9 @@ def richardson(fine, coarse, kernel, degree: int) -> tuple[float, float, float]:
 
     The comparison sits at the coarse particles, where the coarser solution lives: the other
     way round, the coarse interpolant's own error entered the difference (on the disc of
-    :mod:`sphkit.effectivity` it came out 5x below u_c - u_f at the particles, on jittered
-    ones 2x), and a fit at every fine particle cost twice as much. Where a coarse particle's
+    :mod:`sphkit.effectivity` it came out 5x below the difference of the two solves' max
+    errors, on jittered particles 2x; here it is within 8% of it on the 11 cases compared), and
+    a fit at every fine particle cost twice as much. Where a coarse particle's
     fine neighbours do not determine the fit (at 3D edges and corners), h widens at it and at
     every particle with fewer neighbours than the median, by :data:`sphkit.damping.WIDEN` as
     the damping's fits do, until the fit holds."""
