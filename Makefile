@@ -1,5 +1,5 @@
 # sphkit developer targets. `make help` lists them.
-.PHONY: help dev test test-rust test-python bench lint docs
+.PHONY: help dev test test-rust test-python bench bench-compare lint docs
 
 PY ?= python3
 export PYO3_BUILD_EXTENSION_MODULE = 1
@@ -24,6 +24,10 @@ test: test-python test-rust  ## every test
 
 bench:  ## cargo benches
 	cargo bench
+
+bench-compare:  ## the benchmark gate: headline cases of the working tree against REF=<commit> (GATE_ARGS: more flags)
+	$(if $(REF),,$(error give the reference commit: make bench-compare REF=<last landed commit>))
+	$(PY) bench/gate.py --ref $(REF) $(GATE_ARGS)
 
 lint:  ## the quality gates CI runs: formatters, linters, the stub check, the docs
 	cargo fmt --check
