@@ -403,3 +403,39 @@ def test_an_output_numpy_cannot_allocate_is_a_memory_error_not_a_panic():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["MemoryError", "MemoryError"]
+
+
+def test_a_large_batch_runs_on_every_thread_of_the_pool():
+    """1e7 distances are work for the parallel pool: with RAYON_NUM_THREADS=2 two threads of
+    the process each spend a real share of the CPU time (read per thread from /proc, so the
+    check does not depend on how loaded the machine is)."""
+    import os
+    import subprocess
+    import sys
+
+    if not os.path.isdir("/proc/self/task"):
+        pytest.skip("per-thread CPU times need Linux's /proc")
+    code = """
+import os, numpy as np, sphkit
+k = sphkit.kernel("cubic_bspline", 1)
+r = np.random.default_rng(0).random(10_000_000) * 2
+def ticks():
+    out = {}
+    for tid in os.listdir("/proc/self/task"):
+        with open(f"/proc/self/task/{tid}/stat") as f:
+            out[tid] = int(f.read().rsplit(")", 1)[1].split()[11])
+    return out
+before = ticks()
+for derivative in (k.w, k.dw, k.d2w) * 4:
+    derivative(r, 1.0)
+after = ticks()
+print(sorted(after[t] - before.get(t, 0) for t in after))
+"""
+    env = {**os.environ, "RAYON_NUM_THREADS": "2"}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr
+    per_thread = eval(done.stdout.strip())
+    total = sum(per_thread)
+    assert total > 0, per_thread
+    busy = [t for t in per_thread if t >= 0.2 * total]
+    assert len(busy) >= 2, f"CPU ticks per thread {per_thread}: the batch ran on one thread"

@@ -30,6 +30,8 @@ pub const PARALLEL_MIN_WORK_NS: f64 = 1e6;
 /// Rough serial costs per unit of work on the development machine (nanoseconds), for deciding
 /// where a call runs; they need only be right within a factor of two or so.
 pub mod cost {
+    /// One kernel value or derivative (or one component of a gradient).
+    pub const KERNEL_VALUE: f64 = 2.5;
     /// Binning one point into the cell list.
     pub const BIN_POINT: f64 = 20.0;
     /// Finding one row's neighbours (about 20 of them).

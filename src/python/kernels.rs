@@ -3,6 +3,7 @@
 use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
+use super::convert::{cost, run};
 use super::errors::to_py;
 use crate::kernels::{Kernel, KernelName, KernelSpec, WEpsNormalisation};
 use crate::SphError;
@@ -100,7 +101,7 @@ impl PyKernel {
         if o.len() != r.len() {
             return Err(to_py(SphError::invalid("out", format!("must have {} entries, got {}", r.len(), o.len()))));
         }
-        py.detach(|| self.inner.eval_many(r, h, order, o)).map_err(to_py)
+        run(py, r.len() as f64 * cost::KERNEL_VALUE, || self.inner.eval_many(r, h, order, o)).map_err(to_py)
     }
 
     /// Gradient of W at displacement vectors `dx` of shape (N, dim), written into `out` (the
@@ -120,6 +121,6 @@ impl PyKernel {
         }
         let dx = dx.as_slice()?;
         let o = out.as_slice_mut()?;
-        py.detach(|| self.inner.gradient_many(dx, h, o)).map_err(to_py)
+        run(py, dx.len() as f64 * cost::KERNEL_VALUE, || self.inner.gradient_many(dx, h, o)).map_err(to_py)
     }
 }
