@@ -111,6 +111,7 @@ def _recipes() -> dict:
         "solve_iterative": lambda: _native.solve_iterative(n, *A, rhs, "bicgstab", "amg", rtol=1e-8),
         "choose_method": lambda: _native.choose_method(n, *A),
         "nested_dissection": lambda: _native.nested_dissection(p, 0.2),
+        "predict_sparse_lu": lambda: _native.predict_sparse_lu(n, *A, ordering="colamd"),
         "set_faer_threads": lambda: _native.set_faer_threads(0),
         "polygon_distance": lambda: _native.polygon_distance(np.zeros((3, 2)), np.eye(2), np.eye(2)[::-1].copy()),
         "thin": lambda: _native.thin(np.linspace(0, 1, 12).reshape(-1, 1), np.full(12, 0.2)),

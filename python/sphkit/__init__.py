@@ -16,7 +16,7 @@ from . import boundary, geometry
 from .errors import ConvergenceError, InsufficientNeighboursError, SingularSystemError, SphkitError, StabilityError
 from .evolve import EvolveResult, evolve
 from .kernels import KERNELS, Kernel, kernel
-from .linalg import Factorisation, Solution, choose_method, factorise, solve
+from .linalg import Factorisation, FactorisationCost, Solution, choose_method, factorise, predict_factorisation, solve
 from .neighbours import Neighbours, free_cached_memory, neighbours
 from .operators import DEGREES, GRADIENT_FORMS, LAPLACIAN_FORMS, gradient, interpolation, laplacian, linear_operator
 from .ordering import nested_dissection
@@ -33,6 +33,7 @@ __all__ = [
     "ConvergenceError",
     "EvolveResult",
     "Factorisation",
+    "FactorisationCost",
     "InsufficientNeighboursError",
     "Kernel",
     "Neighbours",
@@ -55,6 +56,7 @@ __all__ = [
     "linear_operator",
     "neighbours",
     "nested_dissection",
+    "predict_factorisation",
     "solve",
     "spectrum",
     "stencil_symbol",

@@ -14,8 +14,10 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "AMG_SMOOTHERS",
     "CONDITION_WARNING",
     "DENSE_MAX_N",
+    "ESCALATE_BEYOND",
     "ITERATIVE_MIN_N",
     "KERNEL_NAMES",
     "KRYLOV_METHODS",
@@ -41,6 +43,7 @@ __all__ = [
     "kernel_orders",
     "nested_dissection",
     "polygon_distance",
+    "predict_sparse_lu",
     "set_faer_threads",
     "solve",
     "solve_iterative",
@@ -61,6 +64,8 @@ DENSE_MAX_N: Final[int]
 ITERATIVE_MIN_N: Final[int]
 KRYLOV_METHODS: Final[list[str]]
 PRECONDITIONERS: Final[list[str]]
+AMG_SMOOTHERS: Final[list[str]]
+ESCALATE_BEYOND: Final[int]
 MAX_DEGREE: Final[int]
 SINGULAR_CONDITION: Final[float]
 CONDITION_WARNING: Final[float]
@@ -283,6 +288,12 @@ class IterativeReport:
     @property
     def levels(self) -> int: ...
     @property
+    def smoother(self) -> str:
+        """The multigrid's finest smoother at the end ("" without multigrid)."""
+    @property
+    def escalated_after(self) -> int | None:
+        """Iterations after which the smoother switched to block ILU(0) (None: it did not)."""
+    @property
     def operator_complexity(self) -> float: ...
     @property
     def times(self) -> dict[str, float]: ...
@@ -303,6 +314,7 @@ def solve_iterative(
     strength: float | None = None,
     max_coarse: int | None = None,
     sweeps: int | None = None,
+    smoother: str = "auto",
     give_up_early: bool = False,
 ) -> IterativeReport:
     """Solve A X = B iteratively for ``rhs`` of shape (k, n); Ctrl-C ends it."""
@@ -312,6 +324,17 @@ def choose_method(n: int, indptr: _I64, indices: _I64, data: _F64) -> str:
 
 def nested_dissection(points: Particles, radius: float) -> _I64:
     """The nested-dissection elimination order of the particles."""
+
+def predict_sparse_lu(
+    n: int,
+    indptr: _I64,
+    indices: _I64,
+    data: _F64,
+    *,
+    ordering: str = "auto",
+    permutation: _I64 | None = None,
+) -> tuple[float, float, float, float | None]:
+    """(flops, entries of L + U, bytes, available bytes or None) of a sparse LU, predicted."""
 
 def set_faer_threads(threads: int) -> None:
     """faer's global parallelism: 1 sequential, 0 all of rayon's threads (process-wide)."""

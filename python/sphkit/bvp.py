@@ -721,13 +721,20 @@ def solve_system(p: Plan, placed: Placed, system) -> tuple[tuple[object, list[st
         details.update(
             preconditioner=sol.preconditioner,
             levels=sol.levels,
+            smoother=sol.smoother,
+            escalated_after=sol.escalated_after,
             iterations=sol.iterations,
             rtol=m.rtol,
             relative_residual=sol.relative_residual,
         )
+        smoothing = ""
+        if sol.levels:
+            smoothing = f" ({sol.levels} levels, {sol.smoother.replace('_', '-')} smoothing"
+            if sol.escalated_after is not None:
+                smoothing += f" from iteration {sol.escalated_after}, Gauss-Seidel before"
+            smoothing += ")"
         text = (
-            f"iterative: {sol.method}, preconditioner {sol.preconditioner}"
-            + (f" ({sol.levels} levels)" if sol.levels else "")
+            f"iterative: {sol.method}, preconditioner {sol.preconditioner}{smoothing}"
             + f", {sol.iterations} iterations to relative residual {sol.relative_residual:.1e}"
         )
         return (sol, warnings), [Record("solve", details, text)]

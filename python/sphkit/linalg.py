@@ -21,7 +21,10 @@ auto       ``dense_lu`` for n <= ``DENSE_MAX_N`` (64); ``band_lu`` when the entr
            band whose storage is within a few times the matrix's own (1D operators on sorted
            particles); ``gmres`` with ``amg`` for other sparse systems from
            ``ITERATIVE_MIN_N`` (500) unknowns, the measured crossover; ``sparse_lu`` below
-           it. :func:`choose_method` tells which
+           it. :func:`choose_method` tells which. When GMRES does not converge, ``sparse_lu``
+           takes over only if :func:`predict_factorisation` puts it within
+           :data:`AUTO_FACTORISATION_SECONDS` and the memory the process has; otherwise
+           :class:`sphkit.ConvergenceError` says what was tried and what to change
 sparse_lu  faer sparse LU with partial pivoting, column ordering from ``ordering``
 band_lu    band LU with partial pivoting (LAPACK's ``dgbtrf`` algorithm), work n kl (kl + ku)
 dense_lu   faer dense LU with partial pivoting
@@ -35,8 +38,10 @@ The Krylov methods stop when the true residual ``||b - A u||_2 <= rtol ||b||_2``
 get there within ``maxiter`` iterations raises :class:`sphkit.ConvergenceError` (never an
 unconverged answer). ``preconditioner`` is one of :data:`PRECONDITIONERS`: ``"amg"`` (one V-cycle of
 smoothed-aggregation multigrid, built in Rust; the default), ``"ilu0"``, ``"jacobi"`` or
-``"none"``. Their solutions report the iterations, the residual history, the relative residual and
-the backward error; the condition number is not estimated (``condition`` is NaN: an estimate
+``"none"``. The multigrid's finest ``smoother`` is one of :data:`AMG_SMOOTHERS`: ``"auto"``
+(Gauss-Seidel, switched to block ILU(0) once its convergence rate projects past
+``ESCALATE_BEYOND`` iterations), ``"gauss_seidel"`` or ``"ilu0"``. Their solutions report the
+iterations, the residual history, the relative residual and the backward error; the condition number is not estimated (``condition`` is NaN: an estimate
 would need solves with the inverse). Results are the same bits on any number of threads, and
 Ctrl-C ends a long iterative solve within about 0.1 s of an iteration.
 
@@ -88,6 +93,20 @@ KRYLOV_METHODS: tuple[str, ...] = tuple(_native.KRYLOV_METHODS)
 METHODS: tuple[str, ...] = DIRECT_METHODS + KRYLOV_METHODS
 #: the preconditioners of the iterative methods
 PRECONDITIONERS: tuple[str, ...] = tuple(_native.PRECONDITIONERS)
+#: the multigrid's finest-level smoothers
+AMG_SMOOTHERS: tuple[str, ...] = tuple(_native.AMG_SMOOTHERS)
+#: under ``smoother="auto"``, Gauss-Seidel is kept while GMRES's rate projects convergence within
+#: this many iterations
+ESCALATE_BEYOND: int = int(_native.ESCALATE_BEYOND)
+#: ``auto`` factorises a system GMRES could not solve only when the factorisation is predicted to
+#: take at most this many seconds (and to fit in memory)
+AUTO_FACTORISATION_SECONDS: float = 60.0
+#: the sparse LU's time model: ``flops / LU_FLOP_RATE + entries * LU_ENTRY_SECONDS`` with faer's
+#: predicted flops and entries of ``L + U``. Fitted to eight 2D and 3D particle operators (4,000 to
+#: 22,500 unknowns, nested dissection) on a 2-core Xeon, where it came within 0.7-1.4x of the
+#: measured factorisation
+LU_FLOP_RATE: float = 8e9
+LU_ENTRY_SECONDS: float = 4e-8
 DENSE_MAX_N: int = int(_native.DENSE_MAX_N)
 #: from this many unknowns ``auto`` solves a sparse (non-band) system with GMRES and multigrid
 ITERATIVE_MIN_N: int = int(_native.ITERATIVE_MIN_N)
@@ -124,11 +143,14 @@ class Solution:
     ``residual_history`` (``||r_k|| / ||b||`` after each iteration, starting with ``k = 0``: an
     array, or a list of arrays for ``b`` of shape (n, k)), ``relative_residual`` (the true
     ``||b - A u||_2 / ||b||_2``, worst column), ``preconditioner`` and ``levels`` (of the
-    multigrid hierarchy; 0 without one). For direct methods ``iterations`` and ``levels`` are 0,
+    multigrid hierarchy; 0 without one), ``smoother`` (the multigrid's finest smoother at the
+    end, ``""`` without multigrid) and ``escalated_after`` (the iterations after which it
+    switched to block ILU(0); None if it did not). For direct methods ``iterations`` and ``levels`` are 0,
     ``residual_history`` is None, ``relative_residual`` NaN and ``preconditioner`` ``""``.
     ``converged`` is always True: a solve that does not converge raises instead, except under
-    ``method="auto"``, which then factorises with ``sparse_lu`` (as when the preconditioner
-    meets a zero diagonal) and says why in ``fallback`` (``""`` otherwise); ``fallback_kind``
+    ``method="auto"``, which then factorises with ``sparse_lu`` when the factorisation is
+    predicted affordable (as when the preconditioner meets a zero diagonal) and says why in
+    ``fallback`` (``""`` otherwise); ``fallback_kind``
     is ``"slow"`` when GMRES gave up early because its rate projected past
     :func:`auto_maxiter` (auto's choice, not a failure), ``"failed"`` when it did not converge
     within them or could not be preconditioned, ``""`` without a fallback.
@@ -146,6 +168,8 @@ class Solution:
     converged: bool = True
     preconditioner: str = ""
     levels: int = 0
+    smoother: str = ""
+    escalated_after: int | None = None
     fallback: str = ""
     fallback_kind: str = ""
 
@@ -227,6 +251,7 @@ def solve(
     rtol: float = 1e-10,
     maxiter: int = 1000,
     restart: int = 40,
+    smoother: str = "auto",
 ) -> Solution:
     """Solve ``A u = b`` and report the backward error, the condition estimate (direct methods)
     or the iterations and residuals (iterative methods), and the times.
@@ -236,9 +261,12 @@ def solve(
     (direct methods; see the module docs); ``equilibrate`` scales the rows first. Under
     ``"auto"`` an iterative solve that does not converge (or whose preconditioner meets a zero
     diagonal) within :func:`auto_maxiter` iterations (or ``maxiter``, if fewer), or whose
-    residual's rate projects past them, is retried with ``sparse_lu``. ``preconditioner`` (one of
-    :data:`PRECONDITIONERS`), ``rtol`` (relative residual in (0, 1)), ``maxiter`` and
-    ``restart`` (GMRES basis size) apply to the iterative methods.
+    residual's rate projects past them, is retried with ``sparse_lu`` if the factorisation is
+    predicted to take at most :data:`AUTO_FACTORISATION_SECONDS` and to fit in memory
+    (:func:`predict_factorisation`), and is a :class:`sphkit.ConvergenceError` naming both
+    otherwise. ``preconditioner`` (one of :data:`PRECONDITIONERS`), ``rtol`` (relative residual
+    in (0, 1)), ``maxiter``, ``restart`` (GMRES basis size) and ``smoother`` (one of
+    :data:`AMG_SMOOTHERS`, for ``preconditioner="amg"``) apply to the iterative methods.
     Raises ValueError/TypeError for bad input (naming the argument), ValueError for
     ``method="cholesky"`` on a matrix that is not symmetric positive definite,
     :class:`sphkit.SingularSystemError` for a singular system (or a zero diagonal the
@@ -256,7 +284,9 @@ def solve(
     if method in KRYLOV_METHODS:
         try:
             cap = min(maxiter, auto_maxiter(csr[0])) if auto and isinstance(maxiter, int) else maxiter
-            return _solve_iterative(csr, b, method, preconditioner, rtol, cap, restart, bool(equilibrate), auto)
+            return _solve_iterative(
+                csr, b, method, preconditioner, rtol, cap, restart, bool(equilibrate), auto, smoother
+            )
         except (ConvergenceError, SingularSystemError) as exc:
             if not auto:
                 raise
@@ -265,8 +295,21 @@ def solve(
             else:
                 kind = "failed"
                 why = "did not converge" if isinstance(exc, ConvergenceError) else "could not be preconditioned"
-            fallback = f"{method} {why} ({exc}); solved with sparse_lu instead"
+            tried = f"{method} {why} ({exc})"
+            order = _ordering(ordering() if callable(ordering) else ordering, csr[0])
+            cost = _predict(csr, order)
+            if not cost.affordable:
+                raise ConvergenceError(
+                    f"{tried}; a sparse LU is predicted to take {cost.describe()}, beyond what method='auto' "
+                    f"factorises ({AUTO_FACTORISATION_SECONDS:g} s and the memory the process has): ask for it with "
+                    "method='sparse_lu', or make the system easier for the iterative solve (for a particle "
+                    "operator: damping='residual', a smaller h or a lower degree)",
+                    getattr(exc, "iterations", 0),
+                    getattr(exc, "relative_residual", float("nan")),
+                ) from None
+            fallback = f"{tried}; solved with sparse_lu instead (predicted {cost.describe()})"
             method = "sparse_lu"
+            ordering = order.get("permutation", order.get("ordering"))
     n, indptr, indices, data = csr
     order = _ordering(ordering() if callable(ordering) else ordering, n)
     cols, shape = _as_rhs(b, n)
@@ -315,14 +358,58 @@ def auto_maxiter(n: int) -> int:
     return int(min(max(2 * math.sqrt(n), AUTO_MIN_MAXITER), AUTO_MAXITER))
 
 
+@dataclass(frozen=True)
+class FactorisationCost:
+    """What a sparse LU of a matrix is predicted to cost (:func:`predict_factorisation`):
+    ``flops`` and ``entries`` of ``L + U`` (faer's analysis of the pattern under the column
+    ordering; entries are a lower bound when pivoting fills more), ``bytes`` of the factors,
+    ``seconds`` by the time model of :data:`LU_FLOP_RATE` and :data:`LU_ENTRY_SECONDS`, and
+    ``available_bytes``, the memory the process can still have (None when the system does not
+    say)."""
+
+    flops: float
+    entries: float
+    bytes: float
+    seconds: float
+    available_bytes: float | None
+
+    @property
+    def affordable(self) -> bool:
+        """Whether ``method="auto"`` would factorise: at most :data:`AUTO_FACTORISATION_SECONDS`
+        and within the available memory."""
+        fits = self.available_bytes is None or self.bytes <= self.available_bytes
+        return self.seconds <= AUTO_FACTORISATION_SECONDS and fits
+
+    def describe(self) -> str:
+        """``"about 12 s and 3.4 GB of factors"``."""
+        return f"about {self.seconds:.3g} s and {self.bytes / 1e9:.3g} GB of factors"
+
+
+def _predict(csr, order: dict) -> FactorisationCost:
+    flops, entries, size, available = _native.predict_sparse_lu(*csr, **order)
+    seconds = flops / LU_FLOP_RATE + entries * LU_ENTRY_SECONDS
+    return FactorisationCost(flops, entries, size, seconds, available)
+
+
+def predict_factorisation(A, *, ordering="auto") -> FactorisationCost:
+    """What ``solve(A, b, method="sparse_lu", ordering=ordering)`` would cost, from the pattern of
+    ``A`` alone (the column ordering and faer's symbolic analysis; nothing is factorised): a
+    :class:`FactorisationCost`. Its analysis takes about 60 ns per stored entry of ``A``."""
+    csr = _as_csr(A)
+    return _predict(csr, _ordering(ordering() if callable(ordering) else ordering, csr[0]))
+
+
 def choose_method(A) -> str:
     """The method ``solve(A, b, method="auto")`` uses for ``A``: ``"dense_lu"``, ``"band_lu"``,
     ``"sparse_lu"`` or ``"gmres"`` (with ``preconditioner="amg"``); see the module docs."""
     return _native.choose_method(*_as_csr(A))
 
 
-def _solve_iterative(csr, b, method, preconditioner, rtol, maxiter, restart, equilibrate, give_up_early) -> Solution:
+def _solve_iterative(
+    csr, b, method, preconditioner, rtol, maxiter, restart, equilibrate, give_up_early, smoother
+) -> Solution:
     preconditioner = choice(preconditioner, "preconditioner", PRECONDITIONERS)
+    smoother = choice(smoother, "smoother", AMG_SMOOTHERS)
     rtol = _real_in(rtol, "rtol", 0.0, 1.0)
     maxiter = _count(maxiter, "maxiter")
     restart = _count(restart, "restart")
@@ -331,6 +418,7 @@ def _solve_iterative(csr, b, method, preconditioner, rtol, maxiter, restart, equ
     report = _native.solve_iterative(
         n, indptr, indices, data, cols, method, preconditioner,
         rtol=rtol, maxiter=maxiter, restart=restart, equilibrate=equilibrate, give_up_early=give_up_early,
+        smoother=smoother,
     )  # fmt: skip
     history = [np.asarray(h) for h in report.residual_history]
     return Solution(
@@ -344,6 +432,8 @@ def _solve_iterative(csr, b, method, preconditioner, rtol, maxiter, restart, equ
         relative_residual=float(report.relative_residual),
         preconditioner=report.preconditioner,
         levels=int(report.levels),
+        smoother=report.smoother,
+        escalated_after=report.escalated_after,
     )
 
 

@@ -33,6 +33,12 @@ pub struct PyIterativeReport {
     preconditioner: &'static str,
     #[pyo3(get)]
     levels: usize,
+    /// The multigrid's finest smoother at the end ("" without multigrid).
+    #[pyo3(get)]
+    smoother: &'static str,
+    /// Iterations after which the smoother switched to block ILU(0) (None: it did not).
+    #[pyo3(get)]
+    escalated_after: Option<usize>,
     #[pyo3(get)]
     operator_complexity: f64,
     times: [(&'static str, f64); 2],
@@ -56,10 +62,11 @@ impl PyIterativeReport {
 /// Solves A X = B iteratively for A in CSR form (int64 `indptr`, `indices`; float64 `data`) and
 /// `rhs` of shape (k, n); with `equilibrate`, each row of A and B is first divided by the row's
 /// largest entry; with `give_up_early`, GMRES stops unconverged once its residual's rate
-/// projects past `maxiter`. Ctrl-C ends it with KeyboardInterrupt within about 0.1 s of an
+/// projects past `maxiter`; `smoother` is the multigrid's finest smoother ("auto",
+/// "gauss_seidel", "ilu0"). Ctrl-C ends it with KeyboardInterrupt within about 0.1 s of an
 /// iteration.
 #[pyfunction]
-#[pyo3(signature = (n, indptr, indices, data, rhs, method, preconditioner, *, rtol=1e-10, maxiter=1000, restart=40, equilibrate=false, strength=None, max_coarse=None, sweeps=None, give_up_early=false))]
+#[pyo3(signature = (n, indptr, indices, data, rhs, method, preconditioner, *, rtol=1e-10, maxiter=1000, restart=40, equilibrate=false, strength=None, max_coarse=None, sweeps=None, smoother="auto", give_up_early=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn solve_iterative<'py>(
     py: Python<'py>,
@@ -77,6 +84,7 @@ pub fn solve_iterative<'py>(
     strength: Option<f64>,
     max_coarse: Option<usize>,
     sweeps: Option<usize>,
+    smoother: &str,
     give_up_early: bool,
 ) -> PyResult<PyIterativeReport> {
     let defaults = AmgOptions::default();
@@ -90,6 +98,7 @@ pub fn solve_iterative<'py>(
             strength: strength.unwrap_or(defaults.strength),
             max_coarse: max_coarse.unwrap_or(defaults.max_coarse),
             sweeps: sweeps.unwrap_or(defaults.sweeps),
+            smoother: smoother.parse().map_err(super::errors::to_py)?,
             ..defaults
         },
         give_up_early,
@@ -136,6 +145,8 @@ pub fn solve_iterative<'py>(
         method: first.method.as_str(),
         preconditioner: first.preconditioner.as_str(),
         levels: first.levels,
+        smoother: first.smoother.map_or("", |s| s.as_str()),
+        escalated_after: reports.iter().filter_map(|r| r.escalated_after).min(),
         operator_complexity: first.operator_complexity,
         times: [("setup", first.setup_seconds), ("solve", reports.iter().map(|r| r.solve_seconds).sum())],
         histories: reports.into_iter().map(|r| r.residual_history).collect(),
@@ -162,6 +173,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyIterativeReport>()?;
     m.add("KRYLOV_METHODS", crate::solve::iterative::KrylovMethod::NAMES.to_vec())?;
     m.add("PRECONDITIONERS", crate::solve::iterative::PreconditionerKind::NAMES.to_vec())?;
+    m.add("AMG_SMOOTHERS", crate::solve::amg::AmgSmoother::NAMES.to_vec())?;
+    m.add("ESCALATE_BEYOND", crate::solve::iterative::ESCALATE_BEYOND)?;
     m.add("ITERATIVE_MIN_N", crate::solve::ITERATIVE_MIN_N)?;
     Ok(())
 }

@@ -322,6 +322,28 @@ impl PyFactorisation {
     }
 }
 
+/// faer's predicted flops, entries of L + U and bytes of a sparse LU of the CSR matrix under
+/// the column ordering (a name, or `permutation`), from its pattern alone, and the bytes of
+/// memory the process can still have (None when the system does not say).
+#[pyfunction]
+#[pyo3(signature = (n, indptr, indices, data, *, ordering="auto", permutation=None))]
+pub fn predict_sparse_lu(
+    py: Python<'_>,
+    n: usize,
+    indptr: PyReadonlyArray1<'_, i64>,
+    indices: PyReadonlyArray1<'_, i64>,
+    data: PyReadonlyArray1<'_, f64>,
+    ordering: &str,
+    permutation: Option<PyReadonlyArray1<'_, i64>>,
+) -> PyResult<(f64, f64, f64, Option<f64>)> {
+    let ordering = parse_ordering(ordering, permutation.as_ref(), n)?;
+    let pattern = Pattern::new(&indptr, &indices)?;
+    let data = data.as_slice()?;
+    let work = pattern.indices.len() as f64 * cost::ROW_ENTRY * 20.0;
+    let p = run(py, work, || solve::predict_sparse_lu(&pattern.csr(n, data)?, &ordering)).map_err(to_py)?;
+    Ok((p.flops, p.entries, p.bytes, crate::memory::available_memory().map(|b| b as f64)))
+}
+
 /// Sets faer's global parallelism: `threads == 1` sequential, `threads == 0` all of rayon's
 /// threads, otherwise that many (developer knob used by bench/solve.py; process-wide).
 #[pyfunction]
@@ -350,6 +372,7 @@ pub fn nested_dissection<'py>(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(solve_system, m)?)?;
     m.add_function(wrap_pyfunction!(nested_dissection, m)?)?;
+    m.add_function(wrap_pyfunction!(predict_sparse_lu, m)?)?;
     m.add("ORDERINGS", ColumnOrdering::NAMES.to_vec())?;
     m.add_function(wrap_pyfunction!(set_faer_threads, m)?)?;
     m.add_class::<PyFactorisation>()?;

@@ -446,3 +446,12 @@ fn check_symmetric(a: &CscMatrix) -> Result<(), SphError> {
     }
     Ok(())
 }
+
+/// What a sparse LU of `matrix` would cost under `ordering` (the pattern analysed, nothing
+/// factorised): faer's predicted flops and entries of `L + U` ([`super::LuPrediction`]).
+///
+/// Errors: `InvalidArgument` for a bad permutation; `OutOfMemory`.
+pub fn predict_sparse_lu(matrix: &SquareView<'_>, ordering: &ColumnOrdering) -> Result<super::LuPrediction, SphError> {
+    let csc = CscMatrix::from_csr(matrix, None);
+    super::sparse::predict(csc.as_faer(), ordering)
+}

@@ -47,10 +47,10 @@ pub use auto::{choose_method, AutoChoice, ITERATIVE_MIN_N};
 pub use band::BandLu;
 pub use dense::DenseLu;
 use factorisation::Factors;
-pub use factorisation::{Factorisation, SYMMETRY_TOLERANCE};
+pub use factorisation::{predict_sparse_lu, Factorisation, SYMMETRY_TOLERANCE};
 pub use nested_dissection::nested_dissection;
 pub use ordering::{check_permutation, is_banded, ColumnOrdering};
-pub use sparse::{LuKernel, SparseCholesky, SparseLu};
+pub use sparse::{LuKernel, LuPrediction, SparseCholesky, SparseLu};
 
 use crate::error::SphError;
 use crate::sparse::SquareView;

@@ -172,6 +172,47 @@ impl Transposed {
     }
 }
 
+/// What a sparse LU of a matrix would cost, from the analysis of its pattern alone (no
+/// numeric work): faer's predicted flops and entries of `L + U` under the column ordering.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LuPrediction {
+    /// Floating-point operations of the numeric factorisation (faer's count).
+    pub flops: f64,
+    /// Entries of `L + U` (a lower bound when pivoting fills more).
+    pub entries: f64,
+    /// Bytes the factors take at the least (12 per entry: a value and its share of the indices).
+    pub bytes: f64,
+}
+
+/// The cost of factorising `a` (square) with the column `ordering`: the ordering, the column
+/// elimination tree and the column counts of `A^T A`, as [`SparseLu::factorise`] computes them.
+///
+/// Errors: `InvalidArgument` for a bad permutation; `OutOfMemory`.
+pub fn predict(a: SparseColMatRef<'_, usize, f64>, ordering: &ColumnOrdering) -> Result<LuPrediction, SphError> {
+    let (m, n) = (a.nrows(), a.ncols());
+    let ordering = ordering.resolve(a.symbolic());
+    let (col_fwd, col_inv) = ordering.permutation(a.symbolic())?;
+    let perm = PermRef::new_checked(&col_fwd, &col_inv, n);
+    let transposed = Transposed::of(a)?;
+    let at = transposed.as_faer().symbolic();
+    let mut etree = crate::memory::try_filled(n, 0usize, "the sparse LU analysis")?;
+    let mut post = crate::memory::try_filled(n, 0usize, "the sparse LU analysis")?;
+    let mut col_counts = crate::memory::try_filled(n, 0usize, "the sparse LU analysis")?;
+    let mut min_col = crate::memory::try_filled(m, 0usize, "the sparse LU analysis")?;
+    let req = StackReq::any_of(&[
+        qr::col_etree_scratch::<usize>(m, n),
+        qr::postorder_scratch::<usize>(n),
+        qr::column_counts_aat_scratch::<usize>(m, n),
+    ]);
+    let mut mem = scratch(req, "the sparse LU analysis")?;
+    let stack = MemStack::new(&mut mem);
+    let tree = qr::col_etree(a.symbolic(), Some(perm), &mut etree, stack);
+    qr::postorder(&mut post, tree, stack);
+    qr::column_counts_ata(&mut col_counts, &mut min_col, at, Some(perm), tree, &post, stack);
+    let (flops, entries) = predicted_work(tree.into_inner(), &col_counts, &min_col);
+    Ok(LuPrediction { flops, entries, bytes: entries * FACTOR_ENTRY_BYTES })
+}
+
 impl SparseLu {
     /// Orders the columns (`ordering`), analyses the pattern of `a`, then factorises it.
     pub fn factorise(

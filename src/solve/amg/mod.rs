@@ -5,20 +5,26 @@
 //! the strength graph (`aggregation.rs`), build the smoothed prolongator `P` (`prolongation.rs`),
 //! and form the Galerkin operator `P^T A P` with the sparse products of
 //! [`crate::sparse::product`]. The coarsest level is factorised directly. The smoother is
-//! hybrid Gauss-Seidel (`smoother.rs`): forward before the coarse correction and backward
-//! after, so the V-cycle is symmetric when `A` is. Defaults: pyamg's
+//! Gauss-Seidel over coloured blocks of rows (`smoother.rs`): forward before the coarse
+//! correction and backward after, so the V-cycle is symmetric when `A` is. Defaults: pyamg's
 //! (`smoothed_aggregation_solver`) prolongator weight 4/3 and one sweep before and after,
 //! with the classical strength measure at theta = 0.25 (see `aggregation.rs` for why).
+//!
+//! Where a point smoother cannot work (rows whose diagonal is small against their other
+//! entries: [`AmgSmoother`]), the finest level smooths with block ILU(0) instead
+//! (`ilu_smoother.rs`); [`Amg::escalate`] switches a built hierarchy to it.
 //!
 //! Every stage is deterministic whatever the number of threads.
 
 mod aggregation;
 mod compact;
+mod ilu_smoother;
 mod prolongation;
 mod smoother;
 
 use compact::Compact;
-use smoother::{Direction, Smoother};
+use ilu_smoother::IluSmoother;
+use smoother::{Colouring, Direction, Smoother};
 
 use super::factorisation::Factors;
 use super::iterative::{diagonal, inverted, Preconditioner};
@@ -42,11 +48,65 @@ pub struct AmgOptions {
     pub sweeps: usize,
     /// `omega` of the prolongator smoothing `(I - omega / rho(D^-1 A) D^-1 A)`, in `(0, 2)`.
     pub prolongator_weight: f64,
+    /// The finest level's smoother.
+    pub smoother: AmgSmoother,
+}
+
+/// The finest level's smoother (the coarser levels' is always Gauss-Seidel: the Galerkin
+/// products average the rows that trouble a point smoother into well-behaved ones).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum AmgSmoother {
+    /// Gauss-Seidel, switched to block ILU(0) by the Krylov solver when its convergence is
+    /// slow ([`Amg::escalate`]).
+    #[default]
+    Auto,
+    /// Gauss-Seidel over coloured blocks: one pass over the matrix per sweep.
+    GaussSeidel,
+    /// Block Gauss-Seidel with ILU(0) block solves: a factorisation of the diagonal blocks at
+    /// setup (about `nnz^2 / (4 n)` operations), two triangular solves and a product per sweep.
+    Ilu0,
+}
+
+impl AmgSmoother {
+    /// Every name, as accepted by [`AmgSmoother::from_str`](std::str::FromStr).
+    pub const NAMES: [&'static str; 3] = ["auto", "gauss_seidel", "ilu0"];
+
+    /// The lower-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AmgSmoother::Auto => "auto",
+            AmgSmoother::GaussSeidel => "gauss_seidel",
+            AmgSmoother::Ilu0 => "ilu0",
+        }
+    }
+}
+
+impl std::str::FromStr for AmgSmoother {
+    type Err = SphError;
+    fn from_str(s: &str) -> Result<Self, SphError> {
+        match s {
+            "auto" => Ok(AmgSmoother::Auto),
+            "gauss_seidel" => Ok(AmgSmoother::GaussSeidel),
+            "ilu0" => Ok(AmgSmoother::Ilu0),
+            other => Err(SphError::invalid(
+                "smoother",
+                format!("unknown multigrid smoother {other:?}; choose one of {:?}", AmgSmoother::NAMES),
+            )),
+        }
+    }
 }
 
 impl Default for AmgOptions {
     fn default() -> Self {
-        AmgOptions { strength: 0.25, max_levels: 10, max_coarse: 500, sweeps: 1, prolongator_weight: 4.0 / 3.0 }
+        AmgOptions {
+            strength: 0.25,
+            max_levels: 10,
+            max_coarse: 500,
+            sweeps: 1,
+            prolongator_weight: 4.0 / 3.0,
+            smoother: AmgSmoother::Auto,
+        }
     }
 }
 
@@ -75,18 +135,24 @@ impl AmgOptions {
     }
 }
 
-/// A level above the coarsest: its operator, smoother, prolongator `P` to the next level and
-/// restriction `R = P^T` (single precision: `compact.rs`), and scratch vectors.
+/// A level above the coarsest: its operator, smoother (block ILU(0) in place of Gauss-Seidel
+/// where set), prolongator `P` to the next level and restriction `R = P^T` (single precision:
+/// `compact.rs`), and scratch vectors.
 #[derive(Debug)]
 struct Level {
     a: Compact,
     smoother: Smoother,
+    ilu: Option<IluSmoother>,
     p: Compact,
     r: Compact,
     x: Vec<f64>,
     b: Vec<f64>,
     residual: Vec<f64>,
 }
+
+/// Below this smallest pivot over its row's largest entry a block ILU(0) is not used: its
+/// triangular solves would amplify rounding more than the smoothing gains.
+const ILU_PIVOT_MIN: f64 = 1e-8;
 
 /// Largest coarsest level that is factorised; a larger one (coarsening stalled: the strength
 /// graph fell apart) is treated with [`COARSEST_SWEEPS`] symmetric Gauss-Seidel sweeps.
@@ -151,8 +217,15 @@ impl Amg {
             let ap = multiply_interruptible(op, p.csr(), interrupt)?;
             let next = multiply_interruptible(r.csr(), ap.csr(), interrupt)?;
             let compact = Compact::new(op)?;
+            let smoother = Smoother::new(&compact, inv_diag);
+            let ilu = if levels.is_empty() && options.smoother == AmgSmoother::Ilu0 {
+                Some(block_ilu(op, &compact)?)
+            } else {
+                None
+            };
             levels.push(Level {
-                smoother: Smoother::new(&compact, inv_diag),
+                smoother,
+                ilu,
                 a: compact,
                 p: Compact::new(p.csr())?,
                 r: Compact::new(r.csr())?,
@@ -196,6 +269,34 @@ impl Amg {
         })
     }
 
+    /// Switches the finest level of the hierarchy built for `a` to block ILU(0) smoothing; false
+    /// when it already smooths so, has no level to smooth (a factorised single level), or the
+    /// factorisation meets a pivot too small to trust (the hierarchy is then unchanged).
+    ///
+    /// Errors: `OutOfMemory`.
+    pub fn escalate(&mut self, a: &SquareView<'_>) -> Result<bool, SphError> {
+        let Some(finest) = self.levels.first_mut() else { return Ok(false) };
+        if finest.ilu.is_some() {
+            return Ok(false);
+        }
+        match block_ilu(a.csr(), &finest.a) {
+            Ok(ilu) => {
+                finest.ilu = Some(ilu);
+                Ok(true)
+            }
+            Err(SphError::Singular { .. }) => Ok(false),
+            Err(other) => Err(other),
+        }
+    }
+
+    /// The finest level's smoother: "gauss_seidel" or "ilu0".
+    pub fn smoother(&self) -> AmgSmoother {
+        match self.levels.first() {
+            Some(Level { ilu: Some(_), .. }) => AmgSmoother::Ilu0,
+            _ => AmgSmoother::GaussSeidel,
+        }
+    }
+
     /// Number of levels, the finest and the coarsest included.
     pub fn levels(&self) -> usize {
         self.levels.len() + 1
@@ -225,8 +326,8 @@ impl Amg {
         for l in 0..depth {
             let (level, below) = levels[l..].split_first_mut().expect("l < depth");
             level.x.iter_mut().for_each(|v| *v = 0.0);
-            for s in 0..*sweeps {
-                level.smoother.sweep(&level.a, &level.b, &mut level.x, Direction::Forward, s == 0);
+            for _ in 0..*sweeps {
+                level.smooth(Direction::Forward);
             }
             level.a.product(&level.x, &mut level.residual, false);
             level.residual.iter_mut().zip(&level.b).for_each(|(r, b)| *r = b - *r);
@@ -245,11 +346,35 @@ impl Amg {
             };
             level.p.product(correction, &mut level.x, true);
             for _ in 0..*sweeps {
-                level.smoother.sweep(&level.a, &level.b, &mut level.x, Direction::Backward, false);
+                level.smooth(Direction::Backward);
             }
         }
         x.copy_from_slice(&levels[0].x);
     }
+}
+
+impl Level {
+    /// One sweep of the level's smoother on `A x = b`.
+    fn smooth(&mut self, direction: Direction) {
+        match &self.ilu {
+            Some(ilu) => ilu.sweep(&self.a, &self.b, &mut self.x, direction),
+            None => self.smoother.sweep(&self.a, &self.b, &mut self.x, direction),
+        }
+    }
+}
+
+/// The block ILU(0) smoother of `op` (double precision; `compact`: its rounded copy, whose
+/// rows the blocks follow). Errors: `Singular` for a zero pivot, or one below
+/// [`ILU_PIVOT_MIN`] of its row; `OutOfMemory`.
+fn block_ilu(op: crate::sparse::CsrRef<'_>, compact: &Compact) -> Result<IluSmoother, SphError> {
+    let ilu = IluSmoother::new(op, Colouring::new(compact))?;
+    let ratio = ilu.pivot_ratio();
+    if ratio < ILU_PIVOT_MIN {
+        return Err(SphError::Singular {
+            message: format!("block ILU(0) met a pivot {ratio:.1e} of its row's largest entry"),
+        });
+    }
+    Ok(ilu)
 }
 
 impl Coarsest {
@@ -262,9 +387,9 @@ impl Coarsest {
             }
             Coarsest::Smoothed(smoother) => {
                 x.iter_mut().for_each(|v| *v = 0.0);
-                for s in 0..COARSEST_SWEEPS {
-                    smoother.sweep(a, b, x, Direction::Forward, s == 0);
-                    smoother.sweep(a, b, x, Direction::Backward, false);
+                for _ in 0..COARSEST_SWEEPS {
+                    smoother.sweep(a, b, x, Direction::Forward);
+                    smoother.sweep(a, b, x, Direction::Backward);
                 }
             }
         }
@@ -276,6 +401,13 @@ impl Preconditioner for Amg {
         self.vcycle(r, z);
     }
     fn is_symmetric(&self) -> bool {
-        true
+        // the block ILU(0) sweeps are not each other's transposes
+        self.smoother() == AmgSmoother::GaussSeidel
+    }
+    fn escalate(&mut self, a: &SquareView<'_>) -> Result<bool, SphError> {
+        Amg::escalate(self, a)
+    }
+    fn smoother(&self) -> Option<AmgSmoother> {
+        Some(Amg::smoother(self))
     }
 }

@@ -14,6 +14,9 @@ pub struct Ilu0 {
     values: Vec<f64>,
     /// Position of each row's diagonal entry in `indices`/`values`.
     diag: Vec<usize>,
+    /// The smallest `|u_ii| / max_j |a_ij|` over the rows: how close the factorisation came to
+    /// a zero pivot (tiny pivots make the triangular solves amplify rounding without bound).
+    pivot_ratio: f64,
 }
 
 impl Ilu0 {
@@ -23,9 +26,14 @@ impl Ilu0 {
     /// `OutOfMemory`.
     pub fn new(a: &SquareView<'_>) -> Result<Ilu0, SphError> {
         let n = a.n();
-        let indptr = a.indptr().to_vec();
-        let indices = a.indices().to_vec();
-        let mut values = a.data().to_vec();
+        let copy = |from: &[usize]| -> Result<Vec<usize>, SphError> {
+            let mut v = try_vec(from.len(), "ILU(0) factors")?;
+            v.extend_from_slice(from);
+            Ok(v)
+        };
+        let (indptr, indices) = (copy(a.indptr())?, copy(a.indices())?);
+        let mut values = try_vec(a.nnz(), "ILU(0) factors")?;
+        values.extend_from_slice(a.data());
         let mut diag = try_vec(n, "ILU(0) diagonal positions")?;
         for i in 0..n {
             let row = &indices[indptr[i]..indptr[i + 1]];
@@ -36,7 +44,9 @@ impl Ilu0 {
         }
         // position of column j in the current row, or usize::MAX
         let mut slot = try_filled(n, usize::MAX, "ILU(0) work")?;
+        let mut pivot_ratio = f64::INFINITY;
         for i in 0..n {
+            let row_max = values[indptr[i]..indptr[i + 1]].iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let span = indptr[i]..indptr[i + 1];
             for p in span.clone() {
                 slot[indices[p]] = p;
@@ -57,11 +67,17 @@ impl Ilu0 {
             if !(d != 0.0 && d.is_finite()) {
                 return Err(zero_pivot(i));
             }
+            pivot_ratio = pivot_ratio.min(d.abs() / row_max);
             for p in span {
                 slot[indices[p]] = usize::MAX;
             }
         }
-        Ok(Ilu0 { indptr, indices, values, diag })
+        Ok(Ilu0 { indptr, indices, values, diag, pivot_ratio })
+    }
+
+    /// The smallest pivot over its row's largest entry (see the field).
+    pub fn pivot_ratio(&self) -> f64 {
+        self.pivot_ratio
     }
 }
 

@@ -51,7 +51,7 @@ pub(crate) use operator::csr_product;
 pub use operator::{Identity, LinearOperator, Preconditioner};
 pub use workspace::Workspace;
 
-use super::amg::{Amg, AmgOptions};
+use super::amg::{Amg, AmgOptions, AmgSmoother};
 use crate::error::SphError;
 use crate::interrupt::Interrupt;
 use crate::sparse::SquareView;
@@ -165,6 +165,11 @@ pub struct IterativeOptions {
     pub give_up_early: bool,
 }
 
+/// Under [`AmgSmoother::Auto`], the multigrid's Gauss-Seidel smoothing is kept while the
+/// residual's rate projects convergence within this many iterations ([`PROJECTION_FROM`] on);
+/// past it the finest level switches to block ILU(0) and the solve goes on from its iterate.
+pub const ESCALATE_BEYOND: usize = 150;
+
 /// With `give_up_early`, the first iteration at which GMRES projects its total, and the
 /// window of iterations whose residual reduction the projection extrapolates: GMRES's
 /// residual falls irregularly over its first few iterations and then at a steady rate.
@@ -211,6 +216,11 @@ pub struct IterativeReport {
     /// Multigrid levels (0 without multigrid) and the operator complexity (sum of the levels'
     /// entries over the finest level's; 1 without multigrid).
     pub levels: usize,
+    /// The multigrid's finest smoother at the end (None without multigrid), and the iterations
+    /// after which it switched to block ILU(0) (None: it did not).
+    pub smoother: Option<AmgSmoother>,
+    /// See `smoother`.
+    pub escalated_after: Option<usize>,
     /// See `levels`.
     pub operator_complexity: f64,
     /// Seconds: building the preconditioner.
@@ -220,6 +230,7 @@ pub struct IterativeReport {
 }
 
 /// When to stop.
+#[derive(Clone, Copy)]
 pub(crate) struct Stop<'a> {
     rtol: f64,
     maxiter: usize,
@@ -276,6 +287,16 @@ impl Progress {
             self.projected = Some(projected);
         }
         self.projected.is_some()
+    }
+
+    /// Appends a later run's iterations (from the iterate this one ended at).
+    fn extend(&mut self, later: Progress) {
+        self.iterations += later.iterations;
+        self.restarts += later.restarts;
+        self.history.extend_from_slice(later.history.get(1..).unwrap_or(&[]));
+        self.converged = later.converged;
+        self.projected = later.projected;
+        self.checked_at = None;
     }
 
     fn record(&mut self, residual_norm: f64) {
@@ -381,7 +402,7 @@ impl<'a> IterativeSolver<'a> {
     /// `NotConverged` when `rtol` is not reached within `maxiter` iterations or the method
     /// breaks down; `Interrupted`; `OutOfMemory`.
     pub fn solve(&mut self, rhs: &[f64], interrupt: &Interrupt) -> Result<IterativeReport, SphError> {
-        let (a, options) = (&self.a, &self.options);
+        let (a, options) = (self.a, self.options.clone());
         let n = a.n();
         let mut solution = super::factorisation::check_rhs(n, rhs, 1)?;
         let t0 = Instant::now();
@@ -394,12 +415,30 @@ impl<'a> IterativeSolver<'a> {
             interrupt,
             give_up_early: options.give_up_early,
         };
-        let (m, space) = (self.preconditioner.as_mut(), &mut self.space);
-        let progress = match options.method {
-            KrylovMethod::Gmres => gmres::gmres(a, m, rhs, &mut solution, options.restart, &stop, space)?,
-            KrylovMethod::Bicgstab => bicgstab::bicgstab(a, m, rhs, &mut solution, &stop, space)?,
-            KrylovMethod::Cg => cg::cg(a, m, rhs, &mut solution, &stop, space)?,
+        // Under the automatic smoother the first pass gives up as soon as its rate projects past
+        // ESCALATE_BEYOND; the multigrid then smooths with block ILU(0) and the solve goes on
+        // (not under CG, which needs the symmetric V-cycle of Gauss-Seidel).
+        let escalating = options.preconditioner == PreconditionerKind::Amg
+            && options.amg.smoother == AmgSmoother::Auto
+            && options.method != KrylovMethod::Cg;
+        let first = if escalating {
+            Stop { maxiter: options.maxiter.min(ESCALATE_BEYOND), give_up_early: true, ..stop }
+        } else {
+            stop
         };
+        let mut progress = self.iterate(rhs, &mut solution, &first)?;
+        let mut escalated_after = None;
+        if escalating && !progress.converged {
+            if self.preconditioner.escalate(&a)? {
+                escalated_after = Some(progress.iterations);
+            }
+            let remaining = options.maxiter - progress.iterations;
+            if remaining > 0 && (escalated_after.is_some() || !options.give_up_early) {
+                let later = self.iterate(rhs, &mut solution, &Stop { maxiter: remaining, ..stop })?;
+                progress.extend(later);
+            }
+        }
+        let (a, options, space) = (&self.a, &self.options, &mut self.space);
         let mut residual = space.take(n)?;
         a.apply(&solution, &mut residual);
         vector::residual_from_product(rhs, &mut residual);
@@ -412,13 +451,17 @@ impl<'a> IterativeSolver<'a> {
                 Some(total) => format!(" (its rate then projected {total:.0} iterations in all)"),
                 None => String::new(),
             };
+            let escalation = match escalated_after {
+                Some(k) => format!(", the multigrid smoothing with block ILU(0) from iteration {k}"),
+                None => String::new(),
+            };
             return Err(SphError::NotConverged {
                 iterations: progress.iterations,
                 relative_residual,
                 message: format!(
                     "{} with preconditioner {} did not converge: relative residual {relative_residual:.3e} \
-                     after {} iterations{projection}, above rtol = {:.1e}; raise maxiter, loosen rtol, {}or solve \
-                     directly (method=\"sparse_lu\")",
+                     after {} iterations{projection}{escalation}, above rtol = {:.1e}; raise maxiter, loosen rtol, \
+                     {}or solve directly (method=\"sparse_lu\")",
                     options.method.as_str(),
                     options.preconditioner.as_str(),
                     progress.iterations,
@@ -437,10 +480,24 @@ impl<'a> IterativeSolver<'a> {
             method: options.method,
             preconditioner: options.preconditioner,
             levels: self.levels,
+            smoother: self.preconditioner.smoother(),
+            escalated_after,
             operator_complexity: self.operator_complexity,
             setup_seconds: self.setup_seconds,
             solve_seconds: t0.elapsed().as_secs_f64(),
         })
+    }
+}
+
+impl IterativeSolver<'_> {
+    /// The Krylov method from the guess in `x` until `stop`.
+    fn iterate(&mut self, rhs: &[f64], x: &mut [f64], stop: &Stop<'_>) -> Result<Progress, SphError> {
+        let (a, m, space) = (&self.a, self.preconditioner.as_mut(), &mut self.space);
+        match self.options.method {
+            KrylovMethod::Gmres => gmres::gmres(a, m, rhs, x, self.options.restart, stop, space),
+            KrylovMethod::Bicgstab => bicgstab::bicgstab(a, m, rhs, x, stop, space),
+            KrylovMethod::Cg => cg::cg(a, m, rhs, x, stop, space),
+        }
     }
 }
 

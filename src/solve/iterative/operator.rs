@@ -54,6 +54,15 @@ pub trait Preconditioner: Send {
     fn apply(&mut self, r: &[f64], z: &mut [f64]);
     /// Whether `M` is symmetric (conjugate gradients need it).
     fn is_symmetric(&self) -> bool;
+    /// Rebuilds `M` (for the matrix `a` it was built for) into a stronger, costlier one; false
+    /// when there is none. Multigrid: block ILU(0) smoothing on the finest level.
+    fn escalate(&mut self, _a: &crate::sparse::SquareView<'_>) -> Result<bool, crate::error::SphError> {
+        Ok(false)
+    }
+    /// The multigrid's finest smoother (None for other preconditioners).
+    fn smoother(&self) -> Option<crate::solve::amg::AmgSmoother> {
+        None
+    }
 }
 
 /// No preconditioning: `z = r`.

@@ -249,3 +249,37 @@ fn a_zero_diagonal_is_singular_for_the_preconditioners_that_divide_by_it() {
         assert!(matches!(err, SphError::Singular { .. }), "{p:?}: {err}");
     }
 }
+
+#[test]
+fn every_multigrid_smoother_converges_and_gives_the_same_bits_on_one_and_two_threads() {
+    // 8100 rows: two blocks of rows, so the coloured sweeps run blocks side by side
+    let (a, b) = poisson(90, 2);
+    let view = a.as_square().unwrap();
+    let reference = direct(&a, &b);
+    for smoother in [AmgSmoother::GaussSeidel, AmgSmoother::Ilu0] {
+        let opts = IterativeOptions {
+            amg: AmgOptions { smoother, ..Default::default() },
+            ..options(KrylovMethod::Gmres, PreconditionerKind::Amg)
+        };
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| solve_iterative(&view, &b, &opts, &NEVER).unwrap())
+        };
+        let (one, two) = (run(1), run(2));
+        assert_eq!(one.smoother, Some(smoother));
+        assert!(one.iterations <= 20, "{smoother:?}: {} iterations", one.iterations);
+        assert!(one.solution.iter().zip(&two.solution).all(|(x, y)| x.to_bits() == y.to_bits()), "{smoother:?}");
+        let worst = one.solution.iter().zip(&reference).map(|(x, r)| (x - r).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-7, "{smoother:?}: {worst}");
+    }
+}
+
+#[test]
+fn the_automatic_smoother_keeps_gauss_seidel_where_it_converges() {
+    let (a, b) = poisson(60, 2);
+    let view = a.as_square().unwrap();
+    let report = solve_iterative(&view, &b, &options(KrylovMethod::Gmres, PreconditionerKind::Amg), &NEVER).unwrap();
+    assert_eq!((report.smoother, report.escalated_after), (Some(AmgSmoother::GaussSeidel), None));
+    let jacobi = solve_iterative(&view, &b, &options(KrylovMethod::Gmres, PreconditionerKind::Jacobi), &NEVER).unwrap();
+    assert_eq!((jacobi.smoother, jacobi.escalated_after), (None, None));
+}
