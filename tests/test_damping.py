@@ -83,6 +83,27 @@ def test_auto_damps_steady_solves_only_where_the_symbol_is_positive():
         Method(damping="hyper")
 
 
+def test_auto_leaves_a_1d_dirichlet_lattice_undamped_and_damps_where_the_study_found_it_helps():
+    """docs/damping_study.md: on a 1D lattice with Dirichlet rows the damped and undamped errors
+    agree (the solve then runs undamped, in half the time); a Neumann end, jittered particles or
+    ghosts gain from it. Wendland C4 at degree 7, h = 5 dx: its lattice symbol is positive."""
+    from sphkit.paper.problems import exp_problem, mixed_problem
+
+    assert not sphkit.stencil_symbol("wendland_c4", degree=7, h=5.0, dim=1).stable
+
+    def damping(problem, **kw):
+        method = Method(n=60, kernel="wendland_c4", h=5.0, degree=7, **kw)
+        return solve_bvp(problem, method, estimate=False).built[0].details["damping"]
+
+    assert damping(exp_problem()) == "none"
+    assert damping(mixed_problem()) == "residual"
+    assert damping(exp_problem(), layout="jittered") == "residual"
+    assert damping(exp_problem(), boundary="ghost") == "residual"
+    undamped = solve_bvp(exp_problem(), Method(n=60, kernel="wendland_c4", h=5.0, degree=7), estimate=False)
+    damped = solve_bvp(exp_problem(), Method(n=60, kernel="wendland_c4", h=5.0, degree=7, damping="residual"))
+    assert 0.5 < damped.errors["max"] / undamped.errors["max"] < 2
+
+
 def test_damping_too_large_for_the_process_is_a_memory_error():
     """Under ulimit -v 2 GB a 2D set whose damping needs more is refused with MemoryError (its
     product used to run in scipy and fill the machine; it runs in Rust now, allocations

@@ -133,7 +133,9 @@ class Method:
     residual to reach) apply to the iterative methods. ``damping`` (one of
     :data:`sphkit.damping.DAMPING`) adds residual damping to the corrected Laplacian
     (:mod:`sphkit.damping`): ``"auto"`` damps time-dependent problems always and boundary value
-    problems where the lattice symbol of the kernel, degree and h is positive somewhere."""
+    problems where the lattice symbol of the kernel, degree and h is positive somewhere and
+    damping changes the answer or the solve needs it (2D and 3D, Neumann conditions, particles
+    off a lattice, ghosts: see ``docs/damping_study.md``)."""
 
     n: int = 100
     layout: str = "auto"
@@ -275,7 +277,7 @@ def plan(
         (method.degree if method.form == "corrected" else 2) if has_neumann and nodes == "boundary" else None
     )
     neumann_h = None if neumann_degree is None else max(method.h, one_sided_h(kernel.support, neumann_degree, dim))
-    damping = _damping(method, kernel, problem, steady)
+    damping = _damping(method, kernel, problem, steady, layout)
     p = Plan(
         problem,
         method,
@@ -317,17 +319,25 @@ def plan(
     return p, [Record("plan", details, text)]
 
 
-def _damping(method: Method, kernel: _kernels.Kernel, problem: Problem, steady: bool) -> str:
+def _damping(method: Method, kernel: _kernels.Kernel, problem: Problem, steady: bool, layout: str) -> str:
     """The damping the method's "auto" means here: residual damping of the corrected Laplacian
     for every time-dependent problem (jittered particles have growing modes the lattice symbol
-    does not show), and for a steady one where the lattice symbol is positive somewhere."""
+    does not show); for a steady one where it changes the answer or the solve needs it
+    (``docs/damping_study.md``): with ghosts, and where the lattice symbol is positive somewhere
+    and the problem is 2D or 3D (GMRES does not converge on such an operator undamped: its
+    near-zero eigenvalues are many), has a Neumann condition, or its particles are not a
+    lattice. A 1D lattice with Dirichlet rows only is solved undamped (errors unchanged, half
+    the time)."""
     if method.damping != "auto":
         return method.damping
     if method.form != "corrected" or problem.coefficients.a == 0:
         return "none"
-    if not steady:
+    if not steady or method.boundary == "ghost":
         return "residual"
-    return "none" if lattice_symbol(kernel, method.degree, method.h).stable else "residual"
+    if lattice_symbol(kernel, method.degree, method.h).stable:
+        return "none"
+    neumann = any(c.kind == "neumann" for c in problem.boundary.values())
+    return "residual" if problem.dim > 1 or neumann or layout != "lattice" else "none"
 
 
 def _layout(problem: Problem, method: Method, given: ParticleSet | None) -> tuple[str, geometry.Domain | None]:
