@@ -376,6 +376,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=None, help="timed runs per process (default: each case's own)")
     ap.add_argument("--no-build", action="store_true", help="use the existing builds of both trees")
     ap.add_argument(
+        "--new-path",
+        type=Path,
+        default=None,
+        help="with --no-build: an installed or built tree to measure instead of the working tree",
+    )
+    ap.add_argument(
         "--cache",
         type=Path,
         default=Path(os.environ.get("SPHKIT_GATE_CACHE", "/tmp/sphkit-gate")),
@@ -390,6 +396,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"unknown cases {unknown}; the cases: {', '.join(CASES)}")
     if args.rounds < 1 or args.threshold < 0:
         ap.error("--rounds must be at least 1 and --threshold non-negative")
+    if args.new_path is not None and not args.no_build:
+        ap.error("--new-path measures a tree as it is: give --no-build with it")
     try:
         t0 = time.perf_counter()
         target = None if args.no_build else target_directory()
@@ -402,10 +410,10 @@ def main(argv: list[str] | None = None) -> int:
         t_ref = time.perf_counter() - t0
         if target is not None:
             build_tree(ROOT, target, "the working tree", ROOT / "python" / EXTENSION)
-        elif stale_sources(ROOT):
+        elif args.new_path is None and stale_sources(ROOT):
             say("note: src/ has changes newer than python/sphkit/_native.abi3.so (--no-build)")
         t_builds = time.perf_counter() - t0
-        new_dir = python_dir(ROOT)
+        new_dir = python_dir(ROOT if args.new_path is None else args.new_path)
         for d in (ref_dir, new_dir):
             if not (d / EXTENSION).is_file():
                 raise GateError(f"{d / EXTENSION} is missing: build it (make dev) or drop --no-build")

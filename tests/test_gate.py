@@ -72,9 +72,13 @@ def test_install_refuses_a_library_replaced_since_its_build(tmp_path):
 
 
 def test_tiny_gate_against_this_tree(tmp_path):
-    python = BENCH.parent / "python"
+    import sphkit
+
+    # the package this test imports, installed or built in place, on both sides
+    package = Path(sphkit.__file__).resolve().parent.parent
     out = tmp_path / "gate.md"
-    cmd = [sys.executable, str(BENCH / "gate.py"), "--ref-path", str(python), "--no-build", "--tiny"]
+    cmd = [sys.executable, str(BENCH / "gate.py"), "--ref-path", str(package), "--new-path", str(package)]
+    cmd += ["--no-build", "--tiny"]
     cmd += ["--rounds", "1", "--extra-rounds", "0", "--out", str(out)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode in (0, 1), proc.stderr
