@@ -29,13 +29,14 @@ bench-compare:  ## the benchmark gate: headline cases of the working tree agains
 	$(if $(REF),,$(error give the reference commit: make bench-compare REF=<last landed commit>))
 	$(PY) bench/gate.py --ref $(REF) $(GATE_ARGS)
 
-lint:  ## the quality gates CI runs: formatters, linters, the stub check, the docs
+lint:  ## the quality gates CI runs: formatters, linters, the stub check, the type check of the package
 	cargo fmt --check
 	cargo clippy --release --all-targets --features python -- -D warnings
 	RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps --features python
 	ruff check python tests bench
 	ruff format --check python tests bench
 	$(PY) -m mypy.stubtest sphkit._native
+	$(PY) -m mypy
 
 docs:  ## the API reference from the docstrings (docs/api/_build/html), warnings as errors; needs the docs extra
 	$(PY) -m sphinx -W --keep-going -b html docs/api docs/api/_build/html

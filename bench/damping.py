@@ -4,7 +4,7 @@ problems, and which rule for damping them by default the errors support.
 
     PYTHONPATH=python python bench/damping.py [--runs 3] [--quick] [--only 1d|2d|3d] [--out FILE] [--json FILE]
 
-(1) 1D, the paper grid (``sphkit.paper.sweep.sweep``): every kernel of ``sphkit.KERNELS`` but
+(1) 1D, the paper grid (``sphkit.studies.paper.sweep.sweep``): every kernel of ``sphkit.KERNELS`` but
     ``w_eps``, the corrected forms of degree 3, 5 and 7 (h by the sweep's fixed rule), boundary
     rows and ghosts, n = 60 .. 2000, the three problems (sin and exp: Dirichlet at both ends;
     mixed: Dirichlet left, Neumann right). Reported: the ratio
@@ -32,7 +32,7 @@ problems, and which rule for damping them by default the errors support.
     nnz count (each would repeat the operators stage, the larger part of a 3D solve).
 (4) The rules: for each candidate rule for ``damping="auto"`` on a steady solve, decided from what
     is known before solving (dimension, kernel, degree, h, the sign of the lattice symbol
-    ``sphkit.stencil_symbol(kernel, degree=..., h=..., dim=...)``, whether the problem has a
+    ``sphkit.stencil_symbol(kernel, degree=..., hdx=..., dim=...)``, whether the problem has a
     Neumann condition, the boundary treatment, whether the particles are a lattice), over every
     case of (1)-(3): how many it damps, the error ratios in the cases it damps and in those it
     leaves undamped, and the cases where its choice costs more than 2x in error.
@@ -60,8 +60,8 @@ import sphkit
 from sphkit import bvp, geometry
 from sphkit.boundary import Condition
 from sphkit.damping import damping_strength
-from sphkit.paper.sweep import h_over_dx, sweep
-from sphkit.pipeline import Run
+from sphkit.pipeline.compose import assemble_system
+from sphkit.studies.paper.sweep import h_over_dx, sweep
 from sphkit.symbol import lattice_symbol, stencil_symbol
 
 DAMPINGS = ("none", "residual")
@@ -74,7 +74,7 @@ KERNELS_1D = tuple(k for k in sphkit.KERNELS if k != "w_eps")
 FORMS_1D = (("corrected", 3), ("corrected", 5), ("corrected", 7))
 BOUNDARIES_1D = ("rows", "ghost")
 PROBLEMS_1D = ("sin", "exp", "mixed")
-#: the conditions of the paper's problems (sphkit.paper.problems)
+#: the conditions of the paper's problems (sphkit.studies.paper.problems)
 CONDITIONS_1D = {"sin": "Dirichlet", "exp": "Dirichlet", "mixed": "Dirichlet + Neumann"}
 NS_1D = (60, 125, 250, 500, 1000, 2000)
 NS_1D_QUICK = (60, 250, 1000)
@@ -108,7 +108,7 @@ def _now() -> float:
 def symbol(kernel: str, degree: int, h: float, dim: int) -> tuple[float, bool]:
     """The lattice symbol's largest value away from theta = 0 and whether it is positive there
     (``not stable``) for the corrected Laplacian of `degree` with `kernel` at h = `h` spacings."""
-    s = stencil_symbol(kernel, degree=degree, h=h, dim=dim)
+    s = stencil_symbol(kernel, degree=degree, hdx=h, dim=dim)
     return s.largest, not s.stable
 
 
@@ -449,13 +449,7 @@ BALL = bvp.Problem(
 
 def system_nnz(problem, method) -> int:
     """nnz of A as solve_bvp assembles it (the stages up to the boundary stage)."""
-    run = Run()
-    p = run.stage("plan", bvp.plan, problem, method, None)
-    placed = run.stage("particles", bvp.place_particles, p, None)
-    asm = run.stage("neighbours", bvp.find_neighbours, p, placed)
-    ops = run.stage("operators", bvp.assemble_operators, p, placed, asm)
-    A, _ = run.stage("boundary", bvp.apply_boundary, p, placed, ops)
-    return int(A.nnz)
+    return int(assemble_system(problem, method).A.nnz)
 
 
 def case(section, domain, kern, degree, h, size, problem, layout, boundary="rows") -> dict:
@@ -545,7 +539,7 @@ def run_nd(cases: list[dict], runs: int, *, lu: bool = True, nnz: bool = True) -
         row = {k: v for k, v in c.items() if k not in ("problem", "kw")}
         row.update(largest=largest, positive=positive)
         for d in DAMPINGS:
-            method = bvp.Method(kernel=c["kernel"], degree=c["degree"], h=c["h"], damping=d, **c["kw"])
+            method = bvp.Method(kernel=c["kernel"], degree=c["degree"], hdx=c["h"], damping=d, **c["kw"])
             times = []
             try:
                 for _ in range(runs):
@@ -562,7 +556,7 @@ def run_nd(cases: list[dict], runs: int, *, lu: bool = True, nnz: bool = True) -
                 }
                 if lu:
                     lu_method = bvp.Method(
-                        kernel=c["kernel"], degree=c["degree"], h=c["h"], damping=d, solver="sparse_lu", **c["kw"]
+                        kernel=c["kernel"], degree=c["degree"], hdx=c["h"], damping=d, solver="sparse_lu", **c["kw"]
                     )
                     row[d]["time_lu"] = statistics.median(
                         [bvp.solve_bvp(c["problem"], lu_method).times["total"] for _ in range(runs)]

@@ -79,7 +79,7 @@ def run_sphkit(name: str, degree: int, h: float, spacing) -> tuple[float, int, f
     if name == "disc":
         prob = Problem(dim=2, domain=dom, rhs=lambda p: -3 * u(p), boundary=prob.boundary, exact=u)
     t = time.perf_counter()
-    res = solve_bvp(prob, Method(spacing=spacing, degree=degree, h=h))
+    res = solve_bvp(prob, Method(spacing=spacing, degree=degree, hdx=h))
     return time.perf_counter() - t, len(res.u), res.errors["max"]
 
 

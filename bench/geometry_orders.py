@@ -86,7 +86,7 @@ def main():
     for name, dom, neumann, spacings in CASES:
         prob = problem(dom, neumann)
         for degree, h in ((3, 2.0), (5, 2.6)):
-            res = [solve_bvp(prob, Method(spacing=dx, degree=degree, h=h)) for dx in spacings]
+            res = [solve_bvp(prob, Method(spacing=dx, degree=degree, hdx=h)) for dx in spacings]
             e = np.array([r.errors["max"] for r in res])
             orders = np.log(e[:-1] / e[1:]) / np.log(np.array(spacings[:-1]) / np.array(spacings[1:]))
             lines.append(
@@ -101,7 +101,7 @@ def main():
         ("graded r^(2/3), floor dx^2", lambda dx: g.Refinement(dx, (0.0, 0.0), dx, 1.0, 2 / 3)),
     ]:
         for dx in (0.08, 0.04, 0.02, 0.01):
-            r = solve_bvp(prob, Method(spacing=spacing(dx), h=2.0))
+            r = solve_bvp(prob, Method(spacing=spacing(dx), hdx=2.0))
             lines.append(f"| {label} | {dx:g} | {len(r.u)} | {r.errors['max']:.2e} | {r.errors['l2']:.2e} |")
     report(lines, args.out)
 

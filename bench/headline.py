@@ -14,6 +14,7 @@ name may change.
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import statistics
@@ -184,7 +185,8 @@ def iterative(dim: int, m: int, m_tiny: int) -> Callable[[bool], Callable]:
         import sphkit
 
         A, b = poisson_system(dim, m_tiny if tiny else m)
-        return lambda: sphkit.solve(A, b, method="gmres", preconditioner="amg", rtol=1e-10)
+        spelling = "solver" if "solver" in inspect.signature(sphkit.solve).parameters else "method"
+        return lambda: sphkit.solve(A, b, preconditioner="amg", rtol=1e-10, **{spelling: "gmres"})
 
     case.__doc__ = (
         f"sphkit.solve, GMRES + AMG, rtol 1e-10, on {dim}D Poisson at {m}^{dim} (bench/iterative.py's system)."
@@ -221,7 +223,10 @@ def case_paper(tiny: bool) -> Callable:
     import sphkit
 
     if tiny:
-        from sphkit.paper import table1
+        try:
+            from sphkit.studies.paper import table1
+        except ImportError:  # a tree from before the studies had a package of their own
+            from sphkit.paper import table1
 
         return lambda: table1.table1_rows([250], table1.ALTERNATIVES[:1])
     # the child imports the same sphkit as this process

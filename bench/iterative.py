@@ -8,7 +8,7 @@ Laplacian degree 3, Wendland C4, h = 1.3 dx, Dirichlet rows, rows equilibrated),
 sin(pi x_k). Every (case, solver) runs in a process of its own, so its peak memory (``ru_maxrss``,
 the matrix and the solve together) is its own.
 
-- sphkit: ``sphkit.solve(A, b, method="gmres", preconditioner="amg", rtol=1e-10)``; it stops on
+- sphkit: ``sphkit.solve(A, b, solver="gmres", preconditioner="amg", rtol=1e-10)``; it stops on
   the true residual ``||b - A u|| <= 1e-10 ||b||``.
 - pyamg: ``smoothed_aggregation_solver(A)`` (its defaults) and ``ml.solve(b, tol, accel="gmres")``.
   pyamg's ``tol`` applies to the residual its GMRES sees, which is preconditioned: at ``tol=1e-10``
@@ -57,35 +57,20 @@ def poisson(dim: int):
 def method(m: int, solver: str):
     from sphkit.bvp import Method
 
-    return Method(n=m, kernel="wendland_c4", h=1.3, solver=solver)
+    return Method(n=m, kernel="wendland_c4", hdx=1.3, solver=solver)
 
 
 def system(dim: int, m: int):
     """The equilibrated matrix, right-hand side and exact solution that ``solve_bvp`` solves."""
     import scipy.sparse as sp
 
-    import sphkit.bvp as bvp
+    from sphkit.pipeline.compose import assemble_system
 
-    captured = {}
-
-    class Captured(Exception):
-        pass
-
-    def capture(A, b, **_):
-        captured["A"], captured["b"] = A, b
-        raise Captured
-
-    solve, bvp.linear_solve = bvp.linear_solve, capture
-    try:
-        bvp.solve_bvp(poisson(dim), method(m, "gmres"))
-    except Captured:
-        pass
-    finally:
-        bvp.linear_solve = solve
-    A, b = sp.csr_array(captured["A"]), captured["b"]
+    system = assemble_system(poisson(dim), method(m, "gmres"))
+    A, b = sp.csr_array(system.A), system.b
     scale = 1.0 / abs(A).max(axis=1).toarray().ravel()
     A = sp.csr_array(sp.diags_array(scale) @ A)
-    ps = bvp.make_particles([[0.0, 1.0]] * dim, m, nodes="boundary")
+    ps = system.placed.particles
     return A, b * scale, poisson(dim).exact(ps.points), ps
 
 
@@ -115,7 +100,7 @@ def child(dim: int, m: int, solver: str) -> dict:
         import sphkit
 
         t = time.perf_counter()
-        sol = sphkit.solve(A, b, method="gmres", preconditioner="amg", rtol=1e-10)
+        sol = sphkit.solve(A, b, solver="gmres", preconditioner="amg", rtol=1e-10)
         out.update(total=time.perf_counter() - t, setup=sol.times["setup"], solve=sol.times["solve"])
         out.update(iterations=sol.iterations, levels=sol.levels, u=sol.u)
     elif solver == "direct":
@@ -123,7 +108,7 @@ def child(dim: int, m: int, solver: str) -> dict:
 
         t = time.perf_counter()
         order = sphkit.nested_dissection(ps.points, sphkit.kernel("wendland_c4", dim).support * 1.3 * ps.spacing)
-        sol = sphkit.solve(A, b, method="sparse_lu", ordering=order)
+        sol = sphkit.solve(A, b, solver="sparse_lu", ordering=order)
         out.update(total=time.perf_counter() - t, iterations=0, u=sol.u)
     elif solver == "pyamg":
         import pyamg

@@ -30,8 +30,9 @@ import scipy.sparse as sp
 from machine import cpu_model, report
 
 import sphkit
-from sphkit import bvp, geometry
+from sphkit import geometry
 from sphkit.bvp import Condition, Method, Problem
+from sphkit.pipeline.compose import assemble_system
 
 #: (domain, size parameter): disc particle spacings and square lattice points per side
 SIZES = {
@@ -61,19 +62,16 @@ def system(domain: str, size: float) -> tuple[sp.csr_array, np.ndarray, float]:
     if domain == "disc":
         region = geometry.Disc([0.0, 0.0], 1.0)
         problem = Problem(2, region, rhs=1.0, boundary={p: Condition("dirichlet", 0.0) for p in region.parts})
-        method = Method(spacing=size, degree=4, h=2.0)
+        method = Method(spacing=size, degree=4, hdx=2.0)
     else:
         sides = ("left", "right", "bottom", "top")
         problem = Problem(
             2, [[0.0, 1.0], [0.0, 1.0]], rhs=1.0, boundary={s: Condition("dirichlet", 0.0) for s in sides}
         )
-        method = Method(n=int(size), degree=4, h=2.0)
-    p, _ = bvp.plan(problem, method)
-    placed, _ = bvp.place_particles(p)
-    asm, _ = bvp.find_neighbours(p, placed)
-    ops, _ = bvp.assemble_operators(p, placed, asm)
-    (A, _), _ = bvp.apply_boundary(p, placed, ops)
-    A = sp.csr_array(A)
+        method = Method(n=int(size), degree=4, hdx=2.0)
+    system = assemble_system(problem, method)
+    p, placed = system.plan, system.placed
+    A = sp.csr_array(system.A)
     A.sum_duplicates()
     A.sort_indices()
     return A, placed.particles.points, p.reach
@@ -101,10 +99,10 @@ def refactorise_rows(name, A, perm, runs):
     for kernel in ("auto", "simplicial", "supernodal"):
         if kernel == "simplicial" and A.shape[0] > SIMPLICIAL_MAX_N:
             continue
-        f = sphkit.factorise(A, method="sparse_lu", lu_kernel=kernel, ordering=perm)
+        f = sphkit.factorise(A, solver="sparse_lu", lu_kernel=kernel, ordering=perm)
         fresh, again = [], []
         for _ in range(runs):
-            t, g = timed(lambda k=kernel: sphkit.factorise(A2, method="sparse_lu", lu_kernel=k, ordering=perm))
+            t, g = timed(lambda k=kernel: sphkit.factorise(A2, solver="sparse_lu", lu_kernel=k, ordering=perm))
             fresh.append(t)
             del g
             again.append(timed(lambda f=f: f.refactorise(A2))[0])
@@ -132,7 +130,7 @@ def ordering_rows(name, A, points, reach, runs):
         times, f = [], None
         for _ in range(runs):
             f = None
-            t, f = timed(lambda o=ordering: sphkit.factorise(A, method="sparse_lu", ordering=o() if callable(o) else o))
+            t, f = timed(lambda o=ordering: sphkit.factorise(A, solver="sparse_lu", ordering=o() if callable(o) else o))
             times.append(t)
         t = statistics.median(times)
         base = base or t

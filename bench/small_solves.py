@@ -29,7 +29,7 @@ from machine import cpu_model, report
 
 import sphkit
 from sphkit.bvp import Method, solve_bvp
-from sphkit.paper.problems import exp_problem
+from sphkit.studies.paper.problems import exp_problem
 
 NS = (60, 250, 1000)
 
@@ -57,7 +57,7 @@ def main() -> None:
     problem = exp_problem()
     rows = []
     for n in NS:
-        method = Method(n=n, kernel="wendland_c4", h=5.0, form="corrected", degree=7)
+        method = Method(n=n, kernel="wendland_c4", hdx=5.0, form="corrected", degree=7)
         solve_bvp(problem, method)
         finite_differences(n)
         ours, fd, stages = [], [], []

@@ -56,27 +56,13 @@ def corrected_2d(m: int) -> tuple[sp.csr_array, np.ndarray, float]:
     """The system ``solve_bvp`` builds for 2D Poisson with the corrected Laplacian (cubic spline,
     h = 1.3 dx, boundary rows), captured at its linear solve; plus the points and kernel reach."""
     import sphkit.bvp as bvp
-    from sphkit.stability import _poisson_2d
+    from sphkit.pipeline.compose import assemble_system
+    from sphkit.studies.stability import _poisson_2d
 
-    captured = {}
-
-    class Captured(Exception):
-        pass
-
-    def capture(A, b, **_):
-        captured["A"] = A
-        raise Captured
-
-    solve, bvp.linear_solve = bvp.linear_solve, capture
-    try:
-        bvp.solve_bvp(_poisson_2d(), bvp.Method(n=m, kernel="cubic_bspline", h=1.3))
-    except Captured:
-        pass
-    finally:
-        bvp.linear_solve = solve
-    ps = bvp.make_particles([[0.0, 1.0], [0.0, 1.0]], m, nodes="boundary")
+    system = assemble_system(_poisson_2d(), bvp.Method(n=m, kernel="cubic_bspline", hdx=1.3))
+    ps = system.placed.particles
     # the solve stage equilibrates the rows inside the solve: do the same here
-    A = sp.csr_array(captured["A"])
+    A = sp.csr_array(system.A)
     A = sp.csr_array(sp.diags_array(1.0 / abs(A).max(axis=1).toarray().ravel()) @ A)
     return A, ps.points, sphkit.kernel("cubic_bspline", 2).support * 1.3 * ps.spacing
 
@@ -116,7 +102,7 @@ def faer_rows(name, A, b, repeat, configs):
 
         def run(kernel=kernel, ordering=ordering):
             order = ordering() if callable(ordering) else ordering
-            return sphkit.factorise(A, method="sparse_lu", lu_kernel=kernel, ordering=order)
+            return sphkit.factorise(A, solver="sparse_lu", lu_kernel=kernel, ordering=order)
 
         t_fact, f = median_time(run, repeat)
         t_solve, x = median_time(lambda f=f: f.solve(b), repeat)

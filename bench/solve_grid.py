@@ -13,14 +13,14 @@ where the lattice symbol is positive) and ``"none"``.
 
 For each configuration, in one process and the same run:
 
-- ``sparse LU``: ``sphkit.solve(method="sparse_lu")`` with the particles' nested dissection (the
+- ``sparse LU``: ``sphkit.solve(solver="sparse_lu")`` with the particles' nested dissection (the
   reference: the iterative path must reach rtol 1e-10 wherever it solves);
-- ``sphkit``: ``sphkit.solve(method="gmres", preconditioner="amg", rtol=1e-10, maxiter=100)``,
+- ``sphkit``: ``sphkit.solve(solver="gmres", preconditioner="amg", rtol=1e-10, maxiter=100)``,
   which stops on the true residual; setup and solve together;
 - ``pyamg``: ``smoothed_aggregation_solver(A, strength=("classical", {"theta": 0.25}))`` and its
   GMRES, with ``tol`` tightened by 10x until the true residual reaches 1e-10 (its ``tol``
   applies to the preconditioned residual), at most 300 iterations; setup and solve together;
-- ``auto``: ``sphkit.solve(method="auto")``: what it chose.
+- ``auto``: ``sphkit.solve(solver="auto")``: what it chose.
 
 Times are single runs (each case takes seconds; the ratios between peers of one row are what the
 table is for). ``--quick`` halves the sizes.
@@ -123,18 +123,16 @@ def _system(config: dict):
     import scipy.sparse as sp
 
     from sphkit import bvp
+    from sphkit.pipeline.compose import assemble_system
 
     problem = _problem(config["shape"], config["neumann"])
     size = config["size"]
     sizing = {"n": size} if isinstance(size, int) else {"spacing": size}
-    method = bvp.Method(h=config["h"], degree=config["degree"], layout=config["layout"], jitter=0.3,
+    method = bvp.Method(hdx=config["h"], degree=config["degree"], layout=config["layout"], jitter=0.3,
                         damping=config["damping"], **sizing)  # fmt: skip
-    plan, _ = bvp.plan(problem, method)
-    placed, _ = bvp.place_particles(plan)
-    assembly, _ = bvp.find_neighbours(plan, placed)
-    ops, _ = bvp.assemble_operators(plan, placed, assembly)
-    (A, b), _ = bvp.apply_boundary(plan, placed, ops)
-    A = sp.csr_array(A)
+    system = assemble_system(problem, method)
+    plan, placed, b = system.plan, system.placed, system.b
+    A = sp.csr_array(system.A)
     scale = 1.0 / np.asarray(abs(A).max(axis=1).todense()).ravel()
     A = sp.csr_array(sp.diags_array(scale) @ A)
     A.sort_indices()
@@ -157,13 +155,13 @@ def run_case(name: str) -> dict:
     order = sphkit.nested_dissection(ps.points, reach)
     t = time.perf_counter()
     try:
-        lu = sphkit.solve(A, b, method="sparse_lu", ordering=order)
+        lu = sphkit.solve(A, b, solver="sparse_lu", ordering=order)
         out["lu"] = {"seconds": time.perf_counter() - t, "error": float(np.abs(lu.u - exact).max() / scale)}
     except Exception as exc:  # a row of the table, not a crash
         out["lu"] = {"failed": f"{type(exc).__name__}: {exc}"[:200]}
     t = time.perf_counter()
     try:
-        it = sphkit.solve(A, b, method="gmres", preconditioner="amg", rtol=1e-10, maxiter=ITERATIONS)
+        it = sphkit.solve(A, b, solver="gmres", preconditioner="amg", rtol=1e-10, maxiter=ITERATIONS)
         out["sphkit"] = {
             "seconds": time.perf_counter() - t,
             "iterations": it.iterations,

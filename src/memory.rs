@@ -20,7 +20,7 @@ pub fn try_filled<T: Clone>(n: usize, value: T, what: &str) -> Result<Vec<T>, Sp
 /// `n` zeros, or `OutOfMemory` naming `what`: from the allocator's zeroed memory, which for
 /// large sizes is fresh pages the system zeroes when first touched. The zeroing then happens
 /// where the values are first written (in parallel, by a loop that can be interrupted),
-/// instead of in one serial pass here: 0.4 s for 480 MB on the development machine.
+/// instead of in one serial pass here: 0.4 s for 480 MB on a 2-core virtual machine.
 pub fn try_zeros(n: usize, what: &str) -> Result<Vec<f64>, SphError> {
     if n == 0 {
         return Ok(Vec::new());

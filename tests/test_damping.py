@@ -8,7 +8,7 @@ import pytest
 import sphkit
 from sphkit.bvp import Condition, Method, Problem, solve_bvp
 from sphkit.damping import GAMMA_FLOOR, SAFETY, damping_strength, residual_damping, residual_matrix
-from sphkit.evolve import discretise
+from sphkit.evolution import discretise
 from sphkit.particles import make_particles
 
 
@@ -54,7 +54,7 @@ def test_damping_moves_every_eigenvalue_left_in_1d(degree, h, jitter):
     layout = {"layout": "jittered", "jitter": jitter, "seed": 1} if jitter else {}
     spectra = {}
     for damping in ("none", "residual"):
-        semi, _ = discretise(heat, Method(n=100, h=h, degree=degree, damping=damping, **layout))
+        semi, _ = discretise(heat, Method(n=100, hdx=h, degree=degree, damping=damping, **layout))
         spectra[damping] = sphkit.spectrum(semi.S, constraints=semi.boundary)
     assert spectra["none"].rightmost.real > 0  # the issue's growing modes
     assert len(spectra["residual"].growing) == 0
@@ -69,13 +69,13 @@ def test_auto_damps_steady_solves_only_where_the_symbol_is_positive():
     prob = Problem(
         2, [(0, 1), (0, 1)], rhs=lambda p: -5 * np.sin(2 * p[:, 0]) * np.cos(p[:, 1]), boundary=sides, exact=u
     )
-    spline = {m: solve_bvp(prob, Method(n=21, kernel="cubic_bspline", h=3.0, damping=m)) for m in ("none", "auto")}
+    spline = {m: solve_bvp(prob, Method(n=21, kernel="cubic_bspline", hdx=3.0, damping=m)) for m in ("none", "auto")}
     assert spline["auto"].built[0].details["damping"] == "residual"
     assert any("amplifies a mode" in w for w in spline["none"].warnings)
     assert spline["auto"].errors["max"] < 0.5 * spline["none"].errors["max"]
-    wendland = solve_bvp(prob, Method(n=21, kernel="wendland_c4", h=2.0))
+    wendland = solve_bvp(prob, Method(n=21, kernel="wendland_c4", hdx=2.0))
     assert wendland.built[0].details["damping"] == "none" and not wendland.warnings
-    forced = solve_bvp(prob, Method(n=21, kernel="wendland_c4", h=2.0, damping="residual"))
+    forced = solve_bvp(prob, Method(n=21, kernel="wendland_c4", hdx=2.0, damping="residual"))
     assert forced.errors["max"] < 2 * wendland.errors["max"]  # the order is kept: no worse than 2x
     with pytest.raises(ValueError, match="damping 'residual' is for form 'corrected'"):
         Method(form="brookshaw", damping="residual")
@@ -87,20 +87,20 @@ def test_auto_leaves_a_1d_dirichlet_lattice_undamped_and_damps_where_the_study_f
     """docs/damping_study.md: on a 1D lattice with Dirichlet rows the damped and undamped errors
     agree (the solve then runs undamped, in half the time); a Neumann end, jittered particles or
     ghosts gain from it. Wendland C4 at degree 7, h = 5 dx: its lattice symbol is positive."""
-    from sphkit.paper.problems import exp_problem, mixed_problem
+    from sphkit.studies.paper.problems import exp_problem, mixed_problem
 
-    assert not sphkit.stencil_symbol("wendland_c4", degree=7, h=5.0, dim=1).stable
+    assert not sphkit.stencil_symbol("wendland_c4", degree=7, hdx=5.0, dim=1).stable
 
     def damping(problem, **kw):
-        method = Method(n=60, kernel="wendland_c4", h=5.0, degree=7, **kw)
+        method = Method(n=60, kernel="wendland_c4", hdx=5.0, degree=7, **kw)
         return solve_bvp(problem, method, estimate=False).built[0].details["damping"]
 
     assert damping(exp_problem()) == "none"
     assert damping(mixed_problem()) == "residual"
     assert damping(exp_problem(), layout="jittered") == "residual"
     assert damping(exp_problem(), boundary="ghost") == "residual"
-    undamped = solve_bvp(exp_problem(), Method(n=60, kernel="wendland_c4", h=5.0, degree=7), estimate=False)
-    damped = solve_bvp(exp_problem(), Method(n=60, kernel="wendland_c4", h=5.0, degree=7, damping="residual"))
+    undamped = solve_bvp(exp_problem(), Method(n=60, kernel="wendland_c4", hdx=5.0, degree=7), estimate=False)
+    damped = solve_bvp(exp_problem(), Method(n=60, kernel="wendland_c4", hdx=5.0, degree=7, damping="residual"))
     assert 0.5 < damped.errors["max"] / undamped.errors["max"] < 2
 
 

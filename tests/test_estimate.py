@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from sphkit.bvp import Method, solve_bvp
-from sphkit.effectivity import PROBLEMS, battery_method, effectivity_battery
-from sphkit.paper.problems import PROBLEMS as PAPER
+from sphkit.studies.effectivity import PROBLEMS, battery_method, effectivity_battery
+from sphkit.studies.paper.problems import PROBLEMS as PAPER
 
 
 @pytest.mark.parametrize("name", ["sin", "exp", "mixed"])
 @pytest.mark.parametrize(("degree", "h"), [(3, 2.5), (5, 3.75), (7, 5.0)])
 def test_estimate_tracks_the_true_error_on_the_paper_problems(name, degree, h):
-    res = solve_bvp(PAPER[name](), Method(n=60, h=h, degree=degree), estimate=True)
+    res = solve_bvp(PAPER[name](), Method(n=60, hdx=h, degree=degree), estimate=True)
     assert 1 / 3 <= res.errors["effectivity"] <= 3
     assert res.errors["estimate"] == pytest.approx(np.abs(res.u - res.reference.u).max())
     assert res.reference.built[0].details["degree"] == degree + 2
@@ -22,15 +22,17 @@ def test_estimate_tracks_the_true_error_on_the_paper_problems(name, degree, h):
 
 def test_estimate_is_on_without_an_exact_solution_and_off_with_one():
     prob = PAPER["exp"]()
-    with_exact = solve_bvp(prob, Method(n=60, h=2.5))
+    with_exact = solve_bvp(prob, Method(n=60, hdx=2.5))
     assert "estimate" not in with_exact.errors and with_exact.reference is None
     prob.exact = None
-    without = solve_bvp(prob, Method(n=60, h=2.5))
+    without = solve_bvp(prob, Method(n=60, hdx=2.5))
     assert without.errors["estimate"] > 0 and "max" not in without.errors
     with pytest.raises(ValueError, match="estimate must be"):
         solve_bvp(prob, Method(n=60), estimate="yes")
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
 def test_effectivity_goal_on_the_quick_battery():
     rows = [r for r in effectivity_battery(quick=True) if r["status"] == "ok"]
     assert len(rows) >= 40
@@ -53,7 +55,7 @@ def test_unresolved_layers_keep_the_estimate_honest_or_warn():
 def test_tolerance_is_met_and_every_attempt_reported(tol):
     res = solve_bvp(PAPER["mixed"](), Method(), tolerance=tol)
     assert res.errors["max"] <= tol and res.errors["estimate"] <= tol
-    assert res.attempts and all({"n", "degree", "h", "estimate", "time", "error"} <= set(a) for a in res.attempts)
+    assert res.attempts and all({"n", "degree", "hdx", "estimate", "time", "error"} <= set(a) for a in res.attempts)
     assert not res.warnings
 
 
@@ -89,7 +91,7 @@ def test_richardson_estimate_of_a_finer_solve_tracks_its_error():
     from sphkit.kernels import kernel
 
     prob = PAPER["exp"]()
-    coarse, fine = (solve_bvp(prob, Method(n=n, h=2.5, degree=3, layout="jittered", jitter=0.3)) for n in (80, 160))
+    coarse, fine = (solve_bvp(prob, Method(n=n, hdx=2.5, degree=3, layout="jittered", jitter=0.3)) for n in (80, 160))
     difference, l2, ratio = richardson(fine, coarse, kernel("wendland_c4", 1), 3)
     assert ratio == pytest.approx(159 / 79)
     estimate = difference / (ratio**2 - 1)  # degree 3: second order
@@ -108,7 +110,7 @@ def test_richardson_widens_the_fit_where_the_coarser_particles_do_not_determine_
 
     walls = {side: Condition("dirichlet", u) for side in ("left", "right", "bottom", "top", "back", "front")}
     prob = Problem(3, [(0, 1)] * 3, rhs=lambda p: -3 * np.pi**2 * u(p), boundary=walls, exact=u)
-    coarse, fine = (solve_bvp(prob, Method(n=n, degree=3, h=1.3)) for n in (8, 12))
+    coarse, fine = (solve_bvp(prob, Method(n=n, degree=3, hdx=1.3)) for n in (8, 12))
     difference, _, ratio = richardson(fine, coarse, kernel("wendland_c4", 3), 3)
     # the two solves' difference lies between their errors' difference and sum
     e_c, e_f = coarse.errors["max"], fine.errors["max"]
@@ -119,7 +121,7 @@ def test_tolerance_reports_its_richardson_estimate_and_the_coarser_solve():
     res = solve_bvp(PAPER["sin"](), Method(), tolerance=1e-6)
     last = res.attempts[-1]
     assert res.reference is not None and len(res.reference.points) == res.attempts[-2]["particles"]
-    assert res.built[-1].stage == "estimate" and res.built[-1].details["method"] == "richardson"
+    assert res.built[-1].stage == "estimate" and res.built[-1].details["estimator"] == "richardson"
     assert res.errors["estimate"] == last["estimate"] <= 1e-6 and res.attempts[0]["estimate"] == np.inf
     # the second set's order q overestimates an error falling at the nominal order p - 1 by
     # (r^(p-1) - 1) / (r^q - 1): 34x at degree 7, q = 1.5 and r = 2

@@ -73,24 +73,25 @@ def orders(errors) -> np.ndarray:
 def test_observed_orders_in_time(name, order, steps):
     prob = cubic_problem()
     n = 11 if name == "rk4" else 21  # rk4's errors reach round-off before its limit allows fewer steps at 21
-    errs = [sphkit.evolve(prob, Method(n=n, h=2.0), 1.0, dt=1 / s, integrator=name).errors["max"] for s in steps]
+    errs = [sphkit.evolve(prob, Method(n=n, hdx=2.0), 1.0, dt=1 / s, integrator=name).errors["max"] for s in steps]
     assert orders(errs) == pytest.approx(order, abs=0.25)
 
 
 def test_observed_order_in_space_is_the_operators():
     # rk4 at 0.5 of its limit: the time error is far below the spatial one
     errs = [
-        sphkit.evolve(heat_1d(), Method(n=n, h=2.0), 0.1, cfl=0.5, integrator="rk4").errors["max"] for n in (21, 41, 81)
+        sphkit.evolve(heat_1d(), Method(n=n, hdx=2.0), 0.1, cfl=0.5, integrator="rk4").errors["max"]
+        for n in (21, 41, 81)
     ]
     assert orders(errs) == pytest.approx(2.0, abs=0.2)
 
 
 def test_neumann_and_time_dependent_walls():
     prob = heat_1d("neumann")
-    res = sphkit.evolve(prob, Method(n=41, h=2.0), 0.5, integrator="bdf2", dt=0.005)
+    res = sphkit.evolve(prob, Method(n=41, hdx=2.0), 0.5, integrator="bdf2", dt=0.005)
     assert res.errors["max"] < 5e-4
     # the same through the explicit path: boundary values follow from the Neumann row each stage
-    exp = sphkit.evolve(prob, Method(n=41, h=2.0), 0.5, integrator="ssp_rk3")
+    exp = sphkit.evolve(prob, Method(n=41, hdx=2.0), 0.5, integrator="ssp_rk3")
     assert exp.errors["max"] < 5e-4
     assert abs(exp.u[0] - res.u[0]) < 5e-4
 
@@ -102,7 +103,7 @@ def test_explicit_limit_matches_the_spectral_prediction():
     rough[[0, -1]] = 0
     prob = heat_1d()
     prob.initial = lambda p: rough
-    method = Method(n=41, h=2.0)
+    method = Method(n=41, hdx=2.0)
     predicted = sphkit.evolve(prob, method, 1e-3, integrator="forward_euler").built
     limit = next(r.details["limit"] for r in predicted if r.stage == "spectrum")
 
@@ -121,19 +122,19 @@ def test_explicit_limit_matches_the_spectral_prediction():
 
 def test_an_explicit_step_above_the_limit_is_refused_before_it_starts():
     with pytest.raises(sphkit.StabilityError, match="exceeds the largest stable step") as info:
-        sphkit.evolve(heat_1d(), Method(n=41, h=2.0), 0.1, dt=1e-3, integrator="forward_euler")
+        sphkit.evolve(heat_1d(), Method(n=41, hdx=2.0), 0.1, dt=1e-3, integrator="forward_euler")
     assert 0 < info.value.limit < 1e-3
     with pytest.raises(sphkit.StabilityError, match="non-finite"):
-        sphkit.evolve(heat_1d(), Method(n=41, h=2.0), 2.0, dt=2e-3, integrator="forward_euler", check=False)
+        sphkit.evolve(heat_1d(), Method(n=41, hdx=2.0), 2.0, dt=2e-3, integrator="forward_euler", check=False)
 
 
 def test_outputs_are_kept_at_the_nearest_steps():
-    res = sphkit.evolve(heat_1d(), Method(n=21, h=2.0), 1.0, dt=0.1, outputs=[0.25, 0.5, 1.0])
+    res = sphkit.evolve(heat_1d(), Method(n=21, hdx=2.0), 1.0, dt=0.1, outputs=[0.25, 0.5, 1.0])
     assert res.t == pytest.approx([0.0, 0.2, 0.5, 1.0]) or res.t == pytest.approx([0.0, 0.3, 0.5, 1.0])
     assert res.history.shape == (4, 21) and np.array_equal(res.history[-1], res.u)
     assert res.steps == 10 and res.dt == pytest.approx(0.1)
     # a dt that does not divide t_end is shortened to one that does
-    assert sphkit.evolve(heat_1d(), Method(n=21, h=2.0), 1.0, dt=0.3).dt == pytest.approx(0.25)
+    assert sphkit.evolve(heat_1d(), Method(n=21, hdx=2.0), 1.0, dt=0.3).dt == pytest.approx(0.25)
 
 
 def test_disc_with_a_boundary_value_in_time():
@@ -149,25 +150,25 @@ def test_disc_with_a_boundary_value_in_time():
         exact=exact,
         initial=lambda p: exact(p, 0.0),
     )
-    res = sphkit.evolve(prob, Method(spacing=0.1, h=2.0), 0.5, dt=0.01, integrator="crank_nicolson")
+    res = sphkit.evolve(prob, Method(spacing=0.1, hdx=2.0), 0.5, dt=0.01, integrator="crank_nicolson")
     assert res.errors["max"] < 2e-3
     assert [r.stage for r in res.built][-3:] == ["system", "spectrum", "integrate"]
     assert set(res.times) >= {"plan", "particles", "neighbours", "operators", "system", "spectrum", "integrate"}
 
 
 def test_growing_modes_are_warned_about_and_damped_by_default():
-    undamped = Method(n=100, h=3.0, degree=5, damping="none")
+    undamped = Method(n=100, hdx=3.0, degree=5, damping="none")
     res = sphkit.evolve(heat_1d(), undamped, 0.01, integrator="bdf2", dt=0.001)
     assert any("growing mode" in w for w in res.warnings)
     assert res.spectrum.rightmost.real > 50  # the issue's +74
-    damped = sphkit.evolve(heat_1d(), Method(n=100, h=3.0, degree=5), 0.1, integrator="bdf2", dt=0.001)
+    damped = sphkit.evolve(heat_1d(), Method(n=100, hdx=3.0, degree=5), 0.1, integrator="bdf2", dt=0.001)
     assert not damped.warnings and damped.spectrum.rightmost.real == pytest.approx(-(np.pi**2), rel=1e-4)
     assert damped.errors["max"] < 5e-5  # bdf2 at dt = 1e-3 (the spatial error is below 1e-6)
     assert "residual damping" in str(next(r for r in damped.built if r.stage == "operators"))
 
 
 def test_bad_time_input_is_named():
-    prob, m = heat_1d(), Method(n=21, h=2.0)
+    prob, m = heat_1d(), Method(n=21, hdx=2.0)
     with pytest.raises(ValueError, match="t_end must be finite"):
         sphkit.evolve(prob, m, -1.0)
     with pytest.raises(ValueError, match="not both"):
@@ -177,7 +178,7 @@ def test_bad_time_input_is_named():
     with pytest.raises(ValueError, match="integrator must be one of"):
         sphkit.evolve(prob, m, 1.0, integrator="euler")
     with pytest.raises(ValueError, match="boundary 'rows'"):
-        sphkit.evolve(prob, Method(n=21, h=2.0, boundary="ghost"), 1.0)
+        sphkit.evolve(prob, Method(n=21, hdx=2.0, boundary="ghost"), 1.0)
     no_initial = heat_1d()
     no_initial.initial = None
     with pytest.raises(ValueError, match="problem.initial"):
@@ -196,7 +197,7 @@ TIME_SCENE = {
         "boundary": {"left": {"dirichlet": 0.0}, "right": {"dirichlet": "t"}},
     },
     "particles": {"n": 41},
-    "kernel": {"h": 2.0},
+    "kernel": {"hdx": 2.0},
     "time": {"t_end": 0.2, "dt": 0.01, "integrator": "crank_nicolson", "outputs": [0.1, 0.2]},
 }
 
@@ -240,14 +241,14 @@ def test_t_is_only_for_time_dependent_scenes():
 @pytest.mark.parametrize("name", ["bdf2", "crank_nicolson", "rk4", "backward_euler"])
 def test_time_dependent_runs_estimate_their_error(name):
     res = sphkit.evolve(
-        heat_1d(), Method(n=21, h=2.0), 0.5, dt=None if name == "rk4" else 0.01, integrator=name, estimate=True
+        heat_1d(), Method(n=21, hdx=2.0), 0.5, dt=None if name == "rk4" else 0.01, integrator=name, estimate=True
     )
     assert 1 / 3 <= res.errors["effectivity"] <= 3
     assert [r.stage for r in res.built][-1] == "estimate"
     free = heat_1d()
     free.exact = None  # no exact solution: the estimate is on by default
-    assert "estimate" in sphkit.evolve(free, Method(n=21, h=2.0), 0.1, dt=0.01).errors
-    assert "estimate" not in sphkit.evolve(heat_1d(), Method(n=21, h=2.0), 0.1, dt=0.01).errors
+    assert "estimate" in sphkit.evolve(free, Method(n=21, hdx=2.0), 0.1, dt=0.01).errors
+    assert "estimate" not in sphkit.evolve(heat_1d(), Method(n=21, hdx=2.0), 0.1, dt=0.01).errors
 
 
 def test_implicit_steps_with_a_krylov_solver_match_the_factorisation():
@@ -256,8 +257,8 @@ def test_implicit_steps_with_a_krylov_solver_match_the_factorisation():
 
     sides = {s: Condition("dirichlet", 0.0) for s in ("left", "right", "bottom", "top")}
     prob = Problem(2, [(0, 1), (0, 1)], rhs=0.0, boundary=sides, exact=exact, initial=lambda p: exact(p, 0.0))
-    direct = sphkit.evolve(prob, Method(n=17, h=2.0), 0.05, dt=0.005, check=False)
-    krylov = sphkit.evolve(prob, Method(n=17, h=2.0, solver="gmres", rtol=1e-12), 0.05, dt=0.005, check=False)
+    direct = sphkit.evolve(prob, Method(n=17, hdx=2.0), 0.05, dt=0.005, check=False)
+    krylov = sphkit.evolve(prob, Method(n=17, hdx=2.0, solver="gmres", rtol=1e-12), 0.05, dt=0.005, check=False)
     assert np.abs(krylov.u - direct.u).max() < 1e-9
     assert direct.errors["max"] < 0.05  # n = 17: a coarse solve, the point is the agreement above
     assert next(r for r in krylov.built if r.stage == "integrate").details["factorisations"] == 2  # cached systems

@@ -23,7 +23,7 @@ def _work() -> int:
     m = 200
     T = sp.diags_array([-np.ones(m - 1), 2 * np.ones(m), -np.ones(m - 1)], offsets=[-1, 0, 1])
     A = sp.csr_array(sp.kron(T, sp.eye_array(m)) + sp.kron(sp.eye_array(m), T))
-    sol = sphkit.solve(A, np.ones(m * m), method="gmres")
+    sol = sphkit.solve(A, np.ones(m * m), solver="gmres")
     return pairs + sol.iterations
 
 

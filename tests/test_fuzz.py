@@ -135,5 +135,5 @@ def test_evolve_refuses_hostile_times(t_end):
     prob = Problem(
         1, [(0, 1)], rhs=0.0, boundary={s: Condition("dirichlet", 0.0) for s in ("left", "right")}, initial=1.0
     )
-    out = call(sphkit.evolve, prob, Method(n=11, h=2.0), t_end)
+    out = call(sphkit.evolve, prob, Method(n=11, hdx=2.0), t_end)
     assert out is None or np.all(np.isfinite(out.u))

@@ -71,6 +71,8 @@ def test_install_refuses_a_library_replaced_since_its_build(tmp_path):
     assert dest.read_bytes() == b"ours"
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(900)
 def test_tiny_gate_against_this_tree(tmp_path):
     import sphkit
 

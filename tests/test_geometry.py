@@ -176,7 +176,7 @@ def _errors(dom, spacings, degree, h, neumann=None):
     if neumann:
         bd[neumann[0]] = Condition("neumann", neumann[1])
     prob = Problem(dim=dom.dim, domain=dom, rhs=f, boundary=bd, exact=u)
-    return np.array([solve_bvp(prob, Method(spacing=dx, h=h, degree=degree)).errors["max"] for dx in spacings])
+    return np.array([solve_bvp(prob, Method(spacing=dx, hdx=h, degree=degree)).errors["max"] for dx in spacings])
 
 
 @pytest.mark.parametrize(
@@ -205,7 +205,7 @@ def test_the_l_shape_converges_at_the_rate_its_corner_allows():
     prob = Problem(
         dim=2, domain=L_SHAPE, rhs=0.0, boundary={p: Condition("dirichlet", u) for p in L_SHAPE.parts}, exact=u
     )
-    e = np.array([solve_bvp(prob, Method(spacing=dx, h=2.0)).errors["max"] for dx in (0.08, 0.04, 0.02)])
+    e = np.array([solve_bvp(prob, Method(spacing=dx, hdx=2.0)).errors["max"] for dx in (0.08, 0.04, 0.02)])
     observed = np.log2(e[0] / e[-1]) / 2
     assert 0.4 < observed < 1.0, f"errors {e}"
 
@@ -244,8 +244,8 @@ def test_a_box_with_the_front_layout_solves_like_the_lattice():
         boundary={s: Condition("dirichlet", u) for s in DOMAINS["box2"].parts},
         exact=u,
     )
-    front = solve_bvp(box, Method(n=41, layout="front", degree=5, h=2.6))
-    lattice = solve_bvp(box, Method(n=41, degree=5, h=2.6))
+    front = solve_bvp(box, Method(n=41, layout="front", degree=5, hdx=2.6))
+    lattice = solve_bvp(box, Method(n=41, degree=5, hdx=2.6))
     assert front.errors["max"] < 10 * lattice.errors["max"]
     assert next(r for r in front.built if r.stage == "particles").details["generator"] == "advancing front"
 
@@ -327,8 +327,8 @@ def test_grading_toward_the_l_shape_corner_beats_uniform_spacing():
     prob = Problem(
         dim=2, domain=L_SHAPE, rhs=0.0, boundary={p: Condition("dirichlet", u) for p in L_SHAPE.parts}, exact=u
     )
-    uniform = solve_bvp(prob, Method(spacing=0.02, h=2.0))
-    graded = solve_bvp(prob, Method(spacing=g.Refinement(0.04, (0.0, 0.0), 0.04, 1.0, 2 / 3), h=2.0))
+    uniform = solve_bvp(prob, Method(spacing=0.02, hdx=2.0))
+    graded = solve_bvp(prob, Method(spacing=g.Refinement(0.04, (0.0, 0.0), 0.04, 1.0, 2 / 3), hdx=2.0))
     assert len(graded.u) < len(uniform.u)
     assert graded.errors["l2"] < 0.5 * uniform.errors["l2"]
     assert graded.errors["max"] < 0.5 * uniform.errors["max"]
@@ -345,13 +345,13 @@ def test_given_particles_solve_on_their_domain_and_must_carry_its_parts():
         return 2 - 6 * p[:, 1]
 
     prob = Problem(dim=2, domain=disc, rhs=lap, boundary={"outer": Condition("dirichlet", u)}, exact=u)
-    res = solve_bvp(prob, Method(h=2.0), particles=ps)
+    res = solve_bvp(prob, Method(hdx=2.0), particles=ps)
     assert res.errors["max"] < 1e-9  # a cubic: exact for degree 3, to rounding
     assert next(r for r in res.built if r.stage == "particles").details["layout"] == "given"
     ring = g.Annulus([0.3, -0.2], 0.2, 0.7)
     bad = Problem(dim=2, domain=ring, rhs=lap, boundary={p: Condition("dirichlet", u) for p in ring.parts})
     with pytest.raises(ValueError, match="boundary part 'inner' has a condition but no particle"):
-        solve_bvp(bad, Method(h=2.0), particles=ps)
+        solve_bvp(bad, Method(hdx=2.0), particles=ps)
 
 
 def _square_mesh(path, m=17):
@@ -399,7 +399,7 @@ def test_particles_from_a_mesh_file_carry_its_parts_and_outward_normals(tmp_path
 
     bd = {name: Condition("dirichlet", u) for name in cloud.parts}
     bd["east"] = Condition("neumann", flux)
-    res = solve_bvp(Problem(dim=2, domain=cloud, rhs=lap, boundary=bd, exact=u), Method(h=2.0), particles=ps)
+    res = solve_bvp(Problem(dim=2, domain=cloud, rhs=lap, boundary=bd, exact=u), Method(hdx=2.0), particles=ps)
     assert res.errors["max"] < 1e-8  # a cubic: exact for degree 3, to rounding
     with pytest.raises(ValueError, match="no signed distance"):
         solve_bvp(Problem(dim=2, domain=cloud, rhs=lap, boundary=bd), Method(spacing=0.1))
@@ -417,7 +417,7 @@ def test_a_scene_takes_its_particles_from_a_mesh_file(tmp_path):
         'domain = { shape = "mesh", path = "square.msh" }\n'
         "[problem.boundary]\n"
         + "".join(f'{s} = {{ dirichlet = "x**3 - 2*x*y**2" }}\n' for s in ("south", "north", "west"))
-        + 'east = { neumann = "3*x**2 - 2*y**2" }\n[kernel]\nh = 2.0\n'
+        + 'east = { neumann = "3*x**2 - 2*y**2" }\n[kernel]\nhdx = 2.0\n'
     )
     report = run_scene(load_scene(str(scene)))
     assert report["errors"]["max"] < 1e-8 and report["n_unknowns"] == 17 * 17

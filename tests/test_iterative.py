@@ -12,7 +12,7 @@ from interrupting import interrupt_after_ready
 import sphkit
 from sphkit.boundary import Condition
 from sphkit.bvp import Method, Problem, solve_bvp
-from sphkit.linalg import KRYLOV_METHODS, PRECONDITIONERS
+from sphkit.linalg import KRYLOV_SOLVERS, PRECONDITIONERS
 
 
 def poisson(dim: int, right: str = "dirichlet") -> Problem:
@@ -39,7 +39,7 @@ CASES = [
     ("2d-corrected", 2, "dirichlet", dict(n=40)),
     ("2d-jittered", 2, "dirichlet", dict(n=40, layout="jittered", jitter=0.2)),
     ("2d-brookshaw", 2, "dirichlet", dict(n=40, form="brookshaw")),
-    ("2d-neumann-rows", 2, "neumann", dict(n=40, h=2.0)),
+    ("2d-neumann-rows", 2, "neumann", dict(n=40, hdx=2.0)),
     ("2d-ghosts", 2, "dirichlet", dict(n=40, boundary="ghost")),
     ("3d-corrected", 3, "dirichlet", dict(n=12)),
 ]
@@ -55,7 +55,7 @@ def test_iterative_solutions_match_the_direct_ones(case, krylov):
     scale = np.max(np.abs(direct.u))
     assert np.max(np.abs(iterative.u - direct.u)) < 1e-7 * scale
     (record,) = [r for r in iterative.built if r.stage == "solve"]
-    assert record.details["method"] == krylov and record.details["chosen_by"] == "method.solver"
+    assert record.details["solver"] == krylov and record.details["chosen_by"] == "method.solver"
     assert record.details["iterations"] >= 1 and record.details["relative_residual"] <= 1e-10
     assert np.isnan(iterative.condition)  # not estimated, and not faked
 
@@ -70,9 +70,9 @@ def test_solution_reports_iterations_and_residuals():
     A = laplacian_2d(30)
     rng = np.random.default_rng(0)
     b = rng.normal(size=A.shape[0])
-    for method in KRYLOV_METHODS:
-        sol = sphkit.solve(A, b, method=method, rtol=1e-9)
-        assert sol.method == method and sol.preconditioner == "amg" and sol.converged
+    for method in KRYLOV_SOLVERS:
+        sol = sphkit.solve(A, b, solver=method, rtol=1e-9)
+        assert sol.solver == method and sol.preconditioner == "amg" and sol.converged
         assert sol.levels >= 2
         history = sol.residual_history
         assert history[0] == pytest.approx(1.0) and len(history) == sol.iterations + 1
@@ -87,7 +87,7 @@ def test_several_right_hand_sides_and_every_preconditioner():
     B = np.random.default_rng(1).normal(size=(400, 3))
     exact = np.linalg.solve(A.toarray(), B)
     for p in PRECONDITIONERS:
-        sol = sphkit.solve(A, B, method="gmres", preconditioner=p)
+        sol = sphkit.solve(A, B, solver="gmres", preconditioner=p)
         assert sol.u.shape == (400, 3) and len(sol.residual_history) == 3
         np.testing.assert_allclose(sol.u, exact, rtol=0, atol=1e-8 * np.abs(exact).max())
 
@@ -102,14 +102,14 @@ def test_unsorted_and_repeated_entries_are_accepted():
     assert not messy.has_canonical_format
     b = np.ones(144)
     for p in ("amg", "ilu0"):
-        sol = sphkit.solve(messy, b, method="gmres", preconditioner=p)
-        np.testing.assert_allclose(sol.u, sphkit.solve(A, b, method="sparse_lu").u, atol=1e-9)
+        sol = sphkit.solve(messy, b, solver="gmres", preconditioner=p)
+        np.testing.assert_allclose(sol.u, sphkit.solve(A, b, solver="sparse_lu").u, atol=1e-9)
 
 
 def test_no_convergence_raises_convergence_error():
     A = laplacian_2d(40)
     with pytest.raises(sphkit.ConvergenceError, match="maxiter") as info:
-        sphkit.solve(A, np.ones(1600), method="gmres", preconditioner="none", maxiter=3)
+        sphkit.solve(A, np.ones(1600), solver="gmres", preconditioner="none", maxiter=3)
     err = info.value
     assert isinstance(err, sphkit.SphkitError)
     assert err.iterations == 3 and 1e-10 < err.relative_residual < 1
@@ -127,11 +127,11 @@ def test_no_convergence_raises_convergence_error():
         (dict(maxiter=0), ValueError, "maxiter"),
         (dict(maxiter=2.5), TypeError, "maxiter"),
         (dict(restart=True), TypeError, "restart"),
-        (dict(method="cg", preconditioner="ilu0"), ValueError, "symmetric"),
+        (dict(solver="cg", preconditioner="ilu0"), ValueError, "symmetric"),
     ],
 )
 def test_bad_arguments_name_themselves(kwargs, exc, text):
-    kwargs = {"method": "gmres", **kwargs}
+    kwargs = {"solver": "gmres", **kwargs}
     with pytest.raises(exc, match=text):
         sphkit.solve(laplacian_2d(5), np.ones(25), **kwargs)
 
@@ -139,20 +139,20 @@ def test_bad_arguments_name_themselves(kwargs, exc, text):
 def test_auto_chooses_by_size_and_records_it():
     from sphkit.linalg import ITERATIVE_MIN_N
 
-    assert sphkit.choose_method(laplacian_2d(5)) == "dense_lu"
+    assert sphkit.choose_solver(laplacian_2d(5)) == "dense_lu"
     below = int(np.sqrt(ITERATIVE_MIN_N - 1))
     above = below + 1
-    assert sphkit.choose_method(laplacian_2d(below)) == "sparse_lu"
-    assert sphkit.choose_method(laplacian_2d(above)) == "gmres"
-    assert sphkit.choose_method(sp.diags_array([np.ones(9999), 2 * np.ones(10000)], offsets=[-1, 0])) == "band_lu"
-    assert sphkit.solve(laplacian_2d(above), np.ones(above * above)).method == "gmres"
+    assert sphkit.choose_solver(laplacian_2d(below)) == "sparse_lu"
+    assert sphkit.choose_solver(laplacian_2d(above)) == "gmres"
+    assert sphkit.choose_solver(sp.diags_array([np.ones(9999), 2 * np.ones(10000)], offsets=[-1, 0])) == "band_lu"
+    assert sphkit.solve(laplacian_2d(above), np.ones(above * above)).solver == "gmres"
     res = solve_bvp(poisson(2), Method(n=40))
     (record,) = [r for r in res.built if r.stage == "solve"]
-    assert record.details["method"] == "gmres" and record.details["chosen_by"] == "auto"
+    assert record.details["solver"] == "gmres" and record.details["chosen_by"] == "auto"
     assert record.details["iterations"] > 0 and "iterations" in record.text
     small = solve_bvp(poisson(2), Method(n=12))
     (record,) = [r for r in small.built if r.stage == "solve"]
-    assert record.details["method"] == "sparse_lu" and record.details["chosen_by"] == "auto"
+    assert record.details["solver"] == "sparse_lu" and record.details["chosen_by"] == "auto"
 
 
 def test_scene_solver_settings():
@@ -167,7 +167,7 @@ def test_scene_solver_settings():
         },
         "particles": {"n": 50},
     }
-    scene = scene_from_dict({**base, "solver": {"method": "bicgstab", "preconditioner": "ilu0", "rtol": 1e-12}})
+    scene = scene_from_dict({**base, "solver": {"name": "bicgstab", "preconditioner": "ilu0", "rtol": 1e-12}})
     assert (scene.method.solver, scene.method.preconditioner, scene.method.rtol) == ("bicgstab", "ilu0", 1e-12)
     with pytest.raises(ValueError, match="solver.rtol"):
         scene_from_dict({**base, "solver": {"rtol": 2}})
@@ -187,7 +187,7 @@ def test_ctrl_c_ends_a_long_solve():
         A = sp.csr_array(sp.kron(T, sp.eye_array(m)) + sp.kron(sp.eye_array(m), T))
         print("ready", flush=True)
         try:
-            sphkit.solve(A, np.ones(m * m), method="gmres", preconditioner="jacobi", rtol=1e-14, maxiter=10**7)
+            sphkit.solve(A, np.ones(m * m), solver="gmres", preconditioner="jacobi", rtol=1e-14, maxiter=10**7)
         except KeyboardInterrupt:
             print("interrupted", flush=True)
             # the process is still usable
@@ -203,24 +203,24 @@ def test_auto_falls_back_to_the_lu_when_the_iteration_fails():
     A = sp.csr_array(laplacian_2d(30) - 3.5 * sp.eye_array(900))
     b = np.random.default_rng(2).normal(size=900)
     with pytest.raises(sphkit.ConvergenceError):
-        sphkit.solve(A, b, method="gmres", maxiter=20)
+        sphkit.solve(A, b, solver="gmres", maxiter=20)
     sol = sphkit.solve(A, b, maxiter=20)
-    assert sol.method == "sparse_lu" and "gmres did not converge" in sol.fallback and sol.fallback_kind == "failed"
+    assert sol.solver == "sparse_lu" and "gmres did not converge" in sol.fallback and sol.fallback_kind == "failed"
     # with auto's own cap, GMRES stops once its rate projects past it, not at the cap
     sol = sphkit.solve(A, b)
     cap = sphkit.linalg.auto_maxiter(900)
-    assert sol.method == "sparse_lu" and "projected" in sol.fallback and sol.fallback_kind == "slow"
+    assert sol.solver == "sparse_lu" and "projected" in sol.fallback and sol.fallback_kind == "slow"
     assert int(sol.fallback.split(" after ")[1].split()[0]) < cap, sol.fallback
-    np.testing.assert_allclose(sol.u, sphkit.solve(A, b, method="sparse_lu").u, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(sol.u, sphkit.solve(A, b, solver="sparse_lu").u, rtol=1e-10, atol=1e-12)
     assert sphkit.solve(laplacian_2d(30), b).fallback == ""
     # a zero diagonal, which the smoother would divide by: the LU pivots past it
     Z = laplacian_2d(30).tolil()
     Z[0, 0] = 0.0
     Z = sp.csr_array(Z)
     with pytest.raises(sphkit.SingularSystemError, match="zero diagonal"):
-        sphkit.solve(Z, b, method="gmres")
+        sphkit.solve(Z, b, solver="gmres")
     sol = sphkit.solve(Z, b)
-    assert sol.method == "sparse_lu" and "could not be preconditioned" in sol.fallback
+    assert sol.solver == "sparse_lu" and "could not be preconditioned" in sol.fallback
 
 
 def test_an_ordering_function_runs_only_for_the_sparse_lu():
@@ -231,7 +231,7 @@ def test_an_ordering_function_runs_only_for_the_sparse_lu():
         calls.append(1)
         return "colamd"
 
-    assert sphkit.solve(A, b, method="gmres", ordering=ordering).method == "gmres"
+    assert sphkit.solve(A, b, solver="gmres", ordering=ordering).solver == "gmres"
     assert calls == []
-    assert sphkit.solve(A, b, method="sparse_lu", ordering=ordering).ordering == "colamd"
+    assert sphkit.solve(A, b, solver="sparse_lu", ordering=ordering).ordering == "colamd"
     assert calls == [1]

@@ -202,7 +202,7 @@ def observed_order(problem, method_kw, ns):
 @pytest.mark.parametrize("problem", [exp_problem(), exp_problem(shift=0.7), exp_problem(right="neumann", shift=0.3)])
 def test_corrected_degree3_is_second_order(problem, layout):
     orders, errs = observed_order(
-        problem, dict(kernel="wendland_c4", h=2.0, degree=3, layout=layout, jitter=0.1), [100, 200, 400]
+        problem, dict(kernel="wendland_c4", hdx=2.0, degree=3, layout=layout, jitter=0.1), [100, 200, 400]
     )
     assert min(orders) >= 1.9, (orders, errs)
 
@@ -210,21 +210,21 @@ def test_corrected_degree3_is_second_order(problem, layout):
 @pytest.mark.parametrize("degree,expected", [(5, 4.0), (7, 6.0)])
 def test_higher_degrees_give_higher_orders(degree, expected):
     ns = [40, 60, 90] if degree == 5 else [60, 90, 135]  # past the pre-asymptotic range, short of round-off
-    orders, errs = observed_order(exp_problem(), dict(kernel="wendland_c4", h=degree - 2, degree=degree), ns)
+    orders, errs = observed_order(exp_problem(), dict(kernel="wendland_c4", hdx=degree - 2, degree=degree), ns)
     assert abs(orders[-1] - expected) < 0.6, (orders, errs)
 
 
 def test_degree7_reaches_1e10_at_n250():
-    r = solve_bvp(exp_problem(), Method(n=250, kernel="wendland_c4", h=5.0, degree=7))
+    r = solve_bvp(exp_problem(), Method(n=250, kernel="wendland_c4", hdx=5.0, degree=7))
     assert r.errors["max"] <= 1e-10, r.errors  # the goal
 
 
 def test_ghosts_are_second_order_and_rows_beat_them():
     prob = exp_problem()
-    kw = dict(kernel="wendland_c4", h=1.5, degree=3)
+    kw = dict(kernel="wendland_c4", hdx=1.5, degree=3)
     orders, errs = observed_order(prob, {**kw, "boundary": "ghost"}, [100, 200, 400])
     assert min(orders) >= 1.8, (orders, errs)
-    rows = solve_bvp(prob, Method(n=400, **{**kw, "degree": 5, "h": 3.0})).errors["max"]
+    rows = solve_bvp(prob, Method(n=400, **{**kw, "degree": 5, "hdx": 3.0})).errors["max"]
     assert rows < errs[-1] / 100
 
 
@@ -238,7 +238,7 @@ def test_poisson_on_the_unit_square_is_second_order():
     bc = {s: Condition("dirichlet", exact) for s in ("left", "right", "bottom", "top")}
     bc["top"] = Condition("neumann", lambda p: 2 * np.exp(p[:, 0]) * np.cos(2 * p[:, 1]))
     prob = Problem(2, [(0.0, 1.0), (0.0, 1.0)], rhs=rhs, boundary=bc, exact=exact)
-    orders, errs = observed_order(prob, dict(kernel="wendland_c4", h=2.0, degree=3), [16, 32, 64])
+    orders, errs = observed_order(prob, dict(kernel="wendland_c4", hdx=2.0, degree=3), [16, 32, 64])
     assert min(orders) >= 1.8, (orders, errs)
 
 

@@ -51,11 +51,11 @@ def test_every_ordering_matches_spsolve(n, density, seed, ordering, kernel):
     A = dominant(n, density, seed)
     b = np.random.default_rng(seed).normal(size=n)
     order = np.random.default_rng(seed + 1).permutation(n) if ordering == "random" else ordering
-    f = sphkit.factorise(A, method="sparse_lu", lu_kernel=kernel, ordering=order)
+    f = sphkit.factorise(A, solver="sparse_lu", lu_kernel=kernel, ordering=order)
     expected = spla.spsolve(sp.csc_array(A), b)
     np.testing.assert_allclose(f.solve(b), expected, rtol=1e-10, atol=1e-12)
     assert f.ordering == ("permutation" if ordering == "random" else ordering.replace("auto", f.ordering))
-    sol = sphkit.solve(A, b, method="sparse_lu", ordering=order)
+    sol = sphkit.solve(A, b, solver="sparse_lu", ordering=order)
     np.testing.assert_allclose(sol.u, expected, rtol=1e-10, atol=1e-12)
     assert sol.backward_error < 1e-14
     assert sol.condition <= np.linalg.cond(A.toarray(), 1) * (1 + 1e-8)
@@ -71,9 +71,9 @@ def test_any_integer_dtype_is_a_permutation(dtype):
 
 def test_auto_is_natural_on_a_band_and_colamd_otherwise():
     band = sp.csr_array(sp.diags_array([np.ones(999), 4 * np.ones(1000), np.ones(999)], offsets=[-1, 0, 1]))
-    assert sphkit.factorise(band).method == "band_lu"  # auto: a band is a band LU's
-    assert sphkit.factorise(band, method="sparse_lu").ordering == "natural"
-    assert sphkit.solve(band, np.ones(1000), method="sparse_lu").ordering == "natural"
+    assert sphkit.factorise(band).solver == "band_lu"  # auto: a band is a band LU's
+    assert sphkit.factorise(band, solver="sparse_lu").ordering == "natural"
+    assert sphkit.solve(band, np.ones(1000), solver="sparse_lu").ordering == "natural"
     assert sphkit.factorise(dominant(300, 0.02, 1)).ordering == "colamd"
     assert sphkit.solve(np.eye(3), np.ones(3)).ordering == ""  # dense LU: no column ordering
 
@@ -94,7 +94,7 @@ def test_nested_dissection_ordering_on_a_grid_operator():
 @pytest.mark.parametrize("kernel", ["simplicial", "supernodal"])
 def test_refactorise_keeps_a_custom_ordering(kernel):
     A, pts = grid_operator(30, seed=3)
-    f = sphkit.factorise(A, method="sparse_lu", lu_kernel=kernel, ordering=sphkit.nested_dissection(pts, 1.5))
+    f = sphkit.factorise(A, solver="sparse_lu", lu_kernel=kernel, ordering=sphkit.nested_dissection(pts, 1.5))
     A2 = A.copy()
     rng = np.random.default_rng(4)
     A2.data = A2.data * np.repeat(rng.uniform(0.5, 2.0, A.shape[0]), np.diff(A.indptr))  # new rows, same pattern
@@ -220,6 +220,21 @@ def _poisson(dim):
     )
 
 
+def _system(problem, method):
+    """The system the pipeline's stages build, before the solve."""
+    from sphkit.pipeline.boundary import apply_boundary
+    from sphkit.pipeline.neighbours import find_neighbours
+    from sphkit.pipeline.operators import assemble_operators
+    from sphkit.pipeline.particles import place_particles
+    from sphkit.pipeline.plan import plan
+
+    p, _ = plan(problem, method)
+    placed, _ = place_particles(p)
+    nb, _ = find_neighbours(p, placed)
+    ops, _ = assemble_operators(p, placed, nb)
+    return apply_boundary(p, placed, ops)[0]
+
+
 @pytest.mark.parametrize(
     "dim, n, layout, method, ordering",
     [
@@ -233,14 +248,18 @@ def test_bvp_orders_from_the_particles_and_says_so(dim, n, layout, method, order
     from sphkit.bvp import Method, solve_bvp
 
     solver = "sparse_lu" if method == "sparse_lu" else "auto"  # auto goes iterative from 500 unknowns
-    res = solve_bvp(_poisson(dim), Method(n=n, layout=layout, kernel="cubic_bspline", h=1.3, solver=solver))
-    (factorisation,) = [r for r in res.built if r.stage == "solve" and "method" in r.details]
-    assert factorisation.details["method"] == method
+    res = solve_bvp(_poisson(dim), Method(n=n, layout=layout, kernel="cubic_bspline", hdx=1.3, solver=solver))
+    (factorisation,) = [r for r in res.built if r.stage == "solve" and "solver" in r.details]
+    assert factorisation.details["solver"] == method
     assert factorisation.details["ordering"] == ("permutation" if ordering else "")
     assert ordering in factorisation.text
-    # the same system with faer's default ordering gives the same answer
-    other = solve_bvp(_poisson(dim), Method(n=n, layout=layout, kernel="cubic_bspline", h=1.3, solver="sparse_lu"))
-    assert res.errors["max"] == pytest.approx(other.errors["max"], rel=1e-6)
+    # the same system under another column ordering (COLAMD, or natural in 1D) gives the same answer
+    import sphkit
+
+    system = _system(_poisson(dim), Method(n=n, layout=layout, kernel="cubic_bspline", hdx=1.3))
+    other = sphkit.solve(*system, solver="sparse_lu", ordering="colamd" if dim > 1 else "natural", equilibrate=True)
+    assert other.ordering != factorisation.details["ordering"] or dim == 1
+    np.testing.assert_allclose(other.u, res.u, rtol=0, atol=1e-9 * np.abs(res.u).max())
 
 
 def test_bvp_unsorted_1d_particles_are_ordered_by_position():
@@ -249,8 +268,8 @@ def test_bvp_unsorted_1d_particles_are_ordered_by_position():
     ps = make_particles([[0.0, 1.0]], 300, nodes="boundary")
     order = np.random.default_rng(0).permutation(300)
     ps.points, ps.volumes, ps.on_wall = ps.points[order], ps.volumes[order], ps.on_wall[order]
-    res = solve_bvp(_poisson(1), Method(n=300, h=1.3), particles=ps)
-    (factorisation,) = [r for r in res.built if r.stage == "solve" and "method" in r.details]
-    assert (factorisation.details["method"], factorisation.details["ordering"]) == ("sparse_lu", "permutation")
+    res = solve_bvp(_poisson(1), Method(n=300, hdx=1.3), particles=ps)
+    (factorisation,) = [r for r in res.built if r.stage == "solve" and "solver" in r.details]
+    assert (factorisation.details["solver"], factorisation.details["ordering"]) == ("sparse_lu", "permutation")
     assert factorisation.text == "factorisation: sparse_lu, ordering by position"
     assert res.errors["max"] < 1e-4

@@ -7,6 +7,9 @@ import pytest
 
 from sphkit.cli import main
 
+#: the paper's quick run (a minute or more): CI runs it with `pytest -m slow`
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1800)]
+
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):

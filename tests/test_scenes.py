@@ -149,13 +149,13 @@ def test_load_base_scene_defaults():
         ({"particles__layout": "hexagonal"}, "particles.layout"),
         ({"particles__jitter": 0.2}, "particles.jitter"),
         ({"kernel__name": "nope"}, "kernel.name"),
-        ({"kernel__h": -1.0}, "kernel.h"),
+        ({"kernel__hdx": -1.0}, "kernel.hdx"),
         ({"kernel__radius": 2.0}, "kernel.radius"),
         ({"operator__laplacian": "fancy"}, "operator.laplacian"),
         ({"operator__laplacian": "brookshaw", "operator__degree": 5}, "operator.degree"),
         ({"operator__laplacian": "corrected5", "operator__degree": 7}, "operator.degree"),
         ({"operator__boundary": "mirror"}, "operator.boundary"),
-        ({"solver__method": "multigrid"}, "solver.method"),
+        ({"solver__name": "multigrid"}, "solver.name"),
         ({"solver__rtol": 0}, "solver.rtol"),
         ({"solver__rtol": "small"}, "solver.rtol"),
         ({"solver__preconditioner": "ilu"}, "solver.preconditioner"),
@@ -207,11 +207,11 @@ def test_built_corrected_rows_1d():
     assert stage(built, "particles") == [
         {"count": 200, "layout": "lattice", "nodes": "boundary", "dim": 1, "spacing": pytest.approx(np.pi / 199)}
     ]
-    assert stage(built, "neighbours")[0]["dim"] == 1
+    assert stage(built, "neighbours")[0]["purpose"] == "equations"
     (op,) = stage(built, "operators")
     assert op == {"form": "corrected", "degree": 3, "terms": ["lap"], "kernel_orders": [0], "rows": 198}
     assert stage(built, "boundary") == [{"kind": "dirichlet", "rows": 2}]
-    assert stage(built, "solve")[0]["method"] == "band_lu"  # a 1D operator on sorted particles is a band
+    assert stage(built, "solve")[0]["solver"] == "band_lu"  # a 1D operator on sorted particles is a band
     # str() of a record is its text
     assert built[3]["text"] == "operator: corrected (degree 3) for lap; kernel orders [0]"
 
@@ -219,11 +219,9 @@ def test_built_corrected_rows_1d():
 def test_tiny_systems_factorise_densely():
     from sphkit.linalg import DENSE_MAX_N
 
-    assert stage(built_of(particles__n=DENSE_MAX_N), "solve")[0]["method"] == "dense_lu"
-    assert stage(built_of(particles__n=DENSE_MAX_N + 1), "solve")[0]["method"] == "band_lu"
-    assert (
-        stage(built_of(particles__n=DENSE_MAX_N + 1, solver__method="sparse_lu"), "solve")[0]["method"] == "sparse_lu"
-    )
+    assert stage(built_of(particles__n=DENSE_MAX_N), "solve")[0]["solver"] == "dense_lu"
+    assert stage(built_of(particles__n=DENSE_MAX_N + 1), "solve")[0]["solver"] == "band_lu"
+    assert stage(built_of(particles__n=DENSE_MAX_N + 1, solver__name="sparse_lu"), "solve")[0]["solver"] == "sparse_lu"
 
 
 def test_built_brookshaw_needs_first_derivative_only():
@@ -247,11 +245,11 @@ def test_built_identity_and_gradient_only_when_asked():
 
 
 def test_built_neumann_rows_record_their_normal_derivative():
-    built = built_of(problem__boundary__right={"neumann": "-cos(pi)"}, kernel__h=2.0)
+    built = built_of(problem__boundary__right={"neumann": "-cos(pi)"}, kernel__hdx=2.0)
     ops = stage(built, "operators")
     assert [o["form"] for o in ops] == ["corrected", "normal derivative"]
     # the one-sided row's own h: (degree + 2) particles on one side over the support (2 h)
-    assert ops[1] == {"form": "normal derivative", "degree": 3, "h_over_dx": 2.5, "rows": 1, "kernel_orders": [0]}
+    assert ops[1] == {"form": "normal derivative", "degree": 3, "hdx": 2.5, "rows": 1, "kernel_orders": [0]}
     assert stage(built, "boundary") == [{"kind": "dirichlet", "rows": 1}, {"kind": "neumann", "rows": 1, "degree": 3}]
 
 
@@ -318,7 +316,7 @@ def test_run_singular_scene_is_an_error_not_nan(tmp_path):
         .replace('"sin(x)"', '"0"')
         .replace('exact = "-sin(x)"\n', "")
     )
-    path.write_text(text + "\n[kernel]\nh = 2.0\n")
+    path.write_text(text + "\n[kernel]\nhdx = 2.0\n")
     rc, _, err = run_cli(["run", str(path)])
     assert rc == 2 and "singular" in err
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from interrupting import interrupt_after_ready
 
 import sphkit
-from sphkit.linalg import DENSE_MAX_N, DIRECT_METHODS, METHODS
+from sphkit.linalg import DENSE_MAX_N, DIRECT_SOLVERS, SOLVERS
 
 CONCRETE = ("sparse_lu", "dense_lu")
 
@@ -41,19 +41,19 @@ def exact_condition(A) -> float:
     n=st.integers(1, 120),
     density=st.floats(0.0, 0.2),
     seed=st.integers(0, 2**32 - 1),
-    method=st.sampled_from(DIRECT_METHODS[:3]),
+    method=st.sampled_from(DIRECT_SOLVERS[:3]),
 )
 def test_matches_spsolve_on_random_dominant_systems(n, density, seed, method):
     A = dominant(n, density, seed)
     b = np.random.default_rng(seed + 1).normal(size=n)
-    got = sphkit.solve(A, b, method=method)
+    got = sphkit.solve(A, b, solver=method)
     ref = spla.spsolve(sp.csc_array(A), b)
     np.testing.assert_allclose(got.u, np.atleast_1d(ref), rtol=1e-10, atol=1e-12)
     assert got.backward_error < 1e-13
     if method != "auto":
-        assert got.method == method
+        assert got.solver == method
     else:  # dense when tiny; else a band LU for a band (a diagonal one too), else the sparse LU
-        assert got.method in (("dense_lu",) if n <= DENSE_MAX_N else ("band_lu", "sparse_lu"))
+        assert got.solver in (("dense_lu",) if n <= DENSE_MAX_N else ("band_lu", "sparse_lu"))
     exact = exact_condition(A)
     assert exact / 10 <= got.condition <= exact * (1 + 1e-8)
 
@@ -62,19 +62,19 @@ def test_matches_spsolve_on_random_dominant_systems(n, density, seed, method):
 def test_cholesky_on_spd_matches_numpy(n, density, seed):
     A = dominant(n, density, seed, symmetric=True)  # symmetric + diagonally dominant => SPD
     b = np.random.default_rng(seed).normal(size=n)
-    got = sphkit.solve(A, b, method="cholesky")
+    got = sphkit.solve(A, b, solver="cholesky")
     np.testing.assert_allclose(got.u, np.linalg.solve(A.toarray(), b), rtol=1e-10, atol=1e-12)
-    assert got.method == "cholesky"
+    assert got.solver == "cholesky"
     exact = exact_condition(A)
     assert exact / 10 <= got.condition <= exact * (1 + 1e-8)
 
 
-@pytest.mark.parametrize("method", DIRECT_METHODS)
+@pytest.mark.parametrize("method", DIRECT_SOLVERS)
 def test_large_laplacian_every_method(method):
     n = 2000
     A = laplacian_1d(n)
     x_true = np.sin(np.linspace(0, 3, n)) + 1
-    got = sphkit.solve(A, A @ x_true, method=method)
+    got = sphkit.solve(A, A @ x_true, solver=method)
     # kappa_1 ~ n^2 / 2 = 2e6, so about 10 digits survive
     np.testing.assert_allclose(got.u, x_true, rtol=1e-8)
     exact = exact_condition(A)
@@ -83,11 +83,11 @@ def test_large_laplacian_every_method(method):
     assert all(t >= 0 for t in got.times.values())
 
 
-@pytest.mark.parametrize("method", DIRECT_METHODS)
+@pytest.mark.parametrize("method", DIRECT_SOLVERS)
 def test_several_right_hand_sides(method):
     A = dominant(150, 0.05, 3, symmetric=True)
     B = np.random.default_rng(0).normal(size=(150, 4))
-    got = sphkit.solve(A, B, method=method)
+    got = sphkit.solve(A, B, solver=method)
     assert got.u.shape == (150, 4)
     np.testing.assert_allclose(got.u, np.linalg.solve(A.toarray(), B), rtol=1e-10, atol=1e-12)
 
@@ -113,8 +113,8 @@ def test_duplicates_and_unsorted_indices_are_summed():
     vals = np.array([3.0, 1.0, 1.0, 1.0, 2.0])
     A = sp.coo_array((vals, (rows, cols)), shape=(2, 2))
     dense = np.array([[3.0, 1.0], [1.0, 3.0]])
-    for method in METHODS:
-        np.testing.assert_allclose(sphkit.solve(A, [1.0, 2.0], method=method).u, np.linalg.solve(dense, [1.0, 2.0]))
+    for method in SOLVERS:
+        np.testing.assert_allclose(sphkit.solve(A, [1.0, 2.0], solver=method).u, np.linalg.solve(dense, [1.0, 2.0]))
 
 
 def test_int32_indices_and_unsorted_csr():
@@ -128,17 +128,17 @@ def test_int32_indices_and_unsorted_csr():
         A.data[s] = A.data[s][::-1].copy()
     A.has_sorted_indices = False
     b = np.ones(30)
-    np.testing.assert_allclose(sphkit.solve(A, b, method="sparse_lu").u, np.linalg.solve(A.toarray(), b))
+    np.testing.assert_allclose(sphkit.solve(A, b, solver="sparse_lu").u, np.linalg.solve(A.toarray(), b))
 
 
 def test_cholesky_rejects_non_spd_with_a_clear_error():
     indefinite = laplacian_1d(10).tolil()
     indefinite[4, 4] = -2.0
     with pytest.raises(ValueError, match="positive definite"):
-        sphkit.solve(indefinite, np.ones(10), method="cholesky")
+        sphkit.solve(indefinite, np.ones(10), solver="cholesky")
     nonsymmetric = dominant(10, 0.3, 1)
     with pytest.raises(ValueError, match="symmetric"):
-        sphkit.solve(nonsymmetric, np.ones(10), method="cholesky")
+        sphkit.solve(nonsymmetric, np.ones(10), solver="cholesky")
 
 
 def _zero_row(n):
@@ -171,11 +171,11 @@ def _structural(n):
 
 
 @pytest.mark.parametrize("make", [_zero_row, _duplicate_rows, _neumann, _structural])
-@pytest.mark.parametrize("method", DIRECT_METHODS[:3])
+@pytest.mark.parametrize("method", DIRECT_SOLVERS[:3])
 @pytest.mark.parametrize("n", [10, 300])
 def test_singular_systems_raise(make, method, n):
     with pytest.raises(sphkit.SingularSystemError, match="boundary conditions"):
-        sphkit.solve(make(n), np.ones(n), method=method)
+        sphkit.solve(make(n), np.ones(n), solver=method)
 
 
 def test_singular_system_error_is_a_sphkit_error():
@@ -212,11 +212,15 @@ def test_bad_input(A, b, error, match):
         sphkit.solve(A, b)
 
 
-def test_unknown_method_lists_the_choices():
+def test_unknown_solver_lists_the_choices_and_the_old_spelling_names_the_new():
     with pytest.raises(ValueError, match="sparse_lu"):
-        sphkit.solve(np.eye(2), np.ones(2), method="qr")
-    with pytest.raises(TypeError, match="method"):
-        sphkit.solve(np.eye(2), np.ones(2), method=1)
+        sphkit.solve(np.eye(2), np.ones(2), solver="qr")
+    with pytest.raises(TypeError, match="solver"):
+        sphkit.solve(np.eye(2), np.ones(2), solver=1)
+    with pytest.raises(TypeError, match=r"solve\(method=...\) is now solve\(solver=...\)"):
+        sphkit.solve(np.eye(2), np.ones(2), method="dense_lu")
+    with pytest.raises(TypeError, match=r"factorise\(method=...\) is now factorise\(solver=...\)"):
+        sphkit.factorise(np.eye(2), method="dense_lu")
 
 
 def test_native_rejects_bad_csr_without_panicking():
@@ -238,8 +242,8 @@ def test_native_rejects_bad_csr_without_panicking():
 
 def test_factorisation_reuse_and_refactorise():
     A = dominant(500, 0.01, 2)
-    f = sphkit.factorise(A, method="sparse_lu")
-    assert f.method == "sparse_lu" and f.n == 500
+    f = sphkit.factorise(A, solver="sparse_lu")
+    assert f.solver == "sparse_lu" and f.n == 500
     B = np.random.default_rng(1).normal(size=(500, 3))
     np.testing.assert_allclose(f.solve(B), spla.spsolve(sp.csc_array(A), B), rtol=1e-10, atol=1e-12)
     exact = exact_condition(A)
@@ -262,13 +266,13 @@ def test_lu_kernels_agree(kernel):
         sp.kron(T, sp.eye_array(m)) + sp.kron(sp.eye_array(m), T) + sp.diags_array(np.linspace(0, 1, m * m))
     )
     b = np.ones(m * m)
-    f = sphkit.factorise(A, method="sparse_lu", lu_kernel=kernel)
+    f = sphkit.factorise(A, solver="sparse_lu", lu_kernel=kernel)
     np.testing.assert_allclose(f.solve(b), spla.spsolve(sp.csc_array(A), b), rtol=1e-10)
 
 
 def test_factorisation_on_singular_dense_raises():
     with pytest.raises(sphkit.SingularSystemError):
-        sphkit.factorise(np.ones((3, 3)), method="dense_lu")
+        sphkit.factorise(np.ones((3, 3)), solver="dense_lu")
 
 
 def grid_poisson(m: int, shift: float = 0.0) -> sp.csr_array:
@@ -286,11 +290,11 @@ def test_refactorise_equals_a_fresh_factorisation_and_keeps_its_ordering(kernel)
     eye = sp.eye_array(L.shape[0], format="csr")
     step = lambda dt: sp.csr_array(eye + dt * L)  # noqa: E731
     b = np.random.default_rng(4).normal(size=L.shape[0])
-    f = sphkit.factorise(step(0.1), method="sparse_lu", lu_kernel=kernel, ordering="amd")
+    f = sphkit.factorise(step(0.1), solver="sparse_lu", lu_kernel=kernel, ordering="amd")
     assert f.ordering == "amd" and isinstance(f.fill, int) and f.fill >= L.nnz
     for dt in (0.05, 0.2, 0.05):
         f.refactorise(step(dt))
-        fresh = sphkit.factorise(step(dt), method="sparse_lu", lu_kernel=kernel, ordering="amd")
+        fresh = sphkit.factorise(step(dt), solver="sparse_lu", lu_kernel=kernel, ordering="amd")
         assert f.ordering == "amd" and f.lu_kernel == fresh.lu_kernel
         np.testing.assert_allclose(f.solve(b), fresh.solve(b), rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(step(dt) @ f.solve(b), b, rtol=1e-10, atol=1e-12)
@@ -298,36 +302,36 @@ def test_refactorise_equals_a_fresh_factorisation_and_keeps_its_ordering(kernel)
     bad.data[3] = np.nan
     with pytest.raises(ValueError, match="finite"):
         f.refactorise(bad)
-    assert sphkit.factorise(np.eye(3), method="dense_lu").fill is None
+    assert sphkit.factorise(np.eye(3), solver="dense_lu").fill is None
 
 
 def test_amd_ordering_is_named_and_agrees_with_colamd():
     A = grid_poisson(30)
     b = np.random.default_rng(5).normal(size=A.shape[0])
     assert "amd" in sphkit.linalg.ORDERINGS
-    amd = sphkit.solve(A, b, method="sparse_lu", ordering="amd")
-    colamd = sphkit.solve(A, b, method="sparse_lu", ordering="colamd")
+    amd = sphkit.solve(A, b, solver="sparse_lu", ordering="amd")
+    colamd = sphkit.solve(A, b, solver="sparse_lu", ordering="colamd")
     assert (amd.ordering, colamd.ordering) == ("amd", "colamd")
     np.testing.assert_allclose(amd.u, colamd.u, rtol=1e-12, atol=1e-14)
     assert amd.backward_error < 1e-15
     # auto keeps COLAMD on a structurally symmetric, non-banded pattern: AMD on A + A^T loses
     # at scale with faer's LU, whose storage is bounded by A^T A (docs/solve.md)
-    assert sphkit.solve(A, b, method="sparse_lu").ordering == "colamd"
-    assert sphkit.factorise(A, method="sparse_lu").ordering == "colamd"
+    assert sphkit.solve(A, b, solver="sparse_lu").ordering == "colamd"
+    assert sphkit.factorise(A, solver="sparse_lu").ordering == "colamd"
     # non-symmetric pattern: AMD still orders A + A^T, and the solve is still right
     N = dominant(400, 0.01, 6)
-    x = sphkit.solve(N, np.ones(400), method="sparse_lu", ordering="amd")
+    x = sphkit.solve(N, np.ones(400), solver="sparse_lu", ordering="amd")
     np.testing.assert_allclose(N @ x.u, np.ones(400), rtol=1e-10)
 
 
 def test_a_tiny_but_regular_matrix_is_told_to_be_scaled():
     with pytest.raises(sphkit.SingularSystemError, match="every entry is tiny") as info:
-        sphkit.solve(np.eye(3) * 1e-310, np.full(3, 1e-310), method="dense_lu")
+        sphkit.solve(np.eye(3) * 1e-310, np.full(3, 1e-310), solver="dense_lu")
     assert "2**600" in str(info.value)
-    scaled = sphkit.solve(np.eye(3) * 1e-310 * 2.0**600, np.full(3, 1e-310) * 2.0**600, method="dense_lu")
+    scaled = sphkit.solve(np.eye(3) * 1e-310 * 2.0**600, np.full(3, 1e-310) * 2.0**600, solver="dense_lu")
     assert scaled.u == pytest.approx(np.ones(3), rel=1e-12)  # following the advice works
     with pytest.raises(sphkit.SingularSystemError) as singular:  # a singular matrix gets no such hint
-        sphkit.solve(np.zeros((2, 2)) + np.array([[1.0, 1.0], [1.0, 1.0]]), np.ones(2), method="dense_lu")
+        sphkit.solve(np.zeros((2, 2)) + np.array([[1.0, 1.0], [1.0, 1.0]]), np.ones(2), solver="dense_lu")
     assert "tiny" not in str(singular.value)
 
 
@@ -343,7 +347,7 @@ LAPLACIAN_3D = """
 """
 
 
-@pytest.mark.parametrize("call", ["sphkit.solve(A, np.ones(m**3), method='sparse_lu')", "sphkit.factorise(A)"])
+@pytest.mark.parametrize("call", ["sphkit.solve(A, np.ones(m**3), solver='sparse_lu')", "sphkit.factorise(A)"])
 def test_ctrl_c_returns_at_once_from_a_long_factorisation(call):
     """faer's factorisation cannot stop part-way: it runs on a worker that owns its inputs, and
     SIGINT returns KeyboardInterrupt at once (the worker finishes in the background)."""
@@ -406,7 +410,7 @@ def test_an_address_space_limit_too_small_for_faers_products_is_a_memory_error()
         "import numpy as np, sphkit\n"
         "A = np.random.default_rng(0).random((300, 300)) + 300 * np.eye(300)\n"
         "try:\n"
-        "    print('ok', sphkit.solve(A, np.ones(300), method='dense_lu').backward_error < 1e-14)\n"
+        "    print('ok', sphkit.solve(A, np.ones(300), solver='dense_lu').backward_error < 1e-14)\n"
         "except MemoryError as e:\n"
         "    print('MemoryError', e)\n"
     )

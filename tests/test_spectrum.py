@@ -65,7 +65,7 @@ def test_constraints_give_the_interior_block_and_the_exact_rightmost_eigenvalue(
     L, A = dirichlet_1d()
     spec = sphkit.spectrum(A, constraints=[0, 99])
     block = np.linalg.eigvals(L.toarray()[1:-1, 1:-1])
-    assert spec.complete and spec.method == "dense" and len(spec.eigenvalues) == 98
+    assert spec.complete and spec.algorithm == "dense" and len(spec.eigenvalues) == 98
     assert np.sort(spec.eigenvalues.real) == pytest.approx(np.sort(block.real), rel=1e-9, abs=1e-9)
     assert spec.rightmost.real == pytest.approx(-(math.pi**2), rel=1e-3)
     assert len(spec.growing) == 0
@@ -75,7 +75,7 @@ def test_arnoldi_agrees_with_the_dense_spectrum():
     _, A = dirichlet_1d()
     dense = sphkit.spectrum(A, constraints=[0, 99])
     sparse = sphkit.spectrum(A, constraints=[0, 99], dense_max=10)
-    assert not sparse.complete and sparse.method == "arnoldi"
+    assert not sparse.complete and sparse.algorithm == "arnoldi"
     assert sparse.radius == pytest.approx(dense.radius, rel=1e-8)
     assert sparse.rightmost.real == pytest.approx(dense.rightmost.real, rel=1e-8)
     assert sparse.stable_dt("rk4") == pytest.approx(dense.stable_dt("rk4"), rel=1e-8)

@@ -13,7 +13,7 @@ import pytest
 import sphkit
 from sphkit.bvp import Condition, Method, Problem, solve_bvp
 from sphkit.cli import main
-from sphkit.linalg import KRYLOV_METHODS
+from sphkit.linalg import KRYLOV_SOLVERS
 
 
 @pytest.fixture(scope="module")
@@ -27,6 +27,8 @@ def quick_report(tmp_path_factory):
     return out, rows, buf.getvalue()
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
 def test_files_written(quick_report):
     out, _, printed = quick_report
     for name in ("stability.csv", "stability.md", "stability_map_error.png", "stability_map_condition.png"):
@@ -35,6 +37,8 @@ def test_files_written(quick_report):
     assert (out / "stability_map_error.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
 def test_every_row_has_a_status_and_no_silent_nan(quick_report):
     _, rows, _ = quick_report
     assert len(rows) > 50
@@ -58,17 +62,21 @@ def test_every_row_has_a_status_and_no_silent_nan(quick_report):
             assert (
                 math.isfinite(err)
                 and math.isfinite(float(r["backward_error"]))
-                and (math.isfinite(float(r["condition"])) or r["method"] in KRYLOV_METHODS)
+                and (math.isfinite(float(r["condition"])) or r["solver"] in KRYLOV_SOLVERS)
             )
         if r["status"] == "warning":
             assert r["message"]
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
 def test_known_outcomes(quick_report):
     _, rows, _ = quick_report
 
     def by(fam, **kw):
-        return [r for r in rows if r["family"] == fam and all(r[k] == v for k, v in kw.items())]
+        found = [r for r in rows if r["family"] == fam and all(r[k] == v for k, v in kw.items())]
+        assert found, f"no {fam} rows with {kw}: the check below would hold vacuously"
+        return found
 
     # a layer of width 1e-4 on 200 particles must be flagged
     assert all(
@@ -78,9 +86,9 @@ def test_known_outcomes(quick_report):
     assert all(r["status"] == "error" and "coincide" in r["message"] for r in by("duplicates"))
     assert all(r["status"] == "error" and "singular" in r["message"] for r in by("singular"))
     assert all("resonance" in r["message"] for r in by("resonance", param="k=2.000001"))
-    # h below dx: an error or a warning naming h
-    for r in by("map", h="0.5"):
-        assert r["status"] != "ok" and ("h" in r["message"])
+    # h below dx: an error or a warning naming hdx
+    for r in by("map", hdx="0.5"):
+        assert r["status"] != "ok" and ("hdx" in r["message"] or "h " in r["message"])
     # the scale of the domain must not matter once rows are equilibrated
     lengths = by("domain_length", form="corrected")
     rel = [float(r["error_rel"]) for r in lengths]
@@ -102,10 +110,10 @@ def test_layer_warning_advice_fixes_the_layer():
         c=-1.0,
         exact=lambda p: 1 - (np.exp(-p[:, 0] / s) + np.exp((p[:, 0] - 1) / s)) / (1 + math.exp(-1 / s)),
     )
-    coarse = solve_bvp(prob, Method(n=60, h=2.0))
+    coarse = solve_bvp(prob, Method(n=60, hdx=2.0))
     msg = next(w for w in coarse.warnings if "under-resolved" in w)
     n_advised = int(msg.split("use n >= ")[1].split()[0])
-    fine = solve_bvp(prob, Method(n=2 * n_advised, h=2.0))
+    fine = solve_bvp(prob, Method(n=2 * n_advised, hdx=2.0))
     assert not any("under-resolved" in w for w in fine.warnings)
     assert fine.errors["max"] < 0.2 * coarse.errors["max"]
 
@@ -119,10 +127,10 @@ def test_duplicate_particles_are_a_clear_error():
     ps.on_wall = np.vstack([ps.on_wall, ps.on_wall[[5]]])
     prob = Problem(1, [[0.0, 1.0]], 0.0, {"left": Condition("dirichlet", 0.0), "right": Condition("dirichlet", 1.0)})
     with pytest.raises(ValueError, match="coincide"):
-        solve_bvp(prob, Method(n=20, h=2.0), particles=ps)
+        solve_bvp(prob, Method(n=20, hdx=2.0), particles=ps)
 
 
 def test_pure_neumann_is_singular_error():
     prob = Problem(1, [[0.0, 1.0]], 0.0, {"left": Condition("neumann", 0.0), "right": Condition("neumann", 0.0)})
     with pytest.raises(sphkit.SingularSystemError, match="Neumann"):
-        solve_bvp(prob, Method(n=40, h=2.0))
+        solve_bvp(prob, Method(n=40, hdx=2.0))

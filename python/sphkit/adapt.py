@@ -16,7 +16,7 @@ the ratio of their spacings and q the order.
 
 That is one solve per set, against three for the degree-difference estimate of
 :mod:`sphkit.estimate`, which cost 2.6-26x the cheapest sweep configuration (median 9.7x) on
-the battery of :mod:`sphkit.effectivity` when this path used it.
+the battery of :mod:`sphkit.studies.effectivity` when this path used it.
 
 The first set has :func:`start` particles per axis (in 1D many: 1D solves of up to a few
 hundred particles all cost about the fixed per-solve time), the second :data:`GROWTH` times
@@ -39,8 +39,10 @@ import time
 from dataclasses import replace
 
 from .estimate import observed_order, richardson
+from .kernels import kernel as make_kernel
 from .operators import reach_for_degree
-from .pipeline import Record
+from .pipeline import Method, Record
+from .pipeline.compose import solve_once
 
 #: the most particles an attempt may use
 MAX_PARTICLES = 2_000_000
@@ -52,7 +54,7 @@ MAX_ATTEMPTS = 10
 #: aim below the tolerance by this factor
 MARGIN = 0.5
 #: the second set's particles per axis over the first's, by dimension: in 3D a set's cost grows
-#: about as n^3, 8x for a 2x finer set. Tried on the battery and not adopted: 4 in 1D (nearly
+#: about as n^3, 8x for a 2x finer set. Measured on the battery, and slower: 4 in 1D (nearly
 #: free at degree 3, it stopped the 1D layer 5 spacings wide at 1e-3 a set earlier but cost
 #: every other 1D case more: the interpolation onto 4x the particles costs a third of a solve),
 #: and 1.5 in 2D (1.6-1.8x the cheapest configuration at 1e-3 instead of 2.8-3.3x, but 3-5.6x
@@ -95,7 +97,7 @@ def reach(dim: int, degree: int) -> float:
 
 def degree_for(tolerance: float, dim: int) -> int:
     """The corrected degree the path uses for `tolerance`: the cheapest degree of the sweeps
-    (the paper sweep in 1D; :func:`sphkit.effectivity.tolerance_battery` in 2D) for that error.
+    (the paper sweep in 1D; :func:`sphkit.studies.effectivity.tolerance_battery` in 2D) for that error.
     In 1D, 3 down to 1e-4 (its solves need no damping and cost the fixed per-solve time up to
     about a thousand particles) and 7 below (a degree-7 solve of under a hundred particles
     meets 1e-7 on the battery's smooth problems, where degree 3 needs thousands); in 2D 5 down
@@ -122,15 +124,12 @@ def solve_to_tolerance(problem, tolerance, method=None):
     """Solve `problem` to a max error of `tolerance` (see the module docs); `method` gives the
     kernel, layout and solver (its n, h, form and degree are chosen here, and the boundary
     treatment is boundary rows: the estimate cannot see a ghost wall's error)."""
-    from .bvp import Method, solve_bvp
-    from .kernels import kernel as make_kernel
-
     if isinstance(tolerance, bool) or not isinstance(tolerance, int | float) or not 0 < tolerance < 1:
         raise ValueError(f"tolerance must be a number in (0, 1) (a max error), got {tolerance!r}")
     base = Method() if method is None else method
     kernel = make_kernel(base.kernel, problem.dim, **base.kernel_options)
     degree = degree_for(tolerance, problem.dim)
-    h = reach(problem.dim, degree) / kernel.support
+    hdx = reach(problem.dim, degree) / kernel.support
     nominal = degree - 1.0
     n = start(problem.dim, degree)
     attempts: list[dict] = []
@@ -138,10 +137,10 @@ def solve_to_tolerance(problem, tolerance, method=None):
     reason = ""
     started = time.perf_counter()
     for _ in range(MAX_ATTEMPTS):
-        m = replace(base, n=n, spacing=None, form="corrected", degree=degree, h=h, boundary="rows")
+        m = replace(base, n=n, spacing=None, form="corrected", degree=degree, hdx=hdx, boundary="rows")
         t0 = time.perf_counter()
-        res = solve_bvp(problem, m, estimate=False)
-        row = {"n": n, "degree": degree, "h": h, "particles": len(res.points), "estimate": math.inf}
+        res = solve_once(problem, m)
+        row = {"n": n, "degree": degree, "hdx": hdx, "particles": len(res.points), "estimate": math.inf}
         row["order"] = math.nan
         if results:
             previous = attempts[-1]
@@ -218,7 +217,7 @@ def solve_to_tolerance(problem, tolerance, method=None):
     if best > 0:
         final.reference = results[best - 1]
         details = {
-            "method": "richardson",
+            "estimator": "richardson",
             "coarser_n": attempts[best - 1]["n"],
             "ratio": chosen["ratio"],
             "order": chosen["estimate_order"],

@@ -172,9 +172,17 @@ def boundary_rows(
                 continue
             entries = np.flatnonzero(nodes.part == k)
             entries = entries[~claimed[nodes.index[entries]]]
-            rows = nodes.index[entries]
+            # a particle on two edges of one part (a polygon's vertex between two edges with the
+            # same label) is one row, with the mean of its edges' normals
+            rows, first, which = np.unique(nodes.index[entries], return_index=True, return_inverse=True)
+            normals = np.zeros((len(rows), dim))
+            np.add.at(normals, which, nodes.normals[entries])
+            length = np.linalg.norm(normals, axis=1, keepdims=True)
+            normals /= np.where(length > 1e-12, length, 1.0)
+            repeated = (np.bincount(which, minlength=len(rows)) > 1) & (length[:, 0] > 1e-12)
+            normals = np.where(repeated[:, None], normals, nodes.normals[entries[first]])
             claimed[rows] = True
-            parts[kind].append((rows, nodes.normals[entries], cond.at(points[rows], t)))
+            parts[kind].append((rows, normals, cond.at(points[rows], t)))
 
     def join(kind):
         got = parts[kind]
@@ -274,7 +282,9 @@ def system(n: int, equations: np.ndarray, L, rows: BoundaryRows, N, rhs: np.ndar
     """The system of `n` rows in one pass: row ``equations[k]`` is row k of ``L`` (the equation
     operator at those rows) with ``rhs`` there, the Neumann rows are ``N``'s (None when there
     are none) and the Dirichlet rows u_i = g_i."""
-    blocks = [(np.asarray(equations, dtype=np.int64), _arrays(_matrix(L, "L")))]
+    blocks: list[tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray] | None]] = [
+        (np.asarray(equations, dtype=np.int64), _arrays(_matrix(L, "L")))
+    ]
     if len(rows.neumann):
         blocks.append((rows.neumann, _arrays(_matrix(N, "N"))))
     if len(rows.dirichlet):

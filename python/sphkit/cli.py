@@ -5,10 +5,21 @@ from __future__ import annotations
 import argparse
 import re
 import sys
+import warnings
 from pathlib import Path
+
+from .errors import SphkitWarning
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The `sphkit` command: parse `argv` and run the subcommand; returns the exit status."""
+    with warnings.catch_warnings():
+        # the command prints a solve's warnings itself, in its report
+        warnings.simplefilter("ignore", SphkitWarning)
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(prog="sphkit", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     kern = sub.add_parser("kernels", help="plot every kernel and its derivatives; write the constants table")
@@ -16,7 +27,6 @@ def main(argv: list[str] | None = None) -> int:
     paper = sub.add_parser("paper", help="reproduce the paper's table and figures; error against run time")
     paper.add_argument("--out", default="sphkit-report", help="output folder (default: sphkit-report)")
     paper.add_argument("--quick", action="store_true", help="a reduced sweep (for tests), well under a minute")
-    # --- scenes and stability (issue 6) -------------------------------------------------
     run = sub.add_parser("run", help="solve one scene file (TOML) and report errors, times and what was built")
     run.add_argument("scene", help="path to a scene .toml file")
     run.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
@@ -70,7 +80,7 @@ def _unusable_folder(out: str) -> str:
 def _write(args) -> int:
     """The commands that write a report folder."""
     if args.command == "paper":
-        from .paper import run_paper
+        from .studies.paper import run_paper
 
         paths = run_paper(args.out, quick=args.quick)
         print(f"wrote {len(paths)} files to {args.out}; start with {args.out}/report.md")
@@ -79,9 +89,8 @@ def _write(args) -> int:
 
         for path in write_kernel_report(args.out):
             print(path)
-    # --- scenes and stability (issue 6) -------------------------------------------------
     elif args.command == "stability":
-        from .stability import write_stability_report
+        from .studies.stability import write_stability_report
 
         def progress(row):
             print(
@@ -97,7 +106,7 @@ def _write(args) -> int:
     return 0
 
 
-# --- scenes and stability (issue 6) -----------------------------------------------------
+# --- scenes and stability ----------------------------------------------------------------
 def _run(args) -> int:
     """`sphkit run`: errors in the scene or the solve go to stderr with exit status 2 (and, with
     --json, to stdout as ``{"error": {"type", "message", "key"}}``)."""
@@ -134,7 +143,7 @@ def _run(args) -> int:
         _say(f"  {report['integrator']}: {report['steps']} steps of {report['dt']:.4g} to t = {report['t_end']:g}")
     else:
         cond = report["condition"]
-        solved = f"  {report['method']}" + (f", {report['iterations']} iterations" if report["iterations"] else "")
+        solved = f"  {report['solver']}" + (f", {report['iterations']} iterations" if report["iterations"] else "")
         _say(
             f"{solved}, backward error {report['backward_error']:.2e}, condition {cond:.2e}"
             if cond is not None

@@ -36,9 +36,10 @@ import scipy.sparse as sp
 
 from . import _native
 from . import kernels as _kernels
-from ._validate import particles, periodic_box
 from .errors import InsufficientNeighboursError
-from .operators import Assembly
+from .neighbour_search import FitNeighbourhoods
+from .neighbour_search import fit_neighbourhoods as neighbour_fits
+from .operators import reproducing_fit
 from .symbol import lattice_symbol
 
 #: the smallest gamma: below about 0.05, degree 7 at h = 5 dx on 30% jittered particles keeps
@@ -60,69 +61,71 @@ def fit_radius(degree: int) -> float:
     return (degree + 3) / 2 + 0.01
 
 
-def residual_matrix(points, volumes, degree: int, spacing, *, rows=None, periodic=None) -> sp.csr_array:
+def residual_matrix(
+    points, volumes, degree: int, spacing, *, rows=None, periodic=None, neighbourhoods=None
+) -> sp.csr_array:
     """R = I - P (see the module docs) on `points` (with `volumes`, the fits' weights) for
     `spacing` (one length, or one per particle), at every particle or at `rows` only (row k of
     the result is particle ``rows[k]``). A particle whose fit radius holds too few particles to
     determine the fit well (at walls and corners) gets a wider radius, step by step, so
-    that every row annihilates the polynomials of `degree`."""
+    that every row annihilates the polynomials of `degree`. ``neighbourhoods`` (from
+    :func:`fit_neighbourhoods`, for the same rows) are the fits' neighbours when a caller has
+    found them (the pipeline's neighbours stage does); otherwise they are found here."""
+    pts = np.asarray(points, dtype=float)
+    pts = pts.reshape(len(pts), -1)
+    n, dim = pts.shape
+    targets = np.arange(n) if rows is None else np.asarray(rows, dtype=np.int64)
+    vol = np.broadcast_to(np.asarray(volumes, dtype=float), (n,))
+    if neighbourhoods is None:
+        neighbourhoods = fit_neighbourhoods(pts, degree, spacing, rows=targets, periodic=periodic)
+    kernel = _kernels.kernel("wendland_c2", dim)
+    radius = neighbourhoods.radius.copy()
+    for _ in range(WIDENINGS):
+        pattern = neighbourhoods.within(radius)
+        try:
+            P = reproducing_fit(
+                pts[targets], pts, vol, kernel, TAPER * radius / kernel.support, pattern, degree, periodic=periodic
+            )
+        except InsufficientNeighboursError as exc:
+            if exc.particle is None:
+                raise
+            # a degenerate spread: widen that row and every row with no more neighbours, as far as
+            # the neighbourhoods reach
+            counts = np.diff(pattern[0])
+            wider = (counts <= counts[exc.particle]) & (radius * WIDEN <= neighbourhoods.limit * (1 + 1e-12))
+            if not wider[exc.particle]:
+                break
+            radius[wider] *= WIDEN
+            continue
+        return _identity_minus(P, targets)
+    s = np.broadcast_to(np.asarray(spacing, dtype=float), (n,))[targets]
+    raise InsufficientNeighboursError(
+        f"residual damping: the degree-{degree} fits need {2 * math.comb(degree + dim, dim)} well-spread particles "
+        f"within a radius of at most {(neighbourhoods.limit / s).max():.3g} spacings; lower the degree",
+        None,
+    )
+
+
+def fit_neighbourhoods(points, degree: int, spacing, *, rows=None, periodic=None) -> FitNeighbourhoods:
+    """The neighbours of the residual's fits at `rows` (every particle by default): within
+    :func:`fit_radius` spacings, widened by :data:`WIDEN` up to :data:`WIDENINGS` times where
+    fewer than twice the monomials of `degree` lie within it."""
     pts = np.asarray(points, dtype=float)
     pts = pts.reshape(len(pts), -1)
     n, dim = pts.shape
     targets = np.arange(n) if rows is None else np.asarray(rows, dtype=np.int64)
     s = np.broadcast_to(np.asarray(spacing, dtype=float), (n,))[targets]
-    radius = fit_radius(degree) * s
     needed = 2 * math.comb(degree + dim, dim)
-    kernel = _kernels.kernel("wendland_c2", dim)
-    vol = np.broadcast_to(np.asarray(volumes, dtype=float), (n,))
-    sources = particles(pts, vol, periodic=periodic)
-    check = np.arange(len(targets))
-    found = None  # the first search, when it was over every row and none needed widening
-    for _ in range(WIDENINGS):
-        # widen the rows whose fit radius holds too few particles, looking at those rows alone
-        if check.size:
-            search = _native.NeighbourSearch(sources, float(radius[check].max()), periodic=periodic_box(periodic, dim))
-            indptr, indices, distances = search.query(particles(pts[targets[check]], periodic=periodic))
-            row = np.repeat(np.arange(len(check)), np.diff(indptr))
-            within = distances <= radius[check][row]
-            counts = np.bincount(row[within], minlength=len(check))
-            lacking = counts < needed
-            if check.size == len(targets) and not lacking.any():
-                found = counts, indices[within]
-            check = check[lacking]
-            radius[check] *= WIDEN
-            if found is None:
-                continue
-        if found is None:
-            search = _native.NeighbourSearch(sources, float(radius.max()), periodic=periodic_box(periodic, dim))
-            indptr, indices, distances = search.query(particles(pts[targets], periodic=periodic))
-            row = np.repeat(np.arange(len(targets)), np.diff(indptr))
-            keep = distances <= radius[row]
-            found = np.bincount(row[keep], minlength=len(targets)), indices[keep]
-        (counts, kept), found = found, None
-        asm = Assembly(
-            pts[targets],
-            None,
-            kernel,
-            TAPER * radius / kernel.support,
-            sources=pts,
-            source_volumes=vol,
-            periodic=periodic,
+    try:
+        return neighbour_fits(
+            pts, pts[targets], fit_radius(degree) * s, needed, widen=WIDEN, widenings=WIDENINGS, periodic=periodic
         )
-        asm.pattern = (np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), kept.astype(np.int64))
-        try:
-            P = asm.reproducing(value=1.0, degree=degree)
-        except InsufficientNeighboursError as exc:  # a degenerate spread: widen that row and its likes
-            if exc.particle is None:
-                raise
-            radius[counts <= counts[exc.particle]] *= WIDEN
-            continue
-        return _identity_minus(P, targets)
-    raise InsufficientNeighboursError(
-        f"residual damping: the degree-{degree} fits need {needed} well-spread particles within a radius of at most "
-        f"{(radius / s).max():.3g} spacings; lower the degree",
-        int(targets[check[0]]) if check.size else None,
-    )
+    except InsufficientNeighboursError as exc:
+        raise InsufficientNeighboursError(
+            f"residual damping: the degree-{degree} fits need {needed} particles within a radius of at most "
+            f"{fit_radius(degree) * WIDEN**WIDENINGS:.3g} spacings; lower the degree",
+            None if exc.particle is None else int(targets[exc.particle]),
+        ) from None
 
 
 def _identity_minus(P: sp.csr_array, targets: np.ndarray) -> sp.csr_array:
@@ -140,17 +143,17 @@ def _identity_minus(P: sp.csr_array, targets: np.ndarray) -> sp.csr_array:
     return R
 
 
-def damping_strength(kernel, degree: int, h: float) -> float:
-    """gamma for the corrected Laplacian of `degree` with `kernel` at h = `h` spacings:
+def damping_strength(kernel, degree: int, hdx: float) -> float:
+    """gamma for the corrected Laplacian of `degree` with `kernel` at h = `hdx` spacings:
     SAFETY x max(GAMMA_FLOOR, the largest s_L / r^2 where s_L > 0) on the lattice (computed
-    once per kernel, degree and h)."""
-    return _strength(kernel.name, kernel.dim, tuple(sorted(kernel._options.items())), int(degree), float(h))
+    once per kernel, degree and hdx)."""
+    return _strength(kernel.name, kernel.dim, tuple(sorted(kernel._options.items())), int(degree), float(hdx))
 
 
 @functools.lru_cache(maxsize=256)
-def _strength(name: str, dim: int, options: tuple, degree: int, h: float) -> float:
+def _strength(name: str, dim: int, options: tuple, degree: int, hdx: float) -> float:
     kernel = _kernels.kernel(name, dim, **dict(options))
-    sym = lattice_symbol(kernel, degree, h)
+    sym = lattice_symbol(kernel, degree, hdx)
     half = math.ceil(TAPER * fit_radius(degree)) + 2
     axis = np.arange(-half, half + 1, dtype=float)
     lattice = np.stack(np.meshgrid(*([axis] * dim), indexing="ij"), axis=-1).reshape(-1, dim)
@@ -164,14 +167,24 @@ def _strength(name: str, dim: int, options: tuple, degree: int, h: float) -> flo
 
 
 def residual_damping(
-    points, volumes, kernel, h: float, degree: int, spacing, *, gamma: float | None = None, periodic=None
+    points,
+    volumes,
+    kernel,
+    hdx: float,
+    degree: int,
+    spacing,
+    *,
+    gamma: float | None = None,
+    periodic=None,
+    neighbourhoods=None,
 ) -> sp.csr_array:
     """S = -R^T diag(gamma / dx_i^2) R for the corrected Laplacian of `degree` with `kernel` at
-    h = `h` spacings (module docs; `gamma` by :func:`damping_strength` unless given); add it
-    to the Laplacian's rows (times its coefficient a)."""
+    h = `hdx` spacings (module docs; `gamma` by :func:`damping_strength` unless given); add it
+    to the Laplacian's rows (times its coefficient a). ``neighbourhoods``: as for
+    :func:`residual_matrix`."""
     if gamma is None:
-        gamma = damping_strength(kernel, degree, h)
-    R = residual_matrix(points, volumes, degree, spacing, periodic=periodic)
+        gamma = damping_strength(kernel, degree, hdx)
+    R = residual_matrix(points, volumes, degree, spacing, periodic=periodic, neighbourhoods=neighbourhoods)
     s = np.broadcast_to(np.asarray(spacing, dtype=float), (R.shape[0],))
     indptr, indices, data = _native.weighted_gram(
         R.shape[1], R.indptr.astype(np.int64), R.indices.astype(np.int64), R.data, -gamma / s**2

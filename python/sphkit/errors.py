@@ -61,3 +61,10 @@ class StabilityError(SphkitError):
 
     def __reduce__(self):
         return (type(self), (str(self), self.limit))
+
+
+class SphkitWarning(UserWarning):
+    """What a solve warns of (an under-resolved layer, an operator with a growing mode, an
+    ill-conditioned system, an estimate that may be too low): each message says what to change.
+    :func:`sphkit.solve_bvp` and :func:`sphkit.evolve` issue them through :mod:`warnings` and
+    keep them in their result's ``warnings``."""

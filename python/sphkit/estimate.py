@@ -31,9 +31,12 @@ from dataclasses import replace
 import numpy as np
 from scipy.optimize import brentq
 
+from .damping import WIDEN, WIDENINGS
 from .errors import InsufficientNeighboursError
-from .operators import DEGREES, reach_for_degree
-from .pipeline import Record
+from .operators import DEGREES, Assembly, reach_for_degree
+from .pipeline import BvpResult, Record
+from .pipeline.compose import solve_once
+from .pipeline.norms import norms
 
 #: degrees added for the reference solve
 STEP = 2
@@ -50,18 +53,14 @@ def richardson(fine, coarse, kernel, degree: int) -> tuple[float, float, float]:
 
     The comparison sits at the coarse particles, where the coarser solution lives: the other
     way round, the coarse interpolant's own error entered the difference (on the disc of
-    :mod:`sphkit.effectivity` it came out 5x below the difference of the two solves' max
+    :mod:`sphkit.studies.effectivity` it came out 5x below the difference of the two solves' max
     errors, on jittered particles 2x; here it is within 8% of it on the 11 cases compared), and
     a fit at every fine particle cost twice as much. Where a coarse particle's
     fine neighbours do not determine the fit (at 3D edges and corners), h widens at it and at
     every particle with fewer neighbours than the median, by :data:`sphkit.damping.WIDEN` as
     the damping's fits do, until the fit holds."""
-    from .bvp import norms
-    from .damping import WIDEN, WIDENINGS
-    from .operators import Assembly
-
     src = fine.particles
-    h = smoothing_length(fine)  # one length until some particle needs more (a varying h costs more)
+    h: float | np.ndarray = smoothing_length(fine)  # one length until a particle needs more (a varying h costs more)
     for _ in range(WIDENINGS):
         fit = Assembly(coarse.points, None, kernel, h, sources=src.points, source_volumes=src.volumes)
         try:
@@ -117,11 +116,11 @@ def observed_order(previous: float, latest: float, r_previous: float, r_latest: 
 
 def reference_method(method, kernel):
     """The method of the reference solve: degree + STEP (corrected; degree 3 for the pairwise
-    forms), h at least the sweep's rule for that degree
+    forms), hdx at least the sweep's rule for that degree
     (:func:`sphkit.operators.reach_for_degree`), and no estimate of its own."""
     degree = min(method.degree + STEP, DEGREES[-1]) if method.form == "corrected" else 3
-    h = max(method.h, reach_for_degree(degree) / kernel.support)
-    return replace(method, form="corrected", degree=degree, h=h, damping="auto")
+    hdx = max(method.resolved_hdx(kernel.support), reach_for_degree(degree) / kernel.support)
+    return replace(method, form="corrected", degree=degree, hdx=hdx, damping="auto")
 
 
 def lower_method(method, kernel):
@@ -129,20 +128,18 @@ def lower_method(method, kernel):
     method is already at degree 2 or is not corrected."""
     if method.form != "corrected" or method.degree - STEP < 2:
         return None
-    return replace(method, degree=method.degree - STEP)
+    return replace(method, degree=method.degree - STEP, hdx=method.resolved_hdx(kernel.support))
 
 
 def estimate_stage(
-    problem, method, kernel, particles, u: np.ndarray, solve
-) -> tuple[tuple[dict, list[str], object], list[Record]]:
-    """The estimate stage: ``solve(problem, method, particles)`` (a boundary value solve
-    without an estimate of its own) at the reference degree and, for the check, at the lower
-    one; returns (the estimate entries, the warnings, the reference solve's result) and the
+    problem, method, kernel, particles, u: np.ndarray
+) -> tuple[tuple[dict, list[str], BvpResult], list[Record]]:
+    """The estimate stage: a boundary value solve (without an estimate of its own) at the
+    reference degree on the same particles and, for the check, one at the lower degree;
+    returns (the estimate entries, the warnings, the reference solve's result) and the
     record."""
     ref = reference_method(method, kernel)
-    high = solve(problem, ref, particles)
-    from .bvp import norms
-
+    high = solve_once(problem, ref, particles)
     largest, l2 = norms(u - high.u, particles.volumes)
     entries = {"estimate": largest, "estimate_l2": l2}
     warnings: list[str] = []
@@ -152,13 +149,13 @@ def estimate_stage(
             "every degree): it may be far too low; use boundary 'rows' for an estimate that covers the walls"
         )
     details = {
-        "method": f"difference to degree {ref.degree}",
+        "estimator": f"difference to degree {ref.degree}",
         "degree": ref.degree,
-        "h_over_dx": ref.h,
+        "hdx": ref.hdx,
     }
     low_method = lower_method(method, kernel)
     if low_method is not None:
-        low = solve(problem, low_method, particles)
+        low = solve_once(problem, low_method, particles)
         previous = float(np.abs(low.u - u).max())
         ratio = entries["estimate"] / previous if previous > 0 else math.inf
         details.update(check_degree=low_method.degree, contraction=ratio)
@@ -170,5 +167,5 @@ def estimate_stage(
                 f"{ref.degree} differ by {previous:.2g} and then {entries['estimate']:.2g} (not converging: the "
                 "particles do not resolve the solution, a layer or a singularity); refine n or the spacing"
             )
-    text = f"estimate: difference to degree {ref.degree} at h = {ref.h:.3g} dx, {entries['estimate']:.2e}"
+    text = f"estimate: difference to degree {ref.degree} at hdx = {ref.hdx:.3g}, {entries['estimate']:.2e}"
     return (entries, warnings, high), [Record("estimate", details, text)]

@@ -1,4 +1,4 @@
-"""Time integrators for the semi-discrete system of :mod:`sphkit.evolve`, and their stability regions.
+"""Time integrators for the semi-discrete system of :mod:`sphkit.evolution`, and their stability regions.
 
 The system is ``du_E/dt = (S u)_E + f_E(t)`` at the equation rows E, with the boundary rows
 ``(S u)_B = g(t)`` holding at every time (a differential-algebraic system of index 1). The

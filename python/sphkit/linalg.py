@@ -15,13 +15,13 @@ never returns inf/NaN. Condition estimates above :data:`CONDITION_WARNING` (1e12
 warning: the pipeline (:mod:`sphkit.bvp`) reports one.
 
 ========== =================================================================================
-method     what it does
+solver     what it does
 ========== =================================================================================
 auto       ``dense_lu`` for n <= ``DENSE_MAX_N`` (64); ``band_lu`` when the entries lie in a
            band whose storage is within a few times the matrix's own (1D operators on sorted
            particles); ``gmres`` with ``amg`` for other sparse systems from
            ``ITERATIVE_MIN_N`` (500) unknowns, the measured crossover; ``sparse_lu`` below
-           it. :func:`choose_method` tells which. When GMRES does not converge, ``sparse_lu``
+           it. :func:`choose_solver` tells which. When GMRES does not converge, ``sparse_lu``
            takes over only if :func:`predict_factorisation` puts it within
            :data:`AUTO_FACTORISATION_SECONDS` and the memory the process has; otherwise
            :class:`sphkit.ConvergenceError` says what was tried and what to change
@@ -67,8 +67,8 @@ array      an explicit permutation of ``0..n-1`` (integers): ``ordering[k]`` is 
            eliminated ``k``-th, e.g. :func:`sphkit.nested_dissection` of the particles
 ========== =================================================================================
 
-Other methods ignore ``ordering`` (an explicit permutation is still checked). ``solve`` also
-takes a function returning one of these, called only when a direct method runs: an ordering
+Other solvers ignore ``ordering`` (an explicit permutation is still checked). ``solve`` also
+takes a function returning one of these, called only when a direct solver runs: an ordering
 that costs time to compute (the particles' nested dissection) is then not computed for an
 iterative solve.
 """
@@ -86,11 +86,12 @@ from . import _native
 from ._validate import choice, real_array
 from .errors import ConvergenceError, SingularSystemError
 
-#: the direct methods (``"auto"`` among them)
-DIRECT_METHODS: tuple[str, ...] = tuple(_native.SOLVE_METHODS)
-#: the iterative methods
-KRYLOV_METHODS: tuple[str, ...] = tuple(_native.KRYLOV_METHODS)
-METHODS: tuple[str, ...] = DIRECT_METHODS + KRYLOV_METHODS
+#: the direct solvers (``"auto"`` among them)
+DIRECT_SOLVERS: tuple[str, ...] = tuple(_native.SOLVE_METHODS)
+#: the iterative solvers
+KRYLOV_SOLVERS: tuple[str, ...] = tuple(_native.KRYLOV_METHODS)
+#: every ``solver`` of :func:`solve`
+SOLVERS: tuple[str, ...] = DIRECT_SOLVERS + KRYLOV_SOLVERS
 #: the preconditioners of the iterative methods
 PRECONDITIONERS: tuple[str, ...] = tuple(_native.PRECONDITIONERS)
 #: the multigrid's finest-level smoothers
@@ -103,7 +104,7 @@ ESCALATE_BEYOND: int = int(_native.ESCALATE_BEYOND)
 AUTO_FACTORISATION_SECONDS: float = 60.0
 #: the sparse LU's time model: ``flops / LU_FLOP_RATE + entries * LU_ENTRY_SECONDS`` with faer's
 #: predicted flops and entries of ``L + U``. Fitted to eight 2D and 3D particle operators (4,000 to
-#: 22,500 unknowns, nested dissection) on a 2-core Xeon, where it came within 0.7-1.4x of the
+#: 22,500 unknowns, nested dissection) on a 2-core AMD EPYC, where it came within 0.7-1.4x of the
 #: measured factorisation
 LU_FLOP_RATE: float = 8e9
 LU_ENTRY_SECONDS: float = 4e-8
@@ -133,7 +134,7 @@ class Solution:
 
     Attributes: ``u``, the solution (shape of ``b``); ``backward_error``, the normwise backward
     error (worst column); ``condition``, the 1-norm condition estimate (NaN for the iterative
-    methods, which do not estimate it); ``method``, the method actually used (never ``"auto"``);
+    methods, which do not estimate it); ``solver``, the solver actually used (never ``"auto"``);
     ``times``, seconds per stage (direct: ``factorisation``, which includes the CSR to CSC
     conversion and the ordering, ``solve``, ``condition``, ``backward_error``; iterative:
     ``setup``, the preconditioner, and ``solve``); ``ordering``, the sparse LU's column ordering
@@ -148,7 +149,7 @@ class Solution:
     switched to block ILU(0); None if it did not). For direct methods ``iterations`` and ``levels`` are 0,
     ``residual_history`` is None, ``relative_residual`` NaN and ``preconditioner`` ``""``.
     ``converged`` is always True: a solve that does not converge raises instead, except under
-    ``method="auto"``, which then factorises with ``sparse_lu`` when the factorisation is
+    ``solver="auto"``, which then factorises with ``sparse_lu`` when the factorisation is
     predicted affordable (as when the preconditioner meets a zero diagonal) and says why in
     ``fallback`` (``""`` otherwise); ``fallback_kind``
     is ``"slow"`` when GMRES gave up early because its rate projected past
@@ -159,7 +160,7 @@ class Solution:
     u: np.ndarray
     backward_error: float
     condition: float
-    method: str
+    solver: str
     times: dict[str, float] = field(default_factory=dict)
     ordering: str = ""
     iterations: int = 0
@@ -244,7 +245,7 @@ def solve(
     A,
     b,
     *,
-    method: str = "auto",
+    solver: str = "auto",
     ordering="auto",
     equilibrate: bool = False,
     preconditioner: str = "amg",
@@ -252,11 +253,12 @@ def solve(
     maxiter: int = 1000,
     restart: int = 40,
     smoother: str = "auto",
+    **renamed,
 ) -> Solution:
     """Solve ``A u = b`` and report the backward error, the condition estimate (direct methods)
     or the iterations and residuals (iterative methods), and the times.
 
-    ``method`` is one of :data:`METHODS` and ``ordering`` one of :data:`ORDERINGS`, a
+    ``solver`` is one of :data:`SOLVERS` and ``ordering`` one of :data:`ORDERINGS`, a
     permutation array, or a function returning one, called only when the sparse LU runs
     (direct methods; see the module docs); ``equilibrate`` scales the rows first. Under
     ``"auto"`` an iterative solve that does not converge (or whose preconditioner meets a zero
@@ -268,12 +270,13 @@ def solve(
     in (0, 1)), ``maxiter``, ``restart`` (GMRES basis size) and ``smoother`` (one of
     :data:`AMG_SMOOTHERS`, for ``preconditioner="amg"``) apply to the iterative methods.
     Raises ValueError/TypeError for bad input (naming the argument), ValueError for
-    ``method="cholesky"`` on a matrix that is not symmetric positive definite,
+    ``solver="cholesky"`` on a matrix that is not symmetric positive definite,
     :class:`sphkit.SingularSystemError` for a singular system (or a zero diagonal the
     preconditioner divides by), :class:`sphkit.ConvergenceError` for an iterative solve that
     does not converge and MemoryError when the factors do not fit.
     """
-    method = choice(method, "method", METHODS)
+    _refuse_renamed("solve", renamed)
+    method = choice(solver, "solver", SOLVERS)
     if not isinstance(equilibrate, bool | np.bool_):
         raise TypeError(f"equilibrate must be a bool, got {type(equilibrate).__name__}")
     csr = _as_csr(A)
@@ -281,7 +284,7 @@ def solve(
     if auto:
         method = _native.choose_method(*csr)
     fallback = kind = ""
-    if method in KRYLOV_METHODS:
+    if method in KRYLOV_SOLVERS:
         try:
             cap = min(maxiter, auto_maxiter(csr[0])) if auto and isinstance(maxiter, int) else maxiter
             return _solve_iterative(
@@ -300,9 +303,9 @@ def solve(
             cost = _predict(csr, order)
             if not cost.affordable:
                 raise ConvergenceError(
-                    f"{tried}; a sparse LU is predicted to take {cost.describe()}, beyond what method='auto' "
+                    f"{tried}; a sparse LU is predicted to take {cost.describe()}, beyond what solver='auto' "
                     f"factorises ({AUTO_FACTORISATION_SECONDS:g} s and the memory the process has): ask for it with "
-                    "method='sparse_lu', or make the system easier for the iterative solve (for a particle "
+                    "solver='sparse_lu', or make the system easier for the iterative solve (for a particle "
                     "operator: damping='residual', a smaller h or a lower degree)",
                     getattr(exc, "iterations", 0),
                     getattr(exc, "relative_residual", float("nan")),
@@ -321,12 +324,21 @@ def solve(
         u=_columns_back(report.x, shape),
         backward_error=float(report.backward_error),
         condition=float(report.condition),
-        method=report.method,
+        solver=report.method,
         times=dict(report.times),
         ordering=report.ordering,
         fallback=fallback,
         fallback_kind=kind,
     )
+
+
+def _refuse_renamed(function: str, given: dict) -> None:
+    """TypeError for keyword arguments `function` does not take, naming the new spelling of a
+    renamed one."""
+    for name in given:
+        if name == "method":
+            raise TypeError(f"{function}(method=...) is now {function}(solver=...): 'method' names a Method")
+        raise TypeError(f"{function}() got an unexpected keyword argument {name!r}")
 
 
 #: entries all below this are subnormal-scale: a factorisation flushes their pivots to zero
@@ -375,7 +387,7 @@ class FactorisationCost:
 
     @property
     def affordable(self) -> bool:
-        """Whether ``method="auto"`` would factorise: at most :data:`AUTO_FACTORISATION_SECONDS`
+        """Whether ``solver="auto"`` would factorise: at most :data:`AUTO_FACTORISATION_SECONDS`
         and within the available memory."""
         fits = self.available_bytes is None or self.bytes <= self.available_bytes
         return self.seconds <= AUTO_FACTORISATION_SECONDS and fits
@@ -392,15 +404,15 @@ def _predict(csr, order: dict) -> FactorisationCost:
 
 
 def predict_factorisation(A, *, ordering="auto") -> FactorisationCost:
-    """What ``solve(A, b, method="sparse_lu", ordering=ordering)`` would cost, from the pattern of
+    """What ``solve(A, b, solver="sparse_lu", ordering=ordering)`` would cost, from the pattern of
     ``A`` alone (the column ordering and faer's symbolic analysis; nothing is factorised): a
     :class:`FactorisationCost`. Its analysis takes about 60 ns per stored entry of ``A``."""
     csr = _as_csr(A)
     return _predict(csr, _ordering(ordering() if callable(ordering) else ordering, csr[0]))
 
 
-def choose_method(A) -> str:
-    """The method ``solve(A, b, method="auto")`` uses for ``A``: ``"dense_lu"``, ``"band_lu"``,
+def choose_solver(A) -> str:
+    """The solver ``solve(A, b, solver="auto")`` uses for ``A``: ``"dense_lu"``, ``"band_lu"``,
     ``"sparse_lu"`` or ``"gmres"`` (with ``preconditioner="amg"``); see the module docs."""
     return _native.choose_method(*_as_csr(A))
 
@@ -425,7 +437,7 @@ def _solve_iterative(
         u=_columns_back(report.x, shape),
         backward_error=float(report.backward_error),
         condition=float("nan"),
-        method=report.method,
+        solver=report.method,
         times=dict(report.times),
         iterations=max(report.iterations),
         residual_history=history[0] if len(shape) == 1 else history,
@@ -471,8 +483,8 @@ class Factorisation:
         self._native = native
 
     @property
-    def method(self) -> str:
-        """The method used (never ``"auto"``)."""
+    def solver(self) -> str:
+        """The solver used (never ``"auto"``)."""
         return self._native.method
 
     @property
@@ -498,7 +510,7 @@ class Factorisation:
         return self._native.fill
 
     def __repr__(self) -> str:
-        return f"<sphkit.Factorisation n={self.n} method={self.method!r} ordering={self.ordering!r}>"
+        return f"<sphkit.Factorisation n={self.n} solver={self.solver!r} ordering={self.ordering!r}>"
 
     def refactorise(self, A) -> None:
         """Factorise new values of ``A``; its CSR pattern must equal the original one."""
@@ -525,14 +537,15 @@ class Factorisation:
         return float(self._native.condition())
 
 
-def factorise(A, *, method: str = "auto", lu_kernel: str = "auto", ordering="auto") -> Factorisation:
+def factorise(A, *, solver: str = "auto", lu_kernel: str = "auto", ordering="auto", **renamed) -> Factorisation:
     """Factorise ``A`` once for many solves (see :class:`Factorisation`).
 
     ``lu_kernel`` ("auto", "simplicial", "supernodal") picks faer's sparse LU variant for
-    ``method="sparse_lu"``; "auto" decides from the predicted flops per factor entry, as faer
+    ``solver="sparse_lu"``; "auto" decides from the predicted flops per factor entry, as faer
     does. ``ordering`` is the column ordering (see the module docs); ``refactorise`` keeps it.
     """
-    method = choice(method, "method", DIRECT_METHODS)
+    _refuse_renamed("factorise", renamed)
+    method = choice(solver, "solver", DIRECT_SOLVERS)
     lu_kernel = choice(lu_kernel, "lu_kernel", LU_KERNELS)
     n, indptr, indices, data = _as_csr(A)
     order = _ordering(ordering, n)

@@ -35,7 +35,7 @@ from . import _native
 from ._validate import choice, particles, periodic_box, point_array, positive_scalar, real_array
 from .errors import InsufficientNeighboursError
 from .kernels import Kernel
-from .neighbours import Neighbours
+from .neighbour_search import Neighbours
 
 LAPLACIAN_FORMS: tuple[str, ...] = ("direct", "brookshaw", "corrected")
 GRADIENT_FORMS: tuple[str, ...] = ("plain", "corrected")
@@ -74,6 +74,7 @@ def check_degree(degree, order: int = 2, name: str = "degree") -> int:
     `order` needs at least that degree (the Laplacian 2, a gradient 1)."""
     if isinstance(degree, bool) or not isinstance(degree, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {type(degree).__name__}")
+    degree = int(degree)
     if not order <= degree <= DEGREES[-1]:
         raise ValueError(f"{name} must be in {order}..{DEGREES[-1]} (derivatives of order {order}), got {degree}")
     return int(degree)
@@ -100,11 +101,23 @@ class Assembly:
     be the first sources for the forms that put weight on the diagonal). The pattern comes from
     ``neighbours`` when given, or from :meth:`find_neighbours` (for several operators on one
     search: it stays in Rust, and the matrices assembled on all its rows share its index arrays,
-    read-only); otherwise each assembly finds its neighbours itself, in the same Rust call.
+    read-only), or ``pattern`` (``(indptr, indices)`` int64 arrays a caller found: every
+    source within each target's reach, sorted in each row); otherwise each assembly finds its
+    neighbours itself, in the same Rust call.
     """
 
     def __init__(
-        self, points, volumes, kernel, h, *, sources=None, source_volumes=None, neighbours=None, periodic=None
+        self,
+        points,
+        volumes,
+        kernel,
+        h,
+        *,
+        sources=None,
+        source_volumes=None,
+        neighbours=None,
+        pattern=None,
+        periodic=None,
     ):
         dim = point_array(points, "points").shape[1]
         self.periodic = periodic_box(periodic, dim)
@@ -129,7 +142,7 @@ class Assembly:
                 raise ValueError("h must be finite and > 0 at every target")
             self.target_h, self.h = hs, float(hs.max())
         self.shape = (len(self.targets), len(self.sources))
-        self.pattern = None if neighbours is None else self._given(neighbours)
+        self.pattern = pattern if neighbours is None else self._given(neighbours)
         if self.periodic is not None:
             self.find_neighbours()  # the periodic search: the assemblies' own one is open
 
@@ -261,6 +274,16 @@ class Assembly:
         return np.diff(indptr)
 
 
+def reproducing_fit(points, sources, source_volumes, kernel, h, pattern, degree: int, *, periodic=None) -> sp.csr_array:
+    """The degree-`degree` least-squares fit's values at `points` from the `sources` of a given
+    `pattern` (``(indptr, indices)``, one row per point), weighted by `kernel` at `h` (one length
+    or one per point): row i reproduces every polynomial of the degree at ``points[i]``."""
+    asm = Assembly(
+        points, None, kernel, h, sources=sources, source_volumes=source_volumes, pattern=pattern, periodic=periodic
+    )
+    return asm.reproducing(value=1.0, degree=degree)
+
+
 def interpolation(points, volumes, kernel, h, *, shepard: bool = False, neighbours=None, periodic=None) -> sp.csr_array:
     """The SPH interpolant: (A f)_i = sum_j V_j f_j W(x_i - x_j, h); rows normalised if ``shepard``."""
     asm = Assembly(points, volumes, kernel, h, neighbours=neighbours, periodic=periodic)
@@ -377,6 +400,7 @@ def equation_operator(asm: Assembly, coef: Coefficients, form: str, degree: int,
         if coef.c != 0:
             eye = coef.c * sp.eye_array(*asm.shape, format="csr")
             out = eye if out is None else out + eye
+    assert out is not None  # some term is non-zero (checked above)
     if not np.all(np.isfinite(out.data)):
         raise ValueError(
             "the operator overflows float64: its coefficients (a, b, c) times the kernel sums (volumes / h^d, "

@@ -3,7 +3,9 @@ how to solve it, from a TOML file or a dict.
 
 :func:`load_scene` reads TOML (a path or the text itself), :func:`scene_from_dict` validates a
 dict with the same layout and :func:`run_scene` solves it and returns the JSON-ready report.
-The schema (every key, its default, and what it maps to) is the table under "Scenes" in the README.
+The schema (every key, its default, and what it maps to) is in ``docs/scenes.md``; the method's
+part of it is written from the :class:`~sphkit.pipeline.Method` fields' declarations
+(:func:`sphkit.pipeline.schema_rows`).
 Validation is strict: unknown keys, missing keys, wrong types, bad expressions and settings
 that contradict each other raise ``ValueError``/``TypeError`` naming the dotted key.
 """
@@ -12,23 +14,24 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from . import geometry
-from .boundary import SIDES, TREATMENTS, Condition
-from .bvp import Method, Problem, solve_bvp
-from .evolve import EvolveResult, evolve
+from .boundary import SIDES, Condition
+from .bvp import solve_bvp
+from .evolution import EvolveResult, evolve
 from .expressions import compile_expression
 from .integrators import INTEGRATORS
-from .kernels import KERNELS
-from .linalg import METHODS, PRECONDITIONERS
-from .operators import LAPLACIAN_FORMS, check_degree, parse_form_label
-from .particles import LAYOUTS, ParticleSet
+from .kernels import kernel as make_kernel
+from .operators import LAPLACIAN_FORMS, parse_form_label
+from .particles import ParticleSet
+from .pipeline import Method, Problem, scene_keys, schema_rows
+from .pipeline.method import FieldError, FieldTypeError
+from .pipeline.plan import DEFAULT_N
 
-DEFAULT_DEGREE = 3
 #: the most particles a scene may ask for
 MAX_PARTICLES = 5_000_000
 #: the largest integer a scene may hold (a seed is an unsigned 64-bit number)
@@ -47,16 +50,94 @@ SHAPES: dict[str, tuple[set[str], set[str]]] = {  # shape: (required, optional)
     "difference": ({"operands"}, set()),
 }
 
+#: the scene keys of the method's fields, and the tables they sit in
+SCENE_KEYS: dict[str, str] = scene_keys()
+METHOD_TABLES: tuple[str, ...] = tuple(dict.fromkeys(key.partition(".")[0] for key in SCENE_KEYS.values()))
+#: keys a scene may hold beyond the method's fields: a spacing shrinking toward a point, and a
+#: tolerance that lets sphkit choose the particles and degree
+EXTRA_KEYS = {"particles": {"refine"}, "solver": {"tolerance"}}
+#: old scene keys and the ones that replaced them
+RENAMED_KEYS = {"kernel.h": "kernel.hdx", "solver.method": "solver.name"}
+RENAMED_WHY = {
+    "kernel.h": "h in particle spacings; h is a length wherever sphkit takes one",
+    "solver.method": "the linear solver's name: 'method' names the whole Method",
+}
+
 _SCHEMA = {
     "title": None,
     "description": None,
     "problem": {"dim", "domain", "a", "b", "c", "rhs", "exact", "name", "boundary", "initial"},
-    "particles": {"n", "spacing", "refine", "layout", "jitter", "seed"},
-    "kernel": {"name", "h", "options"},
-    "operator": {"laplacian", "degree", "boundary"},
-    "solver": {"method", "preconditioner", "rtol", "tolerance"},
+    **{
+        t: {key.partition(".")[2] for key in SCENE_KEYS.values() if key.startswith(t + ".")} | EXTRA_KEYS.get(t, set())
+        for t in METHOD_TABLES
+    },
     "time": {"t_end", "dt", "cfl", "integrator", "outputs", "check"},
 }
+
+
+#: the schema's rows besides the method's fields (key, default, meaning), in table order
+_PROBLEM_ROWS = (
+    ("title`, `description", 'problem name, ""', "free text"),
+    ("problem.dim", "required", "1, 2 or 3"),
+    ("problem.domain", "required", "one `[lo, hi]` per axis, `hi > lo`; or a table with a `shape` (Domains, below)"),
+    ("problem.a", "1.0", "coefficient of u'' (1D) or lap u; non-zero"),
+    ("problem.b", "0.0", "coefficient of u' in 1D; in 2D/3D a list, one per axis (`b = [1.0, 0.0]`)"),
+    ("problem.c", "0.0", "coefficient of u"),
+    ("problem.rhs", "required", "expression or number"),
+    ("problem.exact", "-", "expression; turns on `errors` (at `t_end` in a time-dependent scene)"),
+    ("problem.initial", "required with `[time]`", "expression of x, y, z: u at t = 0 (a time-dependent scene only)"),
+    ("problem.name", '"scene"', "free text"),
+    (
+        "problem.boundary.PART",
+        "required for every part",
+        "`{ dirichlet = EXPR }` (u = g) or `{ neumann = EXPR }` "
+        "(du/dn = g, outward normal); a box's parts are `left`/`right`, `bottom`/`top`, `back`/`front`",
+    ),
+)
+_EXTRA_ROWS = (
+    (
+        "particles.refine",
+        "-",
+        "generated layouts: `{ point, factor, radius, power = 1.0 }`: the spacing shrinks to "
+        "`factor * spacing` at `point`, back to `spacing` at `radius`",
+    ),
+    (
+        "solver.tolerance",
+        "-",
+        "a max error to reach: sphkit chooses n, hdx and degree (`solve_bvp(..., tolerance=)`); "
+        "not with `[time]` or a mesh file",
+    ),
+)
+_TIME_ROWS = (
+    (
+        "time.t_end",
+        "required with `[time]`",
+        "makes the scene time-dependent: u_t = a lap u + b . grad u + c u + rhs to `t_end` (`sphkit.evolve`)",
+    ),
+    (
+        "time.dt` / `time.cfl",
+        "-",
+        "the step, or a fraction of the explicit limit (at most one); default 0.9 of the "
+        "limit (explicit), `t_end / 100` (implicit)",
+    ),
+    ("time.integrator", '"bdf2"', "`forward_euler`, `ssp_rk3`, `rk4`, `backward_euler`, `crank_nicolson`, `bdf2`"),
+    ("time.outputs", "[t_end]", "times in (0, t_end] to keep the solution at"),
+    (
+        "time.check",
+        "true",
+        "compute the spectrum first: refuse an explicit step above the limit, warn of growing modes",
+    ),
+)
+
+
+def schema_table() -> str:
+    """The scene schema as a Markdown table: every key, its default and its meaning; the
+    method's rows come from the :class:`~sphkit.pipeline.Method` fields' declarations."""
+    rows = ["| key | default | field | meaning |", "| --- | --- | --- | --- |"]
+    rows += [f"| `{k}` | {d} | | {m} |" for k, d, m in _PROBLEM_ROWS]
+    rows += schema_rows()
+    rows += [f"| `{k}` | {d} | | {m} |" for k, d, m in (*_EXTRA_ROWS, *_TIME_ROWS)]
+    return "\n".join(rows)
 
 
 @dataclass(frozen=True)
@@ -189,8 +270,8 @@ def _parse_box(dom, dim: int) -> list:
     return domain
 
 
-def _numbers(value, key: str) -> list:
-    """A (nested) list of finite numbers."""
+def _numbers(value, key: str):
+    """A (nested) list of finite numbers (or one number)."""
     if isinstance(value, list):
         return [_numbers(v, f"{key}[{k}]") for k, v in enumerate(value)]
     return float(_number({"v": value}, "v", key))
@@ -296,6 +377,7 @@ def _parse_problem(p: dict, folder: Path | None = None, timed: bool = False) -> 
         raise ValueError("problem.domain: missing required key")
     dom = p["domain"]
     given = None
+    domain: geometry.Domain | list
     if isinstance(dom, dict) and dom.get("shape") == "mesh":
         domain, given = _read_mesh(dom, dim, folder)
     else:
@@ -305,6 +387,7 @@ def _parse_problem(p: dict, folder: Path | None = None, timed: bool = False) -> 
         raise ValueError("problem.a: must be non-zero (the equation must be second order)")
     c = float(_number(p, "c", "problem.c", 0.0))
     b_raw = p.get("b", 0.0)
+    b: float | tuple[float, ...]
     if isinstance(b_raw, list):
         if len(b_raw) != dim:
             raise ValueError(f"problem.b: a list needs {dim} entries (one per axis), got {len(b_raw)}")
@@ -331,7 +414,7 @@ def _parse_problem(p: dict, folder: Path | None = None, timed: bool = False) -> 
         raise ValueError("problem.boundary: missing required table")
     bd = _table(p["boundary"], "problem.boundary")
     box = not isinstance(domain, geometry.Domain)
-    sides = [s for axis in SIDES[:dim] for s in axis] if box else list(domain.parts)
+    sides = list(domain.parts) if isinstance(domain, geometry.Domain) else [s for axis in SIDES[:dim] for s in axis]
     what = "side" if box else "part"
     boundary = {}
     for side, cond in bd.items():
@@ -364,112 +447,80 @@ def _parse_problem(p: dict, folder: Path | None = None, timed: bool = False) -> 
 
 
 def _parse_method(data: dict, problem: Problem, given: bool = False) -> Method:
+    """The method's tables (particles, kernel, operator, solver), read by the scene keys of the
+    :class:`Method` fields (:func:`sphkit.pipeline.scene_keys`) and checked by the field
+    checks; what a scene adds is checked here: the particle count, the keys that only a layout
+    or a domain uses, ``operator.laplacian`` naming a degree, ``particles.refine``."""
     dim = problem.dim
-    parts = _table(data.get("particles", {}), "particles")
-    _unknown(parts, _SCHEMA["particles"], "particles.")
+    tables = {t: _table(data.get(t, {}), t) for t in METHOD_TABLES}
+    for t, keys in _SCHEMA.items():
+        if t in tables:
+            for old, new in RENAMED_KEYS.items():
+                table, _, name = old.partition(".")
+                if table == t and name in tables[t]:
+                    raise ValueError(f"{old}: is now {new} ({RENAMED_WHY[old]})")
+            _unknown(tables[t], keys, f"{t}.")
+    parts = tables["particles"]
     if given:
         for k in parts:
             raise ValueError(f"particles.{k}: the particles come from the mesh file (problem.domain.path)")
-        parts = {"n": 100}
-    layouts = ("auto", *LAYOUTS, *geometry.LAYOUTS)
-    layout = _choice(parts, "layout", "particles.layout", tuple(dict.fromkeys(layouts)), "auto")
+    values = {}
+    for name, key in SCENE_KEYS.items():
+        table, _, entry = key.partition(".")
+        if entry in tables[table]:
+            values[name] = tables[table][entry]
+    layout = values.get("layout", "auto")
     region = problem.geometry
     generated = region is not None or layout == "front"
     if "spacing" in parts and not generated:
         raise ValueError("particles.spacing: only for a geometry domain or layout = 'front'; on a box lattice give n")
-    if "n" not in parts and not ("spacing" in parts and generated):
+    if not given and "n" not in parts and not ("spacing" in parts and generated):
         raise ValueError("particles.n: missing required key" + (" (or give particles.spacing)" if generated else ""))
-    n = _number(parts, "n", "particles.n", 100, integer=True)
-    if n < 3:
-        raise ValueError(f"particles.n: must be >= 3 per axis, got {n}")
-    if not generated and n**dim > MAX_PARTICLES:
-        raise ValueError(f"particles.n: {n} per axis in {dim}D is {n**dim} particles (limit {MAX_PARTICLES:.0e})")
-    spacing = None
-    if "spacing" in parts:
-        spacing = float(_number(parts, "spacing", "particles.spacing"))
-        if spacing <= 0:
-            raise ValueError(f"particles.spacing: must be > 0 (a length), got {spacing}")
-    if "refine" in parts:
-        spacing = _parse_refine(_table(parts["refine"], "particles.refine"), spacing, dim)
-    if generated:
-        _check_count(region, problem, n, spacing)
     for k in ("jitter", "seed"):
         if k in parts and layout not in ("jittered", "front") and not (k == "seed" and layout == "auto" and generated):
             raise ValueError(
                 f"particles.{k}: only used with layout = 'jittered'{' or front' if k == 'seed' else ''} (layout is {layout!r})"
             )
-    jitter = float(_number(parts, "jitter", "particles.jitter", 0.1))
-    if not 0 <= jitter <= 1:
-        raise ValueError(f"particles.jitter: must be in [0, 1] (a fraction of the spacing), got {jitter}")
-    seed = _number(parts, "seed", "particles.seed", 0, integer=True)
-    if seed < 0:
-        raise ValueError(f"particles.seed: must be >= 0, got {seed}")
-
-    kern = _table(data.get("kernel", {}), "kernel")
-    _unknown(kern, _SCHEMA["kernel"], "kernel.")
-    kname = _choice(kern, "name", "kernel.name", KERNELS, "wendland_c4")
-    h = float(_number(kern, "h", "kernel.h", 1.3))
-    if h <= 0:
-        raise ValueError(f"kernel.h: must be > 0 (in units of the particle spacing), got {h}")
-    options = _table(kern.get("options", {}), "kernel.options")
-    for k, v in options.items():
-        if not isinstance(v, bool | int | float | str):
-            raise TypeError(f"kernel.options.{k}: expected a number, a boolean or a string, got {v!r}")
-
-    op = _table(data.get("operator", {}), "operator")
-    _unknown(op, _SCHEMA["operator"], "operator.")
-    lap = op.get("laplacian", "corrected")
-    try:
-        form, named = parse_form_label(lap) if isinstance(lap, str) else (None, None)
-    except ValueError:
-        form, named = None, None
-    if form is None:
-        raise ValueError(
-            f"operator.laplacian: must be one of {', '.join(LAPLACIAN_FORMS)} or corrected<degree>, got {lap!r}"
-        )
-    degree = named or DEFAULT_DEGREE
-    if "degree" in op:
-        if form != "corrected":
-            raise ValueError(f"operator.degree: only used with laplacian = 'corrected' (laplacian is {lap!r})")
-        if named is not None and op["degree"] != named:
-            raise ValueError(f"operator.degree: {op['degree']!r} contradicts laplacian = {lap!r}")
-        degree = _number(op, "degree", "operator.degree", integer=True)
-    if form == "corrected":
+    if "form" in values:
+        lap = values["form"]
         try:
-            check_degree(degree)
-        except ValueError as exc:
-            raise ValueError(f"operator.degree: {exc}") from None
-    boundary = _choice(op, "boundary", "operator.boundary", TREATMENTS, "rows")
-
-    sol = _table(data.get("solver", {}), "solver")
-    _unknown(sol, _SCHEMA["solver"], "solver.")
-    solver = _choice(sol, "method", "solver.method", METHODS, "auto")
-    preconditioner = _choice(sol, "preconditioner", "solver.preconditioner", PRECONDITIONERS, "amg")
-    rtol = _number(sol, "rtol", "solver.rtol", 1e-10)
-    if not 0 < rtol < 1:
-        raise ValueError(f"solver.rtol: must be in (0, 1), got {rtol!r}")
+            form, named = parse_form_label(lap) if isinstance(lap, str) else (None, None)
+        except ValueError:
+            form, named = None, None
+        if form is None:
+            raise ValueError(
+                f"operator.laplacian: must be one of {', '.join(LAPLACIAN_FORMS)} or corrected<degree>, got {lap!r}"
+            )
+        values["form"] = form
+        if named is not None:
+            if "degree" in values and values["degree"] != named:
+                raise ValueError(f"operator.degree: {values['degree']!r} contradicts laplacian = {lap!r}")
+            values["degree"] = named
+        if "degree" in tables["operator"] and form != "corrected":
+            raise ValueError(f"operator.degree: only used with laplacian = 'corrected' (laplacian is {lap!r})")
     try:
-        from .kernels import kernel as make_kernel
-
-        make_kernel(kname, dim, **options)
+        method = Method(**values)
+    except (FieldError, FieldTypeError) as exc:
+        kind = ValueError if isinstance(exc, FieldError) else TypeError
+        raise kind(f"{SCENE_KEYS[exc.field]}: {exc.reason}") from None
+    if "refine" in parts:
+        spacing = _parse_refine(_table(parts["refine"], "particles.refine"), _length(method.spacing), dim)
+        method = replace(method, spacing=spacing)
+    n = method.n if method.n is not None else DEFAULT_N
+    if not given and not generated and n**dim > MAX_PARTICLES:
+        raise ValueError(f"particles.n: {n} per axis in {dim}D is {n**dim} particles (limit {MAX_PARTICLES:.0e})")
+    if generated and not given:
+        _check_count(region, problem, n, method.spacing)
+    try:
+        make_kernel(method.kernel, dim, **method.kernel_options)
     except (ValueError, TypeError) as exc:
-        raise ValueError(f"kernel: {exc}") from None
-    return Method(
-        n=n,
-        layout=layout,
-        jitter=jitter,
-        seed=seed,
-        kernel=kname,
-        kernel_options=dict(options),
-        h=h,
-        form=form,
-        degree=degree,
-        boundary=boundary,
-        solver=solver,
-        preconditioner=preconditioner,
-        rtol=float(rtol),
-        spacing=spacing,
-    )
+        raise ValueError(f"kernel.options: {exc}") from None
+    return method
+
+
+def _length(spacing) -> float | None:
+    """A scene's spacing: a length (or None); a scene writes no functions."""
+    return None if spacing is None or callable(spacing) else float(spacing)
 
 
 def _parse_refine(r: dict, spacing: float | None, dim: int) -> geometry.Refinement:
@@ -575,7 +626,7 @@ def run_scene(scene: Scene) -> dict:
     """Solve `scene`; return the report: n, dim, kernel, errors (with an exact solution; at
     t_end for a time-dependent scene), times, warnings and built, the records of what was
     built, and for a boundary value problem backward_error, condition (None after an
-    iterative solve), the solve method and its iterations, for a time-dependent one the
+    iterative solve), the linear solver and its iterations, for a time-dependent one the
     integrator, dt, steps, the output times and the spectrum's summary (JSON-ready:
     non-finite numbers become None)."""
     if not isinstance(scene, Scene):
@@ -585,7 +636,7 @@ def run_scene(scene: Scene) -> dict:
 
 def solve_scene(scene: Scene):
     """The :class:`~sphkit.bvp.BvpResult` of `scene`, or its
-    :class:`~sphkit.evolve.EvolveResult` when it has a ``[time]`` table."""
+    :class:`~sphkit.evolution.EvolveResult` when it has a ``[time]`` table."""
     if scene.time is None:
         if scene.tolerance is not None:
             return solve_bvp(scene.problem, scene.method, tolerance=scene.tolerance)
@@ -609,16 +660,16 @@ def scene_report(scene: Scene, res) -> dict:
     :func:`solve_scene`)."""
     # what was solved, from the plan's record: with solver.tolerance it is not the scene's method
     plan = res.built[0].details
-    n = next((a["n"] for a in getattr(res, "attempts", ()) if a.get("answer")), scene.method.n)
+    n = next((a["n"] for a in getattr(res, "attempts", ()) if a.get("answer")), scene.method.n) or DEFAULT_N
     out = {
         "title": scene.title,
         "n": n,
-        "spacing": float(plan["h"] / plan["h_over_dx"]),
+        "spacing": float(plan["h"] / plan["hdx"]),
         "particles": _particles_text(res.built, n),
         "dim": scene.problem.dim,
         "n_unknowns": len(res.points),
         "kernel": plan["kernel"],
-        "h": plan["h_over_dx"],
+        "hdx": plan["hdx"],
         "laplacian": plan["form"] if plan["form"] != "corrected" else f"corrected (degree {plan['degree']})",
         "boundary": plan["boundary"],
     }
@@ -631,7 +682,7 @@ def scene_report(scene: Scene, res) -> dict:
         if spec is not None:
             out["spectrum"] = _json_ready(
                 {
-                    "method": spec.method,
+                    "algorithm": spec.algorithm,
                     "rightmost": [spec.rightmost.real, spec.rightmost.imag],
                     "radius": spec.radius,
                     "growing": len(spec.growing),
@@ -640,7 +691,7 @@ def scene_report(scene: Scene, res) -> dict:
     else:
         out["backward_error"] = _finite_or_none(res.backward_error)
         out["condition"] = _finite_or_none(res.condition)
-        out["method"] = res.method
+        out["solver"] = res.solver
         out["iterations"] = int(res.iterations)
         if res.attempts:
             out["attempts"] = _json_ready(res.attempts)

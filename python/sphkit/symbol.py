@@ -69,22 +69,35 @@ class Symbol:
 
 
 def stencil_symbol(
-    kernel, degree: int = 3, h: float = 1.3, dim: int = 1, *, form: str = "corrected", a=1.0, b=0.0, c=0.0
+    kernel,
+    degree: int = 3,
+    hdx: float = 1.3,
+    dim: int = 1,
+    *,
+    form: str = "corrected",
+    a=1.0,
+    b=0.0,
+    c=0.0,
+    **renamed,
 ) -> Symbol:
     """The symbol of ``a lap u + b . grad u + c u`` (by default the Laplacian) in `form`
     (degree `degree` for the corrected form) with `kernel` (a :class:`sphkit.Kernel` or a
-    kernel name) at h = `h` spacings, on the lattice of `dim` dimensions, coefficients in
+    kernel name) at h = `hdx` spacings, on the lattice of `dim` dimensions, coefficients in
     lattice units (dx = 1); see the module docs."""
+    if "h" in renamed:
+        raise TypeError("stencil_symbol(h=...) is now stencil_symbol(hdx=...): h in particle spacings")
+    if renamed:
+        raise TypeError(f"stencil_symbol() got an unexpected keyword argument {next(iter(renamed))!r}")
     if isinstance(dim, bool) or dim not in (1, 2, 3):
         raise ValueError(f"dim must be 1, 2 or 3, got {dim!r}")
     k = _kernels.kernel(kernel, dim) if isinstance(kernel, str) else kernel
     if not isinstance(k, _kernels.Kernel) or k.dim != dim:
         raise TypeError(f"kernel must be a kernel name or a {dim}D sphkit.Kernel, got {kernel!r}")
     form = choice(form, "form", LAPLACIAN_FORMS)
-    h = positive_scalar(h, "h")
+    h = positive_scalar(hdx, "hdx")  # a length on the unit lattice
     if dim * math.log(2 * k.support * h + 5) > math.log(MAX_LATTICE):
         raise ValueError(
-            f"h = {h:g} spacings needs a lattice of more than {MAX_LATTICE:.0e} points for its row: use h <= 50"
+            f"hdx = {h:g} needs a lattice of more than {MAX_LATTICE:.0e} points for its row: use hdx <= 50"
         )
     half = math.ceil(k.support * h) + 2  # every neighbour of the middle particle is interior
     axis = np.arange(-half, half + 1, dtype=float)
@@ -121,15 +134,15 @@ def stencil_symbol(
     )
 
 
-def lattice_symbol(kernel: _kernels.Kernel, degree: int, h: float) -> Symbol:
-    """:func:`stencil_symbol` of the corrected Laplacian, computed once per kernel, degree and h
-    (its arrays read-only): for the checks every solve makes."""
-    return _cached(kernel.name, kernel.dim, tuple(sorted(kernel._options.items())), int(degree), float(h))
+def lattice_symbol(kernel: _kernels.Kernel, degree: int, hdx: float) -> Symbol:
+    """:func:`stencil_symbol` of the corrected Laplacian, computed once per kernel, degree and
+    hdx (its arrays read-only): for the checks every solve makes."""
+    return _cached(kernel.name, kernel.dim, tuple(sorted(kernel._options.items())), int(degree), float(hdx))
 
 
 @functools.lru_cache(maxsize=256)
-def _cached(name: str, dim: int, options: tuple, degree: int, h: float) -> Symbol:
-    sym = stencil_symbol(_kernels.kernel(name, dim, **dict(options)), degree, h, dim)
+def _cached(name: str, dim: int, options: tuple, degree: int, hdx: float) -> Symbol:
+    sym = stencil_symbol(_kernels.kernel(name, dim, **dict(options)), degree, hdx, dim)
     for array in (sym.values, sym.offsets, sym.weights, *sym.theta):
         array.flags.writeable = False
     return sym

@@ -122,7 +122,7 @@ impl KernelSpec {
             }
             N::WEps => {
                 let (sigma, h_power) = match self.normalisation {
-                    // Masses of 1/(1+q^2) on the unit ball: pi/2, pi ln 2, 4 pi - pi^2 (NOTES.md).
+                    // Masses of 1/(1+q^2) on the unit ball: pi/2, pi ln 2, 4 pi - pi^2.
                     WEpsNormalisation::Unit => {
                         ([2.0 / PI, 1.0 / (PI * LN_2), 1.0 / (4.0 * PI - PI * PI)][d], dim as i32)
                     }

@@ -1,7 +1,7 @@
 //! The paper's W_eps: f(q) = 1/(1 + q^2) for q <= 1, zero beyond (q = r/eps; eps plays h).
 //!
 //! Infinitely differentiable on the open support only: at q = 1 the value jumps from 1/2 to 0
-//! and f' from -1/2 to 0 (NOTES.md), so it is not even continuous on R^d.
+//! and f' from -1/2 to 0 at the edge of its support, so it is not even continuous on R^d.
 
 use super::Profile;
 

@@ -69,7 +69,7 @@ use crate::sparse::Pattern;
 
 /// Cells searched on each side of a query's cell in `dim` dimensions (cell width radius /
 /// reach). Chosen by measurement on jittered lattices with about 77 neighbours per particle
-/// (docs/neighbours.md): 1 in every dimension (1D used 2 until session 4).
+/// (docs/neighbours.md): 1 in every dimension (in 1D reach 2 is about 5% slower).
 pub fn default_reach(dim: usize) -> usize {
     let _ = dim;
     1

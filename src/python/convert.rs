@@ -21,13 +21,13 @@ use crate::SphError;
 
 /// Calls whose work is estimated below this many nanoseconds run on the calling thread alone.
 /// A second thread saves at most half the work, and waking the pool's sleeping threads costs
-/// 50-450 µs on the 2-core development machine, the more the longer they slept: measured with
+/// 50-450 µs on a 2-core AMD EPYC, the more the longer they slept: measured with
 /// `_native.assemble_reproducing` on 1000 particles (degree 7, 1D; 660 µs alone), 468 µs on the
 /// pool called back to back, 572 µs after 100 µs of other work, 923 µs after 10 ms. Between
 /// the stages of a pipeline the pool sleeps, so parallel pays from about 1 ms of work.
 pub const PARALLEL_MIN_WORK_NS: f64 = 1e6;
 
-/// Rough serial costs per unit of work on the development machine (nanoseconds), for deciding
+/// Rough serial costs per unit of work on a 2-core AMD EPYC (nanoseconds), for deciding
 /// where a call runs; they need only be right within a factor of two or so.
 pub mod cost {
     /// One kernel value or derivative (or one component of a gradient).

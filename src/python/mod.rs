@@ -26,11 +26,11 @@ const _: () = assert!(std::mem::size_of::<usize>() == 8, "the Python bindings ne
 #[pymodule]
 #[pyo3(name = "_native")]
 fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    // mimalloc runs with its defaults. Its large-OS-pages option (2 MB pages for big blocks) was
-    // on in session 5 and is off again: measured at 1e6 points in 3D, a repeated neighbour
-    // search takes 0.33 s either way now, while the first touch of fresh large blocks
-    // sometimes stalled in the kernel (stacking the 3D 70^3 system's 25 M entries: 2.7-3.3 s
-    // in 4 of 7 runs with it, 0.65-0.9 s in 7 of 7 without).
+    // mimalloc runs with its defaults. Its large-OS-pages option (2 MB pages for big blocks) is
+    // off: measured at 1e6 points in 3D, a repeated neighbour search takes 0.33 s either way,
+    // while with it the first touch of fresh large blocks sometimes stalled in the kernel
+    // (stacking the 3D 70^3 system's 25 M entries: 2.7-3.3 s in 4 of 7 runs with it, 0.65-0.9 s
+    // in 7 of 7 without).
     convert::serial_on_this_thread();
     m.add_class::<kernels::PyKernel>()?;
     m.add("KERNEL_NAMES", crate::kernels::KERNEL_NAMES.to_vec())?;

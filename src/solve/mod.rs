@@ -55,8 +55,8 @@ pub use sparse::{LuKernel, LuPrediction, SparseCholesky, SparseLu};
 use crate::error::SphError;
 use crate::sparse::SquareView;
 
-/// Largest order solved densely by [`SolveMethod::Auto`]. Measured with `sphkit.solve` on the
-/// development machine (2-core AMD EPYC; median of 7, including the condition estimate) on a
+/// Largest order solved densely by [`SolveMethod::Auto`]. Measured with `sphkit.solve` on a
+/// 2-core AMD EPYC (median of 7, including the condition estimate) on a
 /// width-11 band matrix and the 2D 5-point Laplacian: dense and sparse LU tie near n = 60-100
 /// (n = 50: dense 0.13 ms vs sparse 0.16 ms; n = 100: 0.41 vs 0.24 ms on the band, 0.28 vs
 /// 0.27 ms in 2D; n = 200: 1.2 vs 0.39 ms). Particle operators have more entries per row than

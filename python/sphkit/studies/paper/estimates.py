@@ -9,12 +9,12 @@ from functools import partial
 
 import numpy as np
 
-from .. import SphkitError
-from ..bvp import Method, solve_bvp
+from ...bvp import Method, solve_bvp
+from ...figures.tables import markdown
+from ...operators import parse_form_label
 from ..effectivity import PROBLEMS as BATTERY
 from ..effectivity import alternated_times, battery_method, cheapest
-from ..figures.tables import markdown
-from ..operators import parse_form_label
+from ..failures import FAILURES, failed_row
 from .problems import PROBLEMS
 from .sweep import h_over_dx
 
@@ -29,13 +29,12 @@ def estimate_rows(ns, kernels=("wendland_c4", "cubic_bspline", "gaussian"), degr
         for kernel in kernels:
             for degree in degrees:
                 for n in ns:
-                    method = Method(n=n, kernel=kernel, h=h_over_dx(kernel, "corrected", degree), degree=degree)
+                    method = Method(n=n, kernel=kernel, hdx=h_over_dx(kernel, "corrected", degree), degree=degree)
                     row = {"problem": pname, "kernel": kernel, "degree": degree, "n": n}
                     try:
                         res = solve_bvp(prob, method, estimate=True)
-                    except (ValueError, SphkitError) as exc:
-                        rows.append({**row, "status": "error", "error": math.nan, "estimate": math.nan,
-                                     "effectivity": math.nan, "message": f"{type(exc).__name__}: {exc}"})  # fmt: skip
+                    except FAILURES as exc:
+                        rows.append(failed_row(row, exc, "error", "estimate", "effectivity"))
                         continue
                     rows.append(
                         {
@@ -52,7 +51,7 @@ def estimate_rows(ns, kernels=("wendland_c4", "cubic_bspline", "gaussian"), degr
 
 def tolerance_rows(sweep_rows: list[dict], tolerances=TOLERANCES, two_d: bool = True) -> list[dict]:
     """``tolerance`` on the three 1D problems (against the fastest sweep run meeting it) and on
-    the 2D Dirichlet problem of :mod:`sphkit.effectivity` (against its own small sweep)."""
+    the 2D Dirichlet problem of :mod:`sphkit.studies.effectivity` (against its own small sweep)."""
     out = []
     cases = [(p, PROBLEMS[p]) for p in PROBLEMS]
     for pname, make in cases:
@@ -94,7 +93,7 @@ def sweep_method(row: dict) -> Method:
     return Method(
         n=row["n"],
         kernel=row["kernel"],
-        h=h_over_dx(row["kernel"], form, 3 if degree is None else degree),
+        hdx=h_over_dx(row["kernel"], form, 3 if degree is None else degree),
         form=form,
         degree=3 if degree is None else degree,
         boundary=row["boundary"],

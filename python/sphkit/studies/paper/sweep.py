@@ -3,7 +3,7 @@
 The smoothing length follows one rule fixed before any error was seen (not tuned): the kernel's
 support radius is 2.6 dx for the direct and Brookshaw forms (the cubic B-spline at h = 1.3 dx)
 and max(2.6, 1.25 (degree + 1)) dx for the corrected forms (5, 7.5 and 10 dx for degrees 3, 5,
-7; 10 dx is the issue's h = 5 dx for a support-2 kernel).
+7; 10 dx is h = 5 dx for a support-2 kernel).
 """
 
 from __future__ import annotations
@@ -12,9 +12,10 @@ import math
 
 import numpy as np
 
-from .. import KERNELS, SphkitError, kernel
-from ..bvp import Method, solve_bvp
-from ..operators import form_label, reach_for_degree
+from ... import KERNELS, kernel
+from ...bvp import Method, solve_bvp
+from ...operators import form_label, reach_for_degree
+from ..failures import FAILURES, failed_row
 from .problems import PROBLEMS
 from .references import chebyshev, finite_differences
 
@@ -28,6 +29,11 @@ def support_radius_over_dx(form: str, degree: int) -> float:
 
 def h_over_dx(name: str, form: str, degree: int) -> float:
     return support_radius_over_dx(form, degree) / kernel(name, 1).support
+
+
+#: the measurements of a sweep row (NaN in a failed one)
+MEASURED = ("error_max", "error_l2", "time_total", "time_neighbours", "time_operators", "time_solve",
+            "backward_error", "condition")  # fmt: skip
 
 
 def sweep(
@@ -46,7 +52,7 @@ def sweep(
                         method = Method(
                             n=n,
                             kernel=name,
-                            h=h,
+                            hdx=h,
                             form=form,
                             degree=degree,
                             boundary=boundary,
@@ -74,19 +80,8 @@ def sweep(
                                 status="ok",
                                 message="; ".join(r.warnings),
                             )
-                        except (ValueError, SphkitError, MemoryError) as exc:
-                            row.update(
-                                error_max=math.nan,
-                                error_l2=math.nan,
-                                time_total=math.nan,
-                                time_neighbours=math.nan,
-                                time_operators=math.nan,
-                                time_solve=math.nan,
-                                backward_error=math.nan,
-                                condition=math.nan,
-                                status="error",
-                                message=f"{type(exc).__name__}: {exc}",
-                            )
+                        except FAILURES as exc:
+                            row = failed_row(row, exc, *MEASURED)
                         rows.append(row)
                         if progress:
                             progress()

@@ -20,10 +20,11 @@ from functools import partial
 
 import numpy as np
 
-from . import SphkitError, geometry
-from . import kernels as _kernels
-from .bvp import Condition, Method, Problem, solve_bvp
-from .operators import reach_for_degree
+from .. import geometry
+from .. import kernels as _kernels
+from ..bvp import Condition, Method, Problem, solve_bvp
+from ..operators import reach_for_degree
+from .failures import FAILURES, failed_row
 
 
 def _smooth_1d(neumann: bool) -> Problem:
@@ -100,7 +101,7 @@ PROBLEMS = {
 def battery_method(layout: str, n: int, degree: int, kernel: str = "wendland_c4") -> Method:
     """The battery's method: `layout` (30% jitter, seed 1), n, corrected `degree` at the sweep's h."""
     h = reach_for_degree(degree) / _kernels.kernel(kernel, 1).support  # the sweep's rule
-    return Method(n=n, kernel=kernel, h=h, degree=degree, layout=layout, jitter=0.3, seed=1)
+    return Method(n=n, kernel=kernel, hdx=h, degree=degree, layout=layout, jitter=0.3, seed=1)
 
 
 def effectivity_battery(quick: bool = False) -> list[dict]:
@@ -114,8 +115,8 @@ def effectivity_battery(quick: bool = False) -> list[dict]:
                 row = {"problem": name, "dim": dim, "degree": degree, "n": n}
                 try:
                     res = solve_bvp(make(n), battery_method(layout, n, degree), estimate=True)
-                except (ValueError, SphkitError) as exc:
-                    rows.append({**row, "status": "error", "message": f"{type(exc).__name__}: {exc}"})
+                except FAILURES as exc:
+                    rows.append(failed_row(row, exc))
                     continue
                 warned = any("estimate may be too low" in w for w in res.warnings)
                 rows.append(
@@ -140,7 +141,7 @@ def cheapest(make, dim: int, layout: str, tolerance: float, ns) -> dict | None:
         for n in ns:
             try:
                 res, t = median_time(solve_bvp, make(n), battery_method(layout, n, degree), estimate=False)
-            except (ValueError, SphkitError):
+            except FAILURES:
                 continue
             if res.errors["max"] <= tolerance:
                 if best is None or t < best["time"]:
@@ -202,8 +203,8 @@ def tolerance_battery(quick: bool = False) -> list[dict]:
             path = partial(solve_bvp, make(100), Method(layout=layout, jitter=0.3, seed=1), tolerance=tol)
             try:
                 res = path()
-            except (ValueError, SphkitError) as exc:
-                rows.append({**row, "status": "error", "message": f"{type(exc).__name__}: {exc}"})
+            except FAILURES as exc:
+                rows.append(failed_row(row, exc))
                 continue
             ref = cheapest(make, dim, layout, tol, ns)
             if ref:  # the path and its reference timed alternately

@@ -14,7 +14,7 @@ Families: ``stiff_reaction`` (eps u'' - u = -1), ``convection`` (eps u'' + u' = 
 ``map`` (u'' = sin x over h/dx x n, per kernel and Laplacian form), ``scale_1d``, ``scale_2d`` and
 ``scale_3d`` (1e6 particles in 1D, 1000^2 in 2D, 100^3 in 3D), ``irregular`` (jittered and clustered), ``domain_length`` (1e-8 and 1e8),
 ``duplicates`` and ``singular``. The report adds the time-dependent families of
-:mod:`sphkit.stability_time` (spectra with and without damping, explicit limits, stiff
+:mod:`sphkit.studies.stability_time` (spectra with and without damping, explicit limits, stiff
 problems, non-smooth data).
 """
 
@@ -26,17 +26,17 @@ from pathlib import Path
 
 import numpy as np
 
-from . import SphkitError
-from .bvp import Condition, Method, Problem, solve_bvp
-from .particles import make_particles
+from ..bvp import Condition, Method, Problem, solve_bvp
+from ..particles import make_particles
+from .failures import FAILURES, failed_row
 from .stability_time import write_time_report
 
 #: the size cap of the full battery's 2D and 3D scale families (particles). Above a few hundred
 #: unknowns ``auto`` solves with GMRES and smoothed-aggregation multigrid: 1000^2 in 2D and
-#: 100^3 in 3D take seconds and a few GB (README, "Iterative solves"), where the sparse LU took
+#: 100^3 in 3D take seconds and a few GB (docs/benchmarks.md, "Iterative solves"), where the sparse LU took
 #: 72-95 s and 14 GB at 1000^2 and could not reach 100^3
 MAX_SCALE_PARTICLES = 1_000_000
-#: h / dx of the scale families: the narrowest stable kernel (see README), the fewest entries
+#: hdx of the scale families: the narrowest stable kernel (docs/stability.md), the fewest entries
 #: per row (21 neighbours in 2D, about 80 in 3D)
 SCALE_H = 1.3
 
@@ -49,14 +49,14 @@ COLUMNS = (
     "boundary",
     "layout",
     "n",
-    "h",
+    "hdx",
     "param",
     "status",
     "error_max",
     "error_rel",
     "backward_error",
     "condition",
-    "method",
+    "solver",
     "iterations",
     "time",
     "message",
@@ -158,18 +158,18 @@ def _cases(quick: bool):
                     "stiff_reaction",
                     f"eps={eps:g}",
                     lambda e=eps: _stiff_reaction(e),
-                    dict(n=n, layout=layout, h=2.0),
+                    dict(n=n, layout=layout, hdx=2.0),
                     None,
                 )
             )
     for eps in [1e-2, 1e-4, 1e-8] if quick else [1e-1, 1e-2, 1e-3, 1e-4, 1e-6, 1e-8]:
         for n in [200] if quick else [200, 2000, 20000]:
-            out.append(("convection", f"eps={eps:g}", lambda e=eps: _convection(e), dict(n=n, h=2.0), None))
+            out.append(("convection", f"eps={eps:g}", lambda e=eps: _convection(e), dict(n=n, hdx=2.0), None))
     for k in [1.0, 1e2, 1e4] if quick else [1.0, 1e1, 1e2, 1e3, 1e4]:
         for n in [200] if quick else [200, 2000, 20000]:
-            out.append(("reaction_k", f"k={k:g}", lambda kk=k: _reaction_k(kk), dict(n=n, h=2.0), None))
+            out.append(("reaction_k", f"k={k:g}", lambda kk=k: _reaction_k(kk), dict(n=n, hdx=2.0), None))
     for k in [1.1, 1.001, 2.0 + 1e-6] if quick else [1.1, 1.01, 1.001, 1.0 + 1e-6, 1.0, 2.0 + 1e-3, 2.0 + 1e-6, 2.0]:
-        out.append(("resonance", f"k={k:.7g}", lambda kk=k: _resonance(kk), dict(n=200, h=2.0), None))
+        out.append(("resonance", f"k={k:.7g}", lambda kk=k: _resonance(kk), dict(n=200, hdx=2.0), None))
     # the stability map: h/dx x n per kernel and form
     hs = [0.5, 1.0, 1.3, 4.0, 50.0] if quick else [0.5, 0.8, 1.0, 1.3, 2.0, 4.0, 8.0, 16.0, 50.0]
     ns = [10, 100] if quick else [10, 30, 100, 300, 1000]
@@ -178,15 +178,15 @@ def _cases(quick: bool):
         for form in ("direct", "brookshaw", "corrected"):
             for h in hs:
                 for n in ns:
-                    out.append(("map", "", _sine_1d, dict(n=n, h=h, kernel=kern, form=form), None))
+                    out.append(("map", "", _sine_1d, dict(n=n, hdx=h, kernel=kern, form=form), None))
     for n in [10, 1000, 10_000] if quick else [10, 100, 1000, 10_000, 100_000, 1_000_000]:
-        out.append(("scale_1d", "", _sine_1d, dict(n=n, h=2.0), None))
+        out.append(("scale_1d", "", _sine_1d, dict(n=n, hdx=2.0), None))
     n2 = [10, 30] if quick else [n for n in (10, 30, 100, 300, 1000) if n * n <= MAX_SCALE_PARTICLES]
     for n in n2:
-        out.append(("scale_2d", f"{n * n} particles", _poisson_2d, dict(n=n, h=SCALE_H), None))
+        out.append(("scale_2d", f"{n * n} particles", _poisson_2d, dict(n=n, hdx=SCALE_H), None))
     n3 = [6, 10] if quick else [n for n in (10, 20, 50, 100) if n**3 <= MAX_SCALE_PARTICLES]
     for n in n3:
-        out.append(("scale_3d", f"{n**3} particles", _poisson_3d, dict(n=n, h=SCALE_H), None))
+        out.append(("scale_3d", f"{n**3} particles", _poisson_3d, dict(n=n, hdx=SCALE_H), None))
     for layout, jitter in [("jittered", 0.3), ("clustered", 0.0)] + (
         [] if quick else [("jittered", 0.1), ("jittered", 0.6)]
     ):
@@ -196,7 +196,7 @@ def _cases(quick: bool):
                     "irregular",
                     f"jitter={jitter:g}",
                     _sine_1d,
-                    dict(n=100, h=2.0, layout=layout, jitter=jitter, form=form),
+                    dict(n=100, hdx=2.0, layout=layout, jitter=jitter, form=form),
                     None,
                 )
             )
@@ -205,13 +205,13 @@ def _cases(quick: bool):
                     "irregular",
                     f"jitter={jitter:g}",
                     _poisson_2d,
-                    dict(n=30 if quick else 60, h=2.0, layout=layout, jitter=jitter, form=form),
+                    dict(n=30 if quick else 60, hdx=2.0, layout=layout, jitter=jitter, form=form),
                     None,
                 )
             )
     for L in [1e-8, 1.0, 1e8]:
         for form in ("brookshaw", "corrected"):
-            out.append(("domain_length", f"L={L:g}", lambda LL=L: _sine_1d(LL), dict(n=100, h=2.0, form=form), None))
+            out.append(("domain_length", f"L={L:g}", lambda LL=L: _sine_1d(LL), dict(n=100, hdx=2.0, form=form), None))
 
     def duplicated():
         ps = make_particles([[0.0, math.pi]], 50)
@@ -220,14 +220,14 @@ def _cases(quick: bool):
         ps.on_wall = np.vstack([ps.on_wall, ps.on_wall[[10, 20]]])
         return ps
 
-    out.append(("duplicates", "2 duplicated", _sine_1d, dict(n=50, h=2.0), duplicated))
+    out.append(("duplicates", "2 duplicated", _sine_1d, dict(n=50, hdx=2.0), duplicated))
     neumann = {"left": Condition("neumann", 0.0), "right": Condition("neumann", 0.0)}
     out.append(
         (
             "singular",
             "neumann on both sides",
             lambda: Problem(1, [[0.0, 1.0]], 0.0, neumann, exact=lambda p: 0 * p[:, 0]),
-            dict(n=50, h=2.0),
+            dict(n=50, hdx=2.0),
             None,
         )
     )
@@ -246,14 +246,14 @@ def _run_case(k, family, param, problem_factory, kwargs, particles_factory) -> d
         "boundary": method.boundary,
         "layout": method.layout,
         "n": method.n,
-        "h": method.h,
+        "hdx": method.hdx,
         "param": param,
         "status": "ok",
         "error_max": math.nan,
         "error_rel": math.nan,
         "backward_error": math.nan,
         "condition": math.nan,
-        "method": "",
+        "solver": "",
         "iterations": 0,
         "time": math.nan,
         "message": "",
@@ -262,15 +262,14 @@ def _run_case(k, family, param, problem_factory, kwargs, particles_factory) -> d
     try:
         ps = particles_factory() if particles_factory else None
         res = solve_bvp(problem, method, particles=ps)
-    except (ValueError, SphkitError, MemoryError) as exc:
-        row.update(status="error", message=f"{type(exc).__name__}: {exc}", time=time.perf_counter() - t0)
-        return row
+    except FAILURES as exc:
+        return {**failed_row(row, exc), "time": time.perf_counter() - t0}
     row.update(
         error_max=res.errors["max"],
         error_rel=res.errors["max"] / max(float(np.max(np.abs(res.exact))), 1e-300),
         backward_error=res.backward_error,
         condition=res.condition,
-        method=res.method,
+        solver=res.solver,
         iterations=res.iterations,
         time=time.perf_counter() - t0,
     )
@@ -300,12 +299,12 @@ def plot_map(rows: list[dict], what: str, path: Path) -> Path:
     import matplotlib
     from matplotlib.lines import Line2D
 
-    from .figures._plot import caption, figure, save
+    from ..figures._plot import caption, figure, save
 
     rows = [r for r in rows if r["family"] == "map"]
     kernels = sorted({r["kernel"] for r in rows})
     forms = ["direct", "brookshaw", "corrected"]
-    hs = sorted({r["h"] for r in rows})
+    hs = sorted({r["hdx"] for r in rows})
     ns = sorted({r["n"] for r in rows})
     label = "absolute max error  max_i |u_i - u(x_i)|" if what == "error_max" else "1-norm condition estimate"
     values = [r[what] for r in rows if r["status"] != "error" and np.isfinite(r[what]) and r[what] > 0]
@@ -327,23 +326,23 @@ def plot_map(rows: list[dict], what: str, path: Path) -> Path:
             for n in ns:
                 sel = sorted(
                     (r for r in rows if r["kernel"] == kern and r["form"] == form and r["n"] == n),
-                    key=lambda r: r["h"],
+                    key=lambda r: r["hdx"],
                 )
                 good = [r for r in sel if r["status"] != "error" and np.isfinite(r[what]) and r[what] > 0]
                 if good:
-                    x = [r["h"] for r in good]
+                    x = [r["hdx"] for r in good]
                     y = [r[what] for r in good]
                     ax.plot(x, y, "-", color=colour[n], lw=1.0)
                     for r, yy in zip(good, y, strict=True):
                         ax.plot(
-                            r["h"],
+                            r["hdx"],
                             yy,
                             "o",
                             ms=4,
                             color=colour[n],
                             mfc=colour[n] if r["status"] == "ok" else "white",
                         )
-                bad = [r["h"] for r in sel if r not in good]
+                bad = [r["hdx"] for r in sel if r not in good]
                 if bad:
                     foot = lo * 2 * 3.0 ** ns.index(n)  # one row of crosses per n
                     ax.plot(bad, [foot] * len(bad), "x", color=colour[n], ms=5, mew=1.3)
@@ -395,7 +394,7 @@ def plot_map(rows: list[dict], what: str, path: Path) -> Path:
 def write_stability_report(out, quick: bool = False, progress=None) -> list[Path]:
     """Run the battery; write ``stability.csv``, ``stability.md`` (summary per family and the
     failures) and the two stability-map PNGs into `out`. Returns the paths."""
-    from .figures.tables import markdown, write_csv
+    from ..figures.tables import markdown, write_csv
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -419,14 +418,14 @@ def write_stability_report(out, quick: bool = False, progress=None) -> list[Path
     text = "# Stability battery" + (" (quick)" if quick else "") + "\n\n"
     text += f"2D and 3D sizes capped at {MAX_SCALE_PARTICLES} particles.\n\n" + markdown(summary) + "\n"
     scale = [
-        {k: r[k] for k in ("family", "param", "n", "error_rel", "method", "iterations", "time")}
+        {k: r[k] for k in ("family", "param", "n", "error_rel", "solver", "iterations", "time")}
         for r in rows
         if r["family"].startswith("scale") and r["status"] != "error"
     ]
     if scale:
         text += "## Scale: error, solver and time\n\n" + markdown(scale) + "\n"
     notable = [
-        {k: r[k] for k in ("case", "family", "param", "form", "n", "h", "status", "error_max", "message")}
+        {k: r[k] for k in ("case", "family", "param", "form", "n", "hdx", "status", "error_max", "message")}
         for r in rows
         if r["status"] != "ok" and r["family"] != "map"
     ]

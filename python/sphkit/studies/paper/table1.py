@@ -23,11 +23,12 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .. import boundary
-from .. import kernel as make_kernel
-from ..bvp import Method, solve_bvp
-from ..linalg import solve as linear_solve
-from ..operators import laplacian
+from ... import boundary
+from ... import kernel as make_kernel
+from ...bvp import Method, solve_bvp
+from ...linalg import solve as linear_solve
+from ...operators import laplacian
+from ..failures import FAILURES, failed_row
 from .problems import paper_problem
 
 # The paper's Table 1: n -> (eps coefficient, W_eps error, W_G error, W_B error)
@@ -92,7 +93,7 @@ def direct_collocation(name: str, n: int, reading: Reading, eps: float | None = 
     prob = paper_problem()
     if reading.boundary == "ghost":
         dx = math.pi / n
-        method = Method(n=n, kernel=name, kernel_options=options, h=h / dx, form="direct", boundary="ghost")
+        method = Method(n=n, kernel=name, kernel_options=options, hdx=h / dx, form="direct", boundary="ghost")
         return _finish(lambda: _from_bvp(solve_bvp(prob, method)), reading)
     if reading.nodes == "interior":
         x = np.arange(1, n + 1) * math.pi / (n + 1)
@@ -120,12 +121,9 @@ def _from_bvp(result):
 def _finish(run, reading: Reading) -> dict:
     try:
         x, u = run()
-    except Exception as exc:
-        from .. import SphkitError
-
-        if not isinstance(exc, ValueError | SphkitError | ArithmeticError):
-            raise
-        return {"x": None, "u": None, "error": float("nan"), "failure": f"{type(exc).__name__}: {exc}"}
+    except FAILURES as exc:
+        failed = failed_row({"x": None, "u": None}, exc, "error")
+        return {**failed, "failure": failed["message"]}
     err = u + np.sin(x)
     return {"x": x, "u": u, "error": _norm(err, reading.norm), "failure": ""}
 

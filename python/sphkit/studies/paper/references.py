@@ -8,7 +8,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
-from ..bvp import Problem
+from ...bvp import Problem
 
 
 def _bc(problem: Problem, side: str):

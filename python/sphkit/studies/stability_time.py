@@ -26,12 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import SphkitError
-from .bvp import Condition, Method, Problem
-from .errors import StabilityError
-from .evolve import discretise, evolve
-from .integrators import EXPLICIT, IMPLICIT
-from .spectrum import spectrum
+from ..bvp import Condition, Method, Problem
+from ..errors import StabilityError
+from ..evolution import discretise, evolve
+from ..integrators import EXPLICIT, IMPLICIT
+from ..spectra import spectrum
+from .failures import FAILURES, failed_row
 
 
 def _heat(dim: int) -> Problem:
@@ -66,7 +66,7 @@ def spectra(quick: bool = False) -> list[dict]:
             method = Method(
                 n=n,
                 kernel=kernel,
-                h=h,
+                hdx=h,
                 degree=degree,
                 layout="jittered" if jitter else "lattice",
                 jitter=jitter or 0.1,
@@ -79,7 +79,7 @@ def spectra(quick: bool = False) -> list[dict]:
                 "n": n,
                 "kernel": kernel,
                 "degree": degree,
-                "h": h,
+                "hdx": h,
                 "jitter": jitter,
                 "damping": damping,
                 "exact_rightmost": -dim * math.pi**2,
@@ -87,8 +87,8 @@ def spectra(quick: bool = False) -> list[dict]:
             try:
                 semi, _ = discretise(_heat(dim), method)
                 spec = spectrum(semi.S, constraints=semi.boundary)
-            except (ValueError, SphkitError) as exc:
-                rows.append({**row, "status": "error", "message": f"{type(exc).__name__}: {exc}"})
+            except FAILURES as exc:
+                rows.append(failed_row(row, exc))
                 continue
             rows.append(
                 {
@@ -126,7 +126,7 @@ def explicit_limits(quick: bool = False) -> list[dict]:
         setups += [("gaussian", "corrected", 3), ("wendland_c4", "corrected", 5), ("quintic_spline", "brookshaw", 3)]
     rows = []
     for kernel, form, degree in setups:
-        method = Method(n=n, kernel=kernel, h=2.0 if degree == 3 else 3.0, form=form, degree=degree)
+        method = Method(n=n, kernel=kernel, hdx=2.0 if degree == 3 else 3.0, form=form, degree=degree)
         semi, _ = discretise(problem, method)
         spec = spectrum(semi.S, constraints=semi.boundary)
         for name in EXPLICIT:
@@ -199,9 +199,9 @@ def stiff(quick: bool = False) -> list[dict]:
             t0 = time.perf_counter()
             row = {"family": "stiff", "k": k, "n": n, "integrator": name}
             try:
-                res = evolve(problem, Method(n=n, h=2.0), 1.0, dt=0.01, integrator=name)
-            except (ValueError, SphkitError) as exc:
-                rows.append({**row, "status": "error", "message": f"{type(exc).__name__}: {exc}"})
+                res = evolve(problem, Method(n=n, hdx=2.0), 1.0, dt=0.01, integrator=name)
+            except FAILURES as exc:
+                rows.append(failed_row(row, exc))
                 continue
             spec = res.spectrum
             rows.append(
@@ -236,7 +236,7 @@ def nonsmooth(quick: bool = False) -> list[dict]:
     rows = []
     for t_end in (0.01, 0.05) if quick else (0.01, 0.05, 0.2):
         for name in IMPLICIT:
-            res = evolve(problem, Method(n=n, h=2.0), t_end, dt=0.01, integrator=name, check=False)
+            res = evolve(problem, Method(n=n, hdx=2.0), t_end, dt=0.01, integrator=name, check=False)
             alternating = np.abs(np.diff(res.u - res.exact))  # a sawtooth: neighbours differ by its amplitude
             rows.append(
                 {
@@ -270,7 +270,7 @@ def _table(rows: list[dict]) -> list[dict]:
 def plot_spectra(rows: list[dict], path: Path) -> Path:
     """The rightmost eigenvalue against h / dx (a numeric axis) per degree, without (dashed)
     and with (solid) residual damping, lattice (circles) and 30% jitter (triangles), 1D and 2D."""
-    from .figures._plot import figure, save
+    from ..figures._plot import figure, save
 
     rows = [r for r in rows if r["family"] == "spectra" and r["status"] == "ok" and r["kernel"] == "wendland_c4"]
     fig, axes = figure(1, 2, figsize=(11, 4.2))
@@ -280,7 +280,7 @@ def plot_spectra(rows: list[dict], path: Path) -> Path:
             for damping, style in (("none", "--"), ("residual", "-")):
                 for jitter, marker in ((0.0, "o"), (0.3, "^")):
                     sel = sorted(
-                        (r["h"], r["rightmost"])
+                        (r["hdx"], r["rightmost"])
                         for r in rows
                         if r["dim"] == dim
                         and r["degree"] == degree
@@ -312,7 +312,7 @@ def plot_spectra(rows: list[dict], path: Path) -> Path:
 def write_time_report(out: Path, quick: bool = False) -> tuple[str, list[Path]]:
     """Run :func:`time_battery`; write one CSV per family and the spectra figure into `out`;
     return the Markdown section and the paths."""
-    from .figures.tables import markdown, write_csv
+    from ..figures.tables import markdown, write_csv
 
     families = time_battery(quick)
     paths = [write_csv(_table(rows), out / f"time_{name}.csv") for name, rows in families.items()]
@@ -326,9 +326,9 @@ def write_time_report(out: Path, quick: bool = False) -> tuple[str, list[Path]]:
         text += (
             f"- damping {damping}: {growing} of {len(rs)} operators have a growing mode; the largest rightmost "
             f"real part is {worst['rightmost']:.4g} ({worst['dim']}D, {worst['kernel']}, degree {worst['degree']}, "
-            f"h = {worst['h']:g} dx, jitter {worst['jitter']:g})\n"
+            f"hdx = {worst['hdx']:g}, jitter {worst['jitter']:g})\n"
         )
-    keys = ("dim", "kernel", "degree", "h", "jitter", "damping", "rightmost", "radius", "growing", "nnz")
+    keys = ("dim", "kernel", "degree", "hdx", "jitter", "damping", "rightmost", "radius", "growing", "nnz")
     text += "\n" + markdown([{k: r[k] for k in keys} for r in spec]) + "\n"
     failed = [r for r in families["spectra"] if r["status"] != "ok"]
     if failed:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..bvp import Condition, Problem
+from ...bvp import Condition, Problem
 
 E_PI = math.exp(math.pi)
 

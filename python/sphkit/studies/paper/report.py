@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import kernel, laplacian
-from ..figures.tables import markdown
+from ... import kernel, laplacian
+from ...figures.tables import markdown
 from .sweep import pareto
 from .table1 import PAPER_TABLE
 
@@ -66,7 +66,7 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_
         "",
         "The paper does not state volumes, node placement, how the boundary conditions enter, h for",
         "W_G and W_B, what h means in eps = 0.249 h^3, or the error norm. `table1.csv` runs every",
-        f"reading listed in `sphkit.paper.table1` (the primary reading first). At n = {n0}, primary reading:",
+        f"reading listed in `sphkit.studies.paper.table1` (the primary reading first). At n = {n0}, primary reading:",
         "",
         "| kernel | ours | paper |",
         "|---|---|---|",
@@ -78,7 +78,7 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_
         + ", ".join(f"{g(best_eps[n])} (n = {n})" for n in ns)
         + f"; the paper prints {', '.join(g(PAPER_TABLE[n][1]) for n in ns if n in PAPER_TABLE)}.",
         f"W_B with h = dx is exactly the 3-point finite-difference stencil: ours {g(p0['W_B_ours'])} at n = {n0}"
-        " (NOTES.md: 1.327e-5 at n = 250), not the paper's 0.0100. The paper's W_G and W_B columns agree to"
+        " (the 3-point stencil's error, dx^2/12 max |f''''|, is 1.327e-5 at n = 250), not the paper's 0.0100. The paper's W_G and W_B columns agree to"
         " four digits with each other and fall as 2.48/n at every n, which no kernel-dependent error does:"
         " we could not find the reading that produces them.",
         "",
@@ -118,7 +118,7 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_
         "",
         "## 2. The same table with consistent operators",
         "",
-        "Wendland C4, boundary rows, smoothing length by the fixed rule of `sphkit.paper.sweep`",
+        "Wendland C4, boundary rows, smoothing length by the fixed rule of `sphkit.studies.paper.sweep`",
         "(support 2.6 dx for Brookshaw, 5, 7.5 and 10 dx for corrected degrees 3, 5, 7). Max error:",
         "",
         markdown(cons, floatfmt=g),

@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.lines import Line2D
 
-from ..figures._plot import caption, figure, save
+from ...figures._plot import caption, figure, save
 from .sweep import pareto
 from .table1 import ALTERNATIVES, KERNELS, PAPER_TABLE, PRIMARY, direct_collocation, smoothing_length
 
-#: each problem of :data:`sphkit.paper.problems.PROBLEMS` as (equation and boundary conditions,
+#: each problem of :data:`sphkit.studies.paper.problems.PROBLEMS` as (equation and boundary conditions,
 #: exact solution), in matplotlib mathtext
 PROBLEM_TEXT = {
     "sin": (

@@ -45,14 +45,24 @@ ARNOLDI_RESTARTS = 300
 @dataclass(frozen=True)
 class Spectrum:
     """The eigenvalues found (``eigenvalues``, sorted by real part, largest first; all of them
-    when ``complete``), the spectral ``radius`` (largest magnitude), the ``method`` ("dense" or
+    when ``complete``), the spectral ``radius`` (largest magnitude), the ``algorithm`` ("dense" or
     "arnoldi") and the ``shift`` of the shift-invert search (None when dense)."""
 
     eigenvalues: np.ndarray
     radius: float
     complete: bool
-    method: str
+    algorithm: str
     shift: float | None = None
+
+    def __str__(self) -> str:
+        found = "every eigenvalue" if self.complete else f"{len(self.eigenvalues)} eigenvalues ({self.algorithm})"
+        lam = self.rightmost
+        lines = [
+            f"spectrum: {found}, radius {self.radius:.4g}",
+            f"  rightmost {lam.real:.4g}{lam.imag:+.3g}i; {len(self.growing)} growing",
+            "  stable dt: " + ", ".join(f"{n} {self.stable_dt(n):.3g}" for n in ("forward_euler", "ssp_rk3", "rk4")),
+        ]
+        return "\n".join(lines)
 
     @property
     def rightmost(self) -> complex:
@@ -71,16 +81,16 @@ class Spectrum:
         its stability region (real parts within round-off of 0 count as 0); inf for the
         implicit integrators. Without a complete spectrum it rests on the eigenvalues found:
         those of largest magnitude bound it for diffusion operators."""
-        method = integrator(name)
-        if method.implicit:
+        scheme = integrator(name)
+        if scheme.implicit:
             return float("inf")
         lam = self.eigenvalues[self.eigenvalues.real <= NEUTRAL * self.radius]
         lam = np.where(lam.real > 0, 1j * lam.imag, lam)
         real = lam[lam.imag == 0].real
         # on the negative real axis the limit is one number over |lambda|: the largest decides
-        limit = method.largest_dt(-1.0) / -real.min() if real.size and real.min() < 0 else float("inf")
+        limit = scheme.largest_dt(-1.0) / -real.min() if real.size and real.min() < 0 else float("inf")
         complex_ = lam[lam.imag > 0]  # one of each conjugate pair: the regions are symmetric
-        return float(min([limit, *(method.largest_dt(v) for v in complex_)]))
+        return float(min([limit, *(scheme.largest_dt(v) for v in complex_)]))
 
 
 def _square(A, name: str = "A"):
@@ -127,7 +137,7 @@ def spectrum(A, *, constraints=None, k: int = 6, shift: float | None = None, den
     m = len(equations)
     if m <= dense_max:
         lam = scipy.linalg.eigvals(_reduced_dense(A, equations, fixed), check_finite=False)
-        return _sorted(lam, complete=True, method="dense")
+        return _sorted(lam, complete=True, algorithm="dense")
     k = min(int(k), m - 2)
     if shift is not None:
         return _arnoldi(A, equations, fixed, k, float(shift))
@@ -153,11 +163,11 @@ def _reduced_dense(A, equations, fixed) -> np.ndarray:
     return K
 
 
-def _sorted(lam: np.ndarray, *, complete: bool, method: str, shift: float | None = None) -> Spectrum:
+def _sorted(lam: np.ndarray, *, complete: bool, algorithm: str, shift: float | None = None) -> Spectrum:
     lam = np.asarray(lam, dtype=complex)
     order = np.lexsort((-lam.imag, -lam.real))
     radius = float(np.abs(lam).max()) if lam.size else 0.0
-    return Spectrum(lam[order], radius, complete, method, shift)
+    return Spectrum(lam[order], radius, complete, algorithm, shift)
 
 
 def _eigs(op, k: int, v0: np.ndarray) -> np.ndarray:
@@ -220,4 +230,4 @@ def _arnoldi(A, equations, fixed, k: int, shift: float | None) -> Spectrum:
     mu = _eigs(inv, k, v0)
     nearest = shift + 1 / mu[mu != 0]
     found = np.concatenate([largest, nearest])
-    return _sorted(found, complete=False, method="arnoldi", shift=shift)
+    return _sorted(found, complete=False, algorithm="arnoldi", shift=shift)

@@ -27,6 +27,7 @@ import numpy as np
 
 from . import _native
 from ._validate import particles, periodic_box, positive_scalar
+from .errors import InsufficientNeighboursError
 
 
 class Neighbours:
@@ -140,3 +141,102 @@ def free_cached_memory() -> int:
     """Free the buffers of dropped neighbour lists that sphkit keeps for the next search
     (see the module notes); returns the number of bytes released (0 if none were kept)."""
     return _native.free_cached_memory()
+
+
+class FitNeighbourhoods:
+    """Each target's sources within a radius of its own, for least-squares fits: CSR
+    ``indptr``, ``indices`` (ascending in each row) and ``distances`` of every source within
+    ``limit[i]`` of target ``i``, ``radius`` (a length per target: where its fit starts) and
+    ``limit`` (how far it may widen without another search), from :func:`fit_neighbourhoods`."""
+
+    __slots__ = ("distances", "indices", "indptr", "limit", "radius")
+
+    def __init__(self, indptr, indices, distances, radius, limit):
+        self.indptr, self.indices, self.distances = indptr, indices, distances
+        self.radius, self.limit = radius, limit
+
+    def within(self, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The pattern ``(indptr, indices)`` of the sources within `radius` (per target, at most
+        ``limit``)."""
+        row = np.repeat(np.arange(len(self.radius)), np.diff(self.indptr))
+        keep = self.distances <= radius[row]
+        counts = np.bincount(row[keep], minlength=len(self.radius))
+        return np.concatenate([[0], np.cumsum(counts)]).astype(np.int64), self.indices[keep].astype(np.int64)
+
+
+#: a target whose neighbours' centroid sits this far off it (over its radius) is one-sided: at a
+#: wall the half ball's centroid is 0.42 of the radius away, at a corner more, inside about 0
+ONE_SIDED = 0.2
+#: widenings a one-sided target's lists allow beyond its radius (an interior one's: one)
+ONE_SIDED_STEPS = 4
+
+
+def fit_neighbourhoods(
+    sources, targets, radius, needed: int, *, widen: float, widenings: int, periodic=None
+) -> FitNeighbourhoods:
+    """The sources (points, as :func:`neighbours` takes them) within `radius` (one length per
+    target) of each of the `targets`, the radius widened by `widen`, up to `widenings` times,
+    at the targets where fewer than `needed` lie within it. The lists reach further, for a fit
+    that must widen where its neighbours lie too much to one side: one more `widen` inside,
+    :data:`ONE_SIDED_STEPS` at a target whose neighbours' centroid is :data:`ONE_SIDED` of the
+    radius off it (a wall, a corner). Raises :class:`sphkit.InsufficientNeighboursError` naming
+    the first target still short after the last widening."""
+    pts = np.asarray(sources, dtype=float)
+    dim = 1 if pts.ndim == 1 else pts.shape[1]
+    pts = pts.reshape(-1, dim)
+    box = periodic_box(periodic, dim)
+    src = particles(pts, periodic=box)
+    tgt = np.asarray(targets, dtype=float).reshape(-1, dim)
+    radius = np.array(radius, dtype=float)
+    check = np.arange(len(tgt))
+    for _ in range(widenings):
+        search = _native.NeighbourSearch(src, float(radius[check].max()), periodic=box)
+        indptr, _, distances = search.query(particles(tgt[check], periodic=box))
+        row = np.repeat(np.arange(len(check)), np.diff(indptr))
+        counts = np.bincount(row[distances <= radius[check][row]], minlength=len(check))
+        check = check[counts < needed]
+        if not check.size:
+            break
+        radius[check] *= widen
+    if check.size:
+        raise InsufficientNeighboursError(
+            f"a fit of {needed} neighbours finds fewer within {radius[check[0]]:.3g} (widened {widenings} times) of "
+            f"target {int(check[0])}",
+            int(check[0]),
+        )
+    # the lists: each target's within its radius and the slack beyond it
+    search = _native.NeighbourSearch(src, float(radius.max() * widen), periodic=box)
+    indptr, indices, distances = search.query(particles(tgt, periodic=box))
+    row = np.repeat(np.arange(len(tgt)), np.diff(indptr))
+    inside = distances <= radius[row]
+    offset = np.zeros((len(tgt), dim))
+    np.add.at(offset, row[inside], _displacement(pts[indices[inside]], tgt[row[inside]], box))
+    counts = np.bincount(row[inside], minlength=len(tgt))
+    centroid = np.linalg.norm(offset, axis=1) / np.maximum(counts, 1)
+    one_sided = centroid > ONE_SIDED * radius
+    limit = radius * np.where(one_sided, widen**ONE_SIDED_STEPS, widen)
+    keep = distances <= limit[row]
+    parts = [(row[keep], indices[keep], distances[keep])]
+    if one_sided.any():
+        far = np.flatnonzero(one_sided)
+        search = _native.NeighbourSearch(src, float(limit[far].max()), periodic=box)
+        f_indptr, f_indices, f_distances = search.query(particles(tgt[far], periodic=box))
+        f_row = np.repeat(far, np.diff(f_indptr))
+        beyond = (f_distances > radius[f_row] * widen) & (f_distances <= limit[f_row])
+        parts.append((f_row[beyond], f_indices[beyond], f_distances[beyond]))
+    row = np.concatenate([p[0] for p in parts])
+    col = np.concatenate([p[1] for p in parts])
+    dist = np.concatenate([p[2] for p in parts])
+    order = np.lexsort((col, row))
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(row, minlength=len(tgt)))]).astype(np.int64)
+    return FitNeighbourhoods(indptr, col[order].astype(np.int64), dist[order], radius, limit)
+
+
+def _displacement(x: np.ndarray, origin: np.ndarray, box) -> np.ndarray:
+    """x - origin, as minimum images on the periodic axes of `box` (None: open)."""
+    d = x - origin
+    if box is not None:
+        for a, length in enumerate(box):
+            if np.isfinite(length):
+                d[:, a] -= length * np.round(d[:, a] / length)
+    return d

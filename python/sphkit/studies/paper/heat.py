@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import SphkitError
-from ..bvp import Condition, Method, Problem
-from ..evolve import evolve
+from ...bvp import Condition, Method, Problem
+from ...evolution import evolve
+from ..failures import FAILURES, failed_row
 from .sweep import h_over_dx, pareto
 
 
@@ -76,7 +76,7 @@ def heat_sweep(ns, steps, kernels=("wendland_c4", "cubic_bspline", "gaussian"), 
             for degree in degrees:
                 h = h_over_dx(kernel, "corrected", degree)
                 for n in ns:
-                    method = Method(n=n, kernel=kernel, h=h, degree=degree)
+                    method = Method(n=n, kernel=kernel, hdx=h, degree=degree)
                     for name in INTEGRATORS:
                         for count in (None,) if name == "rk4" else steps:
                             row = {
@@ -92,9 +92,8 @@ def heat_sweep(ns, steps, kernels=("wendland_c4", "cubic_bspline", "gaussian"), 
                                     res = evolve(prob, method, 1.0, integrator=name)
                                 else:
                                     res = evolve(prob, method, 1.0, dt=1.0 / count, integrator=name, check=False)
-                            except (ValueError, SphkitError, MemoryError) as exc:
-                                failed = {"status": "error", "error_max": math.nan, "time_total": math.nan}
-                                rows.append({**row, **failed, "message": f"{type(exc).__name__}: {exc}"})
+                            except FAILURES as exc:
+                                rows.append(failed_row(row, exc, "error_max", "time_total"))
                                 continue
                             rows.append(
                                 {
@@ -159,7 +158,7 @@ def rk4_time_orders(n: int) -> list[dict]:
     particles): whether its error at the limit is the time error."""
     out = []
     for problem, make in HEAT_PROBLEMS.items():
-        method = Method(n=n, kernel="wendland_c4", h=h_over_dx("wendland_c4", "corrected", 7), degree=7)
+        method = Method(n=n, kernel="wendland_c4", hdx=h_over_dx("wendland_c4", "corrected", 7), degree=7)
         runs = [evolve(make(), method, 1.0, cfl=cfl, integrator="rk4") for cfl in (0.9, 0.45, 0.225)]
         out += _orders(
             problem, f"rk4: time (cfl 0.9, 0.45, 0.225), n = {n}, degree 7", [(r.steps, r.errors["max"]) for r in runs]
@@ -184,7 +183,7 @@ def _orders(problem: str, what: str, pairs) -> list[dict]:
 def plot_heat(out, rows: list[dict], problem: str):
     """Error against time for one problem: explicit (open) and implicit (filled) runs coloured
     by degree, marker by kernel, with each family's Pareto front."""
-    from ..figures._plot import figure, save
+    from ...figures._plot import figure, save
 
     fig, ax = figure(figsize=(8, 5.5))
     ok = [r for r in rows if r["problem"] == problem and r["status"] == "ok"]
@@ -227,13 +226,13 @@ def plot_heat(out, rows: list[dict], problem: str):
 
 def heat_section(rows: list[dict], best: list[dict], orders: list[dict]) -> list[str]:
     """The report's section on the heat equation, each claim with its number."""
-    from ..figures.tables import markdown
+    from ...figures.tables import markdown
 
     ok = [r for r in rows if r["status"] == "ok"]
     lines = [
         "## 6. The heat equation: explicit against implicit",
         "",
-        "u_t = u'' + f on (0, pi) to t = 1 (`sphkit.paper.heat`): `decay`, u = e^-t sin x, and `driven`,"
+        "u_t = u'' + f on (0, pi) to t = 1 (`sphkit.studies.paper.heat`): `decay`, u = e^-t sin x, and `driven`,"
         " u = e^(-t/2) cos x + x sin t with walls moving in time. rk4 steps at 0.9 of its spectral limit"
         " (dt ~ dx^2); crank_nicolson and bdf2 take 25-800 steps, factorising once. Residual damping is on"
         " (the default for time-dependent problems). Figures `heat_error_vs_time_<problem>.png`, every run in"

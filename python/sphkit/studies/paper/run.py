@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from .. import KERNELS
-from ..figures.kernels import plot_kernel
-from ..figures.tables import markdown, write_csv
-from ..operators import form_label
+from ... import KERNELS
+from ...figures.kernels import plot_kernel
+from ...figures.tables import markdown, write_csv
+from ...operators import form_label
 from . import estimates, figures, heat, sweep, table1
 from .report import write_report
 

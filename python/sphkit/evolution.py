@@ -1,0 +1,203 @@
+"""Time-dependent problems: ``u_t = a lap u + b . grad u + c u + f(x, t)`` (1D: ``a u'' + b u' +
+...``) from ``u(x, 0) = initial``, with boundary conditions that may depend on t.
+
+:func:`evolve` runs the first stages of a boundary value solve (:mod:`sphkit.pipeline`: plan,
+particles, neighbours, operators) and then its own:
+
+==============  ==========================================================================
+stage           what it does
+==============  ==========================================================================
+``system``      :func:`~sphkit.pipeline.system.semi_discrete`: the matrix S whose equation rows are the operator and
+                whose boundary rows are the boundary conditions (as in the boundary value
+                system), and the functions f(t) and g(t) at the particles
+``spectrum``    :func:`~sphkit.pipeline.step.choose_step`: the eigenvalues of the operator the integration steps
+                (:func:`sphkit.spectrum` on S with the boundary rows as constraints), the
+                growing modes and the largest stable explicit step; the time step
+``integrate``   :func:`~sphkit.pipeline.integrate.integrate`: the steps of the integrator (:mod:`sphkit.integrators`)
+==============  ==========================================================================
+
+The problem's ``rhs`` is f (so a steady state solves the boundary value problem with rhs -f),
+``initial`` is u(x, 0), and ``rhs``, boundary values and ``exact`` may be functions of the
+points and the time, ``f(points, t)`` (:func:`sphkit.boundary.takes_time`); errors are those at
+``t_end``. The boundary treatment must be "rows".
+
+Time steps: ``dt``, or ``cfl``, a fraction of the largest stable step of an explicit
+integrator (for an implicit one, of forward Euler's); by default 0.9 of the limit for the
+explicit integrators and ``t_end / 100`` for the implicit ones. The step is shortened so
+that a whole number of steps ends at ``t_end``, and outputs are kept at the steps nearest the
+requested ``outputs`` times (``EvolveResult.t`` says which). An explicit step above the
+spectral limit raises :class:`sphkit.StabilityError` before the first step (pass
+``check=False`` to run anyway); a run that produces non-finite values raises it at that step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import boundary as bc
+from .estimate import reference_method
+from .integrators import Integrator
+from .integrators import integrator as _integrator
+from .particles import ParticleSet
+from .pipeline import Method, Plan, Problem, Record, Run
+from .pipeline.integrate import integrate
+from .pipeline.neighbours import find_neighbours
+from .pipeline.norms import errors_against, norms
+from .pipeline.operators import assemble_operators
+from .pipeline.particles import place_particles
+from .pipeline.plan import plan
+from .pipeline.result import issue_warnings, summary
+from .pipeline.step import DEFAULT_CFL, choose_step
+from .pipeline.system import SemiDiscrete, semi_discrete
+from .spectra import Spectrum
+
+__all__ = ["EvolveResult", "discretise", "evolve"]
+
+
+@dataclass
+class EvolveResult:
+    """The solution ``u`` at ``points`` at ``t_end`` (and ``exact`` there when known),
+    ``errors`` at ``t_end`` (absolute ``max`` and volume-weighted ``l2``), the output times
+    ``t`` and the solution at each (``history``, one row per time, the initial condition
+    first), ``dt`` and ``steps``, the ``integrator``, the operator's ``spectrum`` (None with
+    ``check=False``), ``times`` per stage, ``warnings``, ``built`` and the ``particles``.
+    ``print(run)`` shows a short summary."""
+
+    points: np.ndarray
+    u: np.ndarray
+    exact: np.ndarray | None
+    errors: dict
+    t: np.ndarray
+    history: np.ndarray
+    dt: float
+    steps: int
+    integrator: str
+    spectrum: Spectrum | None
+    times: dict
+    warnings: list
+    built: list[Record]
+    particles: ParticleSet
+
+    def __str__(self) -> str:
+        title = f"time-dependent run: {len(self.points):,} particles, {self.integrator}, {self.steps} steps of {self.dt:.4g}"
+        return "\n".join(summary(title, self.built, self.errors, self.times, self.warnings))
+
+
+def discretise(problem: Problem, method: Method, particles: ParticleSet | None = None) -> tuple[SemiDiscrete, Run]:
+    """The stages up to the system (plan, particles, neighbours, operators, system) of a
+    time-dependent problem, with the run that timed them: the semi-discrete operator that
+    :func:`sphkit.spectrum` analyses (``spectrum(semi.S, constraints=semi.boundary)``)."""
+    run = Run()
+    p = run.stage("plan", plan, problem, method, particles, steady=False)
+    placed = run.stage("particles", place_particles, p, particles, 0.0)
+    neighbourhoods = run.stage("neighbours", find_neighbours, p, placed)
+    ops = run.stage("operators", assemble_operators, p, placed, neighbourhoods)
+    semi = run.stage("system", semi_discrete, p, placed, ops)
+    return semi, run
+
+
+def _estimate_run(
+    problem, p: Plan, ps: ParticleSet, u, t_end, dt, cfl, scheme: Integrator
+) -> tuple[dict, list[Record]]:
+    """The estimate stage: a reference run (two degrees higher, half the step) on the same
+    particles, and the difference at t_end."""
+    ref = reference_method(p.method, p.kernel)
+    if scheme.implicit:
+        high = evolve(problem, ref, t_end, dt=dt / 2, integrator=scheme.name, check=False, particles=ps, estimate=False)
+    else:
+        high = evolve(problem, ref, t_end, cfl=cfl or DEFAULT_CFL, integrator=scheme.name, particles=ps, estimate=False)
+    largest, l2 = norms(u - high.u, ps.volumes)
+    entries = {"estimate": largest, "estimate_l2": l2}
+    details = {"estimator": f"difference to degree {ref.degree}, dt {high.dt:.4g}", "degree": ref.degree, "dt": high.dt}
+    text = f"estimate: difference to degree {ref.degree} at dt = {high.dt:.4g}, {entries['estimate']:.2e}"
+    return entries, [Record("estimate", details, text)]
+
+
+def _time(value, name: str, positive: bool = True) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    v = float(value)
+    if not math.isfinite(v) or (positive and v <= 0):
+        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    return v
+
+
+def evolve(
+    problem: Problem,
+    method: Method | None,
+    t_end: float,
+    *,
+    dt: float | None = None,
+    cfl: float | None = None,
+    integrator: str = "bdf2",
+    outputs=None,
+    check: bool = True,
+    particles: ParticleSet | None = None,
+    estimate="auto",
+) -> EvolveResult:
+    """Integrate `problem` (with ``initial``) from t = 0 to `t_end` with `method`'s particles
+    and operators and the ``integrator`` (one of
+    :data:`sphkit.integrators.INTEGRATORS`); see the module docs for dt, cfl, outputs and
+    check. ``estimate`` (True, False, or "auto": when there is no exact solution) adds the
+    error estimate at ``t_end``: the difference to a run two degrees higher on the same
+    particles with half the step (for an explicit integrator, at the same fraction of its own
+    limit), ``errors["estimate"]`` (and ``"effectivity"`` with an exact solution).
+    Raises ValueError/TypeError for bad input and :class:`sphkit.StabilityError` for
+    an explicit step above the limit or a run that blows up."""
+    method = Method() if method is None else method
+    if not isinstance(method, Method):
+        raise TypeError(f"method must be a sphkit.Method, got {type(method).__name__}")
+    end = _time(t_end, "t_end")
+    assert end is not None  # _time refuses None only where it is optional
+    t_end = end
+    dt, cfl = _time(dt, "dt"), _time(cfl, "cfl")
+    if dt is not None and cfl is not None:
+        raise ValueError("give dt or cfl, not both")
+    scheme = _integrator(integrator)
+    if problem.initial is None:
+        raise ValueError("problem.initial (u at t = 0) is required for a time-dependent problem")
+    if method.boundary != "rows":
+        raise ValueError("evolve needs boundary 'rows' (ghost values would have to follow g(t) at every stage)")
+    if not isinstance(check, bool):
+        raise TypeError(f"check must be a bool, got {type(check).__name__}")
+    out_times = np.array([t_end] if outputs is None else np.atleast_1d(np.asarray(outputs, dtype=float)))
+    if out_times.ndim != 1 or not np.all(np.isfinite(out_times)) or np.any((out_times <= 0) | (out_times > t_end)):
+        raise ValueError(f"outputs must be times in (0, t_end = {t_end:g}], got {outputs!r}")
+    semi, run = discretise(problem, method, particles)
+    dt, steps, spec, step_warnings = run.stage("spectrum", choose_step, semi, scheme, t_end, dt, cfl, check)
+    keep = np.unique(np.clip(np.rint(out_times / dt).astype(np.int64), 1, steps))
+    ps = semi.particles
+    u0 = bc.evaluate(problem.initial, ps.points, "initial", 0.0)
+    u, history = run.stage("integrate", integrate, semi, scheme, u0, dt, steps, keep)
+    exact = None if problem.exact is None else bc.evaluate(problem.exact, ps.points, "exact", t_end)
+    errors = errors_against(u, exact, ps.volumes)
+    if estimate not in (True, False, "auto"):
+        raise ValueError(f"estimate must be True, False or 'auto', got {estimate!r}")
+    if estimate is True or (estimate == "auto" and exact is None):
+        entries = run.stage("estimate", _estimate_run, problem, semi.plan, ps, u, t_end, dt, cfl, scheme)
+        errors.update(entries)
+        if exact is not None:
+            errors["effectivity"] = entries["estimate"] / errors["max"] if errors["max"] > 0 else math.inf
+    return issue_warnings(
+        EvolveResult(
+            points=ps.points,
+            u=u,
+            exact=exact,
+            errors=errors,
+            t=np.concatenate([[0.0], keep * dt]),
+            history=history,
+            dt=dt,
+            steps=steps,
+            integrator=scheme.name,
+            spectrum=spec,
+            times=run.finish(),
+            warnings=[*semi.plan.warnings, *step_warnings],
+            built=run.built,
+            particles=ps,
+        )
+    )

@@ -1,0 +1,114 @@
+"""The operators stage: the equation at the rows that carry it, the Neumann rows' normal
+derivatives and the residual damping, each assembled on its pattern from the neighbours stage."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .. import boundary as bc
+from ..damping import damping_strength, residual_damping
+from ..errors import InsufficientNeighboursError
+from ..operators import equation_operator
+from .method import default_hdx
+from .neighbours import Neighbourhoods
+from .particles import Placed
+from .plan import Plan
+from .run import Record
+
+
+@dataclass(frozen=True)
+class Operators:
+    """The operators stage's product: the equation operator at the rows that carry it
+    (``equations``; all rows with ghosts) and the Neumann rows' normal derivatives (None
+    without them)."""
+
+    equations: np.ndarray
+    equation: sp.csr_array
+    neumann: sp.csr_array | None
+
+
+def assemble_operators(p: Plan, placed: Placed, nb: Neighbourhoods) -> tuple[Operators, list[Record]]:
+    """The operators stage: a lap u + b . grad u + c u at the equation rows, assembling only the
+    non-zero terms (and the residual damping where the plan damps), and the one-sided normal
+    derivative at the Neumann rows."""
+    ps, m = placed.particles, p.method
+    n = len(ps.points)
+    equations = placed.equations
+    subset = None if len(equations) == n else equations
+    try:
+        L, details = equation_operator(nb.equations, p.problem.coefficients, m.form, m.degree, 0.1, rows=subset)
+    except InsufficientNeighboursError as exc:
+        raise InsufficientNeighboursError(f"{exc}; {_wider(p)}", exc.particle) from None
+    if nb.damping is not None:
+        spacing = p.spacing if ps.spacings is None else ps.spacings
+        gamma = damping_strength(p.kernel, m.degree, p.hdx)
+        S = residual_damping(
+            ps.points, ps.volumes, p.kernel, p.hdx, m.degree, spacing, gamma=gamma, neighbourhoods=nb.damping
+        )[equations]
+        if L.shape[1] > n:  # ghost columns: the damping acts on the particles alone
+            S = sp.csr_array((S.data, S.indices, S.indptr), shape=(len(equations), L.shape[1]))
+        L = sp.csr_array(L + p.problem.coefficients.a * S)
+        details["damping"] = {"kind": "residual", "gamma": gamma}
+    form = (
+        f"corrected (degree {m.degree}) for {' + '.join(details['terms'])}"
+        if m.form == "corrected"
+        else _pairwise_text(details)
+    )
+    damped = f", residual damping (gamma {details['damping']['gamma']:.3g})" if "damping" in details else ""
+    records = [
+        Record(
+            "operators",
+            {**details, "rows": len(equations)},
+            f"operator: {form}{damped}; kernel orders {details['kernel_orders']}",
+        )
+    ]
+    N = None
+    rows = placed.rows
+    if nb.neumann is not None and rows is not None and p.neumann_degree is not None:
+        k = len(rows.neumann)
+        try:
+            N = bc.normal_derivative(nb.neumann, np.arange(k), rows.normals, p.neumann_degree)
+        except InsufficientNeighboursError as exc:  # name the particle, not the row among the Neumann rows
+            particle = int(rows.neumann[exc.particle]) if exc.particle is not None else None
+            raise InsufficientNeighboursError(
+                f"Neumann row at particle {particle} ({ps.points[particle].tolist()}): {exc}; the rows use hdx = "
+                f"{p.neumann_hdx:.3g}: raise hdx or lower the degree",
+                particle,
+            ) from None
+        records.append(
+            Record(
+                "operators",
+                {
+                    "form": "normal derivative",
+                    "degree": p.neumann_degree,
+                    "hdx": p.neumann_hdx,
+                    "rows": k,
+                    "kernel_orders": [0],
+                },
+                f"operator: normal derivative (reproducing degree {p.neumann_degree}, hdx = {p.neumann_hdx:.3g}) at "
+                f"{k} rows",
+            )
+        )
+    return Operators(equations, L, N), records
+
+
+def _wider(p: Plan) -> str:
+    """What h to try when the method's leaves a particle too few neighbours."""
+    degree = p.method.degree if p.method.form == "corrected" else 3
+    default = default_hdx(degree, p.kernel.support)
+    better = default if default > p.hdx * 1.05 else 1.5 * p.hdx
+    return f"the method has hdx = {p.hdx:g}: try hdx = {better:.3g}" + (
+        f" (the default for degree {degree})" if better == default else ""
+    )
+
+
+def _pairwise_text(details: dict) -> str:
+    parts = [f"laplacian: {details['form']}"]
+    if "grad" in details["terms"]:
+        parts.append("gradient: plain")
+    if "identity" in details["terms"]:
+        parts.append("identity")
+    return " + ".join(parts)
