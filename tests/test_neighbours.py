@@ -304,6 +304,35 @@ def test_the_memory_guard_respects_the_address_space_limit():
     assert "neighbour pairs" in out.stdout and limit < 3.0
 
 
+def test_a_stray_particle_does_not_slow_the_search_down():
+    """One particle at 1e15 beside 100,000 in the unit interval (radius 1e-5): the search takes
+    about as long as without it (it was quadratic: the grid's cells grew to hold the whole
+    bulk). A generous bound, 10x the time without the stray particle plus half a second, in a
+    child process with a timeout."""
+    import subprocess
+    import sys
+
+    code = (
+        "import time, numpy as np, sphkit\n"
+        "x = np.random.default_rng(0).random(100_000)\n"
+        "y = np.append(x, 1e15)\n"
+        "def best(p):\n"
+        "    times = []\n"
+        "    for _ in range(3):\n"
+        "        t = time.perf_counter()\n"
+        "        nb = sphkit.neighbours(p, 1e-5)\n"
+        "        times.append(time.perf_counter() - t)\n"
+        "    return min(times), nb.nnz\n"
+        "(alone, n_alone), (stray, n_stray) = best(x), best(y)\n"
+        "print(alone, stray, n_stray - n_alone)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    alone, stray, extra = out.stdout.split()
+    assert int(extra) == 1  # the stray particle is its own only neighbour
+    assert float(stray) <= 10 * float(alone) + 0.5, f"{stray} s with the stray particle, {alone} s without"
+
+
 def test_ctrl_c_stops_a_long_neighbour_search():
     """1e10 candidate pairs take tens of seconds to count; SIGINT ends the search within the
     50 ms the watcher takes, with KeyboardInterrupt, and the process stays usable."""

@@ -60,7 +60,11 @@ impl<const D: usize> CellList<D> {
         let dense_limit = DENSE_CELLS_PER_POINT * n + 1024;
         let (order, pos_of_id, lookup) = match grid_cells {
             Some(g) if g <= dense_limit => {
-                let lin: Vec<usize> = points.par_iter().map(|p| geom.linear(&geom.cell_of(p))).collect();
+                let lin: Vec<usize> = if geom.is_gapped() {
+                    points.par_iter().map(|p| geom.linear(&geom.cell_of(p))).collect()
+                } else {
+                    points.par_iter().map(|p| geom.linear(&geom.uniform_cell_of(p))).collect()
+                };
                 let (order, pos, start) = counting_sort(&lin, g);
                 (order, pos, Lookup::Dense { start })
             }
@@ -104,6 +108,12 @@ impl<const D: usize> CellList<D> {
     /// Number of particles in the structure.
     pub(crate) fn len(&self) -> usize {
         self.id.len()
+    }
+
+    /// The most particles any one cell holds.
+    #[cfg(test)]
+    pub(crate) fn fullest_cell(&self) -> usize {
+        self.starts().windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0)
     }
 
     /// The indices into the cell table (`starts`) of cells `prefix ++ [lo..=hi]` (one row

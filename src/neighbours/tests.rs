@@ -121,6 +121,79 @@ fn sparse_grid_for_spread_points() {
     }
 }
 
+/// The fullest cell of the search's cell list and its cells per axis.
+fn cell_shape(s: &NeighbourSearch) -> (usize, Vec<i64>) {
+    match &s.inner {
+        AnySearch::D1(s) => (s.cells.fullest_cell(), s.cells.geom.cells_per_axis().to_vec()),
+        AnySearch::D2(s) => (s.cells.fullest_cell(), s.cells.geom.cells_per_axis().to_vec()),
+        AnySearch::D3(s) => (s.cells.fullest_cell(), s.cells.geom.cells_per_axis().to_vec()),
+    }
+}
+
+#[test]
+fn an_outlier_leaves_the_cells_of_the_bulk_alone() {
+    // Points in the unit cube and one stray particle far away: the bulk keeps cells of the
+    // radius's size (the fullest cell as without the stray one), and the cells per axis stay
+    // within a few per particle, however far the stray particle is.
+    let mut rng = StdRng::seed_from_u64(17);
+    for dim in 1..=3 {
+        let n = [20_000, 40_000, 40_000][dim - 1];
+        let radius = [1e-4, 0.01, 0.05][dim - 1];
+        let bulk: Vec<f64> = (0..n * dim).map(|_| rng.random::<f64>()).collect();
+        let alone = NeighbourSearch::new(&Particles::new(&bulk, dim).unwrap(), radius, &Default::default()).unwrap();
+        let (fullest, _) = cell_shape(&alone);
+        for far in [1e15, -1e15, 1e300, f64::MAX] {
+            let mut pts = bulk.clone();
+            pts.extend(std::iter::repeat_n(far, dim));
+            let s = NeighbourSearch::new(&Particles::new(&pts, dim).unwrap(), radius, &Default::default()).unwrap();
+            let (with_stray, cells) = cell_shape(&s);
+            assert!(
+                with_stray <= 2 * fullest,
+                "dim {dim}, stray at {far:e}: {with_stray} in a cell, {fullest} without it"
+            );
+            assert!(cells.iter().all(|&c| c as usize <= 6 * (n + 1)), "dim {dim}, stray at {far:e}: {cells:?} cells");
+        }
+    }
+}
+
+#[test]
+fn points_far_apart_match_brute_force() {
+    // Clusters and single points spread over the whole float64 range, on axes cut into runs:
+    // the lists are those of the brute-force search, also for queries between and beside the
+    // clusters.
+    let mut rng = StdRng::seed_from_u64(19);
+    for dim in 1..=3 {
+        let mut pts = random_points(&mut rng, 200, dim, 1.0, false);
+        for centre in [1e12, -1e15, 3e15, 1e200] {
+            // a grid of 1/8 is exact near 1e15 (whose ulp is 1/8)
+            pts.extend((0..60 * dim).map(|_| centre + rng.random_range(0..48) as f64 / 8.0));
+        }
+        for far in [1e300, -1e300, f64::MAX, -f64::MAX, 7.0, 9.5] {
+            pts.extend((0..dim).map(|a| if a == 0 { far } else { 1.0 }));
+        }
+        let n = pts.len() / dim;
+        let mut queries: Vec<f64> = Vec::new();
+        for k in 0..n {
+            // each point, moved by up to a radius and a half along every axis
+            queries.extend((0..dim).map(|a| pts[k * dim + a] + (rng.random::<f64>() - 0.5) * 3.0));
+        }
+        queries.extend([0.5e12 + 3.0, -0.5e15, 1e15, 0.0].iter().flat_map(|&x| std::iter::repeat_n(x, dim)));
+        for &r in &[0.5, 1.0, 2.0] {
+            for reach in 1..=3 {
+                for include_self in [true, false] {
+                    let opts = NeighbourOptions { include_self, reach: Some(reach), ..Default::default() };
+                    check(&pts, dim, r, &opts);
+                }
+                let opts = NeighbourOptions { reach: Some(reach), ..Default::default() };
+                let s = NeighbourSearch::new(&Particles::new(&pts, dim).unwrap(), r, &opts).unwrap();
+                let q = Particles::new(&queries, dim).unwrap();
+                let want = brute(&pts, q.points(), dim, r, &vec![f64::INFINITY; dim], false);
+                assert_eq!(s.query(&q).unwrap(), want, "dim {dim} radius {r} reach {reach}");
+            }
+        }
+    }
+}
+
 #[test]
 fn bad_input_is_an_error() {
     let o = NeighbourOptions::default();
