@@ -215,6 +215,9 @@ def test_thread_count_does_not_change_result():
         ([0.0, 1.0], 0.1, {"periodic": "x"}, TypeError, "periodic"),
         # a square that underflows would let pairs 1.9 radii apart through
         ([0.0, 1.9e-200], 1e-200, {}, ValueError, "its square underflows"),
+        # a square that overflows would drop pairs whose squared distance does
+        ([[0.0], [1e160]], 1e200, {}, ValueError, "above 6.7e153"),
+        ([[0.0, 0.0, 0.0], [1e155, 0.0, 0.0]], 1e156, {}, ValueError, "squared distances within it overflow"),
     ],
 )
 def test_bad_input(points, radius, kwargs, error, match):

@@ -111,7 +111,9 @@ class Neighbours:
 def neighbours(points, radius, *, include_self: bool = True, periodic=None) -> Neighbours:
     """Every pair of ``points`` within ``radius`` of each other, as CSR neighbour lists.
 
-    ``points`` has shape (N,) or (N, d) with d <= 3; ``radius`` is finite and > 0. Row ``i``
+    ``points`` has shape (N,) or (N, d) with d <= 3; ``radius`` is finite and > 0, from about
+    1.5e-154 to 6.7e153 (squared distances within it must not underflow or overflow float64;
+    rescale the coordinates outside that range). Row ``i``
     lists every ``j`` with ``|x_i - x_j| <= radius``, sorted by ``j``, with its distance;
     ``include_self=False`` leaves ``i`` out of its own row. ``periodic`` is None, one box
     length for all axes, or one per axis (None or inf for an open axis): distances are then

@@ -75,6 +75,12 @@ pub fn default_reach(dim: usize) -> usize {
     1
 }
 
+/// The largest radius a search takes, about `sqrt(f64::MAX) / 2`: within it the squared
+/// distance of any pair of neighbours (summed over at most three axes) is finite, so the test on
+/// squared distances decides every pair exactly. Beyond it a neighbour's squared distance can
+/// overflow to infinity and the pair would be missed.
+pub const MAX_RADIUS: f64 = 6.7e153;
+
 /// Options of a neighbour search.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NeighbourOptions {
@@ -175,7 +181,8 @@ fn build_search<const D: usize>(
 impl NeighbourSearch {
     /// Build the cell list over `points` for searches within `radius`.
     ///
-    /// Errors (all [`SphError::InvalidArgument`]): `radius` not finite and > 0, or below sqrt(f64::MIN_POSITIVE); `periodic`
+    /// Errors (all [`SphError::InvalidArgument`]): `radius` not finite and > 0, below
+    /// sqrt(f64::MIN_POSITIVE) or above [`MAX_RADIUS`]; `periodic`
     /// with other than `dim` entries, an entry not > 0 (NaN included), or `radius > L/2` on a
     /// periodic axis; `reach` outside 1..=8.
     pub fn new(points: &Particles, radius: f64, opts: &NeighbourOptions) -> Result<NeighbourSearch, SphError> {
@@ -191,6 +198,16 @@ impl NeighbourSearch {
                     "{radius:e} is below {:.2e}: its square underflows in float64, so distances that small cannot be \
                      compared; rescale the coordinates (divide them by the radius)",
                     f64::MIN_POSITIVE.sqrt()
+                ),
+            ));
+        }
+        if radius > MAX_RADIUS {
+            // above this, squared distances of neighbours can overflow and those pairs would be missed
+            return Err(SphError::invalid(
+                "radius",
+                format!(
+                    "{radius:e} is above {MAX_RADIUS:e}: squared distances within it overflow float64, so such \
+                     distances cannot be compared; rescale the coordinates (divide them by the radius)"
                 ),
             ));
         }

@@ -209,6 +209,15 @@ fn bad_input_is_an_error() {
     for r in [0.0, -1.0, f64::NAN, f64::INFINITY] {
         assert!(matches!(neighbours(&[0.0], 1, r, &o), Err(SphError::InvalidArgument { argument: "radius", .. })));
     }
+    // a radius whose square overflows would miss neighbours whose squared distance does
+    for (points, dim, r) in [(&[0.0, 1e160][..], 1, 1e200), (&[0.0, 0.0, 0.0, 1e155, 0.0, 0.0][..], 3, 1e156)] {
+        assert!(matches!(neighbours(points, dim, r, &o), Err(SphError::InvalidArgument { argument: "radius", .. })));
+    }
+    // at the largest radius, pairs as far apart as it are found on all three axes at once
+    const { assert!((3.0 * MAX_RADIUS * MAX_RADIUS).is_finite()) };
+    let d = MAX_RADIUS / 3f64.sqrt() * (1.0 - 1e-12);
+    let found = neighbours(&[0.0, 0.0, 0.0, d, d, -d], 3, MAX_RADIUS, &o).unwrap();
+    assert_eq!(found.pattern.nnz(), 4);
     let p = NeighbourOptions { periodic: Some(vec![1.0]), ..Default::default() };
     assert!(matches!(neighbours(&[0.0], 1, 0.6, &p), Err(SphError::InvalidArgument { argument: "periodic", .. })));
     let p = NeighbourOptions { periodic: Some(vec![1.0, 1.0]), ..Default::default() };
