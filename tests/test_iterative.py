@@ -82,6 +82,22 @@ def test_solution_reports_iterations_and_residuals():
         assert set(sol.times) == {"setup", "solve"}
 
 
+@pytest.mark.parametrize("method", KRYLOV_METHODS)
+@pytest.mark.parametrize("matrix_scale, rhs_scale", [(1.0, 1e-200), (1.0, 1e160), (1e300, 1.0)])
+def test_krylov_solves_at_extreme_scales(method, matrix_scale, rhs_scale):
+    """A right-hand side of 1e-200 or 1e160 (whose squared norm underflows or overflows) and a
+    matrix of 1e300 give the solution the sparse LU gives: the solve runs on the system
+    scaled to unit largest entries (A * 1e300 made GMRES read past its Krylov basis, a Rust
+    panic; the small and large right-hand sides returned zero after 0 iterations)."""
+    A = laplacian_2d(40) * matrix_scale
+    b = np.random.default_rng(2).normal(size=A.shape[0]) * rhs_scale
+    direct = sphkit.solve(A, b, method="sparse_lu").u
+    sol = sphkit.solve(A, b, method=method)
+    assert sol.converged and sol.iterations >= 1 and 0 < sol.relative_residual <= 1e-10
+    np.testing.assert_allclose(sol.u, direct, rtol=0, atol=1e-8 * np.abs(direct).max())
+    assert np.abs(direct).max() > 0
+
+
 def test_several_right_hand_sides_and_every_preconditioner():
     A = laplacian_2d(20) + sp.diags_array(np.linspace(0, 1, 400))  # not symmetric under scaling
     B = np.random.default_rng(1).normal(size=(400, 3))

@@ -75,6 +75,10 @@ fn cycles(
                 }
             }
             let next = norm(w);
+            if !next.is_finite() {
+                // no basis vector j + 1 can be made from it (and the next iteration needs one)
+                return Err(progress.breakdown("GMRES", "a Krylov vector is not finite"));
+            }
             column[j + 1] = next;
             if next > 0.0 {
                 if basis.len() == j + 1 {

@@ -54,6 +54,7 @@ pub use workspace::Workspace;
 use super::amg::{Amg, AmgOptions, AmgSmoother};
 use crate::error::SphError;
 use crate::interrupt::Interrupt;
+use crate::memory::try_vec;
 use crate::sparse::SquareView;
 
 /// The Krylov method.
@@ -338,6 +339,10 @@ impl Progress {
 /// right-hand sides as needed (a time loop with a fixed matrix builds it once).
 pub struct IterativeSolver<'a> {
     a: SquareView<'a>,
+    /// `A`'s entries times `2^-a_exponent` when its largest entry is far from 1 (None: `A`'s
+    /// own entries, `a_exponent` 0): the methods and the preconditioner see this matrix.
+    scaled: Option<Vec<f64>>,
+    a_exponent: i32,
     preconditioner: Box<dyn Preconditioner + 'a>,
     options: IterativeOptions,
     levels: usize,
@@ -367,17 +372,20 @@ impl<'a> IterativeSolver<'a> {
     pub fn new(a: &SquareView<'a>, options: &IterativeOptions, interrupt: &Interrupt) -> Result<Self, SphError> {
         check_options(options)?;
         let t0 = Instant::now();
+        let (scaled, a_exponent) = scaled_entries(a)?;
+        let view = matrix(a, &scaled);
         let (preconditioner, levels, operator_complexity): (Box<dyn Preconditioner + 'a>, usize, f64) =
             match options.preconditioner {
                 PreconditionerKind::None => (Box::new(Identity), 0, 1.0),
-                PreconditionerKind::Jacobi => (Box::new(Jacobi::new(a)?), 0, 1.0),
-                PreconditionerKind::Ilu0 => (Box::new(Ilu0::new(&canonical_or_error(a, "ilu0")?)?), 0, 1.0),
+                PreconditionerKind::Jacobi => (Box::new(Jacobi::new(&view)?), 0, 1.0),
+                PreconditionerKind::Ilu0 => (Box::new(Ilu0::new(&canonical_or_error(&view, "ilu0")?)?), 0, 1.0),
                 PreconditionerKind::Amg => {
-                    let amg = Amg::new(&canonical_or_error(a, "amg")?, &options.amg, interrupt)?;
+                    let amg = Amg::new(&canonical_or_error(&view, "amg")?, &options.amg, interrupt)?;
                     let (levels, complexity) = (amg.levels(), amg.operator_complexity());
                     (Box::new(amg), levels, complexity)
                 }
             };
+        let norm_inf = row_sum_norm(&view);
         if options.method == KrylovMethod::Cg && !preconditioner.is_symmetric() {
             return Err(SphError::invalid(
                 "preconditioner",
@@ -386,25 +394,36 @@ impl<'a> IterativeSolver<'a> {
         }
         Ok(IterativeSolver {
             a: *a,
+            scaled,
+            a_exponent,
             preconditioner,
             options: options.clone(),
             levels,
             operator_complexity,
             setup_seconds: t0.elapsed().as_secs_f64(),
-            norm_inf: row_sum_norm(a),
+            norm_inf,
             space: Workspace::default(),
         })
     }
 
     /// Solves `A x = b` from `x = 0`.
     ///
-    /// Errors: `InvalidArgument` for a wrong `rhs` length or non-finite entries;
-    /// `NotConverged` when `rtol` is not reached within `maxiter` iterations or the method
+    /// Errors: `InvalidArgument` for a wrong `rhs` length or non-finite entries, or a
+    /// solution with entries beyond the float64 range; `NotConverged` when `rtol` is not reached within `maxiter` iterations or the method
     /// breaks down; `Interrupted`; `OutOfMemory`.
     pub fn solve(&mut self, rhs: &[f64], interrupt: &Interrupt) -> Result<IterativeReport, SphError> {
-        let (a, options) = (self.a, self.options.clone());
-        let n = a.n();
+        let options = self.options.clone();
+        let n = self.a.n();
+        // The methods solve A' x' = b' with b' = b 2^-e (largest entry about 1) and A' = A
+        // 2^-a_exponent, so no norm or product of theirs overflows or underflows; x = x'
+        // 2^(e - a_exponent). Scaling by powers of two is exact: on inputs that need none the
+        // iterates are those of the unscaled system, bit for bit, times a power of two.
         let mut solution = super::factorisation::check_rhs(n, rhs, 1)?;
+        let mut b = self.space.take(n)?;
+        b.copy_from_slice(rhs);
+        let b_exponent = exponent_of_largest(&b);
+        scale_by_power_of_two(&mut b, -b_exponent);
+        let rhs = &b[..];
         let t0 = Instant::now();
         solution.iter_mut().for_each(|v| *v = 0.0);
         let norm_b = vector::norm(rhs);
@@ -429,7 +448,7 @@ impl<'a> IterativeSolver<'a> {
         let mut progress = self.iterate(rhs, &mut solution, &first)?;
         let mut escalated_after = None;
         if escalating && !progress.converged {
-            if self.preconditioner.escalate(&a)? {
+            if self.preconditioner.escalate(&matrix(&self.a, &self.scaled))? {
                 escalated_after = Some(progress.iterations);
             }
             let remaining = options.maxiter - progress.iterations;
@@ -438,7 +457,8 @@ impl<'a> IterativeSolver<'a> {
                 progress.extend(later);
             }
         }
-        let (a, options, space) = (&self.a, &self.options, &mut self.space);
+        let (a, options, space) = (matrix(&self.a, &self.scaled), &self.options, &mut self.space);
+        // both measures are the same for the scaled system as for the caller's
         let mut residual = space.take(n)?;
         a.apply(&solution, &mut residual);
         vector::residual_from_product(rhs, &mut residual);
@@ -446,6 +466,14 @@ impl<'a> IterativeSolver<'a> {
         let inf = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let backward_error = inf(&residual) / (self.norm_inf * inf(&solution) + inf(rhs)).max(f64::MIN_POSITIVE);
         space.give(residual);
+        space.give(b);
+        scale_by_power_of_two(&mut solution, b_exponent - self.a_exponent);
+        if progress.converged && solution.iter().any(|v| !v.is_finite()) {
+            return Err(SphError::invalid(
+                "rhs",
+                "the solution has entries beyond the float64 range (about 1.8e308): rescale the matrix or the right-hand side",
+            ));
+        }
         if !progress.converged {
             let projection = match progress.projected {
                 Some(total) => format!(" (its rate then projected {total:.0} iterations in all)"),
@@ -492,12 +520,66 @@ impl<'a> IterativeSolver<'a> {
 impl IterativeSolver<'_> {
     /// The Krylov method from the guess in `x` until `stop`.
     fn iterate(&mut self, rhs: &[f64], x: &mut [f64], stop: &Stop<'_>) -> Result<Progress, SphError> {
-        let (a, m, space) = (&self.a, self.preconditioner.as_mut(), &mut self.space);
+        let a = &matrix(&self.a, &self.scaled);
+        let (m, space) = (self.preconditioner.as_mut(), &mut self.space);
         match self.options.method {
             KrylovMethod::Gmres => gmres::gmres(a, m, rhs, x, self.options.restart, stop, space),
             KrylovMethod::Bicgstab => bicgstab::bicgstab(a, m, rhs, x, stop, space),
             KrylovMethod::Cg => cg::cg(a, m, rhs, x, stop, space),
         }
+    }
+}
+
+/// A matrix whose largest entry lies within `2^UNSCALED_EXPONENT` of 1 either way is solved as
+/// given; others on a copy scaled to a largest entry in `[1, 2)`. The multigrid keeps its
+/// levels' matrices in single precision (normal range 1.2e-38 to 3.4e38): entries of 1e50
+/// round to infinity there (the V-cycle then returns NaN) and entries of 1e-100 to zero (it
+/// stops reducing the error). Within `2^32` of 1, entries down to `2^-90` of the largest stay
+/// normal in single precision.
+const UNSCALED_EXPONENT: i32 = 32;
+
+/// `a`'s entries times `2^-e` and `e`, the exponent of its largest entry, when that is beyond
+/// [`UNSCALED_EXPONENT`]; else `(None, 0)`.
+fn scaled_entries(a: &SquareView<'_>) -> Result<(Option<Vec<f64>>, i32), SphError> {
+    use rayon::prelude::*;
+    let e = exponent_of_largest(a.data());
+    if e.abs() <= UNSCALED_EXPONENT {
+        return Ok((None, 0));
+    }
+    let mut data = try_vec::<f64>(a.nnz(), "the scaled matrix")?;
+    // the capacity is reserved: the parallel extend writes into it without growing
+    data.par_extend(a.data().par_iter().copied());
+    scale_by_power_of_two(&mut data, -e);
+    Ok((Some(data), e))
+}
+
+/// The matrix the methods see: `a`, or its pattern with the `scaled` entries.
+fn matrix<'s>(a: &SquareView<'s>, scaled: &'s Option<Vec<f64>>) -> SquareView<'s> {
+    match scaled {
+        Some(data) => SquareView::trusted(a.n(), a.indptr(), a.indices(), data),
+        None => *a,
+    }
+}
+
+/// `floor(log2(max |v_i|))` (0 when every entry is zero): `v 2^-e` has its largest entry in
+/// `[1, 2)`.
+fn exponent_of_largest(v: &[f64]) -> i32 {
+    let largest = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if largest > 0.0 {
+        largest.log2().floor() as i32
+    } else {
+        0
+    }
+}
+
+/// `v *= 2^e`, exact unless an entry leaves the normal range: in steps whose factors are normal
+/// powers of two.
+fn scale_by_power_of_two(v: &mut [f64], mut e: i32) {
+    while e != 0 {
+        let step = e.clamp(-1000, 1000);
+        let factor = f64::from_bits(((step + 1023) as u64) << 52);
+        vector::scale(factor, v);
+        e -= step;
     }
 }
 

@@ -283,3 +283,48 @@ fn the_automatic_smoother_keeps_gauss_seidel_where_it_converges() {
     let jacobi = solve_iterative(&view, &b, &options(KrylovMethod::Gmres, PreconditionerKind::Jacobi), &NEVER).unwrap();
     assert_eq!((jacobi.smoother, jacobi.escalated_after), (None, None));
 }
+
+#[test]
+fn extreme_scales_of_the_matrix_and_the_right_hand_side_solve_like_unit_ones() {
+    // The 40 x 40 5-point Laplacian: b of 1e-200 and 1e160 (squared norms out of range) and A
+    // of 1e300 and 1e-300 (single-precision multigrid levels out of range) give the solution of
+    // the unit system, scaled.
+    let a = five_point(40);
+    let b: Vec<f64> = (0..a.nrows()).map(|i| ((i * 7919) % 13) as f64 - 6.0).collect();
+    let unit = direct(&a, &b);
+    for method in [KrylovMethod::Gmres, KrylovMethod::Bicgstab, KrylovMethod::Cg] {
+        for (a_scale, b_scale) in [(1.0, 1e-200), (1.0, 1e160), (1e300, 1.0), (1e-300, 1.0), (1e50, 1e-50)] {
+            let mut scaled = a.clone();
+            scaled.scale_rows(&vec![a_scale; a.nrows()]);
+            let rhs: Vec<f64> = b.iter().map(|v| v * b_scale).collect();
+            let report =
+                solve_iterative(&scaled.as_square().unwrap(), &rhs, &options(method, PreconditionerKind::Amg), &NEVER)
+                    .unwrap_or_else(|e| panic!("{method:?} A * {a_scale:e}, b * {b_scale:e}: {e}"));
+            // compared back at unit scale (squares of 1e-200 underflow)
+            let got: Vec<f64> = report.solution.iter().map(|v| v / b_scale * a_scale).collect();
+            assert!(report.iterations >= 1 && report.relative_residual <= 1e-10, "{method:?} {a_scale:e} {b_scale:e}");
+            assert!(relative_difference(&got, &unit) < 1e-8, "{method:?} A * {a_scale:e}, b * {b_scale:e}");
+        }
+    }
+}
+
+#[test]
+fn gmres_stops_with_an_error_when_the_preconditioner_returns_nan() {
+    // A Krylov vector that is not finite cannot extend the basis: an error, not an index past it.
+    #[derive(Debug)]
+    struct Nan;
+    impl Preconditioner for Nan {
+        fn apply(&mut self, _r: &[f64], z: &mut [f64]) {
+            z.iter_mut().for_each(|v| *v = f64::NAN);
+        }
+        fn is_symmetric(&self) -> bool {
+            true
+        }
+    }
+    let a = five_point(10);
+    let b = vec![1.0; a.nrows()];
+    let mut x = vec![0.0; a.nrows()];
+    let stop = Stop { rtol: 1e-10, maxiter: 100, norm_b: vector::norm(&b), interrupt: &NEVER, give_up_early: false };
+    let result = gmres::gmres(&a.as_square().unwrap(), &mut Nan, &b, &mut x, 40, &stop, &mut Workspace::default());
+    assert!(matches!(result, Err(SphError::NotConverged { .. })), "{:?}", result.map(|p| p.iterations));
+}
