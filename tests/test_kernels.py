@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
+from interrupting import interrupt_after_ready
 from kernel_reference import mass, profile
 
 import sphkit
@@ -439,3 +440,33 @@ print(sorted(after[t] - before.get(t, 0) for t in after))
     assert total > 0, per_thread
     busy = [t for t in per_thread if t >= 0.2 * total]
     assert len(busy) >= 2, f"CPU ticks per thread {per_thread}: the batch ran on one thread"
+
+
+@pytest.mark.parametrize("call", ["k.d3w(r, 1.0)", "k.gradient(r.reshape(-1, 2), 1.0)"])
+def test_ctrl_c_stops_a_long_batch(call):
+    """A batch sized to take about two seconds on the parallel pool stops within half a second
+    of SIGINT with KeyboardInterrupt (the batch loops check the interrupt between chunks), and
+    the process stays usable."""
+    script = f"""
+        import signal, time, numpy as np, sphkit
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # background jobs start with it ignored
+        k = sphkit.kernel("bump", 2)
+        r = np.random.default_rng(0).random(2_000_000) * 2
+        seconds = []
+        for _ in range(3):
+            t = time.perf_counter()
+            {call}
+            seconds.append(time.perf_counter() - t)
+        n = int(min(2.0 / (min(seconds) / r.size), 1.5e8)) // 2 * 2
+        r = np.random.default_rng(1).random(n) * 2
+        print("ready", flush=True)
+        try:
+            {call}
+            print("finished", flush=True)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+            print(bool(k.w(np.array([0.5]), 1.0)[0] > 0), flush=True)
+        """
+    out, elapsed = interrupt_after_ready(script, wait=0.3)
+    assert out == ["interrupted", "True"]
+    assert elapsed < 0.5, f"took {elapsed:.2f} s to stop"

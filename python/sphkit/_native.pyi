@@ -99,10 +99,10 @@ class Kernel:
     def eval(self, r: _F64, h: float, order: int, out: _F64) -> None:
         """d^order W / dr^order at the distances ``r`` (1-D, contiguous float64), written into
         ``out`` (same length; allocated by the caller, so that numpy's own MemoryError reaches
-        Python)."""
+        Python). Ctrl-C ends a long batch with KeyboardInterrupt (``out`` then partly written)."""
     def gradient(self, dx: _F64, h: float, out: _F64) -> None:
         """Gradient of W at displacement vectors ``dx`` of shape (N, dim), written into ``out``
-        (the same shape, allocated by the caller)."""
+        (the same shape, allocated by the caller). Ctrl-C ends it as :meth:`eval`."""
 
 @final
 class Particles:

@@ -2,7 +2,8 @@
 
 Every kernel is ``W(r, h) = sigma * h**(-p) * f(r / h)`` with a dimensionless profile ``f``,
 a constant ``sigma`` per dimension and ``p = dim`` (``p = 0`` only for ``w_eps`` with
-``normalisation="paper"``). The numbers are computed in Rust, in parallel, with the GIL released.
+``normalisation="paper"``). The numbers are computed in Rust, in parallel, with the GIL released;
+Ctrl-C ends a long batch (KeyboardInterrupt) within a fraction of a second.
 
 ========================  ========  ==========  ===========================================
 name                      support   smoothness  profile f(q), q = r/h

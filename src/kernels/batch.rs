@@ -1,12 +1,18 @@
 //! Batch evaluation over slices: validated, parallel over chunks, no allocation per element.
+//! The `_interruptible` variants check an [`Interrupt`] before each chunk, so a caller watching
+//! for Ctrl-C stops a long batch within a chunk's time (tens of microseconds).
 
 use rayon::prelude::*;
 
 use super::{check_h, check_order, with_profile, Family, Kernel, Profile};
 use crate::error::SphError;
+use crate::interrupt::{Interrupt, NEVER};
 
 /// Elements per parallel task: large enough that scheduling costs nothing next to the work.
 pub(crate) const CHUNK: usize = 1 << 14;
+
+/// What an interrupted batch reports.
+const WHAT: &str = "the kernel evaluation";
 
 impl Kernel {
     /// Fill `out[i] = d^order W / dr^order (r[i], h)`.
@@ -15,6 +21,19 @@ impl Kernel {
     /// not finite (the error names the first such index). Parallel when `r` is large; each
     /// output depends on its input alone, so results do not depend on the thread count.
     pub fn eval_many(&self, r: &[f64], h: f64, order: usize, out: &mut [f64]) -> Result<(), SphError> {
+        self.eval_many_interruptible(r, h, order, out, &NEVER)
+    }
+
+    /// [`Kernel::eval_many`], ending with [`SphError::Interrupted`] (`out` then partly written)
+    /// once `interrupt` is raised.
+    pub fn eval_many_interruptible(
+        &self,
+        r: &[f64],
+        h: f64,
+        order: usize,
+        out: &mut [f64],
+        interrupt: &Interrupt,
+    ) -> Result<(), SphError> {
         check_h(h)?;
         check_order(order)?;
         if r.len() != out.len() {
@@ -23,11 +42,12 @@ impl Kernel {
         let scale = self.scale(h, order);
         let inv_h = 1.0 / h;
         let bad = with_profile!(&self.family, p => match order {
-            0 => fill::<_, 0>(p, r, inv_h, scale, out),
-            1 => fill::<_, 1>(p, r, inv_h, scale, out),
-            2 => fill::<_, 2>(p, r, inv_h, scale, out),
-            _ => fill::<_, 3>(p, r, inv_h, scale, out),
+            0 => fill::<_, 0>(p, r, inv_h, scale, out, interrupt),
+            1 => fill::<_, 1>(p, r, inv_h, scale, out, interrupt),
+            2 => fill::<_, 2>(p, r, inv_h, scale, out, interrupt),
+            _ => fill::<_, 3>(p, r, inv_h, scale, out, interrupt),
         });
+        interrupt.check(WHAT)?;
         match bad {
             None => Ok(()),
             Some(i) => Err(SphError::invalid("r", format!("r[{i}] = {} is not a finite distance >= 0", r[i]))),
@@ -36,6 +56,18 @@ impl Kernel {
 
     /// Gradients of W at displacement vectors `dx` (row-major, `dim` per row): W'(r) dx / r.
     pub fn gradient_many(&self, dx: &[f64], h: f64, out: &mut [f64]) -> Result<(), SphError> {
+        self.gradient_many_interruptible(dx, h, out, &NEVER)
+    }
+
+    /// [`Kernel::gradient_many`], ending with [`SphError::Interrupted`] (`out` then partly
+    /// written) once `interrupt` is raised.
+    pub fn gradient_many_interruptible(
+        &self,
+        dx: &[f64],
+        h: f64,
+        out: &mut [f64],
+        interrupt: &Interrupt,
+    ) -> Result<(), SphError> {
         check_h(h)?;
         let dim = self.dim;
         if !dx.len().is_multiple_of(dim) || out.len() != dx.len() {
@@ -47,6 +79,9 @@ impl Kernel {
             let support = p.support();
             first_bad(out.par_chunks_mut(CHUNK * dim).zip(dx.par_chunks(CHUNK * dim)).enumerate().map(
                 |(c, (o, x))| {
+                    if interrupt.is_raised() {
+                        return None; // the error is returned below
+                    }
                     let mut bad = None;
                     for (i, (gi, xi)) in o.chunks_exact_mut(dim).zip(x.chunks_exact(dim)).enumerate() {
                         let r2: f64 = xi.iter().map(|v| v * v).sum();
@@ -64,6 +99,7 @@ impl Kernel {
                 },
             ))
         });
+        interrupt.check(WHAT)?;
         match bad {
             None => Ok(()),
             Some(i) => Err(SphError::invalid("dx", format!("row {i} is not finite"))),
@@ -72,10 +108,21 @@ impl Kernel {
 }
 
 /// The hot loop, monomorphised per profile and derivative order (so the profile's branches on
-/// the order fold away). Returns the first invalid index, if any.
-fn fill<P: Profile, const ORDER: usize>(p: &P, r: &[f64], inv_h: f64, scale: f64, out: &mut [f64]) -> Option<usize> {
+/// the order fold away). Returns the first invalid index, if any, among the chunks it ran:
+/// once `interrupt` is raised the remaining chunks are skipped.
+fn fill<P: Profile, const ORDER: usize>(
+    p: &P,
+    r: &[f64],
+    inv_h: f64,
+    scale: f64,
+    out: &mut [f64],
+    interrupt: &Interrupt,
+) -> Option<usize> {
     let support = p.support();
     first_bad(out.par_chunks_mut(CHUNK).zip(r.par_chunks(CHUNK)).enumerate().map(|(c, (o, x))| {
+        if interrupt.is_raised() {
+            return None;
+        }
         let mut bad = false;
         for (oi, &ri) in o.iter_mut().zip(x) {
             // NaN and +inf fall outside the range: a flag, no branch.

@@ -315,4 +315,24 @@ mod tests {
         assert!(k.eval_many(&r, 1.0, 4, &mut out).is_err());
         assert!(Kernel::new(&KernelSpec::cubic_bspline(), 4).is_err());
     }
+
+    #[test]
+    fn a_raised_interrupt_stops_a_batch_before_its_chunks() {
+        use crate::interrupt::Interrupt;
+        let k = Kernel::new(&KernelSpec::cubic_bspline(), 3).unwrap();
+        let r: Vec<f64> = (0..100_000).map(|i| i as f64 * 3e-5).collect();
+        let (stop, go) = (Interrupt::new(), Interrupt::new());
+        stop.raise();
+        // no chunk runs once raised: the output keeps its poison
+        let mut out = vec![f64::NAN; r.len()];
+        let err = k.eval_many_interruptible(&r, 0.9, 1, &mut out, &stop).unwrap_err();
+        assert!(matches!(err, SphError::Interrupted { .. }) && out.iter().all(|v| v.is_nan()), "{err}");
+        let dx: Vec<f64> = r[..99_999].iter().map(|v| v * 0.5).collect();
+        let mut grad = vec![f64::NAN; dx.len()];
+        let err = k.gradient_many_interruptible(&dx, 0.9, &mut grad, &stop).unwrap_err();
+        assert!(matches!(err, SphError::Interrupted { .. }) && grad.iter().all(|v| v.is_nan()), "{err}");
+        // not raised: the same values as without an interrupt
+        k.eval_many_interruptible(&r, 0.9, 1, &mut out, &go).unwrap();
+        assert!(r.iter().zip(&out).all(|(&ri, &o)| o == k.eval(ri, 0.9, 1)));
+    }
 }

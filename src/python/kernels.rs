@@ -3,7 +3,7 @@
 use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-use super::convert::{cost, run};
+use super::convert::{cost, run_cancellable};
 use super::errors::to_py;
 use crate::kernels::{Kernel, KernelName, KernelSpec, WEpsNormalisation};
 use crate::SphError;
@@ -88,6 +88,7 @@ impl PyKernel {
 
     /// d^order W / dr^order at the distances `r` (1-D, contiguous float64), written into `out`
     /// (same length; allocated by the caller, so that numpy's own MemoryError reaches Python).
+    /// Ctrl-C ends a long batch with KeyboardInterrupt (`out` then partly written).
     fn eval(
         &self,
         py: Python<'_>,
@@ -101,11 +102,14 @@ impl PyKernel {
         if o.len() != r.len() {
             return Err(to_py(SphError::invalid("out", format!("must have {} entries, got {}", r.len(), o.len()))));
         }
-        run(py, r.len() as f64 * cost::KERNEL_VALUE, || self.inner.eval_many(r, h, order, o)).map_err(to_py)
+        // on the parallel pool when large, Ctrl-C ending it between chunks
+        run_cancellable(py, r.len() as f64 * cost::KERNEL_VALUE, |interrupt| {
+            self.inner.eval_many_interruptible(r, h, order, o, interrupt)
+        })
     }
 
     /// Gradient of W at displacement vectors `dx` of shape (N, dim), written into `out` (the
-    /// same shape, allocated by the caller).
+    /// same shape, allocated by the caller). Ctrl-C ends it as `eval`.
     fn gradient(
         &self,
         py: Python<'_>,
@@ -121,6 +125,8 @@ impl PyKernel {
         }
         let dx = dx.as_slice()?;
         let o = out.as_slice_mut()?;
-        run(py, dx.len() as f64 * cost::KERNEL_VALUE, || self.inner.gradient_many(dx, h, o)).map_err(to_py)
+        run_cancellable(py, dx.len() as f64 * cost::KERNEL_VALUE, |interrupt| {
+            self.inner.gradient_many_interruptible(dx, h, o, interrupt)
+        })
     }
 }
