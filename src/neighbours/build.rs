@@ -90,7 +90,7 @@ pub(crate) fn build<const D: usize>(
     points: Option<&[[f64; D]]>,
     request: &Request<'_>,
 ) -> Result<(Pattern, Option<Vec<f64>>), SphError> {
-    let q = Queries::new(cl, points);
+    let q = Queries::new(cl, points)?;
     if cl.geom.any_periodic() {
         build_p::<D, true>(&q, request)
     } else {

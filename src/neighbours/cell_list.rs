@@ -13,6 +13,8 @@ use rayon::prelude::*;
 
 use super::geometry::Geometry;
 use super::sink::Sink;
+use crate::error::SphError;
+use crate::memory::{try_filled, try_vec};
 
 /// Dense table if the grid has at most this many cells per particle (plus a small constant).
 const DENSE_CELLS_PER_POINT: usize = 4;
@@ -54,26 +56,34 @@ pub(crate) struct Intervals {
 
 impl<const D: usize> CellList<D> {
     /// Bin `points` (already validated and wrapped) into cells.
-    pub(crate) fn build(geom: Geometry<D>, points: &[[f64; D]]) -> CellList<D> {
+    ///
+    /// Errors: `OutOfMemory` when a buffer of the structure cannot be allocated (every one is
+    /// reserved fallibly: a request too large for the machine is an error, not an abort).
+    pub(crate) fn build(geom: Geometry<D>, points: &[[f64; D]]) -> Result<CellList<D>, SphError> {
         let n = points.len();
         let grid_cells = geom.ncell.iter().try_fold(1usize, |acc, &k| acc.checked_mul(k as usize));
         let dense_limit = DENSE_CELLS_PER_POINT * n + 1024;
         let (order, pos_of_id, lookup) = match grid_cells {
             Some(g) if g <= dense_limit => {
-                let lin: Vec<usize> = if geom.is_gapped() {
-                    points.par_iter().map(|p| geom.linear(&geom.cell_of(p))).collect()
+                let mut lin = try_vec::<usize>(n, "the cell of each particle")?;
+                // the capacity is reserved: the parallel extend writes into it without growing
+                if geom.is_gapped() {
+                    lin.par_extend(points.par_iter().map(|p| geom.linear(&geom.cell_of(p))));
                 } else {
-                    points.par_iter().map(|p| geom.linear(&geom.uniform_cell_of(p))).collect()
-                };
-                let (order, pos, start) = counting_sort(&lin, g);
+                    lin.par_extend(points.par_iter().map(|p| geom.linear(&geom.uniform_cell_of(p))));
+                }
+                let (order, pos, start) = counting_sort(&lin, g)?;
                 (order, pos, Lookup::Dense { start })
             }
             _ => {
-                let cells: Vec<[i64; D]> = points.iter().map(|p| geom.cell_of(p)).collect();
-                let mut order: Vec<usize> = (0..n).collect();
+                let mut cells = try_vec::<[i64; D]>(n, "the cell of each particle")?;
+                cells.par_extend(points.par_iter().map(|p| geom.cell_of(p)));
+                let mut order = try_vec::<usize>(n, "the particles in cell order")?;
+                order.extend(0..n);
                 order.sort_unstable_by(|&a, &b| cells[a].cmp(&cells[b]).then(a.cmp(&b)));
-                let mut keys: Vec<[i64; D]> = Vec::new();
-                let mut start = Vec::new();
+                let occupied = 1 + order.windows(2).filter(|w| cells[w[0]] != cells[w[1]]).count();
+                let mut keys = try_vec::<[i64; D]>(occupied.min(n), "the occupied cells")?;
+                let mut start = try_vec::<usize>(occupied.min(n) + 1, "the occupied cells")?;
                 for (k, &i) in order.iter().enumerate() {
                     if keys.last() != Some(&cells[i]) {
                         keys.push(cells[i]);
@@ -81,7 +91,7 @@ impl<const D: usize> CellList<D> {
                     }
                 }
                 start.push(n);
-                let mut pos = vec![0u32; if n <= u32::MAX as usize { n } else { 0 }];
+                let mut pos = try_filled(if n <= u32::MAX as usize { n } else { 0 }, 0u32, "the cell order")?;
                 for (k, &i) in order.iter().enumerate() {
                     if let Some(p) = pos.get_mut(i) {
                         *p = k as u32;
@@ -90,13 +100,21 @@ impl<const D: usize> CellList<D> {
                 (order, pos, Lookup::Sparse { keys, start })
             }
         };
-        let coords = std::array::from_fn(|a| order.par_iter().map(|&i| points[i][a]).collect());
-        CellList { geom, coords, id: order, pos_of_id, lookup }
+        let mut coords: [Vec<f64>; D] = std::array::from_fn(|_| Vec::new());
+        for (a, column) in coords.iter_mut().enumerate() {
+            *column = try_vec(n, "the coordinates in cell order")?;
+            column.par_extend(order.par_iter().map(|&i| points[i][a]));
+        }
+        Ok(CellList { geom, coords, id: order, pos_of_id, lookup })
     }
 
     /// The particles' coordinates in cell order, as points.
-    pub(crate) fn points_in_cell_order(&self) -> Vec<[f64; D]> {
-        (0..self.len()).map(|t| self.point(t)).collect()
+    ///
+    /// Errors: `OutOfMemory`.
+    pub(crate) fn points_in_cell_order(&self) -> Result<Vec<[f64; D]>, SphError> {
+        let mut points = try_vec(self.len(), "the points in cell order")?;
+        points.par_extend((0..self.len()).into_par_iter().map(|t| self.point(t)));
+        Ok(points)
     }
 
     /// The coordinates of the particle at position `t` of the cell order.
@@ -254,11 +272,16 @@ impl<const D: usize> CellList<D> {
     }
 }
 
+/// The particles in cell order, the position of each in it, and the first position of each cell.
+type CellOrder = (Vec<usize>, Vec<u32>, Vec<usize>);
+
 /// Stable counting sort of the particles by cell (`lin[i]` in `0..g`), in parallel over chunks
 /// of particles (the result does not depend on the chunks: a stable sort has one result).
 /// Returns the particles in cell order, the position of each particle in that order (empty if
 /// positions overflow u32) and the first position of each cell (`g + 1` entries).
-fn counting_sort(lin: &[usize], g: usize) -> (Vec<usize>, Vec<u32>, Vec<usize>) {
+///
+/// Errors: `OutOfMemory`.
+fn counting_sort(lin: &[usize], g: usize) -> Result<CellOrder, SphError> {
     let n = lin.len();
     // Each chunk holds a histogram of all g cells: at most two counters per particle in all.
     let chunks = rayon::current_num_threads().min(n / MIN_SORT_CHUNK).min(2 * n / g.max(1)).clamp(1, MAX_SORT_CHUNKS);
@@ -268,14 +291,14 @@ fn counting_sort(lin: &[usize], g: usize) -> (Vec<usize>, Vec<u32>, Vec<usize>) 
     let mut next: Vec<Vec<usize>> = lin
         .par_chunks(chunk)
         .map(|ch| {
-            let mut h = vec![0usize; g];
+            let mut h = try_filled(g, 0usize, "the cell counts")?;
             for &l in ch {
                 h[l] += 1;
             }
-            h
+            Ok(h)
         })
-        .collect();
-    let mut start = Vec::with_capacity(g + 1);
+        .collect::<Result<_, SphError>>()?;
+    let mut start = try_vec(g + 1, "the cell starts")?;
     let mut at = 0usize;
     for l in 0..g {
         start.push(at);
@@ -286,8 +309,8 @@ fn counting_sort(lin: &[usize], g: usize) -> (Vec<usize>, Vec<u32>, Vec<usize>) 
         }
     }
     start.push(at);
-    let mut order: Vec<usize> = Vec::with_capacity(n);
-    let mut pos: Vec<u32> = Vec::with_capacity(if n <= u32::MAX as usize { n } else { 0 });
+    let mut order: Vec<usize> = try_vec(n, "the particles in cell order")?;
+    let mut pos: Vec<u32> = try_vec(if n <= u32::MAX as usize { n } else { 0 }, "the cell order")?;
     {
         let order_sink = Sink::new(&mut order.spare_capacity_mut()[..n]);
         let pos_sink = Sink::new(pos.spare_capacity_mut());
@@ -312,7 +335,7 @@ fn counting_sort(lin: &[usize], g: usize) -> (Vec<usize>, Vec<u32>, Vec<usize>) 
         order.set_len(n);
         pos.set_len(pos.capacity().min(n));
     }
-    (order, pos, start)
+    Ok((order, pos, start))
 }
 
 #[cfg(test)]
@@ -332,7 +355,7 @@ mod tests {
         want.sort_by_key(|&i| lin[i]);
         for threads in [1, 2, 5] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            let (order, pos, start) = pool.install(|| counting_sort(&lin, g));
+            let (order, pos, start) = pool.install(|| counting_sort(&lin, g)).unwrap();
             assert_eq!(order, want, "{threads} threads");
             assert!(order.iter().enumerate().all(|(k, &i)| pos[i] as usize == k));
             assert!((0..g).all(|l| order[start[l]..start[l + 1]].iter().all(|&i| lin[i] == l)));

@@ -172,9 +172,8 @@ fn build_search<const D: usize>(
     box_len: [f64; D],
     reach: usize,
 ) -> Result<Search<D>, SphError> {
-    let cells = with_points::<D, _>(points, &box_len, |pts| {
-        Ok(CellList::build(Geometry::new(pts, radius, box_len, reach)?, pts))
-    })?;
+    let cells =
+        with_points::<D, _>(points, &box_len, |pts| CellList::build(Geometry::new(pts, radius, box_len, reach)?, pts))?;
     Ok(Search { cells })
 }
 
@@ -373,9 +372,9 @@ impl<const D: usize> Search<D> {
         let worst = n * n * per_pair;
         let Some(limit) = request.limit.exceeded_by(worst) else { return Ok(()) };
         if lower * per_pair <= limit && candidates(limit) > limit && !self.cells.geom.cell_within_radius() {
-            let points = self.cells.points_in_cell_order();
+            let points = self.cells.points_in_cell_order()?;
             let g = self.cells.geom.fine(&points)?;
-            lower = CellList::build(g, &points).pair_lower_bound() - self_pairs;
+            lower = CellList::build(g, &points)?.pair_lower_bound() - self_pairs;
         }
         if lower * per_pair > limit {
             return Err(build::too_many_pairs(lower, request.distances, limit, true));

@@ -6,6 +6,8 @@ use std::ops::Range;
 use rayon::prelude::*;
 
 use super::cell_list::CellList;
+use crate::error::SphError;
+use crate::memory::try_vec;
 
 /// The queries in cell order: the `t`-th has caller's index `order[t]`.
 pub(crate) struct Queries<'a, const D: usize> {
@@ -18,17 +20,22 @@ pub(crate) struct Queries<'a, const D: usize> {
 
 impl<'a, const D: usize> Queries<'a, D> {
     /// The data themselves (`None`) or other points sorted by (cell, caller's index).
-    pub(crate) fn new(cl: &'a CellList<D>, points: Option<&'a [[f64; D]]>) -> Self {
+    ///
+    /// Errors: `OutOfMemory` when the other points' order cannot be allocated.
+    pub(crate) fn new(cl: &'a CellList<D>, points: Option<&'a [[f64; D]]>) -> Result<Self, SphError> {
         let order = match points {
             None => Cow::Borrowed(&cl.id[..]),
             Some(p) => {
-                let mut keyed: Vec<([i64; D], usize)> =
-                    p.par_iter().enumerate().map(|(i, q)| (cl.geom.cell_of(q), i)).collect();
+                let mut keyed = try_vec::<([i64; D], usize)>(p.len(), "the queries' cells")?;
+                // the capacity is reserved: the parallel extend writes into it without growing
+                keyed.par_extend(p.par_iter().enumerate().map(|(i, q)| (cl.geom.cell_of(q), i)));
                 keyed.par_sort_unstable();
-                Cow::Owned(keyed.into_iter().map(|(_, i)| i).collect())
+                let mut order = try_vec::<usize>(p.len(), "the queries in cell order")?;
+                order.extend(keyed.iter().map(|&(_, i)| i));
+                Cow::Owned(order)
             }
         };
-        Queries { cl, order, points }
+        Ok(Queries { cl, order, points })
     }
 
     pub(crate) fn len(&self) -> usize {

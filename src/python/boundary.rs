@@ -3,9 +3,10 @@
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::convert::{cost, indices_from_i64, matrix_from_numpy, matrix_to_numpy, run, MatrixArrays};
+use super::convert::{copy_of, cost, indices_from_i64, matrix_from_numpy, matrix_to_numpy, run, MatrixArrays};
 use super::errors::to_py;
 use crate::boundary::{self, Ghosts};
+use crate::memory::{try_filled, try_vec};
 use crate::sparse::{stack_rows as stack, CsrMatrix, RowBlock, RowSource};
 use crate::SphError;
 
@@ -39,13 +40,15 @@ pub fn stack_rows<'py>(
         None => None,
     };
     if let Some(b) = &base {
-        let mut listed = vec![false; nrows];
+        let mut listed = try_filled(nrows, false, "the listed rows").map_err(to_py)?;
         for &r in rows.iter().flatten() {
             if let Some(slot) = listed.get_mut(r) {
                 *slot = true;
             }
         }
-        rows.push((0..nrows).filter(|&r| !listed[r]).collect());
+        let mut unlisted = try_vec(listed.iter().filter(|&&l| !l).count(), "the rows of base").map_err(to_py)?;
+        unlisted.extend((0..nrows).filter(|&r| !listed[r]));
+        rows.push(unlisted);
         if b.nrows() != nrows {
             return Err(to_py(SphError::invalid("base", format!("has {} rows, expected {nrows}", b.nrows()))));
         }
@@ -80,7 +83,8 @@ pub fn fold_ghosts<'py>(
     let (p, i, d) = &matrix;
     let l = matrix_from_numpy(ncols, p, i, d)?;
     let source = indices_from_i64(source.as_slice()?, "source").map_err(to_py)?;
-    let (sign, offset) = (sign.as_slice()?.to_vec(), offset.as_slice()?.to_vec());
+    let sign = copy_of(sign.as_slice()?, "sign").map_err(to_py)?;
+    let offset = copy_of(offset.as_slice()?, "offset").map_err(to_py)?;
     let ghosts = Ghosts { source: &source, sign: &sign, offset: &offset };
     let (a, shift) =
         run(py, l.nnz() as f64 * cost::ROW_ENTRY, || boundary::fold_ghosts(&l, n, &ghosts)).map_err(to_py)?;

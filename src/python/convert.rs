@@ -97,6 +97,14 @@ pub fn run<T: Send>(py: Python<'_>, work_ns: f64, f: impl FnOnce() -> T + Send) 
     })
 }
 
+/// A copy of `values` (a numpy array's memory) that the core owns, or `OutOfMemory`
+/// (MemoryError) naming `what` when it does not fit: never an abort.
+pub fn copy_of<T: Copy>(values: &[T], what: &str) -> Result<Vec<T>, SphError> {
+    let mut out = crate::memory::try_vec(values.len(), what)?;
+    out.extend_from_slice(values);
+    Ok(out)
+}
+
 /// A copy of numpy int64 `values` as `usize`, rejecting negative entries (naming `argument`).
 pub fn indices_from_i64(values: &[i64], argument: &'static str) -> Result<Vec<usize>, SphError> {
     // the OR of all entries is negative iff one is (a vectorised pass); which one only on failure
@@ -138,7 +146,8 @@ pub fn matrix_from_numpy(
 ) -> PyResult<CsrMatrix> {
     let indptr = indices_from_i64(indptr.as_slice()?, "indptr").map_err(to_py)?;
     let indices = indices_from_i64(indices.as_slice()?, "indices").map_err(to_py)?;
-    CsrMatrix::from_unsorted(ncols, indptr, indices, data.as_slice()?.to_vec()).map_err(to_py)
+    let data = copy_of(data.as_slice()?, "data").map_err(to_py)?;
+    CsrMatrix::from_unsorted(ncols, indptr, indices, data).map_err(to_py)
 }
 
 /// A pattern as numpy `(indptr, indices)`: moved when no one else holds it, else copied.

@@ -5,7 +5,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 
-use super::convert::{indices_to_numpy, run, run_interruptible};
+use super::convert::{copy_of, indices_to_numpy, run, run_interruptible};
 use super::errors::to_py;
 use crate::geometry::{self, points_from_flat, Front, NodeField};
 use crate::SphError;
@@ -41,7 +41,8 @@ pub fn advancing_front<'py>(
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let dim = seeds.shape()[1];
     let flat = seeds.as_slice()?;
-    let (spacing, distance) = (spacing.as_slice()?.to_vec(), distance.as_slice()?.to_vec());
+    let spacing = copy_of(spacing.as_slice()?, "spacing").map_err(to_py)?;
+    let distance = copy_of(distance.as_slice()?, "distance").map_err(to_py)?;
     fn fill<const D: usize>(
         flat: &[f64],
         box_: (&[f64], &[f64], &[f64]),
@@ -69,7 +70,9 @@ pub fn advancing_front<'py>(
         };
         let seeds = points_from_flat::<D>(flat);
         let points = geometry::advancing_front(&front, &seeds, interrupt)?;
-        Ok(points.into_iter().flatten().collect())
+        let mut flat = crate::memory::try_vec(points.len() * D, "the points")?;
+        flat.extend(points.into_iter().flatten());
+        Ok(flat)
     }
     let box_ = (lo.as_slice(), hi.as_slice(), grid_lo.as_slice());
     let settings = (margin, candidates, seed, max_points);

@@ -6,7 +6,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, P
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use super::convert::{cost, run_interruptible, seconds_dict};
+use super::convert::{copy_of, cost, run_interruptible, seconds_dict};
 use super::solve::{rhs_parts, Pattern};
 use crate::solve::amg::AmgOptions;
 use crate::solve::iterative::{IterativeOptions, IterativeSolver};
@@ -104,7 +104,7 @@ pub fn solve_iterative<'py>(
         give_up_early,
     };
     let mut pattern = Pattern::new(&indptr, &indices)?;
-    let mut data = data.as_slice()?.to_vec();
+    let mut data = copy_of(data.as_slice()?, "data").map_err(super::errors::to_py)?;
     let (mut b, nrhs) = rhs_parts(&rhs, n, "rhs")?;
     let work = data.len() as f64 * cost::ROW_ENTRY * 50.0;
     let (x, reports) = run_interruptible(py, work, |interrupt| {

@@ -7,6 +7,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
+use super::convert::copy_of;
 use super::errors::to_py;
 use crate::particles::Particles;
 use crate::SphError;
@@ -51,9 +52,9 @@ impl PyParticles {
         periodic: Option<Vec<f64>>,
     ) -> PyResult<Self> {
         let dim = points.shape()[1];
-        let copy = points.as_slice()?.to_vec();
+        let copy = copy_of(points.as_slice()?, name).map_err(to_py)?;
         let vols = match &volumes {
-            Some(v) => v.as_slice()?.to_vec(),
+            Some(v) => copy_of(v.as_slice()?, "volumes").map_err(to_py)?,
             None => Vec::new(),
         };
         let checked = Particles::new(&copy, dim).map_err(|e| named(e, name))?;

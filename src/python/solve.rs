@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::{Arc, Mutex, MutexGuard, TryLockError};
 
-use super::convert::{cost, indices_from_i64, run, run_abandonable, seconds_dict};
+use super::convert::{copy_of, cost, indices_from_i64, run, run_abandonable, seconds_dict};
 use super::errors::to_py;
 use super::particles::PyParticles;
 use crate::solve::{self, ColumnOrdering, Factorisation, LuKernel, SolveMethod, SolveOptions};
@@ -71,7 +71,7 @@ pub(super) fn rhs_parts(
     if shape[1] != n {
         return Err(to_py(SphError::invalid(argument, format!("must have shape (k, {n}), got {shape:?}"))));
     }
-    Ok((rhs.as_slice()?.to_vec(), shape[0]))
+    Ok((copy_of(rhs.as_slice()?, argument).map_err(to_py)?, shape[0]))
 }
 
 /// The outcome of `solve`: the solution `x` (shape (k, n)), the normwise backward error, the
@@ -141,7 +141,7 @@ pub fn solve_system<'py>(
         ..SolveOptions::default()
     };
     let pattern = Pattern::new(&indptr, &indices)?;
-    let data = data.as_slice()?.to_vec();
+    let data = copy_of(data.as_slice()?, "data").map_err(to_py)?;
     let (b, nrhs) = rhs_parts(&rhs, n, "rhs")?;
     let work = solve_work(n, pattern.indices.len(), options.method);
     // on a worker that owns its inputs, abandoned on Ctrl-C: faer's factorisations cannot stop
@@ -226,7 +226,7 @@ impl PyFactorisation {
         let kernel = parse_kernel(lu_kernel).map_err(to_py)?;
         let ordering = parse_ordering(ordering, permutation.as_ref(), n)?;
         let pattern = Pattern::new(&indptr, &indices)?;
-        let data = data.as_slice()?.to_vec();
+        let data = copy_of(data.as_slice()?, "data").map_err(to_py)?;
         let work = solve_work(n, pattern.indices.len(), method);
         let inner = run_abandonable(py, work, move || {
             Factorisation::with_ordering(&pattern.csr(n, &data)?, method, kernel, &ordering)
@@ -250,7 +250,7 @@ impl PyFactorisation {
                 return kept.refactorise(&pattern.csr(self.n, data.as_slice()?).map_err(to_py)?).map_err(to_py);
             }
         }
-        let data = data.as_slice()?.to_vec();
+        let data = copy_of(data.as_slice()?, "data").map_err(to_py)?;
         let inner = Arc::clone(&self.inner);
         run_abandonable(py, self.work, move || lock(&inner)?.refactorise_values(&data))
     }
