@@ -6,8 +6,8 @@ use std::sync::Arc;
 use criterion::{criterion_group, criterion_main, Criterion};
 use sphkit::kernels::{Kernel, KernelName, KernelSpec};
 use sphkit::neighbours::{NeighbourOptions, NeighbourSearch};
-use sphkit::operators::pairwise::{self, PairwiseForm};
-use sphkit::operators::{reproducing, Functional, ReproducingOptions};
+use sphkit::operators::pairwise::PairwiseForm;
+use sphkit::operators::{Assembly, AssemblyOptions, Functional, ReproducingOptions};
 use sphkit::Particles;
 
 fn assembly(c: &mut Criterion) {
@@ -29,14 +29,16 @@ fn assembly(c: &mut Criterion) {
     let p4 = pattern(4.0);
     group.bench_function("interpolation", |b| {
         let form = PairwiseForm::Interpolation { shepard: false };
-        b.iter(|| pairwise::assemble(form, &particles, &particles, &p4, &kernel, h).unwrap())
+        let assembly = Assembly::new(&particles, &particles, &p4, &kernel, h).unwrap();
+        b.iter(|| assembly.pairwise(form, &AssemblyOptions::default()).unwrap())
     });
     let lap = Functional::laplacian(1, 1.0, 0.0);
     for degree in [3, 7] {
         let opts = ReproducingOptions { degree, ..Default::default() };
         let (p, hh) = if degree == 3 { (p4.clone(), h) } else { (pattern(10.0), 5.0 * dx) };
         group.bench_function(format!("corrected_degree{degree}"), |b| {
-            b.iter(|| reproducing::assemble(&particles, &particles, &p, &kernel, hh, &lap, &opts).unwrap())
+            let assembly = Assembly::new(&particles, &particles, &p, &kernel, hh).unwrap();
+            b.iter(|| assembly.reproducing(lap, &opts).unwrap())
         });
     }
     group.finish();

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use criterion::{criterion_group, criterion_main, Criterion};
 use sphkit::kernels::{Kernel, KernelName, KernelSpec};
 use sphkit::neighbours::{NeighbourOptions, NeighbourSearch};
-use sphkit::operators::{reproducing, Functional, ReproducingOptions};
+use sphkit::operators::{Assembly, Functional, ReproducingOptions};
 use sphkit::solve::{solve, SolveOptions};
 use sphkit::sparse::RowSource;
 use sphkit::Particles;
@@ -34,8 +34,8 @@ fn chain(c: &mut Criterion) {
                     let search =
                         NeighbourSearch::new(&particles, kernel.support() * h, &NeighbourOptions::default()).unwrap();
                     let pattern = Arc::new(search.pattern().unwrap());
-                    let l = reproducing::assemble(&particles, &particles, &pattern, &kernel, h, &functional, &options)
-                        .unwrap();
+                    let assembly = Assembly::new(&particles, &particles, &pattern, &kernel, h).unwrap();
+                    let l = assembly.reproducing(functional, &options).unwrap();
                     let a = l.with_rows(&[0, n - 1], RowSource::Identity).unwrap();
                     let mut rhs: Vec<f64> = x.iter().map(|x| x.exp()).collect();
                     rhs[0] = 0.0;

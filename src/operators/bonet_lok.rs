@@ -1,69 +1,41 @@
 //! The corrected gradient of Bonet & Lok (1999):
 //! grad f_i = M_i^-1 sum_j V_j (f_j - f_i) grad W_ij, with M_i = sum_j V_j grad W_ij (x_j - x_i)^T,
 //! exact for every linear field on any particle layout where M_i is invertible.
-
-use std::sync::Arc;
+//! [`Assembly::bonet_lok_gradient`] assembles it.
 
 use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
-use super::{check_assembly, check_finite, displacement, first_error, WHAT};
+use super::assembly::{Assembly, PerDimension};
+use super::{displacement, first_error, WHAT};
 use crate::error::SphError;
-use crate::interrupt::{Interrupt, NEVER};
-use crate::kernels::Kernel;
-use crate::particles::Particles;
-use crate::sparse::{split_rows_mut, CsrMatrix, Pattern};
+use crate::interrupt::Interrupt;
+use crate::sparse::{split_rows_mut, CsrMatrix};
 
 /// The radial kernel derivatives the corrected gradient evaluates.
 pub const KERNEL_ORDERS: &[usize] = &[1];
 
-/// One matrix per axis, each sharing `pattern`; targets must be the first sources (the diagonal
-/// is column i).
-///
-/// Errors: `InvalidArgument` for inconsistent inputs; `InsufficientNeighbours` (the lowest
-/// such particle) where the correction matrix is singular; `OutOfMemory`.
-pub fn assemble(
-    targets: &Particles,
-    sources: &Particles,
-    pattern: &Arc<Pattern>,
-    kernel: &Kernel,
-    h: f64,
-) -> Result<Vec<CsrMatrix>, SphError> {
-    assemble_interruptible(targets, sources, pattern, kernel, h, &NEVER)
+/// The corrected gradient on the assembly's pattern at smoothing length `h`: one matrix per
+/// axis, ending early with `Interrupted` once `interrupt` is raised (checked before every row).
+/// [`Assembly::bonet_lok_gradient`] has checked the inputs.
+pub(super) struct Gradient<'a> {
+    pub assembly: &'a Assembly<'a>,
+    pub h: f64,
+    pub interrupt: &'a Interrupt,
 }
 
-/// [`assemble`], ending early with `Interrupted` once `interrupt` is raised (checked before
-/// every row).
-///
-/// Errors as [`assemble`]; `Interrupted`.
-pub fn assemble_interruptible(
-    targets: &Particles,
-    sources: &Particles,
-    pattern: &Arc<Pattern>,
-    kernel: &Kernel,
-    h: f64,
-    interrupt: &Interrupt,
-) -> Result<Vec<CsrMatrix>, SphError> {
-    check_assembly(targets, sources, pattern, kernel, h, true)?;
-    let mats = match targets.dim() {
-        1 => assemble_dim::<1>(targets, sources, pattern, kernel, h, interrupt),
-        2 => assemble_dim::<2>(targets, sources, pattern, kernel, h, interrupt),
-        _ => assemble_dim::<3>(targets, sources, pattern, kernel, h, interrupt),
-    }?;
-    for m in &mats {
-        check_finite(m.data(), h)?;
+impl PerDimension for Gradient<'_> {
+    type Output = Result<Vec<CsrMatrix>, SphError>;
+
+    fn run<const D: usize>(self) -> Self::Output {
+        assemble_dim::<D>(self)
     }
-    Ok(mats)
 }
 
-fn assemble_dim<const D: usize>(
-    targets: &Particles,
-    sources: &Particles,
-    pattern: &Arc<Pattern>,
-    kernel: &Kernel,
-    h: f64,
-    interrupt: &Interrupt,
-) -> Result<Vec<CsrMatrix>, SphError> {
+fn assemble_dim<const D: usize>(work: Gradient<'_>) -> Result<Vec<CsrMatrix>, SphError> {
+    let Gradient { assembly, h, interrupt } = work;
+    let (targets, sources, pattern, kernel) =
+        (assembly.targets(), assembly.sources(), assembly.pattern(), assembly.kernel());
     let mut mats: Vec<CsrMatrix> = (0..D).map(|_| CsrMatrix::zeros(pattern.clone())).collect::<Result<_, _>>()?;
     let mut per_axis: Vec<Vec<&mut [f64]>> =
         mats.iter_mut().map(|m| split_rows_mut(m.data_mut(), pattern.indptr(), 1)).collect();

@@ -3,6 +3,7 @@
 //! Every operator maps values at *source* particles to values at *target* particles; the
 //! sparsity pattern is the neighbour list of the targets among the sources (support radius
 //! `kernel.support() * h`). Sources are usually the targets themselves, plus ghosts.
+//! [`Assembly`] holds these inputs, checked once, and assembles each form by a method of its own.
 //!
 //! - [`pairwise`]: sums of kernel values or derivatives, one weight per pair: interpolation,
 //!   the plain gradient, the paper's direct Laplacian sum_j V_j f_j lap W_ij, Brookshaw's form.
@@ -13,65 +14,25 @@
 //!   kernel-weighted moment correction of the FPM / MSPH / RKPM family (generalised moving least
 //!   squares). Degree 3 gives a second-order Laplacian on any layout, 5 fourth, 7 sixth.
 
+pub mod assembly;
 pub mod bonet_lok;
 mod chebyshev;
+#[cfg(test)]
+mod legacy;
 mod moments;
 mod monomials;
 pub mod pairwise;
 mod qr;
 pub mod reproducing;
 
+pub use assembly::{Assembly, AssemblyOptions};
 pub use reproducing::{Functional, ReproducingOptions, RowFunctionals, Smoothing};
 
 use crate::error::SphError;
-use crate::kernels::{check_h, Kernel};
 use crate::particles::Particles;
-use crate::sparse::Pattern;
 
 /// What an interrupted assembly reports.
 pub(crate) const WHAT: &str = "the operator assembly";
-
-/// The checks every assembly shares: a valid h, one dimension for the kernel and the particles,
-/// volumes on the sources, a pattern with one row per target and one column per source and,
-/// for forms that weight the diagonal, targets that are the first sources.
-pub(crate) fn check_assembly(
-    targets: &Particles,
-    sources: &Particles,
-    pattern: &Pattern,
-    kernel: &Kernel,
-    h: f64,
-    diagonal: bool,
-) -> Result<(), SphError> {
-    check_h(h)?;
-    if kernel.dim() != targets.dim() || sources.dim() != targets.dim() {
-        return Err(SphError::invalid(
-            "kernel",
-            format!("is {}D but the particles are {}D", kernel.dim(), targets.dim()),
-        ));
-    }
-    if !sources.has_volumes() {
-        return Err(SphError::invalid("sources", "need volumes (Particles::with_volumes)"));
-    }
-    if pattern.nrows() != targets.len() || pattern.ncols() != sources.len() {
-        return Err(SphError::invalid(
-            "pattern",
-            format!(
-                "is {} x {}, but there are {} targets and {} sources",
-                pattern.nrows(),
-                pattern.ncols(),
-                targets.len(),
-                sources.len()
-            ),
-        ));
-    }
-    if diagonal && sources.len() < targets.len() {
-        return Err(SphError::invalid("sources", "must start with the targets for a form that weights the diagonal"));
-    }
-    if targets.period() != sources.period() {
-        return Err(SphError::invalid("sources", "are periodic in another box than the targets"));
-    }
-    Ok(())
-}
 
 /// Whether `ok` holds for every element: a fold without early exit, which vectorises.
 #[inline]

@@ -8,18 +8,17 @@
 //! | Brookshaw Laplacian | 2 V_j r W'(r) / (r^2 + eta^2) on (f_i - f_j), so the row sums to 0 |
 //!
 //! Targets must be the first sources for the Brookshaw form (its diagonal is column i).
-
-use std::sync::Arc;
+//! [`Assembly::pairwise`] assembles them.
 
 use rayon::prelude::*;
 
-use super::{check_assembly, displacement, WHAT};
+use super::assembly::{Assembly, PerDimension};
+use super::{displacement, WHAT};
 use crate::error::SphError;
-use crate::interrupt::{Interrupt, NEVER};
-use crate::kernels::{Kernel, RadialEvaluator};
+use crate::interrupt::Interrupt;
+use crate::kernels::RadialEvaluator;
 use crate::memory::{advise_huge_pages, try_vec};
-use crate::particles::Particles;
-use crate::sparse::{split_rows_mut, CsrMatrix, Pattern};
+use crate::sparse::split_rows_mut;
 
 /// Which kernel-sum operator to build.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -51,47 +50,23 @@ impl PairwiseForm {
     }
 }
 
-/// Assemble `form` on `pattern` (the neighbours of each target among the sources); returns one
-/// matrix, or `dim` matrices for the gradient, each sharing `pattern`.
-///
-/// Errors: `InvalidArgument` for inconsistent inputs (see the module's checks) or a Brookshaw
-/// `eta` that is not finite and > 0; `OutOfMemory`.
-pub fn assemble(
-    form: PairwiseForm,
-    targets: &Particles,
-    sources: &Particles,
-    pattern: &Arc<Pattern>,
-    kernel: &Kernel,
-    h: f64,
-) -> Result<Vec<CsrMatrix>, SphError> {
-    assemble_interruptible(form, targets, sources, pattern, kernel, h, &NEVER)
+/// The values of `form` on the assembly's pattern at smoothing length `h`, one vector per
+/// output (`D` for the gradient), ending early with `Interrupted` once `interrupt` is raised
+/// (checked before every row: an atomic load, against a row's hundreds of nanoseconds of
+/// kernel sums). [`Assembly::pairwise`] has checked the inputs.
+pub(super) struct Values<'a> {
+    pub assembly: &'a Assembly<'a>,
+    pub form: PairwiseForm,
+    pub h: f64,
+    pub interrupt: &'a Interrupt,
 }
 
-/// [`assemble`], ending early with `Interrupted` once `interrupt` is raised (checked before
-/// every row: an atomic load, against a row's hundreds of nanoseconds of kernel sums).
-///
-/// Errors as [`assemble`]; `Interrupted`.
-pub fn assemble_interruptible(
-    form: PairwiseForm,
-    targets: &Particles,
-    sources: &Particles,
-    pattern: &Arc<Pattern>,
-    kernel: &Kernel,
-    h: f64,
-    interrupt: &Interrupt,
-) -> Result<Vec<CsrMatrix>, SphError> {
-    check_assembly(targets, sources, pattern, kernel, h, matches!(form, PairwiseForm::Brookshaw { .. }))?;
-    if let PairwiseForm::Brookshaw { eta } = form {
-        if !(eta.is_finite() && eta > 0.0) {
-            return Err(SphError::invalid("eta", format!("must be finite and > 0, got {eta}")));
-        }
+impl PerDimension for Values<'_> {
+    type Output = Result<Vec<Vec<f64>>, SphError>;
+
+    fn run<const D: usize>(self) -> Self::Output {
+        assemble_dim::<D>(self)
     }
-    let values = match targets.dim() {
-        1 => assemble_dim::<1>(form, targets, sources, pattern, kernel, h, interrupt)?,
-        2 => assemble_dim::<2>(form, targets, sources, pattern, kernel, h, interrupt)?,
-        _ => assemble_dim::<3>(form, targets, sources, pattern, kernel, h, interrupt)?,
-    };
-    values.into_iter().map(|v| CsrMatrix::new(pattern.clone(), v)).collect()
 }
 
 /// A row's distances and kernel derivatives, kept by each parallel task.
@@ -106,15 +81,10 @@ struct RowScratch {
     w2: Vec<f64>,
 }
 
-fn assemble_dim<const D: usize>(
-    form: PairwiseForm,
-    targets: &Particles,
-    sources: &Particles,
-    pattern: &Pattern,
-    kernel: &Kernel,
-    h: f64,
-    interrupt: &Interrupt,
-) -> Result<Vec<Vec<f64>>, SphError> {
+fn assemble_dim<const D: usize>(work: Values<'_>) -> Result<Vec<Vec<f64>>, SphError> {
+    let Values { assembly, form, h, interrupt } = work;
+    let (targets, sources, pattern, kernel) =
+        (assembly.targets(), assembly.sources(), assembly.pattern(), assembly.kernel());
     // One value per entry, or D interleaved values for the gradient, filled row by row in parallel.
     let width = if form == PairwiseForm::Gradient { D } else { 1 };
     let nnz = pattern.nnz();

@@ -18,18 +18,16 @@
 //! other degrees, and rows whose pivots cancel, by Householder QR of B,
 //! whose rank test needs no squared condition number.
 
-use std::sync::Arc;
-
 use rayon::prelude::*;
 
+use super::assembly::{Assembly, PerDimension};
 use super::monomials::Basis;
-use super::{check_assembly, first_error, moments, qr, WHAT};
+use super::{first_error, moments, qr, WHAT};
 use crate::error::SphError;
 use crate::interrupt::{Interrupt, NEVER};
-use crate::kernels::{Kernel, RadialEvaluator};
-use crate::memory::try_zeros;
+use crate::kernels::RadialEvaluator;
 use crate::particles::Particles;
-use crate::sparse::{split_rows_mut, CsrMatrix, Pattern};
+use crate::sparse::{split_rows_mut, Pattern};
 
 /// The highest polynomial degree the correction reproduces.
 pub const MAX_DEGREE: usize = 12;
@@ -124,113 +122,49 @@ pub enum RowFunctionals<'a> {
     PerRow(&'a [Functional]),
 }
 
+impl From<Functional> for RowFunctionals<'_> {
+    fn from(f: Functional) -> Self {
+        RowFunctionals::Same(f)
+    }
+}
+
+impl<'a> From<&'a [Functional]> for RowFunctionals<'a> {
+    fn from(fs: &'a [Functional]) -> Self {
+        RowFunctionals::PerRow(fs)
+    }
+}
+
+/// What [`Assembly::reproducing`] and [`Assembly::reproducing_rows`] take besides the
+/// functionals.
 #[derive(Clone, Copy, Debug)]
-pub struct ReproducingOptions {
+pub struct ReproducingOptions<'i> {
     /// Highest polynomial degree reproduced exactly (3 for a second-order Laplacian).
     pub degree: usize,
     /// Relative size below which a pivot of the moment QR counts as zero.
     pub rank_tolerance: f64,
+    /// Checked before every row: once raised, the assembly ends with `Interrupted`.
+    pub interrupt: &'i Interrupt,
 }
 
-impl Default for ReproducingOptions {
+impl Default for ReproducingOptions<'_> {
     fn default() -> Self {
-        ReproducingOptions { degree: 3, rank_tolerance: 1e-12 }
+        ReproducingOptions { degree: 3, rank_tolerance: 1e-12, interrupt: &NEVER }
     }
 }
 
-/// The rows of `functional` at every target, on `pattern` (the neighbours of each target among
-/// the sources: at least as many as monomials, in general position), sharing it.
-///
-/// Errors: `InvalidArgument` for inconsistent inputs or a degree outside
-/// `functional.order()..=MAX_DEGREE`; `InsufficientNeighbours` naming the lowest target whose
-/// neighbours cannot carry the correction; `OutOfMemory`.
-pub fn assemble<'s>(
-    targets: &Particles,
-    sources: &Particles,
-    pattern: &Arc<Pattern>,
-    kernel: &Kernel,
-    h: impl Into<Smoothing<'s>>,
-    functional: &Functional,
-    options: &ReproducingOptions,
-) -> Result<CsrMatrix, SphError> {
-    let same = RowFunctionals::Same(*functional);
-    assemble_interruptible(targets, sources, pattern, None, kernel, h.into(), same, options, &NEVER)
-}
-
-/// The rows at the targets `rows` only (row `k` of the result belongs to target `rows[k]`,
-/// with the neighbours of `pattern`'s row `rows[k]`), each with its functional.
-///
-/// Errors as [`assemble`]; also `InvalidArgument` for a row out of range or a `PerRow` list
-/// of the wrong length. A particle named in an error is a target index (`rows[k]`).
-#[allow(clippy::too_many_arguments)]
-pub fn assemble_rows<'s>(
-    targets: &Particles,
-    sources: &Particles,
-    pattern: &Pattern,
-    rows: &[usize],
-    kernel: &Kernel,
-    h: impl Into<Smoothing<'s>>,
-    functionals: RowFunctionals<'_>,
-    options: &ReproducingOptions,
-) -> Result<CsrMatrix, SphError> {
-    let selected = Arc::new(pattern.select_rows(rows)?);
-    let mut values = try_zeros(selected.nnz(), "operator values")?;
-    let h = h.into();
-    fill_with(targets, sources, pattern, Some(rows), kernel, h, functionals, options, true, &NEVER, &mut values)?;
-    CsrMatrix::new(selected, values)
-}
-
-/// [`assemble`] (`rows` None: every target, on `pattern` itself) or [`assemble_rows`] (the
-/// targets `rows`, on their rows of `pattern`), with one functional or one per row, ending
-/// early with `Interrupted` once `interrupt` is raised (checked before every row).
-///
-/// Errors as [`assemble_rows`]; `Interrupted`.
-#[allow(clippy::too_many_arguments)]
-pub fn assemble_interruptible(
-    targets: &Particles,
-    sources: &Particles,
-    pattern: &Arc<Pattern>,
+/// The values of the rows `rows` (all when `None`) of the assembly's pattern, written in order
+/// into `out`, with the fast paths of `moments` and `chebyshev` where they apply (`fast`; QR
+/// for every row without, for comparisons).
+pub(super) fn fill(
+    assembly: &Assembly<'_>,
     rows: Option<&[usize]>,
-    kernel: &Kernel,
-    h: Smoothing<'_>,
     functionals: RowFunctionals<'_>,
-    options: &ReproducingOptions,
-    interrupt: &Interrupt,
-) -> Result<CsrMatrix, SphError> {
-    let selected = match rows {
-        Some(rows) => Arc::new(pattern.select_rows(rows)?),
-        None => pattern.clone(),
-    };
-    let mut values = try_zeros(selected.nnz(), "operator values")?;
-    fill_with(targets, sources, pattern, rows, kernel, h, functionals, options, true, interrupt, &mut values)?;
-    CsrMatrix::new(selected, values)
-}
-
-/// The values of the rows `rows` (all when `None`) of `pattern`, written in order into `out`;
-/// the LDL^T fast path is turned off when `fast` is false (for comparisons).
-#[allow(clippy::too_many_arguments)]
-fn fill_with(
-    targets: &Particles,
-    sources: &Particles,
-    pattern: &Pattern,
-    rows: Option<&[usize]>,
-    kernel: &Kernel,
-    h: Smoothing<'_>,
-    functionals: RowFunctionals<'_>,
-    options: &ReproducingOptions,
+    options: &ReproducingOptions<'_>,
     fast: bool,
-    interrupt: &Interrupt,
     out: &mut [f64],
 ) -> Result<(), SphError> {
-    if let Smoothing::PerTarget(hs) = h {
-        if hs.len() != targets.len() {
-            return Err(SphError::invalid("h", format!("has {} values for {} targets", hs.len(), targets.len())));
-        }
-        if let Some(i) = hs.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
-            return Err(SphError::invalid("h", format!("must be finite and > 0, got {} at target {i}", hs[i])));
-        }
-    }
-    check_assembly(targets, sources, pattern, kernel, h.largest(), false)?;
+    let (targets, sources, pattern, kernel, h) =
+        (assembly.targets(), assembly.sources(), &**assembly.pattern(), assembly.kernel(), assembly.h());
     let dim = targets.dim();
     let n_rows = rows.map_or(pattern.nrows(), <[usize]>::len);
     let order = match functionals {
@@ -259,9 +193,7 @@ fn fill_with(
             ),
         ));
     }
-    if let Some(&r) = rows.and_then(|rows| rows.iter().find(|&&r| r >= pattern.nrows())) {
-        return Err(SphError::invalid("rows", format!("row {r} is out of range for {} targets", pattern.nrows())));
-    }
+    debug_assert!(rows.is_none_or(|rows| rows.iter().all(|&r| r < pattern.nrows())), "rows checked by select_rows");
     let basis = Basis::new(dim, options.degree);
     let (scale, evaluator) = match h {
         Smoothing::Uniform(h) => (kernel.support() * h, kernel.evaluator(h, 0)),
@@ -276,12 +208,22 @@ fn fill_with(
         (_, RowFunctionals::Same(f)) => Rhs::Same(rhs_of(&f)),
         (_, RowFunctionals::PerRow(fs)) => Rhs::PerRow(fs.iter().flat_map(rhs_of).collect()),
     };
-    let assembly =
-        Rows { targets, sources, pattern, rows, kernel: evaluator, scale, basis, rhs, options, fast, interrupt };
-    match dim {
-        1 => assembly.fill::<1>(out),
-        2 => assembly.fill::<2>(out),
-        _ => assembly.fill::<3>(out),
+    let interrupt = options.interrupt;
+    let rows = Rows { targets, sources, pattern, rows, kernel: evaluator, scale, basis, rhs, options, fast, interrupt };
+    assembly.dispatch(Fill { rows: &rows, out })
+}
+
+/// [`Rows::fill`] in the assembly's dimension.
+struct Fill<'r> {
+    rows: &'r Rows<'r>,
+    out: &'r mut [f64],
+}
+
+impl PerDimension for Fill<'_> {
+    type Output = Result<(), SphError>;
+
+    fn run<const D: usize>(self) -> Self::Output {
+        self.rows.fill::<D>(self.out)
     }
 }
 
@@ -307,7 +249,7 @@ struct Rows<'a> {
     scale: f64,
     basis: Basis,
     rhs: Rhs<'a>,
-    options: &'a ReproducingOptions,
+    options: &'a ReproducingOptions<'a>,
     fast: bool,
     /// Checked before every row: a raised one ends the assembly with `Interrupted`.
     interrupt: &'a Interrupt,
@@ -533,9 +475,12 @@ fn qr_row<const D: usize>(
 mod tests {
     use rand::{Rng, SeedableRng};
 
+    use std::sync::Arc;
+
     use super::*;
-    use crate::kernels::{KernelName, KernelSpec};
+    use crate::kernels::{Kernel, KernelName, KernelSpec};
     use crate::operators::pairwise::PairwiseForm;
+    use crate::operators::AssemblyOptions;
 
     /// A jittered lattice in the unit box (walls included), with the neighbour CSR by brute force.
     fn layout(dim: usize, side: usize, jitter: f64, radius: f64, seed: u64) -> (Vec<f64>, Vec<usize>, Vec<usize>) {
@@ -560,25 +505,26 @@ mod tests {
         (points, indptr, indices)
     }
 
-    fn both_paths(
-        points: &[f64],
-        volumes: &[f64],
+    /// Particles with volumes and their neighbour pattern from a [`layout`].
+    fn on_layout<'a>(
+        points: &'a [f64],
+        volumes: &'a [f64],
         dim: usize,
         indptr: &[usize],
         indices: &[usize],
-        kernel: &Kernel,
-        h: f64,
-        functional: &Functional,
-        degree: usize,
-    ) -> (Vec<f64>, Vec<f64>) {
+    ) -> (Particles<'a>, Arc<Pattern>) {
         let p = Particles::new(points, dim).unwrap().with_volumes(volumes).unwrap();
         let pattern = Pattern::try_new(p.len(), indptr.to_vec(), indices.to_vec()).unwrap();
+        (p, Arc::new(pattern))
+    }
+
+    /// The rows of `functional` at every target, by the fast paths and by QR alone.
+    fn both_paths(assembly: &Assembly<'_>, functional: Functional, degree: usize) -> (Vec<f64>, Vec<f64>) {
         let options = ReproducingOptions { degree, ..Default::default() };
-        let mut fast = vec![0.0; indices.len()];
-        let mut qr = vec![0.0; indices.len()];
-        let f = RowFunctionals::Same(*functional);
-        fill_with(&p, &p, &pattern, None, kernel, h.into(), f, &options, true, &NEVER, &mut fast).unwrap();
-        fill_with(&p, &p, &pattern, None, kernel, h.into(), f, &options, false, &NEVER, &mut qr).unwrap();
+        let nnz = assembly.pattern().nnz();
+        let (mut fast, mut qr) = (vec![0.0; nnz], vec![0.0; nnz]);
+        fill(assembly, None, functional.into(), &options, true, &mut fast).unwrap();
+        fill(assembly, None, functional.into(), &options, false, &mut qr).unwrap();
         (fast, qr)
     }
 
@@ -600,8 +546,9 @@ mod tests {
                     // degree 1 cannot carry second derivatives: its functional has none
                     let second = if degree >= 2 { [1.0, -0.5, 2.0] } else { [0.0; 3] };
                     let functional = Functional { second, first: [0.3, 1.0, -2.0], value: 0.7 };
-                    let (fast, qr) =
-                        both_paths(&points, &volumes, dim, &indptr, &indices, &kernel, h, &functional, degree);
+                    let (p, pattern) = on_layout(&points, &volumes, dim, &indptr, &indices);
+                    let assembly = Assembly::new(&p, &p, &pattern, &kernel, h).unwrap();
+                    let (fast, qr) = both_paths(&assembly, functional, degree);
                     // the fast path was taken: its rounding differs from QR's in most rows
                     let differ = fast.iter().zip(&qr).filter(|(a, b)| a != b).count();
                     assert!(
@@ -660,7 +607,9 @@ mod tests {
                 let (points, indptr, indices) = layout(1, side, jitter, kernel.support() * h, seed);
                 let volumes = vec![dx; side];
                 let functional = Functional { second: [1.0, 0.0, 0.0], first: [0.4, 0.0, 0.0], value: -0.3 };
-                let (fast, qr) = both_paths(&points, &volumes, 1, &indptr, &indices, &kernel, h, &functional, degree);
+                let (p, pattern) = on_layout(&points, &volumes, 1, &indptr, &indices);
+                let assembly = Assembly::new(&p, &p, &pattern, &kernel, h).unwrap();
+                let (fast, qr) = both_paths(&assembly, functional, degree);
                 let differ = (0..side).filter(|&i| (indptr[i]..indptr[i + 1]).any(|e| fast[e] != qr[e])).count();
                 assert!(differ > side / 2, "degree {degree}: the fast path was taken in {differ} of {side} rows");
                 for i in 0..side {
@@ -698,9 +647,7 @@ mod tests {
         let lap = Functional::laplacian(1, 1.0, 0.0);
         let p = Particles::new(&points, 1).unwrap().with_volumes(&volumes).unwrap();
         let targets = Particles::new(&points[..1], 1).unwrap();
-        let pattern = Pattern::try_new(4, indptr.to_vec(), indices.to_vec()).unwrap();
-        let same = RowFunctionals::Same(lap);
-        let options = ReproducingOptions::default();
+        let pattern = Arc::new(Pattern::try_new(4, indptr.to_vec(), indices.to_vec()).unwrap());
         let y: Vec<f64> = points.iter().map(|x| x / kernel.support() / h).collect();
         let w: Vec<f64> = points.iter().map(|&x| kernel.eval(x.abs(), h, 0)).collect();
         let mut scratch = vec![0.0; 4];
@@ -709,10 +656,8 @@ mod tests {
             !moments::small_solver(1, 3).unwrap()(&y, &w, &rhs, &mut scratch, &mut Vec::new()),
             "the fast path must decline"
         );
-        let mut auto = vec![0.0; 4];
-        let mut qr = vec![0.0; 4];
-        fill_with(&targets, &p, &pattern, None, &kernel, h.into(), same, &options, true, &NEVER, &mut auto).unwrap();
-        fill_with(&targets, &p, &pattern, None, &kernel, h.into(), same, &options, false, &NEVER, &mut qr).unwrap();
+        let assembly = Assembly::new(&targets, &p, &pattern, &kernel, h).unwrap();
+        let (auto, qr) = both_paths(&assembly, lap, 3);
         assert_eq!(auto, qr);
         // and the QR weights (about 1/delta in size) still reproduce 1'' = x'' = 0, x^2'' = 2, x^3'' = 0
         let size: f64 = auto.iter().map(|a| a.abs()).sum();
@@ -735,7 +680,9 @@ mod tests {
         let lap = Functional::laplacian(2, 1.0, 0.0);
         let options = ReproducingOptions { degree: 3, ..Default::default() };
         let hs: Vec<f64> = (0..n).map(|i| dx * (2.0 + 0.4 * (i % 7) as f64 / 6.0)).collect();
-        let varying = assemble(&p, &p, &pattern, &kernel, Smoothing::PerTarget(&hs), &lap, &options).unwrap();
+        let on =
+            |h: Smoothing<'_>| Assembly::new(&p, &p, &pattern, &kernel, h).and_then(|a| a.reproducing(lap, &options));
+        let varying = on(Smoothing::PerTarget(&hs)).unwrap();
         // lap (x^2 y + x^3) = 2 y + 6 x, exact for degree 3
         let u: Vec<f64> = (0..n).map(|i| points[2 * i].powi(2) * points[2 * i + 1] + points[2 * i].powi(3)).collect();
         for i in 0..n {
@@ -745,52 +692,51 @@ mod tests {
             assert!((got - (2.0 * y + 6.0 * x)).abs() < 1e-8, "row {i}: {got}");
         }
         let same = vec![2.0 * dx; n];
-        let per = assemble(&p, &p, &pattern, &kernel, Smoothing::PerTarget(&same), &lap, &options).unwrap();
-        let uniform = assemble(&p, &p, &pattern, &kernel, 2.0 * dx, &lap, &options).unwrap();
+        let per = on(Smoothing::PerTarget(&same)).unwrap();
+        let uniform = on(Smoothing::Uniform(2.0 * dx)).unwrap();
         for (a, b) in per.data().iter().zip(uniform.data()) {
             assert!((a - b).abs() <= 1e-9 * b.abs().max(1.0 / (dx * dx)), "{a} vs {b}");
         }
         let short = vec![dx; 3];
-        assert!(assemble(&p, &p, &pattern, &kernel, Smoothing::PerTarget(&short), &lap, &options).is_err());
+        assert!(on(Smoothing::PerTarget(&short)).is_err());
     }
 
     #[test]
     fn a_raised_interrupt_ends_every_assembly_and_an_unraised_one_changes_nothing() {
-        use crate::operators::{bonet_lok, pairwise};
         let kernel = Kernel::new(&KernelSpec::new(KernelName::WendlandC4), 2).unwrap();
         let (dx, h) = (1.0 / 11.0, 1.6 / 11.0);
         let (points, indptr, indices) = layout(2, 12, 0.3, kernel.support() * h, 3);
         let volumes = vec![dx * dx; 144];
-        let p = Particles::new(&points, 2).unwrap().with_volumes(&volumes).unwrap();
-        let pattern = Arc::new(Pattern::try_new(144, indptr, indices).unwrap());
-        let lap = RowFunctionals::Same(Functional::laplacian(2, 1.0, 0.0));
-        let options = ReproducingOptions::default();
+        let (p, pattern) = on_layout(&points, &volumes, 2, &indptr, &indices);
+        let assembly = Assembly::new(&p, &p, &pattern, &kernel, h).unwrap();
+        let lap = Functional::laplacian(2, 1.0, 0.0);
         let (raised, unraised) = (Interrupt::new(), Interrupt::new());
         raised.raise();
         let interrupted = |e: SphError| matches!(e, SphError::Interrupted { .. });
-        let h_ = Smoothing::Uniform(h);
-        let run = |i: &Interrupt| assemble_interruptible(&p, &p, &pattern, None, &kernel, h_, lap, &options, i);
-        assert!(interrupted(run(&raised).unwrap_err()));
-        let plain = assemble(&p, &p, &pattern, &kernel, h, &Functional::laplacian(2, 1.0, 0.0), &options).unwrap();
-        assert_eq!(run(&unraised).unwrap().data(), plain.data());
+        let corrected = |i| ReproducingOptions { interrupt: i, ..Default::default() };
+        let plain = assembly.reproducing(lap, &ReproducingOptions::default()).unwrap();
+        assert!(interrupted(assembly.reproducing(lap, &corrected(&raised)).unwrap_err()));
+        assert_eq!(assembly.reproducing(lap, &corrected(&unraised)).unwrap().data(), plain.data());
+        // the chosen rows are those rows of the whole operator, on a pattern of their own
         let rows = [3, 50, 7];
-        let some =
-            assemble_interruptible(&p, &p, &pattern, Some(&rows), &kernel, h_, lap, &options, &unraised).unwrap();
-        let selected = assemble_rows(&p, &p, &pattern, &rows, &kernel, h, lap, &options).unwrap();
-        assert_eq!(some.data(), selected.data());
-        assert_eq!(some.pattern().indices(), selected.pattern().indices());
+        assert!(interrupted(assembly.reproducing_rows(&rows, lap, &corrected(&raised)).unwrap_err()));
+        let some = assembly.reproducing_rows(&rows, lap, &corrected(&unraised)).unwrap();
+        for (k, &r) in rows.iter().enumerate() {
+            assert_eq!(some.row(k), plain.row(r));
+        }
+        let (on_raised, on_unraised) =
+            (AssemblyOptions { interrupt: &raised }, AssemblyOptions { interrupt: &unraised });
         for form in
             [PairwiseForm::Interpolation { shepard: true }, PairwiseForm::Gradient, PairwiseForm::DirectLaplacian]
         {
-            let e = pairwise::assemble_interruptible(form, &p, &p, &pattern, &kernel, h, &raised).unwrap_err();
-            assert!(interrupted(e));
-            let a = pairwise::assemble_interruptible(form, &p, &p, &pattern, &kernel, h, &unraised).unwrap();
-            let b = pairwise::assemble(form, &p, &p, &pattern, &kernel, h).unwrap();
+            assert!(interrupted(assembly.pairwise(form, &on_raised).unwrap_err()));
+            let a = assembly.pairwise(form, &on_unraised).unwrap();
+            let b = assembly.pairwise(form, &AssemblyOptions::default()).unwrap();
             assert!(a.iter().zip(&b).all(|(a, b)| a.data() == b.data()));
         }
-        assert!(interrupted(bonet_lok::assemble_interruptible(&p, &p, &pattern, &kernel, h, &raised).unwrap_err()));
-        let a = bonet_lok::assemble_interruptible(&p, &p, &pattern, &kernel, h, &unraised).unwrap();
-        let b = bonet_lok::assemble(&p, &p, &pattern, &kernel, h).unwrap();
+        assert!(interrupted(assembly.bonet_lok_gradient(&on_raised).unwrap_err()));
+        let a = assembly.bonet_lok_gradient(&on_unraised).unwrap();
+        let b = assembly.bonet_lok_gradient(&AssemblyOptions::default()).unwrap();
         assert!(a.iter().zip(&b).all(|(a, b)| a.data() == b.data()));
     }
 }

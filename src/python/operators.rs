@@ -18,9 +18,9 @@ use super::kernels::PyKernel;
 use super::particles::PyParticles;
 use super::sparse::PyPattern;
 use crate::neighbours::{NeighbourOptions, NeighbourSearch};
-use crate::operators::pairwise::{self, PairwiseForm};
-use crate::operators::reproducing::{self, Smoothing, KERNEL_ORDERS as REPRODUCING_ORDERS};
-use crate::operators::{bonet_lok, Functional, ReproducingOptions, RowFunctionals};
+use crate::operators::pairwise::PairwiseForm;
+use crate::operators::reproducing::{Smoothing, KERNEL_ORDERS as REPRODUCING_ORDERS};
+use crate::operators::{bonet_lok, Assembly, AssemblyOptions, Functional, ReproducingOptions, RowFunctionals};
 use crate::particles::Particles;
 use crate::sparse::Pattern;
 use crate::SphError;
@@ -113,9 +113,13 @@ pub fn assemble_pairwise<'py>(
     let form = pairwise_form(form, eta).map_err(to_py)?;
     let arc = neighbour_pattern(py, targets, sources, support_radius(kernel, h)?, &pattern)?;
     let (t, s, k) = (targets.get().view(), sources.get().view(), &kernel.inner);
-    let mats = run_cancellable(py, arc.nnz() as f64 * cost::PAIRWISE_ENTRY, |interrupt| match form {
-        None => bonet_lok::assemble_interruptible(&t, &s, &arc, k, h, interrupt),
-        Some(form) => pairwise::assemble_interruptible(form, &t, &s, &arc, k, h, interrupt),
+    let mats = run_cancellable(py, arc.nnz() as f64 * cost::PAIRWISE_ENTRY, |interrupt| {
+        let assembly = Assembly::new(&t, &s, &arc, k, h)?;
+        let options = AssemblyOptions { interrupt };
+        match form {
+            None => assembly.bonet_lok_gradient(&options),
+            Some(form) => assembly.pairwise(form, &options),
+        }
     })?;
     let data: Vec<_> = mats.into_iter().map(|m| m.into_parts().1.into_pyarray(py)).collect();
     let (indptr, indices) = pattern_out(py, arc, &pattern);
@@ -182,7 +186,6 @@ pub fn assemble_reproducing<'py>(
         Some(fs) => RowFunctionals::PerRow(fs),
         None => RowFunctionals::Same(Functional { second, first, value }),
     };
-    let options = ReproducingOptions { degree, ..Default::default() };
     let entries = match &rows {
         Some(r) => r.iter().map(|&i| arc.span(i.min(arc.nrows().saturating_sub(1))).len()).sum(),
         None => arc.nnz(),
@@ -198,7 +201,12 @@ pub fn assemble_reproducing<'py>(
             }
             (rows, _) => rows.as_deref(),
         };
-        reproducing::assemble_interruptible(&t, &s, &arc, rows, k, h, functionals, &options, interrupt)
+        let assembly = Assembly::new(&t, &s, &arc, k, h)?;
+        let options = ReproducingOptions { degree, interrupt, ..Default::default() };
+        match rows {
+            Some(rows) => assembly.reproducing_rows(rows, functionals, &options),
+            None => assembly.reproducing(functionals, &options),
+        }
     })?;
     drop(arc);
     let (result_pattern, data) = matrix.into_parts();

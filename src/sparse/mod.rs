@@ -17,7 +17,7 @@
 //! use std::sync::Arc;
 //! use sphkit::kernels::{Kernel, KernelName, KernelSpec};
 //! use sphkit::neighbours::{NeighbourOptions, NeighbourSearch};
-//! use sphkit::operators::{reproducing, Functional, ReproducingOptions};
+//! use sphkit::operators::{Assembly, Functional, ReproducingOptions};
 //! use sphkit::solve::{solve, SolveOptions};
 //! use sphkit::sparse::RowSource;
 //! use sphkit::Particles;
@@ -33,7 +33,8 @@
 //! let pattern = Arc::new(search.pattern().unwrap());
 //! let options = ReproducingOptions { degree: 5, ..Default::default() };
 //! let lap = Functional::laplacian(1, 1.0, 0.0);
-//! let l = reproducing::assemble(&particles, &particles, &pattern, &kernel, h, &lap, &options).unwrap();
+//! let assembly = Assembly::new(&particles, &particles, &pattern, &kernel, h).unwrap();
+//! let l = assembly.reproducing(lap, &options).unwrap();
 //! let a = l.with_rows(&[0, n - 1], RowSource::Identity).unwrap();
 //! let mut b: Vec<f64> = x.iter().map(|x| x.exp()).collect();
 //! b[0] = 0.0;

@@ -8,7 +8,7 @@ use crate::error::SphError;
 use crate::interrupt::{Interrupt, NEVER};
 use crate::kernels::{Kernel, KernelName, KernelSpec};
 use crate::neighbours::{NeighbourOptions, NeighbourSearch};
-use crate::operators::{reproducing, Functional, ReproducingOptions};
+use crate::operators::{Assembly, Functional, ReproducingOptions};
 use crate::solve::{solve, SolveMethod, SolveOptions};
 use crate::sparse::{stack_rows, CsrMatrix, Pattern, RowBlock, RowSource};
 use crate::Particles;
@@ -45,7 +45,8 @@ fn poisson(m: usize, dim: usize) -> (CsrMatrix, Vec<f64>) {
     let pattern = Arc::new(search.query_pattern(&targets).unwrap());
     let laplacian = Functional::laplacian(dim, 1.0, 0.0);
     let options = ReproducingOptions::default();
-    let rows = reproducing::assemble(&targets, &particles, &pattern, &kernel, h, &laplacian, &options).unwrap();
+    let assembly = Assembly::new(&targets, &particles, &pattern, &kernel, h).unwrap();
+    let rows = assembly.reproducing(laplacian, &options).unwrap();
     let blocks = [
         RowBlock { rows: &interior, source: RowSource::Listed(&rows) },
         RowBlock { rows: &wall, source: RowSource::Identity },

@@ -1,0 +1,201 @@
+use std::sync::Arc;
+
+use rayon::prelude::*;
+
+use super::super::{displacement, WHAT};
+use super::check_assembly;
+use crate::error::SphError;
+use crate::interrupt::{Interrupt, NEVER};
+use crate::kernels::{Kernel, RadialEvaluator};
+use crate::memory::{advise_huge_pages, try_vec};
+use crate::particles::Particles;
+use crate::sparse::{split_rows_mut, CsrMatrix, Pattern};
+
+pub use crate::operators::pairwise::PairwiseForm;
+
+/// Assemble `form` on `pattern` (the neighbours of each target among the sources); returns one
+/// matrix, or `dim` matrices for the gradient, each sharing `pattern`.
+///
+/// Errors: `InvalidArgument` for inconsistent inputs (see the module's checks) or a Brookshaw
+/// `eta` that is not finite and > 0; `OutOfMemory`.
+pub fn assemble(
+    form: PairwiseForm,
+    targets: &Particles,
+    sources: &Particles,
+    pattern: &Arc<Pattern>,
+    kernel: &Kernel,
+    h: f64,
+) -> Result<Vec<CsrMatrix>, SphError> {
+    assemble_interruptible(form, targets, sources, pattern, kernel, h, &NEVER)
+}
+
+/// [`assemble`], ending early with `Interrupted` once `interrupt` is raised (checked before
+/// every row: an atomic load, against a row's hundreds of nanoseconds of kernel sums).
+///
+/// Errors as [`assemble`]; `Interrupted`.
+pub fn assemble_interruptible(
+    form: PairwiseForm,
+    targets: &Particles,
+    sources: &Particles,
+    pattern: &Arc<Pattern>,
+    kernel: &Kernel,
+    h: f64,
+    interrupt: &Interrupt,
+) -> Result<Vec<CsrMatrix>, SphError> {
+    check_assembly(targets, sources, pattern, kernel, h, matches!(form, PairwiseForm::Brookshaw { .. }))?;
+    if let PairwiseForm::Brookshaw { eta } = form {
+        if !(eta.is_finite() && eta > 0.0) {
+            return Err(SphError::invalid("eta", format!("must be finite and > 0, got {eta}")));
+        }
+    }
+    let values = match targets.dim() {
+        1 => assemble_dim::<1>(form, targets, sources, pattern, kernel, h, interrupt)?,
+        2 => assemble_dim::<2>(form, targets, sources, pattern, kernel, h, interrupt)?,
+        _ => assemble_dim::<3>(form, targets, sources, pattern, kernel, h, interrupt)?,
+    };
+    values.into_iter().map(|v| CsrMatrix::new(pattern.clone(), v)).collect()
+}
+
+/// A row's distances and kernel derivatives, kept by each parallel task.
+#[derive(Default)]
+struct RowScratch {
+    /// The row's values, before they go to the output.
+    row: Vec<f64>,
+    /// Displacements x_i - x_j, D per neighbour (the gradients' only).
+    d: Vec<f64>,
+    r: Vec<f64>,
+    w1: Vec<f64>,
+    w2: Vec<f64>,
+}
+
+fn assemble_dim<const D: usize>(
+    form: PairwiseForm,
+    targets: &Particles,
+    sources: &Particles,
+    pattern: &Pattern,
+    kernel: &Kernel,
+    h: f64,
+    interrupt: &Interrupt,
+) -> Result<Vec<Vec<f64>>, SphError> {
+    // One value per entry, or D interleaved values for the gradient, filled row by row in parallel.
+    let width = if form == PairwiseForm::Gradient { D } else { 1 };
+    let nnz = pattern.nnz();
+    // Every entry is written once below: the buffer is not zeroed first (for 5.5M entries the
+    // zeroing was as long as the kernel sums), and it asks for huge pages to fault in.
+    let mut values = try_vec::<f64>(nnz * width, "operator values")?;
+    advise_huge_pages(&mut values);
+    let orders = form.kernel_orders(D);
+    let evaluator = |order: usize| kernel.evaluator(h, order);
+    let (w0, w1, w2) = (evaluator(0), evaluator(1), evaluator(2));
+    let eta2 = match form {
+        PairwiseForm::Brookshaw { eta } => (eta * h).powi(2),
+        _ => 0.0,
+    };
+    let slots = &mut values.spare_capacity_mut()[..nnz * width];
+    split_rows_mut(slots, pattern.indptr(), width).into_par_iter().enumerate().with_min_len(256).for_each_init(
+        RowScratch::default,
+        |s, (i, slots)| {
+            if interrupt.is_raised() {
+                return; // the length is never set below: the unwritten slots are dropped
+            }
+            let xi = targets.point(i);
+            let cols = pattern.row(i);
+            let n = cols.len();
+            s.r.resize(n, 0.0);
+            s.row.resize(n * width, 0.0);
+            let out = &mut s.row[..n * width];
+            if form == PairwiseForm::Gradient {
+                s.d.resize(n * D, 0.0);
+            }
+            for (e, &j) in cols.iter().enumerate() {
+                let (d, r) = displacement::<D>(sources, xi, sources.point(j));
+                s.r[e] = r;
+                if form == PairwiseForm::Gradient {
+                    s.d[e * D..(e + 1) * D].copy_from_slice(&d);
+                }
+            }
+            // the kernel derivatives of the whole row in one monomorphised loop each
+            let derivative = |order: usize, into: &mut Vec<f64>, w: &RadialEvaluator| {
+                if orders.contains(&order) {
+                    into.clear();
+                    into.extend_from_slice(&s.r);
+                    w.values_in_place(into);
+                }
+            };
+            derivative(1, &mut s.w1, &w1);
+            derivative(2, &mut s.w2, &w2);
+            let volume = |e: usize| sources.volume(cols[e]);
+            match form {
+                PairwiseForm::Interpolation { shepard } => {
+                    out.copy_from_slice(&s.r);
+                    w0.values_in_place(out);
+                    for (e, o) in out.iter_mut().enumerate() {
+                        *o *= volume(e);
+                    }
+                    let sum: f64 = out.iter().sum();
+                    if shepard && sum > 0.0 {
+                        out.iter_mut().for_each(|v| *v /= sum);
+                    }
+                }
+                PairwiseForm::Gradient => {
+                    for e in 0..n {
+                        let r = s.r[e];
+                        let c = if r > 0.0 { volume(e) * s.w1[e] / r } else { 0.0 };
+                        for a in 0..D {
+                            out[e * D + a] = c * s.d[e * D + a];
+                        }
+                    }
+                }
+                PairwiseForm::DirectLaplacian => {
+                    for (e, o) in out.iter_mut().enumerate() {
+                        let r = s.r[e];
+                        // lap W = W'' + (d - 1) W'/r, d W''(0) at r = 0; in 1D W'' alone
+                        let lap = if D == 1 {
+                            s.w2[e]
+                        } else if r > 0.0 {
+                            s.w2[e] + (D as f64 - 1.0) * s.w1[e] / r
+                        } else {
+                            D as f64 * s.w2[e]
+                        };
+                        *o = volume(e) * lap;
+                    }
+                }
+                PairwiseForm::Brookshaw { .. } => {
+                    let mut off = 0.0;
+                    let mut diagonal = None;
+                    for (e, o) in out.iter_mut().enumerate() {
+                        let r = s.r[e];
+                        *o = -2.0 * volume(e) * r * s.w1[e] / (r * r + eta2);
+                        if cols[e] == i {
+                            diagonal = Some(e);
+                        } else {
+                            off += *o;
+                        }
+                    }
+                    // sum_j w_ij (f_j - f_i): the diagonal carries minus the off-diagonal sum
+                    if let Some(e) = diagonal {
+                        out[e] = -off;
+                    }
+                }
+            }
+            for (slot, &v) in slots.iter_mut().zip(out.iter()) {
+                slot.write(v);
+            }
+        },
+    );
+    interrupt.check(WHAT)?;
+    // SAFETY: the rows partition the nnz * width slots, and each row wrote all of its own above
+    // (none was skipped: the interrupt was not raised).
+    unsafe { values.set_len(nnz * width) };
+    super::super::check_finite(&values, h)?;
+    if width == 1 {
+        return Ok(vec![values]);
+    }
+    (0..width)
+        .map(|a| {
+            let mut axis = crate::memory::try_vec(nnz, "gradient values")?;
+            axis.extend(values.iter().skip(a).step_by(width));
+            Ok(axis)
+        })
+        .collect()
+}
