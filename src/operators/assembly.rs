@@ -276,3 +276,204 @@ impl<'a> Assembly<'a> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+
+    use super::*;
+    use crate::kernels::{KernelName, KernelSpec};
+    use crate::operators::Functional;
+
+    /// A jittered lattice of `side^dim` points in [0, 1) with random volumes, periodic with
+    /// box length 1 or open, and the pattern of the points among themselves (minimum images)
+    /// within `radius`, by brute force.
+    struct Layout {
+        points: Vec<f64>,
+        volumes: Vec<f64>,
+        dim: usize,
+        periodic: bool,
+        pattern: Arc<Pattern>,
+    }
+
+    impl Layout {
+        fn new(dim: usize, side: usize, radius: f64, periodic: bool) -> Layout {
+            let mut rng = rand::rngs::StdRng::seed_from_u64(dim as u64 + 10 * periodic as u64);
+            let dx = 1.0 / side as f64;
+            let n = side.pow(dim as u32);
+            let points: Vec<f64> = (0..n * dim)
+                .map(|k| {
+                    let lattice = ((k / dim) / side.pow((k % dim) as u32) % side) as f64 * dx;
+                    (lattice + 0.4 * dx * rng.random_range(-0.5..0.5)).rem_euclid(1.0)
+                })
+                .collect();
+            let volumes = (0..n).map(|_| rng.random_range(0.7..1.3) * dx.powi(dim as i32)).collect();
+            let mut layout = Layout {
+                points,
+                volumes,
+                dim,
+                periodic,
+                pattern: Arc::new(Pattern::try_new(0, vec![0], vec![]).unwrap()),
+            };
+            let (mut indptr, mut indices) = (vec![0], Vec::new());
+            for i in 0..n {
+                indices.extend(
+                    (0..n).filter(|&j| layout.offset(i, j).iter().map(|d| d * d).sum::<f64>() <= radius * radius),
+                );
+                indptr.push(indices.len());
+            }
+            layout.pattern = Arc::new(Pattern::try_new(n, indptr, indices).unwrap());
+            layout
+        }
+
+        fn particles(&self) -> Particles<'_> {
+            let p = Particles::new(&self.points, self.dim).unwrap().with_volumes(&self.volumes).unwrap();
+            if self.periodic {
+                p.periodic([1.0; 3]).unwrap()
+            } else {
+                p
+            }
+        }
+
+        /// x_i - x_j, folded to the minimum image when periodic.
+        fn offset(&self, i: usize, j: usize) -> Vec<f64> {
+            (0..self.dim)
+                .map(|a| {
+                    let d = self.points[i * self.dim + a] - self.points[j * self.dim + a];
+                    if self.periodic {
+                        d - d.round()
+                    } else {
+                        d
+                    }
+                })
+                .collect()
+        }
+    }
+
+    #[test]
+    fn the_kernel_sums_are_their_formulas() {
+        for (dim, side) in [(1, 40), (2, 12), (3, 6)] {
+            for periodic in [false, true] {
+                let kernel = Kernel::new(&KernelSpec::new(KernelName::WendlandC4), dim).unwrap();
+                let h = 1.5 / side as f64;
+                let l = Layout::new(dim, side, kernel.support() * h, periodic);
+                let p = l.particles();
+                let assembly = Assembly::new(&p, &p, &l.pattern, &kernel, h).unwrap();
+                let on = |form| assembly.pairwise(form, &AssemblyOptions::default()).unwrap();
+                let interpolation = on(PairwiseForm::Interpolation { shepard: false });
+                let shepard = on(PairwiseForm::Interpolation { shepard: true });
+                let gradient = on(PairwiseForm::Gradient);
+                let direct = on(PairwiseForm::DirectLaplacian);
+                let eta = 0.1;
+                let brookshaw = on(PairwiseForm::Brookshaw { eta });
+                assert_eq!(gradient.len(), dim);
+                let close = |got: f64, want: f64, size: f64, what: &str| {
+                    assert!((got - want).abs() <= 1e-12 * size, "{dim}D periodic {periodic} {what}: {got} vs {want}");
+                };
+                for i in 0..p.len() {
+                    let cols = l.pattern.row(i);
+                    let r = |j: usize| l.offset(i, j).iter().map(|d| d * d).sum::<f64>().sqrt();
+                    let w = |order: usize, j: usize| kernel.eval(r(j), h, order);
+                    let sum: f64 = cols.iter().map(|&j| l.volumes[j] * w(0, j)).sum();
+                    let mut off = 0.0;
+                    for (e, &j) in cols.iter().enumerate() {
+                        let v = l.volumes[j];
+                        let size = v * kernel.eval(0.0, h, 0) / (h * h);
+                        close(interpolation[0].row(i).1[e], v * w(0, j), size, "interpolation");
+                        close(shepard[0].row(i).1[e], v * w(0, j) / sum, 1.0, "shepard");
+                        for (a, g) in gradient.iter().enumerate() {
+                            let want = if r(j) > 0.0 { v * w(1, j) * l.offset(i, j)[a] / r(j) } else { 0.0 };
+                            close(g.row(i).1[e], want, size * h, "gradient");
+                        }
+                        let lap = match (dim, r(j) > 0.0) {
+                            (1, _) => w(2, j),
+                            (_, true) => w(2, j) + (dim as f64 - 1.0) * w(1, j) / r(j),
+                            (_, false) => dim as f64 * w(2, j),
+                        };
+                        close(direct[0].row(i).1[e], v * lap, size, "direct Laplacian");
+                        let b = -2.0 * v * r(j) * w(1, j) / (r(j) * r(j) + (eta * h).powi(2));
+                        if j != i {
+                            close(brookshaw[0].row(i).1[e], b, size, "Brookshaw");
+                            off += b;
+                        }
+                    }
+                    let diagonal = cols.iter().position(|&j| j == i).unwrap();
+                    close(
+                        brookshaw[0].row(i).1[diagonal],
+                        -off,
+                        10.0 * l.volumes[i] * kernel.eval(0.0, h, 0) / (h * h),
+                        "Brookshaw's diagonal",
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_bonet_lok_gradient_is_exact_for_linear_fields() {
+        for (dim, side) in [(1, 30), (2, 10), (3, 5)] {
+            let kernel = Kernel::new(&KernelSpec::new(KernelName::WendlandC4), dim).unwrap();
+            let h = 1.5 / side as f64;
+            let l = Layout::new(dim, side, kernel.support() * h, false);
+            let p = l.particles();
+            let assembly = Assembly::new(&p, &p, &l.pattern, &kernel, h).unwrap();
+            let gradient = assembly.bonet_lok_gradient(&AssemblyOptions::default()).unwrap();
+            let slope = [0.7, -1.3, 2.1];
+            let u: Vec<f64> =
+                (0..p.len()).map(|i| 0.4 + (0..dim).map(|a| slope[a] * l.points[i * dim + a]).sum::<f64>()).collect();
+            for (a, g) in gradient.iter().enumerate() {
+                for i in 0..p.len() {
+                    let (cols, vals) = g.row(i);
+                    let got: f64 = cols.iter().zip(vals).map(|(&j, v)| v * u[j]).sum();
+                    assert!((got - slope[a]).abs() < 1e-9, "{dim}D axis {a} row {i}: {got}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn inconsistent_inputs_are_refused_once_and_by_name() {
+        let kernel = Kernel::new(&KernelSpec::new(KernelName::WendlandC4), 2).unwrap();
+        let h = 0.2;
+        let l = Layout::new(2, 8, kernel.support() * h, false);
+        let p = l.particles();
+        let argument = |e: SphError| match e {
+            SphError::InvalidArgument { argument, .. } => argument,
+            other => panic!("{other:?}"),
+        };
+        let kernel_1d = Kernel::new(&KernelSpec::new(KernelName::WendlandC4), 1).unwrap();
+        assert_eq!(argument(Assembly::new(&p, &p, &l.pattern, &kernel_1d, h).unwrap_err()), "kernel");
+        assert_eq!(argument(Assembly::new(&p, &p, &l.pattern, &kernel, f64::NAN).unwrap_err()), "h");
+        let bare = Particles::new(&l.points, 2).unwrap();
+        assert_eq!(argument(Assembly::new(&p, &bare, &l.pattern, &kernel, h).unwrap_err()), "sources");
+        let fewer = Particles::new(&l.points[..20], 2).unwrap();
+        assert_eq!(argument(Assembly::new(&fewer, &p, &l.pattern, &kernel, h).unwrap_err()), "pattern");
+        let short = vec![h; 3];
+        assert_eq!(
+            argument(Assembly::new(&p, &p, &l.pattern, &kernel, Smoothing::PerTarget(&short)).unwrap_err()),
+            "h"
+        );
+        // one h per target: the kernel sums refuse it, the reproducing rows take it
+        let hs = vec![h; p.len()];
+        let varying = Assembly::new(&p, &p, &l.pattern, &kernel, Smoothing::PerTarget(&hs)).unwrap();
+        let options = AssemblyOptions::default();
+        assert_eq!(argument(varying.pairwise(PairwiseForm::Gradient, &options).unwrap_err()), "h");
+        assert_eq!(argument(varying.bonet_lok_gradient(&options).unwrap_err()), "h");
+        let lap = Functional::laplacian(2, 1.0, 0.0);
+        varying.reproducing(lap, &ReproducingOptions::default()).unwrap();
+        let assembly = Assembly::new(&p, &p, &l.pattern, &kernel, h).unwrap();
+        assert_eq!(argument(assembly.pairwise(PairwiseForm::Brookshaw { eta: 0.0 }, &options).unwrap_err()), "eta");
+        let degree = ReproducingOptions { degree: 1, ..Default::default() };
+        assert_eq!(argument(assembly.reproducing(lap, &degree).unwrap_err()), "degree");
+        let rows = [0, p.len()];
+        assert_eq!(
+            argument(assembly.reproducing_rows(&rows, lap, &ReproducingOptions::default()).unwrap_err()),
+            "rows"
+        );
+        let one = [lap];
+        assert_eq!(
+            argument(assembly.reproducing(one.as_slice(), &ReproducingOptions::default()).unwrap_err()),
+            "functionals"
+        );
+    }
+}

@@ -17,8 +17,6 @@
 pub mod assembly;
 pub mod bonet_lok;
 mod chebyshev;
-#[cfg(test)]
-mod legacy;
 mod moments;
 mod monomials;
 pub mod pairwise;
