@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use super::{CsrMatrix, Pattern, SquareView};
 use crate::error::SphError;
-use crate::interrupt::{Interrupt, NEVER};
+use crate::interrupt::Interrupt;
 use crate::memory::{try_filled, try_vec};
 
 /// Rows per parallel task of [`multiply`].
@@ -59,16 +59,13 @@ impl SquareView<'_> {
 /// One block's rows of a product: lengths, columns, values.
 pub(crate) type RowsOut = (Vec<usize>, Vec<usize>, Vec<f64>);
 
-/// `a b` in canonical form (ascending columns; explicit zeros from cancellation are kept).
+/// `a b` in canonical form (ascending columns; explicit zeros from cancellation are kept),
+/// ending early with `Interrupted` once `interrupt` is raised (checked before each block of
+/// rows; [`NEVER`](crate::interrupt::NEVER) for none).
 ///
-/// Errors: `InvalidArgument` when `a` has not as many columns as `b` rows; `OutOfMemory`.
-pub fn multiply(a: CsrRef<'_>, b: CsrRef<'_>) -> Result<CsrMatrix, SphError> {
-    multiply_interruptible(a, b, &NEVER)
-}
-
-/// [`multiply`], ending early with `Interrupted` once `interrupt` is raised (checked before
-/// each block of rows).
-pub fn multiply_interruptible(a: CsrRef<'_>, b: CsrRef<'_>, interrupt: &Interrupt) -> Result<CsrMatrix, SphError> {
+/// Errors: `InvalidArgument` when `a` has not as many columns as `b` rows; `OutOfMemory`;
+/// `Interrupted`.
+pub fn multiply(a: CsrRef<'_>, b: CsrRef<'_>, interrupt: &Interrupt) -> Result<CsrMatrix, SphError> {
     if a.ncols != b.nrows() {
         return Err(SphError::invalid("b", format!("a product of {} columns with {} rows", a.ncols, b.nrows())));
     }
@@ -129,7 +126,7 @@ pub fn weighted_gram(r: CsrRef<'_>, weights: &[f64], interrupt: &Interrupt) -> R
     }
     let rt = transpose(r)?;
     interrupt.check(WHAT)?;
-    multiply_interruptible(rt.csr(), CsrRef { data: &scaled, ..r }, interrupt)
+    multiply(rt.csr(), CsrRef { data: &scaled, ..r }, interrupt)
 }
 
 /// What an interrupted product reports.
@@ -187,6 +184,7 @@ pub fn transpose(a: CsrRef<'_>) -> Result<CsrMatrix, SphError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::interrupt::NEVER;
 
     fn dense(m: CsrRef<'_>) -> Vec<Vec<f64>> {
         let mut d = vec![vec![0.0; m.ncols]; m.nrows()];
@@ -220,7 +218,7 @@ mod tests {
     #[test]
     fn product_and_transpose_match_dense_algebra() {
         let (a, b) = (sample(2100, 37, 1), sample(37, 53, 2));
-        let c = multiply(a.csr(), b.csr()).unwrap();
+        let c = multiply(a.csr(), b.csr(), &NEVER).unwrap();
         let (da, db, dc) = (dense(a.csr()), dense(b.csr()), dense(c.csr()));
         for i in 0..2100 {
             for j in 0..53 {
@@ -238,9 +236,12 @@ mod tests {
         // the same bits on any number of threads
         let on = |threads| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            pool.install(|| multiply(a.csr(), b.csr()).unwrap())
+            pool.install(|| multiply(a.csr(), b.csr(), &NEVER).unwrap())
         };
         assert_eq!(on(1), on(3));
+        let raised = Interrupt::new();
+        raised.raise();
+        assert!(matches!(multiply(a.csr(), b.csr(), &raised), Err(SphError::Interrupted { .. })));
     }
 
     #[test]

@@ -31,7 +31,7 @@ use super::iterative::{diagonal, inverted, Preconditioner};
 use super::{ColumnOrdering, LuKernel, SolveMethod};
 use crate::error::SphError;
 use crate::interrupt::Interrupt;
-use crate::sparse::product::{multiply_interruptible, transpose};
+use crate::sparse::product::{multiply, transpose};
 use crate::sparse::{CsrMatrix, SquareView};
 
 /// Knobs of the multigrid hierarchy.
@@ -214,8 +214,8 @@ impl Amg {
             let p = prolongation::smoothed(op, &inv_diag, &aggregates, &t, weight)?;
             interrupt.check(stage)?;
             let r = transpose(p.csr())?;
-            let ap = multiply_interruptible(op, p.csr(), interrupt)?;
-            let next = multiply_interruptible(r.csr(), ap.csr(), interrupt)?;
+            let ap = multiply(op, p.csr(), interrupt)?;
+            let next = multiply(r.csr(), ap.csr(), interrupt)?;
             let compact = Compact::new(op)?;
             let smoother = Smoother::new(&compact, inv_diag);
             let ilu = if levels.is_empty() && options.smoother == AmgSmoother::Ilu0 {
