@@ -23,27 +23,36 @@ pub(crate) fn gmres(
     let n = b.len();
     let restart = restart.clamp(1, stop.maxiter.max(1));
     // the Arnoldi basis grows a vector per iteration (most solves stop well before `restart`)
-    let mut basis: Vec<Vec<f64>> = vec![space.take(n)?];
-    let (mut z, mut w) = (space.take(n)?, space.take(n)?);
-    let result = cycles(a, m, b, x, restart, stop, space, &mut basis, &mut z, &mut w);
+    let basis: Vec<Vec<f64>> = vec![space.take(n)?];
+    let (z, w) = (space.take(n)?, space.take(n)?);
+    let mut vectors = Arnoldi { restart, basis, z, w, space };
+    let result = cycles(a, m, b, x, stop, &mut vectors);
+    let Arnoldi { basis, z, w, space, .. } = vectors;
     basis.into_iter().chain([z, w]).for_each(|v| space.give(v));
     result
 }
 
+/// The vectors of [`gmres`]'s cycles: the Arnoldi basis (at most `restart + 1` vectors,
+/// grown from `space` as needed) and two more of `n`.
+struct Arnoldi<'s> {
+    restart: usize,
+    basis: Vec<Vec<f64>>,
+    z: Vec<f64>,
+    w: Vec<f64>,
+    space: &'s mut Workspace,
+}
+
 /// The restart cycles of [`gmres`], on its vectors.
-#[allow(clippy::too_many_arguments)]
 fn cycles(
     a: &dyn LinearOperator,
     m: &mut dyn Preconditioner,
     b: &[f64],
     x: &mut [f64],
-    restart: usize,
     stop: &Stop<'_>,
-    space: &mut Workspace,
-    basis: &mut Vec<Vec<f64>>,
-    z: &mut [f64],
-    w: &mut [f64],
+    vectors: &mut Arnoldi<'_>,
 ) -> Result<Progress, SphError> {
+    let Arnoldi { restart, basis, z, w, space } = vectors;
+    let (restart, z, w) = (*restart, z.as_mut_slice(), w.as_mut_slice());
     // Hessenberg matrix, column by column (column j has j + 2 entries), and the rotations
     let mut h = vec![0.0; (restart + 1) * restart];
     let (mut cs, mut sn, mut g) = (vec![0.0; restart], vec![0.0; restart], vec![0.0; restart + 1]);
