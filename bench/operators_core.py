@@ -2,8 +2,8 @@
 
     PYTHONPATH=python python bench/operators_core.py [--other DIR] [--runs 3] [--repeat 5]
 
-Times `_native.assemble_reproducing` alone (the Rust core and its binding, no neighbour
-search) with RAYON_NUM_THREADS=1, as process CPU time, which a busy machine disturbs less than
+Times the native corrected assembly alone (`_native.Assembly.reproducing`, or the function of
+an older build: the Rust core and its binding, no neighbour search) with RAYON_NUM_THREADS=1, as process CPU time, which a busy machine disturbs less than
 wall time. Each case runs in a fresh process per build, builds interleaved; `--other` is a
 PYTHONPATH holding another sphkit (e.g. a copy of python/sphkit with an older _native.abi3.so).
 Prints the median over `runs` processes of the median over `repeat` calls.
@@ -35,7 +35,12 @@ s = np.linspace(0, 1, n)
 pts = np.stack([g.ravel() for g in np.meshgrid(*[s] * dim, indexing="ij")], axis=1)
 dx = 1 / (n - 1)
 asm = Assembly(pts, np.full(len(pts), dx**dim), sphkit.kernel("wendland_c4", dim), hdx * dx)
-if hasattr(sphkit._native, "Particles"):  # builds from session 5 on: checked particles, a pattern
+if hasattr(sphkit._native, "Assembly"):  # the forms are methods of a native assembly context
+    asm.find_neighbours()
+    native = sphkit._native.Assembly(asm.targets, asm.sources, asm.kernel._native, asm.h, pattern=asm.pattern)
+    def assemble():
+        return native.reproducing(degree, ([1.0] * 3, [0.0] * 3, 0.0))
+elif hasattr(sphkit._native, "Particles"):  # builds from session 5 on: checked particles, a pattern
     asm.find_neighbours()
     def assemble():
         return sphkit._native.assemble_reproducing(

@@ -135,10 +135,10 @@ def test_native_checks_permutations_too():
     from sphkit import _native
 
     A = sp.csr_array(sp.eye_array(3))
-    args = (3, A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data)
+    matrix = (A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data)
     for bad in ([0, 0, 1], [0, 1, 3], [0, 1], [0, -1, 2]):
         with pytest.raises(ValueError, match="ordering"):
-            _native.Factorisation(*args, "sparse_lu", permutation=np.array(bad, dtype=np.int64))
+            _native.Factorisation(3, matrix, "sparse_lu", _native.LuOptions(permutation=np.array(bad, dtype=np.int64)))
 
 
 @given(

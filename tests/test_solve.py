@@ -224,14 +224,14 @@ def test_native_rejects_bad_csr_without_panicking():
 
     b = np.ones((1, 2))
     with pytest.raises(ValueError, match="indices"):
-        _native.solve(2, np.array([0, 1, 2]), np.array([0, 5]), np.ones(2), b, "auto")
+        _native.solve(2, (np.array([0, 1, 2]), np.array([0, 5]), np.ones(2)), b, "auto")
     with pytest.raises(ValueError, match="indptr"):
-        _native.solve(2, np.array([0, -1, 2]), np.array([0, 1]), np.ones(2), b, "auto")
+        _native.solve(2, (np.array([0, -1, 2]), np.array([0, 1]), np.ones(2)), b, "auto")
     with pytest.raises(ValueError, match="indptr"):
-        _native.solve(2, np.array([0, 2]), np.array([0, 1]), np.ones(2), b, "auto")
+        _native.solve(2, (np.array([0, 2]), np.array([0, 1]), np.ones(2)), b, "auto")
     with pytest.raises(ValueError, match="rhs"):
-        _native.solve(2, np.array([0, 1, 2]), np.array([0, 1]), np.ones(2), np.ones((1, 3)), "auto")
-    f = _native.Factorisation(2, np.array([0, 1, 2]), np.array([0, 1]), np.ones(2), "auto")
+        _native.solve(2, (np.array([0, 1, 2]), np.array([0, 1]), np.ones(2)), np.ones((1, 3)), "auto")
+    f = _native.Factorisation(2, (np.array([0, 1, 2]), np.array([0, 1]), np.ones(2)), "auto")
     with pytest.raises(ValueError, match="x"):  # the size of rhs, the wrong shape: no panic
         f.backward_error(np.ones((2, 1)), np.ones((1, 2)))
 

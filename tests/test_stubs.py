@@ -78,13 +78,15 @@ def _recipes() -> dict:
     k = _native.Kernel("wendland_c4", 1)
     search = _native.NeighbourSearch(p, 0.2)
     kept = search.pattern()
-    A = _native.assemble_reproducing(p, p, k, 0.1, 3, second=[1.0, 1.0, 1.0], value=-1.0)
+    assembly = _native.Assembly(p, p, k, 0.1)
+    A = assembly.reproducing(3, ([1.0, 1.0, 1.0], [0.0, 0.0, 0.0], -1.0))
     n = 40
     rhs = np.ones((1, n))
-    f = _native.Factorisation(n, *A, "auto")
-    report = _native.solve(n, *A, rhs, "auto")
-    iterative = _native.solve_iterative(n, *A, rhs, "gmres", "ilu0")
+    f = _native.Factorisation(n, A, "auto")
+    report = _native.solve(n, A, rhs, "auto")
+    iterative = _native.solve_iterative(n, A, rhs, "gmres", "ilu0")
     instances = {
+        "Assembly": assembly,
         "Kernel": k,
         "Particles": p,
         "NeighbourSearch": search,
@@ -101,14 +103,18 @@ def _recipes() -> dict:
         "NeighbourSearch.query": lambda: search.query(p),
         "NeighbourSearch.query_pattern": lambda: search.query_pattern(p),
         "free_cached_memory": _native.free_cached_memory,
-        "assemble_pairwise": lambda: _native.assemble_pairwise("gradient", p, p, k, 0.1, pattern=kept),
-        "assemble_reproducing": lambda: _native.assemble_reproducing(p, p, k, 0.1, 3, rows=np.array([0, 5])),
+        "Assembly.pairwise": lambda: _native.Assembly(p, p, k, 0.1, pattern=kept).pairwise("gradient"),
+        "Assembly.reproducing": lambda: assembly.reproducing(2, np.ones((2, 1)), np.array([0, 5])),
         "kernel_orders": lambda: _native.kernel_orders("direct", 2),
         "weighted_gram": lambda: _native.weighted_gram(n, *A, np.ones(n)),
         "stack_rows": lambda: _native.stack_rows(n, n, [(np.array([0, n - 1]), None)], base=A),
         "fold_ghosts": lambda: _native.fold_ghosts(A, n, n - 1, np.array([0]), np.array([-1.0]), np.array([0.5])),
-        "solve": lambda: _native.solve(n, *A, rhs, "band_lu"),
-        "solve_iterative": lambda: _native.solve_iterative(n, *A, rhs, "bicgstab", "amg", rtol=1e-8),
+        "solve": lambda: _native.solve(
+            n, A, rhs, "sparse_lu", _native.SolveOptions(lu=_native.LuOptions(ordering="colamd"), equilibrate=True)
+        ),
+        "solve_iterative": lambda: _native.solve_iterative(
+            n, A, rhs, "bicgstab", "amg", _native.IterativeOptions(rtol=1e-8, amg=_native.AmgOptions(sweeps=2))
+        ),
         "choose_method": lambda: _native.choose_method(n, *A),
         "nested_dissection": lambda: _native.nested_dissection(p, 0.2),
         "predict_sparse_lu": lambda: _native.predict_sparse_lu(n, *A, ordering="colamd"),
@@ -117,17 +123,11 @@ def _recipes() -> dict:
         "thin": lambda: _native.thin(np.linspace(0, 1, 12).reshape(-1, 1), np.full(12, 0.2)),
         "advancing_front": lambda: _native.advancing_front(
             np.zeros((1, 2)),
-            [-1.0, -1.0],
-            [1.0, 1.0],
-            [-1.0, -1.0],
-            1.0,
-            [3, 3],
+            ([-1.0, -1.0], [1.0, 1.0]),
+            ([-1.0, -1.0], 1.0, [3, 3]),
             np.full(9, 0.5),
             np.full(9, -1.0),
-            1.5,
-            6,
-            0,
-            100,
+            _native.FrontOptions(margin=1.5, candidates=6, seed=0, max_points=100),
         ),
         "Factorisation.refactorise": lambda: f.refactorise(*A),
         "Factorisation.solve": lambda: f.solve(rhs),

@@ -27,16 +27,20 @@ __all__ = [
     "SINGULAR_ADVICE",
     "SINGULAR_CONDITION",
     "SOLVE_METHODS",
+    "AmgOptions",
+    "Assembly",
     "Factorisation",
+    "FrontOptions",
+    "IterativeOptions",
     "IterativeReport",
     "Kernel",
+    "LuOptions",
     "NeighbourSearch",
     "Particles",
     "Pattern",
+    "SolveOptions",
     "SolveReport",
     "advancing_front",
-    "assemble_pairwise",
-    "assemble_reproducing",
     "choose_method",
     "fold_ghosts",
     "free_cached_memory",
@@ -166,33 +170,32 @@ class NeighbourSearch:
 def free_cached_memory() -> int:
     """Free the buffers kept for the next neighbour search; returns the bytes released."""
 
-def assemble_pairwise(
-    form: str,
-    targets: Particles,
-    sources: Particles,
-    kernel: Kernel,
-    h: float,
-    *,
-    pattern: Pattern | _Pattern | None = None,
-    eta: float = 0.1,
-) -> tuple[_I64, _I64, list[_F64]]:
-    """Kernel-sum operators: (indptr, indices, [data per output])."""
+_Coefficients = tuple[float, float, float] | list[float]
 
-def assemble_reproducing(
-    targets: Particles,
-    sources: Particles,
-    kernel: Kernel,
-    h: float,
-    degree: int,
-    *,
-    pattern: Pattern | _Pattern | None = None,
-    rows: _I64 | None = None,
-    second: tuple[float, float, float] | list[float] = ...,
-    first: tuple[float, float, float] | list[float] = ...,
-    value: float = 0.0,
-    directions: npt.NDArray[np.float64] | None = None,
-) -> _Matrix:
-    """Polynomial-reproducing weights as (indptr, indices, data)."""
+@final
+class Assembly:
+    """What every operator form shares: targets, sources (with volumes), kernel, h (one, or
+    one per target) and the neighbour pattern (None: each assembly searches)."""
+
+    def __new__(
+        cls,
+        targets: Particles,
+        sources: Particles,
+        kernel: Kernel,
+        h: float | _F64,
+        *,
+        pattern: Pattern | _Pattern | None = None,
+    ) -> Assembly: ...
+    def pairwise(self, form: str, eta: float = 0.1) -> tuple[_I64, _I64, list[_F64]]:
+        """Kernel-sum operators: (indptr, indices, [data per output])."""
+    def reproducing(
+        self,
+        degree: int,
+        functional: tuple[_Coefficients, _Coefficients, float] | _F64,
+        rows: _I64 | None = None,
+    ) -> _Matrix:
+        """Polynomial-reproducing weights of (second, first, value), or of the derivative along
+        each row's direction (an (k, dim) array), as (indptr, indices, data)."""
 
 def kernel_orders(form: str, dim: int) -> list[int]:
     """The radial kernel derivatives the named assembly evaluates."""
@@ -208,22 +211,24 @@ def stack_rows(
 ) -> _Matrix:
     """A matrix from rows of others (None: unit rows), the unlisted rows from ``base``."""
 
+@final
+class FrontOptions:
+    """How the advancing front grows: the margin outside the domain, candidates per point,
+    the seed of its rotations and the most points."""
+
+    def __new__(cls, *, margin: float, candidates: int, seed: int, max_points: int) -> FrontOptions: ...
+
 def advancing_front(
     seeds: _F64,
-    lo: list[float],
-    hi: list[float],
-    grid_lo: list[float],
-    cell: float,
-    shape: list[int],
+    bounds: tuple[list[float], list[float]],
+    grid: tuple[list[float], float, list[int]],
     spacing: _F64,
     distance: _F64,
-    margin: float,
-    candidates: int,
-    seed: int,
-    max_points: int,
+    options: FrontOptions,
 ) -> _F64:
     """Points filling a domain outward from ``seeds`` (not returned), known by its spacing and
-    signed distance at grid nodes; (M, d)."""
+    signed distance at the nodes of ``grid`` (lo, cell, shape), within ``bounds`` (lo, hi);
+    (M, d)."""
 
 def polygon_distance(points: _F64, starts: _F64, ends: _F64) -> _F64:
     """Signed distance (negative inside) to the polygon of edges starts[e] -> ends[e], even-odd rule."""
@@ -250,19 +255,25 @@ class SolveReport:
     @property
     def times(self) -> dict[str, float]: ...
 
+@final
+class LuOptions:
+    """The sparse LU's kernel and column ordering (a name, or a permutation)."""
+
+    def __new__(
+        cls, *, lu_kernel: str = "auto", ordering: str = "auto", permutation: _I64 | None = None
+    ) -> LuOptions: ...
+
+@final
+class SolveOptions:
+    """The knobs of ``solve`` besides the method: the sparse LU's, the condition estimate, the
+    rows' equilibration."""
+
+    def __new__(
+        cls, *, lu: LuOptions | None = None, estimate_condition: bool = True, equilibrate: bool = False
+    ) -> SolveOptions: ...
+
 def solve(
-    n: int,
-    indptr: _I64,
-    indices: _I64,
-    data: _F64,
-    rhs: npt.NDArray[np.float64],
-    method: str,
-    *,
-    estimate_condition: bool = True,
-    equilibrate: bool = False,
-    lu_kernel: str = "auto",
-    ordering: str = "auto",
-    permutation: _I64 | None = None,
+    n: int, matrix: _Matrix, rhs: npt.NDArray[np.float64], method: str, options: SolveOptions | None = None
 ) -> SolveReport:
     """Solve A X = B for ``rhs`` of shape (k, n)."""
 
@@ -298,24 +309,41 @@ class IterativeReport:
     @property
     def times(self) -> dict[str, float]: ...
 
+@final
+class AmgOptions:
+    """The multigrid's knobs (None: the core's defaults) and its finest smoother."""
+
+    def __new__(
+        cls,
+        *,
+        strength: float | None = None,
+        max_coarse: int | None = None,
+        sweeps: int | None = None,
+        smoother: str = "auto",
+    ) -> AmgOptions: ...
+
+@final
+class IterativeOptions:
+    """The knobs of an iterative solve besides its method and preconditioner."""
+
+    def __new__(
+        cls,
+        *,
+        rtol: float = 1e-10,
+        maxiter: int = 1000,
+        restart: int = 40,
+        equilibrate: bool = False,
+        give_up_early: bool = False,
+        amg: AmgOptions | None = None,
+    ) -> IterativeOptions: ...
+
 def solve_iterative(
     n: int,
-    indptr: _I64,
-    indices: _I64,
-    data: _F64,
+    matrix: _Matrix,
     rhs: npt.NDArray[np.float64],
     method: str,
     preconditioner: str,
-    *,
-    rtol: float = 1e-10,
-    maxiter: int = 1000,
-    restart: int = 40,
-    equilibrate: bool = False,
-    strength: float | None = None,
-    max_coarse: int | None = None,
-    sweeps: int | None = None,
-    smoother: str = "auto",
-    give_up_early: bool = False,
+    options: IterativeOptions | None = None,
 ) -> IterativeReport:
     """Solve A X = B iteratively for ``rhs`` of shape (k, n); Ctrl-C ends it."""
 
@@ -341,18 +369,7 @@ def set_faer_threads(threads: int) -> None:
 
 @final
 class Factorisation:
-    def __new__(
-        cls,
-        n: int,
-        indptr: _I64,
-        indices: _I64,
-        data: _F64,
-        method: str,
-        *,
-        lu_kernel: str = "auto",
-        ordering: str = "auto",
-        permutation: _I64 | None = None,
-    ) -> Factorisation: ...
+    def __new__(cls, n: int, matrix: _Matrix, method: str, lu: LuOptions | None = None) -> Factorisation: ...
     def refactorise(self, indptr: _I64, indices: _I64, data: _F64) -> None: ...
     def solve(self, rhs: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
     def backward_error(self, x: npt.NDArray[np.float64], rhs: npt.NDArray[np.float64]) -> float: ...

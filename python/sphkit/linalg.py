@@ -314,7 +314,8 @@ def solve(
     order = _ordering(ordering() if callable(ordering) else ordering, n)
     cols, shape = _as_rhs(b, n)
     try:
-        report = _native.solve(n, indptr, indices, data, cols, method, equilibrate=bool(equilibrate), **order)
+        options = _native.SolveOptions(lu=_native.LuOptions(**order), equilibrate=bool(equilibrate))
+        report = _native.solve(n, (indptr, indices, data), cols, method, options)
     except SingularSystemError as exc:
         raise SingularSystemError(f"{exc}{_scale_hint(data)}") from None
     return Solution(
@@ -415,11 +416,11 @@ def _solve_iterative(
     restart = _count(restart, "restart")
     n, indptr, indices, data = csr
     cols, shape = _as_rhs(b, n)
-    report = _native.solve_iterative(
-        n, indptr, indices, data, cols, method, preconditioner,
+    options = _native.IterativeOptions(
         rtol=rtol, maxiter=maxiter, restart=restart, equilibrate=equilibrate, give_up_early=give_up_early,
-        smoother=smoother,
+        amg=_native.AmgOptions(smoother=smoother),
     )  # fmt: skip
+    report = _native.solve_iterative(n, (indptr, indices, data), cols, method, preconditioner, options)
     history = [np.asarray(h) for h in report.residual_history]
     return Solution(
         u=_columns_back(report.x, shape),
@@ -536,4 +537,5 @@ def factorise(A, *, method: str = "auto", lu_kernel: str = "auto", ordering="aut
     lu_kernel = choice(lu_kernel, "lu_kernel", LU_KERNELS)
     n, indptr, indices, data = _as_csr(A)
     order = _ordering(ordering, n)
-    return Factorisation(_native.Factorisation(n, indptr, indices, data, method, lu_kernel=lu_kernel, **order))
+    lu = _native.LuOptions(lu_kernel=lu_kernel, **order)
+    return Factorisation(_native.Factorisation(n, (indptr, indices, data), method, lu))

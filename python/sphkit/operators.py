@@ -168,9 +168,8 @@ class Assembly:
         """The kernel-sum operators of `form` (one matrix, or one per axis for the gradients)."""
         if self.target_h is not None:
             raise ValueError(f"the {form} form needs one h for all particles; a per-particle h needs form 'corrected'")
-        indptr, indices, data = _native.assemble_pairwise(
-            form, self.targets, self.sources, self.kernel._native, self.h, pattern=self.pattern, eta=eta
-        )
+        native = _native.Assembly(self.targets, self.sources, self.kernel._native, self.h, pattern=self.pattern)
+        indptr, indices, data = native.pairwise(form, eta)
         mats = [csr(indptr, indices, data[0], self.shape)]
         mats += [csr(indptr.copy(), indices.copy(), d, self.shape) for d in data[1:]]
         return mats
@@ -179,21 +178,22 @@ class Assembly:
         """The polynomial-reproducing functional sum_a second[a] u_aa + sum_a first[a] u_a +
         value u at every target, or at the targets ``rows`` only (row k of the result is target
         ``rows[k]``); with ``directions`` (one vector per row) the derivative along each."""
-        extra = {}
         if rows is not None:
-            extra["rows"] = np.ascontiguousarray(rows, dtype=np.int64)
+            rows = np.ascontiguousarray(rows, dtype=np.int64)
         if directions is not None:
-            extra["directions"] = np.ascontiguousarray(directions, dtype=np.float64)
+            if any(float(v) != 0 for v in (*second, *first, value)):
+                raise ValueError("directions: replace second, first and value: give one or the other")
+            functional = np.ascontiguousarray(directions, dtype=np.float64)
         else:
-            extra.update(second=[float(v) for v in second], first=[float(v) for v in first], value=float(value))
+            functional = ([float(v) for v in second], [float(v) for v in first], float(value))
         h = self.h if self.target_h is None else self.target_h
+        pattern = None
         if self.pattern is not None or rows is not None or self.target_h is not None:
             self.find_neighbours()
-            extra["pattern"] = self.pattern
+            pattern = self.pattern
         try:
-            indptr, indices, data = _native.assemble_reproducing(
-                self.targets, self.sources, self.kernel._native, h, int(degree), **extra
-            )
+            native = _native.Assembly(self.targets, self.sources, self.kernel._native, h, pattern=pattern)
+            indptr, indices, data = native.reproducing(int(degree), functional, rows)
         except InsufficientNeighboursError as exc:
             span = self._span()
             if span < self.dim:
@@ -204,7 +204,7 @@ class Assembly:
                     exc.particle,
                 ) from None
             raise
-        nrows = self.shape[0] if rows is None else len(extra["rows"])
+        nrows = self.shape[0] if rows is None else len(rows)
         return csr(indptr, indices, data, (nrows, self.shape[1]))
 
     def _span(self) -> int:

@@ -3,14 +3,11 @@
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-use super::convert::{cost, indices_from_i64, matrix_from_numpy, matrix_to_numpy, run, MatrixArrays};
+use super::convert::{cost, indices_from_i64, matrix_from_numpy, matrix_to_numpy, run, MatrixArrays, MatrixIn};
 use super::errors::to_py;
 use crate::boundary::{self, Ghosts};
 use crate::sparse::{stack_rows as stack, CsrMatrix, RowBlock, RowSource};
 use crate::SphError;
-
-/// A CSR matrix as numpy `(indptr, indices, data)`.
-type MatrixIn<'py> = (PyReadonlyArray1<'py, i64>, PyReadonlyArray1<'py, i64>, PyReadonlyArray1<'py, f64>);
 
 /// The `nrows x ncols` matrix whose rows come from `blocks`, each `(rows, matrix)`: row
 /// `rows[k]` is row `k` of `matrix` (CSR arrays), or the unit row `e_{rows[k]}` when `matrix`

@@ -22,7 +22,7 @@ use crate::SphError;
 /// Calls whose work is estimated below this many nanoseconds run on the calling thread alone.
 /// A second thread saves at most half the work, and waking the pool's sleeping threads costs
 /// 50-450 µs on the 2-core development machine, the more the longer they slept: measured with
-/// `_native.assemble_reproducing` on 1000 particles (degree 7, 1D; 660 µs alone), 468 µs on the
+/// the native corrected assembly on 1000 particles (degree 7, 1D; 660 µs alone), 468 µs on the
 /// pool called back to back, 572 µs after 100 µs of other work, 923 µs after 10 ms. Between
 /// the stages of a pipeline the pool sleeps, so parallel pays from about 1 ms of work.
 pub const PARALLEL_MIN_WORK_NS: f64 = 1e6;
@@ -148,6 +148,9 @@ pub fn pattern_to_numpy(py: Python<'_>, pattern: Arc<Pattern>) -> PatternArrays<
     let (indptr, indices) = Arc::try_unwrap(pattern).unwrap_or_else(|shared| (*shared).clone()).into_parts();
     (indices_to_numpy(py, indptr), indices_to_numpy(py, indices))
 }
+
+/// A matrix from numpy `(indptr, indices, data)`.
+pub type MatrixIn<'py> = (PyReadonlyArray1<'py, i64>, PyReadonlyArray1<'py, i64>, PyReadonlyArray1<'py, f64>);
 
 /// A matrix as numpy `(indptr, indices, data)`.
 pub type MatrixArrays<'py> = (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>);

@@ -15,67 +15,82 @@ fn fixed<const D: usize>(v: &[f64], argument: &'static str) -> Result<[f64; D], 
     <[f64; D]>::try_from(v).map_err(|_| SphError::invalid(argument, format!("needs {D} entries, got {}", v.len())))
 }
 
-/// The points that fill a domain outward from `seeds` (N, d), d = 2 or 3, which are kept and
-/// not returned. The domain is known through two fields at the nodes of one grid (origin
-/// `grid_lo`, cell `cell`, `shape` nodes per axis, values last axis fastest): the `spacing`
-/// (positive lengths) and the signed `distance` to its boundary (negative inside); candidates
-/// leave the box `lo`..`hi` or are outside by more than `margin` are dropped. `candidates`
-/// per point, random rotations from `seed`, at most `max_points` points. Returns (M, d).
-#[pyfunction]
-#[pyo3(signature = (seeds, lo, hi, grid_lo, cell, shape, spacing, distance, margin, candidates, seed, max_points))]
-#[allow(clippy::too_many_arguments)]
-pub fn advancing_front<'py>(
-    py: Python<'py>,
-    seeds: PyReadonlyArray2<'py, f64>,
-    lo: Vec<f64>,
-    hi: Vec<f64>,
-    grid_lo: Vec<f64>,
-    cell: f64,
-    shape: Vec<usize>,
-    spacing: PyReadonlyArray1<'py, f64>,
-    distance: PyReadonlyArray1<'py, f64>,
+/// How the front grows: candidates more than `margin` outside the domain are dropped,
+/// `candidates` per point, random rotations from `seed`, at most `max_points` points.
+#[pyclass(name = "FrontOptions", module = "sphkit._native", frozen)]
+#[derive(Debug)]
+pub struct PyFrontOptions {
     margin: f64,
     candidates: usize,
     seed: u64,
     max_points: usize,
+}
+
+#[pymethods]
+impl PyFrontOptions {
+    #[new]
+    #[pyo3(signature = (*, margin, candidates, seed, max_points))]
+    fn new(margin: f64, candidates: usize, seed: u64, max_points: usize) -> Self {
+        PyFrontOptions { margin, candidates, seed, max_points }
+    }
+}
+
+/// The grid of the node fields from Python: `(lo, cell, shape)`, the origin, the cell's side
+/// and the nodes per axis.
+type GridIn = (Vec<f64>, f64, Vec<usize>);
+
+/// The points that fill a domain outward from `seeds` (N, d), d = 2 or 3, which are kept and
+/// not returned. The domain is known through two fields at the nodes of one `grid` (values last
+/// axis fastest): the `spacing` (positive lengths) and the signed `distance` to its boundary
+/// (negative inside); candidates that leave the box `bounds` = `(lo, hi)` are dropped, and the
+/// front grows as `options` says. Returns (M, d).
+#[pyfunction]
+pub fn advancing_front<'py>(
+    py: Python<'py>,
+    seeds: PyReadonlyArray2<'py, f64>,
+    bounds: (Vec<f64>, Vec<f64>),
+    grid: GridIn,
+    spacing: PyReadonlyArray1<'py, f64>,
+    distance: PyReadonlyArray1<'py, f64>,
+    options: PyRef<'py, PyFrontOptions>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let dim = seeds.shape()[1];
     let flat = seeds.as_slice()?;
-    let (spacing, distance) = (spacing.as_slice()?.to_vec(), distance.as_slice()?.to_vec());
+    let fields = (spacing.as_slice()?.to_vec(), distance.as_slice()?.to_vec());
+    /// The front in `D` dimensions on the grid's fields.
     fn fill<const D: usize>(
         flat: &[f64],
-        box_: (&[f64], &[f64], &[f64]),
-        cell: f64,
-        shape: &[usize],
-        fields: (Vec<f64>, Vec<f64>),
-        settings: (f64, usize, u64, usize),
+        (lo, hi): (&[f64], &[f64]),
+        (grid_lo, cell, shape): (&[f64], f64, &[usize]),
+        (spacing, distance): (Vec<f64>, Vec<f64>),
+        options: &PyFrontOptions,
         interrupt: &crate::interrupt::Interrupt,
     ) -> Result<Vec<f64>, SphError> {
-        let grid_lo = fixed::<D>(box_.2, "grid_lo")?;
+        let grid_lo = fixed::<D>(grid_lo, "grid_lo")?;
         let shape: [usize; D] =
             <[usize; D]>::try_from(shape).map_err(|_| SphError::invalid("shape", format!("needs {D} entries")))?;
-        let spacing = NodeField::new(grid_lo, cell, shape, fields.0, "spacing")?;
-        let distance = NodeField::new(grid_lo, cell, shape, fields.1, "distance")?;
-        let (margin, candidates, seed, max_points) = settings;
+        let spacing = NodeField::new(grid_lo, cell, shape, spacing, "spacing")?;
+        let distance = NodeField::new(grid_lo, cell, shape, distance, "distance")?;
         let front = Front {
-            lo: fixed::<D>(box_.0, "lo")?,
-            hi: fixed::<D>(box_.1, "hi")?,
+            lo: fixed::<D>(lo, "lo")?,
+            hi: fixed::<D>(hi, "hi")?,
             spacing: &spacing,
             distance: &distance,
-            margin,
-            candidates,
-            seed,
-            max_points,
+            margin: options.margin,
+            candidates: options.candidates,
+            seed: options.seed,
+            max_points: options.max_points,
         };
         let seeds = points_from_flat::<D>(flat);
         let points = geometry::advancing_front(&front, &seeds, interrupt)?;
         Ok(points.into_iter().flatten().collect())
     }
-    let box_ = (lo.as_slice(), hi.as_slice(), grid_lo.as_slice());
-    let settings = (margin, candidates, seed, max_points);
+    let bounds = (bounds.0.as_slice(), bounds.1.as_slice());
+    let grid = (grid.0.as_slice(), grid.1, grid.2.as_slice());
+    let options = &*options;
     let out = run_interruptible(py, 0.0, |interrupt| match dim {
-        2 => fill::<2>(flat, box_, cell, &shape, (spacing, distance), settings, interrupt),
-        3 => fill::<3>(flat, box_, cell, &shape, (spacing, distance), settings, interrupt),
+        2 => fill::<2>(flat, bounds, grid, fields, options, interrupt),
+        3 => fill::<3>(flat, bounds, grid, fields, options, interrupt),
         _ => Err(SphError::invalid("seeds", format!("must be 2D or 3D points, got {dim}D"))),
     })?;
     let n = out.len() / dim;

@@ -6,7 +6,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, P
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use super::convert::{cost, run_interruptible, seconds_dict};
+use super::convert::{cost, run_interruptible, seconds_dict, MatrixIn};
 use super::solve::{rhs_parts, Pattern};
 use crate::solve::amg::AmgOptions;
 use crate::solve::iterative::{IterativeOptions, IterativeSolver};
@@ -59,51 +59,89 @@ impl PyIterativeReport {
     }
 }
 
-/// Solves A X = B iteratively for A in CSR form (int64 `indptr`, `indices`; float64 `data`) and
-/// `rhs` of shape (k, n); with `equilibrate`, each row of A and B is first divided by the row's
-/// largest entry; with `give_up_early`, GMRES stops unconverged once its residual's rate
-/// projects past `maxiter`; `smoother` is the multigrid's finest smoother ("auto",
-/// "gauss_seidel", "ilu0"). Ctrl-C ends it with KeyboardInterrupt within about 0.1 s of an
-/// iteration.
+/// The multigrid's knobs: `strength` (theta), `max_coarse`, `sweeps` (None: the core's
+/// defaults) and the finest level's `smoother` ("auto", "gauss_seidel", "ilu0").
+#[pyclass(name = "AmgOptions", module = "sphkit._native", frozen)]
+#[derive(Debug)]
+pub struct PyAmgOptions {
+    inner: AmgOptions,
+}
+
+#[pymethods]
+impl PyAmgOptions {
+    #[new]
+    #[pyo3(signature = (*, strength=None, max_coarse=None, sweeps=None, smoother="auto"))]
+    fn new(strength: Option<f64>, max_coarse: Option<usize>, sweeps: Option<usize>, smoother: &str) -> PyResult<Self> {
+        let defaults = AmgOptions::default();
+        Ok(PyAmgOptions {
+            inner: AmgOptions {
+                strength: strength.unwrap_or(defaults.strength),
+                max_coarse: max_coarse.unwrap_or(defaults.max_coarse),
+                sweeps: sweeps.unwrap_or(defaults.sweeps),
+                smoother: smoother.parse().map_err(super::errors::to_py)?,
+                ..defaults
+            },
+        })
+    }
+}
+
+/// The knobs of `solve_iterative` besides the method and preconditioner: stop at relative
+/// residual `rtol` or after `maxiter` iterations, GMRES's `restart`; with `equilibrate`, each
+/// row of A and B is first divided by the row's largest entry; with `give_up_early`, GMRES
+/// stops unconverged once its residual's rate projects past `maxiter`; `amg`: the multigrid's
+/// (None: its defaults).
+#[pyclass(name = "IterativeOptions", module = "sphkit._native", frozen)]
+#[derive(Debug)]
+pub struct PyIterativeOptions {
+    /// The core's options, its method and preconditioner those `solve_iterative` is given.
+    inner: IterativeOptions,
+    equilibrate: bool,
+}
+
+#[pymethods]
+impl PyIterativeOptions {
+    #[new]
+    #[pyo3(signature = (*, rtol=1e-10, maxiter=1000, restart=40, equilibrate=false, give_up_early=false, amg=None))]
+    fn new(
+        rtol: f64,
+        maxiter: usize,
+        restart: usize,
+        equilibrate: bool,
+        give_up_early: bool,
+        amg: Option<PyRef<'_, PyAmgOptions>>,
+    ) -> Self {
+        let amg = amg.map_or_else(AmgOptions::default, |a| a.inner.clone());
+        let inner = IterativeOptions { rtol, maxiter, restart, amg, give_up_early, ..IterativeOptions::default() };
+        PyIterativeOptions { inner, equilibrate }
+    }
+}
+
+/// Solves A X = B iteratively for the `n` x `n` matrix A, CSR `(indptr, indices, data)` (int64,
+/// int64, float64), and `rhs` of shape (k, n) by `method` ("gmres", "bicgstab", "cg") with
+/// `preconditioner`, under `options` (None: the defaults). Ctrl-C ends it with
+/// KeyboardInterrupt within about 0.1 s of an iteration.
 #[pyfunction]
-#[pyo3(signature = (n, indptr, indices, data, rhs, method, preconditioner, *, rtol=1e-10, maxiter=1000, restart=40, equilibrate=false, strength=None, max_coarse=None, sweeps=None, smoother="auto", give_up_early=false))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (n, matrix, rhs, method, preconditioner, options=None))]
 pub fn solve_iterative<'py>(
     py: Python<'py>,
     n: usize,
-    indptr: PyReadonlyArray1<'py, i64>,
-    indices: PyReadonlyArray1<'py, i64>,
-    data: PyReadonlyArray1<'py, f64>,
+    matrix: MatrixIn<'py>,
     rhs: PyReadonlyArray2<'py, f64>,
     method: &str,
     preconditioner: &str,
-    rtol: f64,
-    maxiter: usize,
-    restart: usize,
-    equilibrate: bool,
-    strength: Option<f64>,
-    max_coarse: Option<usize>,
-    sweeps: Option<usize>,
-    smoother: &str,
-    give_up_early: bool,
+    options: Option<PyRef<'py, PyIterativeOptions>>,
 ) -> PyResult<PyIterativeReport> {
-    let defaults = AmgOptions::default();
+    let (core, equilibrate) = match &options {
+        Some(o) => (o.inner.clone(), o.equilibrate),
+        None => (IterativeOptions::default(), false),
+    };
     let options = IterativeOptions {
         method: method.parse().map_err(super::errors::to_py)?,
         preconditioner: preconditioner.parse().map_err(super::errors::to_py)?,
-        rtol,
-        maxiter,
-        restart,
-        amg: AmgOptions {
-            strength: strength.unwrap_or(defaults.strength),
-            max_coarse: max_coarse.unwrap_or(defaults.max_coarse),
-            sweeps: sweeps.unwrap_or(defaults.sweeps),
-            smoother: smoother.parse().map_err(super::errors::to_py)?,
-            ..defaults
-        },
-        give_up_early,
+        ..core
     };
-    let mut pattern = Pattern::new(&indptr, &indices)?;
+    let (indptr, indices, data) = &matrix;
+    let mut pattern = Pattern::new(indptr, indices)?;
     let mut data = data.as_slice()?.to_vec();
     let (mut b, nrhs) = rhs_parts(&rhs, n, "rhs")?;
     let work = data.len() as f64 * cost::ROW_ENTRY * 50.0;
@@ -171,6 +209,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(solve_iterative, m)?)?;
     m.add_function(wrap_pyfunction!(choose_method, m)?)?;
     m.add_class::<PyIterativeReport>()?;
+    m.add_class::<PyIterativeOptions>()?;
+    m.add_class::<PyAmgOptions>()?;
     m.add("KRYLOV_METHODS", crate::solve::iterative::KrylovMethod::NAMES.to_vec())?;
     m.add("PRECONDITIONERS", crate::solve::iterative::PreconditionerKind::NAMES.to_vec())?;
     m.add("AMG_SMOOTHERS", crate::solve::amg::AmgSmoother::NAMES.to_vec())?;

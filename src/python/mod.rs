@@ -38,14 +38,14 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<neighbours::PyNeighbourSearch>()?;
     m.add_class::<sparse::PyPattern>()?;
     m.add_function(wrap_pyfunction!(neighbours::free_cached_memory, m)?)?;
-    m.add_function(wrap_pyfunction!(operators::assemble_pairwise, m)?)?;
-    m.add_function(wrap_pyfunction!(operators::assemble_reproducing, m)?)?;
+    m.add_class::<operators::PyAssembly>()?;
     m.add_function(wrap_pyfunction!(operators::kernel_orders, m)?)?;
     m.add_function(wrap_pyfunction!(operators::weighted_gram, m)?)?;
     m.add("MAX_DEGREE", crate::operators::reproducing::MAX_DEGREE)?;
     m.add_function(wrap_pyfunction!(boundary::stack_rows, m)?)?;
     m.add_function(wrap_pyfunction!(boundary::fold_ghosts, m)?)?;
     m.add_function(wrap_pyfunction!(geometry::advancing_front, m)?)?;
+    m.add_class::<geometry::PyFrontOptions>()?;
     m.add_function(wrap_pyfunction!(geometry::thin, m)?)?;
     m.add_function(wrap_pyfunction!(geometry::polygon_distance, m)?)?;
     solve::register(m)?;

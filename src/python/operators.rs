@@ -1,12 +1,14 @@
 //! Bindings for operator assembly: particles in, CSR arrays `(indptr, indices, data)` out.
 //!
-//! Each function takes the neighbour pattern of the targets among the sources (`pattern`, int64
-//! `(indptr, indices)`), or finds it itself when none is given: every source within
-//! `kernel.support * h` of each target, in one call with the assembly.
+//! `_native.Assembly` holds what the forms share, as the core's [`Assembly`] does, and has a
+//! method per form. It takes the neighbour pattern of the targets among the sources (`pattern`:
+//! kept in Rust, or int64 `(indptr, indices)`), or finds it at each assembly when none is
+//! given: every source within `kernel.support * h` of each target, in one call with the
+//! assembly.
 
 use std::sync::Arc;
 
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use super::convert::{
@@ -17,11 +19,11 @@ use super::errors::to_py;
 use super::kernels::PyKernel;
 use super::particles::PyParticles;
 use super::sparse::PyPattern;
+use crate::interrupt::Interrupt;
 use crate::neighbours::{NeighbourOptions, NeighbourSearch};
 use crate::operators::pairwise::PairwiseForm;
 use crate::operators::reproducing::{Smoothing, KERNEL_ORDERS as REPRODUCING_ORDERS};
 use crate::operators::{bonet_lok, Assembly, AssemblyOptions, Functional, ReproducingOptions, RowFunctionals};
-use crate::particles::Particles;
 use crate::sparse::Pattern;
 use crate::SphError;
 
@@ -76,12 +78,6 @@ fn neighbour_pattern(
     Ok(pattern)
 }
 
-/// The radius the assembly needs: the kernel's support, `kernel.support * h`.
-fn support_radius(kernel: &PyKernel, h: f64) -> PyResult<f64> {
-    crate::kernels::check_h(h).map_err(to_py)?;
-    Ok(kernel.inner.support() * h)
-}
-
 fn pairwise_form(form: &str, eta: f64) -> Result<Option<PairwiseForm>, SphError> {
     Ok(Some(match form {
         "corrected_gradient" => return Ok(None),
@@ -94,40 +90,8 @@ fn pairwise_form(form: &str, eta: f64) -> Result<Option<PairwiseForm>, SphError>
     }))
 }
 
-/// Kernel-sum operators: "interpolation", "shepard", "gradient", "direct", "brookshaw", and
-/// "corrected_gradient" (Bonet-Lok). Returns `(indptr, indices, [data, ...])`: one pattern and
-/// the values of each output (one per axis for the gradients).
-#[pyfunction]
-#[pyo3(signature = (form, targets, sources, kernel, h, *, pattern=None, eta=0.1))]
-#[allow(clippy::type_complexity)]
-pub fn assemble_pairwise<'py>(
-    py: Python<'py>,
-    form: &str,
-    targets: &Bound<'py, PyParticles>,
-    sources: &Bound<'py, PyParticles>,
-    kernel: &PyKernel,
-    h: f64,
-    pattern: Option<PatternIn<'py>>,
-    eta: f64,
-) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Vec<Bound<'py, PyArray1<f64>>>)> {
-    let form = pairwise_form(form, eta).map_err(to_py)?;
-    let arc = neighbour_pattern(py, targets, sources, support_radius(kernel, h)?, &pattern)?;
-    let (t, s, k) = (targets.get().view(), sources.get().view(), &kernel.inner);
-    let mats = run_cancellable(py, arc.nnz() as f64 * cost::PAIRWISE_ENTRY, |interrupt| {
-        let assembly = Assembly::new(&t, &s, &arc, k, h)?;
-        let options = AssemblyOptions { interrupt };
-        match form {
-            None => assembly.bonet_lok_gradient(&options),
-            Some(form) => assembly.pairwise(form, &options),
-        }
-    })?;
-    let data: Vec<_> = mats.into_iter().map(|m| m.into_parts().1.into_pyarray(py)).collect();
-    let (indptr, indices) = pattern_out(py, arc, &pattern);
-    Ok((indptr, indices, data))
-}
-
 /// The radial kernel derivatives the named assembly evaluates in `dim` dimensions (the
-/// pairwise forms as in `assemble_pairwise`, and "reproducing").
+/// pairwise forms as in `Assembly.pairwise`, and "reproducing").
 #[pyfunction]
 pub fn kernel_orders(form: &str, dim: usize) -> PyResult<Vec<usize>> {
     if form == "reproducing" {
@@ -146,86 +110,210 @@ pub enum SmoothingIn<'py> {
     PerTarget(PyReadonlyArray1<'py, f64>),
 }
 
-/// Polynomial-reproducing weights of `sum_a second[a] u_aa + sum_a first[a] u_a + value u`, or
-/// with `directions` (k, dim) the derivative along each row's own direction (Neumann rows), at
-/// every target or at the targets `rows` only (row k of the result is target `rows[k]`).
-/// `h` is one length, or one per target (each row then weighs by its own h). Returns
-/// `(indptr, indices, data)`.
-#[pyfunction]
-#[pyo3(signature = (targets, sources, kernel, h, degree, *, pattern=None, rows=None, second=[0.0; 3], first=[0.0; 3], value=0.0, directions=None))]
-#[allow(clippy::too_many_arguments)]
-pub fn assemble_reproducing<'py>(
-    py: Python<'py>,
-    targets: &Bound<'py, PyParticles>,
-    sources: &Bound<'py, PyParticles>,
-    kernel: &PyKernel,
-    h: SmoothingIn<'py>,
-    degree: usize,
-    pattern: Option<PatternIn<'py>>,
-    rows: Option<PyReadonlyArray1<'py, i64>>,
-    second: [f64; 3],
-    first: [f64; 3],
-    value: f64,
-    directions: Option<PyReadonlyArray2<'py, f64>>,
-) -> PyResult<MatrixArrays<'py>> {
-    let h = match &h {
-        SmoothingIn::Uniform(v) => Smoothing::Uniform(*v),
-        SmoothingIn::PerTarget(a) => Smoothing::PerTarget(a.as_slice()?),
-    };
-    let arc = neighbour_pattern(py, targets, sources, support_radius(kernel, h.largest())?, &pattern)?;
-    let (t, s, k) = (targets.get().view(), sources.get().view(), &kernel.inner);
-    let rows = match &rows {
-        Some(r) => Some(indices_from_i64(r.as_slice()?, "rows").map_err(to_py)?),
-        None => None,
-    };
-    let per_row = match &directions {
-        Some(d) => Some(directional(d, &t, rows.as_ref().map_or(t.len(), Vec::len), [second, first, [value; 3]])?),
-        None => None,
-    };
-    let functionals = match &per_row {
-        Some(fs) => RowFunctionals::PerRow(fs),
-        None => RowFunctionals::Same(Functional { second, first, value }),
-    };
-    let entries = match &rows {
-        Some(r) => r.iter().map(|&i| arc.span(i.min(arc.nrows().saturating_sub(1))).len()).sum(),
-        None => arc.nnz(),
-    };
-    let terms = crate::operators::reproducing::basis_size(t.dim(), degree) as f64;
-    let matrix = run_cancellable(py, entries as f64 * terms * cost::REPRODUCING_ENTRY_TERM, |interrupt| {
-        // every row with its own functional: selected (a pattern of its own), as before
+/// The smoothing length a [`PyAssembly`] holds.
+#[derive(Debug)]
+enum HeldSmoothing {
+    Uniform(f64),
+    PerTarget(Vec<f64>),
+}
+
+impl HeldSmoothing {
+    fn view(&self) -> Smoothing<'_> {
+        match self {
+            HeldSmoothing::Uniform(h) => Smoothing::Uniform(*h),
+            HeldSmoothing::PerTarget(hs) => Smoothing::PerTarget(hs),
+        }
+    }
+}
+
+/// The neighbour pattern a [`PyAssembly`] holds as given: read (and checked) at each
+/// assembly, as a pattern passed with the call would be.
+#[derive(Debug)]
+enum HeldPattern {
+    Kept(Py<PyPattern>),
+    Arrays(Py<PyArray1<i64>>, Py<PyArray1<i64>>),
+}
+
+impl HeldPattern {
+    fn new(given: PatternIn<'_>) -> HeldPattern {
+        match given {
+            PatternIn::Kept(kept) => HeldPattern::Kept(kept.unbind()),
+            PatternIn::Arrays(indptr, indices) => HeldPattern::Arrays(
+                indptr.as_unbound().clone_ref(indptr.py()),
+                indices.as_unbound().clone_ref(indices.py()),
+            ),
+        }
+    }
+
+    fn bind<'py>(&self, py: Python<'py>) -> PyResult<PatternIn<'py>> {
+        Ok(match self {
+            HeldPattern::Kept(kept) => PatternIn::Kept(kept.bind(py).clone()),
+            HeldPattern::Arrays(indptr, indices) => {
+                PatternIn::Arrays(indptr.bind(py).try_readonly()?, indices.bind(py).try_readonly()?)
+            }
+        })
+    }
+}
+
+/// The inputs every operator form shares: target and source particles (volumes on the
+/// sources), the kernel, `h` (one length, or one per target) and the neighbour pattern of
+/// the targets among the sources (`pattern`: kept in Rust or int64 `(indptr, indices)`;
+/// without one, each assembly searches within `kernel.support * h` itself). Each form is a
+/// method; results are CSR arrays on the pattern.
+#[pyclass(name = "Assembly", module = "sphkit._native", frozen)]
+#[derive(Debug)]
+pub struct PyAssembly {
+    targets: Py<PyParticles>,
+    sources: Py<PyParticles>,
+    kernel: Py<PyKernel>,
+    h: HeldSmoothing,
+    pattern: Option<HeldPattern>,
+}
+
+impl PyAssembly {
+    /// `f` of the core's assembly on the pattern (the held one, checked, or a search's), run
+    /// with the GIL released and cancellable when its estimated work (`work` of the pattern,
+    /// ns) is long; and the held pattern, which the result's pattern arrays may view.
+    fn run<'py, T: Send>(
+        &self,
+        py: Python<'py>,
+        work: impl FnOnce(&Pattern) -> f64,
+        f: impl FnOnce(&Assembly<'_>, &Interrupt) -> Result<T, SphError> + Send,
+    ) -> PyResult<(T, Option<PatternIn<'py>>)> {
+        let given = self.pattern.as_ref().map(|p| p.bind(py)).transpose()?;
+        let (targets, sources) = (self.targets.bind(py), self.sources.bind(py));
+        let kernel = &self.kernel.get().inner;
+        let arc = neighbour_pattern(py, targets, sources, kernel.support() * self.h.view().largest(), &given)?;
+        let (t, s) = (targets.get().view(), sources.get().view());
+        let h = self.h.view();
+        let out = run_cancellable(py, work(&arc), |interrupt| f(&Assembly::new(&t, &s, &arc, kernel, h)?, interrupt))?;
+        Ok((out, given))
+    }
+}
+
+#[pymethods]
+impl PyAssembly {
+    #[new]
+    #[pyo3(signature = (targets, sources, kernel, h, *, pattern=None))]
+    fn new(
+        targets: Bound<'_, PyParticles>,
+        sources: Bound<'_, PyParticles>,
+        kernel: Bound<'_, PyKernel>,
+        h: SmoothingIn<'_>,
+        pattern: Option<PatternIn<'_>>,
+    ) -> PyResult<PyAssembly> {
+        let h = match h {
+            SmoothingIn::Uniform(h) => HeldSmoothing::Uniform(h),
+            SmoothingIn::PerTarget(hs) => HeldSmoothing::PerTarget(hs.as_slice()?.to_vec()),
+        };
+        // the search radius needs a valid h; the rest is checked with the pattern, at assembly
+        crate::kernels::check_h(h.view().largest()).map_err(to_py)?;
+        Ok(PyAssembly {
+            targets: targets.unbind(),
+            sources: sources.unbind(),
+            kernel: kernel.unbind(),
+            h,
+            pattern: pattern.map(HeldPattern::new),
+        })
+    }
+
+    /// Kernel-sum operators: "interpolation", "shepard", "gradient", "direct", "brookshaw"
+    /// (`eta` in units of h), and "corrected_gradient" (Bonet-Lok). Returns
+    /// `(indptr, indices, [data, ...])`: one pattern and the values of each output (one per
+    /// axis for the gradients).
+    #[pyo3(signature = (form, eta=0.1))]
+    #[allow(clippy::type_complexity)]
+    fn pairwise<'py>(
+        &self,
+        py: Python<'py>,
+        form: &str,
+        eta: f64,
+    ) -> PyResult<(Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Vec<Bound<'py, PyArray1<f64>>>)> {
+        let form = pairwise_form(form, eta).map_err(to_py)?;
+        let work = |pattern: &Pattern| pattern.nnz() as f64 * cost::PAIRWISE_ENTRY;
+        let (mats, given) = self.run(py, work, |assembly, interrupt| {
+            let options = AssemblyOptions { interrupt };
+            match form {
+                None => assembly.bonet_lok_gradient(&options),
+                Some(form) => assembly.pairwise(form, &options),
+            }
+        })?;
+        let pattern = mats[0].pattern().clone();
+        let data: Vec<_> = mats.into_iter().map(|m| m.into_parts().1.into_pyarray(py)).collect();
+        let (indptr, indices) = pattern_out(py, pattern, &given);
+        Ok((indptr, indices, data))
+    }
+
+    /// Polynomial-reproducing weights of a functional, exact to `degree`: `functional` is
+    /// `(second, first, value)` for `sum_a second[a] u_aa + sum_a first[a] u_a + value u` at
+    /// every row, or `directions` (k, dim) for the derivative along each row's own direction
+    /// (Neumann rows); at every target or at the targets `rows` only (row k of the result is
+    /// target `rows[k]`). Returns `(indptr, indices, data)`.
+    #[pyo3(signature = (degree, functional, rows=None))]
+    fn reproducing<'py>(
+        &self,
+        py: Python<'py>,
+        degree: usize,
+        functional: FunctionalIn<'py>,
+        rows: Option<PyReadonlyArray1<'py, i64>>,
+    ) -> PyResult<MatrixArrays<'py>> {
+        let targets = self.targets.get().view();
+        let rows = match &rows {
+            Some(r) => Some(indices_from_i64(r.as_slice()?, "rows").map_err(to_py)?),
+            None => None,
+        };
+        let n_rows = rows.as_ref().map_or(targets.len(), Vec::len);
+        let per_row: Vec<Functional>;
+        let functionals = match functional {
+            FunctionalIn::Coefficients(second, first, value) => {
+                RowFunctionals::Same(Functional { second, first, value })
+            }
+            FunctionalIn::Directions(directions) => {
+                per_row = directional(&directions, targets.dim(), n_rows)?;
+                RowFunctionals::PerRow(&per_row)
+            }
+        };
+        // every row with its own functional: selected (a pattern of its own, moved to numpy)
         let all: Vec<usize>;
         let rows = match (&rows, functionals) {
             (None, RowFunctionals::PerRow(_)) => {
-                all = (0..t.len()).collect();
+                all = (0..targets.len()).collect();
                 Some(all.as_slice())
             }
             (rows, _) => rows.as_deref(),
         };
-        let assembly = Assembly::new(&t, &s, &arc, k, h)?;
-        let options = ReproducingOptions { degree, interrupt, ..Default::default() };
-        match rows {
-            Some(rows) => assembly.reproducing_rows(rows, functionals, &options),
-            None => assembly.reproducing(functionals, &options),
-        }
-    })?;
-    drop(arc);
-    let (result_pattern, data) = matrix.into_parts();
-    let (indptr, indices) = pattern_out(py, result_pattern, &pattern);
-    Ok((indptr, indices, data.into_pyarray(py)))
+        let terms = crate::operators::reproducing::basis_size(targets.dim(), degree) as f64;
+        let work = |pattern: &Pattern| {
+            let entries: usize = match rows {
+                Some(r) => r.iter().map(|&i| pattern.span(i.min(pattern.nrows().saturating_sub(1))).len()).sum(),
+                None => pattern.nnz(),
+            };
+            entries as f64 * terms * cost::REPRODUCING_ENTRY_TERM
+        };
+        let (matrix, given) = self.run(py, work, |assembly, interrupt| {
+            let options = ReproducingOptions { degree, interrupt, ..Default::default() };
+            match rows {
+                Some(rows) => assembly.reproducing_rows(rows, functionals, &options),
+                None => assembly.reproducing(functionals, &options),
+            }
+        })?;
+        let (result_pattern, data) = matrix.into_parts();
+        let (indptr, indices) = pattern_out(py, result_pattern, &given);
+        Ok((indptr, indices, data.into_pyarray(py)))
+    }
 }
 
-/// One directional functional per row from `directions` (k, dim); the uniform coefficients
-/// must then all be zero.
-fn directional(
-    directions: &PyReadonlyArray2<'_, f64>,
-    targets: &Particles,
-    rows: usize,
-    uniform: [[f64; 3]; 3],
-) -> PyResult<Vec<Functional>> {
-    let dim = targets.dim();
-    if uniform.iter().flatten().any(|&c| c != 0.0) {
-        return Err(to_py(SphError::invalid("directions", "replace second, first and value: give one or the other")));
-    }
+/// A functional from Python: one for every row, or one direction per row.
+#[derive(FromPyObject)]
+pub enum FunctionalIn<'py> {
+    /// `(second, first, value)`.
+    Coefficients([f64; 3], [f64; 3], f64),
+    /// `(k, dim)` directions: the derivative along each row's own.
+    Directions(PyReadonlyArray2<'py, f64>),
+}
+
+/// One directional functional per row from `directions` (rows, dim).
+fn directional(directions: &PyReadonlyArray2<'_, f64>, dim: usize, rows: usize) -> PyResult<Vec<Functional>> {
     if directions.shape() != [rows, dim] {
         return Err(to_py(SphError::invalid(
             "directions",

@@ -9,7 +9,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::{Arc, Mutex, MutexGuard, TryLockError};
 
-use super::convert::{cost, indices_from_i64, run, run_abandonable, seconds_dict};
+use super::convert::{cost, indices_from_i64, run, run_abandonable, seconds_dict, MatrixIn};
 use super::errors::to_py;
 use super::particles::PyParticles;
 use crate::solve::{self, ColumnOrdering, Factorisation, LuKernel, SolveMethod, SolveOptions};
@@ -36,6 +36,50 @@ fn parse_ordering(name: &str, permutation: Option<&PyReadonlyArray1<'_, i64>>, n
             ColumnOrdering::given(perm, n).map_err(to_py)
         }
         None => ColumnOrdering::from_name(name).map_err(to_py),
+    }
+}
+
+/// The sparse LU's knobs, shared by `solve` and `Factorisation`: faer's LU kernel ("auto",
+/// "simplicial", "supernodal") and the column ordering, one of `ORDERINGS` by name or a
+/// `permutation` (int64, checked to be one of `0..n` when used).
+#[pyclass(name = "LuOptions", module = "sphkit._native", frozen)]
+#[derive(Debug)]
+pub struct PyLuOptions {
+    kernel: LuKernel,
+    ordering: OrderingIn,
+}
+
+/// The ordering as [`PyLuOptions`] holds it: the permutation waits for the matrix's size.
+#[derive(Debug)]
+enum OrderingIn {
+    Named(ColumnOrdering),
+    Permutation(Vec<usize>),
+}
+
+#[pymethods]
+impl PyLuOptions {
+    #[new]
+    #[pyo3(signature = (*, lu_kernel="auto", ordering="auto", permutation=None))]
+    fn new(lu_kernel: &str, ordering: &str, permutation: Option<PyReadonlyArray1<'_, i64>>) -> PyResult<Self> {
+        let ordering = match permutation {
+            Some(p) => OrderingIn::Permutation(indices_from_i64(p.as_slice()?, "ordering").map_err(to_py)?),
+            None => OrderingIn::Named(ColumnOrdering::from_name(ordering).map_err(to_py)?),
+        };
+        Ok(PyLuOptions { kernel: parse_kernel(lu_kernel).map_err(to_py)?, ordering })
+    }
+}
+
+impl PyLuOptions {
+    /// faer's LU kernel and the ordering for an `n` x `n` matrix (the defaults without options).
+    fn for_size(options: Option<&PyLuOptions>, n: usize) -> PyResult<(LuKernel, ColumnOrdering)> {
+        let Some(options) = options else {
+            return Ok((LuKernel::Auto, ColumnOrdering::Auto));
+        };
+        let ordering = match &options.ordering {
+            OrderingIn::Named(o) => o.clone(),
+            OrderingIn::Permutation(p) => ColumnOrdering::given(p.clone(), n).map_err(to_py)?,
+        };
+        Ok((options.kernel, ordering))
     }
 }
 
@@ -113,34 +157,46 @@ fn solve_work(n: usize, nnz: usize, method: SolveMethod) -> f64 {
     }
 }
 
-/// Solves A X = B for A in CSR form (int64 `indptr`, `indices`; float64 `data`) and `rhs` of
-/// shape (k, n). `ordering` names the column ordering, or `permutation` (int64) gives one.
+/// The knobs of `solve` besides the method: the sparse LU's (`lu`, None: its defaults), whether
+/// to estimate the condition number, whether to equilibrate the rows first.
+#[pyclass(name = "SolveOptions", module = "sphkit._native", frozen)]
+#[derive(Debug)]
+pub struct PySolveOptions {
+    lu: Option<Py<PyLuOptions>>,
+    estimate_condition: bool,
+    equilibrate: bool,
+}
+
+#[pymethods]
+impl PySolveOptions {
+    #[new]
+    #[pyo3(signature = (*, lu=None, estimate_condition=true, equilibrate=false))]
+    fn new(lu: Option<Py<PyLuOptions>>, estimate_condition: bool, equilibrate: bool) -> Self {
+        PySolveOptions { lu, estimate_condition, equilibrate }
+    }
+}
+
+/// Solves A X = B for the `n` x `n` matrix A, CSR `(indptr, indices, data)` (int64, int64,
+/// float64), and `rhs` of shape (k, n) by `method`, under `options` (None: the defaults).
 #[pyfunction]
-#[pyo3(name = "solve", signature = (n, indptr, indices, data, rhs, method, *, estimate_condition=true, equilibrate=false, lu_kernel="auto", ordering="auto", permutation=None))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(name = "solve", signature = (n, matrix, rhs, method, options=None))]
 pub fn solve_system<'py>(
     py: Python<'py>,
     n: usize,
-    indptr: PyReadonlyArray1<'py, i64>,
-    indices: PyReadonlyArray1<'py, i64>,
-    data: PyReadonlyArray1<'py, f64>,
+    matrix: MatrixIn<'py>,
     rhs: PyReadonlyArray2<'py, f64>,
     method: &str,
-    estimate_condition: bool,
-    equilibrate: bool,
-    lu_kernel: &str,
-    ordering: &str,
-    permutation: Option<PyReadonlyArray1<'py, i64>>,
+    options: Option<PyRef<'py, PySolveOptions>>,
 ) -> PyResult<PySolveReport> {
-    let options = SolveOptions {
-        method: method.parse().map_err(to_py)?,
-        lu_kernel: parse_kernel(lu_kernel).map_err(to_py)?,
-        ordering: parse_ordering(ordering, permutation.as_ref(), n)?,
-        estimate_condition,
-        equilibrate,
-        ..SolveOptions::default()
-    };
-    let pattern = Pattern::new(&indptr, &indices)?;
+    let method = method.parse().map_err(to_py)?;
+    let lu = options.as_ref().and_then(|o| o.lu.as_ref()).map(Py::get);
+    let (lu_kernel, ordering) = PyLuOptions::for_size(lu, n)?;
+    let (estimate_condition, equilibrate) =
+        options.as_ref().map_or((true, false), |o| (o.estimate_condition, o.equilibrate));
+    let options =
+        SolveOptions { method, lu_kernel, ordering, estimate_condition, equilibrate, ..SolveOptions::default() };
+    let (indptr, indices, data) = &matrix;
+    let pattern = Pattern::new(indptr, indices)?;
     let data = data.as_slice()?.to_vec();
     let (b, nrhs) = rhs_parts(&rhs, n, "rhs")?;
     let work = solve_work(n, pattern.indices.len(), options.method);
@@ -208,24 +264,21 @@ impl PyFactorisation {
 
 #[pymethods]
 impl PyFactorisation {
+    /// The factors of the `n` x `n` matrix, CSR `(indptr, indices, data)`, by `method`, with
+    /// the sparse LU's options `lu`.
     #[new]
-    #[pyo3(signature = (n, indptr, indices, data, method, *, lu_kernel="auto", ordering="auto", permutation=None))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (n, matrix, method, lu=None))]
     fn new(
         py: Python<'_>,
         n: usize,
-        indptr: PyReadonlyArray1<'_, i64>,
-        indices: PyReadonlyArray1<'_, i64>,
-        data: PyReadonlyArray1<'_, f64>,
+        matrix: MatrixIn<'_>,
         method: &str,
-        lu_kernel: &str,
-        ordering: &str,
-        permutation: Option<PyReadonlyArray1<'_, i64>>,
+        lu: Option<PyRef<'_, PyLuOptions>>,
     ) -> PyResult<Self> {
         let method: SolveMethod = method.parse().map_err(to_py)?;
-        let kernel = parse_kernel(lu_kernel).map_err(to_py)?;
-        let ordering = parse_ordering(ordering, permutation.as_ref(), n)?;
-        let pattern = Pattern::new(&indptr, &indices)?;
+        let (kernel, ordering) = PyLuOptions::for_size(lu.as_deref(), n)?;
+        let (indptr, indices, data) = &matrix;
+        let pattern = Pattern::new(indptr, indices)?;
         let data = data.as_slice()?.to_vec();
         let work = solve_work(n, pattern.indices.len(), method);
         let inner = run_abandonable(py, work, move || {
@@ -377,6 +430,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(set_faer_threads, m)?)?;
     m.add_class::<PyFactorisation>()?;
     m.add_class::<PySolveReport>()?;
+    m.add_class::<PyLuOptions>()?;
+    m.add_class::<PySolveOptions>()?;
     m.add("SOLVE_METHODS", SolveMethod::NAMES.to_vec())?;
     m.add("DENSE_MAX_N", solve::DENSE_MAX_N)?;
     m.add("SINGULAR_CONDITION", solve::SINGULAR_CONDITION)?;

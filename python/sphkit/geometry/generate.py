@@ -218,19 +218,11 @@ def generate_particles(
         corner = grid.lo.tolist()
         top = (grid.lo + grid.cell * (np.array(grid.shape) - 1)).tolist()
         margin = grid.cell * np.sqrt(domain.dim)  # the interpolated distance's error bound
+        grow = _native.FrontOptions(
+            margin=margin, candidates=int(proposals), seed=int(seed), max_points=int(3 * estimate) + 10_000
+        )
         inner = _native.advancing_front(
-            bpoints,
-            corner,
-            top,
-            corner,
-            grid.cell,
-            list(grid.shape),
-            s_nodes,
-            dist,
-            margin,
-            int(proposals),
-            int(seed),
-            int(3 * estimate) + 10_000,
+            bpoints, (corner, top), (corner, grid.cell, list(grid.shape)), s_nodes, dist, grow
         )
     else:
         if not uniform:
