@@ -107,11 +107,11 @@ def test_operators(pts, h, volume, form, degree, kernel):
         elements=st.one_of(st.floats(-10, 10), hostile_float),
     ),
     b=hnp.arrays(np.float64, st.integers(0, 8), elements=st.one_of(st.floats(-10, 10), hostile_float)),
-    method=st.sampled_from(["auto", "dense_lu", "sparse_lu", "band_lu", "gmres", "cg"]),
+    solver=st.sampled_from(["auto", "dense_lu", "sparse_lu", "band_lu", "gmres", "cg"]),
 )
-def test_solves_and_spectra(a, b, method):
-    call(sphkit.solve, a, b, method=method)
-    call(sphkit.solve, sp.csr_array(a) if a.ndim == 2 else a, b, method=method)
+def test_solves_and_spectra(a, b, solver):
+    call(sphkit.solve, a, b, solver=solver)
+    call(sphkit.solve, sp.csr_array(a) if a.ndim == 2 else a, b, solver=solver)
     call(sphkit.spectrum, a)
     if a.ndim == 2 and a.shape[0]:
         call(sphkit.spectrum, a, constraints=[0])

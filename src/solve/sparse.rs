@@ -429,7 +429,7 @@ fn check_fits(entries: f64) -> Result<(), SphError> {
         Some(available) if needed > available as f64 => Err(SphError::OutOfMemory {
             what: format!(
                 "the sparse LU's factors (at least {:.1} GB predicted, {:.1} GB available); \
-                 solve iteratively instead (method=\"gmres\", preconditioner=\"amg\")",
+                 solve iteratively instead (solver=\"gmres\", preconditioner=\"amg\")",
                 needed / 1e9,
                 available as f64 / 1e9
             ),

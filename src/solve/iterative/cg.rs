@@ -48,7 +48,7 @@ fn iterate(
                 return Err(progress.breakdown(
                     "CG",
                     "p^T A p <= 0: the matrix (or the preconditioner) is not symmetric positive definite; \
-                     use method=\"gmres\"",
+                     use solver=\"gmres\"",
                 ));
             }
             let alpha = rz / pq;

@@ -58,7 +58,7 @@ pub(crate) fn inverted(mut d: Vec<f64>, what: &str) -> Result<Vec<f64>, SphError
         return Err(SphError::Singular {
             message: format!(
                 "row {i} has a zero diagonal entry ({}), which {what} divides by; \
-                 use method=\"sparse_lu\" (pivoting) or a different preconditioner",
+                 use solver=\"sparse_lu\" (pivoting) or a different preconditioner",
                 d[i]
             ),
         });

@@ -328,7 +328,7 @@ impl Progress {
             relative_residual: last,
             message: format!(
                 "{method} broke down after {} iterations ({why}; relative residual {last:.3e}); \
-                 try method=\"gmres\", preconditioner=\"amg\", or a direct method",
+                 try solver=\"gmres\", preconditioner=\"amg\", or a direct solver",
                 self.iterations
             ),
         }
@@ -389,7 +389,7 @@ impl<'a> IterativeSolver<'a> {
         if options.method == KrylovMethod::Cg && !preconditioner.is_symmetric() {
             return Err(SphError::invalid(
                 "preconditioner",
-                format!("{} is not symmetric, which CG needs; use method=\"gmres\"", options.preconditioner.as_str()),
+                format!("{} is not symmetric, which CG needs; use solver=\"gmres\"", options.preconditioner.as_str()),
             ));
         }
         Ok(IterativeSolver {
@@ -489,7 +489,7 @@ impl<'a> IterativeSolver<'a> {
                 message: format!(
                     "{} with preconditioner {} did not converge: relative residual {relative_residual:.3e} \
                      after {} iterations{projection}{escalation}, above rtol = {:.1e}; raise maxiter, loosen rtol, \
-                     {}or solve directly (method=\"sparse_lu\")",
+                     {}or solve directly (solver=\"sparse_lu\")",
                     options.method.as_str(),
                     options.preconditioner.as_str(),
                     progress.iterations,
