@@ -13,7 +13,8 @@ from scipy.spatial import cKDTree
 
 import sphkit
 from sphkit.bvp import Condition, Method, Problem, solve_bvp
-from sphkit.operators import Assembly, Coefficients, equation_operator
+from sphkit.errors import InsufficientNeighboursError
+from sphkit.operators import Assembly, Coefficients, equation_operator, widen_until_fit
 
 E_PI = math.exp(math.pi)
 
@@ -198,8 +199,33 @@ def observed_order(problem, method_kw, ns):
     return [math.log(errs[i] / errs[i + 1]) / math.log(ns[i + 1] / ns[i]) for i in range(len(ns) - 1)], errs
 
 
-@pytest.mark.parametrize("layout", ["lattice", "jittered"])
+def test_widen_until_fit_widens_only_the_rows_asked_and_gives_up_clearly():
+    # a fit that holds once every row's h reaches its need; rows 1 and 3 need 4 and 2
+    need = np.array([1.0, 4.0, 1.0, 2.0])
+
+    def fit(h):
+        short = np.flatnonzero(h < need)
+        if len(short):
+            raise InsufficientNeighboursError("too few", int(short[0]))
+        return h
+
+    def only_the_named(exc, h):
+        return np.arange(len(h)) == exc.particle
+
+    h = widen_until_fit(fit, np.ones(4), only_the_named, widen=2.0, widenings=5)
+    np.testing.assert_array_equal(h, [1.0, 4.0, 1.0, 2.0])
+    assert widen_until_fit(fit, np.ones(4), only_the_named, widen=2.0, widenings=3) is None
+    assert widen_until_fit(fit, np.ones(4), lambda exc, h: np.zeros(4, bool), widen=2.0, widenings=5) is None
+
+    def unrelated(h):
+        raise InsufficientNeighboursError("not about one particle")
+
+    with pytest.raises(InsufficientNeighboursError, match="not about one particle"):
+        widen_until_fit(unrelated, np.ones(4), only_the_named, widen=2.0, widenings=5)
+
+
 @pytest.mark.parametrize("problem", [exp_problem(), exp_problem(shift=0.7), exp_problem(right="neumann", shift=0.3)])
+@pytest.mark.parametrize("layout", ["lattice", "jittered"])
 def test_corrected_degree3_is_second_order(problem, layout):
     orders, errs = observed_order(
         problem, dict(kernel="wendland_c4", hdx=2.0, degree=3, layout=layout, jitter=0.1), [100, 200, 400]

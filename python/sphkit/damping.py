@@ -39,7 +39,7 @@ from . import kernels as _kernels
 from .errors import InsufficientNeighboursError
 from .neighbour_search import FitNeighbourhoods
 from .neighbour_search import fit_neighbourhoods as neighbour_fits
-from .operators import reproducing_fit
+from .operators import reproducing_fit, widen_until_fit
 from .symbol import lattice_symbol
 
 #: the smallest gamma: below about 0.05, degree 7 at h = 5 dx on 30% jittered particles keeps
@@ -79,24 +79,21 @@ def residual_matrix(
     if neighbourhoods is None:
         neighbourhoods = fit_neighbourhoods(pts, degree, spacing, rows=targets, periodic=periodic)
     kernel = _kernels.kernel("wendland_c2", dim)
-    radius = neighbourhoods.radius.copy()
-    for _ in range(WIDENINGS):
+
+    def fit(radius):
         pattern = neighbourhoods.within(radius)
-        try:
-            P = reproducing_fit(
-                pts[targets], pts, vol, kernel, TAPER * radius / kernel.support, pattern, degree, periodic=periodic
-            )
-        except InsufficientNeighboursError as exc:
-            if exc.particle is None:
-                raise
-            # a degenerate spread: widen that row and every row with no more neighbours, as far as
-            # the neighbourhoods reach
-            counts = np.diff(pattern[0])
-            wider = (counts <= counts[exc.particle]) & (radius * WIDEN <= neighbourhoods.limit * (1 + 1e-12))
-            if not wider[exc.particle]:
-                break
-            radius[wider] *= WIDEN
-            continue
+        return reproducing_fit(
+            pts[targets], pts, vol, kernel, TAPER * radius / kernel.support, pattern, degree, periodic=periodic
+        )
+
+    def wider(exc, radius):
+        # a degenerate spread: that row and every row with no more neighbours, as far as the
+        # neighbourhoods reach
+        counts = np.diff(neighbourhoods.within(radius)[0])
+        return (counts <= counts[exc.particle]) & (radius * WIDEN <= neighbourhoods.limit * (1 + 1e-12))
+
+    P = widen_until_fit(fit, neighbourhoods.radius, wider, widen=WIDEN, widenings=WIDENINGS)
+    if P is not None:
         return _identity_minus(P, targets)
     s = np.broadcast_to(np.asarray(spacing, dtype=float), (n,))[targets]
     raise InsufficientNeighboursError(

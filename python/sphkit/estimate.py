@@ -33,7 +33,7 @@ from scipy.optimize import brentq
 
 from .damping import WIDEN, WIDENINGS
 from .errors import InsufficientNeighboursError
-from .operators import DEGREES, Assembly, reach_for_degree
+from .operators import DEGREES, Assembly, reach_for_degree, widen_until_fit
 from .pipeline import BvpResult, Record
 from .pipeline.compose import solve_once
 from .pipeline.norms import norms
@@ -60,21 +60,22 @@ def richardson(fine, coarse, kernel, degree: int) -> tuple[float, float, float]:
     every particle with fewer neighbours than the median, by :data:`sphkit.damping.WIDEN` as
     the damping's fits do, until the fit holds."""
     src = fine.particles
-    h: float | np.ndarray = smoothing_length(fine)  # one length until a particle needs more (a varying h costs more)
-    for _ in range(WIDENINGS):
-        fit = Assembly(coarse.points, None, kernel, h, sources=src.points, source_volumes=src.volumes)
-        try:
-            interpolation = fit.reproducing(value=1.0, degree=degree)
-            break
-        except InsufficientNeighboursError as exc:
-            if exc.particle is None:
-                raise
-            counts = fit.neighbour_counts()
-            # that particle, and every one with fewer neighbours than most (near walls, edges, corners)
-            short = counts < np.median(counts)
-            short[exc.particle] = True
-            h = np.where(short, WIDEN, 1.0) * h
-    else:
+    fits = []
+
+    def fit(h):
+        fits.append(Assembly(coarse.points, None, kernel, h, sources=src.points, source_volumes=src.volumes))
+        return fits[-1].reproducing(value=1.0, degree=degree)
+
+    def short(exc, h):
+        # the named particle, and every one with fewer neighbours than most (near walls, edges, corners)
+        counts = fits[-1].neighbour_counts()
+        rows = counts < np.median(counts)
+        rows[exc.particle] = True
+        return rows
+
+    # one length until a particle needs more (a varying h costs more)
+    interpolation = widen_until_fit(fit, smoothing_length(fine), short, widen=WIDEN, widenings=WIDENINGS)
+    if interpolation is None:
         raise InsufficientNeighboursError(
             f"the Richardson estimate's degree-{degree} fit of the finer solve lacks neighbours at some particles "
             f"even at {WIDEN**WIDENINGS:.3g} times its h; lower the degree"

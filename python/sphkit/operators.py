@@ -284,6 +284,25 @@ def reproducing_fit(points, sources, source_volumes, kernel, h, pattern, degree:
     return asm.reproducing(value=1.0, degree=degree)
 
 
+def widen_until_fit(fit, h, wider, *, widen: float, widenings: int):
+    """``fit(h)``, retried while it raises an :class:`InsufficientNeighboursError` naming a
+    particle: each retry multiplies `h` (one length or one per row) by `widen` where
+    ``wider(error, h)`` is true, at most `widenings` attempts in all. None when the last
+    attempt fails too, or when `wider` leaves the named particle as it was (the caller's error
+    says what to change)."""
+    for _ in range(widenings):
+        try:
+            return fit(h)
+        except InsufficientNeighboursError as exc:
+            if exc.particle is None:
+                raise
+            grow = wider(exc, h)
+            if not grow[exc.particle]:
+                return None
+            h = np.where(grow, widen, 1.0) * h
+    return None
+
+
 def interpolation(points, volumes, kernel, h, *, shepard: bool = False, neighbours=None, periodic=None) -> sp.csr_array:
     """The SPH interpolant: (A f)_i = sum_j V_j f_j W(x_i - x_j, h); rows normalised if ``shepard``."""
     asm = Assembly(points, volumes, kernel, h, neighbours=neighbours, periodic=periodic)
