@@ -120,6 +120,17 @@ class Condition:
 
 
 @dataclass(frozen=True)
+class ClaimedPart:
+    """One boundary part and the rows it claims (see :func:`claimed_parts`): the part's `name`
+    and `condition`, the particle indices `rows` and their outward unit `normals`."""
+
+    name: str
+    condition: Condition
+    rows: np.ndarray
+    normals: np.ndarray
+
+
+@dataclass(frozen=True)
 class BoundaryRows:
     """The rows of a system that carry boundary conditions.
 
@@ -142,14 +153,13 @@ class BoundaryRows:
         return np.flatnonzero(keep)
 
 
-def boundary_rows(
-    points: np.ndarray, nodes: BoundaryNodes, conditions: dict[str, Condition], t: float | None = None
-) -> BoundaryRows:
-    """The boundary rows of the particles `nodes` marks (:class:`sphkit.particles.BoundaryNodes`:
-    particle, part and outward normal per entry), ``conditions`` mapping each part name to its
-    condition (values at time `t` when they depend on it). A particle on several parts (a
-    corner) takes a Dirichlet condition if any of its parts has one, else the first Neumann
-    part's, with that part's normal."""
+def claimed_parts(points: np.ndarray, nodes: BoundaryNodes, conditions: dict[str, Condition]) -> list[ClaimedPart]:
+    """The boundary parts of the particles `nodes` marks (:class:`sphkit.particles.BoundaryNodes`:
+    particle, part and outward normal per entry) with the rows each claims, Dirichlet parts
+    first, ``conditions`` mapping each part name to its condition. A particle on several parts
+    (a corner) takes a Dirichlet condition if any of its parts has one, else the first Neumann
+    part's, with that part's normal; a particle on two edges of one part (a polygon's vertex
+    between two edges with the same label) is one row, with the mean of its edges' normals."""
     missing = [name for name in nodes.parts if name not in conditions]
     if missing:
         raise ValueError(
@@ -164,7 +174,7 @@ def boundary_rows(
         )
     n, dim = points.shape
     claimed = np.zeros(n, dtype=bool)
-    parts: dict[str, list] = {"dirichlet": [], "neumann": []}
+    parts = []
     for kind in KINDS:  # Dirichlet parts first
         for k, name in enumerate(nodes.parts):
             cond = conditions[name]
@@ -172,8 +182,6 @@ def boundary_rows(
                 continue
             entries = np.flatnonzero(nodes.part == k)
             entries = entries[~claimed[nodes.index[entries]]]
-            # a particle on two edges of one part (a polygon's vertex between two edges with the
-            # same label) is one row, with the mean of its edges' normals
             rows, first, which = np.unique(nodes.index[entries], return_index=True, return_inverse=True)
             normals = np.zeros((len(rows), dim))
             np.add.at(normals, which, nodes.normals[entries])
@@ -182,10 +190,20 @@ def boundary_rows(
             repeated = (np.bincount(which, minlength=len(rows)) > 1) & (length[:, 0] > 1e-12)
             normals = np.where(repeated[:, None], normals, nodes.normals[entries[first]])
             claimed[rows] = True
-            parts[kind].append((rows, normals, cond.at(points[rows], t)))
+            parts.append(ClaimedPart(name, cond, rows.astype(np.int64), normals))
+    return parts
+
+
+def boundary_rows(
+    points: np.ndarray, nodes: BoundaryNodes, conditions: dict[str, Condition], t: float | None = None
+) -> BoundaryRows:
+    """The boundary rows of the particles `nodes` marks, from :func:`claimed_parts`, with the
+    conditions' values at time `t` when they depend on it."""
+    parts = claimed_parts(points, nodes, conditions)
+    dim = points.shape[1]
 
     def join(kind):
-        got = parts[kind]
+        got = [(c.rows, c.normals, c.condition.at(points[c.rows], t)) for c in parts if c.condition.kind == kind]
         if not got:
             return np.empty(0, dtype=np.int64), np.empty((0, dim)), np.empty(0)
         return tuple(np.concatenate(a) for a in zip(*got, strict=True))

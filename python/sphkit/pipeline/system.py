@@ -64,12 +64,15 @@ def semi_discrete(p: Plan, placed: Placed, ops: Operators) -> tuple[SemiDiscrete
     fixed = np.zeros(n)
     fixed[rows.dirichlet], fixed[rows.neumann] = rows.dirichlet_values, rows.neumann_values
 
+    # the rows each part claims, found once: a step evaluates only the conditions
+    parts = bc.claimed_parts(ps.points, nodes, prob.boundary) if timed else []
+
     def values(t: float) -> np.ndarray:
         if not timed:
             return fixed
-        r = bc.boundary_rows(ps.points, nodes, prob.boundary, t)
         g = np.zeros(n)
-        g[r.dirichlet], g[r.neumann] = r.dirichlet_values, r.neumann_values
+        for part in parts:
+            g[part.rows] = part.condition.at(ps.points[part.rows], t)
         return g
 
     ordering, _ = column_ordering(ps.points, p.reach, ps.spacing)
