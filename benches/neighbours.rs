@@ -33,9 +33,9 @@ fn bench(c: &mut Criterion) {
     for (dim, n, radius) in [(3usize, 32usize, 2.6), (2, 180, 4.95), (1, 32_768, 38.5)] {
         let coords = lattice(n, dim);
         let pts = Particles::new(&coords, dim).unwrap();
-        for reach in 1..=3 {
-            let opts = NeighbourOptions { reach: Some(reach), ..Default::default() };
-            g.bench_function(format!("{dim}d_{}pts_reach{reach}", pts.len()), |b| {
+        for cell_reach in 1..=3 {
+            let opts = NeighbourOptions { cell_reach: Some(cell_reach), ..Default::default() };
+            g.bench_function(format!("{dim}d_{}pts_reach{cell_reach}", pts.len()), |b| {
                 b.iter(|| neighbours(&pts, radius, &opts).unwrap().pattern.nnz())
             });
         }

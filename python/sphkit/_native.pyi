@@ -151,7 +151,7 @@ class NeighbourSearch:
         include_self: bool = True,
         periodic: list[float] | None = None,
         max_bytes: int | None = None,
-        reach: int | None = None,
+        cell_reach: int | None = None,
     ) -> NeighbourSearch: ...
     def __len__(self) -> int: ...
     @property

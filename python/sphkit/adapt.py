@@ -1,7 +1,7 @@
 """Solves to a requested accuracy: sphkit chooses n, h and degree (``solve_bvp(..., tolerance=)``).
 
 The path solves the corrected form at one degree (:func:`degree_for`, from the sweep's
-cheapest configurations) and h (:func:`reach`: the sweep's rule in 1D and 2D, narrower in 3D)
+cheapest configurations) and h (:func:`reach_dx`: the sweep's rule in 1D and 2D, narrower in 3D)
 on a sequence of particle sets, each finer than the last, and estimates each solve's error from the
 one before (:func:`sphkit.estimate.richardson`): the difference d of the two over r^q - 1, r
 the ratio of their spacings and q the order.
@@ -40,13 +40,13 @@ from dataclasses import replace
 
 from .estimate import observed_order, richardson
 from .kernels import kernel as make_kernel
-from .operators import reach_for_degree
+from .operators import reach_dx_for_degree
 from .pipeline import Method, Record
 from .pipeline.compose import solve_once
 
 #: the most particles an attempt may use
 MAX_PARTICLES = 2_000_000
-#: the most operator entries an attempt may assemble (its stencil reaches :func:`reach`
+#: the most operator entries an attempt may assemble (its stencil reaches :func:`reach_dx`
 #: spacings): about 250 MB a matrix, a few GB with its factors and damping
 MAX_ENTRIES = 30_000_000
 #: the most attempts
@@ -81,18 +81,18 @@ SLOW_ORDER = 0.5
 
 
 #: the kernel reach (in spacings) of the 3D path, by degree: the sweep's rule
-#: (:func:`sphkit.operators.reach_for_degree`: 5 and 7.5) gives 3D stencils of 500-1800
+#: (:func:`sphkit.operators.reach_dx_for_degree`: 5 and 7.5) gives 3D stencils of 500-1800
 #: entries, on which GMRES with multigrid does not converge at degree 3 (relative residual 0.4
 #: after 200 iterations at n = 24, Poisson on the cube) and the sparse LU takes 13-217 s; at
 #: these reaches GMRES converges in 8-12 (degree 3) and 54-109 (degree 5) iterations, and degree
 #: 5 has the neighbours it needs at the cube's corners (at reach 4 it does not)
-REACH_3D = {3: 2.6, 5: 5.0}
+REACH_DX_3D = {3: 2.6, 5: 5.0}
 
 
-def reach(dim: int, degree: int) -> float:
+def reach_dx(dim: int, degree: int) -> float:
     """The kernel reach (support radius, in spacings) the path uses: the sweep's rule in 1D
-    and 2D, :data:`REACH_3D` in 3D."""
-    return REACH_3D[degree] if dim == 3 else reach_for_degree(degree)
+    and 2D, :data:`REACH_DX_3D` in 3D."""
+    return REACH_DX_3D[degree] if dim == 3 else reach_dx_for_degree(degree)
 
 
 def degree_for(tolerance: float, dim: int) -> int:
@@ -101,7 +101,7 @@ def degree_for(tolerance: float, dim: int) -> int:
     In 1D, 3 down to 1e-4 (its solves need no damping and cost the fixed per-solve time up to
     about a thousand particles) and 7 below (a degree-7 solve of under a hundred particles
     meets 1e-7 on the battery's smooth problems, where degree 3 needs thousands); in 2D 5 down
-    to 1e-6 and 7 below; in 3D (at :data:`REACH_3D`), 3 down to 5e-3 and 5 below (Poisson on
+    to 1e-6 and 7 below; in 3D (at :data:`REACH_DX_3D`), 3 down to 5e-3 and 5 below (Poisson on
     the cube: degree 3 meets 7.7e-3 at n = 24 in 0.2 s, degree 5 1.9e-3 at n = 16 in 1.3 s,
     where degree 3 needs n = 48 and 2.3 s)."""
     if dim == 1:
@@ -129,7 +129,7 @@ def solve_to_tolerance(problem, tolerance, method=None):
     base = Method() if method is None else method
     kernel = make_kernel(base.kernel, problem.dim, **base.kernel_options)
     degree = degree_for(tolerance, problem.dim)
-    hdx = reach(problem.dim, degree) / kernel.support
+    hdx = reach_dx(problem.dim, degree) / kernel.support
     nominal = degree - 1.0
     n = start(problem.dim, degree)
     attempts: list[dict] = []
@@ -177,7 +177,7 @@ def solve_to_tolerance(problem, tolerance, method=None):
             predicted = row["difference"] / math.expm1(aim * math.log(row["ratio"]))
             factor = (predicted / (MARGIN * tolerance)) ** (1 / aim)
             n_next = math.ceil(n * min(max(factor, 1.3), MAX_GROWTH[problem.dim]))
-        entries = n_next**problem.dim * _stencil(problem.dim, reach(problem.dim, degree))
+        entries = n_next**problem.dim * _stencil(problem.dim, reach_dx(problem.dim, degree))
         if entries > MAX_ENTRIES:
             reason = f"the next attempt would assemble about {entries:.2g} operator entries (limit {MAX_ENTRIES:.0e})"
             break

@@ -33,7 +33,7 @@ from scipy.optimize import brentq
 
 from .damping import WIDEN, WIDENINGS
 from .errors import InsufficientNeighboursError
-from .operators import DEGREES, Assembly, reach_for_degree, widen_until_fit
+from .operators import DEGREES, Assembly, reach_dx_for_degree, widen_until_fit
 from .pipeline import BvpResult, Record
 from .pipeline.compose import solve_once
 from .pipeline.norms import norms
@@ -118,9 +118,9 @@ def observed_order(previous: float, latest: float, r_previous: float, r_latest: 
 def reference_method(method, kernel):
     """The method of the reference solve: degree + STEP (corrected; degree 3 for the pairwise
     forms), hdx at least the sweep's rule for that degree
-    (:func:`sphkit.operators.reach_for_degree`), and no estimate of its own."""
+    (:func:`sphkit.operators.reach_dx_for_degree`), and no estimate of its own."""
     degree = min(method.degree + STEP, DEGREES[-1]) if method.form == "corrected" else 3
-    hdx = max(method.resolved_hdx(kernel.support), reach_for_degree(degree) / kernel.support)
+    hdx = max(method.resolved_hdx(kernel.support), reach_dx_for_degree(degree) / kernel.support)
     return replace(method, form="corrected", degree=degree, hdx=hdx, damping="auto")
 
 

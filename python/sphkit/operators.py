@@ -45,7 +45,7 @@ VARYING_BAND = 1.5
 DEGREES = range(1, int(_native.MAX_DEGREE) + 1)
 
 
-def reach_for_degree(degree: int) -> float:
+def reach_dx_for_degree(degree: int) -> float:
     """The kernel reach (support radius, in particle spacings) the paper sweep gives the
     corrected Laplacian of `degree`: max(2.6, 1.25 (degree + 1)), 5, 7.5 and 10 for degrees 3, 5
     and 7; fixed before any error was seen, and used wherever sphkit chooses h itself (the

@@ -181,7 +181,7 @@ impl<const D: usize> CellList<D> {
         out.clear();
         let start = self.starts();
         let mut span = (usize::MAX, 0usize);
-        let axes: [Intervals; D] = std::array::from_fn(|a| self.geom.reach(a, cell[a]));
+        let axes: [Intervals; D] = std::array::from_fn(|a| self.geom.cells_within(a, cell[a]));
         // Odometer over the cells of the first D - 1 axes.
         let mut c = *cell;
         let mut slot = [0usize; D]; // (interval, offset) flattened per axis: interval index
@@ -246,12 +246,12 @@ impl<const D: usize> CellList<D> {
     }
 
     /// An upper bound on the pairs a self-search examines (and so on the pairs it finds):
-    /// the sum over cells of occupancy times the particles within reach. Per cell; first
-    /// tried as every particle times the cells within reach times the fullest cell, which
+    /// the sum over cells of occupancy times the particles within cell_reach. Per cell; first
+    /// tried as every particle times the cells within cell_reach times the fullest cell, which
     /// costs nothing when that is already below `limit` pairs (the usual case).
     pub(crate) fn candidate_upper_bound(&self, limit: u128) -> u128 {
         let fullest = self.starts().windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0) as u128;
-        let cells_in_reach = (2 * self.geom.reach as u128 + 1).pow(D as u32);
+        let cells_in_reach = (2 * self.geom.cell_reach as u128 + 1).pow(D as u32);
         let crude = self.len() as u128 * cells_in_reach * fullest;
         if crude <= limit {
             return crude;

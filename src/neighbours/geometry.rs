@@ -4,9 +4,9 @@
 //! An open axis whose points leave wide empty gaps (a stray particle far from the rest, or
 //! clusters far apart) would need more cells than the particle count, or more than the binning
 //! arithmetic can index exactly. Such an axis is cut into runs of points with no gap wider
-//! than [`RUN_GAP_CELLS`] cells of reach inside a run (see [`Runs`]); the cells of each run are
+//! than [`RUN_GAP_CELLS`] times `cell_reach` cells inside a run (see [`Runs`]); the cells of each run are
 //! counted from its first point and the runs are laid end to end, so the axis has at most
-//! about `(RUN_GAP_CELLS + 1) * reach + 1` cells per particle whatever the coordinates.
+//! about `(RUN_GAP_CELLS + 1) * cell_reach + 1` cells per particle whatever the coordinates.
 
 use rayon::prelude::*;
 
@@ -24,15 +24,15 @@ const RUNS_ABOVE_CELLS_PER_POINT: f64 = 64.0;
 /// See [`RUNS_ABOVE_CELLS_PER_POINT`].
 const RUNS_MIN_CELLS: f64 = 4096.0;
 
-/// Runs are cut at gaps between consecutive coordinates wider than this many times `reach`
+/// Runs are cut at gaps between consecutive coordinates wider than this many times `cell_reach`
 /// cells (at least four radii). A query point then lies more than two radii from every point
 /// of the runs on the far side of the cut halfway across the gap, so it needs no cell of them.
 const RUN_GAP_CELLS: f64 = 4.0;
 
 /// The runs of an open axis cut at its wide gaps: the grid index of a coordinate `x` is
 /// `first[k] + floor((x - start[k]) / width)` in the run `k` whose side of the cuts `x` lies
-/// on, clamped to the run's cells `first[k]..=last[k]`. Consecutive runs are `reach` empty
-/// cells apart, so a cell and the cells within reach of it belong to one run.
+/// on, clamped to the run's cells `first[k]..=last[k]`. Consecutive runs are `cell_reach` empty
+/// cells apart, so a cell and the cells within `cell_reach` of it belong to one run.
 #[derive(Clone, Debug)]
 pub(crate) struct Runs {
     /// Least coordinate of each run, ascending.
@@ -46,19 +46,19 @@ pub(crate) struct Runs {
 
 impl Runs {
     /// The runs of the coordinates along axis `a` of `points` (finite, not empty) for cells of
-    /// width `width` (with `inv_width` its reciprocal) searched `reach` cells on each side.
+    /// width `width` (with `inv_width` its reciprocal) searched `cell_reach` cells on each side.
     fn new<const D: usize>(
         points: &[[f64; D]],
         a: usize,
         width: f64,
         inv_width: f64,
-        reach: i64,
+        cell_reach: i64,
     ) -> Result<Runs, SphError> {
         let mut sorted = try_vec::<f64>(points.len(), "the coordinates of an axis")?;
         // the capacity is reserved: the parallel extend writes into it without growing
         sorted.par_extend(points.par_iter().map(|p| p[a]));
         sorted.par_sort_unstable_by(f64::total_cmp);
-        let gap = RUN_GAP_CELLS * reach as f64 * width;
+        let gap = RUN_GAP_CELLS * cell_reach as f64 * width;
         let mut runs = Runs { start: vec![sorted[0]], cut: Vec::new(), first: vec![0], last: Vec::new() };
         let close = |runs: &mut Runs, end: f64| {
             let k = runs.start.len() - 1;
@@ -71,7 +71,7 @@ impl Runs {
             if w[1] - w[0] > gap {
                 close(&mut runs, w[0]);
                 let k = runs.start.len() - 1;
-                runs.first.push(runs.last[k] + 1 + reach);
+                runs.first.push(runs.last[k] + 1 + cell_reach);
                 runs.start.push(w[1]);
                 // halves first: the sum of two large coordinates would overflow
                 runs.cut.push(0.5 * w[0] + 0.5 * w[1]);
@@ -117,7 +117,7 @@ pub(crate) struct Geometry<const D: usize> {
     pub(crate) ncell: [i64; D],
     stride: [usize; D],
     /// Cells searched on each side of a query's own cell.
-    pub(crate) reach: i64,
+    pub(crate) cell_reach: i64,
     /// Largest coordinate span of the data per axis (half the box on periodic axes).
     span: [f64; D],
     /// The runs of each open axis cut at its wide gaps (`None`: one uniform grid).
@@ -153,16 +153,16 @@ pub(crate) fn r2_threshold(radius: f64) -> f64 {
 
 impl<const D: usize> Geometry<D> {
     /// The geometry for data `points` (already wrapped on periodic axes) with cells of width
-    /// at least `radius / reach`.
+    /// at least `radius / cell_reach`.
     ///
     /// Errors: `OutOfMemory` when an axis's coordinates cannot be copied to find its runs.
     pub(crate) fn new(
         points: &[[f64; D]],
         radius: f64,
         box_len: [f64; D],
-        reach: usize,
+        cell_reach: usize,
     ) -> Result<Geometry<D>, SphError> {
-        let reach_f = reach as f64;
+        let cell_reach_f = cell_reach as f64;
         let n = points.len() as f64;
         let bbox = bounding_box(points);
         let mut origin = [0.0; D];
@@ -186,21 +186,21 @@ impl<const D: usize> Geometry<D> {
                 }
                 span[a]
             };
-            // Cells of width >= radius / reach, with a margin that covers the rounding of the
+            // Cells of width >= radius / cell_reach, with a margin that covers the rounding of the
             // binning arithmetic (relative error ~ eps times the cell index). An open axis with
-            // runs indexes each run from its own first point, within (RUN_GAP_CELLS + 1) reach
+            // runs indexes each run from its own first point, within (RUN_GAP_CELLS + 1) cell_reach
             // cells per particle.
-            let uniform_cells = extent / (radius / reach_f);
+            let uniform_cells = extent / (radius / cell_reach_f);
             let gapped = !periodic && uniform_cells > RUNS_ABOVE_CELLS_PER_POINT * n + RUNS_MIN_CELLS;
             let cells_est = match gapped {
-                true => (RUN_GAP_CELLS + 1.0) * reach_f * n,
+                true => (RUN_GAP_CELLS + 1.0) * cell_reach_f * n,
                 false => uniform_cells.min(MAX_CELLS_PER_AXIS),
             };
             let margin = 1.0 + 1e-9 + 16.0 * f64::EPSILON * (cells_est + 2.0);
-            let min_width = (radius / reach_f).max(extent / MAX_CELLS_PER_AXIS) * margin;
+            let min_width = (radius / cell_reach_f).max(extent / MAX_CELLS_PER_AXIS) * margin;
             if gapped {
-                width[a] = (radius / reach_f) * margin;
-                let r = Runs::new(points, a, width[a], 1.0 / width[a], reach as i64)?;
+                width[a] = (radius / cell_reach_f) * margin;
+                let r = Runs::new(points, a, width[a], 1.0 / width[a], cell_reach as i64)?;
                 ncell[a] = r.cells();
                 runs[a] = Some(r);
             } else if periodic {
@@ -227,14 +227,14 @@ impl<const D: usize> Geometry<D> {
             inv_width: width.map(|w| 1.0 / w),
             ncell,
             stride,
-            reach: reach as i64,
+            cell_reach: cell_reach as i64,
             span,
             runs,
             gapped,
         })
     }
 
-    /// The same search on a grid with cells whose diagonal fits in the radius (reach 2 is
+    /// The same search on a grid with cells whose diagonal fits in the radius (`cell_reach` 2 is
     /// enough for D <= 3), for lower bounds on the pair count.
     pub(crate) fn fine(&self, points: &[[f64; D]]) -> Result<Geometry<D>, SphError> {
         Geometry::new(points, self.radius, self.box_len, 2)
@@ -328,11 +328,11 @@ impl<const D: usize> Geometry<D> {
         }
     }
 
-    /// The cell indices within `reach` of `c` along axis `a`, as at most two intervals.
+    /// The cell indices within `cell_reach` of `c` along axis `a`, as at most two intervals.
     #[inline]
-    pub(crate) fn reach(&self, a: usize, c: i64) -> Intervals {
+    pub(crate) fn cells_within(&self, a: usize, c: i64) -> Intervals {
         let n = self.ncell[a];
-        let r = self.reach;
+        let r = self.cell_reach;
         let one = |lo, hi| Intervals { len: 1, iv: [(lo, hi), (0, -1)] };
         if !self.box_len[a].is_finite() {
             return one((c - r).max(0), (c + r).min(n - 1));

@@ -8,8 +8,8 @@
 //!
 //! # How it works
 //!
-//! Particles are binned into cells of width at least `radius / reach` (`reach` cells searched on
-//! each side: [`default_reach`] per dimension, chosen by measurement, see `docs/neighbours.md`)
+//! Particles are binned into cells of width at least `radius / cell_reach` (`cell_reach` cells searched on
+//! each side: [`default_cell_reach`] per dimension, chosen by measurement, see `docs/neighbours.md`)
 //! and sorted by cell, so that one row of cells along the last axis is one contiguous slice of
 //! particles. The dimension is a const generic, so the 1D search runs 1D loops. The CSR lists are
 //! built in two parallel passes over the rows (count, then fill: `build.rs`) with no allocation
@@ -68,9 +68,9 @@ use crate::particles::Particles;
 use crate::sparse::Pattern;
 
 /// Cells searched on each side of a query's cell in `dim` dimensions (cell width radius /
-/// reach). Chosen by measurement on jittered lattices with about 77 neighbours per particle
-/// (docs/neighbours.md): 1 in every dimension (in 1D reach 2 is about 5% slower).
-pub fn default_reach(dim: usize) -> usize {
+/// `cell_reach`). Chosen by measurement on jittered lattices with about 77 neighbours per particle
+/// (docs/neighbours.md): 1 in every dimension (in 1D `cell_reach` 2 is about 5% slower).
+pub fn default_cell_reach(dim: usize) -> usize {
     let _ = dim;
     1
 }
@@ -92,13 +92,13 @@ pub struct NeighbourOptions {
     /// system reports available (or no cap where it cannot tell; allocation failure is still an
     /// error).
     pub max_bytes: Option<u128>,
-    /// Cells searched on each side (cell width radius / reach); `None` for [`default_reach`].
-    pub reach: Option<usize>,
+    /// Cells searched on each side (cell width radius / cell_reach); `None` for [`default_cell_reach`].
+    pub cell_reach: Option<usize>,
 }
 
 impl Default for NeighbourOptions {
     fn default() -> Self {
-        NeighbourOptions { include_self: true, periodic: None, max_bytes: None, reach: None }
+        NeighbourOptions { include_self: true, periodic: None, max_bytes: None, cell_reach: None }
     }
 }
 
@@ -170,10 +170,10 @@ fn build_search<const D: usize>(
     points: &Particles,
     radius: f64,
     box_len: [f64; D],
-    reach: usize,
+    cell_reach: usize,
 ) -> Result<Search<D>, SphError> {
     let cells =
-        with_points::<D, _>(points, &box_len, |pts| CellList::build(Geometry::new(pts, radius, box_len, reach)?, pts))?;
+        with_points::<D, _>(points, &box_len, |pts| CellList::build(Geometry::new(pts, radius, box_len, cell_reach)?, pts))?;
     Ok(Search { cells })
 }
 
@@ -183,7 +183,7 @@ impl NeighbourSearch {
     /// Errors (all [`SphError::InvalidArgument`]): `radius` not finite and > 0, below
     /// sqrt(f64::MIN_POSITIVE) or above [`MAX_RADIUS`]; `periodic`
     /// with other than `dim` entries, an entry not > 0 (NaN included), or `radius > L/2` on a
-    /// periodic axis; `reach` outside 1..=8.
+    /// periodic axis; `cell_reach` outside 1..=8.
     pub fn new(points: &Particles, radius: f64, opts: &NeighbourOptions) -> Result<NeighbourSearch, SphError> {
         let dim = points.dim();
         if !(radius.is_finite() && radius > 0.0) {
@@ -236,14 +236,14 @@ impl NeighbourSearch {
                 box_len[a] = l;
             }
         }
-        let reach = opts.reach.unwrap_or_else(|| default_reach(dim));
-        if reach == 0 || reach > 8 {
-            return Err(SphError::invalid("reach", format!("must be in 1..=8, got {reach}")));
+        let cell_reach = opts.cell_reach.unwrap_or_else(|| default_cell_reach(dim));
+        if cell_reach == 0 || cell_reach > 8 {
+            return Err(SphError::invalid("cell_reach", format!("must be in 1..=8, got {cell_reach}")));
         }
         let inner = match dim {
-            1 => AnySearch::D1(build_search::<1>(points, radius, [box_len[0]], reach)?),
-            2 => AnySearch::D2(build_search::<2>(points, radius, [box_len[0], box_len[1]], reach)?),
-            _ => AnySearch::D3(build_search::<3>(points, radius, box_len, reach)?),
+            1 => AnySearch::D1(build_search::<1>(points, radius, [box_len[0]], cell_reach)?),
+            2 => AnySearch::D2(build_search::<2>(points, radius, [box_len[0], box_len[1]], cell_reach)?),
+            _ => AnySearch::D3(build_search::<3>(points, radius, box_len, cell_reach)?),
         };
         Ok(NeighbourSearch { inner, dim, radius, opts: opts.clone() })
     }

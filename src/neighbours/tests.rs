@@ -73,10 +73,10 @@ fn matches_brute_force_open_and_periodic() {
                     let pts = random_points(&mut rng, n, dim, scale, lattice);
                     for &r in &[0.5, 1.0, 2.0, 2.9] {
                         for &include_self in &[true, false] {
-                            for reach in 1..=3 {
+                            for cell_reach in 1..=3 {
                                 let radius = r * scale;
                                 let mut opts =
-                                    NeighbourOptions { include_self, reach: Some(reach), ..Default::default() };
+                                    NeighbourOptions { include_self, cell_reach: Some(cell_reach), ..Default::default() };
                                 check(&pts, dim, radius, &opts);
                                 // Box of 6 * scale: points of the lattice sit on 0..5, so wrapping pairs exist.
                                 opts.periodic = Some(vec![6.0 * scale; dim]);
@@ -179,16 +179,16 @@ fn points_far_apart_match_brute_force() {
         }
         queries.extend([0.5e12 + 3.0, -0.5e15, 1e15, 0.0].iter().flat_map(|&x| std::iter::repeat_n(x, dim)));
         for &r in &[0.5, 1.0, 2.0] {
-            for reach in 1..=3 {
+            for cell_reach in 1..=3 {
                 for include_self in [true, false] {
-                    let opts = NeighbourOptions { include_self, reach: Some(reach), ..Default::default() };
+                    let opts = NeighbourOptions { include_self, cell_reach: Some(cell_reach), ..Default::default() };
                     check(&pts, dim, r, &opts);
                 }
-                let opts = NeighbourOptions { reach: Some(reach), ..Default::default() };
+                let opts = NeighbourOptions { cell_reach: Some(cell_reach), ..Default::default() };
                 let s = NeighbourSearch::new(&Particles::new(&pts, dim).unwrap(), r, &opts).unwrap();
                 let q = Particles::new(&queries, dim).unwrap();
                 let want = brute(&pts, q.points(), dim, r, &vec![f64::INFINITY; dim], false);
-                assert_eq!(s.query(&q).unwrap(), want, "dim {dim} radius {r} reach {reach}");
+                assert_eq!(s.query(&q).unwrap(), want, "dim {dim} radius {r} cell_reach {cell_reach}");
             }
         }
     }

@@ -108,7 +108,7 @@ impl PyNeighbourSearch {
 impl PyNeighbourSearch {
     /// Build the cell list over `points` for searches within `radius`.
     #[new]
-    #[pyo3(signature = (points, radius, *, include_self=true, periodic=None, max_bytes=None, reach=None))]
+    #[pyo3(signature = (points, radius, *, include_self=true, periodic=None, max_bytes=None, cell_reach=None))]
     fn new(
         py: Python<'_>,
         points: &PyParticles,
@@ -116,9 +116,9 @@ impl PyNeighbourSearch {
         include_self: bool,
         periodic: Option<Vec<f64>>,
         max_bytes: Option<u128>,
-        reach: Option<usize>,
+        cell_reach: Option<usize>,
     ) -> PyResult<Self> {
-        let opts = NeighbourOptions { include_self, periodic, max_bytes, reach };
+        let opts = NeighbourOptions { include_self, periodic, max_bytes, cell_reach };
         let data = points.view();
         let inner = run(py, data.len() as f64 * cost::BIN_POINT, || NeighbourSearch::new(&data, radius, &opts))
             .map_err(to_py)?;

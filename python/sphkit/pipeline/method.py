@@ -19,7 +19,7 @@ from ..boundary import TREATMENTS
 from ..damping import DAMPING
 from ..kernels import KERNELS
 from ..linalg import PRECONDITIONERS, SOLVERS
-from ..operators import LAPLACIAN_FORMS, check_degree, reach_for_degree
+from ..operators import LAPLACIAN_FORMS, check_degree, reach_dx_for_degree
 from ..particles import LAYOUTS as BOX_LAYOUTS
 
 #: every layout a Method accepts: "auto", the box layouts, the generated ones
@@ -252,9 +252,9 @@ Method.__init__ = _refuse_old_names(Method.__init__)  # type: ignore[method-assi
 
 def default_hdx(degree: int, support: float) -> float:
     """h in spacings where the method gives none: :data:`NARROW_HDX` at degree 3 and below, and
-    above it the paper sweep's reach for the degree (:func:`sphkit.operators.reach_for_degree`:
+    above it the paper sweep's reach for the degree (:func:`sphkit.operators.reach_dx_for_degree`:
     7.5 spacings at degree 5, 10 at 7) over the kernel's `support`."""
-    return NARROW_HDX if degree <= 3 else reach_for_degree(degree) / support
+    return NARROW_HDX if degree <= 3 else reach_dx_for_degree(degree) / support
 
 
 def scene_keys() -> dict[str, str]:

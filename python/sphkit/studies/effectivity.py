@@ -23,7 +23,7 @@ import numpy as np
 from .. import geometry
 from .. import kernels as _kernels
 from ..bvp import Condition, Method, Problem, solve_bvp
-from ..operators import reach_for_degree
+from ..operators import reach_dx_for_degree
 from .failures import FAILURES, failed_row
 
 
@@ -100,7 +100,7 @@ PROBLEMS = {
 
 def battery_method(layout: str, n: int, degree: int, kernel: str = "wendland_c4") -> Method:
     """The battery's method: `layout` (30% jitter, seed 1), n, corrected `degree` at the sweep's h."""
-    h = reach_for_degree(degree) / _kernels.kernel(kernel, 1).support  # the sweep's rule
+    h = reach_dx_for_degree(degree) / _kernels.kernel(kernel, 1).support  # the sweep's rule
     return Method(n=n, kernel=kernel, hdx=h, degree=degree, layout=layout, jitter=0.3, seed=1)
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from ... import KERNELS, kernel
 from ...bvp import Method, solve_bvp
-from ...operators import form_label, reach_for_degree
+from ...operators import form_label, reach_dx_for_degree
 from ..failures import FAILURES, failed_row
 from .problems import PROBLEMS
 from .references import chebyshev, finite_differences
@@ -24,7 +24,7 @@ BOUNDARIES = ("rows", "ghost")
 
 
 def support_radius_over_dx(form: str, degree: int) -> float:
-    return 2.6 if form != "corrected" else reach_for_degree(degree)
+    return 2.6 if form != "corrected" else reach_dx_for_degree(degree)
 
 
 def h_over_dx(name: str, form: str, degree: int) -> float:
