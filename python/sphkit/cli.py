@@ -34,7 +34,9 @@ def _main(argv: list[str] | None) -> int:
     run.add_argument(
         "--out",
         metavar="DIR",
-        help="also write solution.csv (points, u, exact, error), report.json and, in 2D/3D, solution.png",
+        help="also write solution.csv (points, u, exact, error), report.json, solution.vtu for ParaView (a "
+        "time-dependent scene: solution.pvd and one solution_<k>.vtu per output time; needs meshio) and, "
+        "in 2D/3D, solution.png",
     )
     stab = sub.add_parser("stability", help="run the stiff and extreme battery; write CSV, Markdown and plots")
     stab.add_argument("--out", default="sphkit-stability", help="output folder (default: sphkit-stability)")
@@ -178,10 +180,14 @@ _TOP_KEYS = ("title", "description", "problem", "particles", "kernel", "operator
 
 
 def _write_solution(out: Path, scene, result, report: dict) -> None:
-    """solution.csv, report.json and (2D/3D) solution.png in `out`."""
+    """solution.csv, report.json, solution.vtu (a time-dependent scene: solution.pvd and its
+    steps) and (2D/3D) solution.png in `out`; without meshio the ParaView files are left out,
+    with a note on stderr."""
     import json
 
     import numpy as np
+
+    from .evolution import EvolveResult
 
     dim = result.points.shape[1]
     columns = [result.points, result.u[:, None]]
@@ -193,6 +199,10 @@ def _write_solution(out: Path, scene, result, report: dict) -> None:
         out / "solution.csv", np.hstack(columns), delimiter=",", header=",".join(names), comments="", fmt="%.17g"
     )
     (out / "report.json").write_text(json.dumps(report, allow_nan=False, indent=1) + "\n")
+    try:
+        result.save(out / ("solution.pvd" if isinstance(result, EvolveResult) else "solution.vtu"))
+    except ImportError as exc:
+        _say(f"sphkit run: no ParaView files in {out}: {exc}", file=sys.stderr)
     if dim > 1:
         from .figures.solution import plot_solution
 

@@ -34,10 +34,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from . import boundary as bc
+from . import output
 from .estimate import reference_method
 from .integrators import Integrator
 from .integrators import integrator as _integrator
@@ -62,9 +64,10 @@ class EvolveResult:
     """The solution ``u`` at ``points`` at ``t_end`` (and ``exact`` there when known),
     ``errors`` at ``t_end`` (absolute ``max`` and volume-weighted ``l2``), the output times
     ``t`` and the solution at each (``history``, one row per time, the initial condition
-    first), ``dt`` and ``steps``, the ``integrator``, the operator's ``spectrum`` (None with
-    ``check=False``), ``times`` per stage, ``warnings``, ``built`` and the ``particles``.
-    ``print(run)`` shows a short summary."""
+    first; ``exact_history`` the exact solution at those times, when known), ``dt`` and
+    ``steps``, the ``integrator``, the operator's ``spectrum`` (None with ``check=False``),
+    ``times`` per stage, ``warnings``, ``built`` and the ``particles``. ``print(run)`` shows a
+    short summary; :meth:`save` writes the outputs for ParaView."""
 
     points: np.ndarray
     u: np.ndarray
@@ -80,6 +83,18 @@ class EvolveResult:
     warnings: list
     built: list[Record]
     particles: ParticleSet
+    exact_history: np.ndarray | None = None
+
+    def save(self, path) -> Path:
+        """Write the solution at every output time ``t`` (``history``; with ``exact_history``
+        also ``exact`` and ``error``) to `path` as one series ParaView opens with its time
+        steps (through meshio, the ``mesh`` extra): ``.pvd`` (the default when `path` has no
+        suffix), a collection file referring to one ``.vtu`` per time beside it
+        (``<stem>_0000.vtu``, ...), or ``.xdmf``, one file with the time steps. Each step has
+        the point data of :meth:`sphkit.BvpResult.save` (:mod:`sphkit.output`). Returns the
+        collection's path; ValueError naming `path` for another suffix, ImportError without
+        meshio."""
+        return output.write_series(path, self.points, self.t, self.history, self.exact_history, self.particles)
 
     def __str__(self) -> str:
         title = f"time-dependent run: {len(self.points):,} particles, {self.integrator}, {self.steps} steps of {self.dt:.4g}"
@@ -174,7 +189,11 @@ def evolve(
     ps = semi.particles
     u0 = bc.evaluate(problem.initial, ps.points, "initial", 0.0)
     u, history = run.stage("integrate", integrate, semi, scheme, u0, dt, steps, keep)
+    t = np.concatenate([[0.0], keep * dt])
     exact = None if problem.exact is None else bc.evaluate(problem.exact, ps.points, "exact", t_end)
+    exact_history = None
+    if problem.exact is not None:
+        exact_history = np.array([bc.evaluate(problem.exact, ps.points, "exact", float(tk)) for tk in t])
     errors = errors_against(u, exact, ps.volumes)
     if estimate not in (True, False, "auto"):
         raise ValueError(f"estimate must be True, False or 'auto', got {estimate!r}")
@@ -189,7 +208,7 @@ def evolve(
             u=u,
             exact=exact,
             errors=errors,
-            t=np.concatenate([[0.0], keep * dt]),
+            t=t,
             history=history,
             dt=dt,
             steps=steps,
@@ -199,5 +218,6 @@ def evolve(
             warnings=[*semi.plan.warnings, *step_warnings],
             built=run.built,
             particles=ps,
+            exact_history=exact_history,
         )
     )

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..output import require_meshio
 from ..particles import BoundaryNodes, ParticleSet
 from .domain import Domain
 
@@ -51,10 +52,7 @@ def read_particles(path) -> tuple[PointCloud, ParticleSet]:
     groups (named from the file's field data, else ``tag<n>``), or one part ``boundary`` made of
     the facets only one element has. A node's normal on a part is the mean of the outward
     normals of its facets there."""
-    try:
-        import meshio
-    except ImportError:
-        raise ImportError('reading mesh files needs meshio: pip install "sphkit[mesh]"') from None
+    meshio = require_meshio("reading mesh files")
     source = str(path)
     if not Path(source).is_file():
         raise ValueError(f"path: no file {source!r}")

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from .. import output
 from ..errors import SphkitWarning
 from ..particles import ParticleSet
 from .run import Record
@@ -45,6 +47,17 @@ class BvpResult:
     #: observed order, time, and the true error when ``exact`` is given); ``answer`` is True on
     #: the one returned
     attempts: list = field(default_factory=list)
+
+    def save(self, path) -> Path:
+        """Write the particles and the solution to `path` for ParaView (through meshio, the
+        ``mesh`` extra): ``.vtu`` (the default when `path` has no suffix) or ``.xdmf`` (needs
+        h5py). A point cloud with point data ``u``, ``exact`` and ``error`` (``u - exact``)
+        when the exact solution is known, ``part`` (the boundary part, an index into
+        ``particles.boundary.parts`` or a box's sides; -1 inside), ``normal`` (outward, zero
+        inside) and ``volume``; 1D and 2D points are padded to three coordinates
+        (:mod:`sphkit.output`). Returns the path written; ValueError naming `path` for another
+        suffix, ImportError without meshio."""
+        return output.write_particles(path, self.points, self.u, self.exact, self.particles)
 
     def __str__(self) -> str:
         return "\n".join(
