@@ -458,6 +458,38 @@ def test_run_json_prints_the_error_as_json(tmp_path):
     assert rc == 2 and json.loads(out)["error"]["key"] is None
 
 
+@pytest.mark.parametrize(
+    "text, key, suggestion",
+    [
+        (BASE.replace("[particles]", "[partcles]"), "partcles", "particles"),
+        (BASE + "\n[kernel]\nhdxx = 2.0\n", "kernel.hdxx", "hdx"),
+        (BASE.replace("n = 60", "spcing = 0.1"), "particles.spcing", "spacing"),
+        (BASE.replace('rhs = "sin(x)"', 'rhs = "sin(x)"\nexcat = "0"'), "problem.excat", "exact"),
+        (BASE.replace("right = {", "rigth = {"), "problem.boundary.rigth", "right"),
+        (
+            BASE.replace('right = { dirichlet = "0" }', 'right = { dirchlet = "0" }'),
+            "problem.boundary.right.dirchlet",
+            "dirichlet",
+        ),
+        (BASE + "\n[time]\nt_end = 1.0\ndtt = 0.1\n", "time.dtt", "dt"),
+        (BASE + "\n[grid]\nn = 3\n", "grid", None),
+    ],
+    ids=["top", "kernel", "particles", "problem", "side", "condition", "time", "no-match"],
+)
+def test_run_json_names_an_unknown_key_and_the_nearest_valid_one(tmp_path, text, key, suggestion):
+    path = tmp_path / "typo.toml"
+    path.write_text(text)
+    rc, out, err = run_cli(["run", str(path), "--json"])
+    assert rc == 2
+    error = json.loads(out)["error"]
+    assert error["key"] == key, error
+    assert error["message"].startswith(f"{key}: ")
+    if suggestion is None:
+        assert "did you mean" not in error["message"]
+    else:
+        assert f"did you mean {suggestion!r}?" in error["message"] and f"did you mean {suggestion!r}?" in err
+
+
 def test_run_out_writes_the_solution_field(tmp_path):
     out = tmp_path / "disc"
     rc, _, err = run_cli(["run", str(EXAMPLES[0].parent / "disc_2d.toml"), "--out", str(out)])

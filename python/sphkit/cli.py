@@ -165,8 +165,12 @@ _KEY = re.compile(r"^([A-Za-z_][\w\[\]]*(?:\.[\w\[\]]+)*): ")
 
 def _error_json(exc: BaseException) -> dict:
     """The error as `sphkit run --json` prints it: its type, message and the scene key named
-    (None when the message names none)."""
+    (an unknown key's own name; None when the message names none)."""
+    from .scene import UnknownKeyError
+
     message = str(exc)
+    if isinstance(exc, UnknownKeyError):
+        return {"type": type(exc).__name__, "message": message, "key": exc.key}
     match = _KEY.match(message)
     named = match.group(1) if match else ""
     key = named if named.split(".")[0].split("[")[0] in _TOP_KEYS else None

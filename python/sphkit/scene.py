@@ -12,6 +12,7 @@ that contradict each other raise ``ValueError``/``TypeError`` naming the dotted 
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -56,6 +57,8 @@ METHOD_TABLES: tuple[str, ...] = tuple(dict.fromkeys(key.partition(".")[0] for k
 #: keys a scene may hold beyond the method's fields: a spacing shrinking toward a point, and a
 #: tolerance that lets sphkit choose the particles and degree
 EXTRA_KEYS = {"particles": {"refine"}, "solver": {"tolerance"}}
+#: the keys of a boundary condition's table, one of which it holds
+CONDITION_KINDS = ("dirichlet", "neumann")
 #: old scene keys and the ones that replaced them
 RENAMED_KEYS = {"kernel.h": "kernel.hdx", "solver.method": "solver.name"}
 RENAMED_WHY = {
@@ -223,10 +226,37 @@ def _table(d, key) -> dict:
     return d
 
 
+class UnknownKeyError(ValueError):
+    """A scene key that does not exist where it stands (misspelt or misplaced): ``key`` is its
+    dotted name and ``suggestion`` the nearest valid key there, or None when none is close."""
+
+    def __init__(self, message: str, key: str, suggestion: str | None = None):
+        super().__init__(message)
+        self.key = key
+        self.suggestion = suggestion
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.key, self.suggestion))
+
+
+def nearest_key(key: str, allowed) -> str | None:
+    """The valid key closest in spelling to `key` (difflib's ratio of at least 0.6), or None."""
+    close = difflib.get_close_matches(key, sorted(allowed), n=1, cutoff=0.6)
+    return close[0] if close else None
+
+
+def unknown_key(full: str, name: str, allowed, what: str) -> UnknownKeyError:
+    """The error for `name` (dotted `full`) where only `allowed` may stand: `what` says what it
+    is not and lists them; the nearest valid key is suggested when one is close."""
+    suggestion = nearest_key(name, allowed)
+    hint = f"did you mean {suggestion!r}? " if suggestion else ""
+    return UnknownKeyError(f"{full}: {what}; {hint}allowed here: {', '.join(sorted(allowed))}", full, suggestion)
+
+
 def _unknown(d: dict, allowed, prefix: str):
     for k in d:
         if k not in allowed:
-            raise ValueError(f"{prefix}{k}: unknown key; allowed here: {', '.join(sorted(allowed))}")
+            raise unknown_key(f"{prefix}{k}", k, allowed, "unknown key")
 
 
 def _number(d, key, full, default=None, *, integer=False):
@@ -312,7 +342,7 @@ def _parse_domain(d: dict, dim: int, key: str) -> geometry.Domain:
         if "rename" in d:
             out = out.rename(**_table(d["rename"], f"{key}.rename"))
     except (ValueError, TypeError) as exc:
-        if str(exc).startswith(key):
+        if str(exc).startswith(key) or isinstance(exc, UnknownKeyError):
             raise
         raise type(exc)(f"{key}: {exc}") from None
     if out.dim != dim:
@@ -426,10 +456,15 @@ def _parse_problem(p: dict, folder: Path | None = None, timed: bool = False) -> 
                 if box
                 else "is not a part of the domain"
             )
+            suggestion = nearest_key(side, sides)
+            hint = f"did you mean {suggestion!r}? " if suggestion else ""
             where = f"sides in {dim}D" if box else "the domain's parts"
-            raise ValueError(f"{key}: {what} {side!r} {why}; {where}: {', '.join(sides)}")
+            raise UnknownKeyError(f"{key}: {what} {side!r} {why}; {hint}{where}: {', '.join(sides)}", key, suggestion)
         cond = _table(cond, key)
-        if len(cond) != 1 or next(iter(cond)) not in ("dirichlet", "neumann"):
+        if len(cond) == 1 and next(iter(cond)) not in CONDITION_KINDS:
+            kind = next(iter(cond))
+            raise unknown_key(f"{key}.{kind}", kind, CONDITION_KINDS, "unknown condition")
+        if len(cond) != 1:
             raise ValueError(
                 f"{key}: expected exactly one of {{ dirichlet = ... }} or {{ neumann = ... }}, got {cond!r}"
             )
