@@ -514,3 +514,24 @@ def test_a_tolerance_scene_reports_the_configuration_it_solved():
     assert len(answer) == 1 and report["n"] == answer[0]["n"] != scene.method.n
     assert report["boundary"] == "rows" and report["laplacian"] == f"corrected (degree {answer[0]['degree']})"
     assert report["errors"]["max"] <= 1e-6 and report["n_unknowns"] == answer[0]["particles"]
+
+
+@pytest.mark.parametrize(
+    "argv", [["--help"], ["run", "--help"], ["paper", "--help"], ["kernels", "--help"], ["stability", "--help"]]
+)
+def test_command_help_is_plain_text(argv):
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 0
+    text = out.getvalue()
+    assert text.startswith("usage: sphkit")
+    for markup in ("``", ":func:", ":class:", ":mod:", ":data:", ":meth:", "`"):
+        assert markup not in text, (markup, text)
+
+
+def test_docstring_markup_becomes_plain_text():
+    from sphkit.cli import plain_text
+
+    rst = "Solve a scene (:func:`~sphkit.scene.run_scene`, :class:`sphkit.pipeline.Method`) with ``sphkit run``;\n    `out` is a folder."
+    assert plain_text(rst) == "Solve a scene (run_scene, sphkit.pipeline.Method) with sphkit run; out is a folder."

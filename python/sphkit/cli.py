@@ -1,4 +1,9 @@
-"""The ``sphkit`` command line."""
+"""The ``sphkit`` command line: ``sphkit paper`` reproduces the paper's table and figures,
+``sphkit run`` solves a scene file, ``sphkit kernels`` plots the kernels and ``sphkit stability``
+runs the stiff and extreme battery.
+
+Its help is plain text: :func:`plain_text` turns this docstring's reStructuredText into it.
+"""
 
 from __future__ import annotations
 
@@ -19,15 +24,66 @@ def main(argv: list[str] | None = None) -> int:
         return _main(argv)
 
 
+#: reStructuredText roles (``:func:`~a.b``` and the like) and literals, for :func:`plain_text`
+_ROLE = re.compile(r":[a-z]+:`(~?)([^`<]*?)(?:\s*<[^>]*>)?`")
+_LITERAL = re.compile(r"``(.+?)``|`([^`]+)`")
+
+
+def plain_text(doc: str) -> str:
+    """A docstring's reStructuredText as the plain text of a command's help: roles become their
+    target (its last part after ``~``) or title, literals their text, and each paragraph one line."""
+    text = _ROLE.sub(lambda m: m.group(2).rsplit(".", 1)[-1] if m.group(1) else m.group(2), doc)
+    text = _LITERAL.sub(lambda m: m.group(1) or m.group(2), text)
+    paragraphs = [" ".join(line.strip() for line in block.splitlines()) for block in text.strip().split("\n\n")]
+    return "\n\n".join(p for p in paragraphs if p)
+
+
+#: each command's help line and, for its own help, a longer description (plain text)
+_COMMANDS = {
+    "kernels": (
+        "plot every kernel and its derivatives; write the constants table",
+        "Plot W and its first three derivatives for every kernel (one PNG each) and write their "
+        "constants (normalisation, support, smoothness) as constants.csv and constants.md.",
+    ),
+    "paper": (
+        "reproduce the paper's table and figures; error against run time",
+        "Reproduce Chen & Yuan's Table 1 and Figures 1 to 4 under every reading of what the paper "
+        "leaves unstated, sweep kernels, Laplacian forms and boundary treatments for error against "
+        "run time, and write the CSV tables, the figures and report.md, which ties them together.",
+    ),
+    "run": (
+        "solve one scene file (TOML) and report errors, times and what was built",
+        "Solve the problem a scene file describes and print its errors, times, warnings and what "
+        "was built. A bad scene or a failed solve exits with status 2; with --json the error is "
+        'printed as {"error": {"type", "message", "key"}} on stdout as well.',
+    ),
+    "stability": (
+        "run the stiff and extreme battery; write CSV, Markdown and plots",
+        "Run the battery of stiff and extreme problems (stiff reactions, convection, resonance, "
+        "millions of particles, irregular particles, extreme domain lengths, singular systems, and "
+        "their time-dependent counterparts) and write stability.csv, stability.md and the stability maps.",
+    ),
+}
+
+
 def _main(argv: list[str] | None) -> int:
-    parser = argparse.ArgumentParser(prog="sphkit", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="sphkit",
+        description=plain_text(__doc__.split("\n\n")[0]),
+        epilog="'sphkit COMMAND --help' lists a command's options.",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
-    kern = sub.add_parser("kernels", help="plot every kernel and its derivatives; write the constants table")
+
+    def command(name: str) -> argparse.ArgumentParser:
+        short, long = _COMMANDS[name]
+        return sub.add_parser(name, help=short, description=long)
+
+    kern = command("kernels")
     kern.add_argument("--out", default="sphkit-kernels", help="output folder (default: sphkit-kernels)")
-    paper = sub.add_parser("paper", help="reproduce the paper's table and figures; error against run time")
+    paper = command("paper")
     paper.add_argument("--out", default="sphkit-report", help="output folder (default: sphkit-report)")
     paper.add_argument("--quick", action="store_true", help="a reduced sweep (for tests), well under a minute")
-    run = sub.add_parser("run", help="solve one scene file (TOML) and report errors, times and what was built")
+    run = command("run")
     run.add_argument("scene", help="path to a scene .toml file")
     run.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     run.add_argument("--plot", metavar="PNG", help="also draw the particles, normals, solution and error (2D/3D) here")
@@ -36,7 +92,7 @@ def _main(argv: list[str] | None) -> int:
         metavar="DIR",
         help="also write solution.csv (points, u, exact, error), report.json and, in 2D/3D, solution.png",
     )
-    stab = sub.add_parser("stability", help="run the stiff and extreme battery; write CSV, Markdown and plots")
+    stab = command("stability")
     stab.add_argument("--out", default="sphkit-stability", help="output folder (default: sphkit-stability)")
     stab.add_argument("--quick", action="store_true", help="a small battery (well under a minute)")
     # --- end scenes and stability ---------------------------------------------------------
