@@ -54,7 +54,7 @@ def test_every_ordering_matches_spsolve(n, density, seed, ordering, kernel):
     f = sphkit.factorise(A, solver="sparse_lu", lu_kernel=kernel, ordering=order)
     expected = spla.spsolve(sp.csc_array(A), b)
     np.testing.assert_allclose(f.solve(b), expected, rtol=1e-10, atol=1e-12)
-    assert f.ordering == ("permutation" if ordering == "random" else ordering.replace("auto", f.ordering))
+    assert f.ordering == ("given permutation" if ordering == "random" else ordering.replace("auto", f.ordering))
     sol = sphkit.solve(A, b, solver="sparse_lu", ordering=order)
     np.testing.assert_allclose(sol.u, expected, rtol=1e-10, atol=1e-12)
     assert sol.backward_error < 1e-14
@@ -78,13 +78,28 @@ def test_auto_is_natural_on_a_band_and_colamd_otherwise():
     assert sphkit.solve(np.eye(3), np.ones(3)).ordering == ""  # dense LU: no column ordering
 
 
+def test_the_ordering_reported_names_the_choice_it_came_from():
+    A = dominant(200, 0.03, 5)
+    b = np.ones(200)
+    perm = np.random.default_rng(5).permutation(200)
+    for order in (perm, lambda: perm):
+        assert sphkit.solve(A, b, solver="sparse_lu", ordering=order).ordering == "given permutation"
+    assert sphkit.factorise(A, solver="sparse_lu", ordering=perm).ordering == "given permutation"
+    for name in ("amd", "colamd", "natural"):  # a name given is the name reported
+        assert sphkit.solve(A, b, solver="sparse_lu", ordering=name).ordering == name
+    assert sphkit.solve(A, b, solver="sparse_lu").ordering in sphkit.linalg.ORDERINGS  # auto's choice
+    assert (
+        "given permutation" in sphkit.Solution.__doc__ and "given permutation" in sphkit.Factorisation.ordering.__doc__
+    )
+
+
 def test_nested_dissection_ordering_on_a_grid_operator():
     A, pts = grid_operator(60)
     b = np.cos(np.arange(A.shape[0]))
     perm = sphkit.nested_dissection(pts, 1.5)
     assert is_permutation(perm, A.shape[0])
     f = sphkit.factorise(A, ordering=perm)
-    assert f.ordering == "permutation"
+    assert f.ordering == "given permutation"
     expected = spla.spsolve(sp.csc_array(A), b)
     np.testing.assert_allclose(f.solve(b), expected, rtol=1e-10, atol=1e-12)
     # the condition estimate works on any ordering: same matrix, same estimate up to rounding
@@ -101,7 +116,7 @@ def test_refactorise_keeps_a_custom_ordering(kernel):
     f.refactorise(A2)
     b = np.ones(A.shape[0])
     np.testing.assert_allclose(f.solve(b), spla.spsolve(sp.csc_array(A2), b), rtol=1e-10)
-    assert f.ordering == "permutation"
+    assert f.ordering == "given permutation"
     assert f.lu_kernel == kernel
 
 
@@ -251,7 +266,7 @@ def test_bvp_orders_from_the_particles_and_says_so(dim, n, layout, method, order
     res = solve_bvp(_poisson(dim), Method(n=n, layout=layout, kernel="cubic_bspline", hdx=1.3, solver=solver))
     (factorisation,) = [r for r in res.built if r.stage == "solve" and "solver" in r.details]
     assert factorisation.details["solver"] == method
-    assert factorisation.details["ordering"] == ("permutation" if ordering else "")
+    assert factorisation.details["ordering"] == ("given permutation" if ordering else "")
     assert ordering in factorisation.text
     # the same system under another column ordering (COLAMD, or natural in 1D) gives the same answer
     import sphkit
@@ -270,6 +285,6 @@ def test_bvp_unsorted_1d_particles_are_ordered_by_position():
     ps.points, ps.volumes, ps.on_wall = ps.points[order], ps.volumes[order], ps.on_wall[order]
     res = solve_bvp(_poisson(1), Method(n=300, hdx=1.3), particles=ps)
     (factorisation,) = [r for r in res.built if r.stage == "solve" and "solver" in r.details]
-    assert (factorisation.details["solver"], factorisation.details["ordering"]) == ("sparse_lu", "permutation")
+    assert (factorisation.details["solver"], factorisation.details["ordering"]) == ("sparse_lu", "given permutation")
     assert factorisation.text == "factorisation: sparse_lu, ordering by position"
     assert res.errors["max"] < 1e-4

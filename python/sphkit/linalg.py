@@ -126,6 +126,14 @@ SINGULAR_CONDITION: float = float(_native.SINGULAR_CONDITION)
 CONDITION_WARNING: float = float(_native.CONDITION_WARNING)
 LU_KERNELS: tuple[str, ...] = ("auto", "simplicial", "supernodal")
 ORDERINGS: tuple[str, ...] = tuple(_native.ORDERINGS)
+#: the column ordering a solve or factorisation reports when ``ordering`` was a permutation
+#: array (or a function returning one)
+GIVEN_ORDERING = "given permutation"
+
+
+def _ordering_used(native: str) -> str:
+    """The ordering the native layer reports, with its "permutation" named as the given one."""
+    return GIVEN_ORDERING if native == "permutation" else native
 
 
 @dataclass(frozen=True)
@@ -137,8 +145,11 @@ class Solution:
     methods, which do not estimate it); ``solver``, the solver actually used (never ``"auto"``);
     ``times``, seconds per stage (direct: ``factorisation``, which includes the CSR to CSC
     conversion and the ordering, ``solve``, ``condition``, ``backward_error``; iterative:
-    ``setup``, the preconditioner, and ``solve``); ``ordering``, the sparse LU's column ordering
-    (``"amd"``, ``"colamd"``, ``"natural"`` or ``"permutation"``; ``""`` for the other methods).
+    ``setup``, the preconditioner, and ``solve``); ``ordering``, the sparse LU's column ordering:
+    the name given (``"amd"``, ``"colamd"`` or ``"natural"``), the one ``"auto"`` chose
+    (``"natural"`` or ``"colamd"``), ``"given permutation"`` (:data:`GIVEN_ORDERING`) when
+    ``ordering`` was a permutation array or a function returning one, and ``""`` for the other
+    methods, which have no column ordering.
 
     Iterative methods also fill ``iterations`` (the most any column of ``b`` took),
     ``residual_history`` (``||r_k|| / ||b||`` after each iteration, starting with ``k = 0``: an
@@ -327,7 +338,7 @@ def solve(
         condition=float(report.condition),
         solver=report.method,
         times=dict(report.times),
-        ordering=report.ordering,
+        ordering=_ordering_used(report.ordering),
         fallback=fallback,
         fallback_kind=kind,
     )
@@ -495,8 +506,9 @@ class Factorisation:
 
     @property
     def ordering(self) -> str:
-        """The sparse LU's column ordering ("amd", "colamd", "natural", "permutation"; "" otherwise)."""
-        return self._native.ordering
+        """The sparse LU's column ordering: "amd", "colamd" or "natural" (given, or chosen by
+        "auto"), "given permutation" for a permutation array; "" for the other methods."""
+        return _ordering_used(self._native.ordering)
 
     @property
     def lu_kernel(self) -> str:
