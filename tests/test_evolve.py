@@ -262,3 +262,35 @@ def test_implicit_steps_with_a_krylov_solver_match_the_factorisation():
     assert np.abs(krylov.u - direct.u).max() < 1e-9
     assert direct.errors["max"] < 0.05  # n = 17: a coarse solve, the point is the agreement above
     assert next(r for r in krylov.built if r.stage == "integrate").details["factorisations"] == 2  # cached systems
+
+
+@pytest.mark.parametrize(
+    "exact, takes_t",
+    [(lambda p: np.sin(np.pi * p[:, 0]), False), (lambda p, t: np.sin(np.pi * p[:, 0]), True)],
+    ids=["points only", "ignores t"],
+)
+def test_an_exact_solution_without_time_is_warned_about(exact, takes_t):
+    """u = exp(-pi^2 t) sin(pi x) decays to 0.37 of its size by t = 0.1: an exact solution that
+    is the same at every t compares against the initial condition."""
+    from dataclasses import replace
+
+    problem = replace(heat_1d(), exact=exact)
+    with pytest.warns(sphkit.SphkitWarning, match="time-independent") as caught:
+        res = sphkit.evolve(problem, Method(n=41, hdx=2.0), 0.1, dt=0.005)
+    (warning,) = [w for w in res.warnings if "time-independent" in w]
+    assert str(caught[0].message) in res.warnings
+    assert ("takes no time argument" in warning) is not takes_t
+    assert "exact(points, t)" in warning
+    # a time-dependent exact solution, or one of a solution that does not change, is not
+    right = sphkit.evolve(heat_1d(), Method(n=41, hdx=2.0), 0.1, dt=0.005)
+    assert not any("time-independent" in w for w in right.warnings)
+    steady = Problem(
+        1,
+        [(0, 1)],
+        rhs=0.0,
+        boundary={"left": Condition("dirichlet", 0.0), "right": Condition("dirichlet", 1.0)},
+        exact=lambda p: p[:, 0],
+        initial=lambda p: p[:, 0],
+    )
+    res = sphkit.evolve(steady, Method(n=41, hdx=2.0), 0.1, dt=0.005)
+    assert not res.warnings and res.errors["max"] < 1e-10

@@ -19,7 +19,10 @@ stage           what it does
 The problem's ``rhs`` is f (so a steady state solves the boundary value problem with rhs -f),
 ``initial`` is u(x, 0), and ``rhs``, boundary values and ``exact`` may be functions of the
 points and the time, ``f(points, t)`` (:func:`sphkit.boundary.takes_time`); errors are those at
-``t_end``. The boundary treatment must be "rows".
+``t_end``. An ``exact`` that is the same at t = 0 and ``t_end`` (a function of the points alone,
+or one that ignores t) while the solution changes is warned about
+(:func:`time_independent_exact`, a :class:`sphkit.SphkitWarning`): the errors would compare
+against a time-independent function. The boundary treatment must be "rows".
 
 Time steps: ``dt``, or ``cfl``, a fraction of the largest stable step of an explicit
 integrator (for an implicit one, of forward Euler's); by default 0.9 of the limit for the
@@ -55,6 +58,10 @@ from .pipeline.system import SemiDiscrete, semi_discrete
 from .spectra import Spectrum
 
 __all__ = ["EvolveResult", "discretise", "evolve"]
+
+#: a solution that moved by more than this fraction of its size between t = 0 and t_end
+#: changes in time: an exact solution the same at both times then does not follow it
+CHANGE_FRACTION = 1e-2
 
 
 @dataclass
@@ -114,6 +121,29 @@ def _estimate_run(
     details = {"estimator": f"difference to degree {ref.degree}, dt {high.dt:.4g}", "degree": ref.degree, "dt": high.dt}
     text = f"estimate: difference to degree {ref.degree} at dt = {high.dt:.4g}, {entries['estimate']:.2e}"
     return entries, [Record("estimate", details, text)]
+
+
+def time_independent_exact(problem: Problem, points, u0, u, exact, t_end: float) -> list[str]:
+    """The warning for an exact solution that is the same at t = 0 and at `t_end` (one that
+    takes no time argument, or ignores it) while the solution `u` moved from `u0` by more than
+    :data:`CHANGE_FRACTION` of its size: the errors would compare against a time-independent
+    function. `exact` is its value at `t_end`; an empty list when there is nothing to warn of."""
+    if exact is None:
+        return []
+    takes = bc.takes_time(problem.exact)
+    start = bc.evaluate(problem.exact, points, "exact", 0.0) if takes else exact
+    if np.max(np.abs(start - exact), initial=0.0) > 1e-12 * np.max(np.abs(exact), initial=0.0):
+        return []
+    size = max(np.max(np.abs(u0), initial=0.0), np.max(np.abs(u), initial=0.0))
+    change = float(np.max(np.abs(u - u0), initial=0.0))
+    if not change > CHANGE_FRACTION * size:
+        return []
+    why = "takes no time argument" if not takes else f"gives the same values at t = 0 and at t_end = {t_end:g}"
+    return [
+        f"the exact solution {why}, while the solution changed by {change:.3g} (max, {change / size:.0%} of its "
+        "size) between them: the errors at t_end compare against a time-independent function; if the exact "
+        "solution depends on time, give it as exact(points, t)"
+    ]
 
 
 def _time(value, name: str, positive: bool = True) -> float | None:
@@ -176,6 +206,7 @@ def evolve(
     u, history = run.stage("integrate", integrate, semi, scheme, u0, dt, steps, keep)
     exact = None if problem.exact is None else bc.evaluate(problem.exact, ps.points, "exact", t_end)
     errors = errors_against(u, exact, ps.volumes)
+    exact_warnings = time_independent_exact(problem, ps.points, u0, u, exact, t_end)
     if estimate not in (True, False, "auto"):
         raise ValueError(f"estimate must be True, False or 'auto', got {estimate!r}")
     if estimate is True or (estimate == "auto" and exact is None):
@@ -196,7 +227,7 @@ def evolve(
             integrator=scheme.name,
             spectrum=spec,
             times=run.finish(),
-            warnings=[*semi.plan.warnings, *step_warnings],
+            warnings=[*semi.plan.warnings, *step_warnings, *exact_warnings],
             built=run.built,
             particles=ps,
         )
