@@ -2,8 +2,10 @@
 
 import csv
 import math
+import re
 
 import pytest
+from printed import assert_printed_for_a_reader
 
 from sphkit.cli import main
 
@@ -80,3 +82,21 @@ def test_report_backs_claims_with_numbers(report):
     consistent = {(r["problem"], int(r["n"])): r for r in read(report / "table1_consistent.csv")}
     assert float(consistent[("exp", 250)]["corrected7"]) < 1.2e-10
     assert f"{float(consistent[('exp', 250)]['corrected7']):.3g}" in text
+
+
+def test_report_stands_alone(report):
+    """Every figure is named and captioned, every table prints 3 significant figures and says why
+    where it holds no number, and the Pareto fronts are tables."""
+    text = (report / "report.md").read_text()
+    for k in (1, 2, 3, 4):
+        assert re.search(rf"^- \*\*Figure {k}\*\* \(`[^)]+`\): The paper's Figure {k}, .+\.$", text, re.M), k
+    for png in report.glob("*.png"):
+        assert f"`{png.name}`" in text, png.name
+    for name in ("report.md", "table1.md", "table1_consistent.md", "convergence_orders.md"):
+        assert_printed_for_a_reader((report / name).read_text())
+    assert not re.search(r"\bnan\b", text)
+    assert text.count("| kernel | form | boundary | n | max error | time (s) |") == 3  # one Pareto front per problem
+    table1 = (report / "table1.md").read_text()
+    failed = [r for r in read(report / "table1.csv") if r["W_eps_failure"]]
+    assert failed and all(r["W_eps_failure"].startswith("SingularSystemError") for r in failed)
+    assert table1.count("| failed (singular) |") == len(failed) and "*failed (singular)*: the solve raised" in table1

@@ -10,13 +10,13 @@ from functools import partial
 import numpy as np
 
 from ...bvp import Method, solve_bvp
-from ...figures.tables import markdown
 from ...operators import parse_form_label
 from ..effectivity import PROBLEMS as BATTERY
 from ..effectivity import alternated_times, battery_method, cheapest
 from ..failures import FAILURES, failed_row
 from .problems import PROBLEMS
 from .sweep import h_over_dx
+from .text import table
 
 TOLERANCES = (1e-4, 1e-6, 1e-8, 1e-10)
 
@@ -124,6 +124,7 @@ def estimates_section(est: list[dict], tol: list[dict]) -> list[str]:
     met = sum(r["met"] for r in tol)
     ratios = [r["ratio"] for r in tol if math.isfinite(r["ratio"])]
     within = sum(r <= 3 for r in ratios)
+    tolerance_table = table([{k: v for k, v in r.items() if k != "warning"} for r in tol])
     return [
         "## 7. Error estimates and solves to a tolerance",
         "",
@@ -140,5 +141,14 @@ def estimates_section(est: list[dict], tol: list[dict]) -> list[str]:
         " before (Richardson with the observed order, `sphkit.adapt`): at least two solves where the fastest"
         " configuration, chosen knowing the exact solution, is one.",
         "",
-        markdown([{k: v for k, v in r.items() if k != "warning"} for r in tol]),
+        tolerance_table,
+        *(
+            [
+                "*n/a*: no run of the sweep met the tolerance, so there is no time to compare with"
+                " (`best in the sweep` reads none).",
+                "",
+            ]
+            if "| n/a |" in tolerance_table
+            else []
+        ),
     ]

@@ -108,6 +108,10 @@ def heat_sweep(ns, steps, kernels=("wendland_c4", "cubic_bspline", "gaussian"), 
     return rows
 
 
+#: a cell of the least-time table where no run reached the error
+NOT_REACHED = "not reached"
+
+
 def best_times(rows: list[dict], targets=(1e-3, 1e-5, 1e-7)) -> list[dict]:
     """Per problem, kernel, degree and integrator family: the least time reaching each target
     error (NaN where none does)."""
@@ -226,25 +230,34 @@ def plot_heat(out, rows: list[dict], problem: str):
 
 def heat_section(rows: list[dict], best: list[dict], orders: list[dict]) -> list[str]:
     """The report's section on the heat equation, each claim with its number."""
-    from ...figures.tables import markdown
+    from .text import table
 
     ok = [r for r in rows if r["status"] == "ok"]
+    figures = " and ".join(f"6{chr(ord('a') + k)} (`heat_error_vs_time_{p}.png`)" for k, p in enumerate(HEAT_PROBLEMS))
+    best_table = table(best, missing=NOT_REACHED)
+    orders_table = table(orders)
     lines = [
         "## 6. The heat equation: explicit against implicit",
         "",
         "u_t = u'' + f on (0, pi) to t = 1 (`sphkit.studies.paper.heat`): `decay`, u = e^-t sin x, and `driven`,"
         " u = e^(-t/2) cos x + x sin t with walls moving in time. rk4 steps at 0.9 of its spectral limit"
         " (dt ~ dx^2); crank_nicolson and bdf2 take 25-800 steps, factorising once. Residual damping is on"
-        " (the default for time-dependent problems). Figures `heat_error_vs_time_<problem>.png`, every run in"
+        f" (the default for time-dependent problems). Figures {figures}; every run in"
         f" `heat_error_vs_time.csv` ({len(ok)} of {len(rows)} ran).",
         "",
         "Least time to reach each error (whole `evolve` call, this machine):",
         "",
-        markdown(best),
-        "Observed orders (successive refinements):",
-        "",
-        markdown(orders),
+        best_table,
     ]
+    if f"| {NOT_REACHED} |" in best_table:
+        lines += [
+            f"*{NOT_REACHED}*: no run of that kernel, degree and integrator family reached the error (the finest"
+            " runs' errors are in `heat_error_vs_time.csv`).",
+            "",
+        ]
+    lines += ["Observed orders (successive refinements):", "", orders_table]
+    if "| n/a |" in orders_table:
+        lines += ["*n/a*: an error of zero at one end of the refinement, so there is no order.", ""]
     space = {
         problem: float(
             np.median(
@@ -267,4 +280,7 @@ def heat_section(rows: list[dict], best: list[dict], orders: list[dict]) -> list
 
 
 def g(v) -> str:
-    return f"{v:.3g}" if isinstance(v, float) and math.isfinite(v) else str(v)
+    """`v` to 3 significant figures (:func:`sphkit.studies.paper.text.number`)."""
+    from .text import number
+
+    return number(v)

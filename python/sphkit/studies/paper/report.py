@@ -7,17 +7,149 @@ from pathlib import Path
 
 import numpy as np
 
-from ... import kernel, laplacian
-from ...figures.tables import markdown
+from ... import KERNELS, kernel, laplacian
+from .heat import HEAT_PROBLEMS
+from .problems import PROBLEMS
 from .sweep import pareto
+from .table1 import KERNELS as TABLE1_KERNELS
 from .table1 import PAPER_TABLE
+from .text import failure_note, failure_word, footnotes, number, table
+
+#: the kernels the paper plots (its Figures 1 and 2); the others are plotted the same way
+PAPER_KERNELS = ("gaussian", "cubic_bspline", "w_eps")
 
 
 def g(v) -> str:
-    """Numbers to 3 significant digits; text and integers as they are; NaN as 'failed'."""
-    if isinstance(v, str | bool | int | np.integer):
-        return str(v)
-    return f"{v:.3g}" if math.isfinite(v) else "failed"
+    """Numbers to 3 significant figures; text and integers as they are (:func:`.text.number`)."""
+    return number(v)
+
+
+def figures(problems=tuple(PROBLEMS), heat_problems=tuple(HEAT_PROBLEMS)) -> list[tuple[str, list[str], str]]:
+    """Every figure `run_paper` writes, as (label, files, one-line caption), in the report's order."""
+    others = [name for name in KERNELS if name not in PAPER_KERNELS]
+    out = [
+        (
+            "Figure 1",
+            ["fig1_2_kernel_gaussian.png", "fig1_2_kernel_cubic_bspline.png"],
+            "the paper's Figure 1, the Gaussian W_G and the cubic B-spline W_B with their first three derivatives.",
+        ),
+        (
+            "Figure 2",
+            ["fig1_2_kernel_w_eps.png", "fig2_w_eps_as_printed.png"],
+            "the paper's Figure 2, W_eps and its first three derivatives, with unit mass and with the printed"
+            " constant 4/pi; both jump from c/2 to 0 at the edge of the support.",
+        ),
+        (
+            "Figure 3",
+            ["fig3_eps_sensitivity.png"],
+            "the paper's Figure 3, W_eps solutions of f'' = sin x at n = 250 for eps = 0.249, 0.4 and 0.2, their"
+            " pointwise errors, and the max error over the eps sweep of `eps_sweep.csv`.",
+        ),
+        (
+            "Figure 4",
+            ["fig4_pointwise_error.png"],
+            "the paper's Figure 4, the pointwise error of W_eps, W_G and W_B at n = 250 with the paper's"
+            " direct-W'' operator (primary reading).",
+        ),
+    ]
+    out += [
+        (
+            f"Figure 5{chr(ord('a') + k)}",
+            [f"error_vs_time_{p}.png"],
+            f"max error against run time on the `{p}` problem, every sweep run of `error_vs_time.csv` by kernel,"
+            " Laplacian form, boundary treatment and n, the Pareto front, and 3-point FD and Chebyshev"
+            " collocation for reference.",
+        )
+        for k, p in enumerate(problems)
+    ]
+    out += [
+        (
+            f"Figure 6{chr(ord('a') + k)}",
+            [f"heat_error_vs_time_{p}.png"],
+            f"the heat equation's `{p}` problem, max error at t = 1 against run time, explicit rk4 (open) and"
+            " implicit crank_nicolson and bdf2 (filled) by degree and kernel, with each family's Pareto front.",
+        )
+        for k, p in enumerate(heat_problems)
+    ]
+    out.append(
+        (
+            "Figure 7",
+            [f"fig1_2_kernel_{name}.png" for name in others],
+            "the kernels the paper does not show (" + ", ".join(others) + "), drawn as in Figures 1 and 2,"
+            " W and its first three derivatives.",
+        )
+    )
+    return out
+
+
+def figure_lines(problems=tuple(PROBLEMS), heat_problems=tuple(HEAT_PROBLEMS)) -> list[str]:
+    """The report's list of figures: each one's label, files and caption."""
+    return [
+        f"- **{label}** ({', '.join(f'`{f}`' for f in files)}): {caption[0].upper()}{caption[1:]}"
+        for label, files, caption in figures(problems, heat_problems)
+    ]
+
+
+#: the paper's columns for an n it does not print
+NOT_IN_PAPER = "not in the paper"
+
+
+def table1_markdown(t1: list[dict]) -> str:
+    """table1.md: every reading and n, a failed solve's cell as its failure word, with the notes
+    that explain the words."""
+    columns = [k for k in t1[0] if not k.endswith("_failure")]
+    failures = {f"{label}_ours": f"{label}_failure" for label, _ in TABLE1_KERNELS}
+    missing = {k: NOT_IN_PAPER for k in columns if k.endswith("_paper")}
+    text = table(t1, columns, missing=missing, failures=failures)
+    return text + _notes(text, t1, "table1.csv, columns W_eps_failure, W_G_failure and W_B_failure")
+
+
+def consistent_markdown(cons: list[dict]) -> str:
+    """table1_consistent.md: the max error per form, a failed solve's cell as its failure word."""
+    columns = [k for k in cons[0] if not k.endswith("_failure")]
+    failures = {k: f"{k}_failure" for k in columns if f"{k}_failure" in cons[0]}
+    text = table(cons, columns, failures=failures)
+    return text + _notes(text, cons, "table1_consistent.csv, columns <form>_failure")
+
+
+#: what an order of convergence that is not a number means
+NO_ORDER = "n/a: fewer than two n ran, so there is no slope"
+
+
+def orders_markdown(orders: list[dict], columns=None) -> str:
+    """convergence_orders.md (or the `columns` of it), an order that is not a number explained."""
+    text = table(orders, columns)
+    return text + ("\n" + NO_ORDER + "\n" if "| n/a |" in text else "")
+
+
+def _notes(text: str, rows: list[dict], where: str) -> str:
+    """The footnotes of the failure words in `text`, from the failure messages of `rows`."""
+    words = {failure_word(v) for r in rows for k, v in r.items() if k.endswith("_failure") and v}
+    notes = {w: failure_note(w, where) for w in sorted(words)}
+    if any(f"| {NOT_IN_PAPER} |" in text for _ in (0,)):
+        notes[NOT_IN_PAPER] = f"*{NOT_IN_PAPER}*: the paper's Table 1 has no column for this n."
+    lines = footnotes(text, notes)
+    return "\n" + "\n\n".join(lines) + "\n" if lines else ""
+
+
+def _failure_summary(t1: list[dict]) -> list[str]:
+    """Where the solves of Table 1 failed, per kernel: how many rows, at which n and readings."""
+    out = []
+    for label, _ in TABLE1_KERNELS:
+        failed = [r for r in t1 if r.get(f"{label}_failure")]
+        if not failed:
+            continue
+        words = sorted({failure_word(r[f"{label}_failure"]) for r in failed})
+        where = "; ".join(
+            f"n = {n}: " + ", ".join(r["reading"] for r in failed if r["n"] == n)
+            for n in sorted({r["n"] for r in failed})
+        )
+        out.append(
+            f"The {label} solve fails in {len(failed)} of the {len(t1)} rows of `table1.csv` ({where}): its cells"
+            f" read {' or '.join(f'*{w}*' for w in words)} here and in `table1.md`, and the column {label}_failure"
+            " holds the message."
+        )
+    return [*out, ""] if out else []
 
 
 def _row(rows, **match):
@@ -52,6 +184,16 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_
         for n in ns
     }
     sums = _interior_row_sums()
+    problems = tuple(sorted({r["problem"] for r in rows})) or tuple(PROBLEMS)
+    labels = {files[0]: label for label, files, _ in figures(problems)}
+    primary = table(
+        sorted(prim, key=lambda r: r["n"]),
+        ["n", "eps", "W_eps_ours", "W_eps_paper", "W_G_ours", "W_G_paper", "W_B_ours", "W_B_paper"],
+        ["n", "eps", "W_eps, ours", "W_eps, paper", "W_G, ours", "W_G, paper", "W_B, ours", "W_B, paper"],
+        missing={k: NOT_IN_PAPER for k in ("W_eps_paper", "W_G_paper", "W_B_paper")},
+        failures={f"{label}_ours": f"{label}_failure" for label, _ in TABLE1_KERNELS},
+    )
+    primary += _notes(primary, prim, "table1.csv (column <kernel>_failure)")
     lines = [
         "# sphkit paper report",
         "",
@@ -60,22 +202,27 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_
         "sum_j (m_j/rho_j) f_j W''(x_i - x_j) = sin x_i, compared for W_eps, W_G and W_B.",
         "",
         f"Run: {'--quick' if meta['quick'] else 'full'} sweep, {meta['seconds']:.0f} s, Python {meta['python']}, {meta['machine']}.",
-        "Every number below is read from the CSV files beside this report.",
+        "Every number below is read from the CSV files beside this report, printed to 3 significant figures"
+        " (the CSV files hold them in full); a cell that holds no number says why, in a note under its table.",
+        "",
+        "## Figures",
+        "",
+        *figure_lines(problems),
         "",
         "## 1. Table 1 as printed: does not reproduce",
         "",
         "The paper does not state volumes, node placement, how the boundary conditions enter, h for",
         "W_G and W_B, what h means in eps = 0.249 h^3, or the error norm. `table1.csv` runs every",
-        f"reading listed in `sphkit.studies.paper.table1` (the primary reading first). At n = {n0}, primary reading:",
+        "reading listed in `sphkit.studies.paper.table1` (the primary reading first; all of them in `table1.md`)."
+        " The primary reading at every n, max error (W_G and W_B at h = dx):",
         "",
-        "| kernel | ours | paper |",
-        "|---|---|---|",
-        f"| W_eps (eps = {PAPER_TABLE[n0][0]}) | {g(p0['W_eps_ours'])} | {g(p0['W_eps_paper'])} |",
-        f"| W_G (h = dx) | {g(p0['W_G_ours'])} | {g(p0['W_G_paper'])} |",
-        f"| W_B (h = dx) | {g(p0['W_B_ours'])} | {g(p0['W_B_paper'])} |",
-        "",
+        primary,
+        *_failure_summary(t1),
         "Across all readings, the smallest W_eps error we obtain at each n is "
-        + ", ".join(f"{g(best_eps[n])} (n = {n})" for n in ns)
+        + ", ".join(
+            f"{g(best_eps[n])} (n = {n})" if math.isfinite(best_eps[n]) else f"none: every reading failed (n = {n})"
+            for n in ns
+        )
         + f"; the paper prints {', '.join(g(PAPER_TABLE[n][1]) for n in ns if n in PAPER_TABLE)}.",
         f"W_B with h = dx is exactly the 3-point finite-difference stencil: ours {g(p0['W_B_ours'])} at n = {n0}"
         " (the 3-point stencil's error, dx^2/12 max |f''''|, is 1.327e-5 at n = 250), not the paper's 0.0100. The paper's W_G and W_B columns agree to"
@@ -83,6 +230,8 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_
         " we could not find the reading that produces them.",
         "",
         "### Why W_eps fails with this operator",
+        "",
+        "Figure 2 shows the kernel and Figure 4 the pointwise errors of the three kernels at n = 250.",
         "",
         f"- Its edge jump: W_eps drops from c/2 to 0 at R = 1, so the pointwise W'' misses the delta terms."
         f" The rows of the direct operator should sum to zero (f = 1 has f'' = 0): at the middle node the"
@@ -103,9 +252,10 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_
             f" With end rows (primary reading) the best error anywhere on the sweep is {g(bp['error'])} (eps = {bp['eps_over_dx']:.3g} dx):"
             " the cut stencils near the ends spoil the eigenvector. With odd ghosts the operator is translation-invariant"
             " and sin x is an exact eigenvector, so the solution is -sin(x)/lambda(eps): the sweep's best error is"
-            f" {g(bg['error'])} at eps = {bg['eps_over_dx']:.4g} dx, and it would go to zero at the root of"
+            f" {g(bg['error'])} at eps = {g(bg['eps_over_dx'])} dx, and it would go to zero at the root of"
             " lambda(eps) = 1 with a fine enough sweep. A tiny error on this problem can be bought by tuning eps; it"
-            " says nothing about whether the operator approximates f''.",
+            " says nothing about whether the operator approximates f''. Figure 3 shows the solutions, their errors"
+            " and the sweep.",
         ]
         ghost_sin = _row(rows, problem="sin", kernel="w_eps", form="direct", boundary="ghost")
         ghost_exp = _row(rows, problem="exp", kernel="w_eps", form="direct", boundary="ghost")
@@ -121,7 +271,7 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_
         "Wendland C4, boundary rows, smoothing length by the fixed rule of `sphkit.studies.paper.sweep`",
         "(support 2.6 dx for Brookshaw, 5, 7.5 and 10 dx for corrected degrees 3, 5, 7). Max error:",
         "",
-        markdown(cons, floatfmt=g),
+        consistent_markdown(cons),
     ]
     c250 = _row(cons, problem="exp", n=n0)
     if c250:
@@ -141,16 +291,7 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_
     key = [o for o in orders if o["kernel"] == "wendland_c4" and o["boundary"] == "rows"]
     if key:
         lines.append(
-            markdown(
-                [
-                    {
-                        k: o[k]
-                        for k in ("problem", "form", "order", "n_from", "n_to", "smallest_error", "error_at_largest_n")
-                    }
-                    for o in key
-                ],
-                floatfmt=g,
-            )
+            orders_markdown(key, ("problem", "form", "order", "n_from", "n_to", "smallest_error", "error_at_largest_n"))
         )
     ghost_orders = [
         o
@@ -174,14 +315,17 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_
         )
         fd = [r for r in refs if r["problem"] == p and r["method"] == "fd3"]
         ch = [r for r in refs if r["problem"] == p and r["method"] == "chebyshev"]
-        lines.append(
-            f"**{p}** (`error_vs_time_{p}.png`): the Pareto front is "
-            + ", ".join(
-                f"{r['kernel']}/{r['form']}/{r['boundary']} n={r['n']} ({g(r['error_max'])} in {g(r['time_total'])} s)"
-                for r in on_front
-            )
-            + "."
-        )
+        lines += [
+            f"**{p}** ({labels[f'error_vs_time_{p}.png']}, `error_vs_time_{p}.png`): the Pareto front, the runs"
+            " no other run beats in both time and error,"
+            " fastest first:",
+            "",
+            table(
+                on_front,
+                ["kernel", "form", "boundary", "n", "error_max", "time_total"],
+                ["kernel", "form", "boundary", "n", "max error", "time (s)"],
+            ),
+        ]
         if fd and ch:
             lines.append(
                 f"3-point FD reaches {g(min(r['error_max'] for r in fd))}; Chebyshev collocation reaches"
@@ -195,7 +339,17 @@ def write_report(path: Path, t1, cons, eps_rows, rows, refs, orders, meta, heat_
         "## 5. Failures and warnings",
         "",
         f"{len(fails)} of {len(rows)} sweep runs ended in a clear error (recorded in `error_vs_time.csv`, column `message`);"
-        f" {sum(1 for r in rows if r['status'] == 'ok' and r['message'])} finished with a warning.",
+        f" {sum(1 for r in rows if r['status'] == 'ok' and r['message'])} finished with a warning."
+        + (
+            " The errors: "
+            + ", ".join(
+                f"{sum(failure_word(r['message']) == w for r in fails)} {w}"
+                for w in sorted({failure_word(r["message"]) for r in fails})
+            )
+            + "."
+            if fails
+            else ""
+        ),
         "",
         *heat_lines,
         "",

@@ -13,10 +13,10 @@ from tqdm.auto import tqdm
 
 from ... import KERNELS
 from ...figures.kernels import plot_kernel
-from ...figures.tables import markdown, write_csv
+from ...figures.tables import write_csv
 from ...operators import form_label
 from . import estimates, figures, heat, sweep, table1
-from .report import write_report
+from .report import consistent_markdown, orders_markdown, table1_markdown, write_report
 
 
 class Progress:
@@ -33,17 +33,20 @@ class Progress:
 
 
 def consistent_table(ns, problems=("sin", "exp")) -> list[dict]:
-    """Table 1 again with sphkit's consistent operators (Wendland C4, boundary rows)."""
+    """Table 1 again with sphkit's consistent operators (Wendland C4, boundary rows): the max
+    error per form, and its solve's failure message (``corrected7_failure``; "" when it ran)."""
     rows = []
     for p in problems:
         for n in ns:
             row = {"problem": p, "n": n}
+            failures = {}
             for form, degree in (("brookshaw", 3), ("corrected", 3), ("corrected", 5), ("corrected", 7)):
                 r = sweep.sweep(
                     [n], kernels=("wendland_c4",), forms=((form, degree),), boundaries=("rows",), problems=(p,)
                 )[0]
                 row[form_label(form, degree)] = r["error_max"]
-            rows.append(row)
+                failures[f"{form_label(form, degree)}_failure"] = r["message"] if r["status"] != "ok" else ""
+            rows.append({**row, **failures})
     return rows
 
 
@@ -117,8 +120,12 @@ def run_paper(out: str | Path = "sphkit-report", quick: bool = False) -> list[Pa
     paths.append(
         write_report(out / "report.md", t1, cons, eps_rows, rows, refs, orders, meta, heat_lines, estimate_lines)
     )
-    for name, rows_ in (("table1.md", t1), ("table1_consistent.md", cons), ("convergence_orders.md", orders)):
-        (out / name).write_text(markdown(rows_))
+    for name, text in (
+        ("table1.md", table1_markdown(t1)),
+        ("table1_consistent.md", consistent_markdown(cons)),
+        ("convergence_orders.md", orders_markdown(orders)),
+    ):
+        (out / name).write_text(text)
         paths.append(out / name)
     return paths
 

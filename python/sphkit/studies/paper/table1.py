@@ -129,22 +129,26 @@ def _finish(run, reading: Reading) -> dict:
 
 
 def table1_rows(ns, readings=ALTERNATIVES, progress=None) -> list[dict]:
-    """One row per reading and n: our three errors beside the paper's."""
+    """One row per reading and n: our three errors beside the paper's (NaN where the paper has no
+    n), and for each kernel the failure message of its solve (``W_eps_failure``; "" when it ran,
+    NaN in its error)."""
     rows = []
     for reading in readings:
         for n in ns:
             row = {"reading": reading.label, "n": n}
+            failures = {}
             for label, name in KERNELS:
                 res = direct_collocation(name, n, reading)
                 row[f"{label}_ours"] = res["error"]
                 if res["failure"]:
                     row[f"{label}_ours"] = float("nan")
+                failures[f"{label}_failure"] = res["failure"]
                 paper = PAPER_TABLE.get(n)
                 row[f"{label}_paper"] = paper[1 + [k for k, _ in KERNELS].index(label)] if paper else float("nan")
                 if progress:
                     progress()
             row["eps"] = smoothing_length("w_eps", n, reading)
-            rows.append(row)
+            rows.append({**row, **failures})
     return rows
 
 
