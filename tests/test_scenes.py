@@ -535,3 +535,11 @@ def test_docstring_markup_becomes_plain_text():
 
     rst = "Solve a scene (:func:`~sphkit.scene.run_scene`, :class:`sphkit.pipeline.Method`) with ``sphkit run``;\n    `out` is a folder."
     assert plain_text(rst) == "Solve a scene (run_scene, sphkit.pipeline.Method) with sphkit run; out is a folder."
+
+
+def test_run_json_reports_the_particle_count_and_n_only_where_n_was_used():
+    generated = run_scene(load_scene(EXAMPLES[0].parent / "disc_2d.toml"))  # particles.spacing on a disc
+    (placed,) = stage(generated["built"], "particles")
+    assert generated["n"] is None and generated["n_particles"] == placed["count"] == generated["n_unknowns"] > 1000
+    lattice = run_scene(load_scene(EXAMPLES[0].parent / "sine_1d.toml"))
+    assert lattice["n"] == 250 and lattice["n_particles"] == 250

@@ -658,7 +658,8 @@ def _particles_text(built, n: int) -> str:
 
 
 def run_scene(scene: Scene) -> dict:
-    """Solve `scene`; return the report: n, dim, kernel, errors (with an exact solution; at
+    """Solve `scene`; return the report: n (None where the particles came from a spacing or a
+    mesh file), n_particles, dim, kernel, errors (with an exact solution; at
     t_end for a time-dependent scene), times, warnings and built, the records of what was
     built, and for a boundary value problem backward_error, condition (None after an
     iterative solve), the linear solver and its iterations, for a time-dependent one the
@@ -692,16 +693,22 @@ def solve_scene(scene: Scene):
 
 def scene_report(scene: Scene, res) -> dict:
     """The report of :func:`run_scene` from a solve of `scene` already made (`res`, from
-    :func:`solve_scene`)."""
+    :func:`solve_scene`): ``n`` is the particles per axis where n placed them (None where a
+    spacing or a mesh file did), ``n_particles`` the particles placed."""
     # what was solved, from the plan's record: with solver.tolerance it is not the scene's method
     plan = res.built[0].details
+    placed = next(r.details for r in res.built if r.stage == "particles")
     n = next((a["n"] for a in getattr(res, "attempts", ()) if a.get("answer")), scene.method.n) or DEFAULT_N
+    # n places the particles of a lattice, and sets the spacing of a generated set given none;
+    # a spacing or a mesh file places them without it
+    unused = scene.particles is not None or ("generator" in placed and scene.method.spacing is not None)
     out = {
         "title": scene.title,
-        "n": n,
+        "n": None if unused and not getattr(res, "attempts", ()) else n,
         "spacing": float(plan["h"] / plan["hdx"]),
         "particles": _particles_text(res.built, n),
         "dim": scene.problem.dim,
+        "n_particles": int(placed["count"]),
         "n_unknowns": len(res.points),
         "kernel": plan["kernel"],
         "hdx": plan["hdx"],
