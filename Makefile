@@ -33,8 +33,8 @@ lint:  ## the quality gates CI runs: formatters, linters, the stub check, the ty
 	cargo fmt --check
 	cargo clippy --release --all-targets --features python -- -D warnings
 	RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps --features python
-	ruff check python tests bench
-	ruff format --check python tests bench
+	ruff check python tests bench scripts
+	ruff format --check python tests bench scripts
 	$(PY) -m mypy.stubtest sphkit._native
 	$(PY) -m mypy
 
