@@ -32,12 +32,15 @@ def test_table1_cells_of_a_failed_solve_say_why():
     assert "| failed (singular) |" in text and "W_eps_failure" not in text.splitlines()[0]
     assert "*failed (singular)*: the solve raised sphkit.SingularSystemError" in text
     assert_printed_for_a_reader(text)
+    other = table1_markdown(table1.table1_rows([300], readings=(table1.PRIMARY,)))  # an n the paper does not print
+    assert "| not in the paper |" in other and "*not in the paper*: the paper's Table 1 has no column" in other
+    assert "failed" not in other
 
 
 def test_an_order_without_a_number_is_explained():
     orders = [{"problem": "sin", "order": math.nan, "smallest_error": 0.000123456}]
     text = orders_markdown(orders)
-    assert "| sin | n/a | 0.000123 |" in text and "n/a: fewer than two n ran" in text
+    assert "| sin | n/a | 0.000123 |" in text and "*n/a*: fewer than two n ran" in text
 
 
 def test_every_figure_has_a_label_and_a_one_line_caption():

@@ -113,7 +113,7 @@ def consistent_markdown(cons: list[dict]) -> str:
 
 
 #: what an order of convergence that is not a number means
-NO_ORDER = "n/a: fewer than two n ran, so there is no slope"
+NO_ORDER = "*n/a*: fewer than two n ran, so there is no slope."
 
 
 def orders_markdown(orders: list[dict], columns=None) -> str:
@@ -126,7 +126,7 @@ def _notes(text: str, rows: list[dict], where: str) -> str:
     """The footnotes of the failure words in `text`, from the failure messages of `rows`."""
     words = {failure_word(v) for r in rows for k, v in r.items() if k.endswith("_failure") and v}
     notes = {w: failure_note(w, where) for w in sorted(words)}
-    if any(f"| {NOT_IN_PAPER} |" in text for _ in (0,)):
+    if f"| {NOT_IN_PAPER} |" in text:
         notes[NOT_IN_PAPER] = f"*{NOT_IN_PAPER}*: the paper's Table 1 has no column for this n."
     lines = footnotes(text, notes)
     return "\n" + "\n\n".join(lines) + "\n" if lines else ""
