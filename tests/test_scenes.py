@@ -458,6 +458,38 @@ def test_run_json_prints_the_error_as_json(tmp_path):
     assert rc == 2 and json.loads(out)["error"]["key"] is None
 
 
+@pytest.mark.parametrize(
+    "text, key, suggestion",
+    [
+        (BASE.replace("[particles]", "[partcles]"), "partcles", "particles"),
+        (BASE + "\n[kernel]\nhdxx = 2.0\n", "kernel.hdxx", "hdx"),
+        (BASE.replace("n = 60", "spcing = 0.1"), "particles.spcing", "spacing"),
+        (BASE.replace('rhs = "sin(x)"', 'rhs = "sin(x)"\nexcat = "0"'), "problem.excat", "exact"),
+        (BASE.replace("right = {", "rigth = {"), "problem.boundary.rigth", "right"),
+        (
+            BASE.replace('right = { dirichlet = "0" }', 'right = { dirchlet = "0" }'),
+            "problem.boundary.right.dirchlet",
+            "dirichlet",
+        ),
+        (BASE + "\n[time]\nt_end = 1.0\ndtt = 0.1\n", "time.dtt", "dt"),
+        (BASE + "\n[grid]\nn = 3\n", "grid", None),
+    ],
+    ids=["top", "kernel", "particles", "problem", "side", "condition", "time", "no-match"],
+)
+def test_run_json_names_an_unknown_key_and_the_nearest_valid_one(tmp_path, text, key, suggestion):
+    path = tmp_path / "typo.toml"
+    path.write_text(text)
+    rc, out, err = run_cli(["run", str(path), "--json"])
+    assert rc == 2
+    error = json.loads(out)["error"]
+    assert error["key"] == key, error
+    assert error["message"].startswith(f"{key}: ")
+    if suggestion is None:
+        assert "did you mean" not in error["message"]
+    else:
+        assert f"did you mean {suggestion!r}?" in error["message"] and f"did you mean {suggestion!r}?" in err
+
+
 def test_run_out_writes_the_solution_field(tmp_path):
     out = tmp_path / "disc"
     rc, _, err = run_cli(["run", str(EXAMPLES[0].parent / "disc_2d.toml"), "--out", str(out)])
@@ -482,3 +514,32 @@ def test_a_tolerance_scene_reports_the_configuration_it_solved():
     assert len(answer) == 1 and report["n"] == answer[0]["n"] != scene.method.n
     assert report["boundary"] == "rows" and report["laplacian"] == f"corrected (degree {answer[0]['degree']})"
     assert report["errors"]["max"] <= 1e-6 and report["n_unknowns"] == answer[0]["particles"]
+
+
+@pytest.mark.parametrize(
+    "argv", [["--help"], ["run", "--help"], ["paper", "--help"], ["kernels", "--help"], ["stability", "--help"]]
+)
+def test_command_help_is_plain_text(argv):
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 0
+    text = out.getvalue()
+    assert text.startswith("usage: sphkit")
+    for markup in ("``", ":func:", ":class:", ":mod:", ":data:", ":meth:", "`"):
+        assert markup not in text, (markup, text)
+
+
+def test_docstring_markup_becomes_plain_text():
+    from sphkit.cli import plain_text
+
+    rst = "Solve a scene (:func:`~sphkit.scene.run_scene`, :class:`sphkit.pipeline.Method`) with ``sphkit run``;\n    `out` is a folder."
+    assert plain_text(rst) == "Solve a scene (run_scene, sphkit.pipeline.Method) with sphkit run; out is a folder."
+
+
+def test_run_json_reports_the_particle_count_and_n_only_where_n_was_used():
+    generated = run_scene(load_scene(EXAMPLES[0].parent / "disc_2d.toml"))  # particles.spacing on a disc
+    (placed,) = stage(generated["built"], "particles")
+    assert generated["n"] is None and generated["n_particles"] == placed["count"] == generated["n_unknowns"] > 1000
+    lattice = run_scene(load_scene(EXAMPLES[0].parent / "sine_1d.toml"))
+    assert lattice["n"] == 250 and lattice["n_particles"] == 250
