@@ -9,9 +9,9 @@ with ``solver="auto"``,
 ``"sparse_lu"`` (with the particles' nested dissection, as ``auto`` would use it) and
 ``"gmres"`` (with multigrid); the time is the solve stage's (``times["solve"]``: the choice,
 the ordering, the factorisation or the iterations), median of ``--runs``, the three solvers
-alternating. Goal (issue 13): ``auto`` never more than 1.2x slower than the better of the two
+alternating. Goal: ``auto`` never more than 1.2x slower than the better of the two
 (on the wide degree-5 stencils GMRES converges too slowly to win, and ``auto`` pays the
-iterations it takes to see that: issue 16).
+iterations it takes to see that).
 3D stops at 30^3 (27,000 unknowns): the 3D sparse LU's time grows like n^2 (4 s at 30^3, 126 s
 at 50^3 in an earlier measurement), far past the iterative solve's.
 """

@@ -11,7 +11,7 @@ the pairs within the support, the entries 2 V_j r W'(r) / (r^2 + eta^2) for both
 pair, the diagonal minus the row sums, ``scipy.sparse.csr_array``. Both matrices are compared
 entry by entry. Each implementation runs ``--runs`` times after an untimed warm-up (sphkit's
 runs first, then the peer's, as in bench/neighbours.py: alternating them makes each run pay for
-the other's freed memory and evicted caches); medians. Goal (issue 12): sphkit at least 10x
+the other's freed memory and evicted caches); medians. Goal: sphkit at least 10x
 the numpy assembly.
 """
 

@@ -7,7 +7,7 @@ Times `_native.NeighbourSearch(x, 2.6).neighbours()` on a jittered 3D lattice of
 than wall time): the median of 7 calls, in a fresh process per build, builds alternated for
 `rounds` rounds. `--other` is a PYTHONPATH holding another sphkit (e.g. a copy of python/sphkit
 with an older _native.abi3.so). Each call's result is dropped before the next, so a build that
-reuses output buffers (session 4 on) reuses them; `--fresh` frees them before each call, as
+reuses output buffers reuses them; `--fresh` frees them before each call, as
 builds without the cache always ran. Used for the optimisation log in docs/neighbours.md.
 """
 
@@ -27,7 +27,7 @@ side = int(sys.argv[1])
 g = np.stack(np.meshgrid(*[np.arange(side, dtype=float)] * 3, indexing="ij"), -1).reshape(-1, 3)
 x = np.ascontiguousarray(g + np.random.default_rng(0).uniform(-0.1, 0.1, g.shape))
 fresh = sys.argv[2] == "fresh" and hasattr(_native, "free_cached_memory")
-if hasattr(_native, "Particles"):  # builds from session 5 on take checked particles
+if hasattr(_native, "Particles"):  # builds with checked particles
     x = _native.Particles(x)
 _native.NeighbourSearch(x, 2.6).neighbours()  # warm-up: first touch of fresh memory
 times = []

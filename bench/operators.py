@@ -95,7 +95,7 @@ def run_case(dim, n_side, h_over_dx, repeat, superlu=True):
     for _ in range(repeat):
         t0 = time.perf_counter()
         asm = Assembly(points, vol, k, h)
-        if hasattr(asm, "find_neighbours"):  # from session 5 the search is its own step
+        if hasattr(asm, "find_neighbours"):  # builds where the search is its own step
             asm.find_neighbours()
         t_nb = time.perf_counter() - t0
         t0 = time.perf_counter()

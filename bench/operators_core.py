@@ -40,7 +40,7 @@ if hasattr(sphkit._native, "Assembly"):  # the forms are methods of a native ass
     native = sphkit._native.Assembly(asm.targets, asm.sources, asm.kernel._native, asm.h, pattern=asm.pattern)
     def assemble():
         return native.reproducing(degree, ([1.0] * 3, [0.0] * 3, 0.0))
-elif hasattr(sphkit._native, "Particles"):  # builds from session 5 on: checked particles, a pattern
+elif hasattr(sphkit._native, "Particles"):  # builds with checked particles and a pattern
     asm.find_neighbours()
     def assemble():
         return sphkit._native.assemble_reproducing(

@@ -8,7 +8,7 @@ particles, neighbours, operators, boundary rows, solve with its condition estima
 C4, the corrected Laplacian of degree 7 and h = 5 dx (the paper sweep's rule for degree 7). The
 peer is what a scipy user writes for the same equation: ``diags_array`` of the 3-point stencil
 in CSC form with Dirichlet rows, and ``spsolve`` (SuperLU). The two run alternately, each timed
-``--runs`` times after a warm-up; medians. The goal (issue 12) is sphkit within 3x of the
+``--runs`` times after a warm-up; medians. The goal is sphkit within 2.5x of the
 finite differences at n = 60, 250 and 1000: this case decides the low end of every
 error-against-run-time plot.
 """
