@@ -426,3 +426,44 @@ def test_a_scene_takes_its_particles_from_a_mesh_file(tmp_path):
         load_scene(text.replace("[kernel]", "[particles]\nspacing = 0.1\n[kernel]"))
     with pytest.raises(ValueError, match="problem.domain.path: path: no file"):
         load_scene(scene.read_text().replace("square.msh", "nothing.msh"))
+
+
+def _triangle_file(path, points, triangles):
+    import meshio
+
+    meshio.Mesh(np.asarray(points, float), [("triangle", np.asarray(triangles))]).write(str(path), binary=False)
+    return path
+
+
+SQUARE = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
+
+
+@pytest.mark.parametrize(
+    "points, triangles, match",
+    [
+        ([[0, 0, 0], [1, 0, 1], [1, 1, 1], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]], r"span z in \[0, 1\].*plane z = const"),
+        ([*SQUARE, [2, 0, 0]], [[0, 1, 2], [0, 2, 3], [0, 1, 4]], "triangle cell 2 has zero area"),
+        ([[0, 0, 0], [1, 0, 0], [1, 1, 0], [np.nan, 1, 0]], [[0, 1, 2], [0, 2, 3]], "node 3 has a non-finite"),
+        (SQUARE, [[0, 1, 2], [0, 2, -5]], r"triangle cell 1 has node indices \[0, 2, -5\] outside 0 \.\. 3"),
+        (SQUARE, [[0, 1, 2], [0, 2, 7]], "triangle cell 1 has node indices"),
+    ],
+)
+def test_bad_meshes_are_refused_naming_the_file_and_the_cell_or_node(tmp_path, points, triangles, match):
+    path = _triangle_file(tmp_path / "bad.vtk", points, triangles)
+    with pytest.raises(ValueError, match=match) as info:
+        g.read_particles(path)
+    assert "bad.vtk" in str(info.value)
+
+
+def test_a_mesh_in_a_plane_z_const_reads_with_its_area(tmp_path):
+    path = _triangle_file(tmp_path / "lifted.vtk", np.add(SQUARE, [0, 0, 2.5]), [[0, 1, 2], [0, 2, 3]])
+    cloud, ps = g.read_particles(path)
+    assert cloud.measure == pytest.approx(1.0) and ps.volumes.sum() == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("text", ["", "hello world\nnot a mesh\n"])
+def test_an_unreadable_mesh_file_is_a_value_error_naming_it(tmp_path, text):
+    path = tmp_path / "garbage.vtk"
+    path.write_text(text)
+    with pytest.raises(ValueError, match="path: meshio cannot read .*garbage.vtk"):
+        g.read_particles(path)

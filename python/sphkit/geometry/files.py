@@ -50,7 +50,12 @@ def read_particles(path) -> tuple[PointCloud, ParticleSet]:
     the spacing is the mean edge length. Boundary parts are the facet cells' gmsh physical
     groups (named from the file's field data, else ``tag<n>``), or one part ``boundary`` made of
     the facets only one element has. A node's normal on a part is the mean of the outward
-    normals of its facets there."""
+    normals of its facets there.
+
+    Refused with a ``ValueError`` naming the file: a file meshio cannot read, a cell index
+    outside ``0 .. nodes - 1``, a node with a non-finite coordinate, a triangle mesh whose nodes
+    do not lie in one plane z = const (a surface in 3D is not a 2D domain), and a degenerate
+    element (zero area or volume, to rounding)."""
     try:
         import meshio
     except ImportError:
@@ -58,25 +63,49 @@ def read_particles(path) -> tuple[PointCloud, ParticleSet]:
     source = str(path)
     if not Path(source).is_file():
         raise ValueError(f"path: no file {source!r}")
-    mesh = meshio.read(source)
+    try:
+        mesh = meshio.read(source)
+    except (Exception, SystemExit) as exc:  # meshio exits on some unreadable files
+        raise ValueError(f"path: meshio cannot read {source!r} as a mesh ({type(exc).__name__}: {exc})") from None
     dim = 3 if "tetra" in mesh.cells_dict else 2
     volume_type, facet_type = CELLS[dim]
     if volume_type not in mesh.cells_dict:
         raise ValueError(f"{source}: no {volume_type} cells: sphkit reads triangle (2D) and tetrahedron (3D) meshes")
-    cells = mesh.cells_dict[volume_type]
+    all_points = np.asarray(mesh.points, dtype=float)
+    cells = _checked_cells(mesh.cells_dict[volume_type], len(all_points), volume_type, source)
+    if len(cells) == 0:
+        raise ValueError(f"{source}: the mesh has no {volume_type} cells")
     used = np.unique(cells)
-    renumber = np.full(len(mesh.points), -1, dtype=np.int64)
+    bad = used[~np.all(np.isfinite(all_points[used]), axis=1)]
+    if len(bad):
+        raise ValueError(f"{source}: node {int(bad[0])} has a non-finite coordinate {all_points[bad[0]].tolist()}")
+    if dim == 2 and all_points.shape[1] > 2:
+        z = all_points[used, 2]
+        extent = float(np.ptp(all_points[used, :2], axis=0).max())
+        if np.ptp(z) > 1e-10 * max(extent, np.abs(z).max()):
+            raise ValueError(
+                f"{source}: the triangles' nodes span z in [{z.min():g}, {z.max():g}]: sphkit reads a triangle "
+                "mesh as a 2D domain in a plane z = const, not a surface in 3D"
+            )
+    renumber = np.full(len(all_points), -1, dtype=np.int64)
     renumber[used] = np.arange(len(used))
-    points = np.ascontiguousarray(mesh.points[used, :dim], dtype=float)
+    points = np.ascontiguousarray(all_points[used, :dim])
     cells = renumber[cells]
     corners = points[cells]  # (E, d + 1, d)
     edges = corners[:, 1:] - corners[:, :1]
     measure = np.abs(np.linalg.det(edges)) / (2.0 if dim == 2 else 6.0)
+    longest = np.linalg.norm(edges, axis=2).max(axis=1)
+    flat = np.flatnonzero(~(measure > 1e-12 * longest**dim))
+    if len(flat):
+        raise ValueError(
+            f"{source}: {volume_type} cell {int(flat[0])} has zero {'area' if dim == 2 else 'volume'} "
+            f"({len(flat)} degenerate cells): remove them from the mesh"
+        )
     volumes = np.zeros(len(points))
     np.add.at(volumes, cells.ravel(), np.repeat(measure / (dim + 1), dim + 1))
     pairs = [(a, b) for a in range(dim + 1) for b in range(a + 1, dim + 1)]
     spacing = float(np.mean([np.linalg.norm(corners[:, a] - corners[:, b], axis=1).mean() for a, b in pairs]))
-    facets, tags, names = _facets(mesh, facet_type, cells, renumber, dim)
+    facets, tags, names = _facets(mesh, facet_type, cells, renumber, dim, source)
     normals = _outward(points, facets, cells, dim)
     part_names = tuple(names[t] for t in np.unique(tags))
     index, part, normal = [], [], []
@@ -98,12 +127,26 @@ def read_particles(path) -> tuple[PointCloud, ParticleSet]:
     return cloud, ParticleSet(points, volumes, spacing, boundary=boundary, report=report)
 
 
-def _facets(mesh, facet_type, cells, renumber, dim):
+def _checked_cells(cells, n_nodes: int, kind: str, source: str) -> np.ndarray:
+    """`cells` as an int64 array, every index a node of the file (no negative index counting
+    from the end)."""
+    cells = np.asarray(cells)
+    if not np.issubdtype(cells.dtype, np.integer):
+        raise ValueError(f"{source}: the {kind} cells' node indices must be integers, got dtype {cells.dtype}")
+    cells = cells.astype(np.int64)
+    out = np.flatnonzero(np.any((cells < 0) | (cells >= n_nodes), axis=1))
+    if len(out):
+        k = int(out[0])
+        raise ValueError(f"{source}: {kind} cell {k} has node indices {cells[k].tolist()} outside 0 .. {n_nodes - 1}")
+    return cells
+
+
+def _facets(mesh, facet_type, cells, renumber, dim, mesh_source):
     """The boundary facets (F, d) in the particles' numbering, their tags and the tags' names."""
     dict_ = mesh.cells_dict
     physical = mesh.cell_data_dict.get("gmsh:physical", {})
     if facet_type in dict_ and (dim == 2 or "tetra" in dict_):
-        facets = renumber[dict_[facet_type]]
+        facets = renumber[_checked_cells(dict_[facet_type], len(renumber), facet_type, mesh_source)]
         if np.any(facets < 0):
             raise ValueError("a boundary facet uses a node no element has")
         tags = np.asarray(physical.get(facet_type, np.zeros(len(facets), dtype=int)))
