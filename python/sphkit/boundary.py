@@ -54,7 +54,7 @@ def evaluate(f, points: np.ndarray, what: str, t: float | None = None) -> np.nda
             raise ValueError(f"{what} depends on the time t: a boundary value problem has none; use sphkit.evolve")
         f = at_time(f, t)
     if callable(f):
-        v = np.asarray(f(points), dtype=float)
+        v = real_array(f(points), what)
         if v.shape != (n,):
             if v.shape not in ((), (n, 1)):
                 raise ValueError(f"{what} must return one value per point, shape ({n},), got {v.shape}")

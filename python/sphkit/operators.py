@@ -370,7 +370,7 @@ class Coefficients:
                 raise ValueError(f"{name} must be finite, got {v!r}")
             return float(v)
 
-        bvec = np.asarray(b, dtype=float) if not isinstance(b, numbers.Real) else np.full(dim, float(b))
+        bvec = real_array(b, "b") if not isinstance(b, numbers.Real) else np.full(dim, float(b))
         if bvec.shape not in ((), (dim,)) or not np.all(np.isfinite(bvec)):
             raise ValueError(f"b must be finite, one number or one per axis ({dim}), got {b!r}")
         return cls(number(a, "a"), np.broadcast_to(bvec, (dim,)).astype(float), number(c, "c"))

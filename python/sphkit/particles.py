@@ -16,6 +16,7 @@ clustered axes).
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -81,11 +82,17 @@ def _axis(lo, hi, n, nodes, layout):
 
 
 def make_particles(domain, n: int, *, nodes="boundary", layout="lattice", jitter=0.1, seed=0) -> ParticleSet:
-    """Particles on the box ``domain`` = [[lo, hi], ...] with ``n`` per axis."""
+    """Particles on the box ``domain`` = [[lo, hi], ...] with ``n`` per axis; the jittered
+    layout moves each interior coordinate by up to ``jitter / 2`` spacings (``jitter`` in
+    [0, 1])."""
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 3:
         raise ValueError(f"n must be an integer >= 3, got {n!r}")
+    if isinstance(jitter, bool) or not isinstance(jitter, numbers.Real):
+        raise TypeError(f"jitter must be a real number, got {type(jitter).__name__} {jitter!r}")
+    if not 0 <= float(jitter) <= 1:
+        raise ValueError(f"jitter must be in [0, 1] (a fraction of the spacing), got {jitter!r}")
     dim = len(domain)
     axes = [_axis(lo, hi, n, nodes, layout) for lo, hi in domain]
     if dim == 1:
@@ -107,7 +114,7 @@ def make_particles(domain, n: int, *, nodes="boundary", layout="lattice", jitter
             along = (index // n ** (dim - 1 - a)) % n
             on_wall[:, 2 * a] = along == 0
             on_wall[:, 2 * a + 1] = along == n - 1
-    if layout == "jittered" and jitter > 0:
+    if layout == "jittered" and float(jitter) > 0:
         rng = np.random.default_rng(seed)
         move = jitter * spacing * rng.uniform(-0.5, 0.5, points.shape)
         moved = points + move

@@ -28,6 +28,7 @@ import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from ._validate import real_array
 from .errors import SingularSystemError
 from .integrators import integrator
 from .linalg import SINGULAR_CONDITION, factorise
@@ -95,9 +96,11 @@ class Spectrum:
 
 def _square(A, name: str = "A"):
     if sp.issparse(A):
+        if A.dtype.kind not in "biuf":
+            raise TypeError(f"{name} must be a matrix of real numbers, got dtype {A.dtype}")
         A = sp.csr_array(A, dtype=float)
     else:
-        A = np.asarray(A, dtype=float)
+        A = real_array(A, name)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise ValueError(f"{name} must be a square matrix, got shape {A.shape}")
     data = A.data if sp.issparse(A) else A

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _native
+from .._validate import real_array
 from ..particles import BoundaryNodes, ParticleSet
 from .domain import Domain, SpacingField, lattice
 
@@ -44,7 +45,7 @@ def spacing_field(spacing, dim: int) -> tuple[SpacingField, bool]:
     if callable(spacing):
 
         def field(points):
-            s = np.asarray(spacing(points), dtype=float)
+            s = real_array(spacing(points), "spacing's values")
             if s.shape == ():
                 s = np.full(len(points), float(s))
             if s.shape != (len(points),):

@@ -446,7 +446,7 @@ class Implicit(Domain):
 
     def distance(self, points):
         x = self._points(points)
-        d = np.asarray(self.function(x), dtype=float)
+        d = real_array(self.function(x), "the signed-distance function's values")
         if d.shape != (len(x),):
             raise ValueError(f"the signed-distance function must return one value per point ({len(x)},), got {d.shape}")
         if not np.all(np.isfinite(d)):

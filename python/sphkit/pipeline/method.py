@@ -213,13 +213,17 @@ class Method:
     )
     rtol: float = _spec("solver.rtol", "the relative residual the iterative solvers reach", _check_rtol, 1e-10)
 
-    def __post_init__(self):
-        for f in fields(self):
-            setattr(self, f.name, f.metadata["check"](f.name, getattr(self, f.name)))
-        if self.form != "corrected" and self.damping == "residual":
-            raise FieldError(
-                "damping", f"'residual' is for form 'corrected' (its fits match the degree), not {self.form!r}"
-            )
+    def __setattr__(self, name: str, value):
+        """Set a field through its check, so that a field assigned after construction is checked
+        as the constructor checks it."""
+        check = _CHECKS.get(name)
+        if check is not None:
+            value = check(name, value)
+            if name in ("form", "damping"):
+                pair = {k: self.__dict__[k] for k in ("form", "damping") if k in self.__dict__} | {name: value}
+                if len(pair) == 2:
+                    _check_form_and_damping(pair["form"], pair["damping"])
+        object.__setattr__(self, name, value)
 
     def __getattr__(self, name: str):
         if name in RENAMED:
@@ -232,6 +236,14 @@ class Method:
             self.hdx if self.hdx is not None else default_hdx(self.degree if self.form == "corrected" else 3, support)
         )
 
+
+def _check_form_and_damping(form: str, damping: str) -> None:
+    if form != "corrected" and damping == "residual":
+        raise FieldError("damping", f"'residual' is for form 'corrected' (its fits match the degree), not {form!r}")
+
+
+#: each field's check, by field name
+_CHECKS: dict[str, Check] = {f.name: f.metadata["check"] for f in fields(Method)}
 
 _RENAME_WHY = {"h": "h in particle spacings; h is a length wherever sphkit takes one"}
 

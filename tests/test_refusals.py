@@ -1,0 +1,83 @@
+"""Bad input to the public functions is a clear exception naming the argument: complex values,
+out-of-range method fields, singular and endless problems."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import sphkit
+from sphkit import Method, geometry
+from sphkit.particles import make_particles
+
+
+@pytest.fixture(autouse=True)
+def _warnings_are_errors():
+    """A numpy ComplexWarning (an imaginary part dropped) fails the test."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", np.exceptions.ComplexWarning)
+        yield
+
+
+@pytest.mark.parametrize("jitter", [-1.0, float("nan"), 1.5])
+def test_a_jitter_outside_0_1_is_refused_when_given_or_assigned(jitter):
+    with pytest.raises(ValueError, match="jitter must"):
+        Method(layout="jittered", jitter=jitter)
+    method = Method(layout="jittered")
+    with pytest.raises(ValueError, match="jitter must"):
+        method.jitter = jitter
+    assert method.jitter == 0.1
+    with pytest.raises(ValueError, match="jitter must"):
+        make_particles([[0.0, 1.0]], 10, layout="jittered", jitter=jitter)
+
+
+def test_an_assigned_method_field_is_checked_with_the_others():
+    method = Method(form="brookshaw")
+    with pytest.raises(ValueError, match="damping 'residual' is for form 'corrected'"):
+        method.damping = "residual"
+    assert method.damping == "auto"
+    with pytest.raises(TypeError, match="degree"):
+        Method().degree = 3.5
+
+
+def _complex_cases():
+    x = np.linspace(0, 1, 12).reshape(-1, 1)
+    v = np.full(12, 1 / 11)
+    W = sphkit.kernel("wendland_c4")
+    A = sp.diags([np.full(5, 2.0), np.full(4, -1.0), np.full(4, -1.0)], [0, 1, -1]).tocsr()
+    return {
+        "A": lambda: sphkit.solve(A.astype(complex), np.ones(5)),
+        "A ": lambda: sphkit.factorise(A.toarray() + 1j),
+        "b": lambda: sphkit.solve(A, np.ones(5) + 1j),
+        "b ": lambda: sphkit.factorise(A).solve(np.ones(5) * 1j),
+        "points": lambda: sphkit.laplacian(x + 1j, v, W, 0.25),
+        "volumes": lambda: sphkit.interpolation(x, v + 0j, W, 0.25),
+        "A  ": lambda: sphkit.spectrum(A.astype(complex)),
+        "A   ": lambda: sphkit.spectrum(A.toarray() + 1j),
+        "b  ": lambda: sphkit.linear_operator(x, v, W, 0.25, b=[1j]),
+    }
+
+
+@pytest.mark.parametrize("name", list(_complex_cases()))
+def test_complex_arrays_are_a_type_error_naming_the_argument(name):
+    with pytest.raises(TypeError, match=f"^{name.strip()} must be .*real"):
+        _complex_cases()[name]()
+
+
+def test_complex_values_of_a_field_are_a_type_error_naming_it():
+    box = [[0.0, 1.0], [0.0, 1.0]]
+    sides = {s: sphkit.Condition("dirichlet", 0.0) for s in ("left", "right", "bottom", "top")}
+    problem = sphkit.Problem(2, box, rhs=lambda p: p[:, 0] + 1j, boundary=sides)
+    with pytest.raises(TypeError, match="rhs must .*real"):
+        sphkit.solve_bvp(problem, Method(n=8))
+    sides["left"] = sphkit.Condition("dirichlet", lambda p: np.exp(1j * p[:, 1]))
+    problem = sphkit.Problem(2, box, rhs=0.0, boundary=sides)
+    with pytest.raises(TypeError, match=r"boundary value \(dirichlet\) must .*real"):
+        sphkit.solve_bvp(problem, Method(n=8))
+    with pytest.raises(TypeError, match="signed-distance function's values must .*real"):
+        geometry.Implicit(lambda p: np.hypot(p[:, 0], p[:, 1]) - 1 + 0j, [[-1.5, 1.5], [-1.5, 1.5]])
+    with pytest.raises(TypeError, match="spacing's values must .*real"):
+        geometry.generate_particles(geometry.Box([0, 0], [1, 1]), lambda p: 0.1 + 0j * p[:, 0])
