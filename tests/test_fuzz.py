@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import sphkit
+from sphkit import geometry
 
 ALLOWED = (ValueError, TypeError, MemoryError, sphkit.SphkitError)
 FUZZ = settings(
@@ -137,3 +138,67 @@ def test_evolve_refuses_hostile_times(t_end):
     )
     out = call(sphkit.evolve, prob, Method(n=11, hdx=2.0), t_end)
     assert out is None or np.all(np.isfinite(out.u))
+
+
+def mostly(ordinary, one_in: int = 8):
+    """`ordinary` numbers, and one in `one_in` a hostile one."""
+    return st.integers(1, one_in).flatmap(lambda k: hostile_float if k == 1 else ordinary)
+
+
+#: coordinates and lengths of shapes
+coordinate = mostly(st.floats(-10, 10))
+length = mostly(st.floats(1e-3, 10))
+
+
+@st.composite
+def shapes(draw):
+    """A recipe (a function building a domain) of a primitive or a combination of two or three."""
+
+    def primitive(k):
+        kind = draw(st.sampled_from(["box", "disc", "annulus", "polygon"]))
+        x, y, a, b = draw(coordinate), draw(coordinate), draw(length), draw(length)
+        if kind == "box":
+            build = lambda: geometry.Box([x, y], [x + a, y + b])  # noqa: E731
+        elif kind == "disc":
+            build = lambda: geometry.Disc([x, y], a)  # noqa: E731
+        elif kind == "annulus":
+            build = lambda: geometry.Annulus([x, y], a, a + b)  # noqa: E731
+        else:
+            n = draw(st.integers(3, 6))
+            scale = draw(length)
+            turn = np.sort(draw(hnp.arrays(np.float64, n, elements=st.floats(0, 2 * np.pi), unique=True)))
+            build = lambda: geometry.Polygon(np.stack([x + scale * np.cos(turn), y + scale * np.sin(turn)], 1))  # noqa: E731
+        return lambda: build().rename(**{p: f"{p}{k}" for p in build().parts})
+
+    parts = [primitive(k) for k in range(draw(st.integers(1, 3)))]
+    ops = [draw(st.sampled_from(["|", "&", "-"])) for _ in parts[1:]]
+
+    def domain():
+        out = parts[0]()
+        for op, nxt in zip(ops, parts[1:], strict=True):
+            out = {"|": out.__or__, "&": out.__and__, "-": out.__sub__}[op](nxt())
+        return out
+
+    return domain
+
+
+@settings(max_examples=int(__import__("os").environ.get("SPHKIT_FUZZ", "60")), deadline=None)
+@given(
+    recipe=shapes(),
+    fraction=st.one_of(
+        st.floats(0.03, 1.0), st.sampled_from([np.nan, np.inf, -1.0, 0.0, -0.0, 5e-324, 1e-300, 1e-150, 1e300])
+    ),
+)
+def test_geometry_constructors(recipe, fraction):
+    """A shape from hostile numbers, and particles on it at a fraction of its extent: a domain
+    and finite particles with positive volumes, or an allowed error."""
+    domain = call(recipe)
+    if domain is None:
+        return
+    try:
+        lo, hi = domain.bounds()
+    except ALLOWED:
+        return
+    ps = call(geometry.generate_particles, domain, fraction * float(np.max(hi - lo)))
+    if ps is not None:
+        assert np.all(np.isfinite(ps.points)) and np.all(ps.volumes > 0)

@@ -467,3 +467,72 @@ def test_an_unreadable_mesh_file_is_a_value_error_naming_it(tmp_path, text):
     path.write_text(text)
     with pytest.raises(ValueError, match="path: meshio cannot read .*garbage.vtk"):
         g.read_particles(path)
+
+
+SQUARE_2D = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+
+
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: g.Polygon(SQUARE_2D * 1e300), "polygon: coordinates must be at most 1e\\+100"),
+        (lambda: g.Polygon(SQUARE_2D * 1e-300), "polygon: edge 0 of vertices 1e-300 is outside .* 1e-100 to 1e\\+100"),
+        (lambda: g.Disc([0, 0], 1e300), "disc: radius 1e\\+300 is outside the lengths a shape takes"),
+        (lambda: g.Disc([0, 0], 1e-300), "disc: radius 1e-300 is outside"),
+        (lambda: g.Disc([1e9, 0], 1e-3), "disc: radius 0.001 is below 1e-10 of its largest coordinate"),
+        (lambda: g.Box([0, 0], [1e-300, 1]), "box: the shortest side 1e-300"),
+        (lambda: g.Annulus([1e5, 0], 1.0, 1.0 + 1e-6), "annulus: the width 1e-06 is below 1e-10"),
+    ],
+)
+def test_shapes_beyond_the_scales_float64_resolves_are_refused_naming_the_limit(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+@pytest.mark.parametrize("scale", [1e-99, 1e99])
+def test_shapes_at_extreme_but_allowed_scales_give_the_same_particles(scale):
+    plate = g.Box([0, 0], [scale, scale]) - g.Disc([scale / 2, scale / 2], scale / 4).rename(outer="hole")
+    ps = g.generate_particles(plate, scale / 10)
+    unit = g.generate_particles(g.Box([0, 0], [1, 1]) - g.Disc([0.5, 0.5], 0.25).rename(outer="hole"), 0.1)
+    assert len(ps.points) == len(unit.points)
+    np.testing.assert_allclose(ps.points / scale, unit.points, atol=1e-12)
+    assert ps.volumes.sum() == pytest.approx(plate.measure)
+
+
+def test_empty_combinations_are_refused_naming_the_shape():
+    with pytest.raises(ValueError, match="the difference is empty"):
+        g.generate_particles(g.Box([0, 0], [1, 1]) - g.Disc([0.5, 0.5], 2.0), 0.1)
+    apart = g.Disc([0, 0], 1) & g.Disc([1.5, 1.5], 1).rename(outer="other")
+    with pytest.raises(ValueError, match="the intersection is empty"):
+        g.generate_particles(apart, 0.1)
+    with pytest.raises(ValueError, match="intersection: the operands' bounding boxes do not overlap"):
+        g.Disc([0, 0], 1) & g.Disc([3, 0], 1).rename(outer="other")
+    twice = g.Box([0, 0], [1, 1]) | g.Box([0, 0], [1, 1]).rename(left="l", right="r", bottom="b", top="t")
+    with pytest.raises(ValueError, match="union has no boundary particle left.*boundaries coincide"):
+        g.generate_particles(twice, 0.1)
+
+
+def test_a_union_of_many_shapes_is_flat_and_generates():
+    chain = g.Disc([0, 0], 0.01)
+    for k in range(1, 1200):
+        chain = chain | g.Disc([0.005 * k, 0], 0.01).rename(outer=f"o{k}")
+    assert len(chain.operands) == 1200 and len(chain.parts) == 1200
+    ps = g.generate_particles(chain, 0.004)
+    assert np.all(chain.distance(ps.points) < 1e-12) and len(ps.points) > 5000
+    assert set(np.unique(ps.boundary.part)) >= {0, 1199}
+    plate = g.Box([0, 0], [1, 1])
+    for i in range(20):
+        plate = plate - g.Disc([0.025 + i / 20, 0.5], 0.01).rename(outer=f"h{i}")
+    assert len(plate.operands) == 21 and plate.describe()["operands"][1]["rename"] == {"outer": "h0"}
+    assert plate.measure == pytest.approx(1 - 20 * np.pi * 1e-4, rel=1e-3)
+
+
+def test_a_refinement_narrower_than_the_probe_grid_is_resolved_and_one_narrower_than_its_spacing_refused():
+    with pytest.raises(ValueError, match="refine radius 0.01 is below the spacing 0.05"):
+        g.Refinement(0.05, (0.503, 0.497), 0.01, 0.01)
+    ref = g.Refinement(0.01, (0.503, 0.497), 0.05, 0.01)
+    ps = g.generate_particles(g.Box([0, 0], [1, 1]), ref)
+    r = np.hypot(ps.points[:, 0] - 0.503, ps.points[:, 1] - 0.497)
+    radii = np.linspace(0, 0.005, 400)
+    expected = np.trapezoid(2 * np.pi * radii / ref(np.stack([0.503 + radii, 0.497 + 0 * radii], 1)) ** 2, radii)
+    assert np.sum(r < 0.005) >= 0.7 * expected  # about 10 particles within half the radius

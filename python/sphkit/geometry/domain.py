@@ -22,6 +22,10 @@ SpacingField = Callable[[np.ndarray], np.ndarray]
 ON_BOUNDARY = 1e-9
 #: points per axis of the grid that estimates the measure of a combined or implicit domain
 MEASURE_GRID = {2: 512, 3: 96}
+#: the most grid points the measure evaluates the signed distance at in one call
+MEASURE_CHUNK = 1 << 18
+#: a union of at most this many operands evaluates each at every point (more: near its box)
+DIRECT_OPERANDS = 16
 
 
 def lattice(axes) -> np.ndarray:
@@ -93,8 +97,10 @@ class Domain:
         cell = float(np.prod((hi - lo) / m))
         inside = 0
         base = lattice(axes[:-1])
-        for last in axes[-1]:  # one slab at a time: memory stays at m^(d-1) points
-            pts = np.hstack([base, np.full((len(base), 1), last)])
+        slabs = max(1, MEASURE_CHUNK // len(base))
+        for k in range(0, m, slabs):  # a few slabs at a time: memory stays at MEASURE_CHUNK points
+            last = np.repeat(axes[-1][k : k + slabs], len(base))[:, None]
+            pts = np.hstack([np.tile(base, (len(last) // len(base), 1)), last])
             inside += int(np.count_nonzero(self.distance(pts) < 0))
         return inside * cell
 
@@ -157,90 +163,183 @@ class Renamed(Domain):
         return {**self.base.describe(), "rename": self.names}
 
 
+def _near_box(x: np.ndarray, order: np.ndarray, first: np.ndarray, lo, hi, pad: float) -> np.ndarray:
+    """The indices of the points `x` within `pad` of the box [lo, hi] (`order` sorts x by its
+    first coordinate, `first` is that coordinate sorted)."""
+    a, b = np.searchsorted(first, lo[0] - pad, "left"), np.searchsorted(first, hi[0] + pad, "right")
+    idx = order[a:b]
+    sub = x[idx]
+    return idx[np.all((sub >= lo - pad) & (sub <= hi + pad), axis=1)]
+
+
 class _Combined(Domain):
-    """Two domains combined; parts are the first's, then the second's."""
+    """Domains combined; the parts are the operands', in order. A combination of the same kind
+    as its first operand (``a | b | c``, ``a - b - c``) holds the operands in one flat list
+    (and a union or intersection flattens any operand of its kind), so that a combination of
+    many shapes is evaluated in one loop, never by recursion. With more than
+    :data:`DIRECT_OPERANDS` operands, an operand's distance is evaluated only at the points
+    near its bounding box (see :meth:`Union.distance`)."""
 
     shape = ""
+    #: whether (a op b) op c == a op (b op c), so that an operand of the same kind may be flattened
+    _associative = True
 
-    def __init__(self, first: Domain, second: Domain):
-        for d in (first, second):
+    def __init__(self, *operands: Domain):
+        if len(operands) < 2:
+            raise ValueError(f"{self.shape}: needs at least two operands, got {len(operands)}")
+        flat: list[Domain] = []
+        for k, d in enumerate(operands):
             if not isinstance(d, Domain):
                 raise TypeError(f"{self.shape}: operands must be sphkit.geometry domains, got {type(d).__name__}")
-        if first.dim != second.dim:
-            raise ValueError(f"{self.shape}: the operands are {first.dim}D and {second.dim}D")
-        clash = sorted(set(first.parts) & set(second.parts))
-        if clash:
-            raise ValueError(
-                f"{self.shape}: both operands have a boundary part named {clash[0]!r}; rename one first, "
-                f"e.g. second.rename({clash[0]}='hole')"
-            )
-        self.first, self.second, self.dim = first, second, first.dim
-        self.parts = first.parts + second.parts
+            if type(d) is type(self) and (k == 0 or self._associative):
+                flat.extend(d.operands)  # type: ignore[attr-defined]
+            else:
+                flat.append(d)
+        dims = {d.dim for d in flat}
+        if len(dims) != 1:
+            raise ValueError(f"{self.shape}: the operands are {' and '.join(f'{n}D' for n in sorted(dims))}")
+        first = operands[0]
+        seen: set[str] = set(first.parts) if type(first) is type(self) else set()
+        for d in flat[len(first.operands) if type(first) is type(self) else 0 :]:  # type: ignore[attr-defined]
+            clash = sorted(seen & set(d.parts))
+            if clash:
+                raise ValueError(
+                    f"{self.shape}: {'both' if len(flat) == 2 else 'two'} operands have a boundary part named "
+                    f"{clash[0]!r}; rename one first, "
+                    f"e.g. second.rename({clash[0]}='hole')"
+                )
+            seen.update(d.parts)
+        self.operands: tuple[Domain, ...] = tuple(flat)
+        self.dim = flat[0].dim
+        self.parts = tuple(p for d in flat for p in d.parts)
+        self._boxes: list[tuple[np.ndarray, np.ndarray]] | None = None
 
-    def _kept(self, own: Domain, other: Domain, spacing, smallest, inside: bool, flip: bool = False):
-        """`own`'s boundary samples strictly inside (or outside) `other`."""
-        s = own.sample_boundary(spacing, smallest)
-        if not len(s.points):
-            return s
-        d = other.distance(s.points)
+    def _operand_boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        if self._boxes is None:
+            self._boxes = [d.bounds() for d in self.operands]
+        return self._boxes
+
+    def _least(self, operands: range, points: np.ndarray) -> np.ndarray:
+        """The least distance to the operands at `points`: exact with few operands; with more
+        than :data:`DIRECT_OPERANDS`, capped at :meth:`_cap` (each operand evaluated only within
+        the cap of its bounding box, its distance being at least the box's beyond it)."""
+        if len(operands) <= DIRECT_OPERANDS:
+            out = self.operands[operands[0]].distance(points)
+            for k in operands[1:]:
+                out = np.minimum(out, self.operands[k].distance(points))
+            return out
+        x = self._points(points)
+        boxes = self._operand_boxes()
+        cap = self._cap(operands)
+        out = np.full(len(x), cap)
+        order = np.argsort(x[:, 0], kind="stable")
+        first = x[order, 0]
+        for k in operands:
+            idx = _near_box(x, order, first, *boxes[k], cap)
+            if len(idx):
+                out[idx] = np.minimum(out[idx], self.operands[k].distance(x[idx]))
+        return out
+
+    def _cap(self, operands: range) -> float:
+        """The largest distance :meth:`_least` reports: the largest operand's bounding-box
+        diagonal, and at least 1/64 of the diagonal of all of them."""
+        boxes = [self._operand_boxes()[k] for k in operands]
+        lo, hi = np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+        largest = max(float(np.linalg.norm(b[1] - b[0])) for b in boxes)
+        return max(largest, float(np.linalg.norm(hi - lo)) / 64)
+
+    def _samples(self, spacing, smallest, inside: list[bool], flip: list[bool]) -> BoundarySample:
+        """Each operand's boundary samples kept where they lie strictly outside every other
+        operand (``inside[j]``: strictly inside operand j instead), normals reversed for the
+        operands with ``flip``."""
+        samples = [d.sample_boundary(spacing, smallest) for d in self.operands]
+        points = np.vstack([s.points for s in samples])
+        normals = np.vstack([-s.normals if f else s.normals for s, f in zip(samples, flip, strict=True)])
+        owner = np.concatenate([np.full(len(s.points), k, dtype=np.int64) for k, s in enumerate(samples)])
+        offsets = np.cumsum([0] + [len(d.parts) for d in self.operands])
+        part = np.concatenate([s.part + offsets[k] for k, s in enumerate(samples)]).astype(np.int64)
+        keep = np.ones(len(points), dtype=bool)
         tol = ON_BOUNDARY * smallest
-        return s.select(d < -tol if inside else d > tol, flip)
+        order = np.argsort(points[:, 0], kind="stable")
+        first = points[order, 0]
+        boxes = self._operand_boxes()
+        for j, other in enumerate(self.operands):
+            near = np.zeros(len(points), dtype=bool)
+            near[_near_box(points, order, first, *boxes[j], 2 * tol)] = True
+            if inside[j]:  # beyond the box is outside the operand
+                keep &= near | (owner == j)
+            at = np.flatnonzero(keep & near & (owner != j))
+            if len(at):
+                d = other.distance(points[at])
+                keep[at[~(d < -tol if inside[j] else d > tol)]] = False
+        return BoundarySample(points[keep], normals[keep], part[keep], self.parts)
 
     def describe(self):
-        return {"shape": self.shape, "operands": [self.first.describe(), self.second.describe()]}
+        return {"shape": self.shape, "operands": [d.describe() for d in self.operands]}
 
 
 class Union(_Combined):
-    """Points in either operand."""
+    """Points in any operand."""
 
     shape = "union"
 
     def distance(self, points):
-        return np.minimum(self.first.distance(points), self.second.distance(points))
+        """The least of the operands' distances; with more than :data:`DIRECT_OPERANDS` operands
+        capped at the largest operand's bounding-box diagonal (at least 1/64 of the union's):
+        a bound with the right sign, exact within the cap."""
+        return self._least(range(len(self.operands)), points)
 
     def bounds(self):
-        (a0, a1), (b0, b1) = self.first.bounds(), self.second.bounds()
-        return np.minimum(a0, b0), np.maximum(a1, b1)
+        corners = self._operand_boxes()
+        return np.min([c[0] for c in corners], axis=0), np.max([c[1] for c in corners], axis=0)
 
     def sample_boundary(self, spacing, smallest):
-        a = self._kept(self.first, self.second, spacing, smallest, inside=False)
-        b = self._kept(self.second, self.first, spacing, smallest, inside=False)
-        return BoundarySample.join(a, b)
+        n = len(self.operands)
+        return self._samples(spacing, smallest, [False] * n, [False] * n)
 
 
 class Intersection(_Combined):
-    """Points in both operands."""
+    """Points in every operand. Operands whose bounding boxes do not overlap are refused when
+    combined; an intersection empty otherwise when particles are generated on it."""
 
     shape = "intersection"
 
+    def __init__(self, *operands: Domain):
+        super().__init__(*operands)
+        self.bounds()
+
     def distance(self, points):
-        return np.maximum(self.first.distance(points), self.second.distance(points))
+        out = self.operands[0].distance(points)
+        for d in self.operands[1:]:
+            out = np.maximum(out, d.distance(points))
+        return out
 
     def bounds(self):
-        (a0, a1), (b0, b1) = self.first.bounds(), self.second.bounds()
-        lo, hi = np.maximum(a0, b0), np.minimum(a1, b1)
+        corners = self._operand_boxes()
+        lo, hi = np.max([c[0] for c in corners], axis=0), np.min([c[1] for c in corners], axis=0)
         if np.any(hi <= lo):
             raise ValueError("intersection: the operands' bounding boxes do not overlap: the domain is empty")
         return lo, hi
 
     def sample_boundary(self, spacing, smallest):
-        a = self._kept(self.first, self.second, spacing, smallest, inside=True)
-        b = self._kept(self.second, self.first, spacing, smallest, inside=True)
-        return BoundarySample.join(a, b)
+        n = len(self.operands)
+        return self._samples(spacing, smallest, [True] * n, [False] * n)
 
 
 class Difference(_Combined):
-    """Points in the first operand and not in the second (a hole's normals point into it)."""
+    """Points in the first operand and in none of the others (a hole's normals point into it);
+    ``a - b - c`` is one difference of three operands."""
 
     shape = "difference"
+    _associative = False
 
     def distance(self, points):
-        return np.maximum(self.first.distance(points), -self.second.distance(points))
+        holes = self._least(range(1, len(self.operands)), points)
+        return np.maximum(self.operands[0].distance(points), -holes)
 
     def bounds(self):
-        return self.first.bounds()
+        return self.operands[0].bounds()
 
     def sample_boundary(self, spacing, smallest):
-        a = self._kept(self.first, self.second, spacing, smallest, inside=False)
-        b = self._kept(self.second, self.first, spacing, smallest, inside=True, flip=True)
-        return BoundarySample.join(a, b)
+        n = len(self.operands)
+        return self._samples(spacing, smallest, [True] + [False] * (n - 1), [False] + [True] * (n - 1))

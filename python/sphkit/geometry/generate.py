@@ -31,6 +31,9 @@ FIELD_CELL = 2.0
 #: spacing's grid follows its typical spacing, not its smallest)
 FIELD_NODES = 1 << 20
 FIELD_NODES_PER_PARTICLE = 4
+#: a refinement narrower than this many cells of the probe or background grid gets cells of
+#: its radius over this many (the probe grid adds a patch of them about its point)
+REFINEMENT_CELLS = 4
 #: an interior particle closer than this many local spacings to the boundary is dropped
 BOUNDARY_CLEARANCE = 0.5
 #: boundary particles of two parts closer than this many spacings are one (where domains meet)
@@ -68,7 +71,10 @@ def spacing_field(spacing, dim: int) -> tuple[SpacingField, bool]:
 class Refinement:
     """A spacing that shrinks toward ``point``: ``spacing * factor`` there, growing as
     ``(r / radius)^power`` (linearly by default) to ``spacing`` at ``radius`` from it and beyond:
-    spacing * (factor + (1 - factor) * min(r / radius, 1)^power)."""
+    spacing * (factor + (1 - factor) * min(r / radius, 1)^power).
+
+    The radius must be at least the spacing: the advancing front proposes particles one local
+    spacing apart, and steps over a refinement narrower than the spacing around it."""
 
     spacing: float
     point: tuple[float, ...]
@@ -77,6 +83,10 @@ class Refinement:
     power: float = 1.0
 
     def __post_init__(self):
+        if isinstance(self.spacing, bool) or not isinstance(self.spacing, numbers.Real):
+            raise TypeError(f"refine spacing must be a length, got {type(self.spacing).__name__}")
+        if not (np.isfinite(self.spacing) and self.spacing > 0):
+            raise ValueError(f"refine spacing must be finite and > 0, got {self.spacing}")
         if not (0 < self.factor <= 1):
             raise ValueError(f"refine factor must be in (0, 1], got {self.factor}")
         if not (np.isfinite(self.radius) and self.radius > 0):
@@ -85,6 +95,11 @@ class Refinement:
             raise ValueError(f"refine point must be finite, got {list(self.point)}")
         if not (np.isfinite(self.power) and self.power > 0):
             raise ValueError(f"refine power must be finite and > 0, got {self.power}")
+        if self.radius < self.spacing:
+            raise ValueError(
+                f"refine radius {self.radius:g} is below the spacing {self.spacing:g}: the advancing front, placing "
+                f"particles a spacing apart, would step over it; use a radius >= {self.spacing:g}"
+            )
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         r = np.linalg.norm(points - np.asarray(self.point), axis=1)
@@ -105,16 +120,29 @@ class _Grid:
 
 
 def _background(
-    domain: Domain, spacing: SpacingField, smallest_guess: float, expected: float
+    domain: Domain, spacing: SpacingField, smallest_guess: float, expected: float, refinements=()
 ) -> tuple[_Grid, np.ndarray, np.ndarray]:
     """The grid, the signed distance at its nodes and the spacing there (the largest spacing
-    near the domain stands in where the domain is far)."""
+    near the domain stands in where the domain is far). A cell is at most a
+    :data:`REFINEMENT_CELLS`-th of each refinement's radius, so that the front sees it."""
     lo, hi = domain.bounds()
     extent = hi - lo
     nodes_wanted = min(FIELD_NODES, max(FIELD_NODES_PER_PARTICLE * expected, 4096))
     cell = max(FIELD_CELL * smallest_guess, float(np.prod(extent) / nodes_wanted) ** (1 / domain.dim))
+    coarse = cell
+    for r in refinements:
+        cell = min(cell, r.radius / REFINEMENT_CELLS)
     pad = 2 * cell
     shape = tuple(int(np.ceil((e + 2 * pad) / cell)) + 1 for e in extent)
+    count = float(np.prod([float(n) for n in shape]))
+    if cell < coarse and count > FIELD_NODES:
+        radius = min(r.radius for r in refinements)
+        needed = REFINEMENT_CELLS * float(np.prod(extent)) ** (1 / domain.dim) / FIELD_NODES ** (1 / domain.dim)
+        raise ValueError(
+            f"spacing: a refinement of radius {radius:.4g} needs a background grid of cell {cell:.4g} (the radius / "
+            f"{REFINEMENT_CELLS}): {count:.3g} nodes over the domain's bounds, more than the {FIELD_NODES} sphkit "
+            f"builds; use a refinement radius of at least {needed:.3g}"
+        )
     grid = _Grid(lo - pad, cell, shape)
     nodes = grid.nodes()
     dist = domain.distance(nodes)
@@ -125,27 +153,53 @@ def _background(
     return grid, dist, s
 
 
-def spacing_range(domain: Domain, spacing: SpacingField) -> tuple[float, float]:
+def spacing_range(domain: Domain, spacing: SpacingField, refinements=()) -> tuple[float, float]:
     """The smallest and largest of the checked `spacing` (:func:`spacing_field`) on a coarse
-    grid over the domain (and near its boundary)."""
-    return _probe(domain, spacing)[:2]
+    grid over the domain (and near its boundary), finer about the `refinements`' points."""
+    return _probe(domain, spacing, refinements)[:2]
 
 
-def _probe(domain: Domain, spacing: SpacingField) -> tuple[float, float, float]:
+def refinements_of(spacing) -> tuple[Refinement, ...]:
+    """The refinements `spacing` (as given to :func:`generate_particles`) is made of: itself
+    when it is a :class:`Refinement`, else none."""
+    return (spacing,) if isinstance(spacing, Refinement) else ()
+
+
+def _probe(domain: Domain, spacing: SpacingField, refinements=()) -> tuple[float, float, float, tuple]:
     """The spacing's smallest and largest value on a coarse grid over the domain (and near its
-    boundary), and the particles it makes, roughly (the box's measure times the mean of 1/s^d
-    inside)."""
+    boundary), the particles it makes, roughly (the box's measure times the mean of 1/s^d
+    inside), and the refinements narrower than :data:`REFINEMENT_CELLS` cells of the grid
+    (each adds a patch of probes, a :data:`REFINEMENT_CELLS`-th of its radius apart, about its
+    point). Raises ValueError when no probe lies inside or near the domain: it is empty."""
     lo, hi = domain.bounds()
     m = {2: 65, 3: 17}[domain.dim]
     axes = [np.linspace(lo[a], hi[a], m) for a in range(domain.dim)]
     pts = lattice(axes)
     cell = float(np.max(hi - lo)) / (m - 1)
+    narrow = tuple(r for r in refinements if r.radius < REFINEMENT_CELLS * cell)
+    patch = lattice([np.linspace(-1.0, 1.0, 2 * REFINEMENT_CELLS + 1)] * domain.dim)
+    extra = [np.asarray(r.point, float) + r.radius * patch for r in narrow if len(r.point) == domain.dim]
     d = domain.distance(pts)
     near = d < cell
+    if not np.any(near):
+        shape = domain.describe().get("shape", type(domain).__name__)
+        raise ValueError(
+            f"domain: the {shape} is empty: no point of a {m}^{domain.dim} grid over its bounds lies in it or "
+            "within a grid cell of it (a difference that removes everything, an intersection of disjoint shapes)"
+        )
     s = spacing(pts[near])
     inside = d[near] < 0
-    density = np.sum(1 / s[inside] ** domain.dim) / len(pts) if np.any(inside) else 0.0
-    return float(s.min()), float(s.max()), float(np.prod(hi - lo) * density)
+    with np.errstate(over="ignore", divide="ignore"):  # a spacing too small for 1/s^d: inf, refused later
+        density = np.sum(1 / s[inside] ** domain.dim) / len(pts) if np.any(inside) else 0.0
+        expected = float(np.prod(hi - lo) * density)
+    smallest, largest = float(s.min()), float(s.max())
+    if extra:
+        more = np.vstack(extra)
+        more = more[domain.distance(more) < cell]
+        if len(more):
+            t = spacing(more)
+            smallest, largest = min(smallest, float(t.min())), max(largest, float(t.max()))
+    return smallest, largest, expected, narrow
 
 
 def _merge_boundary(sample, spacing: SpacingField) -> tuple[np.ndarray, BoundaryNodes]:
@@ -200,21 +254,31 @@ def generate_particles(
         raise ValueError(f"candidates must be an integer in {domain.dim}..10000, got {candidates!r}")
     field, uniform = spacing_field(spacing, domain.dim)
     lo, hi = domain.bounds()
-    smallest, largest, expected = _probe(domain, field)
+    smallest, largest, expected, narrow = _probe(domain, field, refinements_of(spacing))
     shortest = float(np.min(hi - lo))
     if largest > 0.5 * shortest:
         raise ValueError(
             f"spacing {largest:.4g} is larger than half the domain's smallest extent ({shortest:.4g}): "
             f"no interior particle would fit; use spacing <= {shortest / 4:.4g}"
         )
-    grid, dist, s_nodes = _background(domain, field, smallest, expected)
+    grid, dist, s_nodes = _background(domain, field, smallest, expected, narrow)
     smallest = min(smallest, float(s_nodes.min()))
-    estimate = float(np.sum(dist < 0) * grid.cell**domain.dim * np.mean(1 / s_nodes[dist < 0] ** domain.dim))
-    if estimate > MAX_PARTICLES:
+    with np.errstate(over="ignore"):  # a spacing too small for the grid: inf, refused below
+        inside = s_nodes[dist < 0]
+        estimate = float(len(inside) * np.mean((grid.cell / inside) ** domain.dim)) if len(inside) else 0.0
+    if not estimate <= MAX_PARTICLES:
         raise MemoryError(
             f"spacing: about {estimate:.3g} particles, more than the {MAX_PARTICLES:.0e} sphkit generates; use a larger spacing"
         )
-    bpoints, nodes = _merge_boundary(domain.sample_boundary(field, smallest), field)
+    sample = domain.sample_boundary(field, smallest)
+    if len(sample.points) == 0:
+        shape = domain.describe().get("shape", type(domain).__name__)
+        raise ValueError(
+            f"domain: the {shape} has no boundary particle left: it is empty (a difference that removes "
+            "everything, an intersection of disjoint shapes), or its operands' boundaries coincide (a combination "
+            "keeps each operand's boundary only where it lies strictly outside, or inside, the others)"
+        )
+    bpoints, nodes = _merge_boundary(sample, field)
     if layout == "front":
         corner = grid.lo.tolist()
         top = (grid.lo + grid.cell * (np.array(grid.shape) - 1)).tolist()

@@ -20,6 +20,33 @@ PROJECTION_STEPS = 4
 INTERIOR_SAMPLES = {2: 257, 3: 65}
 #: an implicit boundary is located on a grid this many spacings wide before the spacing's own
 BAND_COARSENING = 4
+#: the largest coordinate or length a shape takes (its squares and cubes stay finite)
+MAX_LENGTH = 1e100
+#: the smallest length a shape takes (a side, a radius, an edge; its cubes stay normal)
+MIN_LENGTH = 1e-100
+#: the smallest length relative to the shape's largest coordinate (float64 resolves about 1e-16:
+#: particles a small fraction of the length apart need several digits more)
+MIN_RELATIVE_LENGTH = 1e-10
+
+
+def check_scale(shape: str, coordinates: np.ndarray, lengths: Callable[[], dict[str, float]]) -> None:
+    """Refuse a shape whose `coordinates` exceed :data:`MAX_LENGTH` in magnitude or one of whose
+    `lengths` (name: value, computed once the coordinates pass) lies outside
+    [:data:`MIN_LENGTH`, :data:`MAX_LENGTH`] or below :data:`MIN_RELATIVE_LENGTH` of the largest
+    coordinate (ValueError naming the shape, the length and the limit)."""
+    largest = float(np.max(np.abs(coordinates))) if coordinates.size else 0.0
+    if largest > MAX_LENGTH:
+        raise ValueError(f"{shape}: coordinates must be at most {MAX_LENGTH:g} in magnitude, got {largest:g}")
+    for name, length in lengths().items():
+        if not MIN_LENGTH <= length <= MAX_LENGTH:
+            raise ValueError(
+                f"{shape}: {name} {length:g} is outside the lengths a shape takes, {MIN_LENGTH:g} to {MAX_LENGTH:g}"
+            )
+        if length < MIN_RELATIVE_LENGTH * largest:
+            raise ValueError(
+                f"{shape}: {name} {length:g} is below {MIN_RELATIVE_LENGTH:g} of its largest coordinate ({largest:g}): "
+                "float64 cannot place particles on it; move the shape toward the origin or scale it up"
+            )
 
 
 def _vector(value, name: str, dim: int | None = None) -> np.ndarray:
@@ -101,6 +128,9 @@ class Box(Domain):
         self.dim = _dimension(self.lo, "lo")
         if self.hi.shape != self.lo.shape or np.any(self.hi <= self.lo):
             raise ValueError(f"box: needs hi > lo on every axis, got lo {self.lo.tolist()}, hi {self.hi.tolist()}")
+        check_scale(
+            "box", np.concatenate([self.lo, self.hi]), lambda: {"the shortest side": float(np.min(self.hi - self.lo))}
+        )
         self.parts = tuple(s for axis in SIDES[: self.dim] for s in axis)
 
     def distance(self, points):
@@ -171,6 +201,7 @@ class Disc(Domain):
         self.parts = ("outer",)
         if self.dim != self._dim:
             raise ValueError(f"{self.shape}: center must be a {self._dim}D point, got {self.dim}D")
+        check_scale(self.shape, self.center, lambda: {"radius": self.radius})
 
     _dim = 2
 
@@ -221,6 +252,8 @@ class Annulus(Domain):
         self.outer = positive_scalar(outer_radius, "outer_radius")
         if not self.inner < self.outer:
             raise ValueError(f"{self.shape}: needs inner_radius < outer_radius, got {self.inner} and {self.outer}")
+        widths = {"inner_radius": self.inner, "outer_radius": self.outer, "the width": self.outer - self.inner}
+        check_scale(self.shape, self.center, lambda: widths)
         self.parts = ("outer", "inner")
 
     def distance(self, points):
@@ -267,10 +300,13 @@ def _ring(vertices, name: str) -> np.ndarray:
         v = v[:-1]  # the closing vertex repeated: the closing edge is implied anyway
     if len(v) < 3:
         raise ValueError(f"{name}: a polygon needs at least 3 vertices, got {len(v)}")
-    edge = np.roll(v, -1, axis=0) - v
-    short = np.flatnonzero(np.linalg.norm(edge, axis=1) == 0)
+    check_scale("polygon", v, dict)
+    size = np.abs(np.roll(v, -1, axis=0) - v).max(axis=1)  # no square to underflow
+    short = np.flatnonzero(size == 0)
     if short.size:
         raise ValueError(f"{name}: vertices {short[0]} and {(short[0] + 1) % len(v)} coincide (a zero-length edge)")
+    k = int(np.argmin(size))
+    check_scale("polygon", v, lambda: {f"edge {k} of {name}": float(size[k])})
     return v
 
 
@@ -424,6 +460,7 @@ class Implicit(Domain):
             raise ValueError(f"bounds must be finite [lo, hi] pairs, one per axis (2 or 3), got {b.tolist()}")
         if np.any(b[:, 1] <= b[:, 0]):
             raise ValueError(f"bounds: needs hi > lo on every axis, got {b.tolist()}")
+        check_scale("sdf", b, lambda: {"the shortest side of bounds": float(np.min(b[:, 1] - b[:, 0]))})
         if not isinstance(part, str) or not part.isidentifier():
             raise ValueError(f"part must be an identifier, got {part!r}")
         self.function, self.dim, self.parts, self.text = function, b.shape[0], (part,), text

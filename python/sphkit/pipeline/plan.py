@@ -116,7 +116,8 @@ def plan(
         spacing = given.spacing
     elif region is not None and method.spacing is not None:
         spacing_field, _ = geometry.spacing_field(method.spacing, dim)
-        smallest, spacing = geometry.spacing_range(region, spacing_field)
+        narrow = geometry.generate.refinements_of(method.spacing)
+        smallest, spacing = geometry.spacing_range(region, spacing_field, narrow)
         if spacing > smallest * (1 + 1e-9) and method.form != "corrected":
             raise ValueError(
                 f"spacing varies ({smallest:.3g} to {spacing:.3g}): h then varies with it, which needs "
