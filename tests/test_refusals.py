@@ -81,3 +81,22 @@ def test_complex_values_of_a_field_are_a_type_error_naming_it():
         geometry.Implicit(lambda p: np.hypot(p[:, 0], p[:, 1]) - 1 + 0j, [[-1.5, 1.5], [-1.5, 1.5]])
     with pytest.raises(TypeError, match="spacing's values must .*real"):
         geometry.generate_particles(geometry.Box([0, 0], [1, 1]), lambda p: 0.1 + 0j * p[:, 0])
+
+
+def _neumann_square(c: float = 0.0, dirichlet: str | None = None):
+    def u(p):
+        return np.cos(np.pi * p[:, 0]) * np.cos(np.pi * p[:, 1])
+
+    sides = {s: sphkit.Condition("neumann", 0.0) for s in ("left", "right", "bottom", "top")}
+    if dirichlet is not None:
+        sides[dirichlet] = sphkit.Condition("dirichlet", u)
+    return sphkit.Problem(2, [[0, 1], [0, 1]], rhs=lambda p: (c - 2 * np.pi**2) * u(p), boundary=sides, c=c, exact=u)
+
+
+def test_a_pure_neumann_problem_warns_that_its_solution_is_unique_only_up_to_a_constant():
+    with pytest.warns(sphkit.SphkitWarning, match="unique only up to a constant.*Dirichlet, or use c != 0"):
+        res = sphkit.solve_bvp(_neumann_square(), Method(n=15, solver="gmres"))
+    assert any("unique only up to a constant" in w for w in res.warnings)
+    for pinned in (_neumann_square(c=1.0), _neumann_square(dirichlet="left")):
+        res = sphkit.solve_bvp(pinned, Method(n=15))
+        assert not any("up to a constant" in w for w in res.warnings)

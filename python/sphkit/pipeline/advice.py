@@ -22,7 +22,8 @@ WAVELENGTH_SPACINGS = 8.0
 
 def plan_warnings(p: Plan, lengths: list[float], steady: bool = True) -> list[str]:
     """What the plan alone says is wrong: a kernel too narrow or too wide, layers and waves the
-    spacing cannot resolve, a resonance, a growing mode left undamped, an inconsistent form."""
+    spacing cannot resolve, a resonance, a solution unique only up to a constant, a growing
+    mode left undamped, an inconsistent form."""
     m, prob, k = p.method, p.problem, p.kernel
     out = []
     if k.support * p.hdx < 2.0:
@@ -33,6 +34,7 @@ def plan_warnings(p: Plan, lengths: list[float], steady: bool = True) -> list[st
     out += scale_warnings(prob, p.spacing, p.nodes)
     if steady:
         out += resonance_warning(prob)
+        out += null_space_warning(prob)
     if p.hdx > 8.0:
         out.append(
             f"hdx = {p.hdx:g} is a wide kernel: the smoothing error grows like h^2 (Brookshaw reaches O(1) errors by "
@@ -107,6 +109,19 @@ def scale_warnings(problem: Problem, spacing: float, nodes: str) -> list[str]:
                 f"(< {LAYER_SPACINGS:g}); use n >= {needed_n(problem, width, LAYER_SPACINGS, nodes)} per axis"
             )
     return out
+
+
+def null_space_warning(problem: Problem) -> list[str]:
+    """A warning when every part of the boundary is Neumann and c = 0: constants solve the
+    homogeneous problem, so a steady solution is unique only up to one (and exists only when
+    the data are compatible), and the solver returns whichever constant it reaches."""
+    if problem.coefficients.c != 0 or any(cond.kind != "neumann" for cond in problem.boundary.values()):
+        return []
+    return [
+        "every boundary part is Neumann and c = 0 (a pure Neumann problem): the solution is unique only up to a "
+        "constant (and exists only when the rhs and the fluxes are compatible), and the solve returns whichever "
+        "constant the solver reaches; to pin it, make a part of the boundary Dirichlet, or use c != 0"
+    ]
 
 
 def resonance_warning(problem: Problem) -> list[str]:
