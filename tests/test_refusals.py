@@ -100,3 +100,28 @@ def test_a_pure_neumann_problem_warns_that_its_solution_is_unique_only_up_to_a_c
     for pinned in (_neumann_square(c=1.0), _neumann_square(dirichlet="left")):
         res = sphkit.solve_bvp(pinned, Method(n=15))
         assert not any("up to a constant" in w for w in res.warnings)
+
+
+def _heat(a: float = 1.0):
+    sides = {s: sphkit.Condition("dirichlet", 0.0) for s in ("left", "right")}
+    return sphkit.Problem(1, [[0, 1]], rhs=0.0, boundary=sides, a=a, initial=lambda p: np.sin(np.pi * p[:, 0]))
+
+
+@pytest.mark.parametrize(
+    "a, kwargs, match",
+    [
+        (1.0, {"t_end": 1.0, "dt": 1e-300}, r"dt = 1e-300 over t_end = 1 is 1e\+300 steps.*use dt >= 1e-07"),
+        (1.0, {"t_end": 1e300, "dt": 1.0}, r"dt = 1 over t_end = 1e\+300 is 1e\+300 steps"),
+        (1.0, {"t_end": 1e300, "integrator": "rk4"}, r"t_end = 1e\+300 at rk4's step .* an implicit integrator"),
+        (1e4, {"t_end": 1.0, "integrator": "ssp_rk3"}, r"t_end = 1 at ssp_rk3's step .*stiff.* use t_end <= 0\.2"),
+        (1.0, {"t_end": 1.0, "dt": 1e-8, "integrator": "backward_euler"}, r"1e\+08 steps, more than the 1e\+07"),
+    ],
+)
+def test_a_run_of_more_steps_than_the_limit_is_refused_before_it_starts(a, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        sphkit.evolve(_heat(a), Method(n=50), estimate=False, **kwargs)
+
+
+def test_a_long_implicit_run_at_its_default_step_count_ends():
+    res = sphkit.evolve(_heat(), Method(n=20), 1e300, estimate=False)
+    assert res.steps == 100 and np.all(np.isfinite(res.u))

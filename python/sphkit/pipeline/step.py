@@ -17,13 +17,18 @@ DEFAULT_STEPS = 100
 DEFAULT_CFL = 0.9
 #: the spectrum of operators with up to this many equation rows is computed in full
 SPECTRUM_DENSE_MAX = 400
+#: the most steps a run takes: a step count above it is refused before the run starts (a
+#: module setting: raise it here for a longer run)
+MAX_STEPS = 10_000_000
 
 
 def choose_step(
     semi: SemiDiscrete, integrator: Integrator, t_end: float, dt: float | None, cfl: float | None, check: bool
 ) -> tuple[tuple[float, int, Spectrum | None, list[str]], list[Record]]:
     """The spectrum stage: the operator's eigenvalues (with ``check`` or ``cfl``), its growing
-    modes, the explicit limit, and the step: ``dt``, ``cfl`` times the limit, or the default."""
+    modes, the explicit limit, and the step: ``dt``, ``cfl`` times the limit, or the default.
+    Raises ValueError, naming dt or t_end, when the run would take more than :data:`MAX_STEPS`
+    steps."""
     warnings: list[str] = []
     spec = None
     limit = math.inf
@@ -48,6 +53,7 @@ def choose_step(
                 "diffusion operator: use damping 'residual' (or 'auto', the default, which damps time-dependent problems), "
                 "or a kernel, degree and h whose lattice symbol is <= 0 (sphkit.stencil_symbol)"
             )
+    given = dt is not None
     if dt is None:
         if cfl is None and integrator.implicit:
             dt = t_end / DEFAULT_STEPS
@@ -59,6 +65,7 @@ def choose_step(
                     "give dt, or use an implicit integrator (backward_euler, crank_nicolson, bdf2)",
                     limit,
                 )
+    _check_steps(t_end / dt, t_end, dt, given, cfl, integrator, limit)
     steps = max(1, math.ceil(t_end / dt - 1e-9))
     dt = t_end / steps
     if spec is not None and not integrator.implicit and check and dt > limit * (1 + 1e-9):
@@ -73,3 +80,29 @@ def choose_step(
         f"; explicit limit {limit:.4g} (spectrum: {spec.algorithm}, radius {spec.radius:.4g})" if spec else ""
     )
     return (dt, steps, spec, warnings), [Record("spectrum", details, text)]
+
+
+def _check_steps(
+    count: float, t_end: float, dt: float, given: bool, cfl: float | None, integrator: Integrator, limit: float
+) -> None:
+    """Refuse a run of more than :data:`MAX_STEPS` steps, saying what to change: dt when it was
+    given, else t_end, an implicit integrator or fewer particles (an explicit step is bounded
+    by the spectrum)."""
+    if count <= MAX_STEPS:
+        return
+    steps = f"{count:.3g} steps, more than the {MAX_STEPS:.0e} a run takes (sphkit.pipeline.step.MAX_STEPS)"
+    if given:
+        raise ValueError(
+            f"dt = {dt:.4g} over t_end = {t_end:.4g} is {steps}: use dt >= {t_end / MAX_STEPS:.3g}, or a shorter t_end"
+        )
+    if integrator.implicit:
+        raise ValueError(
+            f"t_end = {t_end:.4g} at dt = {dt:.4g} is {steps}: give a larger dt (or cfl), or a shorter t_end"
+        )
+    fraction = DEFAULT_CFL if cfl is None else cfl
+    raise ValueError(
+        f"t_end = {t_end:.4g} at {integrator.name}'s step {dt:.4g} ({fraction:g} of its stable limit {limit:.4g}, "
+        f"from the operator's spectrum: a stiff problem) is {steps}: use t_end <= {MAX_STEPS * dt:.3g}, an implicit "
+        "integrator (backward_euler, crank_nicolson, bdf2), which takes any dt, or fewer particles (the explicit "
+        "limit shrinks like the spacing squared)"
+    )
