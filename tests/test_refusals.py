@@ -125,3 +125,22 @@ def test_a_run_of_more_steps_than_the_limit_is_refused_before_it_starts(a, kwarg
 def test_a_long_implicit_run_at_its_default_step_count_ends():
     res = sphkit.evolve(_heat(), Method(n=20), 1e300, estimate=False)
     assert res.steps == 100 and np.all(np.isfinite(res.u))
+
+
+def test_complex_numbers_for_fields_times_and_refinements_are_a_type_error_naming_them():
+    sides = {s: sphkit.Condition("dirichlet", 0.0) for s in ("left", "right")}
+    with pytest.raises(TypeError, match="rhs must be an array of real numbers"):
+        sphkit.solve_bvp(sphkit.Problem(1, [[0, 1]], rhs=1j, boundary=sides), Method(n=10))
+    with pytest.raises(TypeError, match=r"boundary value \(dirichlet\) must be an array of real numbers"):
+        sphkit.solve_bvp(
+            sphkit.Problem(1, [[0, 1]], rhs=0.0, boundary={**sides, "left": sphkit.Condition("dirichlet", 2j)}),
+            Method(n=10),
+        )
+    heat = sphkit.Problem(1, [[0, 1]], rhs=0.0, boundary=sides, initial=1j)
+    with pytest.raises(TypeError, match="initial must be an array of real numbers"):
+        sphkit.evolve(heat, Method(n=10), 0.1, estimate=False)
+    heat = sphkit.Problem(1, [[0, 1]], rhs=0.0, boundary=sides, initial=0.0)
+    with pytest.raises(TypeError, match="outputs must be an array of real numbers"):
+        sphkit.evolve(heat, Method(n=10), 0.1, outputs=[0.05j], estimate=False)
+    with pytest.raises(TypeError, match="refine point must be an array of real numbers"):
+        geometry.Refinement(0.05, (0.5j, 0.5), 0.5, 0.1)

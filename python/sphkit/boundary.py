@@ -60,7 +60,12 @@ def evaluate(f, points: np.ndarray, what: str, t: float | None = None) -> np.nda
                 raise ValueError(f"{what} must return one value per point, shape ({n},), got {v.shape}")
             v = np.broadcast_to(v.reshape(-1) if v.ndim else v, (n,)).astype(float)
     else:
-        v = np.full(n, float(f))
+        given = real_array(f, what)
+        if given.size != 1:
+            raise ValueError(
+                f"{what} must be a number or a function of the points, got an array of shape {given.shape}"
+            )
+        v = np.full(n, float(given.reshape(-1)[0]))
     if not np.all(np.isfinite(v)):
         bad = int(np.flatnonzero(~np.isfinite(v))[0])
         raise ValueError(f"{what} is not finite at the point {points[bad].tolist()} ({v[bad]})")

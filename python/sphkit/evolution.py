@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import boundary as bc
+from ._validate import real_array
 from .estimate import reference_method
 from .integrators import Integrator
 from .integrators import integrator as _integrator
@@ -165,7 +166,7 @@ def evolve(
         raise ValueError("evolve needs boundary 'rows' (ghost values would have to follow g(t) at every stage)")
     if not isinstance(check, bool):
         raise TypeError(f"check must be a bool, got {type(check).__name__}")
-    out_times = np.array([t_end] if outputs is None else np.atleast_1d(np.asarray(outputs, dtype=float)))
+    out_times = np.array([t_end] if outputs is None else np.atleast_1d(real_array(outputs, "outputs")))
     if out_times.ndim != 1 or not np.all(np.isfinite(out_times)) or np.any((out_times <= 0) | (out_times > t_end)):
         raise ValueError(f"outputs must be times in (0, t_end = {t_end:g}], got {outputs!r}")
     semi, run = discretise(problem, method, particles)

@@ -91,7 +91,7 @@ class Refinement:
             raise ValueError(f"refine factor must be in (0, 1], got {self.factor}")
         if not (np.isfinite(self.radius) and self.radius > 0):
             raise ValueError(f"refine radius must be finite and > 0, got {self.radius}")
-        if not np.all(np.isfinite(self.point)):
+        if not np.all(np.isfinite(real_array(self.point, "refine point"))):
             raise ValueError(f"refine point must be finite, got {list(self.point)}")
         if not (np.isfinite(self.power) and self.power > 0):
             raise ValueError(f"refine power must be finite and > 0, got {self.power}")
