@@ -144,3 +144,8 @@ def test_complex_numbers_for_fields_times_and_refinements_are_a_type_error_namin
         sphkit.evolve(heat, Method(n=10), 0.1, outputs=[0.05j], estimate=False)
     with pytest.raises(TypeError, match="refine point must be an array of real numbers"):
         geometry.Refinement(0.05, (0.5j, 0.5), 0.5, 0.1)
+
+
+def test_a_cfl_too_small_for_the_step_limit_names_the_cfl_to_use():
+    with pytest.raises(ValueError, match=r"cfl = 1e-09 \(a step of .*\) over t_end = 1 is .* use cfl >= 0\.000"):
+        sphkit.evolve(_heat(), Method(n=50), 1.0, cfl=1e-9, integrator="rk4", estimate=False)

@@ -100,6 +100,11 @@ def _check_steps(
             f"t_end = {t_end:.4g} at dt = {dt:.4g} is {steps}: give a larger dt (or cfl), or a shorter t_end"
         )
     fraction = DEFAULT_CFL if cfl is None else cfl
+    if cfl is not None and cfl * count / MAX_STEPS <= 1:
+        raise ValueError(
+            f"cfl = {cfl:.4g} (a step of {dt:.4g}) over t_end = {t_end:.4g} is {steps}: use cfl >= "
+            f"{cfl * count / MAX_STEPS:.3g}"
+        )
     raise ValueError(
         f"t_end = {t_end:.4g} at {integrator.name}'s step {dt:.4g} ({fraction:g} of its stable limit {limit:.4g}, "
         f"from the operator's spectrum: a stiff problem) is {steps}: use t_end <= {MAX_STEPS * dt:.3g}, an implicit "
