@@ -202,3 +202,40 @@ def test_geometry_constructors(recipe, fraction):
     ps = call(geometry.generate_particles, domain, fraction * float(np.max(hi - lo)))
     if ps is not None:
         assert np.all(np.isfinite(ps.points)) and np.all(ps.volumes > 0)
+
+
+@FUZZ
+@given(
+    kind=st.sampled_from(["box", "ball", "shell", "sdf"]),
+    center=st.tuples(coordinate, coordinate, coordinate),
+    a=length,
+    b=length,
+    other=st.sampled_from(["", "|", "&", "-"]),
+)
+def test_geometry_constructors_3d(kind, center, a, b, other):
+    """A 3D shape (alone or combined with a unit ball) from hostile numbers: its bounds and a
+    finite signed distance at its centre and corners, or an allowed error."""
+
+    def build():
+        if kind == "box":
+            shape = geometry.Box(center, np.add(center, [a, b, a]))
+        elif kind == "ball":
+            shape = geometry.Ball(center, a)
+        elif kind == "shell":
+            shape = geometry.Shell(center, a, a + b)
+        else:
+            c = np.asarray(center)
+            shape = geometry.Implicit(
+                lambda p: np.linalg.norm(p - c, axis=1) - a, np.stack([c - 2 * a, c + 2 * a], axis=1)
+            )
+        if not other:
+            return shape
+        ball = geometry.Ball([0, 0, 0], 1).rename(outer="unit")
+        return {"|": shape.__or__, "&": shape.__and__, "-": shape.__sub__}[other](ball)
+
+    domain = call(build)
+    if domain is None:
+        return
+    lo, hi = domain.bounds()
+    probes = np.vstack([0.5 * lo + 0.5 * hi, lo, hi])
+    call(domain.distance, probes)
