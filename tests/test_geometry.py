@@ -444,6 +444,7 @@ SQUARE = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
         ([[0, 0, 0], [1, 0, 1], [1, 1, 1], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]], r"span z in \[0, 1\].*plane z = const"),
         ([*SQUARE, [2, 0, 0]], [[0, 1, 2], [0, 2, 3], [0, 1, 4]], "triangle cell 2 has zero area"),
         ([[0, 0, 0], [1, 0, 0], [1, 1, 0], [np.nan, 1, 0]], [[0, 1, 2], [0, 2, 3]], "node 3 has a non-finite"),
+        ([[0, 0, 0], [1, 0, 0], [1, 1e300, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]], "node 2 at .* is beyond"),
         (SQUARE, [[0, 1, 2], [0, 2, -5]], r"triangle cell 1 has node indices \[0, 2, -5\] outside 0 \.\. 3"),
         (SQUARE, [[0, 1, 2], [0, 2, 7]], "triangle cell 1 has node indices"),
     ],

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..particles import BoundaryNodes, ParticleSet
 from .domain import Domain
+from .shapes import MAX_LENGTH
 
 #: the volume cells of each dimension, and their boundary facets
 CELLS = {2: ("triangle", "line"), 3: ("tetra", "triangle")}
@@ -53,7 +54,8 @@ def read_particles(path) -> tuple[PointCloud, ParticleSet]:
     normals of its facets there.
 
     Refused with a ``ValueError`` naming the file: a file meshio cannot read, a cell index
-    outside ``0 .. nodes - 1``, a node with a non-finite coordinate, a triangle mesh whose nodes
+    outside ``0 .. nodes - 1``, a node with a non-finite coordinate or one above
+    :data:`~sphkit.geometry.shapes.MAX_LENGTH` in magnitude, a triangle mesh whose nodes
     do not lie in one plane z = const (a surface in 3D is not a 2D domain), and a degenerate
     element (zero area or volume, to rounding)."""
     try:
@@ -79,6 +81,12 @@ def read_particles(path) -> tuple[PointCloud, ParticleSet]:
     bad = used[~np.all(np.isfinite(all_points[used]), axis=1)]
     if len(bad):
         raise ValueError(f"{source}: node {int(bad[0])} has a non-finite coordinate {all_points[bad[0]].tolist()}")
+    far = used[np.abs(all_points[used]).max(axis=1) > MAX_LENGTH]
+    if len(far):
+        raise ValueError(
+            f"{source}: node {int(far[0])} at {all_points[far[0]].tolist()} is beyond the coordinates sphkit's "
+            f"geometry takes (at most {MAX_LENGTH:g} in magnitude)"
+        )
     if dim == 2 and all_points.shape[1] > 2:
         z = all_points[used, 2]
         extent = float(np.ptp(all_points[used, :2], axis=0).max())
