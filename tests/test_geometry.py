@@ -537,3 +537,18 @@ def test_a_refinement_narrower_than_the_probe_grid_is_resolved_and_one_narrower_
     radii = np.linspace(0, 0.005, 400)
     expected = np.trapezoid(2 * np.pi * radii / ref(np.stack([0.503 + radii, 0.497 + 0 * radii], 1)) ** 2, radii)
     assert np.sum(r < 0.005) >= 0.7 * expected  # about 10 particles within half the radius
+
+
+def test_nesting_of_mixed_combinations_is_evaluated_up_to_its_limit_and_refused_beyond():
+    from sphkit.geometry.domain import MAX_NESTING
+
+    plate = g.Box([0, 0], [1, 1])
+    for k in range(MAX_NESTING // 2):
+        plate = (plate | g.Disc([1 + 0.001 * k, 0.5], 0.01).rename(outer=f"o{k}")) - g.Disc(
+            [0.3 + 0.002 * k, 0.5], 0.0005
+        ).rename(outer=f"h{k}")
+    assert plate.depth == MAX_NESTING
+    inside, outside = plate.distance(np.array([[0.1, 0.1], [2.0, 2.0]]))
+    assert inside < 0 < outside
+    with pytest.raises(ValueError, match=f"union: combinations nested {MAX_NESTING + 1} deep, more than the"):
+        plate | g.Disc([0.5, 1.0], 0.1).rename(outer="last")

@@ -26,6 +26,9 @@ MEASURE_GRID = {2: 512, 3: 96}
 MEASURE_CHUNK = 1 << 18
 #: a union of at most this many operands evaluates each at every point (more: near its box)
 DIRECT_OPERANDS = 16
+#: the deepest nesting of combinations of different kinds (``(a | b) - c``, alternating) that
+#: is evaluated (each level is a Python call; chains of one kind are flat, of any length)
+MAX_NESTING = 250
 
 
 def lattice(axes) -> np.ndarray:
@@ -133,6 +136,7 @@ class Renamed(Domain):
     """`base` with its parts renamed by `names` (old -> new)."""
 
     def __init__(self, base: Domain, names: dict[str, str]):
+        self.depth = getattr(base, "depth", 0)
         unknown = sorted(set(names) - set(base.parts))
         if unknown:
             raise ValueError(f"rename: no part named {unknown[0]!r}; the parts are {list(base.parts)}")
@@ -210,6 +214,13 @@ class _Combined(Domain):
                 )
             seen.update(d.parts)
         self.operands: tuple[Domain, ...] = tuple(flat)
+        self.depth = 1 + max(getattr(d, "depth", 0) for d in flat)
+        if self.depth > MAX_NESTING:
+            raise ValueError(
+                f"{self.shape}: combinations nested {self.depth} deep, more than the {MAX_NESTING} evaluated "
+                "(geometry.domain.MAX_NESTING); combine shapes of one kind first (a | b | c is one flat union), "
+                "e.g. subtract one union of all the holes"
+            )
         self.dim = flat[0].dim
         self.parts = tuple(p for d in flat for p in d.parts)
         self._boxes: list[tuple[np.ndarray, np.ndarray]] | None = None
