@@ -172,8 +172,9 @@ fn build_search<const D: usize>(
     box_len: [f64; D],
     cell_reach: usize,
 ) -> Result<Search<D>, SphError> {
-    let cells =
-        with_points::<D, _>(points, &box_len, |pts| CellList::build(Geometry::new(pts, radius, box_len, cell_reach)?, pts))?;
+    let cells = with_points::<D, _>(points, &box_len, |pts| {
+        CellList::build(Geometry::new(pts, radius, box_len, cell_reach)?, pts)
+    })?;
     Ok(Search { cells })
 }
 

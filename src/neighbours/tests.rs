@@ -75,8 +75,11 @@ fn matches_brute_force_open_and_periodic() {
                         for &include_self in &[true, false] {
                             for cell_reach in 1..=3 {
                                 let radius = r * scale;
-                                let mut opts =
-                                    NeighbourOptions { include_self, cell_reach: Some(cell_reach), ..Default::default() };
+                                let mut opts = NeighbourOptions {
+                                    include_self,
+                                    cell_reach: Some(cell_reach),
+                                    ..Default::default()
+                                };
                                 check(&pts, dim, radius, &opts);
                                 // Box of 6 * scale: points of the lattice sit on 0..5, so wrapping pairs exist.
                                 opts.periodic = Some(vec![6.0 * scale; dim]);
