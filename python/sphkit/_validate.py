@@ -17,7 +17,7 @@ def real_array(value, name: str) -> np.ndarray:
     """`value` as a C-contiguous float64 array of the same shape (ints, float32 and strided views
     are converted; a scalar stays 0-d)."""
     arr = np.asarray(value)
-    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+    if arr.dtype.kind not in "fiu":  # floats and (unsigned) integers; not bool, complex or objects
         raise TypeError(f"{name} must be an array of real numbers, got dtype {arr.dtype}")
     return np.ascontiguousarray(arr, dtype=np.float64).reshape(arr.shape)
 

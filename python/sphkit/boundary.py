@@ -170,14 +170,14 @@ def claimed_parts(points: np.ndarray, nodes: BoundaryNodes, conditions: dict[str
         raise ValueError(
             f"boundary part {missing[0]!r} has no condition; conditions are given for {sorted(conditions)}"
         )
-    present = {nodes.parts[k] for k in np.unique(nodes.part)}
+    present = {nodes.parts[k] for k in np.flatnonzero(np.bincount(nodes.part, minlength=len(nodes.parts)))}
     empty = [name for name in conditions if name not in present]
     if empty:
         raise ValueError(
             f"boundary part {empty[0]!r} has a condition but no particle: it is not part of the particles' boundary "
             f"(parts with particles: {sorted(present)}), or too small for their spacing"
         )
-    n, dim = points.shape
+    n = points.shape[0]
     claimed = np.zeros(n, dtype=bool)
     parts = []
     for kind in KINDS:  # Dirichlet parts first
@@ -187,16 +187,24 @@ def claimed_parts(points: np.ndarray, nodes: BoundaryNodes, conditions: dict[str
                 continue
             entries = np.flatnonzero(nodes.part == k)
             entries = entries[~claimed[nodes.index[entries]]]
-            rows, first, which = np.unique(nodes.index[entries], return_index=True, return_inverse=True)
-            normals = np.zeros((len(rows), dim))
-            np.add.at(normals, which, nodes.normals[entries])
-            length = np.linalg.norm(normals, axis=1, keepdims=True)
-            normals /= np.where(length > 1e-12, length, 1.0)
-            repeated = (np.bincount(which, minlength=len(rows)) > 1) & (length[:, 0] > 1e-12)
-            normals = np.where(repeated[:, None], normals, nodes.normals[entries[first]])
+            rows, normals = nodes.index[entries], nodes.normals[entries]
+            if len(rows) > 1 and not (np.diff(rows) > 0).all():  # a particle listed twice
+                rows, normals = _merged(rows, normals)
             claimed[rows] = True
             parts.append(ClaimedPart(name, cond, rows.astype(np.int64), normals))
     return parts
+
+
+def _merged(rows: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct `rows`, each with the normalised mean of its entries' `normals` (its own
+    normal where it is listed once, or where the mean vanishes)."""
+    distinct, first, which = np.unique(rows, return_index=True, return_inverse=True)
+    mean = np.zeros((len(distinct), normals.shape[1]))
+    np.add.at(mean, which, normals)
+    length = np.linalg.norm(mean, axis=1, keepdims=True)
+    mean /= np.where(length > 1e-12, length, 1.0)
+    repeated = (np.bincount(which, minlength=len(distinct)) > 1) & (length[:, 0] > 1e-12)
+    return distinct, np.where(repeated[:, None], mean, normals[first])
 
 
 def boundary_rows(

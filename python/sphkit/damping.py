@@ -123,6 +123,11 @@ def fit_neighbourhoods(points, degree: int, spacing, *, rows=None, periodic=None
             f"{fit_radius(degree) * WIDEN**WIDENINGS:.3g} spacings; lower the degree",
             None if exc.particle is None else int(targets[exc.particle]),
         ) from None
+    except MemoryError as exc:
+        raise MemoryError(
+            f"residual damping: the degree-{degree} fits' neighbour lists do not fit in the memory the process "
+            f"has ({exc}); lower the degree, or solve with damping='none'"
+        ) from None
 
 
 def _identity_minus(P: sp.csr_array, targets: np.ndarray) -> sp.csr_array:

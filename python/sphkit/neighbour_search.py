@@ -24,6 +24,7 @@ overwritten in full: nothing of an earlier result shows through.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from . import _native
 from ._validate import particles, periodic_box, positive_scalar
@@ -189,49 +190,69 @@ def fit_neighbourhoods(
     box = periodic_box(periodic, dim)
     src = particles(pts, periodic=box)
     tgt = np.asarray(targets, dtype=float).reshape(-1, dim)
+    n = len(tgt)
     radius = np.array(radius, dtype=float)
-    check = np.arange(len(tgt))
-    for _ in range(widenings):
-        search = _native.NeighbourSearch(src, float(radius[check].max()), periodic=box)
-        indptr, _, distances = search.query(particles(tgt[check], periodic=box))
-        row = np.repeat(np.arange(len(check)), np.diff(indptr))
-        counts = np.bincount(row[distances <= radius[check][row]], minlength=len(check))
-        check = check[counts < needed]
+    # one search reaching every target's radius and the slack beyond it; the searches after it
+    # are for the few targets that widen or lie to one side (rows come back in ascending order)
+    reach = float(radius.max() * widen)
+    indptr, indices, distances = _native.NeighbourSearch(src, reach, periodic=box).query(particles(tgt, periodic=box))
+    row = np.repeat(np.arange(n), np.diff(indptr))
+    inside = distances <= radius[row]
+    counts = np.bincount(row[inside], minlength=n)
+    check = np.flatnonzero(counts < needed)
+    grown = np.zeros(n, dtype=bool)
+    for _ in range(widenings - 1):
         if not check.size:
             break
         radius[check] *= widen
+        grown[check] = True
+        search = _native.NeighbourSearch(src, float(radius[check].max()), periodic=box)
+        c_indptr, _, c_distances = search.query(particles(tgt[check], periodic=box))
+        c_row = np.repeat(np.arange(len(check)), np.diff(c_indptr))
+        c_counts = np.bincount(c_row[c_distances <= radius[check][c_row]], minlength=len(check))
+        check = check[c_counts < needed]
     if check.size:
+        radius[check] *= widen
         raise InsufficientNeighboursError(
             f"a fit of {needed} neighbours finds fewer within {radius[check[0]]:.3g} (widened {widenings} times) of "
             f"target {int(check[0])}",
             int(check[0]),
         )
-    # the lists: each target's within its radius and the slack beyond it
-    search = _native.NeighbourSearch(src, float(radius.max() * widen), periodic=box)
-    indptr, indices, distances = search.query(particles(tgt, periodic=box))
-    row = np.repeat(np.arange(len(tgt)), np.diff(indptr))
-    inside = distances <= radius[row]
-    offset = np.zeros((len(tgt), dim))
-    np.add.at(offset, row[inside], _displacement(pts[indices[inside]], tgt[row[inside]], box))
-    counts = np.bincount(row[inside], minlength=len(tgt))
-    centroid = np.linalg.norm(offset, axis=1) / np.maximum(counts, 1)
-    one_sided = centroid > ONE_SIDED * radius
+    one_sided = grown | (_centroid_offset(pts, tgt, indptr, indices, inside, counts, box) > ONE_SIDED * radius)
     limit = radius * np.where(one_sided, widen**ONE_SIDED_STEPS, widen)
-    keep = distances <= limit[row]
-    parts = [(row[keep], indices[keep], distances[keep])]
-    if one_sided.any():
-        far = np.flatnonzero(one_sided)
-        search = _native.NeighbourSearch(src, float(limit[far].max()), periodic=box)
-        f_indptr, f_indices, f_distances = search.query(particles(tgt[far], periodic=box))
-        f_row = np.repeat(far, np.diff(f_indptr))
-        beyond = (f_distances > radius[f_row] * widen) & (f_distances <= limit[f_row])
-        parts.append((f_row[beyond], f_indices[beyond], f_distances[beyond]))
-    row = np.concatenate([p[0] for p in parts])
-    col = np.concatenate([p[1] for p in parts])
-    dist = np.concatenate([p[2] for p in parts])
-    order = np.lexsort((col, row))
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(row, minlength=len(tgt)))]).astype(np.int64)
-    return FitNeighbourhoods(indptr, col[order].astype(np.int64), dist[order], radius, limit)
+    far = np.flatnonzero(limit > reach)
+    if not far.size:
+        keep = distances <= limit[row]
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(row[keep], minlength=n))]).astype(np.int64)
+        return FitNeighbourhoods(indptr, indices[keep].astype(np.int64), distances[keep], radius, limit)
+    # the targets reaching past the first search take their lists from a search of their own
+    search = _native.NeighbourSearch(src, float(limit[far].max()), periodic=box)
+    f_indptr, f_indices, f_distances = search.query(particles(tgt[far], periodic=box))
+    f_row = np.repeat(far, np.diff(f_indptr))
+    near = np.ones(n, dtype=bool)
+    near[far] = False
+    keep = near[row] & (distances <= limit[row])
+    f_keep = f_distances <= limit[f_row]
+    rows = np.concatenate([row[keep], f_row[f_keep]])
+    order = np.argsort(rows, kind="stable")  # each row from one search, in its ascending order
+    cols = np.concatenate([indices[keep], f_indices[f_keep]])[order].astype(np.int64)
+    dist = np.concatenate([distances[keep], f_distances[f_keep]])[order]
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))]).astype(np.int64)
+    return FitNeighbourhoods(indptr, cols, dist, radius, limit)
+
+
+def _centroid_offset(pts, tgt, indptr, indices, inside, counts, box) -> np.ndarray:
+    """Per target, how far the centroid of its sources marked `inside` (per pair of the CSR
+    lists `indptr`, `indices`) lies from it."""
+    n = len(tgt)
+    if box is None:
+        weights = sp.csr_array((inside.astype(float), indices, indptr), shape=(n, len(pts)))
+        offset = weights @ pts - counts[:, None] * tgt
+    else:  # minimum images, pair by pair
+        row = np.repeat(np.arange(n), np.diff(indptr))
+        d = _displacement(pts[indices[inside]], tgt[row[inside]], box)
+        offset = np.stack([np.bincount(row[inside], weights=d[:, a], minlength=n) for a in range(tgt.shape[1])], 1)
+    return np.linalg.norm(offset, axis=1) / np.maximum(counts, 1)
 
 
 def _displacement(x: np.ndarray, origin: np.ndarray, box) -> np.ndarray:
