@@ -1,6 +1,7 @@
 //! Kernel evaluation throughput on 1e6 distances (cargo bench --bench kernels).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use sphkit::interrupt::NEVER;
 use sphkit::kernels::{Kernel, KernelSpec, KERNEL_NAMES};
 
 fn eval(c: &mut Criterion) {
@@ -13,7 +14,7 @@ fn eval(c: &mut Criterion) {
         let k = Kernel::new(&KernelSpec::new(name.parse().unwrap()), 3).unwrap();
         for order in [0, 2] {
             group.bench_with_input(BenchmarkId::new(name, order), &order, |b, &order| {
-                b.iter(|| k.eval_many(&r, 1.0, order, &mut out).unwrap())
+                b.iter(|| k.eval_many(&r, 1.0, order, &mut out, &NEVER).unwrap())
             });
         }
     }

@@ -1,12 +1,13 @@
 //! Batch evaluation over slices: validated, parallel over chunks, no allocation per element.
-//! The `_interruptible` variants check an [`Interrupt`] before each chunk, so a caller watching
-//! for Ctrl-C stops a long batch within a chunk's time (tens of microseconds).
+//! Each batch checks an [`Interrupt`] before each chunk, so a caller watching for Ctrl-C stops
+//! a long batch within a chunk's time (tens of microseconds); [`NEVER`](crate::interrupt::NEVER)
+//! for none.
 
 use rayon::prelude::*;
 
 use super::{check_h, check_order, with_profile, Family, Kernel, Profile};
 use crate::error::SphError;
-use crate::interrupt::{Interrupt, NEVER};
+use crate::interrupt::Interrupt;
 
 /// Elements per parallel task: large enough that scheduling costs nothing next to the work.
 pub(crate) const CHUNK: usize = 1 << 14;
@@ -18,15 +19,10 @@ impl Kernel {
     /// Fill `out[i] = d^order W / dr^order (r[i], h)`.
     ///
     /// Fails on an invalid `h` or `order`, a length mismatch, or any `r[i]` that is negative or
-    /// not finite (the error names the first such index). Parallel when `r` is large; each
+    /// not finite (the error names the first such index), and with [`SphError::Interrupted`]
+    /// (`out` then partly written) once `interrupt` is raised. Parallel when `r` is large; each
     /// output depends on its input alone, so results do not depend on the thread count.
-    pub fn eval_many(&self, r: &[f64], h: f64, order: usize, out: &mut [f64]) -> Result<(), SphError> {
-        self.eval_many_interruptible(r, h, order, out, &NEVER)
-    }
-
-    /// [`Kernel::eval_many`], ending with [`SphError::Interrupted`] (`out` then partly written)
-    /// once `interrupt` is raised.
-    pub fn eval_many_interruptible(
+    pub fn eval_many(
         &self,
         r: &[f64],
         h: f64,
@@ -54,14 +50,9 @@ impl Kernel {
         }
     }
 
-    /// Gradients of W at displacement vectors `dx` (row-major, `dim` per row): W'(r) dx / r.
-    pub fn gradient_many(&self, dx: &[f64], h: f64, out: &mut [f64]) -> Result<(), SphError> {
-        self.gradient_many_interruptible(dx, h, out, &NEVER)
-    }
-
-    /// [`Kernel::gradient_many`], ending with [`SphError::Interrupted`] (`out` then partly
-    /// written) once `interrupt` is raised.
-    pub fn gradient_many_interruptible(
+    /// Gradients of W at displacement vectors `dx` (row-major, `dim` per row): W'(r) dx / r;
+    /// [`SphError::Interrupted`] (`out` then partly written) once `interrupt` is raised.
+    pub fn gradient_many(
         &self,
         dx: &[f64],
         h: f64,

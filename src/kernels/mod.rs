@@ -237,6 +237,7 @@ pub fn check_order(order: usize) -> Result<(), SphError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::interrupt::NEVER;
 
     fn all_kernels() -> Vec<Kernel> {
         KERNEL_NAMES
@@ -305,14 +306,14 @@ mod tests {
         let k = Kernel::new(&KernelSpec::cubic_bspline(), 2).unwrap();
         let r: Vec<f64> = (0..100_000).map(|i| i as f64 * 3e-5).collect();
         let mut out = vec![0.0; r.len()];
-        k.eval_many(&r, 0.9, 2, &mut out).unwrap();
+        k.eval_many(&r, 0.9, 2, &mut out, &NEVER).unwrap();
         assert!(r.iter().zip(&out).all(|(&ri, &o)| o == k.eval(ri, 0.9, 2)));
         let mut bad = r.clone();
         bad[77_777] = f64::NAN;
-        let err = k.eval_many(&bad, 0.9, 0, &mut out).unwrap_err();
+        let err = k.eval_many(&bad, 0.9, 0, &mut out, &NEVER).unwrap_err();
         assert!(err.to_string().contains("r[77777]"), "{err}");
-        assert!(k.eval_many(&r, 0.0, 0, &mut out).is_err());
-        assert!(k.eval_many(&r, 1.0, 4, &mut out).is_err());
+        assert!(k.eval_many(&r, 0.0, 0, &mut out, &NEVER).is_err());
+        assert!(k.eval_many(&r, 1.0, 4, &mut out, &NEVER).is_err());
         assert!(Kernel::new(&KernelSpec::cubic_bspline(), 4).is_err());
     }
 
@@ -325,14 +326,14 @@ mod tests {
         stop.raise();
         // no chunk runs once raised: the output keeps its poison
         let mut out = vec![f64::NAN; r.len()];
-        let err = k.eval_many_interruptible(&r, 0.9, 1, &mut out, &stop).unwrap_err();
+        let err = k.eval_many(&r, 0.9, 1, &mut out, &stop).unwrap_err();
         assert!(matches!(err, SphError::Interrupted { .. }) && out.iter().all(|v| v.is_nan()), "{err}");
         let dx: Vec<f64> = r[..99_999].iter().map(|v| v * 0.5).collect();
         let mut grad = vec![f64::NAN; dx.len()];
-        let err = k.gradient_many_interruptible(&dx, 0.9, &mut grad, &stop).unwrap_err();
+        let err = k.gradient_many(&dx, 0.9, &mut grad, &stop).unwrap_err();
         assert!(matches!(err, SphError::Interrupted { .. }) && grad.iter().all(|v| v.is_nan()), "{err}");
         // not raised: the same values as without an interrupt
-        k.eval_many_interruptible(&r, 0.9, 1, &mut out, &go).unwrap();
+        k.eval_many(&r, 0.9, 1, &mut out, &go).unwrap();
         assert!(r.iter().zip(&out).all(|(&ri, &o)| o == k.eval(ri, 0.9, 1)));
     }
 }

@@ -104,7 +104,7 @@ impl PyKernel {
         }
         // on the parallel pool when large, Ctrl-C ending it between chunks
         run_cancellable(py, r.len() as f64 * cost::KERNEL_VALUE, |interrupt| {
-            self.inner.eval_many_interruptible(r, h, order, o, interrupt)
+            self.inner.eval_many(r, h, order, o, interrupt)
         })
     }
 
@@ -126,7 +126,7 @@ impl PyKernel {
         let dx = dx.as_slice()?;
         let o = out.as_slice_mut()?;
         run_cancellable(py, dx.len() as f64 * cost::KERNEL_VALUE, |interrupt| {
-            self.inner.gradient_many_interruptible(dx, h, o, interrupt)
+            self.inner.gradient_many(dx, h, o, interrupt)
         })
     }
 }
