@@ -52,13 +52,7 @@ impl Kernel {
 
     /// Gradients of W at displacement vectors `dx` (row-major, `dim` per row): W'(r) dx / r;
     /// [`SphError::Interrupted`] (`out` then partly written) once `interrupt` is raised.
-    pub fn gradient_many(
-        &self,
-        dx: &[f64],
-        h: f64,
-        out: &mut [f64],
-        interrupt: &Interrupt,
-    ) -> Result<(), SphError> {
+    pub fn gradient_many(&self, dx: &[f64], h: f64, out: &mut [f64], interrupt: &Interrupt) -> Result<(), SphError> {
         check_h(h)?;
         let dim = self.dim;
         if !dx.len().is_multiple_of(dim) || out.len() != dx.len() {
