@@ -43,7 +43,9 @@ def place_particles(p: Plan, given: ParticleSet | None = None, t: float | None =
     else:
         n = DEFAULT_N if m.n is None else m.n
         ps = make_particles(p.problem.domain, n, nodes=p.nodes, layout=p.layout, jitter=m.jitter, seed=m.seed)
-    dup = _duplicates(ps.points, ps.spacing)
+    # a lattice on a box cannot coincide with itself; every other set is checked
+    on_box_lattice = given is None and p.region is None and p.layout == "lattice"
+    dup = np.empty(0, dtype=np.int64) if on_box_lattice else _duplicates(ps.points, ps.spacing)
     if dup.size:
         raise ValueError(
             f"particles: {dup.size} particle(s) coincide with another (first index {int(dup[0])}): "
