@@ -709,6 +709,17 @@ def describe(c: dict) -> str:
     return f"{c['section']}: {c['case'].replace(' | ', ', ')} (symbol {c['largest']:+.2g})"
 
 
+def case_table(title: str, cases: list) -> list[str]:
+    """Markdown lines: `title` with the count, and a table of the cases' errors (or "none.")."""
+    lines = ["", f"{title} ({len(cases)}):", ""]
+    if not cases:
+        return [*lines, "none."]
+    lines += ["| case | error none | error residual | ratio |", "|---|---:|---:|---:|"]
+    for c in cases:
+        lines.append(f"| {describe(c)} | {c['none']['error']:.3e} | {c['residual']['error']:.3e} | {ratio_of(c):.3g} |")
+    return lines
+
+
 def report_rules(cases: list[dict]) -> list[str]:
     failed = [c for c in cases if not both_ok(c)]
     lines = [
@@ -792,29 +803,9 @@ def report_rules(cases: list[dict]) -> list[str]:
     for name in DETAILED:
         rule = RULES[name]
         lost = sorted((c for c in clean if not rule(c) and ratio_of(c) < 1 / FACTOR), key=ratio_of)
-        lines += [
-            "",
-            f"Cases rule {name} leaves undamped where damping lowers the error more than 2x ({len(lost)}):",
-            "",
-        ]
-        if lost:
-            lines += ["| case | error none | error residual | ratio |", "|---|---:|---:|---:|"]
-            for c in lost:
-                lines.append(
-                    f"| {describe(c)} | {c['none']['error']:.3e} | {c['residual']['error']:.3e} | {ratio_of(c):.3g} |"
-                )
-        else:
-            lines.append("none.")
         hurt = sorted((c for c in clean if rule(c) and ratio_of(c) > FACTOR), key=lambda c: -ratio_of(c))
-        lines += ["", f"Cases rule {name} damps where damping raises the error more than 2x ({len(hurt)}):", ""]
-        if hurt:
-            lines += ["| case | error none | error residual | ratio |", "|---|---:|---:|---:|"]
-            for c in hurt:
-                lines.append(
-                    f"| {describe(c)} | {c['none']['error']:.3e} | {c['residual']['error']:.3e} | {ratio_of(c):.3g} |"
-                )
-        else:
-            lines.append("none.")
+        lines += case_table(f"Cases rule {name} leaves undamped where damping lowers the error more than 2x", lost)
+        lines += case_table(f"Cases rule {name} damps where damping raises the error more than 2x", hurt)
     lines += ["", f"Cases either damping fails to solve ({len(failed)}):", ""]
     if failed:
         for c in failed:
