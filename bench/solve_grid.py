@@ -187,9 +187,9 @@ def run_case(name: str) -> dict:
     t = time.perf_counter()
     try:
         auto = sphkit.solve(A, b, ordering=order)
-        out["auto"] = {"method": auto.method, "seconds": time.perf_counter() - t, "fallback": auto.fallback_kind}
+        out["auto"] = {"solver": auto.solver, "seconds": time.perf_counter() - t, "fallback": auto.fallback_kind}
     except Exception as exc:
-        out["auto"] = {"method": type(exc).__name__, "seconds": time.perf_counter() - t}
+        out["auto"] = {"solver": type(exc).__name__, "seconds": time.perf_counter() - t}
     return out
 
 
@@ -211,7 +211,7 @@ def _row(r: dict) -> str:
         pa_cell, ratio = "no", ""
     return (
         f"| {r['name']} | {r['n']:,} | {r['nnz_row']:.0f} | {r['damping']} | {lu_cell} | {it_cell} | {it_time} | "
-        f"{pa_cell} | {ratio} | {auto['method']} |"
+        f"{pa_cell} | {ratio} | {auto['solver']} |"
     )
 
 
