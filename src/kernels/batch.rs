@@ -95,7 +95,7 @@ impl Kernel {
 /// The hot loop, monomorphised per profile and derivative order (so the profile's branches on
 /// the order fold away). Returns the first invalid index, if any, among the chunks it ran:
 /// once `interrupt` is raised the remaining chunks are skipped.
-fn fill<P: Profile, const ORDER: usize>(
+fn fill<P: Profile + Clone, const ORDER: usize>(
     p: &P,
     r: &[f64],
     inv_h: f64,
@@ -103,24 +103,55 @@ fn fill<P: Profile, const ORDER: usize>(
     out: &mut [f64],
     interrupt: &Interrupt,
 ) -> Option<usize> {
-    let support = p.support();
     first_bad(out.par_chunks_mut(CHUNK).zip(r.par_chunks(CHUNK)).enumerate().map(|(c, (o, x))| {
         if interrupt.is_raised() {
             return None;
         }
-        let mut bad = false;
-        for (oi, &ri) in o.iter_mut().zip(x) {
-            // NaN and +inf fall outside the range: a flag, no branch.
-            bad |= !is_distance(ri);
-            // Evaluate at a clamped q and select, so random distances cost no mispredicted branches.
-            let q = ri * inv_h;
-            let inside = q <= support;
-            let value = scale * p.derivative(if inside { q } else { support }, ORDER);
-            *oi = if inside { value } else { 0.0 };
-        }
+        let valid = crate::simd::with_best(|| fill_chunk::<P, ORDER>(p, x, inv_h, scale, o));
         // Rescan only the (rare) failing chunk to name the index.
-        bad.then(|| c * CHUNK + x.iter().position(|&ri| !is_distance(ri)).unwrap_or(0))
+        (!valid).then(|| c * CHUNK + x.iter().position(|&ri| !is_distance(ri)).unwrap_or(0))
     }))
+}
+
+/// Values per block of the chunk loop: fixed-size blocks with no branch inside let the
+/// compiler keep the profile's constants in registers and use vector instructions.
+const LANES: usize = 8;
+
+/// One chunk of [`fill`]; whether every distance in it was valid. Each value is computed at
+/// a clamped q and masked to 0 beyond the support, and validity is carried in float lanes
+/// (NaN or inf times 0 is NaN; a negative distance lowers the minimum below 0), so the loop
+/// has no branch for random distances to mispredict and vectorises.
+#[inline(always)]
+fn fill_chunk<P: Profile + Clone, const ORDER: usize>(p: &P, x: &[f64], inv_h: f64, scale: f64, o: &mut [f64]) -> bool {
+    // A local copy: the profile's constants cannot alias `o`, so they stay in registers.
+    let p = p.clone();
+    let support = p.support();
+    let mut non_finite = [0.0f64; LANES];
+    let mut least = [0.0f64; LANES];
+    let value = |ri: f64| {
+        let q = ri * inv_h;
+        let value = scale * p.derivative(q.min(support), ORDER);
+        let keep = if q <= support { u64::MAX } else { 0 };
+        f64::from_bits(value.to_bits() & keep)
+    };
+    let mut blocks_out = o.chunks_exact_mut(LANES);
+    let mut blocks_in = x.chunks_exact(LANES);
+    for (ob, xb) in (&mut blocks_out).zip(&mut blocks_in) {
+        let mut block = [0.0f64; LANES];
+        for l in 0..LANES {
+            let ri = xb[l];
+            non_finite[l] += ri * 0.0;
+            least[l] = least[l].min(ri);
+            block[l] = value(ri);
+        }
+        ob.copy_from_slice(&block);
+    }
+    let mut valid = non_finite.iter().all(|&v| v == 0.0) && least.iter().all(|&v| v >= 0.0);
+    for (oi, &ri) in blocks_out.into_remainder().iter_mut().zip(blocks_in.remainder()) {
+        *oi = value(ri);
+        valid &= is_distance(ri);
+    }
+    valid
 }
 
 /// A finite distance >= 0.
