@@ -113,14 +113,23 @@ fn fill<P: Profile + Clone, const ORDER: usize>(
     }))
 }
 
-/// Values per block of the chunk loop: fixed-size blocks with no branch inside let the
-/// compiler keep the profile's constants in registers and use vector instructions.
+/// Values per block: fixed-size blocks with no branch inside let the compiler keep the
+/// profile's constants in registers and use vector instructions.
 const LANES: usize = 8;
 
-/// One chunk of [`fill`]; whether every distance in it was valid. Each value is computed at
-/// a clamped q and masked to 0 beyond the support, and validity is carried in float lanes
-/// (NaN or inf times 0 is NaN; a negative distance lowers the minimum below 0), so the loop
-/// has no branch for random distances to mispredict and vectorises.
+/// `scale f^(ORDER)(r inv_h)`, 0 beyond the support: computed at a clamped q and masked, so
+/// random distances cost no mispredicted branch. Bit for bit [`Kernel::eval`] inside the support.
+#[inline(always)]
+fn value<P: Profile, const ORDER: usize>(p: &P, support: f64, inv_h: f64, scale: f64, r: f64) -> f64 {
+    let q = r * inv_h;
+    let value = scale * p.derivative(q.min(support), ORDER);
+    let keep = if q <= support { u64::MAX } else { 0 };
+    f64::from_bits(value.to_bits() & keep)
+}
+
+/// One chunk of [`fill`]; whether every distance in it was valid. Validity is carried in float
+/// lanes (NaN or inf times 0 is NaN; a negative distance lowers the minimum below 0), so the
+/// blocks stay branch-free.
 #[inline(always)]
 fn fill_chunk<P: Profile + Clone, const ORDER: usize>(p: &P, x: &[f64], inv_h: f64, scale: f64, o: &mut [f64]) -> bool {
     // A local copy: the profile's constants cannot alias `o`, so they stay in registers.
@@ -128,12 +137,6 @@ fn fill_chunk<P: Profile + Clone, const ORDER: usize>(p: &P, x: &[f64], inv_h: f
     let support = p.support();
     let mut non_finite = [0.0f64; LANES];
     let mut least = [0.0f64; LANES];
-    let value = |ri: f64| {
-        let q = ri * inv_h;
-        let value = scale * p.derivative(q.min(support), ORDER);
-        let keep = if q <= support { u64::MAX } else { 0 };
-        f64::from_bits(value.to_bits() & keep)
-    };
     let mut blocks_out = o.chunks_exact_mut(LANES);
     let mut blocks_in = x.chunks_exact(LANES);
     for (ob, xb) in (&mut blocks_out).zip(&mut blocks_in) {
@@ -142,16 +145,34 @@ fn fill_chunk<P: Profile + Clone, const ORDER: usize>(p: &P, x: &[f64], inv_h: f
             let ri = xb[l];
             non_finite[l] += ri * 0.0;
             least[l] = least[l].min(ri);
-            block[l] = value(ri);
+            block[l] = value::<P, ORDER>(&p, support, inv_h, scale, ri);
         }
         ob.copy_from_slice(&block);
     }
     let mut valid = non_finite.iter().all(|&v| v == 0.0) && least.iter().all(|&v| v >= 0.0);
     for (oi, &ri) in blocks_out.into_remainder().iter_mut().zip(blocks_in.remainder()) {
-        *oi = value(ri);
+        *oi = value::<P, ORDER>(&p, support, inv_h, scale, ri);
         valid &= is_distance(ri);
     }
     valid
+}
+
+/// Replace each (valid, unchecked) distance in `r` by its value, in the blocks of [`fill`]:
+/// for the short rows of neighbours the assembly evaluates.
+#[inline(always)]
+pub(super) fn map_in_place<P: Profile, const ORDER: usize>(p: &P, inv_h: f64, scale: f64, r: &mut [f64]) {
+    let support = p.support();
+    let mut blocks = r.chunks_exact_mut(LANES);
+    for b in &mut blocks {
+        let mut block = [0.0f64; LANES];
+        for l in 0..LANES {
+            block[l] = value::<P, ORDER>(p, support, inv_h, scale, b[l]);
+        }
+        b.copy_from_slice(&block);
+    }
+    for v in blocks.into_remainder() {
+        *v = value::<P, ORDER>(p, support, inv_h, scale, *v);
+    }
 }
 
 /// A finite distance >= 0.

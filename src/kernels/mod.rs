@@ -192,20 +192,11 @@ impl RadialEvaluator<'_> {
     /// the order per call, so the loop runs monomorphised (for short rows of neighbours).
     pub fn values_in_place(&self, r: &mut [f64]) {
         with_profile!(&self.kernel.family, p => match self.order {
-            0 => map_in_place::<_, 0>(p, self.inv_h, self.scale, r),
-            1 => map_in_place::<_, 1>(p, self.inv_h, self.scale, r),
-            2 => map_in_place::<_, 2>(p, self.inv_h, self.scale, r),
-            _ => map_in_place::<_, 3>(p, self.inv_h, self.scale, r),
+            0 => batch::map_in_place::<_, 0>(p, self.inv_h, self.scale, r),
+            1 => batch::map_in_place::<_, 1>(p, self.inv_h, self.scale, r),
+            2 => batch::map_in_place::<_, 2>(p, self.inv_h, self.scale, r),
+            _ => batch::map_in_place::<_, 3>(p, self.inv_h, self.scale, r),
         })
-    }
-}
-
-#[inline(always)]
-fn map_in_place<P: Profile, const ORDER: usize>(p: &P, inv_h: f64, scale: f64, r: &mut [f64]) {
-    let support = p.support();
-    for v in r {
-        let q = *v * inv_h;
-        *v = if q > support { 0.0 } else { scale * p.derivative(q, ORDER) };
     }
 }
 
