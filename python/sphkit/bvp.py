@@ -20,6 +20,7 @@ import math
 from . import adapt
 from . import estimate as _estimate
 from .boundary import Condition
+from .distributed.comm import resolve as resolve_communicator
 from .particles import ParticleSet
 from .pipeline import BvpResult, Method, Problem, Run
 from .pipeline.compose import result_of, solve_stages
@@ -35,6 +36,7 @@ def solve_bvp(
     particles: ParticleSet | None = None,
     estimate="auto",
     tolerance=None,
+    comm=None,
 ) -> BvpResult:
     """Discretise and solve `problem` with `method` (a :class:`~sphkit.pipeline.Method`; its
     defaults when None): the stages of :mod:`sphkit.pipeline`, in order.
@@ -46,6 +48,13 @@ def solve_bvp(
     False, or "auto", on when the problem has no exact solution. ``tolerance`` (a max error)
     lets sphkit choose n, h and degree instead (:func:`sphkit.adapt.solve_to_tolerance`;
     `method` then gives the kernel, layout and the rest).
+    ``comm`` (an mpi4py communicator) solves over its ranks with PETSc
+    (:func:`sphkit.distributed.solve_bvp`, the ``mpi`` extra); a process started by an MPI
+    launcher (``mpiexec``) uses ``MPI.COMM_WORLD`` without it, and ``comm=False`` keeps it
+    serial. Every rank then gets a
+    :class:`~sphkit.distributed.DistributedBvpResult` for the particles it owns; the
+    distributed path makes no error estimate (``estimate=True`` and ``tolerance`` are refused
+    there).
     Raises ``ValueError`` for bad input or coinciding particles,
     :class:`sphkit.InsufficientNeighboursError` when a particle's neighbours cannot carry the
     operator and :class:`sphkit.SingularSystemError` when the system cannot be solved. Warnings
@@ -54,6 +63,15 @@ def solve_bvp(
     method = Method() if method is None else method
     if not isinstance(method, Method):
         raise TypeError(f"method must be a sphkit.Method, got {type(method).__name__}")
+    comm, _ = resolve_communicator(comm)
+    if comm is not None:
+        if estimate is True or tolerance is not None:
+            raise ValueError(
+                "estimate=True and tolerance are serial only: the distributed path makes no error estimate"
+            )
+        from .distributed import solve_bvp as distributed_solve_bvp
+
+        return distributed_solve_bvp(problem, method, particles=particles, comm=comm)
     if tolerance is not None:
         if particles is not None:
             raise ValueError("tolerance chooses the particles: give tolerance or particles, not both")

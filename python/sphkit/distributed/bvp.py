@@ -1,0 +1,268 @@
+"""A boundary value solve over MPI ranks: the serial stages on each rank's share of the
+particles, the system in a PETSc matrix, and a result whose solution is gathered on demand.
+
+Stages, each timed as in the serial pipeline: ``plan`` on every rank; ``particles``: the root
+places every particle (the serial stage), partitions them by recursive coordinate bisection
+with halos as wide as the plan's widest neighbour search, and scatters each rank its share;
+``neighbours`` and ``operators``: the serial stages on the share, assembling the owned rows;
+``boundary``: the owned rows of the system; ``solve``: equilibrated rows in a PETSc MPIAIJ
+matrix, KSP GMRES with GAMG. A failure on any rank raises on every rank.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from .. import boundary as bc
+from ..particles import ParticleSet
+from ..pipeline.method import Method
+from ..pipeline.neighbours import find_neighbours
+from ..pipeline.operators import assemble_operators
+from ..pipeline.particles import place_particles
+from ..pipeline.plan import Plan, plan
+from ..pipeline.problem import Problem
+from ..pipeline.result import BvpResult, issue_warnings
+from ..pipeline.run import Record, Run
+from . import petsc_solve
+from .comm import collectively, mpi, petsc, resolve
+from .local import Share, halo_width, placed_of, shares
+from .partition import partition
+
+
+@dataclass
+class DistributedBvpResult(BvpResult):
+    """A :class:`~sphkit.pipeline.result.BvpResult` on one rank: ``points``, ``u``, ``exact`` and
+    ``particles`` are the particles this rank owns (``original`` gives their indices in the
+    placed set), ``errors`` and ``n_unknowns`` are global (reductions over the ranks), ``times``
+    this rank's. :meth:`gather` makes the whole result on one rank."""
+
+    comm: Any = field(default=None, repr=False)
+    #: the index of each owned particle in the set the root placed
+    original: np.ndarray | None = None
+    ranks: int = 1
+
+    def gather(self, root: int = 0) -> BvpResult | None:
+        """The whole solution in one serial :class:`BvpResult` on rank `root` (None on the
+        others), its particles in the order the root placed them. Collective: every rank
+        calls it."""
+        parts = self.comm.gather((self.original, self.points, self.u, self.exact, self.particles.volumes), root=root)
+        if self.comm.Get_rank() != root:
+            return None
+        n = self.n_unknowns
+        dim = self.points.shape[1]
+        points, u, volumes = np.empty((n, dim)), np.empty(n), np.empty(n)
+        exact = None if self.exact is None else np.empty(n)
+        for original, p, v, e, vol in parts:
+            points[original], u[original], volumes[original] = p, v, vol
+            if exact is not None:
+                exact[original] = e
+        spacing = self.particles.spacing
+        return BvpResult(
+            points=points,
+            u=u,
+            exact=exact,
+            errors=dict(self.errors),
+            times=dict(self.times),
+            backward_error=self.backward_error,
+            condition=self.condition,
+            warnings=list(self.warnings),
+            built=list(self.built),
+            n_unknowns=n,
+            solver=self.solver,
+            iterations=self.iterations,
+            particles=ParticleSet(points, volumes, spacing),
+        )
+
+
+def solve_bvp(
+    problem: Problem,
+    method: Method | None = None,
+    *,
+    particles: ParticleSet | None = None,
+    comm=None,
+    options: dict | None = None,
+) -> DistributedBvpResult:
+    """Solve `problem` with `method` over the ranks of `comm` (an mpi4py communicator;
+    ``MPI.COMM_WORLD`` when None): every rank calls it with the same problem and method (a
+    rank that disagrees is a ValueError on every rank), and each gets a
+    :class:`DistributedBvpResult` for the particles it owns. `particles` replaces the
+    method's layout, as in the serial solve (every rank passes the same set; rank 0's is the
+    one partitioned). ``options`` are PETSc
+    options for the KSP and its preconditioner (``{"pc_type": "hypre"}``; names without the
+    dash) over the settings of ``method.solver``; the command line's ``-ksp_*``/``-pc_*``
+    override both.
+
+    Boundary rows only (``boundary="ghost"`` is refused), no error estimate or tolerance
+    loop. Raises on every rank what the serial solve raises, and
+    :class:`sphkit.ConvergenceError` when the solve does not converge."""
+    method = Method() if method is None else method
+    if not isinstance(method, Method):
+        raise TypeError(f"method must be a sphkit.Method, got {type(method).__name__}")
+    comm, how = resolve(comm)
+    if comm is None:
+        comm, how = mpi().COMM_WORLD, "MPI.COMM_WORLD"
+    checked = {} if options is None else _checked_options(options)
+    PETSc = petsc()
+    run = Run()
+    p = collectively(comm, run.stage, "plan", _plan, comm, problem, method, particles)
+    disagreement = _disagreement(comm.allgather(collectively(comm, _fingerprint, p)))
+    if disagreement is not None:  # every rank sees the same fingerprints, so each raises
+        raise ValueError(disagreement)
+    share = run.stage("particles", _scatter, comm, p, particles)
+    placed = placed_of(share)
+    nb = collectively(comm, run.stage, "neighbours", find_neighbours, p, placed)
+    ops = collectively(comm, run.stage, "operators", assemble_operators, p, placed, nb)
+    G, b = collectively(comm, run.stage, "boundary", _owned_system, p, share, ops)
+    sol = collectively(comm, run.stage, "solve", _solve, comm, PETSc, p, G, b, checked, how)
+    points = share.points[: share.owned]
+    exact = bc.evaluate(problem.exact, points, "exact") if problem.exact is not None else None
+    errors = _errors(comm, sol.u, exact, share.volumes[: share.owned])
+    owned = ParticleSet(points, share.volumes[: share.owned], share.spacing)
+    result = DistributedBvpResult(
+        points=points,
+        u=sol.u,
+        exact=exact,
+        errors=errors,
+        times=run.finish(),
+        backward_error=sol.backward_error,
+        condition=float("nan"),
+        warnings=list(p.warnings),
+        built=run.built,
+        n_unknowns=share.n_total,
+        solver=sol.solver,
+        iterations=sol.iterations,
+        particles=owned,
+        comm=comm,
+        original=share.original[: share.owned],
+        ranks=comm.Get_size(),
+    )
+    return issue_warnings(result)
+
+
+def _checked_options(options) -> dict[str, str]:
+    if not isinstance(options, dict) or not all(isinstance(k, str) and k.strip("-") for k in options):
+        raise TypeError("options must be a dict of PETSc option names (strings, such as 'pc_type') to values")
+    return {k.lstrip("-"): str(v) for k, v in options.items()}
+
+
+def _plan(comm, problem: Problem, method: Method, particles: ParticleSet | None) -> tuple[Plan, list[Record]]:
+    """The serial plan stage, on every rank, with the distributed path's refusals."""
+    if method.boundary == "ghost":
+        raise ValueError("method.boundary: the distributed path takes boundary rows; 'ghost' is serial only")
+    petsc_solve.check_solver(method.solver)
+    p, records = plan(problem, method, particles)
+    records.append(
+        Record(
+            "plan",
+            {"ranks": comm.Get_size(), "halo": halo_width(p)},
+            f"distributed over {comm.Get_size()} rank(s), halo {halo_width(p) / p.spacing:.3g} spacings",
+        )
+    )
+    return p, records
+
+
+def _fingerprint(p: Plan) -> tuple[tuple[str, str], ...]:
+    """What every rank must agree on, as (name, text) pairs: the method's fields, the equation,
+    the domain, the conditions' kinds and what the plan made of them (the functions
+    themselves cannot be compared across processes)."""
+    pr, m = p.problem, p.method
+    domain = pr.domain.describe() if hasattr(pr.domain, "describe") else pr.domain
+    kinds = sorted((part, cond.kind) for part, cond in pr.boundary.items())
+    entries = [(f"method.{f.name}", getattr(m, f.name)) for f in fields(m)]
+    entries += [("dim", pr.dim), ("domain", domain), ("conditions", kinds), ("a", pr.a), ("b", pr.b), ("c", pr.c)]
+    return tuple((name, repr(value)) for name, value in entries)
+
+
+def _disagreement(fingerprints: list) -> str | None:
+    """The first entry some rank disagrees with rank 0 on, as a message (None if none)."""
+    for rank, theirs in enumerate(fingerprints):
+        for (name, ours), (_, other) in zip(fingerprints[0], theirs, strict=True):
+            if ours != other:
+                return (
+                    f"the ranks disagree on the problem or method: rank {rank} has {name} = {other} where rank 0 has "
+                    f"{ours}; every rank must call solve_bvp with the same problem and method"
+                )
+    return None
+
+
+def _scatter(comm, p: Plan, particles: ParticleSet | None) -> tuple[Share, list[Record]]:
+    """The particles stage: the root places and partitions, every rank receives its share."""
+    rank, size = comm.Get_rank(), comm.Get_size()
+    found = collectively(comm, _place_and_partition if rank == 0 else _nothing, p, size, particles)
+    everything, records = found if rank == 0 else (None, None)
+    share = comm.scatter(everything, root=0)
+    halo = comm.gather(len(share.points) - share.owned, root=0)
+    if rank == 0:
+        records.append(
+            Record(
+                "particles",
+                {"ranks": size, "halo": halo},
+                f"partition: {size} part(s) by coordinate bisection, halos of {min(halo)}-{max(halo)} particles",
+            )
+        )
+    return share, comm.bcast(records, root=0)
+
+
+def _nothing(*args) -> None:
+    return None
+
+
+def _place_and_partition(p: Plan, size: int, particles: ParticleSet | None) -> tuple[list[Share], list[Record]]:
+    placed, records = place_particles(p, particles)
+    part = partition(placed.particles.points, size, halo_width(p))
+    return shares(placed, part), records
+
+
+def _owned_system(p: Plan, share: Share, ops) -> tuple[tuple[Any, np.ndarray], list[Record]]:
+    """The boundary stage on a share: its owned rows of A u = b, columns renumbered globally."""
+    owned = share.points[: share.owned]
+    rhs = bc.evaluate(p.problem.rhs, owned, "rhs")
+    A, b = bc.system(share.owned, ops.equations, ops.equation, share.rows, ops.neumann, rhs)
+    A, b = petsc_solve.equilibrated(A, b)
+    G = petsc_solve.global_rows(A, share.global_numbers, share.n_total)
+    details = {"rows": share.owned, "dirichlet": len(share.rows.dirichlet), "neumann": len(share.rows.neumann)}
+    return (G, b), [
+        Record(
+            "boundary",
+            details,
+            f"boundary rows on this rank: {len(share.rows.dirichlet)} dirichlet, {len(share.rows.neumann)} neumann",
+        )
+    ]
+
+
+def _solve(comm, PETSc, p: Plan, G, b, options: dict[str, str], how: str):
+    sol = petsc_solve.solve(comm, PETSc, G, b, p.method.solver, p.method.rtol, options)
+    details = {
+        "solver": sol.solver,
+        "preconditioner": sol.preconditioner,
+        "iterations": sol.iterations,
+        "relative_residual": sol.relative_residual,
+        "backward_error": sol.backward_error,
+        "communicator": how,
+        "fallback": sol.fallback,
+        "times": sol.times,
+    }
+    text = (
+        f"distributed: PETSc {sol.solver}, preconditioner {sol.preconditioner}, {sol.iterations} iterations to "
+        f"relative residual {sol.relative_residual:.1e} ({how})"
+    )
+    if sol.fallback:
+        text += f"; {sol.fallback}"
+    return sol, [Record("solve", details, text)]
+
+
+def _errors(comm, u: np.ndarray, exact: np.ndarray | None, volumes: np.ndarray) -> dict:
+    """The serial errors (max and volume-weighted l2) by reductions over the ranks."""
+    if exact is None:
+        return {}
+    MPI = mpi()
+    e = np.abs(u - exact)
+    largest = comm.allreduce(float(e.max(initial=0.0)), op=MPI.MAX)
+    if not (largest > 0 and np.isfinite(largest)):
+        return {"max": largest, "l2": largest}
+    weighted = comm.allreduce(float(np.sum(volumes * (e / largest) ** 2)), op=MPI.SUM)
+    total = comm.allreduce(float(np.sum(volumes)), op=MPI.SUM)
+    return {"max": largest, "l2": largest * float(np.sqrt(weighted / total))}

@@ -1,0 +1,198 @@
+"""The distributed system and its solve: a PETSc MPIAIJ matrix built from each rank's rows
+(exact preallocation: PETSc takes the rows' CSR arrays), and PETSc's KSP.
+
+The Krylov solves match the serial iterative path: preconditioned on the right by algebraic
+multigrid (PCGAMG), stopped when the true residual ``||b - A u||_2 <= rtol ||b||_2``. The
+method's ``solver`` picks the settings (:data:`SETTINGS`): ``"auto"`` runs GMRES for at most
+:func:`sphkit.linalg.auto_maxiter` iterations and, when it does not converge, factorises with
+SuperLU_DIST if the system has at most :data:`AUTO_DIRECT_MAX` unknowns (a
+:class:`sphkit.ConvergenceError` otherwise). ``options`` and then the command line
+(``-ksp_type cg``, ``-pc_type hypre``, ...) override the settings; see docs/distributed.md.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import ConvergenceError, SingularSystemError
+from ..linalg import auto_maxiter
+
+#: PETSc settings (option names without the dash) per method solver on the distributed path
+KRYLOV = {"pc_type": "gamg", "ksp_gmres_restart": "40"}
+SETTINGS: dict[str, dict[str, str]] = {
+    "gmres": {"ksp_type": "gmres", **KRYLOV},
+    "bicgstab": {"ksp_type": "bcgs", **KRYLOV},
+    "cg": {"ksp_type": "cg", **KRYLOV},
+    # GMRES on the factors refines the solve to the same true-residual test
+    "sparse_lu": {"ksp_type": "gmres", "pc_type": "lu", "pc_factor_mat_solver_type": "superlu_dist"},
+}
+#: solvers the distributed path takes (``"auto"``: GMRES, then SuperLU_DIST when small enough)
+DISTRIBUTED_SOLVERS: tuple[str, ...] = ("auto", *SETTINGS)
+#: the largest system ``auto`` factorises when GMRES does not converge
+AUTO_DIRECT_MAX = 50_000
+#: the most iterations an explicitly asked-for Krylov method takes
+MAXITER = 1000
+
+
+@dataclass(frozen=True)
+class DistributedSolution:
+    """A rank's part of the solution (its owned rows) and what the solve reports: the same on
+    every rank but ``u``. ``fallback`` says why ``auto`` factorised (``""`` otherwise)."""
+
+    u: np.ndarray
+    iterations: int
+    relative_residual: float
+    backward_error: float
+    solver: str
+    preconditioner: str
+    fallback: str = ""
+    times: dict[str, float] = field(default_factory=dict)
+
+
+def equilibrated(A: sp.csr_array, b: np.ndarray) -> tuple[sp.csr_array, np.ndarray]:
+    """The rows of ``A u = b`` scaled so each row's largest entry is 1, as the serial solve
+    stage does (a zero row is a :class:`sphkit.SingularSystemError` naming it)."""
+    rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+    largest = np.zeros(A.shape[0])
+    np.maximum.at(largest, rows, np.abs(A.data))
+    zero = np.flatnonzero(largest == 0)
+    if zero.size:
+        raise SingularSystemError(f"row {int(zero[0])} of this rank's rows is zero: the system is singular")
+    scale = 1.0 / largest
+    return sp.csr_array((A.data * scale[rows], A.indices, A.indptr), shape=A.shape), b * scale
+
+
+def global_rows(A: sp.csr_array, columns: np.ndarray, n_total: int) -> sp.csr_array:
+    """This rank's rows with their columns renumbered to the global numbers ``columns[j]`` of
+    local column j, sorted within each row (as PETSc's CSR preallocation wants them)."""
+    G = sp.csr_array((A.data, columns[A.indices], A.indptr), shape=(A.shape[0], n_total))
+    G.sort_indices()
+    return G
+
+
+def check_solver(solver: str) -> str:
+    """`solver` if the distributed path takes it, else ValueError naming those it takes."""
+    if solver not in DISTRIBUTED_SOLVERS:
+        raise ValueError(
+            f"method.solver: {solver!r} is serial only; the distributed path takes {', '.join(DISTRIBUTED_SOLVERS)}"
+        )
+    return solver
+
+
+def solve(comm, PETSc, G: sp.csr_array, b: np.ndarray, solver: str, rtol: float, options: dict[str, str]):
+    """Solve the distributed system whose consecutive rows this rank holds in `G` (global
+    columns; `b` their right-hand side) by `solver` (one of :data:`DISTRIBUTED_SOLVERS`), with
+    `options` (PETSc option names without the dash) over its :data:`SETTINGS`;
+    :class:`sphkit.ConvergenceError` on every rank when it does not converge."""
+    t0 = time.perf_counter()
+    n_own, n_total = G.shape
+    index = PETSc.IntType
+    if n_total >= np.iinfo(index).max:
+        raise ValueError(f"{n_total} unknowns exceed this PETSc build's index type ({np.dtype(index).name})")
+    A = PETSc.Mat().createAIJ(
+        size=((n_own, n_total), (n_own, n_total)),
+        csr=(G.indptr.astype(index), G.indices.astype(index), G.data),
+        comm=comm,
+    )
+    A.assemble()
+    x, rhs = A.createVecs()
+    rhs.setArray(b)
+    times = {"assembly": time.perf_counter() - t0}
+    try:
+        first = "gmres" if solver == "auto" else solver
+        cap = auto_maxiter(n_total) if solver == "auto" else MAXITER
+        outcome = _attempt(comm, PETSc, A, x, rhs, SETTINGS[first], rtol, cap, options, times)
+        fallback = ""
+        if outcome.reason < 0 and solver == "auto" and n_total <= AUTO_DIRECT_MAX:
+            fallback = (
+                f"gmres did not converge in {outcome.iterations} iterations (relative residual "
+                f"{outcome.relative:.1e}); factorised with superlu_dist instead ({n_total} unknowns)"
+            )
+            x.set(0.0)
+            outcome = _attempt(comm, PETSc, A, x, rhs, SETTINGS["sparse_lu"], rtol, MAXITER, options, times)
+        if outcome.reason < 0:  # the same reason on every rank: each raises
+            raise ConvergenceError(
+                f"PETSc {outcome.solver} with {outcome.preconditioner} did not converge (reason {outcome.reason}) in "
+                f"{outcome.iterations} iterations: relative residual {outcome.relative:.2e}, asked for {rtol:.0e}"
+                + (f" (above the {AUTO_DIRECT_MAX} unknowns auto factorises)" if solver == "auto" else "")
+                + "; try method.solver='sparse_lu', options such as {'pc_type': 'hypre'}, or a lower degree",
+                outcome.iterations,
+                outcome.relative,
+            )
+        u = x.getArray().copy()
+    finally:
+        for obj in (A, x, rhs):
+            obj.destroy()
+    return DistributedSolution(
+        u,
+        outcome.iterations,
+        outcome.relative,
+        outcome.backward,
+        outcome.solver,
+        outcome.preconditioner,
+        fallback,
+        times,
+    )
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    reason: int
+    iterations: int
+    relative: float
+    backward: float
+    solver: str
+    preconditioner: str
+
+
+def _attempt(comm, PETSc, A, x, rhs, settings: dict[str, str], rtol: float, maxiter: int, options, times) -> _Outcome:
+    """One KSP solve of ``A x = rhs`` from `x`, with `settings` then `options` then the command
+    line, and its true residual."""
+    t0 = time.perf_counter()
+    ksp = PETSc.KSP().create(comm=comm)
+    ksp.setOperators(A)
+    ksp.setTolerances(rtol=rtol, atol=0.0, max_it=maxiter)
+    # the serial path's stopping test: the true residual, preconditioned on the right
+    ksp.setPCSide(PETSc.PC.Side.RIGHT)
+    ksp.setNormType(PETSc.KSP.NormType.UNPRECONDITIONED)
+    # settings and `options` enter PETSc's global database for this solve only; a name the
+    # command line sets is left to it
+    database = PETSc.Options()
+    given = {**settings, **options}
+    added = [key for key in given if not database.hasName(key)]
+    for key in added:
+        database[key] = given[key]
+    try:
+        ksp.setFromOptions()
+        ksp.setUp()  # the multigrid's levels read their options here
+    finally:
+        for key in added:
+            database.delValue(key)
+    t1 = time.perf_counter()
+    ksp.solve(rhs, x)
+    t2 = time.perf_counter()
+    residual = rhs.duplicate()
+    A.mult(x, residual)
+    residual.aypx(-1.0, rhs)  # b - A x
+    b_norm = rhs.norm()
+    relative = residual.norm() / b_norm if b_norm > 0 else 0.0
+    inf = PETSc.NormType.INFINITY
+    denominator = A.norm(inf) * x.norm(inf) + rhs.norm(inf)
+    backward = residual.norm(inf) / denominator if denominator > 0 else 0.0
+    outcome = _Outcome(
+        ksp.getConvergedReason(),
+        ksp.getIterationNumber(),
+        relative,
+        backward,
+        ksp.getType(),
+        ksp.getPC().getType(),
+    )
+    residual.destroy()
+    ksp.destroy()
+    times["setup"] = times.get("setup", 0.0) + (t1 - t0)
+    times["solve"] = times.get("solve", 0.0) + (t2 - t1)
+    return outcome

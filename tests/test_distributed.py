@@ -1,0 +1,160 @@
+"""The distributed path under ``mpiexec``: the same solutions as the serial path on P = 1, 2
+and 3 ranks, failures that reach every rank, and a clear error without the ``mpi`` extra.
+
+The MPI runs need mpiexec, mpi4py and petsc4py (the ``mpi`` extra). Without them these tests
+skip, unless ``SPHKIT_REQUIRE_MPI=1`` (CI sets it), where they fail.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sphkit.distributed.partition import bisect, halos, partition
+
+ROOT = Path(__file__).resolve().parent.parent
+CASES = Path(__file__).resolve().parent / "distributed_cases.py"
+MISSING = [m for m in ("mpi4py", "petsc4py") if importlib.util.find_spec(m) is None]
+if shutil.which("mpiexec") is None:
+    MISSING.append("mpiexec")
+REQUIRED = os.environ.get("SPHKIT_REQUIRE_MPI") == "1"
+
+needs_mpi = pytest.mark.skipif(bool(MISSING) and not REQUIRED, reason=f"the mpi extra is missing: {MISSING}")
+
+
+def mpiexec(ranks: int, *args: str, env: dict | None = None, timeout: float = 600) -> subprocess.CompletedProcess:
+    """`args` run by Python under ``mpiexec -n ranks`` (oversubscribed: this machine may have
+    fewer cores), one thread per rank; fails the test on a timeout (a hang)."""
+    assert not MISSING, f"the mpi extra is missing: {MISSING} (pip install '.[mpi]', see docs/distributed.md)"
+    command = ["mpiexec", "--allow-run-as-root", "--oversubscribe", "-n", str(ranks), sys.executable, "-W", "ignore"]
+    environment = {**os.environ, "RAYON_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", **(env or {})}
+    try:
+        return subprocess.run(
+            [*command, *args], capture_output=True, text=True, timeout=timeout, env=environment, cwd=ROOT
+        )
+    except subprocess.TimeoutExpired as exc:
+        pytest.fail(f"mpiexec -n {ranks} {args} did not finish in {timeout} s (a hang): {exc.stdout}")
+
+
+def json_lines(out: str) -> list[dict]:
+    return [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks", [1, 2, 3])
+def test_distributed_solution_equals_the_serial_one(ranks):
+    done = mpiexec(ranks, str(CASES))
+    assert done.returncode == 0, done.stderr[-3000:]
+    lines = json_lines(done.stdout)
+    assert len(lines) == 10, done.stdout
+    for line in lines:
+        assert line["ranks"] == ranks
+        assert line["same_points"], line
+        # Both solves are backward stable (the Krylov ones stop at a true relative residual of
+        # 1e-13), so they agree to 1e-9 unless the system's conditioning allows less: two
+        # solutions each within condition x eps of the exact one. The serial condition
+        # estimate is NaN after an iterative solve (those systems are well conditioned).
+        condition = line["serial_condition"]
+        bound = 1e-9 if not np.isfinite(condition) else max(1e-9, 4 * condition * np.finfo(float).eps)
+        assert line["difference"] <= bound, line
+        assert line["error"] == pytest.approx(line["serial_error"], rel=1e-4), line
+
+
+@needs_mpi
+def test_failures_reach_every_rank_without_a_hang():
+    done = mpiexec(3, str(CASES), "failures", timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    (line,) = json_lines(done.stdout)
+    ranks = line["failures"]
+    assert len(ranks) == 3
+    for outcome in ranks:
+        assert outcome["ghost"].startswith("ValueError: method.boundary")
+        assert outcome["serial_solver"].startswith("ValueError: method.solver: 'band_lu' is serial only")
+        assert outcome["empty_rank"].startswith("ValueError") and "a rank would be empty" in outcome["empty_rank"]
+        assert outcome["not_converging"].startswith("ConvergenceError: PETSc gmres")
+        assert outcome["disagreeing"].startswith("ValueError: the ranks disagree")
+        assert "method.degree = 5" in outcome["disagreeing"]
+
+
+@needs_mpi
+def test_started_under_mpi_without_the_extra_is_a_clear_error_on_every_rank(tmp_path):
+    # a shadowing mpi4py that cannot be imported, as on a machine without the extra
+    (tmp_path / "mpi4py").mkdir()
+    (tmp_path / "mpi4py" / "__init__.py").write_text("raise ImportError('No module named mpi4py')\n")
+    script = tmp_path / "solve.py"
+    script.write_text(
+        "import sphkit\n"
+        "from sphkit import Method, Problem\n"
+        "from sphkit.boundary import Condition\n"
+        "walls = {'left': Condition('dirichlet', 0.0), 'right': Condition('dirichlet', 0.0)}\n"
+        "try:\n"
+        "    sphkit.solve_bvp(Problem(1, [(0, 1)], rhs=1.0, boundary=walls), Method(n=20))\n"
+        "except ImportError as exc:\n"
+        "    print('ImportError:', exc, flush=True)\n"
+    )
+    path = os.pathsep.join([str(tmp_path), str(ROOT / "python"), os.environ.get("PYTHONPATH", "")])
+    done = mpiexec(2, str(script), env={"PYTHONPATH": path}, timeout=120)
+    assert done.returncode == 0, done.stderr[-3000:]
+    lines = [line for line in done.stdout.splitlines() if line.startswith("ImportError")]
+    assert len(lines) == 2, done.stdout
+    assert all("the distributed path needs the 'mpi' extra" in line for line in lines)
+
+
+def test_the_serial_package_does_not_import_mpi_or_petsc():
+    code = (
+        "import sys, sphkit\n"
+        "from sphkit import Method, Problem\n"
+        "from sphkit.boundary import Condition\n"
+        "walls = {'left': Condition('dirichlet', 0.0), 'right': Condition('dirichlet', 0.0)}\n"
+        "sphkit.solve_bvp(Problem(1, [(0, 1)], rhs=1.0, boundary=walls), Method(n=20))\n"
+        "print(sorted(m for m in ('mpi4py', 'petsc4py') if m in sys.modules))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMI", "PMIX"))}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
+
+
+def test_bisection_gives_equal_compact_parts():
+    rng = np.random.default_rng(3)
+    points = rng.uniform(0, 1, (1001, 2)) * [4.0, 1.0]
+    for ranks in (1, 2, 3, 5):
+        parts = bisect(points, ranks)
+        sizes = [len(p) for p in parts]
+        assert sum(sizes) == len(points) and max(sizes) - min(sizes) <= 1
+        assert np.array_equal(np.sort(np.concatenate(parts)), np.arange(len(points)))
+    left, right = bisect(points, 2)
+    # the first cut is across the long side
+    assert points[left, 0].max() <= points[right, 0].min()
+
+
+def test_halos_hold_every_neighbour_within_the_width():
+    rng = np.random.default_rng(4)
+    points = rng.uniform(0, 1, (800, 2))
+    width = 0.07
+    part = partition(points, 3, width)
+    for own, halo in zip(part.parts, part.halos, strict=True):
+        others = np.setdiff1d(np.arange(len(points)), own)
+        d = np.linalg.norm(points[others][:, None, :] - points[own][None, :, :], axis=2).min(axis=1)
+        assert set(others[d <= width]) <= set(halo)
+        assert not set(own) & set(halo)
+    assert np.array_equal(np.sort(part.global_numbers()), np.arange(len(points)))
+
+
+def test_halos_of_one_part_are_empty():
+    points = np.random.default_rng(5).uniform(0, 1, (50, 3))
+    (halo,) = halos(points, bisect(points, 1), 0.5)
+    assert halo.size == 0
+
+
+def test_bisection_refuses_an_empty_rank():
+    with pytest.raises(ValueError, match="a rank would be empty"):
+        bisect(np.zeros((2, 1)), 3)
