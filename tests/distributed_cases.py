@@ -74,6 +74,8 @@ def compare(name: str, degree: int) -> None:
     prob, m = problem(name), method(name, degree)
     result = distributed_solve(prob, m, comm=COMM)
     whole = result.gather()
+    if len(sys.argv) > 2 and sys.argv[1] == "--save":
+        result.save(sys.argv[2])
     if COMM.Get_rank() == 0:
         serial = sphkit.solve_bvp(prob, m, estimate=False, comm=False)
         same_points = bool(np.array_equal(whole.points, serial.points))
@@ -128,6 +130,8 @@ CASES = [(name, degree) for name in ("box", "disc", "plate", "plate_neumann", "b
 
 if __name__ == "__main__":
     asked = sys.argv[1:] or ["all"]
+    if asked[0] == "--save":  # --save FILE CASE: the case, written as a parallel dataset
+        asked = asked[2:]
     if asked == ["failures"]:
         failures()
     else:

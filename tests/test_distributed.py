@@ -12,6 +12,7 @@ import json
 import os
 import shutil
 import subprocess
+import xml.etree.ElementTree as ET
 import sys
 from pathlib import Path
 
@@ -158,3 +159,23 @@ def test_halos_of_one_part_are_empty():
 def test_bisection_refuses_an_empty_rank():
     with pytest.raises(ValueError, match="a rank would be empty"):
         bisect(np.zeros((2, 1)), 3)
+
+
+@needs_mpi
+def test_save_writes_one_dataset_of_every_rank_s_piece(tmp_path):
+    meshio = pytest.importorskip("meshio")
+    target = tmp_path / "plate.pvtu"
+    done = mpiexec(2, str(CASES), "--save", str(target), "plate-d3", timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    (line,) = json_lines(done.stdout)
+    index = ET.parse(target).getroot()
+    assert index.get("type") == "PUnstructuredGrid"
+    names = [a.get("Name") for a in index.iter("PDataArray") if a.get("Name")]
+    assert names == ["u", "exact", "error", "volume"]
+    sources = [p.get("Source") for p in index.iter("Piece")]
+    assert sources == ["plate/plate_0.vtu", "plate/plate_1.vtu"]
+    pieces = [meshio.read(tmp_path / s) for s in sources]
+    assert sum(len(p.points) for p in pieces) == line["unknowns"]
+    for p in pieces:
+        assert sorted(p.point_data) == sorted(names)
+        assert np.max(np.abs(p.point_data["error"])) <= line["error"] * (1 + 1e-12)

@@ -12,6 +12,7 @@ matrix, KSP GMRES with GAMG. A failure on any rank raises on every rank.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,6 +30,7 @@ from ..pipeline.run import Record, Run
 from . import petsc_solve
 from .comm import collectively, mpi, petsc, resolve
 from .local import Share, halo_width, placed_of, shares
+from .output import write_pieces
 from .partition import partition
 
 
@@ -43,6 +45,13 @@ class DistributedBvpResult(BvpResult):
     #: the index of each owned particle in the set the root placed
     original: np.ndarray | None = None
     ranks: int = 1
+
+    def save(self, path) -> Path:
+        """Write the solution to `path` for ParaView, collectively: a ``.pvtu`` (the suffix is
+        added when missing) listing one ``.vtu`` piece per rank in the folder ``<stem>/``
+        beside it, with point data ``u``, ``exact`` and ``error`` (when the exact solution is
+        known) and ``volume``. Every rank calls it; returns the ``.pvtu`` path."""
+        return write_pieces(path, self.comm, self.points, self.u, self.exact, self.particles.volumes)
 
     def gather(self, root: int = 0) -> BvpResult | None:
         """The whole solution in one serial :class:`BvpResult` on rank `root` (None on the
