@@ -12,14 +12,14 @@ import json
 import os
 import shutil
 import subprocess
-import xml.etree.ElementTree as ET
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from sphkit.distributed.partition import bisect, halos, partition
+from sphkit.distributed.partition import partition
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = Path(__file__).resolve().parent / "distributed_cases.py"
@@ -128,20 +128,22 @@ def test_bisection_gives_equal_compact_parts():
     rng = np.random.default_rng(3)
     points = rng.uniform(0, 1, (1001, 2)) * [4.0, 1.0]
     for ranks in (1, 2, 3, 5):
-        parts = bisect(points, ranks)
+        parts = partition(points, ranks, 0.1).parts
         sizes = [len(p) for p in parts]
         assert sum(sizes) == len(points) and max(sizes) - min(sizes) <= 1
         assert np.array_equal(np.sort(np.concatenate(parts)), np.arange(len(points)))
-    left, right = bisect(points, 2)
+    left, right = partition(points, 2, 0.1).parts
     # the first cut is across the long side
     assert points[left, 0].max() <= points[right, 0].min()
 
 
-def test_halos_hold_every_neighbour_within_the_width():
+@pytest.mark.parametrize("ranks", [2, 3, 7])
+def test_halos_hold_every_neighbour_within_the_width(ranks):
     rng = np.random.default_rng(4)
     points = rng.uniform(0, 1, (800, 2))
+    points[:100] = np.round(points[:100] * 8) / 8  # ties along the cuts
     width = 0.07
-    part = partition(points, 3, width)
+    part = partition(points, ranks, width)
     for own, halo in zip(part.parts, part.halos, strict=True):
         others = np.setdiff1d(np.arange(len(points)), own)
         d = np.linalg.norm(points[others][:, None, :] - points[own][None, :, :], axis=2).min(axis=1)
@@ -150,15 +152,15 @@ def test_halos_hold_every_neighbour_within_the_width():
     assert np.array_equal(np.sort(part.global_numbers()), np.arange(len(points)))
 
 
-def test_halos_of_one_part_are_empty():
+def test_one_part_has_no_halo():
     points = np.random.default_rng(5).uniform(0, 1, (50, 3))
-    (halo,) = halos(points, bisect(points, 1), 0.5)
+    (halo,) = partition(points, 1, 0.5).halos
     assert halo.size == 0
 
 
-def test_bisection_refuses_an_empty_rank():
+def test_partition_refuses_an_empty_rank():
     with pytest.raises(ValueError, match="a rank would be empty"):
-        bisect(np.zeros((2, 1)), 3)
+        partition(np.zeros((2, 1)), 3, 0.1)
 
 
 @needs_mpi

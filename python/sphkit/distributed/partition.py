@@ -1,12 +1,14 @@
 """Partition particles over ranks: recursive coordinate bisection, and each part's halo.
 
-Each rank owns the particles of one part, a box of space: the particle set is split along the
+Each rank owns the particles of one part, a cell of space: the particle set is split along the
 longest side of its bounding box at the count that gives each side its share of the ranks,
 then each side is split again, until there is one part per rank. Parts hold equal counts to
-within one particle, and their boxes are compact (a part's halo grows with its surface, which
-bisection keeps small). A part's halo is every particle of the other parts within `width` of
-its box: a superset of the neighbours any of its rows can reach when `width` covers the
-widest neighbour search the plan makes.
+within one particle, and their cells are compact boxes (a part's halo grows with its surface,
+which bisection keeps small). A part's halo is every particle of the other parts within
+`width` of its cell, found while splitting: a particle within `width` of a cut goes down both
+sides, so the work is O(N log P), not a pass over every particle per part. It holds every
+neighbour any of the part's rows can reach when `width` covers the widest neighbour search
+the plan makes.
 """
 
 from __future__ import annotations
@@ -18,9 +20,9 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Partition:
-    """``parts[r]``: the (sorted) indices rank r owns; ``halos[r]``: the indices of other
-    ranks' particles within ``width`` of part r's box. Global numbers follow the parts: rank r
-    owns ``offsets[r]:offsets[r + 1]``, in the order of ``parts[r]``."""
+    """``parts[r]``: the (sorted) indices rank r owns; ``halos[r]``: the (sorted) indices of
+    other ranks' particles within ``width`` of part r's cell. Global numbers follow the parts:
+    rank r owns ``offsets[r]:offsets[r + 1]``, in the order of ``parts[r]``."""
 
     parts: list[np.ndarray]
     halos: list[np.ndarray]
@@ -40,52 +42,37 @@ class Partition:
         return numbers
 
 
-def bisect(points: np.ndarray, parts: int) -> list[np.ndarray]:
-    """`parts` sorted index arrays of about equal size, each a box of space (recursive
-    coordinate bisection; deterministic). ValueError when there are fewer points than parts."""
+def partition(points: np.ndarray, ranks: int, width: float) -> Partition:
+    """`ranks` parts of about equal size by recursive coordinate bisection (deterministic),
+    with their halos of `width`. ValueError when a rank would be empty."""
     n = len(points)
-    if parts < 1:
-        raise ValueError(f"parts must be >= 1, got {parts}")
-    if n < parts:
+    if ranks < 1:
+        raise ValueError(f"ranks must be >= 1, got {ranks}")
+    if n < ranks:
         raise ValueError(
-            f"partition: {n} particles cannot give each of {parts} ranks a particle (a rank would be empty): "
+            f"partition: {n} particles cannot give each of {ranks} ranks a particle (a rank would be empty): "
             "use fewer ranks or more particles"
         )
-    out: list[np.ndarray] = []
-    pending = [(np.arange(n), parts)]
+    parts: list[np.ndarray] = []
+    halos: list[np.ndarray] = []
+    # (owned indices, indices within `width` of the cell, ranks to split them over)
+    pending = [(np.arange(n), np.arange(n), ranks)]
     while pending:
-        idx, k = pending.pop()
+        own, near, k = pending.pop()
         if k == 1:
-            out.append(np.sort(idx))
+            own = np.sort(own)
+            parts.append(own)
+            halos.append(np.setdiff1d(near, own, assume_unique=True))
             continue
-        sub = points[idx]
+        sub = points[own]
         axis = int(np.argmax(sub.max(axis=0) - sub.min(axis=0)))
         left = k // 2
-        m = len(idx) * left // k
+        m = len(own) * left // k
         # stable order along the axis, ties broken by index: the same split on every run
-        order = np.lexsort((idx, sub[:, axis]))
+        order = np.lexsort((own, sub[:, axis]))
+        cut = sub[order[m], axis]  # the left cell is x <= cut, the right x >= cut
+        x = points[near, axis]
         # the right side is pushed first so the parts come out in order, left to right
-        pending.append((idx[order[m:]], k - left))
-        pending.append((idx[order[:m]], left))
-    return out
-
-
-def halos(points: np.ndarray, parts: list[np.ndarray], width: float) -> list[np.ndarray]:
-    """For each part, the (sorted) indices of the other parts' particles within `width` of its
-    bounding box, along every axis."""
-    owner = np.empty(len(points), dtype=np.int64)
-    for r, part in enumerate(parts):
-        owner[part] = r
-    out = []
-    for r, part in enumerate(parts):
-        own = points[part]
-        lo, hi = own.min(axis=0) - width, own.max(axis=0) + width
-        near = np.all((points >= lo) & (points <= hi), axis=1) & (owner != r)
-        out.append(np.flatnonzero(near))
-    return out
-
-
-def partition(points: np.ndarray, ranks: int, width: float) -> Partition:
-    """The parts of :func:`bisect` and their halos of `width`."""
-    parts = bisect(points, ranks)
-    return Partition(parts, halos(points, parts, width), width)
+        pending.append((own[order[m:]], near[x >= cut - width], k - left))
+        pending.append((own[order[:m]], near[x <= cut + width], left))
+    return Partition(parts, halos, width)
