@@ -46,18 +46,24 @@ class DistributedBvpResult(BvpResult):
     original: np.ndarray | None = None
     ranks: int = 1
 
+    @property
+    def owned(self) -> ParticleSet:
+        """The particles this rank owns (``particles``, which a distributed result always has)."""
+        assert self.particles is not None
+        return self.particles
+
     def save(self, path) -> Path:
         """Write the solution to `path` for ParaView, collectively: a ``.pvtu`` (the suffix is
         added when missing) listing one ``.vtu`` piece per rank in the folder ``<stem>/``
         beside it, with point data ``u``, ``exact`` and ``error`` (when the exact solution is
         known) and ``volume``. Every rank calls it; returns the ``.pvtu`` path."""
-        return write_pieces(path, self.comm, self.points, self.u, self.exact, self.particles.volumes)
+        return write_pieces(path, self.comm, self.points, self.u, self.exact, self.owned.volumes)
 
     def gather(self, root: int = 0) -> BvpResult | None:
         """The whole solution in one serial :class:`BvpResult` on rank `root` (None on the
         others), its particles in the order the root placed them. Collective: every rank
         calls it."""
-        parts = self.comm.gather((self.original, self.points, self.u, self.exact, self.particles.volumes), root=root)
+        parts = self.comm.gather((self.original, self.points, self.u, self.exact, self.owned.volumes), root=root)
         if self.comm.Get_rank() != root:
             return None
         n = self.n_unknowns
@@ -68,7 +74,7 @@ class DistributedBvpResult(BvpResult):
             points[original], u[original], volumes[original] = p, v, vol
             if exact is not None:
                 exact[original] = e
-        spacing = self.particles.spacing
+        spacing = self.owned.spacing
         return BvpResult(
             points=points,
             u=u,
@@ -201,7 +207,7 @@ def _scatter(comm, p: Plan, particles: ParticleSet | None) -> tuple[Share, list[
     """The particles stage: the root places and partitions, every rank receives its share."""
     rank, size = comm.Get_rank(), comm.Get_size()
     found = collectively(comm, _place_and_partition if rank == 0 else _nothing, p, size, particles)
-    everything, records = found if rank == 0 else (None, None)
+    everything, records = found if found is not None else (None, [])
     share = comm.scatter(everything, root=0)
     halo = comm.gather(len(share.points) - share.owned, root=0)
     if rank == 0:
@@ -215,7 +221,7 @@ def _scatter(comm, p: Plan, particles: ParticleSet | None) -> tuple[Share, list[
     return share, comm.bcast(records, root=0)
 
 
-def _nothing(*args) -> None:
+def _nothing(*args) -> tuple[list[Share], list[Record]] | None:
     return None
 
 

@@ -93,10 +93,11 @@ def collectively(comm, fn: Callable[..., T], *args, **kwargs) -> T:
     raises: the failing rank its own exception, the others the same class (ValueError,
     MemoryError, the sphkit errors; SphkitError otherwise) saying which rank failed and why. So
     one rank's failure never leaves the others waiting in a collective call."""
+    failure: Exception | None = None
     try:
-        value, failure = fn(*args, **kwargs), None
+        value = fn(*args, **kwargs)
     except Exception as exc:  # every rank must hear of it, whatever it is
-        value, failure = None, exc
+        failure = exc
     reports = comm.allgather(None if failure is None else (type(failure).__name__, str(failure)))
     if failure is not None:
         raise failure
