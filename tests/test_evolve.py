@@ -261,7 +261,10 @@ def test_implicit_steps_with_a_krylov_solver_match_the_factorisation():
     krylov = sphkit.evolve(prob, Method(n=17, hdx=2.0, solver="gmres", rtol=1e-12), 0.05, dt=0.005, check=False)
     assert np.abs(krylov.u - direct.u).max() < 1e-9
     assert direct.errors["max"] < 0.05  # n = 17: a coarse solve, the point is the agreement above
-    assert next(r for r in krylov.built if r.stage == "integrate").details["factorisations"] == 2  # cached systems
+    record = next(r for r in krylov.built if r.stage == "integrate")
+    assert record.details["factorisations"] == 0
+    assert record.details["solves"]["gmres"]["steps"] == 10
+    assert "gmres on 10 step(s)" in record.text
 
 
 @pytest.mark.parametrize(

@@ -31,6 +31,14 @@ that a whole number of steps ends at ``t_end``, and outputs are kept at the step
 requested ``outputs`` times (``EvolveResult.t`` says which). An explicit step above the
 spectral limit raises :class:`sphkit.StabilityError` before the first step (pass
 ``check=False`` to run anyway); a run that produces non-finite values raises it at that step.
+
+``check`` decides the spectrum stage: ``"auto"`` (the default) computes the operator's
+spectrum where it decides something or costs little: for an explicit integrator (its limit
+and growing modes), for an implicit one without residual damping (growing modes), and in
+full up to :data:`~sphkit.pipeline.step.SPECTRUM_DENSE_MAX` equation rows. An implicit
+integrator takes any step and the damping removes the growing modes, so a larger implicit run
+of a damped operator skips the sparse spectrum, which would cost several times the run. True
+computes it always, False never.
 """
 
 from __future__ import annotations
@@ -56,7 +64,7 @@ from .pipeline.operators import assemble_operators
 from .pipeline.particles import place_particles
 from .pipeline.plan import plan
 from .pipeline.result import issue_warnings, summary
-from .pipeline.step import DEFAULT_CFL, choose_step
+from .pipeline.step import DEFAULT_CFL, SPECTRUM_DENSE_MAX, choose_step
 from .pipeline.system import SemiDiscrete, semi_discrete
 from .spectra import Spectrum
 
@@ -182,7 +190,7 @@ def evolve(
     cfl: float | None = None,
     integrator: str = "bdf2",
     outputs=None,
-    check: bool = True,
+    check: bool | str = "auto",
     particles: ParticleSet | None = None,
     estimate="auto",
 ) -> EvolveResult:
@@ -209,12 +217,16 @@ def evolve(
         raise ValueError("problem.initial (u at t = 0) is required for a time-dependent problem")
     if method.boundary != "rows":
         raise ValueError("evolve needs boundary 'rows' (ghost values would have to follow g(t) at every stage)")
-    if not isinstance(check, bool):
-        raise TypeError(f"check must be a bool, got {type(check).__name__}")
+    if not (isinstance(check, bool) or check == "auto"):
+        raise TypeError(f"check must be True, False or 'auto', got {check!r}")
+
     out_times = np.array([t_end] if outputs is None else np.atleast_1d(real_array(outputs, "outputs")))
     if out_times.ndim != 1 or not np.all(np.isfinite(out_times)) or np.any((out_times <= 0) | (out_times > t_end)):
         raise ValueError(f"outputs must be times in (0, t_end = {t_end:g}], got {outputs!r}")
     semi, run = discretise(problem, method, particles)
+    if check == "auto":  # a sparse spectrum decides nothing for an implicit step on a damped operator
+        large = len(semi.equations) > SPECTRUM_DENSE_MAX
+        check = not (scheme.implicit and semi.plan.damping == "residual" and large)
     dt, steps, spec, step_warnings = run.stage("spectrum", choose_step, semi, scheme, t_end, dt, cfl, check)
     keep = np.unique(np.clip(np.rint(out_times / dt).astype(np.int64), 1, steps))
     ps = semi.particles

@@ -8,7 +8,7 @@ import scipy.sparse as sp
 
 from ..errors import StabilityError
 from ..integrators import Integrator
-from ..linalg import KRYLOV_SOLVERS, Factorisation, factorise
+from ..linalg import KRYLOV_SOLVERS, Factorisation, choose_solver, factorise
 from ..linalg import solve as linear_solve
 from .method import Method
 from .run import Record
@@ -60,14 +60,19 @@ def _explicit_step(semi: SemiDiscrete, bnd: _Boundary, name: str, u: np.ndarray,
 
 class _Implicit:
     """The systems of the implicit steps: equation rows ``u - gamma dt S u``, boundary rows S's,
-    rows scaled to a largest entry of 1, factorised once per gamma dt (or solved by a Krylov
-    method each step when the method names one)."""
+    rows scaled to a largest entry of 1. Each is factorised once per gamma dt and the
+    factorisation reused, unless ``solver="auto"`` picks GMRES with multigrid for it (as it
+    does for a steady system of that size and shape: 2D and 3D from a few hundred unknowns,
+    where a sparse LU of the wide damped operator costs many steady solves) or the method
+    names a Krylov method: those are solved each step. :attr:`solves` counts what ran."""
 
     def __init__(self, semi: SemiDiscrete, method: Method):
         self.semi, self.method = semi, method
         self.factors: dict[float, tuple[sp.csr_array | Factorisation, np.ndarray]] = {}
         self.mask = np.zeros(semi.S.shape[0])
         self.mask[semi.equations] = 1.0
+        #: solver name -> (solves, iterations in all)
+        self.solves: dict[str, list[int]] = {}
 
     def solve(self, gamma_dt: float, rhs: np.ndarray) -> np.ndarray:
         if gamma_dt not in self.factors:
@@ -75,7 +80,8 @@ class _Implicit:
             M = sp.csr_array(E - gamma_dt * (E @ self.semi.S) + (sp.eye_array(len(self.mask)) - E) @ self.semi.S)
             scale = 1 / abs(M).max(axis=1).toarray().ravel()
             M = sp.csr_array(sp.diags_array(scale) @ M)
-            if self.method.solver in KRYLOV_SOLVERS:
+            krylov = self.method.solver in KRYLOV_SOLVERS
+            if krylov or (self.method.solver == "auto" and choose_solver(M) in KRYLOV_SOLVERS):
                 self.factors[gamma_dt] = (M, scale)
             else:
                 order = self.semi.ordering() if callable(self.semi.ordering) else self.semi.ordering
@@ -83,8 +89,23 @@ class _Implicit:
         solver, scale = self.factors[gamma_dt]
         if isinstance(solver, sp.csr_array):
             m = self.method
-            return linear_solve(solver, scale * rhs, solver=m.solver, preconditioner=m.preconditioner, rtol=m.rtol).u
+            sol = linear_solve(solver, scale * rhs, solver=m.solver, preconditioner=m.preconditioner, rtol=m.rtol)
+            tally = self.solves.setdefault(sol.solver, [0, 0])
+            tally[0] += 1
+            tally[1] += sol.iterations
+            return sol.u
+        tally = self.solves.setdefault("factorisation", [0, 0])
+        tally[0] += 1
         return solver.solve(scale * rhs)
+
+    def describe(self) -> str:
+        """What solved the steps, for the record."""
+        factorised = sum(1 for solver, _ in self.factors.values() if not isinstance(solver, sp.csr_array))
+        parts = [f"{factorised} factorisation(s) reused"] if factorised else []
+        for name, (count, iterations) in self.solves.items():
+            if name != "factorisation":
+                parts.append(f"{name} on {count} step(s), {iterations / count:.3g} iterations a step")
+        return ", ".join(parts)
 
 
 def _implicit_step(semi, system: _Implicit, name, u, previous, t, dt) -> np.ndarray:
@@ -126,9 +147,12 @@ def integrate(
             )
         if step + 1 in wanted:
             history.append(u.copy())
-    factorisations = 0 if system is None else len(system.factors)
-    details = {"integrator": integrator.name, "steps": steps, "dt": dt, "factorisations": factorisations}
-    text = f"integrate: {integrator.name}, {steps} steps of {dt:.4g}" + (
-        f", {factorisations} factorisation(s) reused" if factorisations else ""
-    )
+    details = {"integrator": integrator.name, "steps": steps, "dt": dt}
+    text = f"integrate: {integrator.name}, {steps} steps of {dt:.4g}"
+    if system is not None:
+        details["factorisations"] = sum(
+            1 for solver, _ in system.factors.values() if not isinstance(solver, sp.csr_array)
+        )
+        details["solves"] = {name: {"steps": c, "iterations": i} for name, (c, i) in system.solves.items()}
+        text += f", {system.describe()}"
     return (u, np.array(history)), [Record("integrate", details, text)]
