@@ -419,3 +419,35 @@ def test_an_address_space_limit_too_small_for_faers_products_is_a_memory_error()
         assert out.returncode == 0, out.stderr[-500:]
         said = out.stdout.strip()
         assert said == "ok True" or (limit == 2000 and "address-space limit (ulimit -v)" in said), said
+
+
+def test_the_factorisations_are_the_same_bits_on_any_thread_count():
+    """The sparse LU (faer's parallel supernodal kernel at this size) and the dense LU, with
+    their condition estimates and backward errors, in fresh processes on 1, 2 and 3 threads."""
+    import os
+    import subprocess
+    import sys
+
+    code = """
+import hashlib, numpy as np, scipy.sparse as sp, sphkit
+rng = np.random.default_rng(0)
+p = rng.uniform(0, 1, (20000, 2))
+L = sphkit.laplacian(p, 1 / 20000, sphkit.kernel("wendland_c4", 2), 0.02)
+b = rng.uniform(-1, 1, 20000)
+s = sphkit.solve(sp.csr_array(L + 1000 * sp.eye_array(20000)), b, solver="sparse_lu")
+d = sphkit.solve(rng.uniform(-1, 1, (900, 900)) + 30 * np.eye(900), b[:900], solver="dense_lu")
+parts = [s.u, d.u, np.array([s.condition, s.backward_error, d.condition, d.backward_error])]
+print(s.solver, hashlib.sha256(b"".join(a.tobytes() for a in parts)).hexdigest())
+"""
+    digests = {
+        t: subprocess.run(
+            [sys.executable, "-c", code],
+            env={**os.environ, "RAYON_NUM_THREADS": t},
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        for t in ("1", "2", "3")
+    }
+    assert digests["1"].startswith("sparse_lu ")
+    assert digests["1"] == digests["2"] == digests["3"], digests

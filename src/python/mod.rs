@@ -32,6 +32,10 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // (stacking the 3D 70^3 system's 25 M entries: 2.7-3.3 s in 4 of 7 runs with it, 0.65-0.9 s
     // in 7 of 7 without).
     convert::serial_on_this_thread();
+    // faer splits its parallel factorisations into as many tasks as its parallelism says, and
+    // the split decides the rounding: a fixed count (not rayon's thread count, faer's default)
+    // makes the sparse and dense LU the same bits on any number of threads.
+    faer::set_global_parallelism(faer::Par::rayon(crate::solve::FAER_TASKS));
     m.add_class::<kernels::PyKernel>()?;
     m.add("KERNEL_NAMES", crate::kernels::KERNEL_NAMES.to_vec())?;
     m.add_class::<particles::PyParticles>()?;

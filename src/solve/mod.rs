@@ -222,6 +222,10 @@ pub(crate) fn singular(what: String) -> SphError {
     SphError::Singular { message: format!("the system is singular: {what}; {SINGULAR_ADVICE}") }
 }
 
+/// The tasks faer's parallel factorisations and solves split into, whatever the thread count
+/// (their rounding follows the split): up to this many cores work on a sparse or dense LU.
+pub const FAER_TASKS: usize = 4;
+
 /// Solves `A X = B` for `nrhs` right-hand sides stored column after column in `rhs`.
 ///
 /// Errors: `InvalidArgument` for a wrong `rhs` length or non-finite `rhs` entries, and for
