@@ -165,6 +165,29 @@ def refinements_of(spacing) -> tuple[Refinement, ...]:
     return (spacing,) if isinstance(spacing, Refinement) else ()
 
 
+def check_not_empty(domain: Domain) -> None:
+    """Raise ValueError when no point of a coarse grid over `domain`'s bounds lies in it or
+    within a grid cell of it: the domain is empty (a difference that removes everything)."""
+    _probe_grid(domain)
+
+
+def _probe_grid(domain: Domain) -> tuple[np.ndarray, float, np.ndarray]:
+    """The probes of :func:`_probe`: a grid over the domain's bounds, its cell and the signed
+    distances there; ValueError when none lies inside or within a cell of the domain."""
+    lo, hi = domain.bounds()
+    m = {2: 65, 3: 17}[domain.dim]
+    pts = lattice([np.linspace(lo[a], hi[a], m) for a in range(domain.dim)])
+    cell = float(np.max(hi - lo)) / (m - 1)
+    d = domain.distance(pts)
+    if not np.any(d < cell):
+        shape = domain.describe().get("shape", type(domain).__name__)
+        raise ValueError(
+            f"domain: the {shape} is empty: no point of a {m}^{domain.dim} grid over its bounds lies in it or "
+            "within a grid cell of it (a difference that removes everything, an intersection of disjoint shapes)"
+        )
+    return pts, cell, d
+
+
 def _probe(domain: Domain, spacing: SpacingField, refinements=()) -> tuple[float, float, float, tuple]:
     """The spacing's smallest and largest value on a coarse grid over the domain (and near its
     boundary), the particles it makes, roughly (the box's measure times the mean of 1/s^d
@@ -172,21 +195,11 @@ def _probe(domain: Domain, spacing: SpacingField, refinements=()) -> tuple[float
     (each adds a patch of probes, a :data:`REFINEMENT_CELLS`-th of its radius apart, about its
     point). Raises ValueError when no probe lies inside or near the domain: it is empty."""
     lo, hi = domain.bounds()
-    m = {2: 65, 3: 17}[domain.dim]
-    axes = [np.linspace(lo[a], hi[a], m) for a in range(domain.dim)]
-    pts = lattice(axes)
-    cell = float(np.max(hi - lo)) / (m - 1)
+    pts, cell, d = _probe_grid(domain)
     narrow = tuple(r for r in refinements if r.radius < REFINEMENT_CELLS * cell)
     patch = lattice([np.linspace(-1.0, 1.0, 2 * REFINEMENT_CELLS + 1)] * domain.dim)
     extra = [np.asarray(r.point, float) + r.radius * patch for r in narrow if len(r.point) == domain.dim]
-    d = domain.distance(pts)
     near = d < cell
-    if not np.any(near):
-        shape = domain.describe().get("shape", type(domain).__name__)
-        raise ValueError(
-            f"domain: the {shape} is empty: no point of a {m}^{domain.dim} grid over its bounds lies in it or "
-            "within a grid cell of it (a difference that removes everything, an intersection of disjoint shapes)"
-        )
     s = spacing(pts[near])
     inside = d[near] < 0
     with np.errstate(over="ignore", divide="ignore"):  # a spacing too small for 1/s^d: inf, refused later
