@@ -4,6 +4,8 @@ part ``boundary``) and the outward normals."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 from pathlib import Path
 
 import numpy as np
@@ -63,10 +65,15 @@ def read_particles(path) -> tuple[PointCloud, ParticleSet]:
     source = str(path)
     if not Path(source).is_file():
         raise ValueError(f"path: no file {source!r}")
+    said = io.StringIO()
     try:
-        mesh = meshio.read(source)
+        # meshio prints why a reader failed (to stdout) before exiting: keep it for the message,
+        # off the caller's output (sphkit run --json prints only JSON there)
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            mesh = meshio.read(source)
     except (Exception, SystemExit) as exc:  # meshio exits on some unreadable files
-        raise ValueError(f"path: meshio cannot read {source!r} as a mesh ({type(exc).__name__}: {exc})") from None
+        why = " ".join(said.getvalue().split()) if isinstance(exc, SystemExit) else f"{type(exc).__name__}: {exc}"
+        raise ValueError(f"path: meshio cannot read {source!r} as a mesh ({why or type(exc).__name__})") from None
     dim = 3 if "tetra" in mesh.cells_dict else 2
     volume_type, facet_type = CELLS[dim]
     if volume_type not in mesh.cells_dict:
