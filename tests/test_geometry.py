@@ -423,7 +423,7 @@ def test_a_scene_takes_its_particles_from_a_mesh_file(tmp_path):
     assert report["errors"]["max"] < 1e-8 and report["n_unknowns"] == 17 * 17
     text = scene.read_text().replace("square.msh", str(tmp_path / "square.msh"))  # text: no folder to start from
     with pytest.raises(ValueError, match="particles.spacing: the particles come from the mesh file"):
-        load_scene(text.replace("[kernel]", "[particles]\nspacing = 0.1\n[kernel]"))
+        load_scene(text.replace("[kernel]", "[particles]\nspacing = 0.1\n[kernel]"), allow_outside_paths=True)
     with pytest.raises(ValueError, match="problem.domain.path: path: no file"):
         load_scene(scene.read_text().replace("square.msh", "nothing.msh"))
 

@@ -25,6 +25,7 @@ from .boundary import SIDES, Condition
 from .bvp import solve_bvp
 from .evolution import EvolveResult, evolve
 from .expressions import compile_expression
+from .geometry.generate import check_not_empty
 from .integrators import INTEGRATORS
 from .kernels import kernel as make_kernel
 from .operators import LAPLACIAN_FORMS, parse_form_label
@@ -37,6 +38,9 @@ from .pipeline.plan import DEFAULT_N
 MAX_PARTICLES = 5_000_000
 #: the largest integer a scene may hold (a seed is an unsigned 64-bit number)
 MAX_INTEGER = 2**64 - 1
+#: the deepest a shape may sit in unions, intersections and differences within each other
+#: (Python's recursion limit is 1000; a flat list of operands takes any number)
+MAX_NESTING = 100
 #: the keys of each shape of `problem.domain` as a table (besides `shape` and `rename`)
 SHAPES: dict[str, tuple[set[str], set[str]]] = {  # shape: (required, optional)
     "box": ({"lo", "hi"}, set()),
@@ -173,10 +177,11 @@ class Scene:
     tolerance: float | None = None
 
 
-def load_scene(source) -> Scene:
+def load_scene(source, *, allow_outside_paths: bool = False) -> Scene:
     """A scene from a file (a ``Path``, or a ``str`` naming an existing file, or one without
     newlines and ``=`` signs: a path either way) or from TOML text; the file is UTF-8 (a byte-order
-    mark is allowed)."""
+    mark is allowed). A mesh file's path is relative to the scene file's folder (the current
+    folder for TOML text) and must stay in it unless `allow_outside_paths`."""
     if isinstance(source, Path) or (isinstance(source, str) and _names_a_file(source)):
         text = _read_scene_file(Path(source))
     elif isinstance(source, str):
@@ -190,7 +195,7 @@ def load_scene(source) -> Scene:
     except RecursionError:
         raise ValueError("scene is nested too deeply to be a scene (arrays or tables within each other)") from None
     folder = Path(source).parent if isinstance(source, Path) or _names_a_file(source) else None
-    return scene_from_dict(data, folder=folder)
+    return scene_from_dict(data, folder=folder, allow_outside_paths=allow_outside_paths)
 
 
 def _names_a_file(source: str) -> bool:
@@ -307,8 +312,10 @@ def _numbers(value, key: str):
     return float(_number({"v": value}, "v", key))
 
 
-def _parse_domain(d: dict, dim: int, key: str) -> geometry.Domain:
+def _parse_domain(d: dict, dim: int, key: str, depth: int = 0) -> geometry.Domain:
     """A geometry domain from its table (see :data:`SHAPES`); errors name the key."""
+    if depth > MAX_NESTING:
+        raise ValueError(f"{key}: shapes nested more than {MAX_NESTING} deep; list the operands in one table instead")
     shape = d.get("shape")
     if shape not in SHAPES:
         raise ValueError(f"{key}.shape: must be one of {', '.join(SHAPES)}, got {shape!r}")
@@ -322,7 +329,8 @@ def _parse_domain(d: dict, dim: int, key: str) -> geometry.Domain:
             if not isinstance(ops, list) or len(ops) < 2:
                 raise ValueError(f"{key}.operands: expected a list of at least two domain tables, got {ops!r}")
             parts = [
-                _parse_domain(_table(o, f"{key}.operands[{k}]"), dim, f"{key}.operands[{k}]") for k, o in enumerate(ops)
+                _parse_domain(_table(o, f"{key}.operands[{k}]"), dim, f"{key}.operands[{k}]", depth + 1)
+                for k, o in enumerate(ops)
             ]
             out = parts[0]
             for other in parts[1:]:
@@ -350,14 +358,29 @@ def _parse_domain(d: dict, dim: int, key: str) -> geometry.Domain:
     return out
 
 
-def _read_mesh(d: dict, dim: int, folder: Path | None) -> tuple[geometry.PointCloud, ParticleSet]:
+def _read_mesh(
+    d: dict, dim: int, folder: Path | None, allow_outside_paths: bool = False
+) -> tuple[geometry.PointCloud, ParticleSet]:
     """problem.domain = { shape = "mesh", path = "..." }: the particles of a mesh file (relative
-    paths from the scene file's folder)."""
+    paths from the scene file's folder, or the current folder for a scene without a file),
+    which must lie in that folder unless `allow_outside_paths`."""
     _unknown(d, {"shape", "path"}, "problem.domain.")
     path = d.get("path")
-    if not isinstance(path, str):
+    if not isinstance(path, str) or not path.strip():
         raise ValueError(f"problem.domain.path: expected the mesh file's path, got {path!r}")
-    full = Path(path) if Path(path).is_absolute() or folder is None else folder / path
+    base = Path.cwd() if folder is None else Path(folder)
+    try:
+        full = Path(path) if Path(path).is_absolute() else base / path
+        outside = not full.resolve().is_relative_to(base.resolve())
+    except (OSError, ValueError) as exc:  # a NUL byte, a symlink loop
+        raise ValueError(f"problem.domain.path: {path!r} is not a usable path ({exc})") from None
+    if outside and not allow_outside_paths:
+        # a scene file from elsewhere must not read files beyond its own folder unasked
+        where = "the scene file's folder" if folder is not None else "the current folder"
+        raise ValueError(
+            f"problem.domain.path: {path!r} is outside {where} ({base}); to read it, pass --allow-outside-paths "
+            "to sphkit run (allow_outside_paths=True to load_scene or scene_from_dict)"
+        )
     try:
         cloud, ps = geometry.read_particles(full)
     except (ValueError, ImportError) as exc:
@@ -396,9 +419,12 @@ def _parse_time(t: dict) -> TimeSettings:
     return TimeSettings(integrator=integrator, outputs=outputs, check=check, **values)
 
 
-def _parse_problem(p: dict, folder: Path | None = None, timed: bool = False) -> tuple[Problem, ParticleSet | None]:
+def _parse_problem(
+    p: dict, folder: Path | None = None, timed: bool = False, allow_outside_paths: bool = False
+) -> tuple[Problem, ParticleSet | None]:
     """The problem table; with `timed` (a ``[time]`` table) ``initial`` is required and ``t``
-    may appear in ``rhs``, boundary values and ``exact``."""
+    may appear in ``rhs``, boundary values and ``exact``; a mesh file is read from `folder`
+    (see :func:`_read_mesh`)."""
     _unknown(p, _SCHEMA["problem"], "problem.")
     dim = _number(p, "dim", "problem.dim", integer=True)
     if dim not in (1, 2, 3):
@@ -409,7 +435,7 @@ def _parse_problem(p: dict, folder: Path | None = None, timed: bool = False) -> 
     given = None
     domain: geometry.Domain | list
     if isinstance(dom, dict) and dom.get("shape") == "mesh":
-        domain, given = _read_mesh(dom, dim, folder)
+        domain, given = _read_mesh(dom, dim, folder, allow_outside_paths)
     else:
         domain = _parse_domain(dom, dim, "problem.domain") if isinstance(dom, dict) else _parse_box(dom, dim)
     a = float(_number(p, "a", "problem.a", 1.0))
@@ -537,6 +563,11 @@ def _parse_method(data: dict, problem: Problem, given: bool = False) -> Method:
         method = Method(**values)
     except (FieldError, FieldTypeError) as exc:
         kind = ValueError if isinstance(exc, FieldError) else TypeError
+        if exc.field == "degree" and "degree" not in tables["operator"]:  # the degree came from corrected<degree>
+            lap = tables["operator"]["laplacian"]
+            raise kind(
+                f"operator.laplacian: {lap!r} names degree {values['degree']}; the degree {exc.reason}"
+            ) from None
         raise kind(f"{SCENE_KEYS[exc.field]}: {exc.reason}") from None
     if "refine" in parts:
         spacing = _parse_refine(_table(parts["refine"], "particles.refine"), _length(method.spacing), dim)
@@ -585,17 +616,32 @@ def _check_count(region, problem: Problem, n: int, spacing) -> None:
         finest = float(np.max(hi - lo)) / (n - 1)
     else:
         finest = spacing.spacing * spacing.factor if isinstance(spacing, geometry.Refinement) else spacing
-    estimate = region.measure / finest**problem.dim
+    measure = region.measure
+    if measure == 0:
+        try:
+            check_not_empty(region)
+        except ValueError as exc:
+            raise ValueError(f"problem.{exc}") from None
+    # in float64: a spacing of 1e-200 makes finest^d underflow to 0 (and 1e200 overflow) without raising
+    with np.errstate(over="ignore", under="ignore", divide="ignore"):
+        estimate = float(np.float64(measure) / np.float64(finest) ** problem.dim)
     if estimate > MAX_PARTICLES:
         key = "particles.n" if spacing is None else "particles.spacing"
-        raise ValueError(
-            f"{key}: about {estimate:.3g} particles at the finest spacing {finest:.3g} (limit {MAX_PARTICLES:.0e})"
-        )
+        about = f"about {estimate:.3g}" if math.isfinite(estimate) else "more than a float counts of"
+        raise ValueError(f"{key}: {about} particles at the finest spacing {finest:.3g} (limit {MAX_PARTICLES:.0e})")
 
 
-def scene_from_dict(data: dict, *, folder: Path | None = None) -> Scene:
+def scene_from_dict(data: dict, *, folder: Path | None = None, allow_outside_paths: bool = False) -> Scene:
     """Validate a scene dict (the TOML layout) and build its :class:`Scene`; a mesh file's
-    relative path starts from `folder` (the scene file's, under :func:`load_scene`)."""
+    relative path starts from `folder` (the scene file's, under :func:`load_scene`; the current
+    folder when None), and the file must lie in that folder unless `allow_outside_paths`."""
+    try:
+        return _scene_from_dict(data, folder, allow_outside_paths)
+    except RecursionError:
+        raise ValueError("scene: nested too deeply to be a scene (lists or tables within each other)") from None
+
+
+def _scene_from_dict(data, folder: Path | None, allow_outside_paths: bool) -> Scene:
     data = _table(data, "scene")
     _unknown(data, _SCHEMA, "")
     for k in ("title", "description"):
@@ -604,7 +650,7 @@ def scene_from_dict(data: dict, *, folder: Path | None = None) -> Scene:
     if "problem" not in data:
         raise ValueError("problem: missing required table")
     time = _parse_time(_table(data["time"], "time")) if "time" in data else None
-    problem, given = _parse_problem(_table(data["problem"], "problem"), folder, time is not None)
+    problem, given = _parse_problem(_table(data["problem"], "problem"), folder, time is not None, allow_outside_paths)
     method = _parse_method(data, problem, given is not None)
     if time is not None and method.boundary != "rows":
         raise ValueError("operator.boundary: a time-dependent scene needs 'rows' (ghost values cannot follow g(t))")
