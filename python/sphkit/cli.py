@@ -54,8 +54,9 @@ _COMMANDS = {
     "run": (
         "solve one scene file (TOML) and report errors, times and what was built",
         "Solve the problem a scene file describes and print its errors, times, warnings and what "
-        "was built. A bad scene or a failed solve exits with status 2; with --json the error is "
-        'printed as {"error": {"type", "message", "key"}} on stdout as well.',
+        "was built. A bad scene or a failed solve exits with status 2, an interrupt (Ctrl-C) with 130; "
+        'with --json the error is printed as {"error": {"type", "message", "key"}} on stdout as well. '
+        "A mesh file the scene names must lie in the scene file's folder unless --allow-outside-paths.",
     ),
     "stability": (
         "run the stiff and extreme battery; write CSV, Markdown and plots",
@@ -86,6 +87,11 @@ def _main(argv: list[str] | None) -> int:
     run = command("run")
     run.add_argument("scene", help="path to a scene .toml file")
     run.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
+    run.add_argument(
+        "--allow-outside-paths",
+        action="store_true",
+        help="let the scene read a mesh file outside the scene file's folder (an absolute path elsewhere, or ..)",
+    )
     run.add_argument("--plot", metavar="PNG", help="also draw the particles, normals, solution and error (2D/3D) here")
     run.add_argument(
         "--out",
@@ -174,7 +180,7 @@ def _run(args) -> int:
     from .scene import load_scene, scene_report, solve_scene
 
     try:
-        scene = load_scene(args.scene)
+        scene = load_scene(args.scene, allow_outside_paths=args.allow_outside_paths)
         result = solve_scene(scene)
         report = scene_report(scene, result)
         if args.plot:
@@ -183,9 +189,19 @@ def _run(args) -> int:
             plot_solution(result, scene.problem.parts, args.plot, scene.title)
         if args.out is not None:
             _write_solution(Path(args.out), scene, result, report)
+    except KeyboardInterrupt:
+        _say(f"sphkit run: {args.scene}: interrupted", file=sys.stderr)
+        if args.json:
+            print(json.dumps({"error": {"type": "KeyboardInterrupt", "message": "interrupted", "key": None}}))
+        return INTERRUPTED
     except (ValueError, TypeError, SphkitError, MemoryError, OSError) as exc:
         _say(f"sphkit run: {args.scene}: {exc}", file=sys.stderr)
         if args.json:  # a driver script gets something to parse
+            print(json.dumps({"error": _error_json(exc)}))
+        return 2
+    except Exception as exc:  # a failure no check foresaw: still one line, not a traceback
+        _say(f"sphkit run: {args.scene}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        if args.json:
             print(json.dumps({"error": _error_json(exc)}))
         return 2
     if args.json:
@@ -216,6 +232,9 @@ def _run(args) -> int:
 
 
 # --- end scenes and stability ------------------------------------------------------------
+
+#: the exit status after an interrupt (Ctrl-C): 128 + SIGINT, as shells report it
+INTERRUPTED = 130
 
 #: a scene error's message starts with the dotted key it is about
 _KEY = re.compile(r"^([A-Za-z_][\w\[\]]*(?:\.[\w\[\]]+)*): ")
@@ -280,14 +299,25 @@ def _say(text: str, file=None) -> None:
 
 
 def console() -> int:
-    """The `sphkit` console script: `main`, quiet when its reader (`head`, a pager) hangs up."""
-    try:
-        return main()
-    except BrokenPipeError:
-        import os
+    """The `sphkit` console script: `main`, quiet when its reader (`head`, a pager) hangs up,
+    one line and status 2 when its output cannot be written (a full disk), and status 130 on an
+    interrupt outside a command's own handling."""
+    import os
 
+    try:
+        status = main()
+        sys.stdout.flush()  # a full disk shows here, while it can still be reported
+        return status
+    except BrokenPipeError:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
         return 0
+    except OSError as exc:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        print(f"sphkit: writing the output failed: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("sphkit: interrupted", file=sys.stderr)
+        return INTERRUPTED
 
 
 if __name__ == "__main__":
