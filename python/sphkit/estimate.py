@@ -13,6 +13,13 @@ the sequence converges: where ``|u_p - u_{p+2}|`` is not well below ``|u_{p-2} -
 :data:`CONVERGING`) the particles do not resolve the solution (a layer, a singularity, the
 round-off floor) and the result carries a warning that the estimate may be too low.
 
+Both solves see the right-hand side only at the particles: where it changes faster than they
+can follow (u = exp(-x/0.001) from its u'' at a spacing of 0.01), the two agree closely and are
+both far off (an estimate 200 times too low). :func:`unresolved_rhs` looks for that: linear
+interpolation between each particle and its nearest neighbour missing the right-hand side at
+their midpoint by more than :data:`UNRESOLVED_DATA` of its largest value, and the result
+warns.
+
 With ``exact`` the result also gives ``errors["effectivity"]``: estimate / true max error (1 is
 exact; the goal is within [1/3, 3]).
 
@@ -30,9 +37,11 @@ from dataclasses import replace
 
 import numpy as np
 from scipy.optimize import brentq
+from scipy.spatial import cKDTree
 
+from . import boundary as bc
 from .damping import WIDEN, WIDENINGS
-from .errors import InsufficientNeighboursError
+from .errors import ConvergenceError, InsufficientNeighboursError
 from .operators import DEGREES, Assembly, reach_dx_for_degree, widen_until_fit
 from .pipeline import BvpResult, Record
 from .pipeline.compose import solve_once
@@ -40,6 +49,11 @@ from .pipeline.norms import norms
 
 #: degrees added for the reference solve
 STEP = 2
+#: the right-hand side at a midpoint between nearest neighbours off the mean of their two values
+#: by more than this fraction of its largest value: the particles do not resolve it (resolved
+#: data misses by h^2 f'' / 8, 1e-3 for exp(-x/0.1) at a spacing of 0.01; the exp(-x/0.001) of
+#: the module docs by 0.49)
+UNRESOLVED_DATA = 0.25
 #: ``|u_p - u_{p+2}|`` / ``|u_{p-2} - u_p|`` above this: the degrees do not converge, the estimate is suspect
 CONVERGING = 0.5
 
@@ -132,6 +146,52 @@ def lower_method(method, kernel):
     return replace(method, degree=method.degree - STEP, hdx=method.resolved_hdx(kernel.support))
 
 
+def companion_solve(problem, method, particles, role: str) -> BvpResult:
+    """One of the estimate's own solves (`role`: its reference or its convergence check), whose
+    ConvergenceError says that it came from there, at which degree and h, and what to change:
+    the caller asked for one solve and may not know of this one."""
+    try:
+        return solve_once(problem, method, particles)
+    except ConvergenceError as exc:
+        raise ConvergenceError(
+            f"the error estimate's companion solve ({role}: degree {method.degree} at hdx = {method.hdx:.3g}, "
+            f"solver {method.solver!r}) did not converge: {exc}. The solve asked for finished; pass estimate=False "
+            "(or give an exact solution) to skip the estimate, or choose a solver that converges at the higher "
+            "degree: solver='auto' or a factorisation such as 'sparse_lu'",
+            exc.iterations,
+            exc.relative_residual,
+        ) from exc
+
+
+def unresolved_rhs(problem, points: np.ndarray) -> str:
+    """The warning for a right-hand side the particles at `points` do not resolve (see
+    :data:`UNRESOLVED_DATA`), or "" (also for a constant one, and one not finite at a midpoint,
+    which the solve itself would refuse)."""
+    if not callable(problem.rhs) or len(points) < 2:
+        return ""
+    _, pair = cKDTree(points).query(points, k=2)
+    other = pair[:, 1]
+    try:
+        f = bc.evaluate(problem.rhs, points, "rhs")
+        middle = bc.evaluate(problem.rhs, (points + points[other]) / 2, "rhs")
+    except ValueError:
+        return ""
+    scale = float(np.abs(f).max())
+    if not scale > 0:
+        return ""
+    miss = np.abs(middle - (f + f[other]) / 2) / scale
+    k = int(np.argmax(miss))
+    if not miss[k] > UNRESOLVED_DATA:
+        return ""
+    a, b = (np.round(points[i], 6).tolist() for i in (k, other[k]))
+    return (
+        f"the error estimate may be too low: the particles do not resolve the right-hand side (between the "
+        f"neighbours at {a} and {b} it is {middle[k]:.3g} midway, {miss[k]:.0%} of its largest value off the mean "
+        "of their values), and the solves the estimate compares see it only at the particles; refine n or the "
+        "spacing there"
+    )
+
+
 def estimate_stage(
     problem, method, kernel, particles, u: np.ndarray
 ) -> tuple[tuple[dict, list[str], BvpResult], list[Record]]:
@@ -140,7 +200,7 @@ def estimate_stage(
     returns (the estimate entries, the warnings, the reference solve's result) and the
     record."""
     ref = reference_method(method, kernel)
-    high = solve_once(problem, ref, particles)
+    high = companion_solve(problem, ref, particles, "reference")
     largest, l2 = norms(u - high.u, particles.volumes)
     entries = {"estimate": largest, "estimate_l2": l2}
     warnings: list[str] = []
@@ -154,9 +214,12 @@ def estimate_stage(
         "degree": ref.degree,
         "hdx": ref.hdx,
     }
+    unresolved = unresolved_rhs(problem, particles.points)
+    if unresolved:
+        warnings.append(unresolved)
     low_method = lower_method(method, kernel)
     if low_method is not None:
-        low = solve_once(problem, low_method, particles)
+        low = companion_solve(problem, low_method, particles, "convergence check")
         previous = float(np.abs(low.u - u).max())
         ratio = entries["estimate"] / previous if previous > 0 else math.inf
         details.update(check_degree=low_method.degree, contraction=ratio)
