@@ -56,7 +56,7 @@ from .pipeline.operators import assemble_operators
 from .pipeline.particles import place_particles
 from .pipeline.plan import plan
 from .pipeline.result import issue_warnings, summary
-from .pipeline.step import DEFAULT_CFL, choose_step
+from .pipeline.step import DEFAULT_CFL, MAX_STEPS, choose_step
 from .pipeline.system import SemiDiscrete, semi_discrete
 from .spectra import Spectrum
 
@@ -139,6 +139,24 @@ def _estimate_run(
     return entries, [Record("estimate", details, text)]
 
 
+def _check_estimate_run(problem, p: Plan, ps: ParticleSet, t_end: float, dt: float, scheme: Integrator) -> None:
+    """Refuse, before the main run, an estimate whose reference run (see :func:`_estimate_run`)
+    cannot start: its method (two degrees higher, a wider h) must plan on these particles, and
+    an implicit reference's half step must stay within :data:`~sphkit.pipeline.step.MAX_STEPS`."""
+    ref = reference_method(p.method, p.kernel)
+    what = f"the error estimate's reference run (degree {ref.degree} at hdx = {ref.hdx:.3g}"
+    fix = "pass estimate=False (or give an exact solution) to skip it"
+    try:
+        plan(problem, ref, ps, steady=False)
+    except ValueError as exc:
+        raise type(exc)(f"{what}) cannot run: {exc}; {fix}") from None
+    if scheme.implicit and t_end / (dt / 2) > MAX_STEPS:
+        raise ValueError(
+            f"{what}, half the step: dt = {dt / 2:.4g}) would take {t_end / (dt / 2):.3g} steps, more than the "
+            f"{MAX_STEPS:.0e} a run takes; give dt >= {2 * t_end / MAX_STEPS:.3g}, or {fix}"
+        )
+
+
 def time_independent_exact(problem: Problem, points, u0, u, exact, t_end: float) -> list[str]:
     """The warning for an exact solution that is the same at t = 0 and at `t_end` (one that
     takes no time argument, or ignores it) while the solution `u` moved from `u0` by more than
@@ -214,8 +232,13 @@ def evolve(
     out_times = np.array([t_end] if outputs is None else np.atleast_1d(real_array(outputs, "outputs")))
     if out_times.ndim != 1 or not np.all(np.isfinite(out_times)) or np.any((out_times <= 0) | (out_times > t_end)):
         raise ValueError(f"outputs must be times in (0, t_end = {t_end:g}], got {outputs!r}")
+    if estimate not in (True, False, "auto"):
+        raise ValueError(f"estimate must be True, False or 'auto', got {estimate!r}")
+    estimating = estimate is True or (estimate == "auto" and problem.exact is None)
     semi, run = discretise(problem, method, particles)
     dt, steps, spec, step_warnings = run.stage("spectrum", choose_step, semi, scheme, t_end, dt, cfl, check)
+    if estimating:  # before the main run, not after it
+        _check_estimate_run(problem, semi.plan, semi.particles, t_end, dt, scheme)
     keep = np.unique(np.clip(np.rint(out_times / dt).astype(np.int64), 1, steps))
     ps = semi.particles
     u0 = bc.evaluate(problem.initial, ps.points, "initial", 0.0)
@@ -227,9 +250,7 @@ def evolve(
         exact_history = np.array([bc.evaluate(problem.exact, ps.points, "exact", float(tk)) for tk in t])
     errors = errors_against(u, exact, ps.volumes)
     exact_warnings = time_independent_exact(problem, ps.points, u0, u, exact, t_end)
-    if estimate not in (True, False, "auto"):
-        raise ValueError(f"estimate must be True, False or 'auto', got {estimate!r}")
-    if estimate is True or (estimate == "auto" and exact is None):
+    if estimating:
         entries = run.stage("estimate", _estimate_run, problem, semi.plan, ps, u, t_end, dt, cfl, scheme)
         errors.update(entries)
         if exact is not None:
