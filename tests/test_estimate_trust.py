@@ -7,10 +7,10 @@ import warnings
 
 import numpy as np
 import pytest
+from test_evolve import heat_1d
 
 import sphkit
 from sphkit.bvp import Condition, Method, Problem, solve_bvp
-from test_evolve import heat_1d
 
 
 def exponential(eps: float) -> Problem:
@@ -67,5 +67,7 @@ def test_evolve_checks_its_estimate_before_the_main_run(monkeypatch):
     with pytest.raises(ValueError, match="estimate must be"):
         sphkit.evolve(heat_1d(), Method(n=21, hdx=2.0), 0.1, estimate="yes")
     # 6.7e6 steps run; the reference run's half step would take 1.3e7, above MAX_STEPS
-    with pytest.raises(ValueError, match=r"the error estimate.s reference run \(degree 5.*half the step.*estimate=False"):
+    with pytest.raises(
+        ValueError, match=r"the error estimate.s reference run \(degree 5.*half the step.*estimate=False"
+    ):
         sphkit.evolve(heat_1d(), Method(n=21, hdx=2.0), 1.0, dt=1.5e-7, integrator="backward_euler", estimate=True)
