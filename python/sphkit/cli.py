@@ -182,6 +182,8 @@ def _run(args) -> int:
     try:
         scene = load_scene(args.scene, allow_outside_paths=args.allow_outside_paths)
         result = solve_scene(scene)
+        if result is None:  # a rank other than 0 of a distributed run: rank 0 reports
+            return 0
         report = scene_report(scene, result)
         if args.plot:
             from .figures.solution import plot_solution

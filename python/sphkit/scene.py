@@ -23,6 +23,9 @@ import numpy as np
 from . import geometry
 from .boundary import SIDES, Condition
 from .bvp import solve_bvp
+from .distributed import DistributedBvpResult
+from .distributed import takes as distributed_takes
+from .distributed.comm import resolve as resolve_communicator
 from .evolution import EvolveResult, evolve
 from .expressions import compile_expression
 from .geometry.generate import check_not_empty
@@ -131,8 +134,9 @@ _TIME_ROWS = (
     ("time.outputs", "[t_end]", "times in (0, t_end] to keep the solution at"),
     (
         "time.check",
-        "true",
-        "compute the spectrum first: refuse an explicit step above the limit, warn of growing modes",
+        '"auto"',
+        "compute the spectrum first: refuse an explicit step above the limit, warn of growing modes; "
+        '"auto" skips it for an implicit run of a damped operator over 400 rows, where it decides nothing',
     ),
 )
 
@@ -156,7 +160,7 @@ class TimeSettings:
     cfl: float | None = None
     integrator: str = "bdf2"
     outputs: tuple[float, ...] | None = None
-    check: bool = True
+    check: bool | str = "auto"
 
 
 @dataclass
@@ -413,9 +417,9 @@ def _parse_time(t: dict) -> TimeSettings:
         outputs = tuple(_numbers(raw, "time.outputs"))
         if not outputs or any(not 0 < v <= values["t_end"] for v in outputs):
             raise ValueError(f"time.outputs: times in (0, t_end = {values['t_end']:g}], got {t['outputs']!r}")
-    check = t.get("check", True)
-    if not isinstance(check, bool):
-        raise TypeError(f"time.check: expected true or false, got {check!r}")
+    check = t.get("check", "auto")
+    if not (isinstance(check, bool) or check == "auto"):
+        raise TypeError(f'time.check: expected true, false or "auto", got {check!r}')
     return TimeSettings(integrator=integrator, outputs=outputs, check=check, **values)
 
 
@@ -718,11 +722,23 @@ def run_scene(scene: Scene) -> dict:
 
 def solve_scene(scene: Scene):
     """The :class:`~sphkit.bvp.BvpResult` of `scene`, or its
-    :class:`~sphkit.evolution.EvolveResult` when it has a ``[time]`` table."""
+    :class:`~sphkit.evolution.EvolveResult` when it has a ``[time]`` table.
+
+    Started under an MPI launcher, a boundary value scene is solved over the ranks
+    (:mod:`sphkit.distributed`) and gathered on rank 0; the scenes the distributed path does
+    not take (a ``[time]`` table, ``solver.tolerance``, ghosts, a serial-only solver) run
+    serially on rank 0. The other ranks get None."""
+    comm, _ = resolve_communicator(None)
+    distributed = scene.time is None and scene.tolerance is None and distributed_takes(scene.method)
+    if comm is not None and distributed:
+        res = solve_bvp(scene.problem, scene.method, particles=scene.particles, comm=comm)
+        return res.gather() if isinstance(res, DistributedBvpResult) else res
+    if comm is not None and comm.Get_rank() != 0:
+        return None
     if scene.time is None:
         if scene.tolerance is not None:
-            return solve_bvp(scene.problem, scene.method, tolerance=scene.tolerance)
-        return solve_bvp(scene.problem, scene.method, particles=scene.particles)
+            return solve_bvp(scene.problem, scene.method, tolerance=scene.tolerance, comm=False)
+        return solve_bvp(scene.problem, scene.method, particles=scene.particles, comm=False)
     t = scene.time
     return evolve(
         scene.problem,

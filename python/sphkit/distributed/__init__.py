@@ -7,6 +7,6 @@ solution to one rank. Importing :mod:`sphkit` never imports MPI or PETSc: this p
 when a distributed solve runs.
 """
 
-from .bvp import DistributedBvpResult, solve_bvp
+from .bvp import DistributedBvpResult, solve_bvp, takes
 
-__all__ = ["DistributedBvpResult", "solve_bvp"]
+__all__ = ["DistributedBvpResult", "solve_bvp", "takes"]

@@ -157,6 +157,12 @@ def solve_bvp(
     return issue_warnings(result)
 
 
+def takes(method: Method) -> bool:
+    """Whether the distributed path solves with `method`: boundary rows and one of
+    :data:`~sphkit.distributed.petsc_solve.DISTRIBUTED_SOLVERS`."""
+    return method.boundary == "rows" and method.solver in petsc_solve.DISTRIBUTED_SOLVERS
+
+
 def _checked_options(options) -> dict[str, str]:
     if not isinstance(options, dict) or not all(isinstance(k, str) and k.strip("-") for k in options):
         raise TypeError("options must be a dict of PETSc option names (strings, such as 'pc_type') to values")
