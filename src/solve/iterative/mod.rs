@@ -343,6 +343,9 @@ pub struct IterativeSolver<'a> {
     /// own entries, `a_exponent` 0): the methods and the preconditioner see this matrix.
     scaled: Option<Vec<f64>>,
     a_exponent: i32,
+    /// The matrix the preconditioner was built from when it is not `A` (its entries scaled as
+    /// `A`'s are, when they are far from 1): the block ILU(0) escalation factorises it too.
+    built_from: Option<(SquareView<'a>, Option<Vec<f64>>)>,
     preconditioner: Box<dyn Preconditioner + 'a>,
     options: IterativeOptions,
     levels: usize,
@@ -370,21 +373,41 @@ impl<'a> IterativeSolver<'a> {
     /// multigrid, or CG with a non-symmetric preconditioner; `Singular` when the
     /// preconditioner cannot be built (a zero diagonal or pivot); `Interrupted`; `OutOfMemory`.
     pub fn new(a: &SquareView<'a>, options: &IterativeOptions, interrupt: &Interrupt) -> Result<Self, SphError> {
+        Self::with_preconditioner_matrix(a, None, options, interrupt)
+    }
+
+    /// Checks the options and builds the preconditioner from `p` (the preconditioner matrix;
+    /// None: `a` itself) to solve systems with `a`: PETSc's Amat/Pmat split. A low-order
+    /// operator on the same particles can precondition a high-order one whose own multigrid
+    /// hierarchy fails (docs/solve.md, "Low-order surrogate").
+    ///
+    /// Errors: those of [`IterativeSolver::new`], for `p` in place of `a` where they concern
+    /// the preconditioner, and `InvalidArgument` naming `preconditioner_matrix` when `p` is not
+    /// of `a`'s order.
+    pub fn with_preconditioner_matrix(
+        a: &SquareView<'a>,
+        p: Option<&SquareView<'a>>,
+        options: &IterativeOptions,
+        interrupt: &Interrupt,
+    ) -> Result<Self, SphError> {
         check_options(options)?;
+        if let Some(p) = p {
+            if p.n() != a.n() {
+                return Err(SphError::invalid(
+                    "preconditioner_matrix",
+                    format!("must have the order of the matrix ({}), got {}", a.n(), p.n()),
+                ));
+            }
+        }
         let t0 = Instant::now();
         let (scaled, a_exponent) = scaled_entries(a)?;
+        let built_from = match p {
+            Some(p) => Some((*p, scaled_entries(p)?.0)),
+            None => None,
+        };
         let view = matrix(a, &scaled);
-        let (preconditioner, levels, operator_complexity): (Box<dyn Preconditioner + 'a>, usize, f64) =
-            match options.preconditioner {
-                PreconditionerKind::None => (Box::new(Identity), 0, 1.0),
-                PreconditionerKind::Jacobi => (Box::new(Jacobi::new(&view)?), 0, 1.0),
-                PreconditionerKind::Ilu0 => (Box::new(Ilu0::new(&canonical_or_error(&view, "ilu0")?)?), 0, 1.0),
-                PreconditionerKind::Amg => {
-                    let amg = Amg::new(&canonical_or_error(&view, "amg")?, &options.amg, interrupt)?;
-                    let (levels, complexity) = (amg.levels(), amg.operator_complexity());
-                    (Box::new(amg), levels, complexity)
-                }
-            };
+        let source = built_from.as_ref().map_or(view, |(p, data)| matrix(p, data));
+        let (preconditioner, levels, operator_complexity) = build_preconditioner(&source, options, interrupt)?;
         let norm_inf = row_sum_norm(&view);
         if options.method == KrylovMethod::Cg && !preconditioner.is_symmetric() {
             return Err(SphError::invalid(
@@ -396,6 +419,7 @@ impl<'a> IterativeSolver<'a> {
             a: *a,
             scaled,
             a_exponent,
+            built_from,
             preconditioner,
             options: options.clone(),
             levels,
@@ -448,7 +472,11 @@ impl<'a> IterativeSolver<'a> {
         let mut progress = self.iterate(rhs, &mut solution, &first)?;
         let mut escalated_after = None;
         if escalating && !progress.converged {
-            if self.preconditioner.escalate(&matrix(&self.a, &self.scaled))? {
+            let source = match &self.built_from {
+                Some((p, data)) => matrix(p, data),
+                None => matrix(&self.a, &self.scaled),
+            };
+            if self.preconditioner.escalate(&source)? {
                 escalated_after = Some(progress.iterations);
             }
             let remaining = options.maxiter - progress.iterations;
@@ -581,6 +609,27 @@ fn scale_by_power_of_two(v: &mut [f64], mut e: i32) {
         vector::scale(factor, v);
         e -= step;
     }
+}
+
+/// The preconditioner `options` ask for, built from `source`, with the multigrid's levels and
+/// operator complexity (0 and 1 without multigrid).
+type Built<'a> = (Box<dyn Preconditioner + 'a>, usize, f64);
+
+fn build_preconditioner<'a>(
+    source: &SquareView<'_>,
+    options: &IterativeOptions,
+    interrupt: &Interrupt,
+) -> Result<Built<'a>, SphError> {
+    Ok(match options.preconditioner {
+        PreconditionerKind::None => (Box::new(Identity), 0, 1.0),
+        PreconditionerKind::Jacobi => (Box::new(Jacobi::new(source)?), 0, 1.0),
+        PreconditionerKind::Ilu0 => (Box::new(Ilu0::new(&canonical_or_error(source, "ilu0")?)?), 0, 1.0),
+        PreconditionerKind::Amg => {
+            let amg = Amg::new(&canonical_or_error(source, "amg")?, &options.amg, interrupt)?;
+            let (levels, complexity) = (amg.levels(), amg.operator_complexity());
+            (Box::new(amg), levels, complexity)
+        }
+    })
 }
 
 /// Solves `A x = b` iteratively from `x = 0`: [`IterativeSolver::new`] then

@@ -329,3 +329,59 @@ fn gmres_stops_with_an_error_when_the_preconditioner_returns_nan() {
     let result = gmres::gmres(&a.as_square().unwrap(), &mut Nan, &b, &mut x, 40, &stop, &mut Workspace::default());
     assert!(matches!(result, Err(SphError::NotConverged { .. })), "{:?}", result.map(|p| p.iterations));
 }
+
+#[test]
+fn a_preconditioner_matrix_builds_the_hierarchy_and_gives_the_same_bits_on_one_and_two_threads() {
+    // the corrected Laplacian solved, its hierarchy built from the 5-point one (the same lattice,
+    // row by row): the Amat/Pmat split, with several V-cycles per application
+    let (a, b) = poisson(90, 2);
+    let p = five_point(90);
+    let (view, p_view) = (a.as_square().unwrap(), p.as_square().unwrap());
+    let reference = direct(&a, &b);
+    let opts = IterativeOptions {
+        amg: AmgOptions { smoother: AmgSmoother::GaussSeidel, sweeps: 2, cycles: 4, ..Default::default() },
+        ..options(KrylovMethod::Gmres, PreconditionerKind::Amg)
+    };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut solver = IterativeSolver::with_preconditioner_matrix(&view, Some(&p_view), &opts, &NEVER).unwrap();
+            solver.solve(&b, &NEVER).unwrap()
+        })
+    };
+    let (one, two) = (run(1), run(2));
+    assert!(one.relative_residual <= 1e-10, "{}", one.relative_residual);
+    assert_eq!(one.residual_history, two.residual_history);
+    assert!(one.solution.iter().zip(&two.solution).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(relative_difference(&one.solution, &reference) < 1e-8);
+    // the matrix itself as its preconditioner matrix is the plain solve, bit for bit
+    let plain = solve_iterative(&view, &b, &options(KrylovMethod::Gmres, PreconditionerKind::Amg), &NEVER).unwrap();
+    let same = IterativeSolver::with_preconditioner_matrix(
+        &view,
+        Some(&view),
+        &options(KrylovMethod::Gmres, PreconditionerKind::Amg),
+        &NEVER,
+    )
+    .unwrap()
+    .solve(&b, &NEVER)
+    .unwrap();
+    assert_eq!(plain.solution, same.solution);
+}
+
+#[test]
+fn a_preconditioner_matrix_of_another_order_or_zero_cycles_is_an_invalid_argument() {
+    let (a, _) = poisson(30, 2);
+    let p = five_point(20);
+    let opts = options(KrylovMethod::Gmres, PreconditionerKind::Amg);
+    let err = IterativeSolver::with_preconditioner_matrix(
+        &a.as_square().unwrap(),
+        Some(&p.as_square().unwrap()),
+        &opts,
+        &NEVER,
+    )
+    .unwrap_err();
+    assert!(matches!(err, SphError::InvalidArgument { argument: "preconditioner_matrix", .. }), "{err}");
+    let zero = IterativeOptions { amg: AmgOptions { cycles: 0, ..Default::default() }, ..opts };
+    let err = IterativeSolver::new(&a.as_square().unwrap(), &zero, &NEVER).unwrap_err();
+    assert!(matches!(err, SphError::InvalidArgument { argument: "cycles", .. }), "{err}");
+}
