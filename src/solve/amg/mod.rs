@@ -50,6 +50,10 @@ pub struct AmgOptions {
     pub prolongator_weight: f64,
     /// The finest level's smoother.
     pub smoother: AmgSmoother,
+    /// V-cycles per application, each on the residual the previous ones left (a fixed linear
+    /// map: GMRES's guarantees hold): a closer inverse of the matrix the hierarchy was built
+    /// from, which a preconditioner matrix other than the solved one needs.
+    pub cycles: usize,
 }
 
 /// The finest level's smoother (the coarser levels' is always Gauss-Seidel: the Galerkin
@@ -106,6 +110,7 @@ impl Default for AmgOptions {
             sweeps: 1,
             prolongator_weight: 4.0 / 3.0,
             smoother: AmgSmoother::Auto,
+            cycles: 1,
         }
     }
 }
@@ -124,6 +129,9 @@ impl AmgOptions {
         }
         if self.sweeps == 0 {
             return Err(SphError::invalid("sweeps", "must be at least 1"));
+        }
+        if self.cycles == 0 {
+            return Err(SphError::invalid("cycles", "must be at least 1"));
         }
         if !(self.prolongator_weight > 0.0 && self.prolongator_weight < 2.0) {
             return Err(SphError::invalid(
@@ -178,6 +186,10 @@ pub struct Amg {
     coarsest_b: Vec<f64>,
     coarsest_x: Vec<f64>,
     sweeps: usize,
+    /// V-cycles per application, and their scratch (the residual left, the next correction).
+    cycles: usize,
+    cycle_residual: Vec<f64>,
+    cycle_correction: Vec<f64>,
 }
 
 impl Amg {
@@ -266,6 +278,9 @@ impl Amg {
             coarsest_b: vec![0.0; n],
             coarsest_x: vec![0.0; n],
             sweeps: options.sweeps,
+            cycles: options.cycles,
+            cycle_residual: Vec::new(),
+            cycle_correction: Vec::new(),
         })
     }
 
@@ -314,9 +329,31 @@ impl Amg {
         self.levels.iter().map(|l| l.x.len()).chain([self.coarsest_b.len()]).collect()
     }
 
+    /// [`AmgOptions::cycles`] V-cycles on `A x = b` from `x = 0`: the later ones each correct
+    /// `x` by a V-cycle on the residual `b - A x` (the finest operator's rounded copy).
+    fn cycles(&mut self, b: &[f64], x: &mut [f64]) {
+        self.vcycle(b, x);
+        if self.cycles < 2 || self.levels.is_empty() {
+            return; // one cycle asked for, or the one level was solved exactly
+        }
+        let n = b.len();
+        let mut residual = std::mem::take(&mut self.cycle_residual);
+        let mut correction = std::mem::take(&mut self.cycle_correction);
+        residual.resize(n, 0.0);
+        correction.resize(n, 0.0);
+        for _ in 1..self.cycles {
+            self.levels[0].a.product(x, &mut residual, false);
+            residual.iter_mut().zip(b).for_each(|(r, b)| *r = b - *r);
+            self.vcycle(&residual, &mut correction);
+            x.iter_mut().zip(&correction).for_each(|(x, c)| *x += c);
+        }
+        self.cycle_residual = residual;
+        self.cycle_correction = correction;
+    }
+
     /// One V-cycle on `A x = b` from `x = 0`.
     fn vcycle(&mut self, b: &[f64], x: &mut [f64]) {
-        let Amg { levels, last, coarsest, coarsest_b, coarsest_x, sweeps } = self;
+        let Amg { levels, last, coarsest, coarsest_b, coarsest_x, sweeps, .. } = self;
         let depth = levels.len();
         if depth == 0 {
             coarsest.solve(last, b, x);
@@ -398,7 +435,7 @@ impl Coarsest {
 
 impl Preconditioner for Amg {
     fn apply(&mut self, r: &[f64], z: &mut [f64]) {
-        self.vcycle(r, z);
+        self.cycles(r, z);
     }
     fn is_symmetric(&self) -> bool {
         // the block ILU(0) sweeps are not each other's transposes
