@@ -320,6 +320,7 @@ class AmgOptions:
         max_coarse: int | None = None,
         sweeps: int | None = None,
         smoother: str = "auto",
+        cycles: int | None = None,
     ) -> AmgOptions: ...
 
 @final
@@ -344,8 +345,10 @@ def solve_iterative(
     method: str,
     preconditioner: str,
     options: IterativeOptions | None = None,
+    preconditioner_matrix: _Matrix | None = None,
 ) -> IterativeReport:
-    """Solve A X = B iteratively for ``rhs`` of shape (k, n); Ctrl-C ends it."""
+    """Solve A X = B iteratively for ``rhs`` of shape (k, n), the preconditioner built from
+    ``preconditioner_matrix`` when given (else A); Ctrl-C ends it."""
 
 def choose_method(n: int, indptr: _I64, indices: _I64, data: _F64) -> str:
     """The method ``method="auto"`` stands for on this matrix."""

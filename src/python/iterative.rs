@@ -6,11 +6,13 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, P
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use super::convert::{copy_of, cost, run_interruptible, seconds_dict, MatrixIn};
+use super::convert::{copy_of, cost, indices_from_i64, run_interruptible, seconds_dict, MatrixIn};
+use super::errors::to_py;
 use super::solve::{rhs_parts, Pattern};
+use crate::error::SphError;
 use crate::solve::amg::AmgOptions;
 use crate::solve::iterative::{IterativeOptions, IterativeSolver};
-use crate::sparse::CsrMatrix;
+use crate::sparse::{CsrMatrix, SquareView};
 
 /// The outcome of `solve_iterative`: `x` (shape (k, n)), per column the iterations and the
 /// relative residual history, the worst true relative residual and backward error, and the
@@ -59,8 +61,8 @@ impl PyIterativeReport {
     }
 }
 
-/// The multigrid's knobs: `strength` (theta), `max_coarse`, `sweeps` (None: the core's
-/// defaults) and the finest level's `smoother` ("auto", "gauss_seidel", "ilu0").
+/// The multigrid's knobs: `strength` (theta), `max_coarse`, `sweeps`, `cycles` (V-cycles per
+/// application) (None: the core's defaults) and the finest level's `smoother` ("auto", "gauss_seidel", "ilu0").
 #[pyclass(name = "AmgOptions", module = "sphkit._native", frozen)]
 #[derive(Debug)]
 pub struct PyAmgOptions {
@@ -70,14 +72,21 @@ pub struct PyAmgOptions {
 #[pymethods]
 impl PyAmgOptions {
     #[new]
-    #[pyo3(signature = (*, strength=None, max_coarse=None, sweeps=None, smoother="auto"))]
-    fn new(strength: Option<f64>, max_coarse: Option<usize>, sweeps: Option<usize>, smoother: &str) -> PyResult<Self> {
+    #[pyo3(signature = (*, strength=None, max_coarse=None, sweeps=None, smoother="auto", cycles=None))]
+    fn new(
+        strength: Option<f64>,
+        max_coarse: Option<usize>,
+        sweeps: Option<usize>,
+        smoother: &str,
+        cycles: Option<usize>,
+    ) -> PyResult<Self> {
         let defaults = AmgOptions::default();
         Ok(PyAmgOptions {
             inner: AmgOptions {
                 strength: strength.unwrap_or(defaults.strength),
                 max_coarse: max_coarse.unwrap_or(defaults.max_coarse),
                 sweeps: sweeps.unwrap_or(defaults.sweeps),
+                cycles: cycles.unwrap_or(defaults.cycles),
                 smoother: smoother.parse().map_err(super::errors::to_py)?,
                 ..defaults
             },
@@ -116,12 +125,49 @@ impl PyIterativeOptions {
     }
 }
 
+/// A matrix the core owns, canonical (sorted and merged) for ILU(0) and multigrid.
+enum Owned {
+    AsGiven(Pattern, Vec<f64>),
+    Sorted(CsrMatrix),
+}
+
+impl Owned {
+    /// Sorts and merges the rows (of the copies) when they are not canonical; checks the arrays.
+    fn canonical(n: usize, pattern: Pattern, data: Vec<f64>) -> Result<Owned, SphError> {
+        if pattern.csr(n, &data)?.is_canonical() {
+            return Ok(Owned::AsGiven(pattern, data));
+        }
+        Ok(Owned::Sorted(CsrMatrix::from_unsorted(n, pattern.indptr, pattern.indices, data)?))
+    }
+
+    fn view(&self, n: usize) -> Result<SquareView<'_>, SphError> {
+        match self {
+            Owned::AsGiven(pattern, data) => pattern.csr(n, data),
+            Owned::Sorted(m) => m.as_square(),
+        }
+    }
+}
+
+/// A core error about the preconditioner matrix's arrays, named as the argument it came from.
+fn about_preconditioner_matrix(e: SphError) -> SphError {
+    match e {
+        SphError::InvalidArgument { argument, message } => SphError::invalid(
+            "preconditioner_matrix",
+            if argument == "preconditioner_matrix" { message } else { format!("{argument}: {message}") },
+        ),
+        other => other,
+    }
+}
+
 /// Solves A X = B iteratively for the `n` x `n` matrix A, CSR `(indptr, indices, data)` (int64,
 /// int64, float64), and `rhs` of shape (k, n) by `method` ("gmres", "bicgstab", "cg") with
-/// `preconditioner`, under `options` (None: the defaults). Ctrl-C ends it with
-/// KeyboardInterrupt within about 0.1 s of an iteration.
+/// `preconditioner`, under `options` (None: the defaults). With `preconditioner_matrix` (CSR
+/// arrays of another `n` x `n` matrix) the preconditioner is built from it instead of A; under
+/// `equilibrate` its rows are scaled by A's row scales. Ctrl-C ends it with KeyboardInterrupt
+/// within about 0.1 s of an iteration.
 #[pyfunction]
-#[pyo3(signature = (n, matrix, rhs, method, preconditioner, options=None))]
+#[pyo3(signature = (n, matrix, rhs, method, preconditioner, options=None, preconditioner_matrix=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn solve_iterative<'py>(
     py: Python<'py>,
     n: usize,
@@ -130,6 +176,7 @@ pub fn solve_iterative<'py>(
     method: &str,
     preconditioner: &str,
     options: Option<PyRef<'py, PyIterativeOptions>>,
+    preconditioner_matrix: Option<MatrixIn<'py>>,
 ) -> PyResult<PyIterativeReport> {
     let (core, equilibrate) = match &options {
         Some(o) => (o.inner.clone(), o.equilibrate),
@@ -141,30 +188,50 @@ pub fn solve_iterative<'py>(
         ..core
     };
     let (indptr, indices, data) = &matrix;
-    let mut pattern = Pattern::new(indptr, indices)?;
+    let pattern = Pattern::new(indptr, indices)?;
     let mut data = copy_of(data.as_slice()?, "data").map_err(super::errors::to_py)?;
+    let mut surrogate = match &preconditioner_matrix {
+        Some((indptr, indices, data)) => {
+            let indices_of = |a: &PyReadonlyArray1<'py, i64>| -> PyResult<Vec<usize>> {
+                indices_from_i64(a.as_slice()?, "preconditioner_matrix").map_err(to_py)
+            };
+            let pattern = Pattern { indptr: indices_of(indptr)?, indices: indices_of(indices)? };
+            let data = copy_of(data.as_slice()?, "preconditioner_matrix").map_err(super::errors::to_py)?;
+            Some((pattern, data))
+        }
+        None => None,
+    };
     let (mut b, nrhs) = rhs_parts(&rhs, n, "rhs")?;
-    let work = data.len() as f64 * cost::ROW_ENTRY * 50.0;
+    let work = (data.len() + surrogate.as_ref().map_or(0, |s| s.1.len())) as f64 * cost::ROW_ENTRY * 50.0;
     let (x, reports) = run_interruptible(py, work, |interrupt| {
+        if let Some((pattern, data)) = &surrogate {
+            pattern.csr(n, data).map_err(about_preconditioner_matrix)?; // its arrays, before any work
+        }
         if equilibrate {
             let scale = crate::solve::row_scales(&pattern.csr(n, &data)?)?;
             for (i, row) in pattern.indptr.windows(2).enumerate() {
                 data[row[0]..row[1]].iter_mut().for_each(|v| *v *= scale[i]);
             }
+            // the preconditioner approximates the scaled system's inverse: scale its rows alike
+            if let Some((pattern, data)) = &mut surrogate {
+                for (i, row) in pattern.indptr.windows(2).enumerate() {
+                    data[row[0]..row[1]].iter_mut().for_each(|v| *v *= scale[i]);
+                }
+            }
             b.iter_mut().enumerate().for_each(|(p, v)| *v *= scale[p % n]);
         }
         // multigrid and ILU(0) need canonical rows: sort and merge (our copies) when they are not
-        let sorted = if pattern.csr(n, &data)?.is_canonical() {
-            None
-        } else {
-            let (indptr, indices) = (std::mem::take(&mut pattern.indptr), std::mem::take(&mut pattern.indices));
-            Some(CsrMatrix::from_unsorted(n, indptr, indices, std::mem::take(&mut data))?)
+        let owned = Owned::canonical(n, pattern, data)?;
+        let a = owned.view(n)?;
+        let owned_p = match surrogate {
+            Some((pattern, data)) => Some(Owned::canonical(n, pattern, data).map_err(about_preconditioner_matrix)?),
+            None => None,
         };
-        let a = match &sorted {
-            Some(m) => m.as_square()?,
-            None => pattern.csr(n, &data)?,
+        let p = match &owned_p {
+            Some(o) => Some(o.view(n).map_err(about_preconditioner_matrix)?),
+            None => None,
         };
-        let mut solver = IterativeSolver::new(&a, &options, interrupt)?;
+        let mut solver = IterativeSolver::with_preconditioner_matrix(&a, p.as_ref(), &options, interrupt)?;
         let mut x = Vec::with_capacity(n * nrhs);
         let mut reports = Vec::with_capacity(nrhs);
         for column in b.chunks_exact(n) {
