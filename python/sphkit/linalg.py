@@ -207,31 +207,31 @@ def _ordering(ordering, n: int) -> dict:
     return {"permutation": perm}
 
 
-def _as_csr(A):
-    """(n, int64 indptr, int64 indices, float64 data) of a square real matrix ``A`` (the values
-    are checked in Rust: every entry finite)."""
+def _as_csr(A, name: str = "A"):
+    """(n, int64 indptr, int64 indices, float64 data) of a square real matrix ``A``, called `name`
+    in errors (the values are checked in Rust: every entry finite)."""
     if sp.issparse(A):
         if A.ndim != 2:
-            raise ValueError(f"A must be 2-D, got {A.ndim}-D")
+            raise ValueError(f"{name} must be 2-D, got {A.ndim}-D")
         if A.shape[0] != A.shape[1]:
-            raise ValueError(f"A must be square, got shape {A.shape}")
+            raise ValueError(f"{name} must be square, got shape {A.shape}")
         if A.dtype.kind not in "iuf":
-            raise TypeError(f"A must be an array of real numbers, got dtype {A.dtype}")
+            raise TypeError(f"{name} must be an array of real numbers, got dtype {A.dtype}")
         csr = A if A.format == "csr" else sp.csr_array(A)
     elif isinstance(A, np.ndarray | list | tuple) or hasattr(A, "__array__"):
-        arr = real_array(A, "A")
+        arr = real_array(A, name)
         if arr.ndim != 2:
-            raise ValueError(f"A must be a 2-D array or a scipy.sparse matrix, got {arr.ndim}-D")
+            raise ValueError(f"{name} must be a 2-D array or a scipy.sparse matrix, got {arr.ndim}-D")
         if arr.shape[0] != arr.shape[1]:
-            raise ValueError(f"A must be square, got shape {arr.shape}")
+            raise ValueError(f"{name} must be square, got shape {arr.shape}")
         if not np.isfinite(arr).all():  # a dense NaN would vanish from the sparse pattern
-            raise ValueError("A has non-finite entries (inf or NaN)")
+            raise ValueError(f"{name} has non-finite entries (inf or NaN)")
         csr = sp.csr_array(arr)
     else:
-        raise TypeError(f"A must be a scipy.sparse matrix or a 2-D array, got {type(A).__name__}")
+        raise TypeError(f"{name} must be a scipy.sparse matrix or a 2-D array, got {type(A).__name__}")
     n = csr.shape[0]
     if n == 0:
-        raise ValueError("A must have at least one row")
+        raise ValueError(f"{name} must have at least one row")
     indptr = np.ascontiguousarray(csr.indptr, dtype=np.int64)
     indices = np.ascontiguousarray(csr.indices, dtype=np.int64)
     return n, indptr, indices, np.ascontiguousarray(csr.data, dtype=np.float64)
@@ -264,6 +264,9 @@ def solve(
     maxiter: int = 1000,
     restart: int = 40,
     smoother: str = "auto",
+    preconditioner_matrix=None,
+    sweeps: int = 1,
+    cycles: int = 1,
     **renamed,
 ) -> Solution:
     """Solve ``A u = b`` and report the backward error, the condition estimate (direct methods)
@@ -280,6 +283,13 @@ def solve(
     otherwise. ``preconditioner`` (one of :data:`PRECONDITIONERS`), ``rtol`` (relative residual
     in (0, 1)), ``maxiter``, ``restart`` (GMRES basis size) and ``smoother`` (one of
     :data:`AMG_SMOOTHERS`, for ``preconditioner="amg"``) apply to the iterative methods.
+    ``preconditioner_matrix`` (a sparse or dense matrix of ``A``'s shape; None: ``A``) is the
+    matrix the preconditioner is built from, while the Krylov method solves with ``A``: a
+    low-order operator on the same particles preconditions a high-order one whose own multigrid
+    does not converge (docs/solve.md); with ``equilibrate=True`` its rows are scaled by ``A``'s
+    row scales. ``sweeps`` (smoothing sweeps before and after each coarse correction) and
+    ``cycles`` (V-cycles per application, each on the residual the last left) set the
+    multigrid's work per iteration. The direct solvers ignore these (they are still checked).
     Raises ValueError/TypeError for bad input (naming the argument), ValueError for
     ``solver="cholesky"`` on a matrix that is not symmetric positive definite,
     :class:`sphkit.SingularSystemError` for a singular system (or a zero diagonal the
@@ -291,6 +301,8 @@ def solve(
     if not isinstance(equilibrate, bool | np.bool_):
         raise TypeError(f"equilibrate must be a bool, got {type(equilibrate).__name__}")
     csr = _as_csr(A)
+    surrogate = None if preconditioner_matrix is None else _preconditioner_csr(preconditioner_matrix, csr[0])
+    work = (_count(sweeps, "sweeps"), _count(cycles, "cycles"))
     auto = method == "auto"
     if auto:
         method = _native.choose_method(*csr)
@@ -299,7 +311,7 @@ def solve(
         try:
             cap = min(maxiter, auto_maxiter(csr[0])) if auto and isinstance(maxiter, int) else maxiter
             return _solve_iterative(
-                csr, b, method, preconditioner, rtol, cap, restart, bool(equilibrate), auto, smoother
+                csr, b, method, preconditioner, rtol, cap, restart, bool(equilibrate), auto, smoother, surrogate, work
             )
         except (ConvergenceError, SingularSystemError) as exc:
             if not auto:
@@ -429,8 +441,20 @@ def choose_solver(A) -> str:
     return _native.choose_method(*_as_csr(A))
 
 
+def _preconditioner_csr(P, n: int):
+    """The CSR arrays of ``preconditioner_matrix`` (``P``), checked: square of order `n`, real,
+    finite; errors name the argument."""
+    m, indptr, indices, data = _as_csr(P, "preconditioner_matrix")
+    if m != n:
+        raise ValueError(f"preconditioner_matrix must have the shape of A, ({n}, {n}), got ({m}, {m})")
+    if not np.isfinite(data).all():
+        raise ValueError("preconditioner_matrix has non-finite entries (inf or NaN)")
+    return indptr, indices, data
+
+
 def _solve_iterative(
-    csr, b, method, preconditioner, rtol, maxiter, restart, equilibrate, give_up_early, smoother
+    csr, b, method, preconditioner, rtol, maxiter, restart, equilibrate, give_up_early, smoother, surrogate=None,
+    work=(1, 1),
 ) -> Solution:
     preconditioner = choice(preconditioner, "preconditioner", PRECONDITIONERS)
     smoother = choice(smoother, "smoother", AMG_SMOOTHERS)
@@ -441,9 +465,9 @@ def _solve_iterative(
     cols, shape = _as_rhs(b, n)
     options = _native.IterativeOptions(
         rtol=rtol, maxiter=maxiter, restart=restart, equilibrate=equilibrate, give_up_early=give_up_early,
-        amg=_native.AmgOptions(smoother=smoother),
+        amg=_native.AmgOptions(smoother=smoother, sweeps=work[0], cycles=work[1]),
     )  # fmt: skip
-    report = _native.solve_iterative(n, (indptr, indices, data), cols, method, preconditioner, options)
+    report = _native.solve_iterative(n, (indptr, indices, data), cols, method, preconditioner, options, surrogate)
     history = [np.asarray(h) for h in report.residual_history]
     return Solution(
         u=_columns_back(report.x, shape),
