@@ -13,6 +13,7 @@ from ..ordering import nested_dissection
 from .particles import Placed
 from .plan import Plan
 from .run import Record
+from .surrogate import SURROGATE_CYCLES, SURROGATE_SWEEPS, build_surrogate, surrogate_reason
 
 SINGULAR_ADVICE = (
     "check that hdx >= 1, that no two particles coincide, that a Neumann-only problem has a Dirichlet side, and "
@@ -49,10 +50,23 @@ def solve_system(
     A, b = system
     m, ps = p.method, placed.particles
     ordering, ordering_text = column_ordering(ps.points, p.reach, ps.spacing)
+    # a wide or high-order system's own multigrid may not converge: build it from the surrogate
+    A = sp.csr_array(A)
+    reason = surrogate_reason(p, placed, A)
+    surrogate = None if reason else build_surrogate(p, placed, A)
+    if not reason and surrogate is None:
+        reason = "the particles leave a surrogate row too few neighbours"
+    multigrid: dict[str, object] = {}
+    if surrogate is not None:
+        multigrid = dict(
+            preconditioner_matrix=surrogate.matrix, smoother="gauss_seidel", sweeps=SURROGATE_SWEEPS,
+            cycles=SURROGATE_CYCLES,
+        )  # fmt: skip
     try:
         sol = linear_solve(
-            A, b, solver=m.solver, ordering=ordering, equilibrate=True, preconditioner=m.preconditioner, rtol=m.rtol
-        )
+            A, b, solver=m.solver, ordering=ordering, equilibrate=True, preconditioner=m.preconditioner, rtol=m.rtol,
+            **multigrid,
+        )  # fmt: skip
     except SingularSystemError as exc:
         raise SingularSystemError(f"{exc}; {SINGULAR_ADVICE}") from None
     details: dict[str, object] = {
@@ -73,12 +87,24 @@ def solve_system(
             rtol=m.rtol,
             relative_residual=sol.relative_residual,
         )
+        if surrogate is not None:
+            details["surrogate"] = {
+                "degree": surrogate.degree,
+                "hdx": surrogate.hdx,
+                "cycles": SURROGATE_CYCLES,
+                "sweeps": SURROGATE_SWEEPS,
+            }
+        else:
+            details["surrogate"] = None
+            details["surrogate_not_used"] = reason
         smoothing = ""
         if sol.levels:
             smoothing = f" ({sol.levels} levels, {sol.smoother.replace('_', '-')} smoothing"
             if sol.escalated_after is not None:
                 smoothing += f" from iteration {sol.escalated_after}, Gauss-Seidel before"
             smoothing += ")"
+        if surrogate is not None:
+            smoothing += f" built from the {surrogate.describe()}, {SURROGATE_CYCLES} V-cycles per iteration"
         text = (
             f"iterative: {sol.solver}, preconditioner {sol.preconditioner}{smoothing}"
             + f", {sol.iterations} iterations to relative residual {sol.relative_residual:.1e}"
@@ -86,6 +112,8 @@ def solve_system(
         return (sol, warnings), [Record("solve", details, text)]
     if sol.fallback:
         details.update(fallback=sol.fallback, fallback_kind=sol.fallback_kind)
+        if surrogate is not None:
+            details["surrogate"] = {"degree": surrogate.degree, "hdx": surrogate.hdx, "tried": True}
     details.update(ordering=sol.ordering, condition=sol.condition)
     if sol.condition > CONDITION_WARNING:
         warnings.append(
