@@ -17,10 +17,17 @@ For each configuration, in one process and the same run:
   reference: the iterative path must reach rtol 1e-10 wherever it solves);
 - ``sphkit``: ``sphkit.solve(solver="gmres", preconditioner="amg", rtol=1e-10, maxiter=100)``,
   which stops on the true residual; setup and solve together;
+- ``surrogate``: the same GMRES with the multigrid built from the pipeline's low-order
+  surrogate (``sphkit.pipeline.surrogate``: degree 3 at h = 1.3 dx, the system's boundary rows,
+  rows scaled as the system's), Gauss-Seidel smoothing, its sweeps and V-cycles per iteration;
+  marked ``*`` where the solve stage's rule uses it;
 - ``pyamg``: ``smoothed_aggregation_solver(A, strength=("classical", {"theta": 0.25}))`` and its
   GMRES, with ``tol`` tightened by 10x until the true residual reaches 1e-10 (its ``tol``
   applies to the preconditioned residual), at most 300 iterations; setup and solve together;
-- ``auto``: ``sphkit.solve(solver="auto")``: what it chose.
+- ``auto``: the pipeline's solve stage (``solver="auto"``, with the surrogate where its rule
+  says): what it chose ("+ surrogate" when it used one).
+
+A solve that does not converge shows the relative residual it reached in parentheses.
 
 Times are single runs (each case takes seconds; the ratios between peers of one row are what the
 table is for). ``--quick`` halves the sizes.
@@ -119,11 +126,14 @@ def _problem(shape: str, neumann: bool):
 
 
 def _system(config: dict):
-    """(A equilibrated, b, particles, exact, reach) as the pipeline's stages build them."""
+    """(A equilibrated, b, particles, exact, reach, damping, the surrogate's matrix with A's row
+    scales (None when the particles leave it too few neighbours), whether the solve stage's rule
+    uses it, and the raw system for the solve stage) as the pipeline's stages build them."""
     import scipy.sparse as sp
 
     from sphkit import bvp
     from sphkit.pipeline.compose import assemble_system
+    from sphkit.pipeline.surrogate import build_surrogate, surrogate_reason
 
     problem = _problem(config["shape"], config["neumann"])
     size = config["size"]
@@ -132,12 +142,15 @@ def _system(config: dict):
                         damping=config["damping"], **sizing)  # fmt: skip
     system = assemble_system(problem, method)
     plan, placed, b = system.plan, system.placed, system.b
-    A = sp.csr_array(system.A)
-    scale = 1.0 / np.asarray(abs(A).max(axis=1).todense()).ravel()
-    A = sp.csr_array(sp.diags_array(scale) @ A)
+    raw = sp.csr_array(system.A)
+    scale = 1.0 / np.asarray(abs(raw).max(axis=1).todense()).ravel()
+    A = sp.csr_array(sp.diags_array(scale) @ raw)
     A.sort_indices()
+    surrogate = build_surrogate(plan, placed, raw)
+    S = None if surrogate is None else sp.csr_array(sp.diags_array(scale) @ surrogate.matrix)
+    ruled = surrogate_reason(plan, placed, raw) == ""
     ps = placed.particles
-    return A, scale * b, ps, problem.exact(ps.points), plan.reach, plan.damping
+    return A, scale * b, ps, problem.exact(ps.points), plan.reach, plan.damping, S, ruled, system
 
 
 def run_case(name: str) -> dict:
@@ -145,10 +158,12 @@ def run_case(name: str) -> dict:
     import pyamg
 
     import sphkit
+    from sphkit.pipeline.solve import solve_system
+    from sphkit.pipeline.surrogate import SURROGATE_CYCLES, SURROGATE_SWEEPS
 
     config = CONFIGS[name]
     t0 = time.perf_counter()
-    A, b, ps, exact, reach, damping = _system(config)
+    A, b, ps, exact, reach, damping, S, ruled, system = _system(config)
     out: dict = {"name": name, "n": A.shape[0], "nnz_row": A.nnz / A.shape[0], "damping": damping}
     out["assembly"] = time.perf_counter() - t0
     scale = max(np.abs(exact).max(), 1e-300)
@@ -170,7 +185,24 @@ def run_case(name: str) -> dict:
             "error": float(np.abs(it.u - exact).max() / scale),
         }
     except Exception as exc:
-        out["sphkit"] = {"failed": f"{type(exc).__name__}: {exc}"[:300], "seconds": time.perf_counter() - t}
+        out["sphkit"] = _failure(exc, t)
+    t = time.perf_counter()
+    if S is None:
+        out["surrogate"] = {"failed": "the particles leave a surrogate row too few neighbours", "seconds": 0.0}
+    else:
+        try:
+            it = sphkit.solve(
+                A, b, solver="gmres", preconditioner="amg", rtol=1e-10, maxiter=ITERATIONS, preconditioner_matrix=S,
+                smoother="gauss_seidel", sweeps=SURROGATE_SWEEPS, cycles=SURROGATE_CYCLES,
+            )  # fmt: skip
+            out["surrogate"] = {
+                "seconds": time.perf_counter() - t,
+                "iterations": it.iterations,
+                "error": float(np.abs(it.u - exact).max() / scale),
+            }
+        except Exception as exc:
+            out["surrogate"] = _failure(exc, t)
+    out["surrogate"]["ruled"] = ruled
     t = time.perf_counter()
     ml = pyamg.smoothed_aggregation_solver(A, strength=("classical", {"theta": 0.25}))
     setup = time.perf_counter() - t
@@ -186,15 +218,35 @@ def run_case(name: str) -> dict:
             break
     t = time.perf_counter()
     try:
-        auto = sphkit.solve(A, b, ordering=order)
-        out["auto"] = {"solver": auto.solver, "seconds": time.perf_counter() - t, "fallback": auto.fallback_kind}
+        (auto, _), records = solve_system(system.plan, system.placed, (system.A, system.b))
+        used = bool(records[0].details.get("surrogate"))
+        out["auto"] = {
+            "solver": auto.solver + (" + surrogate" if used and auto.solver == "gmres" else ""),
+            "seconds": time.perf_counter() - t,
+            "fallback": auto.fallback_kind,
+        }
     except Exception as exc:
         out["auto"] = {"solver": type(exc).__name__, "seconds": time.perf_counter() - t}
     return out
 
 
+def _failure(exc: Exception, started: float) -> dict:
+    """A solve that raised: what, the relative residual it reached (if it says) and the time."""
+    return {
+        "failed": f"{type(exc).__name__}: {exc}"[:300],
+        "seconds": time.perf_counter() - started,
+        "reached": getattr(exc, "relative_residual", None),
+    }
+
+
+def _unconverged(cell: dict) -> tuple[str, str]:
+    """The iterations and time cells of a solve that did not converge."""
+    reached = cell.get("reached")
+    return ("no" + (f" ({reached:.0e})" if reached is not None else ""), f"({cell['seconds']:.2f})")
+
+
 def _row(r: dict) -> str:
-    lu, it, pa, auto = r["lu"], r["sphkit"], r["pyamg"], r["auto"]
+    lu, it, pa, auto, sur = r["lu"], r["sphkit"], r["pyamg"], r["auto"], r["surrogate"]
     lu_cell = f"{lu['seconds']:.2f} s" if "seconds" in lu else "fails"
     if "iterations" in it:
         smoother = it["smoother"].replace("_", "-")
@@ -203,7 +255,14 @@ def _row(r: dict) -> str:
         it_cell = f"{it['iterations']} ({smoother})"
         it_time = f"{it['seconds']:.2f}"
     else:
-        it_cell, it_time = "no", f"({it['seconds']:.2f})"
+        it_cell, it_time = _unconverged(it)
+    if "iterations" in sur:
+        sur_cell, sur_time = f"{sur['iterations']}", f"{sur['seconds']:.2f}"
+    elif sur["seconds"]:
+        sur_cell, sur_time = _unconverged(sur)
+    else:
+        sur_cell, sur_time = "none", ""
+    sur_cell += "*" if sur["ruled"] else ""
     if "seconds" in pa:
         pa_cell = f"{pa['iterations']} / {pa['seconds']:.2f}"
         ratio = f"{pa['seconds'] / it['seconds']:.1f}" if "iterations" in it else ""
@@ -211,8 +270,13 @@ def _row(r: dict) -> str:
         pa_cell, ratio = "no", ""
     return (
         f"| {r['name']} | {r['n']:,} | {r['nnz_row']:.0f} | {r['damping']} | {lu_cell} | {it_cell} | {it_time} | "
-        f"{pa_cell} | {ratio} | {auto['solver']} |"
+        f"{sur_cell} | {sur_time} | {pa_cell} | {ratio} | {auto['solver']} |"
     )
+
+
+def solvable_rows(rows: list[dict]) -> list[dict]:
+    """The rows the sparse LU solved."""
+    return [r for r in rows if "seconds" in r["lu"]]
 
 
 def main() -> None:
@@ -240,6 +304,9 @@ def main() -> None:
         rows.append(r)
         print(_row(r), file=sys.stderr, flush=True)
     converged = [r for r in rows if "iterations" in r["sphkit"]]
+    ruled = [r for r in rows if r["surrogate"]["ruled"]]
+    either = [r for r in solvable_rows(rows) if "iterations" in r["sphkit"] or "iterations" in r["surrogate"]]
+    path = [r for r in rows if "iterations" in (r["surrogate"] if r["surrogate"]["ruled"] else r["sphkit"])]
     solvable = [r for r in rows if "seconds" in r["lu"]]
     reached = [r for r in solvable if "iterations" in r["sphkit"]]
     faster = [r for r in converged if "seconds" in r["pyamg"]]
@@ -248,12 +315,14 @@ def main() -> None:
         f"Machine: {cpu_model()}, {os.cpu_count()} cores; single runs per cell.",
         "",
         "| configuration | unknowns | entries / row | damping | sparse LU | sphkit iterations (smoother) | "
-        "sphkit s | pyamg iterations / s | pyamg / sphkit | auto |",
-        "|---|---:|---:|---|---:|---|---:|---:|---:|---|",
+        "sphkit s | surrogate iterations | surrogate s | pyamg iterations / s | pyamg / sphkit | auto |",
+        "|---|---:|---:|---|---:|---|---:|---:|---:|---:|---:|---|",
         *(_row(r) for r in rows),
         "",
         f"The iterative path reached rtol 1e-10 within {ITERATIONS} iterations in {len(reached)} of the "
         f"{len(solvable)} configurations the sparse LU solves ({len(converged)} of {len(rows)} in all).",
+        f"With the surrogate where the solve stage's rule puts it ({len(ruled)} configurations, marked *), "
+        f"{len(path)} of {len(rows)} converge; with the better of the two, {len(either)}.",
     ]
     if ratios:
         lines.append(
