@@ -453,7 +453,17 @@ def _preconditioner_csr(P, n: int):
 
 
 def _solve_iterative(
-    csr, b, method, preconditioner, rtol, maxiter, restart, equilibrate, give_up_early, smoother, surrogate=None,
+    csr,
+    b,
+    method,
+    preconditioner,
+    rtol,
+    maxiter,
+    restart,
+    equilibrate,
+    give_up_early,
+    smoother,
+    surrogate=None,
     work=(1, 1),
 ) -> Solution:
     preconditioner = choice(preconditioner, "preconditioner", PRECONDITIONERS)

@@ -56,16 +56,15 @@ def solve_system(
     surrogate = None if reason else build_surrogate(p, placed, A)
     if not reason and surrogate is None:
         reason = "the particles leave a surrogate row too few neighbours"
-    multigrid: dict[str, object] = {}
+    # its hierarchy wants several V-cycles per iteration (docs/solve.md, "Low-order surrogate")
+    smoother, sweeps, cycles = "auto", 1, 1
     if surrogate is not None:
-        multigrid = dict(
-            preconditioner_matrix=surrogate.matrix, smoother="gauss_seidel", sweeps=SURROGATE_SWEEPS,
-            cycles=SURROGATE_CYCLES,
-        )  # fmt: skip
+        smoother, sweeps, cycles = "gauss_seidel", SURROGATE_SWEEPS, SURROGATE_CYCLES
     try:
         sol = linear_solve(
             A, b, solver=m.solver, ordering=ordering, equilibrate=True, preconditioner=m.preconditioner, rtol=m.rtol,
-            **multigrid,
+            preconditioner_matrix=None if surrogate is None else surrogate.matrix, smoother=smoother, sweeps=sweeps,
+            cycles=cycles,
         )  # fmt: skip
     except SingularSystemError as exc:
         raise SingularSystemError(f"{exc}; {SINGULAR_ADVICE}") from None

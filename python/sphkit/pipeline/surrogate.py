@@ -18,6 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InsufficientNeighboursError
+from ..linalg import KRYLOV_SOLVERS, choose_solver
 from ..operators import Assembly, equation_operator
 from .particles import Placed
 from .plan import Plan
@@ -51,7 +52,8 @@ class Surrogate:
 def surrogate_reason(p: Plan, placed: Placed, A: sp.csr_array) -> str:
     """Why the system gets no surrogate (``""``: it does). Measured in docs/solve.md: the
     surrogate helps degree 5 and 7 on wide stencils; Neumann rows make its multigrid diverge
-    (the plate with a hole at degree 5); ghosts and 1D are not handled (1D goes to the band LU)."""
+    (the plate with a hole at degree 5); ghosts and 1D are not handled (1D goes to the band LU),
+    nor systems ``auto`` gives a direct solver (small or banded)."""
     m = p.method
     if m.solver != "auto" or m.preconditioner != "amg":
         return "the method names its solver or preconditioner"
@@ -65,6 +67,8 @@ def surrogate_reason(p: Plan, placed: Placed, A: sp.csr_array) -> str:
         return "Neumann rows"
     if A.nnz < SURROGATE_MIN_ENTRIES * A.shape[0]:
         return f"fewer than {SURROGATE_MIN_ENTRIES} entries per row"
+    if choose_solver(A) not in KRYLOV_SOLVERS:
+        return "auto solves it directly"
     return ""
 
 
