@@ -274,11 +274,6 @@ def _row(r: dict) -> str:
     )
 
 
-def solvable_rows(rows: list[dict]) -> list[dict]:
-    """The rows the sparse LU solved."""
-    return [r for r in rows if "seconds" in r["lu"]]
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--only", default="", help="comma-separated configuration names (default: all)")
@@ -305,7 +300,7 @@ def main() -> None:
         print(_row(r), file=sys.stderr, flush=True)
     converged = [r for r in rows if "iterations" in r["sphkit"]]
     ruled = [r for r in rows if r["surrogate"]["ruled"]]
-    either = [r for r in solvable_rows(rows) if "iterations" in r["sphkit"] or "iterations" in r["surrogate"]]
+    either = [r for r in rows if "iterations" in r["sphkit"] or "iterations" in r["surrogate"]]
     path = [r for r in rows if "iterations" in (r["surrogate"] if r["surrogate"]["ruled"] else r["sphkit"])]
     solvable = [r for r in rows if "seconds" in r["lu"]]
     reached = [r for r in solvable if "iterations" in r["sphkit"]]
