@@ -195,15 +195,25 @@ pub fn run_interruptible<T: Send>(
     f: impl FnOnce(&crate::interrupt::Interrupt) -> Result<T, SphError> + Send,
 ) -> PyResult<T> {
     let interrupt = crate::interrupt::Interrupt::new();
+    // the task waits here until a thread takes it: the worker, or this thread when the system
+    // cannot start one (out of threads, or of address space for a stack)
+    let task = std::sync::Mutex::new(Some(f));
     let (result, signal) = py.detach(|| {
         std::thread::scope(|scope| {
             let (done, finished) = std::sync::mpsc::channel::<()>();
-            let interrupt = &interrupt;
-            let worker = scope.spawn(move || {
+            let (interrupt, task) = (&interrupt, &task);
+            let take = move || task.lock().unwrap_or_else(|e| e.into_inner()).take().expect("taken once");
+            let spawned = std::thread::Builder::new().name("sphkit-worker".into()).spawn_scoped(scope, move || {
+                let f = take();
                 let result = on_a_pool(work_ns, || f(interrupt));
                 let _ = done.send(());
                 result
             });
+            let worker = match spawned {
+                Ok(worker) => worker,
+                // no watcher then: the work runs here, to its end, without Ctrl-C
+                Err(_) => return (Ok(on_a_pool(work_ns, || take()(interrupt))), None),
+            };
             let mut signal = None;
             while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = finished.recv_timeout(SIGNAL_CHECK) {
                 if signal.is_none() {
