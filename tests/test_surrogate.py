@@ -34,7 +34,8 @@ def equilibrated(system):
     """(A, b, S) with every row divided by the largest entry of A's row, as the solve stage does."""
     A = sp.csr_array(system.A)
     scale = 1.0 / abs(A).max(axis=1).toarray().ravel()
-    surrogate = build_surrogate(system.plan, system.placed, A)
+    assert system.surrogate_search is not None  # the plan asked for the surrogate's neighbours
+    surrogate = build_surrogate(system.plan, system.placed, system.surrogate_search, A)
     assert surrogate is not None
     D = sp.diags_array(scale)
     return sp.csr_array(D @ A), scale * system.b, sp.csr_array(D @ surrogate.matrix)
@@ -96,3 +97,16 @@ def test_the_preconditioner_matrix_gives_the_plain_solve_when_it_is_the_matrix()
 def test_bad_preconditioner_matrices_name_themselves(P, kwargs, exc, text):
     with pytest.raises(exc, match=text):
         sphkit.solve(laplacian_2d(5), np.ones(25), solver="gmres", preconditioner_matrix=P, **kwargs)
+
+
+def test_the_plan_makes_the_surrogate_search_only_where_it_may_be_used():
+    from sphkit.pipeline.plan import plan
+
+    wide, _ = plan(poisson_2d(), WIDE)
+    assert wide.request("surrogate") is not None
+    narrow, _ = plan(poisson_2d(), Method(n=50, degree=3))
+    assert narrow.request("surrogate") is None
+    named, _ = plan(poisson_2d(), Method(n=50, degree=7, hdx=3.5, solver="gmres"))
+    assert named.request("surrogate") is None
+    res = solve_bvp(poisson_2d(), WIDE)
+    assert any(r.details.get("purpose") == "surrogate" for r in res.built if r.stage == "neighbours")

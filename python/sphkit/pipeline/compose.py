@@ -10,6 +10,7 @@ import scipy.sparse as sp
 
 from .. import boundary as bc
 from ..linalg import Solution
+from ..operators import Assembly
 from ..particles import ParticleSet
 from .boundary import apply_boundary
 from .method import Method
@@ -50,6 +51,8 @@ class System:
     placed: Placed
     A: sp.csr_array
     b: np.ndarray
+    #: the neighbours stage's search for the low-order surrogate (None when the plan makes none)
+    surrogate_search: Assembly | None = None
 
 
 def assemble_system(
@@ -63,14 +66,14 @@ def assemble_system(
     neighbourhoods = run.stage("neighbours", find_neighbours, p, placed)
     ops = run.stage("operators", assemble_operators, p, placed, neighbourhoods)
     A, b = run.stage("boundary", apply_boundary, p, placed, ops)
-    return System(p, placed, A, b)
+    return System(p, placed, A, b, neighbourhoods.surrogate)
 
 
 def solve_stages(problem: Problem, method: Method, particles: ParticleSet | None, run: Run) -> Solved:
     """The six stages of a boundary value solve, in order, each timed by `run`."""
     system = assemble_system(problem, method, particles, run)
     p, placed = system.plan, system.placed
-    sol, solve_warnings = run.stage("solve", solve_system, p, placed, (system.A, system.b))
+    sol, solve_warnings = run.stage("solve", solve_system, p, placed, (system.A, system.b), system.surrogate_search)
     points = placed.particles.points
     exact = bc.evaluate(problem.exact, points, "exact") if problem.exact is not None else None
     return Solved(p, placed, sol, exact, [*p.warnings, *solve_warnings])

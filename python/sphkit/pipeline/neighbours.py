@@ -3,8 +3,9 @@
 Each request (:class:`~sphkit.pipeline.plan.NeighbourRequest`) becomes a pattern the operators
 stage assembles on without searching again: the equation rows' (an
 :class:`~sphkit.operators.Assembly` with its pattern found), the Neumann rows' (likewise, their
-one-sided reach) and the damping fits' (:class:`~sphkit.neighbour_search.FitNeighbourhoods`, widened
-where a fit finds too few neighbours).
+one-sided reach), the damping fits' (:class:`~sphkit.neighbour_search.FitNeighbourhoods`, widened
+where a fit finds too few neighbours) and the low-order surrogate's (an Assembly at its narrow
+h, which the solve stage assembles on when the system wants it).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from ..operators import Assembly
 from .particles import Placed
 from .plan import Plan
 from .run import Record
+from .surrogate import surrogate_assembly
 
 
 @dataclass(frozen=True)
@@ -31,6 +33,8 @@ class Neighbourhoods:
     neumann: Assembly | None
     #: the damping fits' neighbours (None without damping)
     damping: FitNeighbourhoods | None
+    #: the low-order surrogate's inputs with its pattern (None when the plan makes no surrogate)
+    surrogate: Assembly | None = None
 
 
 def find_neighbours(p: Plan, placed: Placed) -> tuple[Neighbourhoods, list[Record]]:
@@ -59,7 +63,12 @@ def find_neighbours(p: Plan, placed: Placed) -> tuple[Neighbourhoods, list[Recor
     if p.damping == "residual":
         damping = fit_neighbourhoods(ps.points, p.method.degree, spacings)
         records.append(_record(p.request("damping"), len(damping.indices), float(damping.radius.max())))
-    return Neighbourhoods(equations, neumann, damping), records
+    surrogate = None
+    if p.request("surrogate") is not None:
+        surrogate = surrogate_assembly(p, placed)
+        surrogate.find_neighbours()
+        records.append(_record(p.request("surrogate"), surrogate.pairs, surrogate.radius))
+    return Neighbourhoods(equations, neumann, damping, surrogate), records
 
 
 def _record(request, pairs: int, radius: float) -> Record:

@@ -24,6 +24,7 @@ from .advice import plan_warnings
 from .method import Method, default_hdx
 from .problem import Problem
 from .run import Record
+from .surrogate import SURROGATE_HDX, planned_reason
 
 #: particles per axis on a box when the method gives neither n nor spacing
 DEFAULT_N = 100
@@ -140,6 +141,9 @@ def plan(
     if damping == "residual":
         needed = 2 * math.comb(method.degree + dim, dim)
         requests.append(NeighbourRequest("damping", "all", fit_radius(method.degree), False, needed, WIDEN, WIDENINGS))
+    if steady and not planned_reason(method, dim, neumann):
+        # the low-order surrogate a wide high-order system's multigrid may be built from
+        requests.append(NeighbourRequest("surrogate", "all", kernel.support * SURROGATE_HDX))
     p = Plan(
         problem,
         method,

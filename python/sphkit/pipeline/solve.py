@@ -9,6 +9,7 @@ import scipy.sparse as sp
 from ..errors import SingularSystemError
 from ..linalg import CONDITION_WARNING, KRYLOV_SOLVERS, Solution
 from ..linalg import solve as linear_solve
+from ..operators import Assembly
 from ..ordering import nested_dissection
 from .particles import Placed
 from .plan import Plan
@@ -40,20 +41,22 @@ def column_ordering(points: np.ndarray, radius: float, spacing: float) -> tuple[
 
 
 def solve_system(
-    p: Plan, placed: Placed, system: tuple[sp.csr_array, np.ndarray]
+    p: Plan, placed: Placed, system: tuple[sp.csr_array, np.ndarray], surrogate_search: Assembly | None = None
 ) -> tuple[tuple[Solution, list[str]], list[Record]]:
     """The solve stage: the rows equilibrated (each row's largest entry 1: boundary rows ~1 and
     equation rows ~a/dx^2 otherwise make the condition grow with 1/dx^2, e.g. 1e22 on a 1e-8
     domain) and the linear solve, by the solver ``auto`` chooses unless the method names one;
     singular systems raise :class:`sphkit.SingularSystemError` and unconverged iterative solves
-    :class:`sphkit.ConvergenceError`, saying what to change; ill-conditioned ones add a warning."""
+    :class:`sphkit.ConvergenceError`, saying what to change; ill-conditioned ones add a warning.
+    `surrogate_search` is the neighbours stage's search for the low-order surrogate (None when
+    the plan makes none)."""
     A, b = system
     m, ps = p.method, placed.particles
     ordering, ordering_text = column_ordering(ps.points, p.reach, ps.spacing)
     # a wide or high-order system's own multigrid may not converge: build it from the surrogate
     A = sp.csr_array(A)
-    reason = surrogate_reason(p, placed, A)
-    surrogate = None if reason else build_surrogate(p, placed, A)
+    reason = surrogate_reason(p, surrogate_search, A)
+    surrogate = None if reason or surrogate_search is None else build_surrogate(p, placed, surrogate_search, A)
     if not reason and surrogate is None:
         reason = "the particles leave a surrogate row too few neighbours"
     # its hierarchy wants several V-cycles per iteration (docs/solve.md, "Low-order surrogate")

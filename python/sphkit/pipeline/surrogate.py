@@ -13,6 +13,7 @@ iterations on the 2D lattice). GMRES solves the real system, preconditioned by
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
@@ -20,8 +21,11 @@ import scipy.sparse as sp
 from ..errors import InsufficientNeighboursError
 from ..linalg import KRYLOV_SOLVERS, choose_solver
 from ..operators import Assembly, equation_operator
-from .particles import Placed
-from .plan import Plan
+
+if TYPE_CHECKING:  # the plan makes the surrogate's neighbour request: no import cycle
+    from .method import Method
+    from .particles import Placed
+    from .plan import Plan
 
 #: the surrogate's degree and h (in spacings): the narrowest stencil the multigrid suits best
 SURROGATE_DEGREE = 3
@@ -49,22 +53,32 @@ class Surrogate:
         return f"degree-{self.degree} surrogate at hdx {self.hdx:g}"
 
 
-def surrogate_reason(p: Plan, placed: Placed, A: sp.csr_array) -> str:
-    """Why the system gets no surrogate (``""``: it does). Measured in docs/solve.md: the
-    surrogate helps degree 5 and 7 on wide stencils; Neumann rows make its multigrid diverge
-    (the plate with a hole at degree 5); ghosts and 1D are not handled (1D goes to the band LU),
-    nor systems ``auto`` gives a direct solver (small or banded)."""
-    m = p.method
+def planned_reason(m: Method, dim: int, neumann: bool) -> str:
+    """Why a solve with method `m` in `dim` dimensions (with Neumann rows or not) cannot get a
+    surrogate, known before anything is built (``""``: it may, and the plan asks for its
+    neighbours). Measured in docs/solve.md: the surrogate helps degree 5 and 7 on wide
+    stencils; Neumann rows make its multigrid diverge (the plate with a hole at degree 5);
+    ghosts and 1D are not handled (1D goes to the band LU)."""
     if m.solver != "auto" or m.preconditioner != "amg":
         return "the method names its solver or preconditioner"
-    if p.problem.dim < 2:
+    if dim < 2:
         return "1D"
     if m.form != "corrected" or m.degree < SURROGATE_MIN_DEGREE:
         return f"degree below {SURROGATE_MIN_DEGREE}"
-    if placed.rows is None:
+    if m.boundary == "ghost":
         return "ghost boundary"
-    if len(placed.rows.neumann):
+    if neumann:
         return "Neumann rows"
+    return ""
+
+
+def surrogate_reason(p: Plan, found: Assembly | None, A: sp.csr_array) -> str:
+    """Why the system gets no surrogate (``""``: it does): what the plan knew
+    (:func:`planned_reason`; `found` is then the surrogate's neighbours, None otherwise), and
+    what the system shows: too few entries per row, or a size and shape ``auto`` solves
+    directly (small or banded)."""
+    if found is None:
+        return planned_reason(p.method, p.problem.dim, p.problem.has_neumann) or "not planned"
     if A.nnz < SURROGATE_MIN_ENTRIES * A.shape[0]:
         return f"fewer than {SURROGATE_MIN_ENTRIES} entries per row"
     if choose_solver(A) not in KRYLOV_SOLVERS:
@@ -72,16 +86,14 @@ def surrogate_reason(p: Plan, placed: Placed, A: sp.csr_array) -> str:
     return ""
 
 
-def build_surrogate(p: Plan, placed: Placed, A: sp.csr_array) -> Surrogate | None:
+def build_surrogate(p: Plan, placed: Placed, assembly: Assembly, A: sp.csr_array) -> Surrogate | None:
     """The surrogate of the system ``A``: its equation rows replaced by the equation operator at
-    :data:`SURROGATE_DEGREE` and :data:`SURROGATE_HDX` (its own narrow neighbour search), its
-    boundary rows kept as they are. None when the particles leave a surrogate row too few
-    neighbours (generated particles at the narrow h)."""
+    :data:`SURROGATE_DEGREE` on `assembly` (the neighbours stage's search at
+    :data:`SURROGATE_HDX`), its boundary rows kept as they are. None when the particles leave a
+    surrogate row too few neighbours (generated particles at the narrow h)."""
     ps = placed.particles
     n = len(ps.points)
     equations = placed.equations
-    h = SURROGATE_HDX * p.spacing if ps.spacings is None else SURROGATE_HDX * ps.spacings
-    assembly = Assembly(ps.points, ps.volumes, p.kernel, h)
     subset = None if len(equations) == n else equations
     try:
         L, _ = equation_operator(assembly, p.problem.coefficients, "corrected", SURROGATE_DEGREE, 0.1, rows=subset)
@@ -96,3 +108,11 @@ def build_surrogate(p: Plan, placed: Placed, A: sp.csr_array) -> Surrogate | Non
     S = sp.csr_array(stacked[position])
     S.sort_indices()
     return Surrogate(S, SURROGATE_DEGREE, SURROGATE_HDX)
+
+
+def surrogate_assembly(p: Plan, placed: Placed) -> Assembly:
+    """The inputs of the surrogate's assembly at :data:`SURROGATE_HDX`, its pattern not yet
+    found (the neighbours stage finds it, for the plan's "surrogate" request)."""
+    ps = placed.particles
+    h = SURROGATE_HDX * p.spacing if ps.spacings is None else SURROGATE_HDX * ps.spacings
+    return Assembly(ps.points, ps.volumes, p.kernel, h)
