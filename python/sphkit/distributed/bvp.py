@@ -6,7 +6,7 @@ places every particle (the serial stage), partitions them by recursive coordinat
 with halos as wide as the plan's widest neighbour search, and scatters each rank its share;
 ``neighbours`` and ``operators``: the serial stages on the share, assembling the owned rows;
 ``boundary``: the owned rows of the system; ``solve``: equilibrated rows in a PETSc MPIAIJ
-matrix, KSP GMRES with GAMG. A failure on any rank raises on every rank.
+matrix, KSP GMRES with hypre's BoomerAMG. A failure on any rank raises on every rank.
 """
 
 from __future__ import annotations
@@ -131,6 +131,7 @@ def solve_bvp(
     nb = collectively(comm, run.stage, "neighbours", find_neighbours, p, placed)
     ops = collectively(comm, run.stage, "operators", assemble_operators, p, placed, nb)
     G, b = collectively(comm, run.stage, "boundary", _owned_system, p, share, ops)
+    del placed, nb, ops  # the operators' memory, before the solve's
     sol = collectively(comm, run.stage, "solve", _solve, comm, PETSc, p, G, b, checked, how)
     points = share.points[: share.owned]
     exact = bc.evaluate(problem.exact, points, "exact") if problem.exact is not None else None

@@ -2,7 +2,7 @@
 (exact preallocation: PETSc takes the rows' CSR arrays), and PETSc's KSP.
 
 The Krylov solves match the serial iterative path: preconditioned on the right by algebraic
-multigrid (PCGAMG), stopped when the true residual ``||b - A u||_2 <= rtol ||b||_2``. The
+multigrid (hypre's BoomerAMG), stopped when the true residual ``||b - A u||_2 <= rtol ||b||_2``. The
 method's ``solver`` picks the settings (:data:`SETTINGS`): ``"auto"`` runs GMRES for at most
 :func:`sphkit.linalg.auto_maxiter` iterations and, when it does not converge, factorises with
 SuperLU_DIST if the system has at most :data:`AUTO_DIRECT_MAX` unknowns (a
@@ -21,8 +21,17 @@ import scipy.sparse as sp
 from ..errors import ConvergenceError, SingularSystemError
 from ..linalg import auto_maxiter
 
-#: PETSc settings (option names without the dash) per method solver on the distributed path
-KRYLOV = {"pc_type": "gamg", "ksp_gmres_restart": "40"}
+#: PETSc settings (option names without the dash) per method solver on the distributed path.
+#: The Krylov methods take hypre's BoomerAMG with HMIS coarsening and extended+i
+#: interpolation: on 2D Poisson at 1000^2 over 2 ranks, 8 iterations and 6.7-8.2 s end to end,
+#: against GAMG's 22 and 8.4-9.6 s (its setup alone 2.3-3.0 s; docs/distributed.md)
+KRYLOV = {
+    "pc_type": "hypre",
+    "pc_hypre_type": "boomeramg",
+    "pc_hypre_boomeramg_coarsen_type": "HMIS",
+    "pc_hypre_boomeramg_interp_type": "ext+i",
+    "ksp_gmres_restart": "40",
+}
 SETTINGS: dict[str, dict[str, str]] = {
     "gmres": {"ksp_type": "gmres", **KRYLOV},
     "bicgstab": {"ksp_type": "bcgs", **KRYLOV},
@@ -54,16 +63,18 @@ class DistributedSolution:
 
 
 def equilibrated(A: sp.csr_array, b: np.ndarray) -> tuple[sp.csr_array, np.ndarray]:
-    """The rows of ``A u = b`` scaled so each row's largest entry is 1, as the serial solve
-    stage does (a zero row is a :class:`sphkit.SingularSystemError` naming it)."""
-    rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
-    largest = np.zeros(A.shape[0])
-    np.maximum.at(largest, rows, np.abs(A.data))
+    """The rows of ``A u = b`` scaled in place so each row's largest entry is 1, as the serial
+    solve stage does (an empty or zero row is a :class:`sphkit.SingularSystemError` naming it)."""
+    counts = np.diff(A.indptr)
+    if counts.size and counts.min() == 0:
+        raise SingularSystemError(f"row {int(np.argmin(counts))} of this rank's rows is empty: the system is singular")
+    largest = np.maximum.reduceat(np.abs(A.data), A.indptr[:-1]) if counts.size else np.zeros(0)
     zero = np.flatnonzero(largest == 0)
     if zero.size:
         raise SingularSystemError(f"row {int(zero[0])} of this rank's rows is zero: the system is singular")
     scale = 1.0 / largest
-    return sp.csr_array((A.data * scale[rows], A.indices, A.indptr), shape=A.shape), b * scale
+    A.data *= np.repeat(scale, counts)
+    return A, b * scale
 
 
 def global_rows(A: sp.csr_array, columns: np.ndarray, n_total: int) -> sp.csr_array:
