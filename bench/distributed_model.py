@@ -31,7 +31,14 @@ TARGET_RANKS = 256
 LATENCY = 2e-6  # seconds per message
 BANDWIDTH = 5e9  # bytes per second per rank
 NEIGHBOUR_RANKS_3D = 26
-#: matrix-vector products per GMRES iteration with a GAMG V-cycle (one for GMRES, about two
+#: what --out writes above the tables
+HEADER = """# The distributed path: a weak-scaling model
+
+Written by `PYTHONPATH=python python bench/distributed_model.py --out docs/distributed_model.md`
+(the script's docstring says what it measures and how it projects); see [distributed.md](distributed.md).
+
+"""
+#: matrix-vector products per GMRES iteration with a multigrid V-cycle (one for GMRES, about two
 #: smoothing sweeps down and up on the finest level; coarser levels are small)
 PRODUCTS_PER_ITERATION = 5
 
@@ -179,7 +186,7 @@ def main() -> None:
         "| quantity | per rank |",
         "|---|---:|",
         f"| assembly (the rows' stages and PETSc's matrix, over owned + halo particles) | {(assembly_per_row + matrix_per_row) * local:.1f} s |",
-        f"| KSP setup (GAMG) | {setup_per_row * side:.1f} s |",
+        f"| KSP setup (the multigrid: BoomerAMG) | {setup_per_row * side:.1f} s |",
         f"| iterations ({small['iterations']} at {small['owned']:,} rows and {one['iterations']} at {rows:,}, "
         f"extrapolated in log n) | {iterations:.0f} |",
         f"| halo exchange per iteration ({PRODUCTS_PER_ITERATION} products, {NEIGHBOUR_RANKS_3D} neighbour ranks) | "
@@ -190,16 +197,16 @@ def main() -> None:
         f"| rank 0's placement: positions and volumes of all particles | {TARGET_PARTICLES * 32 / 1e9:.1f} GB |",
         "",
         f"Assumptions: per-row costs as measured at P = 1 on this machine (one core per rank: the slopes between "
-        f"{small['owned']:,} and {rows:,} rows); GAMG's iterations grow as log n; each iteration does "
+        f"{small['owned']:,} and {rows:,} rows); the iterations grow as log n; each iteration does "
         f"{PRODUCTS_PER_ITERATION} halo exchanges of 8 bytes per halo particle with {NEIGHBOUR_RANKS_3D} neighbours at "
         f"{LATENCY * 1e6:.0f} us latency and {BANDWIDTH / 1e9:.0f} GB/s; the coarse levels' communication and "
-        "GAMG's setup communication are left out; rank 0 places and partitions every particle (memory above, "
+        "the multigrid setup's communication are left out; rank 0 places and partitions every particle (memory above, "
         "partition O(N log P)).",
     ]
     table = "\n".join(lines)
     print(table)
     if args.out:
-        Path(args.out).write_text(table + "\n")
+        Path(args.out).write_text(HEADER + table + "\n")
 
 
 if __name__ == "__main__":
