@@ -245,10 +245,12 @@ def evolve(
         raise ValueError(f"estimate must be True, False or 'auto', got {estimate!r}")
     estimating = estimate is True or (estimate == "auto" and problem.exact is None)
     semi, run = discretise(problem, method, particles)
-    if check == "auto":  # a sparse spectrum decides nothing for an implicit step on a damped operator
-        large = len(semi.equations) > SPECTRUM_DENSE_MAX
-        check = not (scheme.implicit and semi.plan.damping == "residual" and large)
-    dt, steps, spec, step_warnings = run.stage("spectrum", choose_step, semi, scheme, t_end, dt, cfl, check)
+    # "auto": a sparse spectrum decides nothing for an implicit step on a damped operator
+    large = len(semi.equations) > SPECTRUM_DENSE_MAX
+    spectrum_wanted = (
+        check if isinstance(check, bool) else not (scheme.implicit and semi.plan.damping == "residual" and large)
+    )
+    dt, steps, spec, step_warnings = run.stage("spectrum", choose_step, semi, scheme, t_end, dt, cfl, spectrum_wanted)
     if estimating:  # before the main run, not after it
         _check_estimate_run(problem, semi.plan, semi.particles, t_end, dt, scheme)
     keep = np.unique(np.clip(np.rint(out_times / dt).astype(np.int64), 1, steps))
