@@ -54,7 +54,7 @@ def solve_system(
     m, ps = p.method, placed.particles
     ordering, ordering_text = column_ordering(ps.points, p.reach, ps.spacing)
     # a wide or high-order system's own multigrid may not converge: build it from the surrogate
-    A = sp.csr_array(A)
+    A = A if isinstance(A, sp.csr_array) else sp.csr_array(A)  # scipy's checks cost a small solve 5%
     reason = surrogate_reason(p, surrogate_search, A)
     surrogate = None if reason or surrogate_search is None else build_surrogate(p, placed, surrogate_search, A)
     if not reason and surrogate is None:
