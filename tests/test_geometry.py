@@ -552,3 +552,36 @@ def test_nesting_of_mixed_combinations_is_evaluated_up_to_its_limit_and_refused_
     assert inside < 0 < outside
     with pytest.raises(ValueError, match=f"union: combinations nested {MAX_NESTING + 1} deep, more than the"):
         plate | g.Disc([0.5, 1.0], 0.1).rename(outer="last")
+
+
+def test_ctrl_c_stops_a_long_polygon_distance():
+    """Signed distances to a polygon of many edges, sized to take about two seconds, stop
+    within half a second of SIGINT with KeyboardInterrupt, and the process stays usable."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from interrupting import interrupt_after_ready
+
+    script = """
+        import signal, time, numpy as np
+        from sphkit import geometry
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # background jobs start with it ignored
+        t = np.linspace(0, 2 * np.pi, 2000, endpoint=False)
+        poly = geometry.Polygon(np.stack([np.cos(t), np.sin(t)], axis=1))
+        x = np.random.default_rng(0).uniform(-1, 1, (20_000, 2))
+        start = time.perf_counter()
+        poly.distance(x)
+        per_point = (time.perf_counter() - start) / len(x)
+        x = np.random.default_rng(1).uniform(-1, 1, (int(2.0 / per_point), 2))
+        print("ready", flush=True)
+        try:
+            poly.distance(x)
+            print("finished", flush=True)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+            print(bool(poly.distance(np.zeros((1, 2)))[0] < 0), flush=True)
+        """
+    out, elapsed = interrupt_after_ready(script, wait=0.3)
+    assert out == ["interrupted", "True"]
+    assert elapsed < 0.5, f"took {elapsed:.2f} s to stop"

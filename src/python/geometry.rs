@@ -5,7 +5,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 
-use super::convert::{copy_of, indices_to_numpy, run, run_interruptible};
+use super::convert::{copy_of, indices_to_numpy, run, run_cancellable, run_interruptible};
 use super::errors::to_py;
 use crate::geometry::{self, points_from_flat, Front, NodeField};
 use crate::SphError;
@@ -119,7 +119,8 @@ pub fn polygon_distance<'py>(
     let (p, s, e) = (points_from_flat::<2>(points.as_slice()?), starts.as_slice()?, ends.as_slice()?);
     let (s, e) = (points_from_flat::<2>(s), points_from_flat::<2>(e));
     let work = (p.len() * s.len()) as f64 * 2.0;
-    let d = run(py, work, || geometry::polygon_distance(&p, &s, &e)).map_err(to_py)?;
+    // Ctrl-C ends a long one between blocks of points
+    let d = run_cancellable(py, work, |interrupt| geometry::polygon_distance(&p, &s, &e, interrupt))?;
     Ok(d.into_pyarray(py))
 }
 
