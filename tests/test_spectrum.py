@@ -175,3 +175,19 @@ def test_advection_symbol_is_i_b_theta_and_neutral():
     # the Laplacian's real part, the advection's imaginary part
     plain = sphkit.stencil_symbol("wendland_c4", 3, 2.0, 2)
     assert with_diffusion.values[:, 128:].real == pytest.approx(plain.values, abs=1e-12)
+
+
+def test_the_sparse_spectrum_finds_a_growing_mode_far_from_its_shift():
+    """The undamped degree-5 operator on 800 particles (h = 3 dx) has its rightmost eigenvalue
+    at about +5040: neither near the shift-invert's 0 nor among the largest magnitudes, so the
+    sparse path finds it by its search for the largest real parts."""
+    n = 800
+    x = np.linspace(0, 1, n)
+    dx = x[1] - x[0]
+    L = sphkit.laplacian(x, np.full(n, dx), sphkit.kernel("wendland_c4", 1), 3 * dx, form="corrected", degree=5)
+    dense = sphkit.spectrum(L, constraints=[0, n - 1])
+    sparse = sphkit.spectrum(L, constraints=[0, n - 1], dense_max=100)
+    assert dense.complete and not sparse.complete and sparse.rightmost_found
+    assert dense.rightmost.real > 1000
+    assert sparse.rightmost.real == pytest.approx(dense.rightmost.real, rel=1e-6)
+    assert len(sparse.growing) >= 1

@@ -14,7 +14,9 @@ is ARPACK's implicitly restarted Arnoldi (``scipy.sparse.linalg.eigs``): the ``k
 of largest magnitude (the spectral radius, which bounds explicit steps) and, by shift-invert
 with faer's sparse LU of ``A - sigma M`` (``M`` the identity on the equation rows, zero on the
 constraints), the ``k`` nearest the shift ``sigma`` (default 0): the near-null and growing
-modes of a diffusion operator. Where the largest ones cluster so tightly that ARPACK does not
+modes of a diffusion operator; and the ``k`` of largest real part: a growing mode far from
+both (an undamped high-order operator's) is found there, and when that search does not
+converge ``rightmost_found`` is False: the spectrum cannot rule out a growing mode. Where the largest ones cluster so tightly that ARPACK does not
 converge (a strong reaction term), it keeps those that did, or else Gershgorin's bound on the
 equation rows, an upper bound on the radius (so a step limit that errs safe).
 """
@@ -54,6 +56,9 @@ class Spectrum:
     complete: bool
     algorithm: str
     shift: float | None = None
+    #: whether the rightmost eigenvalues were found (always, when complete): when False, the
+    #: sparse search could not rule out a growing mode it did not find
+    rightmost_found: bool = True
 
     def __str__(self) -> str:
         found = "every eigenvalue" if self.complete else f"{len(self.eigenvalues)} eigenvalues ({self.algorithm})"
@@ -166,22 +171,24 @@ def _reduced_dense(A, equations, fixed) -> np.ndarray:
     return K
 
 
-def _sorted(lam: np.ndarray, *, complete: bool, algorithm: str, shift: float | None = None) -> Spectrum:
+def _sorted(
+    lam: np.ndarray, *, complete: bool, algorithm: str, shift: float | None = None, rightmost_found: bool = True
+) -> Spectrum:
     lam = np.asarray(lam, dtype=complex)
     order = np.lexsort((-lam.imag, -lam.real))
     radius = float(np.abs(lam).max()) if lam.size else 0.0
-    return Spectrum(lam[order], radius, complete, algorithm, shift)
+    return Spectrum(lam[order], radius, complete, algorithm, shift, rightmost_found)
 
 
-def _eigs(op, k: int, v0: np.ndarray) -> np.ndarray:
-    """ARPACK's k eigenvalues of largest magnitude of `op`, or those that converged when not
-    all did (clustered eigenvalues)."""
+def _eigs(op, k: int, v0: np.ndarray, which: str = "LM") -> np.ndarray:
+    """ARPACK's k eigenvalues of `op` of largest magnitude (or, `which` = "LR", largest real
+    part), or those that converged when not all did (clustered eigenvalues)."""
     m = op.shape[0]
     try:
         return spla.eigs(
             op,
             k=k,
-            which="LM",
+            which=which,
             v0=v0,
             ncv=min(m, max(2 * k + 1, 30)),
             maxiter=ARNOLDI_RESTARTS,
@@ -232,5 +239,9 @@ def _arnoldi(A, equations, fixed, k: int, shift: float | None) -> Spectrum:
     inv = spla.LinearOperator((m, m), matvec=inverse, dtype=float)
     mu = _eigs(inv, k, v0)
     nearest = shift + 1 / mu[mu != 0]
-    found = np.concatenate([largest, nearest])
-    return _sorted(found, complete=False, algorithm="arnoldi", shift=shift)
+    # A growing mode far from the shift and from the largest magnitudes (an undamped high-order
+    # operator's, at a thousandth of the radius) is neither group: ask for the rightmost. When
+    # they do not converge, no eigenvalue found can rule one out, and the spectrum says so.
+    rightmost = _eigs(K, min(k, m - 2), v0, which="LR")
+    found = np.concatenate([largest, nearest, rightmost])
+    return _sorted(found, complete=False, algorithm="arnoldi", shift=shift, rightmost_found=rightmost.size > 0)

@@ -45,6 +45,12 @@ def choose_step(
             "growing": len(spec.growing),
             "stable_dt": {name: spec.stable_dt(name) for name in ("forward_euler", "ssp_rk3", "rk4")},
         }
+        if not spec.rightmost_found:
+            warnings.append(
+                f"the operator's sparse spectrum ({spec.algorithm}) did not find its rightmost eigenvalues, so it "
+                "cannot rule out a growing mode: with damping 'residual' (the default for time runs) there is none to "
+                "find; otherwise check=True with sphkit.spectrum(..., dense_max=) above the row count computes them all"
+            )
         if len(spec.growing):
             lam = spec.growing[0]
             warnings.append(
