@@ -101,7 +101,8 @@ def test_started_under_mpi_without_the_extra_is_a_clear_error_on_every_rank(tmp_
         "except ImportError as exc:\n"
         "    print('ImportError:', exc, flush=True)\n"
     )
-    path = os.pathsep.join([str(tmp_path), str(ROOT / "python"), os.environ.get("PYTHONPATH", "")])
+    # the shadow first; sphkit as this process found it (installed, or the PYTHONPATH of a dev tree)
+    path = os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])
     done = mpiexec(2, str(script), env={"PYTHONPATH": path}, timeout=120)
     assert done.returncode == 0, done.stderr[-3000:]
     lines = [line for line in done.stdout.splitlines() if line.startswith("ImportError")]
