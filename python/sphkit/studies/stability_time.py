@@ -199,7 +199,8 @@ def stiff(quick: bool = False) -> list[dict]:
             t0 = time.perf_counter()
             row = {"family": "stiff", "k": k, "n": n, "integrator": name}
             try:
-                res = evolve(problem, Method(n=n, hdx=2.0), 1.0, dt=0.01, integrator=name)
+                # check=True: the stiffness column is the spectrum's radius, which "auto" may skip
+                res = evolve(problem, Method(n=n, hdx=2.0), 1.0, dt=0.01, integrator=name, check=True)
             except FAILURES as exc:
                 rows.append(failed_row(row, exc))
                 continue
