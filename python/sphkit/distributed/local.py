@@ -38,11 +38,6 @@ class Share:
     spacing: float
     n_total: int
 
-    @property
-    def offset(self) -> int:
-        """The first global number this rank owns (owned numbers are consecutive)."""
-        return int(self.global_numbers[0])
-
 
 @dataclass(frozen=True)
 class OwnedPlaced(Placed):

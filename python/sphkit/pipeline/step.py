@@ -48,8 +48,9 @@ def choose_step(
         if not spec.rightmost_found:
             warnings.append(
                 f"the operator's sparse spectrum ({spec.algorithm}) did not find its rightmost eigenvalues, so it "
-                "cannot rule out a growing mode: with damping 'residual' (the default for time runs) there is none to "
-                "find; otherwise check=True with sphkit.spectrum(..., dense_max=) above the row count computes them all"
+                "cannot rule out a growing mode: damping 'residual' (the default for time runs) removes them; to see "
+                "every eigenvalue, semi, _ = sphkit.evolution.discretise(problem, method) and then "
+                "sphkit.spectrum(semi.S, constraints=semi.boundary, dense_max=semi.S.shape[0])"
             )
         if len(spec.growing):
             lam = spec.growing[0]
