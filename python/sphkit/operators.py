@@ -405,22 +405,26 @@ def equation_operator(asm: Assembly, coef: Coefficients, form: str, degree: int,
         asm.find_neighbours()  # one search for every term
     orders: set[int] = set()
     out = None
+    combined = False  # a native matrix is checked finite; arithmetic on it here may overflow
     with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below, by name
         if coef.a != 0:
             out = asm.pairwise(form, eta=eta)[0]
             if coef.a != 1:
                 out.data *= coef.a
+                combined = True
             orders |= set(_native.kernel_orders(form, asm.dim))
         if "grad" in terms:
             for axis, g in enumerate(asm.pairwise("gradient")):
                 if coef.b[axis] != 0:
                     out = coef.b[axis] * g if out is None else out + coef.b[axis] * g
+                    combined = True
             orders |= set(_native.kernel_orders("gradient", asm.dim))
         if coef.c != 0:
             eye = coef.c * sp.eye_array(*asm.shape, format="csr")
             out = eye if out is None else out + eye
+            combined = True
     assert out is not None  # some term is non-zero (checked above)
-    if not np.all(np.isfinite(out.data)):
+    if combined and not np.all(np.isfinite(out.data)):
         raise ValueError(
             "the operator overflows float64: its coefficients (a, b, c) times the kernel sums (volumes / h^d, "
             "h^-2) pass 1.8e308; scale the problem to moderate values"

@@ -351,6 +351,35 @@ mod tests {
     }
 
     #[test]
+    fn the_kernel_sums_have_the_same_bits_on_the_baseline_and_avx2_paths() {
+        use std::sync::atomic::Ordering;
+        for (dim, side) in [(1, 40), (2, 12), (3, 6)] {
+            for periodic in [false, true] {
+                let kernel = Kernel::new(&KernelSpec::new(KernelName::CubicBSpline), dim).unwrap();
+                let h = 1.3 / side as f64;
+                let l = Layout::new(dim, side, kernel.support() * h, periodic);
+                let p = l.particles();
+                let assembly = Assembly::new(&p, &p, &l.pattern, &kernel, h).unwrap();
+                for form in [
+                    PairwiseForm::Interpolation { shepard: true },
+                    PairwiseForm::Gradient,
+                    PairwiseForm::DirectLaplacian,
+                    PairwiseForm::Brookshaw { eta: 0.1 },
+                ] {
+                    let fast = assembly.pairwise(form, &AssemblyOptions::default()).unwrap();
+                    crate::simd::FORCE_BASELINE.store(true, Ordering::Relaxed);
+                    let baseline = assembly.pairwise(form, &AssemblyOptions::default());
+                    crate::simd::FORCE_BASELINE.store(false, Ordering::Relaxed);
+                    let bits = |ms: &[CsrMatrix]| -> Vec<u64> {
+                        ms.iter().flat_map(|m| m.data().iter().map(|v| v.to_bits())).collect()
+                    };
+                    assert_eq!(bits(&fast), bits(&baseline.unwrap()), "{dim}D periodic {periodic} {form:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
     fn the_kernel_sums_are_their_formulas() {
         for (dim, side) in [(1, 40), (2, 12), (3, 6)] {
             for periodic in [false, true] {
