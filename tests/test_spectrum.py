@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from interrupting import interrupt_after_ready
 
 import sphkit
 from sphkit.integrators import INTEGRATORS, integrator
@@ -191,3 +192,25 @@ def test_the_sparse_spectrum_finds_a_growing_mode_far_from_its_shift():
     assert dense.rightmost.real > 1000
     assert sparse.rightmost.real == pytest.approx(dense.rightmost.real, rel=1e-6)
     assert len(sparse.growing) >= 1
+
+
+def test_ctrl_c_stops_a_long_dense_spectrum():
+    """A complete spectrum of 2000 rows (seconds of LAPACK) stops within half a second of
+    SIGINT with KeyboardInterrupt, and the process stays usable (its exit waits for the
+    abandoned eigensolve, which cannot stop)."""
+    script = """
+        import signal, numpy as np
+        import sphkit
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # background jobs start with it ignored
+        A = np.random.default_rng(0).standard_normal((2000, 2000))
+        print("ready", flush=True)
+        try:
+            sphkit.spectrum(A)
+            print("finished", flush=True)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+            print(sphkit.spectrum(np.diag([-1.0, -2.0])).eigenvalues.real.tolist() == [-1.0, -2.0], flush=True)
+        """
+    out, elapsed = interrupt_after_ready(script, wait=0.5, until="interrupted")
+    assert out == ["interrupted", "True"]
+    assert elapsed < 0.5, f"took {elapsed:.2f} s to stop"

@@ -23,10 +23,10 @@ equation rows, an upper bound on the radius (so a step limit that errs safe).
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -43,6 +43,9 @@ DENSE_MAX = 2000
 NEUTRAL = 1e-9
 #: ARPACK's restarts before it settles for the eigenvalues that converged
 ARNOLDI_RESTARTS = 300
+#: dense eigenproblems from this many rows (tens of milliseconds) run on a worker thread, so
+#: that Ctrl-C stops the wait for them
+DENSE_WORKER_MIN = 300
 
 
 @dataclass(frozen=True)
@@ -144,8 +147,7 @@ def spectrum(A, *, constraints=None, k: int = 6, shift: float | None = None, den
     equations, fixed = _split(n, constraints)
     m = len(equations)
     if m <= dense_max:
-        lam = scipy.linalg.eigvals(_reduced_dense(A, equations, fixed), check_finite=False)
-        return _sorted(lam, complete=True, algorithm="dense")
+        return _sorted(_dense_eigenvalues(_reduced_dense(A, equations, fixed)), complete=True, algorithm="dense")
     k = min(int(k), m - 2)
     if shift is not None:
         return _arnoldi(A, equations, fixed, k, float(shift))
@@ -153,6 +155,39 @@ def spectrum(A, *, constraints=None, k: int = 6, shift: float | None = None, den
         return _arnoldi(A, equations, fixed, k, 0.0)
     except SingularSystemError:  # a null space (pure Neumann): look just right of it instead
         return _arnoldi(A, equations, fixed, k, None)
+
+
+def _dense_eigenvalues(K: np.ndarray) -> np.ndarray:
+    """Every eigenvalue of `K`: LAPACK's through numpy, which lets go of the GIL (scipy's keeps
+    it, and a signal waits for the whole call). From :data:`DENSE_WORKER_MIN` rows the call runs
+    on a worker thread that this one waits for in short steps, so Ctrl-C ends the wait with
+    KeyboardInterrupt at once; the worker then finishes its call and its result is dropped.
+    Where no thread can be started, the call runs here."""
+    if K.shape[0] < DENSE_WORKER_MIN:
+        return np.linalg.eigvals(K)
+    outcome: dict[str, object] = {}
+    done = threading.Event()
+
+    def work() -> None:
+        try:
+            outcome["eigenvalues"] = np.linalg.eigvals(K)
+        except BaseException as exc:  # handed to the waiting thread, which raises it
+            outcome["error"] = exc
+        finally:
+            done.set()
+
+    worker = threading.Thread(target=work, name="sphkit-eigenvalues")
+    try:
+        worker.start()
+    except RuntimeError:  # no thread to be had (address space or thread limit)
+        return np.linalg.eigvals(K)
+    # an event, not join(): a join that KeyboardInterrupt cuts short can leave the thread's
+    # state so that the interpreter's exit waits for it forever
+    while not done.wait(0.05):
+        pass
+    if "error" in outcome:
+        raise outcome["error"]  # type: ignore[misc]
+    return outcome["eigenvalues"]  # type: ignore[return-value]
 
 
 def _reduced_dense(A, equations, fixed) -> np.ndarray:
