@@ -554,6 +554,38 @@ def test_nesting_of_mixed_combinations_is_evaluated_up_to_its_limit_and_refused_
         plate | g.Disc([0.5, 1.0], 0.1).rename(outer="last")
 
 
+def test_ctrl_c_stops_a_long_polygon_particle_generation():
+    """Particles on a polygon of many edges, sized to take about three seconds, stop within
+    half a second of SIGINT with KeyboardInterrupt, and the process stays usable."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from interrupting import interrupt_after_ready
+
+    script = """
+        import signal, time, numpy as np
+        from sphkit import geometry
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # background jobs start with it ignored
+        t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+        poly = geometry.Polygon(np.stack([np.cos(t), np.sin(t)], axis=1))
+        start = time.perf_counter()
+        geometry.generate_particles(poly, 0.01)
+        took = time.perf_counter() - start
+        spacing = 0.01 * (took / 3.0) ** 0.5  # the time goes as the particle count, 1 / spacing^2
+        print("ready", flush=True)
+        try:
+            geometry.generate_particles(poly, spacing)
+            print("finished", flush=True)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+            print(len(geometry.generate_particles(poly, 0.1).points) > 100, flush=True)
+        """
+    out, elapsed = interrupt_after_ready(script, wait=1.0, until="interrupted")
+    assert out == ["interrupted", "True"]
+    assert elapsed < 0.5, f"took {elapsed:.2f} s to stop"
+
+
 def test_ctrl_c_stops_a_long_polygon_distance():
     """Signed distances to a polygon of many edges, sized to take about two seconds, stop
     within half a second of SIGINT with KeyboardInterrupt, and the process stays usable."""
