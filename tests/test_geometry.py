@@ -6,6 +6,7 @@ import pytest
 from sphkit import geometry as g
 from sphkit.boundary import Condition
 from sphkit.bvp import Method, Problem, solve_bvp
+from sphkit.geometry.generate import spacing_field
 from sphkit.scene import scene_from_dict
 
 SQUARE_WITH_HOLE = g.Box([0, 0], [1, 1]) - g.Disc([0.5, 0.5], 0.2).rename(outer="hole")
@@ -617,3 +618,33 @@ def test_ctrl_c_stops_a_long_polygon_distance():
     out, elapsed = interrupt_after_ready(script, wait=0.3)
     assert out == ["interrupted", "True"]
     assert elapsed < 0.5, f"took {elapsed:.2f} s to stop"
+
+
+@pytest.mark.parametrize(
+    "domain",
+    [
+        g.Box([0, 0], [1, 2]),
+        g.Disc([0, 0], 1),
+        g.Polygon([[0, 0], [2, 0], [2, 1], [0, 1.5]]),
+        g.Annulus([0, 0], 0.5, 1),
+        g.Box([0, 0, 0], [1, 2, 0.5]),
+        g.Ball([0, 0, 0], 1),
+        g.Box([0, 0], [2, 2]) - g.Disc([1, 1], 0.5).rename(outer="hole"),
+    ],
+)
+def test_the_boundary_size_is_what_its_samples_cover(domain):
+    """boundary_size (length or area) against the samples sample_boundary places: each covers
+    about spacing^(d-1) of the boundary (a combination counts its operands' whole boundaries)."""
+    spacing = 0.02
+    field, _ = spacing_field(spacing, domain.dim)
+    operands = getattr(domain, "operands", [domain])
+    covered = sum(len(d.sample_boundary(field, spacing).points) for d in operands) * spacing ** (domain.dim - 1)
+    assert covered == pytest.approx(domain.boundary_size(), rel=0.1)
+
+
+def test_an_operand_far_larger_than_its_combination_is_refused_before_its_boundary_is_sampled():
+    """A ball of radius 9.7 cut to a box of side 0.016 at spacing 0.0016 would sample 4.6e8
+    points of the sphere (the process was killed for memory): a MemoryError saying why."""
+    small = g.Ball([0, 0, 0], 9.7) & g.Box([0, 0, 0], [0.016, 0.016, 0.016])
+    with pytest.raises(MemoryError, match="operand far larger than the domain"):
+        g.generate_particles(small, 0.0016)

@@ -91,6 +91,11 @@ class Domain:
         """The domain as a JSON-ready dict (its shape and parameters), for records."""
         raise NotImplementedError
 
+    def boundary_size(self) -> float | None:
+        """The boundary's length (2D) or area (3D), which :meth:`sample_boundary` covers at the
+        spacing; None where it is not known in closed form."""
+        return None
+
     @property
     def measure(self) -> float:
         """Area (2D) or volume (3D), estimated on a grid when not known exactly."""
@@ -162,6 +167,9 @@ class Renamed(Domain):
     @property
     def measure(self):
         return self.base.measure
+
+    def boundary_size(self):
+        return self.base.boundary_size()
 
     def describe(self):
         return {**self.base.describe(), "rename": self.names}
@@ -287,6 +295,12 @@ class _Combined(Domain):
 
     def describe(self):
         return {"shape": self.shape, "operands": [d.describe() for d in self.operands]}
+
+    def boundary_size(self):
+        """The operands' together: a combination samples every operand's whole boundary,
+        then keeps the samples on its own."""
+        sizes = [d.boundary_size() for d in self.operands]
+        return None if any(s is None for s in sizes) else float(sum(sizes))  # type: ignore[arg-type]
 
 
 class Union(_Combined):

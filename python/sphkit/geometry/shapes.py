@@ -145,6 +145,12 @@ class Box(Domain):
     def measure(self):
         return float(np.prod(self.hi - self.lo))
 
+    def boundary_size(self):
+        sides = self.hi - self.lo
+        if self.dim == 2:
+            return float(2 * sides.sum())
+        return float(2 * (sides[0] * sides[1] + sides[1] * sides[2] + sides[2] * sides[0]))
+
     def sample_boundary(self, spacing, smallest):
         pts, nrm, part = [], [], []
         for axis in range(self.dim):
@@ -215,6 +221,9 @@ class Disc(Domain):
     def measure(self):
         return float(np.pi * self.radius**2) if self.dim == 2 else float(4 / 3 * np.pi * self.radius**3)
 
+    def boundary_size(self):
+        return float(2 * np.pi * self.radius) if self.dim == 2 else float(4 * np.pi * self.radius**2)
+
     def sample_boundary(self, spacing, smallest):
         points, normals = _round_boundary(self.center, self.radius, 1.0, spacing, smallest)
         return BoundarySample(points, normals, np.zeros(len(points), dtype=np.int64), self.parts)
@@ -268,6 +277,11 @@ class Annulus(Domain):
         if self.dim == 2:
             return float(np.pi * (self.outer**2 - self.inner**2))
         return float(4 / 3 * np.pi * (self.outer**3 - self.inner**3))
+
+    def boundary_size(self):
+        if self.dim == 2:
+            return float(2 * np.pi * (self.outer + self.inner))
+        return float(4 * np.pi * (self.outer**2 + self.inner**2))
 
     def sample_boundary(self, spacing, smallest):
         po, no = _round_boundary(self.center, self.outer, 1.0, spacing, smallest)
@@ -421,6 +435,9 @@ class Polygon(Domain):
     @property
     def measure(self):
         return abs(_signed_area(self.vertices)) - sum(abs(_signed_area(h)) for h in self.holes)
+
+    def boundary_size(self):
+        return float(np.linalg.norm(self._ends - self._starts, axis=1).sum())
 
     def sample_boundary(self, spacing, smallest):
         pts, nrm, part = [], [], []
