@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -65,8 +66,11 @@ def evaluate(f, points: np.ndarray, what: str, t: float | None = None) -> np.nda
             raise ValueError(
                 f"{what} must be a number or a function of the points, got an array of shape {given.shape}"
             )
-        v = np.full(n, float(given.reshape(-1)[0]))
-    if not np.all(np.isfinite(v)):
+        value = float(given.reshape(-1)[0])
+        if math.isfinite(value):  # one number: one check
+            return np.full(n, value)
+        v = np.full(n, value)
+    if not np.isfinite(v).all():
         bad = int(np.flatnonzero(~np.isfinite(v))[0])
         raise ValueError(f"{what} is not finite at the point {points[bad].tolist()} ({v[bad]})")
     return v

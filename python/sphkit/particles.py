@@ -103,7 +103,7 @@ def make_particles(domain, n: int, *, nodes="boundary", layout="lattice", jitter
         wgrids = np.meshgrid(*[a[1] for a in axes], indexing="ij")
         volumes = np.prod(np.stack([g.ravel() for g in wgrids], axis=1), axis=1)
     lengths = np.array([hi - lo for lo, hi in domain], dtype=float)
-    spacing = float(np.mean(lengths / ((n - 1) if nodes == "boundary" else n)))
+    spacing = float(lengths.sum()) / dim / ((n - 1) if nodes == "boundary" else n)
     lo = np.array([d[0] for d in domain], dtype=float)
     hi = np.array([d[1] for d in domain], dtype=float)
     # lo0, hi0, lo1, hi1, ...: boundary nodes are the first and last along each axis ('ij' order)

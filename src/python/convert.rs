@@ -260,18 +260,22 @@ pub fn run_cancellable<T: Send>(
 /// (KeyboardInterrupt) is returned at once and `f` is abandoned: it runs to its end in the
 /// background, keeping its cores (and the parallel pool, which later calls then wait for)
 /// busy until then, and its inputs and result are freed when it ends. Calls estimated below
-/// [`CANCELLABLE_MIN_WORK_NS`] run as [`run`] does.
+/// [`CANCELLABLE_MIN_WORK_NS`] run as [`run`] does. Work that is not `parallel` (serial code,
+/// such as the band LU) runs off the parallel pool whatever its size: it would only wait for
+/// the pool's threads to wake (50-450 µs).
 pub fn run_abandonable<T: Send + 'static>(
     py: Python<'_>,
     work_ns: f64,
+    parallel: bool,
     f: impl FnOnce() -> Result<T, SphError> + Send + 'static,
 ) -> PyResult<T> {
+    let pool_work = if parallel { work_ns } else { 0.0 };
     if work_ns < CANCELLABLE_MIN_WORK_NS {
-        return run(py, work_ns, f).map_err(to_py);
+        return run(py, pool_work, f).map_err(to_py);
     }
     let (done, finished) = std::sync::mpsc::channel();
     let spawned = std::thread::Builder::new().name("sphkit-worker".into()).spawn(move || {
-        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| on_a_pool(work_ns, f)));
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| on_a_pool(pool_work, f)));
         // the receiver is gone when the caller was interrupted: the result is dropped here
         let _ = done.send(result);
     });

@@ -200,8 +200,11 @@ pub fn solve_system<'py>(
     let data = copy_of(data.as_slice()?, "data").map_err(to_py)?;
     let (b, nrhs) = rhs_parts(&rhs, n, "rhs")?;
     let work = solve_work(n, pattern.indices.len(), options.method);
-    // on a worker that owns its inputs, abandoned on Ctrl-C: faer's factorisations cannot stop
-    let report = run_abandonable(py, work, move || solve::solve(&pattern.csr(n, &data)?, &b, nrhs, &options))?;
+    // on a worker that owns its inputs, abandoned on Ctrl-C: faer's factorisations cannot stop;
+    // the band LU is serial code, which gains nothing from the parallel pool
+    let parallel = options.method != SolveMethod::BandLu;
+    let report =
+        run_abandonable(py, work, parallel, move || solve::solve(&pattern.csr(n, &data)?, &b, nrhs, &options))?;
     let t = report.times;
     Ok(PySolveReport {
         x: report.solution.into_pyarray(py).reshape([nrhs, n])?.unbind(),
@@ -230,6 +233,8 @@ pub struct PyFactorisation {
     n: usize,
     /// the estimated serial work of a factorisation (ns), for [`run_abandonable`]
     work: f64,
+    /// whether its calls use the parallel pool (all but the band LU, which is serial code)
+    parallel: bool,
 }
 
 /// `inner`, waited for on a worker thread (the caller checks for signals meanwhile).
@@ -281,10 +286,11 @@ impl PyFactorisation {
         let pattern = Pattern::new(indptr, indices)?;
         let data = copy_of(data.as_slice()?, "data").map_err(to_py)?;
         let work = solve_work(n, pattern.indices.len(), method);
-        let inner = run_abandonable(py, work, move || {
+        let parallel = method != SolveMethod::BandLu;
+        let inner = run_abandonable(py, work, parallel, move || {
             Factorisation::with_ordering(&pattern.csr(n, &data)?, method, kernel, &ordering)
         })?;
-        Ok(PyFactorisation { inner: Arc::new(Mutex::new(inner)), n, work })
+        Ok(PyFactorisation { inner: Arc::new(Mutex::new(inner)), n, work, parallel })
     }
 
     /// Refactorise new values on the same CSR pattern (the symbolic analysis is reused).
@@ -305,14 +311,15 @@ impl PyFactorisation {
         }
         let data = copy_of(data.as_slice()?, "data").map_err(to_py)?;
         let inner = Arc::clone(&self.inner);
-        run_abandonable(py, self.work, move || lock(&inner)?.refactorise_values(&data))
+        run_abandonable(py, self.work, self.parallel, move || lock(&inner)?.refactorise_values(&data))
     }
 
     /// X for `rhs` of shape (k, n) (no checks of the solution: the Python wrapper does them).
     fn solve<'py>(&self, py: Python<'py>, rhs: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let (b, nrhs) = rhs_parts(&rhs, self.n, "rhs")?;
         let inner = Arc::clone(&self.inner);
-        let x = run_abandonable(py, self.work_of_solves(py, nrhs)?, move || lock(&inner)?.solve(&b, nrhs))?;
+        let work = self.work_of_solves(py, nrhs)?;
+        let x = run_abandonable(py, work, self.parallel, move || lock(&inner)?.solve(&b, nrhs))?;
         x.into_pyarray(py).reshape([nrhs, self.n])
     }
 
@@ -339,7 +346,7 @@ impl PyFactorisation {
         // about ten solves with the factors
         let work = self.work_of_solves(py, 10)?;
         let inner = Arc::clone(&self.inner);
-        run_abandonable(py, work, move || Ok(lock(&inner)?.condition_estimate()))
+        run_abandonable(py, work, self.parallel, move || Ok(lock(&inner)?.condition_estimate()))
     }
 
     #[getter]

@@ -65,13 +65,16 @@ impl<'a> SquareView<'a> {
                 ),
             ));
         }
-        if let Some(p) = indices.iter().position(|&j| j >= n) {
+        // folds without early exit, which vectorise; the position only on failure
+        if indices.iter().fold(0, |m, &j| m.max(j)) >= n {
+            let p = indices.iter().position(|&j| j >= n).unwrap();
             return Err(SphError::invalid(
                 "indices",
                 format!("column index {} at position {p} is out of range for n = {n}", indices[p]),
             ));
         }
-        if let Some(p) = data.iter().position(|v| !v.is_finite()) {
+        if !data.iter().fold(true, |ok, v| ok & v.is_finite()) {
+            let p = data.iter().position(|v| !v.is_finite()).unwrap();
             let row = indptr.partition_point(|&q| q <= p) - 1;
             return Err(SphError::invalid(
                 "data",

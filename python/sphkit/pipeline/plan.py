@@ -127,7 +127,7 @@ def plan(
     elif region is not None:
         spacing = max(lengths) / (n - 1)
     else:
-        spacing = float(np.mean([L / (n - 1 if nodes == "boundary" else n) for L in lengths]))
+        spacing = sum(lengths) / len(lengths) / (n - 1 if nodes == "boundary" else n)
     kernel = _kernels.kernel(method.kernel, dim, **method.kernel_options)
     hdx = method.resolved_hdx(kernel.support)
     # one-sided normal derivatives: the operator's own degree, or second order for the pairwise forms

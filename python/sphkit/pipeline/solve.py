@@ -33,7 +33,7 @@ def column_ordering(points: np.ndarray, radius: float, spacing: float) -> tuple[
     COLAMD in docs/solve.md."""
     if points.shape[1] == 1:
         x = points[:, 0]
-        if np.all(np.diff(x) >= 0):
+        if (x[1:] >= x[:-1]).all():
             return "natural", "natural ordering (sorted particles)"
         return (lambda: np.argsort(x, kind="stable")), "ordering by position"
     text = f"nested dissection ordering (separators {radius / spacing:.3g} dx either side of each cut)"
