@@ -10,11 +10,11 @@
 //! Targets must be the first sources for the Brookshaw form (its diagonal is column i).
 //! [`Assembly::pairwise`] assembles them.
 
+use std::mem::MaybeUninit;
+
 use rayon::prelude::*;
 
 use super::assembly::{Assembly, PerDimension};
-use std::mem::MaybeUninit;
-
 use super::WHAT;
 use crate::error::SphError;
 use crate::interrupt::Interrupt;
@@ -119,7 +119,7 @@ fn assemble_dim<const D: usize>(work: Values<'_>) -> Result<Vec<Vec<f64>>, SphEr
                 // SAFETY: the CPU supports AVX2 (checked above).
                 return unsafe { rows.fill_avx2::<D>(i, s, slots) };
             }
-            let _ = avx2;
+            let _ = avx2; // read only on x86-64
             rows.fill::<D>(i, s, slots);
         },
     );
