@@ -634,17 +634,205 @@ def test_ctrl_c_stops_a_long_polygon_distance():
 )
 def test_the_boundary_size_is_what_its_samples_cover(domain):
     """boundary_size (length or area) against the samples sample_boundary places: each covers
-    about spacing^(d-1) of the boundary (a combination counts its operands' whole boundaries)."""
+    about spacing^(d-1) of the boundary (a combination counts its operands' boundaries in its
+    bounding box, here all of them)."""
     spacing = 0.02
     field, _ = spacing_field(spacing, domain.dim)
     operands = getattr(domain, "operands", [domain])
     covered = sum(len(d.sample_boundary(field, spacing).points) for d in operands) * spacing ** (domain.dim - 1)
-    assert covered == pytest.approx(domain.boundary_size(), rel=0.1)
+    assert covered == pytest.approx(domain.boundary_size(spacing), rel=0.1)
 
 
-def test_an_operand_far_larger_than_its_combination_is_refused_before_its_boundary_is_sampled():
-    """A ball of radius 9.7 cut to a box of side 0.016 at spacing 0.0016 would sample 4.6e8
-    points of the sphere (the process was killed for memory): a MemoryError saying why."""
-    small = g.Ball([0, 0, 0], 9.7) & g.Box([0, 0, 0], [0.016, 0.016, 0.016])
-    with pytest.raises(MemoryError, match="operand far larger than the domain"):
-        g.generate_particles(small, 0.0016)
+# boundary samples in a window (the box a combination asks its operands for samples in)
+
+WINDOWED = {
+    "box2": g.Box([0, 0], [2, 1]),
+    "box3": g.Box([0, 0, 0], [1, 2, 0.5]),
+    "disc": g.Disc([0.3, -0.2], 0.7),
+    "ball": g.Ball([0.1, 0, -0.2], 1.0),
+    "annulus": g.Annulus([0, 0], 0.3, 1.0),
+    "shell": g.Shell([0, 0, 0], 0.5, 1.0),
+    "lshape": L_SHAPE,
+    "holed": g.Polygon([[0, 0], [3, 0], [3, 3], [0, 3]], holes=[[[1, 1], [2, 1], [2, 2]]]),
+    "renamed": g.Disc([0, 0], 1).rename(outer="rim"),
+    "hole": SQUARE_WITH_HOLE,
+    "nested": (g.Ball([0, 0, 0], 1) - g.Ball([0.5, 0, 0.5], 0.4).rename(outer="dent"))
+    & g.Box([-2, -2, -0.5], [2, 2, 1]),
+}
+
+
+def VARYING(p):
+    """A spacing that varies along every curve and surface here."""
+    return 0.06 + 0.04 * np.sin(3 * p[:, 0] + 2 * p[:, 1])
+
+
+def _windows(domain, count, seed):
+    """Random boxes about `domain`'s bounds: most cut its boundary, some miss it."""
+    rng = np.random.default_rng(seed)
+    lo, hi = domain.bounds()
+    pad = 0.2 * (hi - lo)
+    for _ in range(count):
+        a, b = rng.uniform(lo - pad, hi + pad, (2, domain.dim))
+        yield np.minimum(a, b), np.maximum(a, b)
+
+
+def _inside(points, window):
+    return np.all((points >= window[0]) & (points <= window[1]), axis=1)
+
+
+def _assert_same_samples(part, whole, window, spacing):
+    """`part` is `whole` cut to `window`: the same points in order (to rounding), normals, parts."""
+    keep = _inside(whole.points, window)
+    assert len(part.points) == keep.sum()
+    np.testing.assert_allclose(part.points, whole.points[keep], rtol=0, atol=1e-9 * spacing)
+    np.testing.assert_allclose(part.normals, whole.normals[keep], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(part.part, whole.part[keep])
+    assert part.parts == whole.parts
+
+
+@pytest.mark.parametrize("name", WINDOWED)
+def test_a_window_holds_the_whole_boundarys_samples_in_it_at_a_uniform_spacing(name):
+    """sample_boundary in a window against the whole boundary's sample cut to it: the same points
+    (to rounding: a curve's points in a window are equal steps of its parameter, the whole
+    curve's are interpolated by arc length), with their normals and parts."""
+    dom, spacing = WINDOWED[name], 0.05
+    field, _ = spacing_field(spacing, dom.dim)
+    whole = dom.sample_boundary(field, spacing)
+    cut = 0
+    for window in _windows(dom, 25, seed=1):
+        _assert_same_samples(dom.sample_boundary(field, spacing, window), whole, window, spacing)
+        cut += bool(np.any(_inside(whole.points, window)))
+    assert cut >= 10  # most windows hold part of the boundary
+
+
+@pytest.mark.parametrize("name", ["box2", "disc", "annulus", "lshape", "holed", "renamed", "hole"])
+def test_a_window_holds_the_whole_curves_samples_in_it_at_a_varying_spacing(name):
+    """In 2D a curve's samples in a window are the whole curve's there whatever the spacing: its
+    arc length in local spacings fixes where each falls."""
+    dom = WINDOWED[name]
+    field, _ = spacing_field(VARYING, dom.dim)
+    whole = dom.sample_boundary(field, 0.02)
+    for window in _windows(dom, 25, seed=2):
+        _assert_same_samples(dom.sample_boundary(field, 0.02, window), whole, window, 0.02)
+
+
+@pytest.mark.parametrize("name", ["box3", "ball", "shell", "nested", "ellipse"])
+def test_a_window_covers_the_boundary_in_it_at_a_varying_spacing(name):
+    """With a varying spacing a surface's samples (and an implicit curve's) in a window are thinned
+    there alone, so they may differ from the whole sample's: they lie in the window and on the
+    boundary, no two of a part closer than 0.9 of the smaller of their spacings (what thinning at
+    0.9 of the spacing keeps), and each whole sample one spacing inside the window has one within
+    0.9 of its spacing (it was a candidate there too)."""
+    from scipy.spatial import cKDTree
+
+    dom = WINDOWED.get(name) or DOMAINS[name]
+    field, _ = spacing_field(VARYING, dom.dim)
+    smallest = 0.02
+    whole = dom.sample_boundary(field, smallest)
+    s_whole = field(whole.points)
+    tol = 1e-6 if name == "ellipse" else 1e-9
+    for window in _windows(dom, 12, seed=3):
+        part = dom.sample_boundary(field, smallest, window)
+        assert np.all(_inside(part.points, window))
+        assert np.max(np.abs(dom.distance(part.points)), initial=0.0) < tol
+        s = field(part.points)
+        for k in range(len(part.parts)):
+            mine = np.flatnonzero(part.part == k)
+            pairs = cKDTree(part.points[mine]).query_pairs(0.9 * s.max(initial=0.0), output_type="ndarray")
+            i, j = mine[pairs[:, 0]], mine[pairs[:, 1]]
+            gap = np.linalg.norm(part.points[i] - part.points[j], axis=1)
+            assert np.all(gap >= 0.9 * np.minimum(s[i], s[j]) * (1 - 1e-9))
+        deep = _inside(whole.points, (window[0] + s_whole[:, None], window[1] - s_whole[:, None]))
+        if np.any(deep):
+            near, _ = cKDTree(part.points).query(whole.points[deep])
+            assert np.all(near <= 0.9 * s_whole[deep] * (1 + 1e-9))
+
+
+@pytest.mark.parametrize(
+    "domain",
+    [
+        g.Disc([0, 0], 1) & g.Box([0.6, -0.3], [1.4, 0.3]),
+        g.Ball([0, 0, 0], 1) & g.Box([0.6, -0.3, -0.3], [1.4, 0.3, 0.3]),
+        g.Box([-1, -1, -1], [1, 1, 1]) - g.Ball([0.9, 0.9, 0.9], 0.4).rename(outer="dent"),
+    ],
+)
+def test_a_combination_keeps_what_its_operands_whole_samples_would_give(domain):
+    """A combination's samples (its operands' in its window) against the operands' whole samples
+    kept where they lie strictly inside the other operand (intersection; for the difference's
+    first operand, strictly outside the hole; the hole's strictly inside the first, normals
+    reversed): the same points, normals and parts."""
+    spacing = 0.05
+    field, _ = spacing_field(spacing, domain.dim)
+    first, second = domain.operands
+    a, b = first.sample_boundary(field, spacing), second.sample_boundary(field, spacing)
+    tol = 1e-9 * spacing
+    if isinstance(domain, g.Intersection):
+        keep_a, keep_b, flip = second.distance(a.points) < -tol, first.distance(b.points) < -tol, 1.0
+    else:
+        keep_a, keep_b, flip = second.distance(a.points) > tol, first.distance(b.points) < -tol, -1.0
+    points = np.vstack([a.points[keep_a], b.points[keep_b]])
+    normals = np.vstack([a.normals[keep_a], flip * b.normals[keep_b]])
+    parts = np.concatenate([a.part[keep_a], b.part[keep_b] + len(first.parts)])
+    got = domain.sample_boundary(field, spacing)
+    assert len(got.points) == len(points) > 0
+    np.testing.assert_allclose(got.points, points, rtol=0, atol=1e-9 * spacing)
+    np.testing.assert_allclose(got.normals, normals, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(got.part, parts)
+
+
+def test_bad_windows_are_refused():
+    box = WINDOWED["box2"]
+    field, _ = spacing_field(0.1, 2)
+    with pytest.raises(ValueError, match="window must be None or a pair"):
+        box.sample_boundary(field, 0.1, [0, 1, 2])
+    with pytest.raises(ValueError, match="window: lo and hi must have 2 entries each"):
+        box.sample_boundary(field, 0.1, ([0, 0, 0], [1, 1, 1]))
+    with pytest.raises(ValueError, match="window: needs lo <= hi"):
+        box.sample_boundary(field, 0.1, ([1, 0], [0, 1]))
+    with pytest.raises(ValueError, match="window: needs lo <= hi"):
+        box.boundary_size(0.1, ([np.nan, 0], [1, 1]))
+    with pytest.raises(TypeError, match="window lo must be an array of real numbers"):
+        box.sample_boundary(field, 0.1, (["a", 0], [1, 1]))
+
+
+def test_a_large_ball_cut_to_a_small_box_at_its_surface_is_sampled_near_the_box_only():
+    """A ball of radius 9.7 cut to a box of side 0.016 across its surface, at spacing 0.0016:
+    the whole sphere would take 4.6e8 samples. The sphere is sampled in the band between the
+    window's z-bounds only (the box grown by WINDOW_MARGIN spacings), whose area (Archimedes:
+    2 pi R times its height) is what boundary_size counts with the box's faces; a few hundred
+    of its samples lie in the window, and the particles lie in the ball and the box."""
+    from sphkit.geometry.domain import WINDOW_MARGIN
+
+    radius, side, spacing = 9.7, 0.016, 0.0016
+    c = radius / np.sqrt(3)
+    ball, box = g.Ball([0, 0, 0], radius), g.Box([c - side / 2] * 3, [c + side / 2] * 3)
+    dom = ball & box
+    height = side + 2 * WINDOW_MARGIN * spacing
+    assert dom.boundary_size(spacing) == pytest.approx(2 * np.pi * radius * height + 6 * side**2)
+    field, _ = spacing_field(spacing, 3)
+    pad = WINDOW_MARGIN * spacing
+    cap = ball.sample_boundary(field, spacing, (box.lo - pad, box.hi + pad))
+    assert 50 < len(cap.points) < 2000
+    ps = g.generate_particles(dom, spacing)
+    assert ps.report["boundary"] > 100
+    assert np.all(ball.distance(ps.points) < 1e-9) and np.all(box.distance(ps.points) < 1e-9)
+    on_sphere = np.abs(ball.distance(ps.points)) < 1e-9
+    assert on_sphere.sum() > 20  # the cap is sampled, not lost
+
+
+def test_an_operand_far_larger_than_its_combination_costs_nothing_beyond_it():
+    """The ball of radius 9.7 cut to a box of side 0.016 at its centre, at spacing 0.0016 (refused
+    while the whole sphere was sampled): the sphere misses the box's window, so the particles are
+    the box's own."""
+    box = g.Box([0, 0, 0], [0.016] * 3)
+    small = g.Ball([0, 0, 0], 9.7) & box
+    np.testing.assert_array_equal(g.generate_particles(small, 0.0016).points, g.generate_particles(box, 0.0016).points)
+
+
+def test_a_boundary_too_large_to_sample_is_refused_before_it_is_sampled():
+    """A ball of radius 9.7 less one 1e-5 smaller keeps both spheres whole (its window is the
+    outer ball's box): 9.2e8 samples at spacing 0.0016 (2 x 4 pi 9.7^2 / 0.0016^2, about), a
+    MemoryError before any is placed, though its interior is small."""
+    skin = g.Ball([0, 0, 0], 9.7) - g.Ball([0, 0, 0], 9.69999).rename(outer="inner")
+    with pytest.raises(MemoryError, match=r"sampling the boundary takes about 9\.2\de\+08 points"):
+        g.generate_particles(skin, 0.0016)

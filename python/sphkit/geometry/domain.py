@@ -4,7 +4,9 @@ A :class:`Domain` knows its dimension, its named boundary parts, a signed distan
 inside) and how to place particles on its boundary at a given spacing, each with its outward
 unit normal and its part. ``a | b``, ``a & b`` and ``a - b`` combine domains
 (:class:`Union`, :class:`Intersection`, :class:`Difference`); the parts keep their operands'
-names, and :meth:`Domain.rename` resolves a clash.
+names, and :meth:`Domain.rename` resolves a clash. A combination asks its operands for boundary
+samples only within its own bounding box (a *window*), so that a large shape cut down to a small
+region costs the region, not its whole boundary.
 """
 
 from __future__ import annotations
@@ -14,10 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import point_array
+from .._validate import point_array, real_array
 
 #: a spacing field: the wanted particle spacing (a length) at each of (N, d) points
 SpacingField = Callable[[np.ndarray], np.ndarray]
+#: an axis-aligned box, its lower and upper corners: the region boundary samples are wanted in
+Window = tuple[np.ndarray, np.ndarray]
 #: a boundary sample within this many spacings of another domain's boundary is on it
 ON_BOUNDARY = 1e-9
 #: points per axis of the grid that estimates the measure of a combined or implicit domain
@@ -29,11 +33,22 @@ DIRECT_OPERANDS = 16
 #: the deepest nesting of combinations of different kinds (``(a | b) - c``, alternating) that
 #: is evaluated (each level is a Python call; chains of one kind are flat, of any length)
 MAX_NESTING = 250
+#: smallest spacings a combination grows its bounding box by before asking its operands for the
+#: samples within it (the samples it keeps lie in the box itself: the margin only keeps rounding
+#: at the box's faces from dropping one)
+WINDOW_MARGIN = 2.0
 
 
 def lattice(axes) -> np.ndarray:
     """The points (N, d) of the tensor grid of `axes` (one coordinate array per axis)."""
     return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+
+
+def in_window(points: np.ndarray, window: Window | None) -> np.ndarray:
+    """Whether each of (N, d) `points` lies in the closed box `window` (all of them for None)."""
+    if window is None:
+        return np.ones(len(points), dtype=bool)
+    return np.all((points >= window[0]) & (points <= window[1]), axis=1)
 
 
 @dataclass(frozen=True)
@@ -51,6 +66,11 @@ class BoundarySample:
         """The samples where `keep` holds (normals reversed with `flip`)."""
         n = self.normals[keep]
         return BoundarySample(self.points[keep], -n if flip else n, self.part[keep], self.parts)
+
+    @staticmethod
+    def empty(dim: int, parts: tuple[str, ...]) -> BoundarySample:
+        """No samples, of a `dim`-dimensional domain with `parts`."""
+        return BoundarySample(np.empty((0, dim)), np.empty((0, dim)), np.empty(0, dtype=np.int64), parts)
 
     @staticmethod
     def join(first: BoundarySample, second: BoundarySample) -> BoundarySample:
@@ -83,18 +103,40 @@ class Domain:
         """The lower and upper corners of a box holding the domain."""
         raise NotImplementedError
 
-    def sample_boundary(self, spacing: SpacingField, smallest: float) -> BoundarySample:
-        """Points on the boundary about `spacing` apart (`smallest`: the spacing's minimum)."""
+    def sample_boundary(self, spacing: SpacingField, smallest: float, window: Window | None = None) -> BoundarySample:
+        """Points on the boundary about `spacing` apart (`smallest`: the spacing's minimum); with
+        `window` (lo, hi), only those in that box, placed there alone rather than everywhere and
+        then selected. Where the spacing is uniform they are the points the whole boundary's
+        sample has in the box (to rounding); where it varies, a sample of the boundary in the box
+        with the same spacing (thinned within the box)."""
         raise NotImplementedError
 
     def describe(self) -> dict:
         """The domain as a JSON-ready dict (its shape and parameters), for records."""
         raise NotImplementedError
 
-    def boundary_size(self) -> float | None:
-        """The boundary's length (2D) or area (3D), which :meth:`sample_boundary` covers at the
-        spacing; None where it is not known in closed form."""
+    def boundary_size(self, smallest: float, window: Window | None = None) -> float | None:
+        """The length (2D) or area (3D) of the boundary that :meth:`sample_boundary` at the
+        spacing `smallest` places points on before keeping those in `window` (all of it without
+        one; for a sphere, the band of it between the window's z-bounds); None where it is not
+        known in closed form."""
         return None
+
+    def _window(self, window) -> Window | None:
+        """`window` (None, or a box's corners ``(lo, hi)``) as two float arrays of the domain's
+        dimension, checked: finite or infinite, never NaN, lo <= hi on every axis."""
+        if window is None:
+            return None
+        try:
+            lo, hi = window
+        except (TypeError, ValueError):
+            raise ValueError(f"window must be None or a pair (lo, hi) of corners, got {window!r}") from None
+        lo, hi = real_array(lo, "window lo").reshape(-1), real_array(hi, "window hi").reshape(-1)
+        if lo.shape != (self.dim,) or hi.shape != (self.dim,):
+            raise ValueError(f"window: lo and hi must have {self.dim} entries each, got {len(lo)} and {len(hi)}")
+        if np.any(np.isnan(lo) | np.isnan(hi)) or np.any(hi < lo):
+            raise ValueError(f"window: needs lo <= hi on every axis, got lo {lo.tolist()}, hi {hi.tolist()}")
+        return lo, hi
 
     @property
     def measure(self) -> float:
@@ -160,16 +202,16 @@ class Renamed(Domain):
     def bounds(self):
         return self.base.bounds()
 
-    def sample_boundary(self, spacing, smallest):
-        s = self.base.sample_boundary(spacing, smallest)
+    def sample_boundary(self, spacing, smallest, window=None):
+        s = self.base.sample_boundary(spacing, smallest, window)
         return BoundarySample(s.points, s.normals, self._index[s.part], self.parts)
 
     @property
     def measure(self):
         return self.base.measure
 
-    def boundary_size(self):
-        return self.base.boundary_size()
+    def boundary_size(self, smallest, window=None):
+        return self.base.boundary_size(smallest, window)
 
     def describe(self):
         return {**self.base.describe(), "rename": self.names}
@@ -267,11 +309,25 @@ class _Combined(Domain):
         largest = max(float(np.linalg.norm(b[1] - b[0])) for b in boxes)
         return max(largest, float(np.linalg.norm(hi - lo)) / 64)
 
-    def _samples(self, spacing, smallest, inside: list[bool], flip: list[bool]) -> BoundarySample:
-        """Each operand's boundary samples kept where they lie strictly outside every other
-        operand (``inside[j]``: strictly inside operand j instead), normals reversed for the
-        operands with ``flip``."""
-        samples = [d.sample_boundary(spacing, smallest) for d in self.operands]
+    def _own_window(self, smallest: float, window) -> Window | None:
+        """The box the combination's boundary samples are asked for in: its bounding box grown by
+        :data:`WINDOW_MARGIN` `smallest` spacings, within `window`; None when that is empty."""
+        lo, hi = self.bounds()
+        pad = WINDOW_MARGIN * smallest
+        lo, hi = lo - pad, hi + pad
+        checked = self._window(window)
+        if checked is not None:
+            lo, hi = np.maximum(lo, checked[0]), np.minimum(hi, checked[1])
+        return (lo, hi) if np.all(lo <= hi) else None
+
+    def _samples(self, spacing, smallest, window, inside: list[bool], flip: list[bool]) -> BoundarySample:
+        """Each operand's boundary samples in the combination's window (:meth:`_own_window`),
+        kept where they lie strictly outside every other operand (``inside[j]``: strictly inside
+        operand j instead), normals reversed for the operands with ``flip``."""
+        box = self._own_window(smallest, window)
+        if box is None:
+            return BoundarySample.empty(self.dim, self.parts)
+        samples = [d.sample_boundary(spacing, smallest, box) for d in self.operands]
         points = np.vstack([s.points for s in samples])
         normals = np.vstack([-s.normals if f else s.normals for s, f in zip(samples, flip, strict=True)])
         owner = np.concatenate([np.full(len(s.points), k, dtype=np.int64) for k, s in enumerate(samples)])
@@ -296,10 +352,13 @@ class _Combined(Domain):
     def describe(self):
         return {"shape": self.shape, "operands": [d.describe() for d in self.operands]}
 
-    def boundary_size(self):
-        """The operands' together: a combination samples every operand's whole boundary,
-        then keeps the samples on its own."""
-        sizes = [d.boundary_size() for d in self.operands]
+    def boundary_size(self, smallest, window=None):
+        """The operands' within the combination's window together: a combination samples its
+        operands' boundaries there, then keeps the samples on its own."""
+        box = self._own_window(smallest, window)
+        if box is None:
+            return 0.0
+        sizes = [d.boundary_size(smallest, box) for d in self.operands]
         return None if any(s is None for s in sizes) else float(sum(sizes))  # type: ignore[arg-type]
 
 
@@ -318,9 +377,9 @@ class Union(_Combined):
         corners = self._operand_boxes()
         return np.min([c[0] for c in corners], axis=0), np.max([c[1] for c in corners], axis=0)
 
-    def sample_boundary(self, spacing, smallest):
+    def sample_boundary(self, spacing, smallest, window=None):
         n = len(self.operands)
-        return self._samples(spacing, smallest, [False] * n, [False] * n)
+        return self._samples(spacing, smallest, window, [False] * n, [False] * n)
 
 
 class Intersection(_Combined):
@@ -346,9 +405,9 @@ class Intersection(_Combined):
             raise ValueError("intersection: the operands' bounding boxes do not overlap: the domain is empty")
         return lo, hi
 
-    def sample_boundary(self, spacing, smallest):
+    def sample_boundary(self, spacing, smallest, window=None):
         n = len(self.operands)
-        return self._samples(spacing, smallest, [True] * n, [False] * n)
+        return self._samples(spacing, smallest, window, [True] * n, [False] * n)
 
 
 class Difference(_Combined):
@@ -365,6 +424,6 @@ class Difference(_Combined):
     def bounds(self):
         return self.operands[0].bounds()
 
-    def sample_boundary(self, spacing, smallest):
+    def sample_boundary(self, spacing, smallest, window=None):
         n = len(self.operands)
-        return self._samples(spacing, smallest, [True] + [False] * (n - 1), [False] + [True] * (n - 1))
+        return self._samples(spacing, smallest, window, [True] + [False] * (n - 1), [False] + [True] * (n - 1))

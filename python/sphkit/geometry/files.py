@@ -34,7 +34,7 @@ class PointCloud(Domain):
             "solve on them with solve_bvp(problem, method, particles=...)"
         )
 
-    def sample_boundary(self, spacing, smallest):
+    def sample_boundary(self, spacing, smallest, window=None):
         return self.distance(None)
 
     def bounds(self):

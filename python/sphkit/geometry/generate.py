@@ -283,13 +283,13 @@ def generate_particles(
         raise MemoryError(
             f"spacing: about {estimate:.3g} particles, more than the {MAX_PARTICLES:.0e} sphkit generates; use a larger spacing"
         )
-    size = domain.boundary_size()
+    size = domain.boundary_size(smallest)
     samples = 0.0 if size is None else size / smallest ** (domain.dim - 1)
     if not samples <= MAX_PARTICLES:
         raise MemoryError(
             f"spacing: sampling the boundary takes about {samples:.3g} points, more than the {MAX_PARTICLES:.0e} sphkit "
-            "generates: a combined domain samples each operand's whole boundary, so an operand far larger than the "
-            "domain costs its whole surface; shrink it to the region it bounds, or use a larger spacing"
+            "generates (a combined domain samples its operands' boundaries within its bounding box, a sphere's in "
+            "the box's whole z-band); use a larger spacing"
         )
     sample = domain.sample_boundary(field, smallest)
     if len(sample.points) == 0:

@@ -10,7 +10,7 @@ import numpy as np
 from .. import _native
 from .._validate import point_array, positive_scalar, real_array
 from ..boundary import SIDES
-from .domain import BoundarySample, Domain, SpacingField, lattice
+from .domain import BoundarySample, Domain, SpacingField, Window, in_window, lattice
 
 #: fine parameter steps per spacing when placing points along a curve by arc length
 CURVE_RESOLUTION = 8
@@ -64,10 +64,40 @@ def _dimension(center: np.ndarray, name: str) -> int:
     return len(center)
 
 
-def along_curve(at, length: float, spacing: SpacingField, smallest: float, closed: bool):
+def along_curve(at, length: float, spacing: SpacingField, smallest: float, closed: bool, span=None):
     """Points (and normals) of the curve ``at(t)``, t in [0, 1], placed so that consecutive
-    points are one local spacing apart in arc length (both ends kept on an open curve)."""
+    points are one local spacing apart in arc length (both ends kept on an open curve).
+
+    With `span` (t0, t1), only the points with t in it (on a closed curve t wraps: the span may
+    start below 0). Where the spacing is uniform along the span they are made there alone, as
+    equal steps of t (`at` moves at a constant speed, as a segment and a circle do): the whole
+    curve's points there, to rounding, when the spacing is uniform along all of it. Where it
+    varies along the span, the whole curve's arc length in local spacings places them (it fixes
+    where each point falls), and those in the span are made."""
     m = max(64, int(np.ceil(CURVE_RESOLUTION * length / smallest)))
+    if span is None:
+        return at(_curve_steps(at, m, spacing, closed))
+    t0, t1 = span
+    if closed and t1 - t0 >= 1:  # all of it
+        return at(_curve_steps(at, m, spacing, closed))
+    first = np.floor(t0 * m)
+    fine = np.arange(first, max(np.ceil(t1 * m), first + 1) + 1) / m  # the whole curve's fine steps over the span
+    p, _ = at(fine)
+    mid = 0.5 * (p[1:] + p[:-1])
+    if _uniform(spacing, mid):
+        # the whole curve's count of steps, from its fine steps' chords (all equal at constant speed)
+        units = m * float(np.mean(np.linalg.norm(np.diff(p, axis=0), axis=1))) / float(spacing(mid[:1])[0])
+        k = max(int(np.round(units)), 3 if closed else 1)
+        i = np.arange(np.ceil(t0 * k), np.floor(t1 * k) + 1)
+        tk = np.sort(np.mod(i, k)) / k if closed else i / k  # in the whole curve's order
+    else:
+        tk = _curve_steps(at, m, spacing, closed)
+        tk = tk[np.mod(tk - t0, 1.0) <= t1 - t0] if closed else tk[(tk >= t0) & (tk <= t1)]
+    return at(tk)
+
+
+def _curve_steps(at, m: int, spacing: SpacingField, closed: bool) -> np.ndarray:
+    """The parameters t of :func:`along_curve`'s points on the whole curve, from `m` fine steps."""
     t = np.linspace(0.0, 1.0, m + 1)
     p, _ = at(t)
     mid = 0.5 * (p[1:] + p[:-1])
@@ -77,7 +107,7 @@ def along_curve(at, length: float, spacing: SpacingField, smallest: float, close
     tk = np.interp(u[:-1] if closed else u, units, t)
     if not closed:
         tk[0], tk[-1] = 0.0, 1.0
-    return at(tk)
+    return tk
 
 
 def _segment(a: np.ndarray, b: np.ndarray, normal: np.ndarray):
@@ -90,6 +120,49 @@ def _segment(a: np.ndarray, b: np.ndarray, normal: np.ndarray):
     return at
 
 
+def _clip(a: np.ndarray, b: np.ndarray, window: Window) -> tuple[float, float] | None:
+    """The interval of t in [0, 1] where the segment a + t (b - a) lies in the box `window`
+    (Liang-Barsky), or None where it misses the box."""
+    lo, hi = window
+    d = b - a
+    t0, t1 = 0.0, 1.0
+    for axis in range(len(a)):
+        if d[axis] == 0:
+            if not lo[axis] <= a[axis] <= hi[axis]:
+                return None
+            continue
+        u, v = (lo[axis] - a[axis]) / d[axis], (hi[axis] - a[axis]) / d[axis]
+        t0, t1 = max(t0, min(u, v)), min(t1, max(u, v))
+    return (t0, t1) if t0 <= t1 else None
+
+
+def _misses(center: np.ndarray, radius: float, window: Window) -> bool:
+    """Whether the circle or sphere of `center` and `radius` has no point in the box `window`:
+    the box lies wholly outside it, or wholly inside."""
+    lo, hi = window
+    nearest = np.linalg.norm(np.clip(center, lo, hi) - center)
+    farthest = np.linalg.norm(np.maximum(np.abs(lo - center), np.abs(hi - center)))
+    return bool(nearest > radius or farthest < radius)
+
+
+def _arc(center: np.ndarray, radius: float, window: Window) -> tuple[float, float] | None:
+    """An interval of the circle's parameter t (angle / 2 pi; it may start below 0) that holds
+    its points in the box `window`: the angles the box subtends from the centre (all of them
+    when the centre is in the box); None where the circle misses the box."""
+    if _misses(center, radius, window):
+        return None
+    lo, hi = window
+    toward = np.clip(center, lo, hi) - center
+    if not np.any(toward):
+        return 0.0, 1.0
+    # the box lies on the side of its point nearest the centre: its corners within a quarter
+    # turn of that direction, so their angles relative to it do not wrap
+    corners = lattice([[lo[0], hi[0]], [lo[1], hi[1]]]) - center
+    relative = np.arctan2(_cross(toward, corners), corners @ toward)
+    base = np.arctan2(toward[1], toward[0])
+    return (base + relative.min()) / (2 * np.pi), (base + relative.max()) / (2 * np.pi)
+
+
 def _circle(center: np.ndarray, radius: float, sign: float):
     def at(t):
         angle = 2 * np.pi * t
@@ -99,24 +172,66 @@ def _circle(center: np.ndarray, radius: float, sign: float):
     return at
 
 
-def _sphere(center: np.ndarray, radius: float, sign: float, spacing: SpacingField, smallest: float):
+def _sphere(
+    center: np.ndarray, radius: float, sign: float, spacing: SpacingField, smallest: float, window: Window | None
+):
     """A Fibonacci lattice on the sphere at the smallest spacing (hexagonal packing's density),
-    thinned to the local spacing where it is larger."""
+    thinned to the local spacing where it is larger. In a `window`, only the lattice's points
+    in the window's z-band are made (point j sits at z = 1 - (2j + 1) / n), then those in the
+    window kept."""
     # 0.8: the Fibonacci lattice's nearest neighbours sit closer than a hexagonal packing's
     n = max(12, int(np.round(0.8 * 4 * np.pi * radius**2 / (smallest**2 * np.sqrt(3) / 2))))
-    j = np.arange(n)
+    if window is None:
+        j = np.arange(n)
+    elif _misses(center, radius, window):
+        j = np.arange(0)
+    else:
+        top, bottom = (window[1][2] - center[2]) / radius, (window[0][2] - center[2]) / radius
+        first = max(0, int(np.floor((n * (1 - top) - 1) / 2)) - 1)  # one more each way: rounding
+        j = np.arange(first, min(n, int(np.ceil((n * (1 - bottom) - 1) / 2)) + 2))
     z = 1 - (2 * j + 1) / n
     rho = np.sqrt(1 - z**2)
     theta = np.pi * (3 - np.sqrt(5)) * j
     unit = np.stack([rho * np.cos(theta), rho * np.sin(theta), z], axis=1)
     points = center + radius * unit
-    keep = _native.thin(np.ascontiguousarray(points), 0.9 * spacing(points)) if not _uniform(spacing, points) else j
+    if window is not None:
+        inside = in_window(points, window)
+        points, unit = points[inside], unit[inside]
+    keep = np.arange(len(points))
+    if len(points) and not _unthinned(spacing, points, smallest, window):
+        keep = _native.thin(np.ascontiguousarray(points), 0.9 * spacing(points))
     return points[keep], sign * unit[keep]
 
 
+def _round_size(center: np.ndarray, radius: float, window: Window | None) -> float:
+    """The length of the circle, or the area of the sphere, that :func:`_round_boundary` places
+    points on in `window`: the arc the box subtends, the sphere's band between its z-bounds."""
+    if window is None:
+        return float(2 * np.pi * radius) if len(center) == 2 else float(4 * np.pi * radius**2)
+    if len(center) == 2:
+        span = _arc(center, radius, window)
+        return 0.0 if span is None else float(2 * np.pi * radius * (span[1] - span[0]))
+    if _misses(center, radius, window):
+        return 0.0
+    top = min(1.0, (window[1][2] - center[2]) / radius)
+    bottom = max(-1.0, (window[0][2] - center[2]) / radius)
+    return float(2 * np.pi * radius**2 * max(0.0, top - bottom))  # Archimedes: a band's area is its height's
+
+
 def _uniform(spacing: SpacingField, points: np.ndarray) -> bool:
+    """Whether the spacing is the same at every one of `points` (to 1e-9)."""
     s = spacing(points)
     return bool(np.ptp(s) <= 1e-9 * s.max())
+
+
+def _unthinned(spacing: SpacingField, points: np.ndarray, smallest: float, window: Window | None) -> bool:
+    """Whether a lattice made at the `smallest` spacing (a face's, a sphere's) is kept as it is
+    at `points`: where the spacing is uniform on the whole of it, or, for its part in a `window`,
+    where the spacing there is the smallest (a spacing constant in a window may vary beyond it,
+    so that the whole lattice would be thinned)."""
+    if window is None:
+        return _uniform(spacing, points)
+    return bool(np.all(np.abs(spacing(points) - smallest) <= 1e-9 * smallest))
 
 
 class Box(Domain):
@@ -145,43 +260,62 @@ class Box(Domain):
     def measure(self):
         return float(np.prod(self.hi - self.lo))
 
-    def boundary_size(self):
-        sides = self.hi - self.lo
-        if self.dim == 2:
-            return float(2 * sides.sum())
-        return float(2 * (sides[0] * sides[1] + sides[1] * sides[2] + sides[2] * sides[0]))
+    def boundary_size(self, smallest, window=None):
+        window = self._window(window)
+        lo, hi = self.lo, self.hi
+        if window is not None:
+            lo, hi = np.maximum(lo, window[0]), np.minimum(hi, window[1])
+        sides = np.maximum(hi - lo, 0.0)  # the box's part in the window
+        size = 0.0
+        for axis in range(self.dim):
+            face = float(np.prod(np.delete(sides, axis)))
+            for wall in (self.lo[axis], self.hi[axis]):
+                size += face if window is None or window[0][axis] <= wall <= window[1][axis] else 0.0
+        return size
 
-    def sample_boundary(self, spacing, smallest):
+    def sample_boundary(self, spacing, smallest, window=None):
+        window = self._window(window)
         pts, nrm, part = [], [], []
         for axis in range(self.dim):
             for hi in (0, 1):
                 normal = np.zeros(self.dim)
                 normal[axis] = 1.0 if hi else -1.0
-                points = self._face(axis, hi, spacing, smallest)
+                points = self._face(axis, hi, spacing, smallest, window)
                 pts.append(points)
                 nrm.append(np.tile(normal, (len(points), 1)))
                 part.append(np.full(len(points), 2 * axis + hi, dtype=np.int64))
         return BoundarySample(np.vstack(pts), np.vstack(nrm), np.concatenate(part), self.parts)
 
-    def _face(self, axis: int, hi: int, spacing, smallest) -> np.ndarray:
+    def _face(self, axis: int, hi: int, spacing, smallest, window: Window | None) -> np.ndarray:
+        """The points of the face at `hi` (0 or 1) across `axis` (those in `window`)."""
         wall = self.hi[axis] if hi else self.lo[axis]
         others = [a for a in range(self.dim) if a != axis]
+        if window is not None and not window[0][axis] <= wall <= window[1][axis]:
+            return np.empty((0, self.dim))
         if self.dim == 2:
             (b,) = others
             a0, a1 = np.zeros(2), np.zeros(2)
             a0[axis] = a1[axis] = wall
             a0[b], a1[b] = self.lo[b], self.hi[b]
-            points, _ = along_curve(_segment(a0, a1, np.zeros(2)), self.hi[b] - self.lo[b], spacing, smallest, False)
-            return points
+            span = None if window is None else _clip(a0, a1, window)
+            if window is not None and span is None:
+                return np.empty((0, 2))
+            side = _segment(a0, a1, np.zeros(2))
+            points, _ = along_curve(side, self.hi[b] - self.lo[b], spacing, smallest, False, span)
+            return points[in_window(points, window)]
         lines = [
             np.linspace(self.lo[b], self.hi[b], int(np.ceil((self.hi[b] - self.lo[b]) / smallest)) + 1) for b in others
         ]
+        if window is not None:  # the whole face's lattice lines, cut to the window
+            lines = [
+                line[(line >= window[0][b]) & (line <= window[1][b])] for line, b in zip(lines, others, strict=True)
+            ]
         g = np.meshgrid(*lines, indexing="ij")
         points = np.empty((g[0].size, 3))
         points[:, axis] = wall
         for b, grid in zip(others, g, strict=True):
             points[:, b] = grid.ravel()
-        if _uniform(spacing, points):
+        if len(points) == 0 or _unthinned(spacing, points, smallest, window):
             return points
         # edges first, so that faces sharing an edge thin it alike
         on_edge = np.zeros(len(points), dtype=bool)
@@ -221,11 +355,11 @@ class Disc(Domain):
     def measure(self):
         return float(np.pi * self.radius**2) if self.dim == 2 else float(4 / 3 * np.pi * self.radius**3)
 
-    def boundary_size(self):
-        return float(2 * np.pi * self.radius) if self.dim == 2 else float(4 * np.pi * self.radius**2)
+    def boundary_size(self, smallest, window=None):
+        return _round_size(self.center, self.radius, self._window(window))
 
-    def sample_boundary(self, spacing, smallest):
-        points, normals = _round_boundary(self.center, self.radius, 1.0, spacing, smallest)
+    def sample_boundary(self, spacing, smallest, window=None):
+        points, normals = _round_boundary(self.center, self.radius, 1.0, spacing, smallest, self._window(window))
         return BoundarySample(points, normals, np.zeros(len(points), dtype=np.int64), self.parts)
 
     def describe(self):
@@ -239,10 +373,18 @@ class Ball(Disc):
     _dim = 3
 
 
-def _round_boundary(center, radius, sign, spacing, smallest):
-    if len(center) == 2:
+def _round_boundary(center, radius, sign, spacing, smallest, window: Window | None):
+    """The points and normals of the circle or sphere (normals times `sign`), those in `window`."""
+    if len(center) == 3:
+        return _sphere(center, radius, sign, spacing, smallest, window)
+    if window is None:
         return along_curve(_circle(center, radius, sign), 2 * np.pi * radius, spacing, smallest, True)
-    return _sphere(center, radius, sign, spacing, smallest)
+    span = _arc(center, radius, window)
+    if span is None:
+        return np.empty((0, 2)), np.empty((0, 2))
+    points, normals = along_curve(_circle(center, radius, sign), 2 * np.pi * radius, spacing, smallest, True, span)
+    inside = in_window(points, window)
+    return points[inside], normals[inside]
 
 
 class Annulus(Domain):
@@ -278,14 +420,14 @@ class Annulus(Domain):
             return float(np.pi * (self.outer**2 - self.inner**2))
         return float(4 / 3 * np.pi * (self.outer**3 - self.inner**3))
 
-    def boundary_size(self):
-        if self.dim == 2:
-            return float(2 * np.pi * (self.outer + self.inner))
-        return float(4 * np.pi * (self.outer**2 + self.inner**2))
+    def boundary_size(self, smallest, window=None):
+        window = self._window(window)
+        return _round_size(self.center, self.outer, window) + _round_size(self.center, self.inner, window)
 
-    def sample_boundary(self, spacing, smallest):
-        po, no = _round_boundary(self.center, self.outer, 1.0, spacing, smallest)
-        pi, ni = _round_boundary(self.center, self.inner, -1.0, spacing, smallest)
+    def sample_boundary(self, spacing, smallest, window=None):
+        window = self._window(window)
+        po, no = _round_boundary(self.center, self.outer, 1.0, spacing, smallest, window)
+        pi, ni = _round_boundary(self.center, self.inner, -1.0, spacing, smallest, window)
         part = np.concatenate([np.zeros(len(po), dtype=np.int64), np.ones(len(pi), dtype=np.int64)])
         return BoundarySample(np.vstack([po, pi]), np.vstack([no, ni]), part, self.parts)
 
@@ -436,16 +578,26 @@ class Polygon(Domain):
     def measure(self):
         return abs(_signed_area(self.vertices)) - sum(abs(_signed_area(h)) for h in self.holes)
 
-    def boundary_size(self):
-        return float(np.linalg.norm(self._ends - self._starts, axis=1).sum())
+    def boundary_size(self, smallest, window=None):
+        window = self._window(window)
+        lengths = np.linalg.norm(self._ends - self._starts, axis=1)
+        if window is None:
+            return float(lengths.sum())
+        spans = [_clip(a, b, window) for a, b in zip(self._starts, self._ends, strict=True)]
+        return float(sum(length * (s[1] - s[0]) for length, s in zip(lengths, spans, strict=True) if s is not None))
 
-    def sample_boundary(self, spacing, smallest):
-        pts, nrm, part = [], [], []
+    def sample_boundary(self, spacing, smallest, window=None):
+        window = self._window(window)
+        pts, nrm, part = [np.empty((0, 2))], [np.empty((0, 2))], [np.empty(0, dtype=np.int64)]
         for a, b, n, k in zip(self._starts, self._ends, self._normals, self._part, strict=True):
-            p, q = along_curve(_segment(a, b, n), float(np.linalg.norm(b - a)), spacing, smallest, False)
-            pts.append(p)
-            nrm.append(q)
-            part.append(np.full(len(p), k, dtype=np.int64))
+            span = None if window is None else _clip(a, b, window)
+            if window is not None and span is None:
+                continue
+            p, q = along_curve(_segment(a, b, n), float(np.linalg.norm(b - a)), spacing, smallest, False, span)
+            inside = in_window(p, window)
+            pts.append(p[inside])
+            nrm.append(q[inside])
+            part.append(np.full(int(inside.sum()), k, dtype=np.int64))
         return BoundarySample(np.vstack(pts), np.vstack(nrm), np.concatenate(part), self.parts)
 
     def describe(self):
@@ -520,13 +672,19 @@ class Implicit(Domain):
             g[:, a] = (self.distance(points + e) - self.distance(points - e)) / (2 * step)
         return g
 
-    def sample_boundary(self, spacing, smallest):
+    def sample_boundary(self, spacing, smallest, window=None):
         # grid nodes near the boundary (found on a grid BAND_COARSENING times coarser first, so
-        # the fine grid is never built whole), refined by 2 per axis, projected onto it, thinned
+        # the fine grid is never built whole), refined by 2 per axis, projected onto it, thinned;
+        # in a window, from the nodes within two coarse cells of it, thinned there
+        window = self._window(window)
         cell = smallest
         coarse = BAND_COARSENING * cell
         axes = [np.arange(self.lo[a], self.hi[a] + coarse, coarse) for a in range(self.dim)]
+        if window is not None:
+            axes = [x[(x >= window[0][a] - 2 * coarse) & (x <= window[1][a] + 2 * coarse)] for a, x in enumerate(axes)]
         grid = lattice(axes)
+        if len(grid) == 0:  # the window misses the bounds
+            return BoundarySample.empty(self.dim, self.parts)
         band = grid[np.abs(self.distance(grid)) < coarse * np.sqrt(self.dim)]
         block = lattice([cell * (np.arange(BAND_COARSENING) - 0.5 * (BAND_COARSENING - 1))] * self.dim)
         fine = (band[:, None, :] + block[None, :, :]).reshape(-1, self.dim)
@@ -537,8 +695,10 @@ class Implicit(Domain):
         for _ in range(PROJECTION_STEPS):
             g = self.gradient(p, step)
             p = p - (self.distance(p) / np.maximum(np.sum(g * g, axis=1), 1e-300))[:, None] * g
-        good = np.abs(self.distance(p)) < 1e-6 * cell
+        good = (np.abs(self.distance(p)) < 1e-6 * cell) & in_window(p, window)
         p = np.ascontiguousarray(p[good])
+        if len(p) == 0:
+            return BoundarySample.empty(self.dim, self.parts)
         keep = _native.thin(p, 0.9 * spacing(p))
         p = p[keep]
         g = self.gradient(p, step)
