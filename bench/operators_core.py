@@ -18,11 +18,14 @@ import statistics
 import subprocess
 import sys
 
-CASES = (  # label, particles per axis, degree, dim, h / dx
-    ("1D n = 1e6, degree 3", 1_000_000, 3, 1, 2.0),
-    ("2D 256^2, degree 3", 256, 3, 2, 2.0),
-    ("3D 40^3, degree 3", 40, 3, 3, 2.0),
-    ("1D n = 2e5, degree 7 (QR)", 200_000, 7, 1, 5.0),
+CASES = (  # label, particles per axis, degree, dim, h / dx, periodic
+    ("1D n = 1e6, degree 3", 1_000_000, 3, 1, 2.0, False),
+    ("2D 256^2, degree 3", 256, 3, 2, 2.0, False),
+    ("3D 40^3, degree 3", 40, 3, 3, 2.0, False),
+    ("1D n = 2e5, degree 7 (QR)", 200_000, 7, 1, 5.0, False),
+    # periodic: a box's corner rows see too few neighbours for these degrees at these h
+    ("2D 100^2 periodic, degree 7, h 3.5 dx (QR)", 100, 7, 2, 3.5, True),
+    ("3D 20^3 periodic, degree 5, h 2.5 dx (QR)", 20, 5, 3, 2.5, True),
 )
 
 CHILD = r"""
@@ -31,10 +34,12 @@ import numpy as np
 import sphkit
 from sphkit.operators import Assembly
 n, degree, dim, hdx, repeat = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
-s = np.linspace(0, 1, n)
+periodic = sys.argv[6] == "True"
+s = np.arange(n) / n if periodic else np.linspace(0, 1, n)
 pts = np.stack([g.ravel() for g in np.meshgrid(*[s] * dim, indexing="ij")], axis=1)
-dx = 1 / (n - 1)
-asm = Assembly(pts, np.full(len(pts), dx**dim), sphkit.kernel("wendland_c4", dim), hdx * dx)
+dx = s[1] - s[0]
+extra = {"periodic": 1.0} if periodic else {}
+asm = Assembly(pts, np.full(len(pts), dx**dim), sphkit.kernel("wendland_c4", dim), hdx * dx, **extra)
 if hasattr(sphkit._native, "Assembly"):  # the forms are methods of a native assembly context
     asm.find_neighbours()
     native = sphkit._native.Assembly(asm.targets, asm.sources, asm.kernel._native, asm.h, pattern=asm.pattern)
@@ -77,13 +82,13 @@ def main():
     )
     print(head)
     print("|---" * (1 + 2 * len(builds) + bool(args.other)) + "|")
-    for label, n, degree, dim, hdx in CASES:
+    for label, n, degree, dim, hdx, periodic in CASES:
         res = {b: [] for b in builds}
         rows = 0
         for _ in range(args.runs):
             for b, path in builds.items():
                 out = subprocess.run(
-                    [sys.executable, "-c", CHILD, str(n), str(degree), str(dim), str(hdx), str(args.repeat)],
+                    [sys.executable, "-c", CHILD, *map(str, (n, degree, dim, hdx, args.repeat, periodic))],
                     env=dict(env, PYTHONPATH=path),
                     capture_output=True,
                     text=True,

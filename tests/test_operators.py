@@ -366,12 +366,12 @@ LONG_ASSEMBLY = """
 @pytest.mark.parametrize(
     "n, hf, given, call",
     [
-        # a degree-5 corrected Laplacian of 27k particles with ~300 neighbours: ~10 s on two cores
-        (30, 2.2, True, "sphkit.laplacian(x, v, k, h, degree=5, neighbours=nb)"),
-        # the Bonet-Lok gradient of 64k particles with ~320 neighbours: ~3 s
-        (40, 2.2, True, "sphkit.gradient(x, v, k, h, form='corrected', neighbours=nb)"),
+        # a degree-5 corrected Laplacian of 125k particles with ~300 neighbours: ~4.5 s on two cores
+        (50, 2.2, True, "sphkit.laplacian(x, v, k, h, degree=5, neighbours=nb)"),
+        # the Bonet-Lok gradient of 125k particles with ~320 neighbours: ~3 s
+        (50, 2.2, True, "sphkit.gradient(x, v, k, h, form='corrected', neighbours=nb)"),
         # the assembly's own neighbour search, then the assembly
-        (30, 2.2, False, "sphkit.laplacian(x, v, k, h, degree=5)"),
+        (50, 2.2, False, "sphkit.laplacian(x, v, k, h, degree=5)"),
     ],
     ids=["reproducing", "corrected_gradient", "with_search"],
 )

@@ -17,6 +17,7 @@
 pub mod assembly;
 pub mod bonet_lok;
 mod chebyshev;
+mod graded;
 mod moments;
 mod monomials;
 pub mod pairwise;

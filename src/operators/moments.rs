@@ -25,11 +25,12 @@ pub(crate) const MIN_PIVOT: f64 = 1e-6;
 pub(crate) type SmallSolve = fn(y: &[f64], w: &[f64], rhs: &[f64], out: &mut [f64], scratch: &mut Vec<f64>) -> bool;
 
 /// The fast path for `dim` and `degree`, if there is one: degrees 1 to 3 (K = C(2p + d, d)
-/// moments, 84 in 3D at degree 3), and in 1D the higher degrees in the Chebyshev basis
-/// ([`super::chebyshev`]).
+/// moments, 84 in 3D at degree 3); the higher degrees in 1D in the Chebyshev basis
+/// ([`super::chebyshev`]), in 2D and 3D by tables built at run time ([`super::graded`]).
 pub(crate) fn small_solver(dim: usize, degree: usize) -> Option<SmallSolve> {
     Some(match (dim, degree) {
         (1, 4..) => return super::chebyshev::solver(degree),
+        (2 | 3, 4..) => return super::graded::solver(dim, degree),
         (1, 1) => solve::<1, 2, 3>,
         (1, 2) => solve::<1, 3, 5>,
         (1, 3) => solve::<1, 4, 7>,
@@ -245,9 +246,9 @@ mod tests {
             assert!(small_solver(dim, 0).is_none());
             assert!((1..=3).all(|p| small_solver(dim, p).is_some()));
         }
-        // above degree 3, only 1D has a fast path (the Chebyshev one)
-        assert!((4..=12).all(|p| small_solver(1, p).is_some()));
-        assert!(small_solver(2, 4).is_none() && small_solver(3, 4).is_none() && small_solver(1, 13).is_none());
+        // above degree 3, the Chebyshev path in 1D and the graded moments in 2D and 3D
+        assert!((4..=12).all(|p| (1..=3).all(|dim| small_solver(dim, p).is_some())));
+        assert!(small_solver(1, 13).is_none() && small_solver(2, 13).is_none());
     }
 
     #[test]

@@ -427,6 +427,7 @@ struct QrScratch {
     p: Vec<f64>,
     powers: Vec<f64>,
     c: Vec<f64>,
+    qr: qr::Qr,
 }
 
 /// The general path: Householder QR of B = diag(sqrt w) P, then R^T R c = rhs. False when B
@@ -459,7 +460,7 @@ fn qr_row<const D: usize>(
             b[k * n + e] = s.sqrt_w[e] * p[k];
         }
     }
-    if !qr::factorise(b, n, m, rank_tolerance) {
+    if !s.qr.factorise(b, n, m, rank_tolerance) {
         return false;
     }
     s.c.copy_from_slice(rhs);
@@ -631,6 +632,102 @@ mod tests {
             }
         }
         eprintln!("Chebyshev path against QR: worst relative difference {worst:e}, worst reproduction error {worst_reproduction:e}");
+    }
+
+    /// The largest error of the reproduction conditions of a row in `dim` dimensions:
+    /// sum_j w_j P(x_j - x_i) - L[P](0) over every monomial P of degree <= `degree`, in units
+    /// of sum_j |w_j P(x_j - x_i)|.
+    fn reproduction_error_nd(
+        points: &[f64],
+        dim: usize,
+        row: &[usize],
+        weights: &[f64],
+        i: usize,
+        functional: &Functional,
+        degree: usize,
+    ) -> f64 {
+        let basis = Basis::new(dim, degree);
+        let mut powers = vec![0.0; dim * (degree + 1)];
+        let mut p = vec![0.0; basis.len()];
+        let (mut got, mut scale) = (vec![0.0; basis.len()], vec![0.0; basis.len()]);
+        for (w, &j) in weights.iter().zip(row) {
+            let d: Vec<f64> = (0..dim).map(|a| points[j * dim + a] - points[i * dim + a]).collect();
+            basis.eval(&d, &mut powers, &mut p);
+            for k in 0..basis.len() {
+                got[k] += w * p[k];
+                scale[k] += (w * p[k]).abs();
+            }
+        }
+        basis
+            .exponents
+            .iter()
+            .enumerate()
+            .map(|(k, alpha)| (got[k] - functional.on_monomial(alpha, 1.0)).abs() / scale[k])
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn graded_path_equals_qr_in_2d_and_3d_at_high_degrees() {
+        let (mut worst, mut worst_reproduction) = (0.0f64, 0.0f64);
+        // h at the degree's reach in the pipeline, 1.25 (degree + 1) / 2 dx, and wider
+        for (dim, side, degree, h_dx) in [
+            (2, 22, 4, 2.5),
+            (2, 22, 5, 2.5),
+            (2, 26, 7, 3.5),
+            (2, 26, 7, 5.0),
+            (3, 16, 4, 2.5),
+            (3, 16, 5, 2.5),
+            (3, 18, 6, 3.0),
+        ] {
+            for (seed, jitter) in [(1u64, 0.0), (2, 0.3)] {
+                let kernel = Kernel::new(&KernelSpec::new(KernelName::WendlandC4), dim).unwrap();
+                let dx = 1.0 / (side - 1) as f64;
+                let h = h_dx * dx;
+                let reach = kernel.support() * h;
+                let (points, indptr, indices) = layout(dim, side, jitter, reach, seed);
+                let n = points.len() / dim;
+                let volumes = vec![dx.powi(dim as i32); n];
+                // rows a full support from the walls: a wall row may need a wider h than the pattern's
+                let inner: Vec<usize> =
+                    (0..n).filter(|&i| (0..dim).all(|a| (reach..1.0 - reach).contains(&points[i * dim + a]))).collect();
+                assert!(inner.len() >= 8, "{dim}D side {side}: {} inner rows", inner.len());
+                let functional = Functional { second: [1.0, -0.5, 2.0], first: [0.3, 1.0, -2.0], value: 0.7 };
+                let (p, pattern) = on_layout(&points, &volumes, dim, &indptr, &indices);
+                let assembly = Assembly::new(&p, &p, &pattern, &kernel, h).unwrap();
+                let options = ReproducingOptions { degree, ..Default::default() };
+                let nnz: usize = inner.iter().map(|&i| indptr[i + 1] - indptr[i]).sum();
+                let (mut fast, mut qr) = (vec![0.0; nnz], vec![0.0; nnz]);
+                fill(&assembly, Some(&inner), functional.into(), &options, true, &mut fast).unwrap();
+                fill(&assembly, Some(&inner), functional.into(), &options, false, &mut qr).unwrap();
+                let mut start = 0;
+                let mut differ = 0;
+                for &i in &inner {
+                    let span = start..start + indptr[i + 1] - indptr[i];
+                    start = span.end;
+                    differ += usize::from(fast[span.clone()] != qr[span.clone()]);
+                    let size = qr[span.clone()].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    let diff = span.clone().map(|e| (fast[e] - qr[e]).abs()).fold(0.0, f64::max);
+                    worst = worst.max(diff / size);
+                    // both solve for the same weights: they agree to the rounding of the QR
+                    // path, which squares its basis' condition number
+                    let at = format!("{dim}D degree {degree} h {h_dx} dx jitter {jitter} row {i}");
+                    assert!(diff <= 1e-10 * size, "{at}: {diff:e} of {size:e}");
+                    // and the graded path's weights reproduce the polynomials to the rounding
+                    // of the check's own sums, n eps of their absolute terms
+                    let row = &indices[indptr[i]..indptr[i + 1]];
+                    let e_fast = reproduction_error_nd(&points, dim, row, &fast[span], i, &functional, degree);
+                    worst_reproduction = worst_reproduction.max(e_fast);
+                    let bound = row.len() as f64 * f64::EPSILON;
+                    assert!(e_fast <= bound, "{at}: reproduction error {e_fast:e} above {bound:e}");
+                }
+                assert!(
+                    differ > inner.len() / 2,
+                    "{dim}D degree {degree}: the fast path was taken in {differ} of {} rows",
+                    inner.len()
+                );
+            }
+        }
+        eprintln!("graded path against QR: worst relative difference {worst:e}, worst reproduction error {worst_reproduction:e}");
     }
 
     #[test]
