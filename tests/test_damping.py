@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 import sphkit
 from sphkit.bvp import Condition, Method, Problem, solve_bvp
@@ -36,6 +37,25 @@ def test_damping_is_symmetric_negative_semidefinite():
     S = residual_damping(pts, vol, sphkit.kernel("wendland_c4", 2), 2.5, 5, dx).toarray()
     assert np.abs(S - S.T).max() < 1e-12 * np.abs(S).max()
     assert np.linalg.eigvalsh(S).max() < 1e-9 * np.abs(S).max()
+
+
+def test_damping_added_to_an_operator_at_some_rows_is_that_sum():
+    pts, vol, dx = jittered_square()
+    k = sphkit.kernel("wendland_c4", 2)
+    n = len(pts)
+    S = residual_damping(pts, vol, k, 2.5, 5, dx)
+    rows = np.array([n - 1, 3, 40, 3, 0])
+    # an operator on the rows with a column past the particles (a ghost's)
+    rng = np.random.default_rng(4)
+    L = sp.random_array((len(rows), n + 1), density=0.05, format="csr", rng=rng)
+    summed = residual_damping(pts, vol, k, 2.5, 5, dx, rows=rows, added_to=L, scale=-0.7)
+    S_rows = sp.hstack([S[rows], sp.csr_array((len(rows), 1))])
+    assert summed.shape == L.shape
+    # the same entries, rounded in the same order (the scaled Gram entry plus the operator's)
+    assert np.array_equal(summed.toarray(), (L + (-0.7) * S_rows).toarray())
+    assert np.array_equal(residual_damping(pts, vol, k, 2.5, 5, dx, rows=rows).toarray(), S[rows].toarray())
+    with pytest.raises(ValueError, match="added_to"):
+        residual_damping(pts, vol, k, 2.5, 5, dx, rows=rows, added_to=L[:2])
 
 
 def test_strength_follows_the_symbol_rule():

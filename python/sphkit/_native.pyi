@@ -200,8 +200,20 @@ class Assembly:
 def kernel_orders(form: str, dim: int) -> list[int]:
     """The radial kernel derivatives the named assembly evaluates."""
 
-def weighted_gram(ncols: int, indptr: _I64, indices: _I64, data: _F64, weights: _F64) -> _Matrix:
-    """R^T diag(weights) R for the CSR matrix R, as (indptr, indices, data)."""
+def weighted_gram(
+    ncols: int,
+    indptr: _I64,
+    indices: _I64,
+    data: _F64,
+    weights: _F64,
+    *,
+    rows: _I64 | None = None,
+    base: _Matrix | None = None,
+    base_ncols: int | None = None,
+    scale: float = 1.0,
+) -> _Matrix:
+    """R^T diag(weights) R for the CSR matrix R (its rows `rows`; plus `base` after `scale`),
+    as (indptr, indices, data)."""
 
 def stack_rows(
     nrows: int,

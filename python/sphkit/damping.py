@@ -179,16 +179,42 @@ def residual_damping(
     gamma: float | None = None,
     periodic=None,
     neighbourhoods=None,
+    rows=None,
+    added_to: sp.csr_array | None = None,
+    scale: float = 1.0,
 ) -> sp.csr_array:
     """S = -R^T diag(gamma / dx_i^2) R for the corrected Laplacian of `degree` with `kernel` at
     h = `hdx` spacings (module docs; `gamma` by :func:`damping_strength` unless given); add it
     to the Laplacian's rows (times its coefficient a). ``neighbourhoods``: as for
-    :func:`residual_matrix`."""
+    :func:`residual_matrix`.
+
+    With `rows`, S's rows `rows` only (row k is particle ``rows[k]``). With `added_to` (a
+    matrix with one row per row of the result and at least as many columns as particles),
+    ``added_to + scale * S`` is returned, summed in one pass without S held apart: the same
+    entries as that sum, at a fraction of its peak memory."""
     if gamma is None:
         gamma = damping_strength(kernel, degree, hdx)
     R = residual_matrix(points, volumes, degree, spacing, periodic=periodic, neighbourhoods=neighbourhoods)
+    n = R.shape[1]
     s = np.broadcast_to(np.asarray(spacing, dtype=float), (R.shape[0],))
+    selected = None if rows is None else np.asarray(rows, dtype=np.int64)
+    nrows = n if selected is None else len(selected)
+    base = {}
+    shape = (nrows, n)
+    if added_to is not None:
+        A = sp.csr_array(added_to)
+        if A.shape[0] != nrows or A.shape[1] < n:
+            raise ValueError(f"added_to must be {nrows} x (at least {n}), got {A.shape[0]} x {A.shape[1]}")
+        base = {"base": (A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data), "base_ncols": A.shape[1]}
+        shape = A.shape
     indptr, indices, data = _native.weighted_gram(
-        R.shape[1], R.indptr.astype(np.int64), R.indices.astype(np.int64), R.data, -gamma / s**2
+        n,
+        R.indptr.astype(np.int64),
+        R.indices.astype(np.int64),
+        R.data,
+        -gamma / s**2,
+        rows=selected,
+        scale=float(scale),
+        **base,
     )
-    return sp.csr_array((data, indices, indptr), shape=(R.shape[1], R.shape[1]))
+    return sp.csr_array((data, indices, indptr), shape=shape)

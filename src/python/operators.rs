@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 
 use super::convert::{
     copy_of, cost, indices_from_i64, matrix_from_numpy, matrix_to_numpy, pattern_from_numpy, pattern_to_numpy,
-    run_cancellable, MatrixArrays, PatternArrays,
+    run_cancellable, MatrixArrays, MatrixIn, PatternArrays,
 };
 use super::errors::to_py;
 use super::kernels::PyKernel;
@@ -24,7 +24,7 @@ use crate::neighbours::{NeighbourOptions, NeighbourSearch};
 use crate::operators::pairwise::PairwiseForm;
 use crate::operators::reproducing::{Smoothing, KERNEL_ORDERS as REPRODUCING_ORDERS};
 use crate::operators::{bonet_lok, Assembly, AssemblyOptions, Functional, ReproducingOptions, RowFunctionals};
-use crate::sparse::Pattern;
+use crate::sparse::{CsrMatrix, Pattern};
 use crate::SphError;
 
 /// A neighbour pattern: one kept in Rust (no copy, no check), or numpy `(indptr, indices)`.
@@ -333,8 +333,12 @@ fn directional(directions: &PyReadonlyArray2<'_, f64>, dim: usize, rows: usize) 
 
 /// `R^T diag(weights) R` for the CSR matrix `R` (`ncols` columns; int64 `indptr`, `indices`,
 /// float64 `data`) and one finite weight per row: the residual damping's matrix, as CSR arrays
-/// in canonical form. Interruptible; an allocation that fails is a MemoryError.
+/// in canonical form; its rows `rows` only (row k is row `rows[k]`), and with `base` (CSR
+/// arrays of one row per result row, at least `ncols` columns: `base_ncols`) the sum `base +
+/// scale G[rows]` in one pass. Interruptible; an allocation that fails is a MemoryError.
 #[pyfunction]
+#[pyo3(signature = (ncols, indptr, indices, data, weights, *, rows=None, base=None, base_ncols=None, scale=1.0))]
+#[allow(clippy::too_many_arguments)]
 pub fn weighted_gram<'py>(
     py: Python<'py>,
     ncols: usize,
@@ -342,16 +346,37 @@ pub fn weighted_gram<'py>(
     indices: PyReadonlyArray1<'py, i64>,
     data: PyReadonlyArray1<'py, f64>,
     weights: PyReadonlyArray1<'py, f64>,
+    rows: Option<PyReadonlyArray1<'py, i64>>,
+    base: Option<MatrixIn<'py>>,
+    base_ncols: Option<usize>,
+    scale: f64,
 ) -> PyResult<MatrixArrays<'py>> {
     let r = matrix_from_numpy(ncols, &indptr, &indices, &data)?;
     let weights = weights.as_slice()?;
     if let Some(bad) = weights.iter().position(|w| !w.is_finite()) {
         return Err(to_py(SphError::invalid("weights", format!("must be finite, got {} at row {bad}", weights[bad]))));
     }
-    // each entry of R meets about a row's worth of entries of R^T
-    let rows = r.nrows().max(1) as f64;
-    let work = r.nnz() as f64 * (r.nnz() as f64 / rows) * cost::ROW_ENTRY;
-    let gram =
-        run_cancellable(py, work, |interrupt| crate::sparse::product::weighted_gram(r.csr(), weights, interrupt))?;
+    if !scale.is_finite() {
+        return Err(to_py(SphError::invalid("scale", format!("must be finite, got {scale}"))));
+    }
+    let rows = match &rows {
+        Some(rows) => Some(indices_from_i64(rows.as_slice()?, "rows").map_err(to_py)?),
+        None => None,
+    };
+    let nrows = rows.as_ref().map_or(ncols, Vec::len);
+    let base = match &base {
+        Some((p, i, d)) => matrix_from_numpy(base_ncols.unwrap_or(ncols), p, i, d)?,
+        None => CsrMatrix::new(
+            Arc::new(Pattern::try_new(ncols, vec![0; nrows + 1], Vec::new()).map_err(to_py)?),
+            Vec::new(),
+        )
+        .map_err(to_py)?,
+    };
+    // each selected row of the Gram matrix sums about a row of R for each entry of a row of R
+    let per_row = r.nnz() as f64 / r.nrows().max(1) as f64;
+    let work = nrows as f64 * per_row * per_row * cost::ROW_ENTRY;
+    let gram = run_cancellable(py, work, |interrupt| {
+        crate::sparse::product::add_weighted_gram(base.csr(), scale, r.csr(), weights, rows.as_deref(), interrupt)
+    })?;
     Ok(matrix_to_numpy(py, gram))
 }

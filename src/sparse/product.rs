@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use super::{CsrMatrix, Pattern, SquareView};
+use super::{split_rows_mut, CsrMatrix, Pattern, SquareView};
 use crate::error::SphError;
 use crate::interrupt::Interrupt;
 use crate::memory::{try_filled, try_vec};
@@ -29,7 +29,56 @@ pub struct CsrRef<'a> {
     pub data: &'a [f64],
 }
 
-impl CsrRef<'_> {
+impl<'a> CsrRef<'a> {
+    /// Checks the structure and values and wraps them (no copy).
+    ///
+    /// Errors (all `InvalidArgument`): `indptr` empty, not starting at 0 or decreasing;
+    /// `indices` and `data` not of length `indptr[nrows]`; a column index `>= ncols`; a
+    /// non-finite entry in `data`.
+    pub fn try_new(ncols: usize, indptr: &'a [usize], indices: &'a [usize], data: &'a [f64]) -> Result<Self, SphError> {
+        if indptr.is_empty() {
+            return Err(SphError::invalid("indptr", "must have one entry more than the matrix has rows, got none"));
+        }
+        let n = indptr.len() - 1;
+        if indptr[0] != 0 {
+            return Err(SphError::invalid("indptr", format!("must start at 0, got {}", indptr[0])));
+        }
+        if let Some(i) = indptr.windows(2).position(|w| w[1] < w[0]) {
+            return Err(SphError::invalid(
+                "indptr",
+                format!("must be non-decreasing, but indptr[{}] > indptr[{}]", i, i + 1),
+            ));
+        }
+        let nnz = indptr[n];
+        if indices.len() != nnz || data.len() != nnz {
+            return Err(SphError::invalid(
+                "indices",
+                format!(
+                    "indices and data must have indptr[n] = {nnz} entries, got {} and {}",
+                    indices.len(),
+                    data.len()
+                ),
+            ));
+        }
+        // folds without early exit, which vectorise; the position only on failure
+        if indices.iter().fold(0, |m, &j| m.max(j)) >= ncols {
+            let p = indices.iter().position(|&j| j >= ncols).unwrap();
+            return Err(SphError::invalid(
+                "indices",
+                format!("column index {} at position {p} is out of range for {ncols} columns", indices[p]),
+            ));
+        }
+        if !data.iter().fold(true, |ok, v| ok & v.is_finite()) {
+            let p = data.iter().position(|v| !v.is_finite()).unwrap();
+            let row = indptr.partition_point(|&q| q <= p) - 1;
+            return Err(SphError::invalid(
+                "data",
+                format!("matrix entry ({row}, {}) is {}: every entry must be finite", indices[p], data[p]),
+            ));
+        }
+        Ok(CsrRef { ncols, indptr, indices, data })
+    }
+
     /// Number of rows.
     pub fn nrows(&self) -> usize {
         self.indptr.len() - 1
@@ -59,6 +108,29 @@ impl SquareView<'_> {
 /// One block's rows of a product: lengths, columns, values.
 pub(crate) type RowsOut = (Vec<usize>, Vec<usize>, Vec<f64>);
 
+/// One row of a product being summed: Gustavson's dense accumulator over the columns, the
+/// columns met in the row so far, and which row last touched each column.
+struct Accumulator<'s> {
+    marker: &'s mut [usize],
+    acc: &'s mut [f64],
+    cols: &'s mut Vec<usize>,
+    row: usize,
+}
+
+impl Accumulator<'_> {
+    /// Add `v` to the row's entry in column `j` (its first term sets it).
+    #[inline(always)]
+    fn add(&mut self, j: usize, v: f64) {
+        if self.marker[j] != self.row {
+            self.marker[j] = self.row;
+            self.acc[j] = v;
+            self.cols.push(j);
+        } else {
+            self.acc[j] += v;
+        }
+    }
+}
+
 /// `a b` in canonical form (ascending columns; explicit zeros from cancellation are kept),
 /// ending early with `Interrupted` once `interrupt` is raised (checked before each block of
 /// rows; [`NEVER`](crate::interrupt::NEVER) for none).
@@ -81,17 +153,11 @@ pub fn multiply(a: CsrRef<'_>, b: CsrRef<'_>, interrupt: &Interrupt) -> Result<C
             let (mut idx, mut val) = (Vec::new(), Vec::new());
             for i in rows {
                 cols.clear();
+                let mut row = Accumulator { marker, acc, cols, row: i };
                 for p in a.indptr[i]..a.indptr[i + 1] {
                     let (k, av) = (a.indices[p], a.data[p]);
                     for q in b.indptr[k]..b.indptr[k + 1] {
-                        let j = b.indices[q];
-                        if marker[j] != i {
-                            marker[j] = i;
-                            acc[j] = av * b.data[q];
-                            cols.push(j);
-                        } else {
-                            acc[j] += av * b.data[q];
-                        }
+                        row.add(b.indices[q], av * b.data[q]);
                     }
                 }
                 cols.sort_unstable();
@@ -117,16 +183,122 @@ pub fn multiply(a: CsrRef<'_>, b: CsrRef<'_>, interrupt: &Interrupt) -> Result<C
 /// Errors: `InvalidArgument` (argument `weights`) when `weights` has not one entry per row;
 /// `OutOfMemory`; `Interrupted`.
 pub fn weighted_gram(r: CsrRef<'_>, weights: &[f64], interrupt: &Interrupt) -> Result<CsrMatrix, SphError> {
+    let empty = vec![0; r.ncols + 1];
+    let base = CsrRef { ncols: r.ncols, indptr: &empty, indices: &[], data: &[] };
+    add_weighted_gram(base, 1.0, r, weights, None, interrupt)
+}
+
+/// `base + scale G[rows]` in canonical form, with G = `r^T diag(weights) r` (see
+/// [`weighted_gram`]) and row k of `G[rows]` row `rows[k]` of G (all rows when `None`): a
+/// damped operator in one pass, without G or its rows held apart. Each entry of G sums its
+/// terms as [`weighted_gram`] does and is then scaled and added to `base`'s entry, so the
+/// result has the bits of that product's rows added to `base` entry by entry.
+///
+/// Errors: `InvalidArgument` when `weights` has not one entry per row of `r`, `rows` holds
+/// a row beyond G's, `base` has not one row per selected row or fewer columns than `r`;
+/// `OutOfMemory`; `Interrupted`.
+pub fn add_weighted_gram(
+    base: CsrRef<'_>,
+    scale: f64,
+    r: CsrRef<'_>,
+    weights: &[f64],
+    rows: Option<&[usize]>,
+    interrupt: &Interrupt,
+) -> Result<CsrMatrix, SphError> {
     if weights.len() != r.nrows() {
         return Err(SphError::invalid("weights", format!("needs one per row ({}), got {}", r.nrows(), weights.len())));
+    }
+    if let Some(bad) = rows.and_then(|rows| rows.iter().find(|&&t| t >= r.ncols)) {
+        return Err(SphError::invalid("rows", format!("row {bad} is beyond the Gram matrix's {} rows", r.ncols)));
+    }
+    let nrows = rows.map_or(r.ncols, <[usize]>::len);
+    if base.nrows() != nrows || base.ncols < r.ncols {
+        return Err(SphError::invalid(
+            "base",
+            format!(
+                "is {} x {}, but the selected rows of the Gram matrix are {nrows} x {}",
+                base.nrows(),
+                base.ncols,
+                r.ncols
+            ),
+        ));
     }
     let mut scaled = try_vec(r.nnz(), "a weighted Gram matrix")?;
     for (row, &w) in r.indptr.windows(2).zip(weights) {
         scaled.extend(r.data[row[0]..row[1]].iter().map(|v| v * w));
     }
     let rt = transpose(r)?;
+    let rt = rt.csr();
     interrupt.check(WHAT)?;
-    multiply(rt.csr(), CsrRef { data: &scaled, ..r }, interrupt)
+    let ncols = base.ncols;
+    // every term of row k: the Gram entries first (each summed as `multiply` sums), then base's
+    let terms = |k: usize, row: &mut Accumulator<'_>| {
+        let t = rows.map_or(k, |rows| rows[k]);
+        for p in rt.indptr[t]..rt.indptr[t + 1] {
+            let (i, av) = (rt.indices[p], rt.data[p]);
+            let span = r.indptr[i]..r.indptr[i + 1];
+            for (&j, &v) in r.indices[span.clone()].iter().zip(&scaled[span]) {
+                row.add(j, av * v);
+            }
+        }
+        for &j in row.cols.iter() {
+            row.acc[j] *= scale;
+        }
+        for p in base.indptr[k]..base.indptr[k + 1] {
+            row.add(base.indices[p], base.data[p]);
+        }
+    };
+    // two passes, counting and then filling, so that the result is the only copy of itself: a
+    // damped operator's rows hold several times a plain one's entries
+    let scratch = || (vec![usize::MAX; ncols], vec![0.0f64; ncols], Vec::<usize>::new());
+    let blocks: Vec<std::ops::Range<usize>> =
+        (0..nrows.div_ceil(ROWS_PER_TASK)).map(|b| b * ROWS_PER_TASK..((b + 1) * ROWS_PER_TASK).min(nrows)).collect();
+    let counts: Vec<Result<Vec<usize>, SphError>> = blocks
+        .par_iter()
+        .map_init(scratch, |(marker, acc, cols), span| {
+            interrupt.check(WHAT)?;
+            let mut lengths = try_vec(span.len(), "a sparse product")?;
+            for k in span.clone() {
+                cols.clear();
+                terms(k, &mut Accumulator { marker, acc, cols, row: k });
+                lengths.push(cols.len());
+            }
+            Ok(lengths)
+        })
+        .collect();
+    let mut indptr = try_vec(nrows + 1, "a product's row pointers")?;
+    indptr.push(0);
+    for lengths in counts {
+        for l in lengths? {
+            indptr.push(indptr.last().unwrap() + l);
+        }
+    }
+    let nnz = indptr[nrows];
+    let mut indices = try_filled(nnz, 0usize, "a product's columns")?;
+    let mut data = try_filled(nnz, 0.0, "a product's values")?;
+    let bounds: Vec<usize> = blocks.iter().map(|span| indptr[span.start]).chain([nnz]).collect();
+    let filled: Vec<Result<(), SphError>> = split_rows_mut(&mut indices, &bounds, 1)
+        .into_par_iter()
+        .zip(split_rows_mut(&mut data, &bounds, 1))
+        .zip(&blocks)
+        .map_init(scratch, |(marker, acc, cols), ((idx, val), span)| {
+            interrupt.check(WHAT)?;
+            let mut at = 0;
+            for k in span.clone() {
+                cols.clear();
+                terms(k, &mut Accumulator { marker, acc, cols, row: k });
+                cols.sort_unstable();
+                idx[at..at + cols.len()].copy_from_slice(cols);
+                for (v, &j) in val[at..at + cols.len()].iter_mut().zip(cols.iter()) {
+                    *v = acc[j];
+                }
+                at += cols.len();
+            }
+            Ok(())
+        })
+        .collect();
+    filled.into_iter().collect::<Result<(), SphError>>()?;
+    CsrMatrix::new(Arc::new(Pattern::from_canonical(ncols, indptr, indices)), data)
 }
 
 /// What an interrupted product reports.
@@ -137,12 +309,26 @@ fn oom(n: usize) -> SphError {
 }
 
 /// One matrix from consecutive blocks of rows.
+///
+/// The first block's arrays grow to the whole (a reallocation the allocator may do in place)
+/// and each later block is freed once copied, so the peak is about one copy of the result,
+/// not two.
 pub(crate) fn concatenate(ncols: usize, nrows: usize, parts: Vec<RowsOut>) -> Result<CsrMatrix, SphError> {
     let nnz: usize = parts.iter().map(|p| p.1.len()).sum();
     let mut indptr = try_vec(nrows + 1, "a product's row pointers")?;
-    let mut indices = try_vec(nnz, "a product's columns")?;
-    let mut data = try_vec(nnz, "a product's values")?;
     indptr.push(0);
+    let mut parts = parts.into_iter();
+    let (mut indices, mut data) = match parts.next() {
+        Some((lengths, idx, val)) => {
+            for l in lengths {
+                indptr.push(indptr.last().unwrap() + l);
+            }
+            (idx, val)
+        }
+        None => (Vec::new(), Vec::new()),
+    };
+    indices.try_reserve_exact(nnz - indices.len()).map_err(|_| oom(nnz))?;
+    data.try_reserve_exact(nnz - data.len()).map_err(|_| oom(nnz))?;
     for (lengths, idx, val) in parts {
         for l in lengths {
             indptr.push(indptr.last().unwrap() + l);
@@ -260,5 +446,47 @@ mod tests {
         let raised = Interrupt::new();
         raised.raise();
         assert!(matches!(weighted_gram(r.csr(), &weights, &raised), Err(SphError::Interrupted { .. })));
+    }
+
+    #[test]
+    fn a_gram_added_to_a_base_equals_the_sum_of_its_rows() {
+        let r = sample(300, 40, 3);
+        let weights: Vec<f64> = (0..300).map(|i| 0.5 - (i % 5) as f64).collect();
+        let g = weighted_gram(r.csr(), &weights, &NEVER).unwrap();
+        let rows = [7, 0, 39, 7, 12];
+        // a base with one column beyond the Gram's (a ghost) and an unsorted, repeated row
+        let base = CsrMatrix::from_unsorted(
+            41,
+            vec![0, 2, 2, 5, 6, 8],
+            vec![40, 3, 1, 0, 1, 7, 39, 2],
+            vec![1.5, -2.0, 0.25, 3.0, 0.75, -1.0, 4.0, 0.5],
+        )
+        .unwrap();
+        let scale = -0.3;
+        let sum = add_weighted_gram(base.csr(), scale, r.csr(), &weights, Some(&rows), &NEVER).unwrap();
+        let (dg, db, ds) = (dense(g.csr()), dense(base.csr()), dense(sum.csr()));
+        for (k, &t) in rows.iter().enumerate() {
+            for j in 0..41 {
+                let gram = if j < 40 { dg[t][j] } else { 0.0 };
+                // each entry: the Gram's, scaled, plus the base's, in that order of rounding
+                assert_eq!(
+                    ds[k][j],
+                    if db[k][j] == 0.0 { scale * gram } else { scale * gram + db[k][j] },
+                    "({k}, {j})"
+                );
+            }
+        }
+        // canonical: ascending columns in each row
+        let (indptr, indices) = (sum.pattern().indptr(), sum.pattern().indices());
+        assert!(indptr.windows(2).all(|w| indices[w[0]..w[1]].windows(2).all(|c| c[0] < c[1])));
+        let on = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| add_weighted_gram(base.csr(), scale, r.csr(), &weights, Some(&rows), &NEVER).unwrap())
+        };
+        assert_eq!(on(1), on(3));
+        let invalid = |e| matches!(e, Err(SphError::InvalidArgument { .. }));
+        assert!(invalid(add_weighted_gram(base.csr(), scale, r.csr(), &weights, Some(&[40]), &NEVER)));
+        assert!(invalid(add_weighted_gram(base.csr(), scale, r.csr(), &weights, Some(&rows[..4]), &NEVER)));
+        assert!(invalid(add_weighted_gram(base.csr(), scale, r.csr(), &weights, None, &NEVER)));
     }
 }

@@ -15,6 +15,7 @@
 //! assert_eq!(a.norm_1(), 3.0);
 //! ```
 
+use super::CsrRef;
 use crate::error::SphError;
 
 /// A borrowed, validated square CSR matrix of order `n`.
@@ -45,42 +46,7 @@ impl<'a> SquareView<'a> {
                 format!("must have n + 1 = {} entries, got {}", n + 1, indptr.len()),
             ));
         }
-        if indptr[0] != 0 {
-            return Err(SphError::invalid("indptr", format!("must start at 0, got {}", indptr[0])));
-        }
-        if let Some(i) = indptr.windows(2).position(|w| w[1] < w[0]) {
-            return Err(SphError::invalid(
-                "indptr",
-                format!("must be non-decreasing, but indptr[{}] > indptr[{}]", i, i + 1),
-            ));
-        }
-        let nnz = indptr[n];
-        if indices.len() != nnz || data.len() != nnz {
-            return Err(SphError::invalid(
-                "indices",
-                format!(
-                    "indices and data must have indptr[n] = {nnz} entries, got {} and {}",
-                    indices.len(),
-                    data.len()
-                ),
-            ));
-        }
-        // folds without early exit, which vectorise; the position only on failure
-        if indices.iter().fold(0, |m, &j| m.max(j)) >= n {
-            let p = indices.iter().position(|&j| j >= n).unwrap();
-            return Err(SphError::invalid(
-                "indices",
-                format!("column index {} at position {p} is out of range for n = {n}", indices[p]),
-            ));
-        }
-        if !data.iter().fold(true, |ok, v| ok & v.is_finite()) {
-            let p = data.iter().position(|v| !v.is_finite()).unwrap();
-            let row = indptr.partition_point(|&q| q <= p) - 1;
-            return Err(SphError::invalid(
-                "data",
-                format!("matrix entry ({row}, {}) is {}: every entry must be finite", indices[p], data[p]),
-            ));
-        }
+        CsrRef::try_new(n, indptr, indices, data)?;
         Ok(SquareView { n, indptr, indices, data })
     }
 

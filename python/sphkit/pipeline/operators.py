@@ -45,12 +45,20 @@ def assemble_operators(p: Plan, placed: Placed, nb: Neighbourhoods) -> tuple[Ope
     if nb.damping is not None:
         spacing = p.spacing if ps.spacings is None else ps.spacings
         gamma = damping_strength(p.kernel, m.degree, p.hdx)
-        S = residual_damping(
-            ps.points, ps.volumes, p.kernel, p.hdx, m.degree, spacing, gamma=gamma, neighbourhoods=nb.damping
-        )[equations]
-        if L.shape[1] > n:  # ghost columns: the damping acts on the particles alone
-            S = sp.csr_array((S.data, S.indices, S.indptr), shape=(len(equations), L.shape[1]))
-        L = sp.csr_array(L + p.problem.coefficients.a * S)
+        # L + a S at the equation rows, in one pass (S acts on the particles alone, not ghosts)
+        L = residual_damping(
+            ps.points,
+            ps.volumes,
+            p.kernel,
+            p.hdx,
+            m.degree,
+            spacing,
+            gamma=gamma,
+            neighbourhoods=nb.damping,
+            rows=equations,
+            added_to=L,
+            scale=p.problem.coefficients.a,
+        )
         details["damping"] = {"kind": "residual", "gamma": gamma}
     form = (
         f"corrected (degree {m.degree}) for {' + '.join(details['terms'])}"
