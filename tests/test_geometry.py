@@ -836,3 +836,15 @@ def test_a_boundary_too_large_to_sample_is_refused_before_it_is_sampled():
     skin = g.Ball([0, 0, 0], 9.7) - g.Ball([0, 0, 0], 9.69999).rename(outer="inner")
     with pytest.raises(MemoryError, match=r"sampling the boundary takes about 9\.2\de\+08 points"):
         g.generate_particles(skin, 0.0016)
+
+
+def test_a_face_beyond_a_refinement_has_the_spacing_there():
+    """A lone box's face where the spacing is uniform but larger than the smallest (beyond a
+    refinement) is thinned to that spacing, not left at the smallest's lattice."""
+    ref = g.Refinement(0.1, (0.5, 0.5, 0.5), 0.5, 0.3)  # 0.05 at the centre, 0.1 from 0.3 out
+    pts = g.generate_particles(g.Box([0, 0, 0], [1, 1, 1]), ref).points
+    from scipy.spatial import cKDTree
+
+    face = pts[np.abs(pts[:, 0]) < 1e-12]
+    gaps = cKDTree(face).query(face, k=2)[0][:, 1]
+    assert np.median(gaps) > 0.8 * 0.1, f"face particles {np.median(gaps):.3f} apart at spacing 0.1"

@@ -198,7 +198,7 @@ def _sphere(
         inside = in_window(points, window)
         points, unit = points[inside], unit[inside]
     keep = np.arange(len(points))
-    if len(points) and not _unthinned(spacing, points, smallest, window):
+    if len(points) and not _unthinned(spacing, points, smallest):
         keep = _native.thin(np.ascontiguousarray(points), 0.9 * spacing(points))
     return points[keep], sign * unit[keep]
 
@@ -224,13 +224,10 @@ def _uniform(spacing: SpacingField, points: np.ndarray) -> bool:
     return bool(np.ptp(s) <= 1e-9 * s.max())
 
 
-def _unthinned(spacing: SpacingField, points: np.ndarray, smallest: float, window: Window | None) -> bool:
+def _unthinned(spacing: SpacingField, points: np.ndarray, smallest: float) -> bool:
     """Whether a lattice made at the `smallest` spacing (a face's, a sphere's) is kept as it is
-    at `points`: where the spacing is uniform on the whole of it, or, for its part in a `window`,
-    where the spacing there is the smallest (a spacing constant in a window may vary beyond it,
-    so that the whole lattice would be thinned)."""
-    if window is None:
-        return _uniform(spacing, points)
+    at `points`: where the spacing there is the smallest everywhere (a spacing uniform on a face
+    but larger than the smallest, as beyond a refinement, thins it to that spacing)."""
     return bool(np.all(np.abs(spacing(points) - smallest) <= 1e-9 * smallest))
 
 
@@ -315,7 +312,7 @@ class Box(Domain):
         points[:, axis] = wall
         for b, grid in zip(others, g, strict=True):
             points[:, b] = grid.ravel()
-        if len(points) == 0 or _unthinned(spacing, points, smallest, window):
+        if len(points) == 0 or _unthinned(spacing, points, smallest):
             return points
         # edges first, so that faces sharing an edge thin it alike
         on_edge = np.zeros(len(points), dtype=bool)
