@@ -22,10 +22,10 @@ CASES = (  # label, particles per axis, degree, dim, h / dx, periodic
     ("1D n = 1e6, degree 3", 1_000_000, 3, 1, 2.0, False),
     ("2D 256^2, degree 3", 256, 3, 2, 2.0, False),
     ("3D 40^3, degree 3", 40, 3, 3, 2.0, False),
-    ("1D n = 2e5, degree 7 (QR)", 200_000, 7, 1, 5.0, False),
+    ("1D n = 2e5, degree 7 (Chebyshev)", 200_000, 7, 1, 5.0, False),
     # periodic: a box's corner rows see too few neighbours for these degrees at these h
-    ("2D 100^2 periodic, degree 7, h 3.5 dx (QR)", 100, 7, 2, 3.5, True),
-    ("3D 20^3 periodic, degree 5, h 2.5 dx (QR)", 20, 5, 3, 2.5, True),
+    ("2D 100^2 periodic, degree 7, h 3.5 dx", 100, 7, 2, 3.5, True),
+    ("3D 20^3 periodic, degree 5, h 2.5 dx", 20, 5, 3, 2.5, True),
 )
 
 CHILD = r"""
