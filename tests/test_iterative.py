@@ -214,6 +214,30 @@ def test_ctrl_c_ends_a_long_solve():
     assert elapsed < 2.0, f"took {elapsed:.2f} s to stop"
 
 
+@pytest.mark.parametrize("wait", [0.3, 1.2, 2.4])
+def test_ctrl_c_ends_a_2d_boundary_value_solve_in_any_stage(wait):
+    # 200^2 particles at degree 7, damped: about 4 s, the signal in the neighbour, operator and
+    # solve stages
+    script = """
+        import numpy as np, signal, sphkit
+        from sphkit.boundary import Condition
+        from sphkit.bvp import Method, Problem
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        u = lambda p: np.sin(2 * p[:, 0]) * np.cos(p[:, 1])
+        walls = {s: Condition("dirichlet", u) for s in ("left", "right", "bottom", "top")}
+        problem = Problem(2, [(0, 1)] * 2, rhs=lambda p: -5 * u(p), boundary=walls, exact=u)
+        print("ready", flush=True)
+        try:
+            sphkit.solve_bvp(problem, Method(n=200, degree=7, hdx=3.5))
+            print("finished", flush=True)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+        """
+    out, elapsed = interrupt_after_ready(script, wait=wait)
+    assert out == ["interrupted"]
+    assert elapsed < 0.5, f"took {elapsed:.2f} s to stop"
+
+
 def test_auto_falls_back_to_the_lu_when_the_iteration_fails():
     # strongly indefinite (Helmholtz-like): multigrid-preconditioned GMRES stalls here
     A = sp.csr_array(laplacian_2d(30) - 3.5 * sp.eye_array(900))
