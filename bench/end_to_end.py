@@ -1,6 +1,6 @@
 """End-to-end `solve_bvp` at scale: time, peak memory, the solve path taken and the error.
 
-    PYTHONPATH=python python bench/end_to_end.py [--cases 3d50,2d500] [--runs 1]
+    PYTHONPATH=python python bench/end_to_end.py [--cases 3d50,2d500] [--runs 1] [--path DIR]
 
 Each case is a manufactured Poisson problem on the unit box with Dirichlet walls, solved by
 ``sphkit.solve_bvp`` with ``Method(n=, degree=, hdx=)`` and everything else at its default
@@ -60,13 +60,14 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", default="3d50,2d500", help=f"comma-separated, of {', '.join(CASES)}")
     ap.add_argument("--runs", type=int, default=1)
+    ap.add_argument("--path", help="PYTHONPATH of the sphkit to run (default: this tree's)")
     args = ap.parse_args()
     names = args.cases.split(",")
     unknown = [c for c in names if c not in CASES]
     if unknown:
         ap.error(f"unknown case {unknown[0]!r}: choose from {', '.join(CASES)}")
     here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python")
-    env = dict(os.environ, PYTHONPATH=here)
+    env = dict(os.environ, PYTHONPATH=args.path or here)
     print("load average at the start: " + ", ".join(f"{v:.2f}" for v in os.getloadavg()))
     print("| case | unknowns | seconds | peak (GB) | stages (s) | solver | iterations | max error |")
     print("|---|---:|---:|---:|---|---|---:|---:|")
