@@ -101,7 +101,7 @@ def test_an_unreadable_mesh_file_is_one_error_naming_the_path(tmp_path, name, co
 
 
 def test_ctrl_c_during_a_run_is_a_short_message_and_status_130(tmp_path, monkeypatch):
-    def interrupted(scene):
+    def interrupted(scene, **options):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(sphkit.scene, "solve_scene", interrupted)
@@ -118,7 +118,7 @@ def test_ctrl_c_during_a_run_is_a_short_message_and_status_130(tmp_path, monkeyp
 
 
 def test_a_failure_no_check_foresaw_is_still_one_line(tmp_path, monkeypatch):
-    def broken(scene):
+    def broken(scene, **options):
         raise ZeroDivisionError("float division by zero")
 
     monkeypatch.setattr(sphkit.scene, "solve_scene", broken)

@@ -297,3 +297,41 @@ def test_an_exact_solution_without_time_is_warned_about(exact, takes_t):
     )
     res = sphkit.evolve(steady, Method(n=41, hdx=2.0), 0.1, dt=0.005)
     assert not res.warnings and res.errors["max"] < 1e-10
+
+
+def test_progress_is_reported_during_a_run_and_after_its_last_step(monkeypatch, capsys):
+    from sphkit.pipeline import integrate
+
+    calls = []
+    monkeypatch.setattr(integrate, "PROGRESS_EVERY", 0.0)  # report after every step
+    r = sphkit.evolve(heat_1d(), Method(n=21), 0.05, dt=0.01, progress=lambda *a: calls.append(a), estimate=False)
+    assert [c[0] for c in calls] == list(range(1, r.steps + 1))
+    assert all(c[1] == r.steps for c in calls)
+    assert calls[-1][2] == pytest.approx(0.05)
+    sphkit.evolve(heat_1d(), Method(n=21), 0.05, dt=0.01, progress=True, estimate=False)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[-1].startswith(f"evolve: step {r.steps} of {r.steps}, t = 0.05")
+    with pytest.raises(TypeError, match="progress"):
+        sphkit.evolve(heat_1d(), Method(n=21), 0.05, dt=0.01, progress="yes")
+
+
+def test_ctrl_c_ends_a_long_run():
+    from interrupting import interrupt_after_ready
+
+    # an explicit run of a million small steps: minutes unless interrupted
+    script = """
+        import numpy as np, signal, sphkit
+        from sphkit.bvp import Condition, Method, Problem
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        walls = {"left": Condition("dirichlet", 0.0), "right": Condition("dirichlet", 0.0)}
+        problem = Problem(1, [(0, 1)], rhs=0.0, boundary=walls, initial=lambda p: np.sin(np.pi * p[:, 0]))
+        print("ready", flush=True)
+        try:
+            sphkit.evolve(problem, Method(n=41), 1.0, dt=1e-6, integrator="rk4", estimate=False)
+            print("finished", flush=True)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+        """
+    out, elapsed = interrupt_after_ready(script, wait=1.5)
+    assert out == ["interrupted"]
+    assert elapsed < 0.5, f"took {elapsed:.2f} s to stop"

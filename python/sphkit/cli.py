@@ -181,7 +181,8 @@ def _run(args) -> int:
 
     try:
         scene = load_scene(args.scene, allow_outside_paths=args.allow_outside_paths)
-        result = solve_scene(scene)
+        # a time-dependent run shows its progress where someone watches the terminal
+        result = solve_scene(scene, progress=sys.stderr.isatty())
         if result is None:  # a rank other than 0 of a distributed run: rank 0 reports
             return 0
         report = scene_report(scene, result)

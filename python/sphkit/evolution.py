@@ -44,6 +44,8 @@ computes it always, False never.
 from __future__ import annotations
 
 import math
+import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -211,6 +213,7 @@ def evolve(
     check: bool | str = "auto",
     particles: ParticleSet | None = None,
     estimate="auto",
+    progress=None,
 ) -> EvolveResult:
     """Integrate `problem` (with ``initial``) from t = 0 to `t_end` with `method`'s particles
     and operators and the ``integrator`` (one of
@@ -219,7 +222,10 @@ def evolve(
     error estimate at ``t_end``: the difference to a run two degrees higher on the same
     particles with half the step (for an explicit integrator, at the same fraction of its own
     limit), ``errors["estimate"]`` (and ``"effectivity"`` with an exact solution).
-    Raises ValueError/TypeError for bad input and :class:`sphkit.StabilityError` for
+    ``progress``: True prints the step, the time reached and the time left to stderr every
+    few seconds of a long integration; a callable is called as ``progress(step, steps, t)``
+    instead; None (the default) or False for neither. Ctrl-C ends the run with
+    KeyboardInterrupt. Raises ValueError/TypeError for bad input and :class:`sphkit.StabilityError` for
     an explicit step above the limit or a run that blows up."""
     method = Method() if method is None else method
     if not isinstance(method, Method):
@@ -237,6 +243,9 @@ def evolve(
         raise ValueError("evolve needs boundary 'rows' (ghost values would have to follow g(t) at every stage)")
     if not (isinstance(check, bool) or check == "auto"):
         raise TypeError(f"check must be True, False or 'auto', got {check!r}")
+    if not (progress is None or isinstance(progress, bool) or callable(progress)):
+        raise TypeError(f"progress must be True, False, None or a callable, got {type(progress).__name__}")
+    report = _printed_progress() if progress is True else (progress or None)
 
     out_times = np.array([t_end] if outputs is None else np.atleast_1d(real_array(outputs, "outputs")))
     if out_times.ndim != 1 or not np.all(np.isfinite(out_times)) or np.any((out_times <= 0) | (out_times > t_end)):
@@ -256,7 +265,7 @@ def evolve(
     keep = np.unique(np.clip(np.rint(out_times / dt).astype(np.int64), 1, steps))
     ps = semi.particles
     u0 = bc.evaluate(problem.initial, ps.points, "initial", 0.0)
-    u, history = run.stage("integrate", integrate, semi, scheme, u0, dt, steps, keep)
+    u, history = run.stage("integrate", integrate, semi, scheme, u0, dt, steps, keep, report)
     t = np.concatenate([[0.0], keep * dt])
     exact = None if problem.exact is None else bc.evaluate(problem.exact, ps.points, "exact", t_end)
     exact_history = None
@@ -288,3 +297,20 @@ def evolve(
             exact_history=exact_history,
         )
     )
+
+
+def _printed_progress():
+    """A progress callback printing one line to stderr per call: the step, t, the elapsed time
+    and the time left at the rate so far."""
+    started = time.perf_counter()
+
+    def report(step: int, steps: int, t: float) -> None:
+        elapsed = time.perf_counter() - started
+        left = elapsed * (steps - step) / step
+        print(
+            f"evolve: step {step} of {steps}, t = {t:.4g}, {elapsed:.1f} s, about {left:.0f} s left",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    return report

@@ -707,22 +707,24 @@ def _particles_text(built, n: int) -> str:
     return f"n = {n} per axis"
 
 
-def run_scene(scene: Scene) -> dict:
+def run_scene(scene: Scene, *, progress=None) -> dict:
     """Solve `scene`; return the report: n (None where the particles came from a spacing or a
     mesh file), n_particles, dim, kernel, errors (with an exact solution; at
     t_end for a time-dependent scene), times, warnings and built, the records of what was
     built, and for a boundary value problem backward_error, condition (None after an
     iterative solve), the linear solver and its iterations, for a time-dependent one the
     integrator, dt, steps, the output times and the spectrum's summary (JSON-ready:
-    non-finite numbers become None)."""
+    non-finite numbers become None). ``progress``: as :func:`sphkit.evolve` takes it, for a
+    time-dependent scene."""
     if not isinstance(scene, Scene):
         raise TypeError(f"run_scene takes a Scene, got {type(scene).__name__}")
-    return scene_report(scene, solve_scene(scene))
+    return scene_report(scene, solve_scene(scene, progress=progress))
 
 
-def solve_scene(scene: Scene):
+def solve_scene(scene: Scene, *, progress=None):
     """The :class:`~sphkit.bvp.BvpResult` of `scene`, or its
-    :class:`~sphkit.evolution.EvolveResult` when it has a ``[time]`` table.
+    :class:`~sphkit.evolution.EvolveResult` when it has a ``[time]`` table (``progress`` as
+    :func:`sphkit.evolve` takes it).
 
     Started under an MPI launcher, a boundary value scene is solved over the ranks
     (:mod:`sphkit.distributed`) and gathered on rank 0; the scenes the distributed path does
@@ -750,6 +752,7 @@ def solve_scene(scene: Scene):
         outputs=t.outputs,
         check=t.check,
         particles=scene.particles,
+        progress=progress,
     )
 
 

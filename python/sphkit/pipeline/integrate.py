@@ -3,6 +3,9 @@ imposed at every stage (explicit) or in every system (implicit)."""
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -121,17 +124,30 @@ def _implicit_step(semi, system: _Implicit, name, u, previous, t, dt) -> np.ndar
     return system.solve(theta * dt, rhs)
 
 
+#: seconds between two calls of an integration's progress callback
+PROGRESS_EVERY = 2.0
+
+
 def integrate(
-    semi: SemiDiscrete, integrator: Integrator, u0: np.ndarray, dt: float, steps: int, keep: np.ndarray
+    semi: SemiDiscrete,
+    integrator: Integrator,
+    u0: np.ndarray,
+    dt: float,
+    steps: int,
+    keep: np.ndarray,
+    progress: Callable[[int, int, float], object] | None = None,
 ) -> tuple[tuple[np.ndarray, np.ndarray], list[Record]]:
     """The integrate stage: `steps` steps of `dt` from u0 (its boundary values set from the
-    boundary rows at t = 0), keeping the solution after the steps listed in `keep`."""
+    boundary rows at t = 0), keeping the solution after the steps listed in `keep`; with
+    `progress`, ``progress(step, steps, t)`` after a step every :data:`PROGRESS_EVERY` seconds
+    and after the last."""
     bnd = _Boundary(semi)
     u = bnd.project(u0.copy(), 0.0)
     system = _Implicit(semi, semi.plan.method) if integrator.implicit else None
     history = [u.copy()]
     previous = None
     wanted = set(int(s) for s in keep)
+    reported = time.perf_counter()
     for step in range(steps):
         t = step * dt
         with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is caught below, with its step
@@ -147,6 +163,9 @@ def integrate(
             )
         if step + 1 in wanted:
             history.append(u.copy())
+        if progress is not None and (step + 1 == steps or time.perf_counter() - reported >= PROGRESS_EVERY):
+            progress(step + 1, steps, t + dt)
+            reported = time.perf_counter()
     details = {"integrator": integrator.name, "steps": steps, "dt": dt}
     text = f"integrate: {integrator.name}, {steps} steps of {dt:.4g}"
     if system is not None:
