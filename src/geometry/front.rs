@@ -90,7 +90,10 @@ pub fn advancing_front<const D: usize>(
         }
         i += 1;
     }
-    Ok(grid.points()[seeds.len()..].to_vec())
+    // the seeds moved out in place: a copy of the fill would need as much memory again
+    let mut points = grid.into_points();
+    points.drain(..seeds.len());
+    Ok(points)
 }
 
 /// A uniform number in [0, 1).

@@ -121,6 +121,11 @@ impl<const D: usize> SeparationGrid<D> {
         &self.points
     }
 
+    /// The inserted points, in order, moved out of the grid.
+    pub fn into_points(self) -> Vec<[f64; D]> {
+        self.points
+    }
+
     /// Add `x`; returns its index. `x` must lie in the grid's box (it is clamped to the edge
     /// cells otherwise, which keeps queries exact but slower).
     pub fn insert(&mut self, x: [f64; D]) -> usize {

@@ -86,9 +86,7 @@ pub fn advancing_front<'py>(
         };
         let seeds = points_from_flat::<D>(flat);
         let points = geometry::advancing_front(&front, &seeds, interrupt)?;
-        let mut flat = crate::memory::try_vec(points.len() * D, "the points")?;
-        flat.extend(points.into_iter().flatten());
-        Ok(flat)
+        Ok(geometry::points_into_flat(points))
     }
     let bounds = (bounds.0.as_slice(), bounds.1.as_slice());
     let grid = (grid.0.as_slice(), grid.1, grid.2.as_slice());
