@@ -129,6 +129,19 @@ def case_corrected(tiny: bool) -> Callable:
     return lambda: corrected_rows(points, vol, k, 1.3 * dx, rows)
 
 
+def case_corrected_high(tiny: bool) -> Callable:
+    """The corrected Laplacian of degree 5, Wendland C4, h = 2.5 dx, at the rows of a 24^3 lattice a support from the walls (search and assembly)."""
+    import sphkit
+
+    m = 14 if tiny else 24
+    points, dx = lattice(m, 3)
+    vol = np.full(len(points), dx**3)
+    k = sphkit.kernel("wendland_c4", 3)
+    reach = k.support * 2.5 * dx
+    rows = np.flatnonzero(np.all((points >= reach - 1e-12) & (points <= 1 - reach + 1e-12), axis=1))
+    return lambda: corrected_rows(points, vol, k, 2.5 * dx, rows, degree=5)
+
+
 def exp_problem():
     """u'' = e^x on (0, pi), u = 0 at both ends (bench/small_solves.py's problem)."""
     _, Problem, Condition, _ = bvp_api()
@@ -257,6 +270,7 @@ CASES: dict[str, Case] = {
     "neighbours": Case(case_neighbours, 5, 5),
     "brookshaw": Case(case_brookshaw, 5, 3),
     "corrected": Case(case_corrected, 5, 3),
+    "corrected_high": Case(case_corrected_high, 5, 3),
     "small_solve_60": Case(small_solve(60), 51, 11),
     "small_solve_250": Case(small_solve(250), 31, 7),
     "small_solve_1000": Case(small_solve(1000), 11, 3),
