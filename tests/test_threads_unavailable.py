@@ -1,10 +1,10 @@
 """Calls that run on a worker thread when the system cannot start one: a child process, once its
 thread pools are up, lowers RLIMIT_NPROC below its own count of threads, so that every new
 thread fails with EAGAIN, and makes the calls. The Rust worker of cancellable calls
-(``run_interruptible``: a kernel evaluation, a neighbour search) and the dense spectrum's Python
-worker then run on the calling thread and give the same results; a faer solve
-(``run_abandonable``) is a MemoryError saying that no worker thread could start. Never a panic,
-an abort or a hang.
+(``run_interruptible``: a kernel evaluation, a neighbour search, particle generation) and the
+dense spectrum's Python worker then run on the calling thread and give the same results; a faer
+solve (``run_abandonable``) is a MemoryError saying that no worker thread could start, and so is
+a boundary value solve or a time run that needs one. Never a panic, an abort or a hang.
 
 RLIMIT_NPROC does not bind root: a child running as root drops to the unprivileged uid and gid
 65534 (``nobody``) first, after its imports (the interpreter may live where that uid cannot
@@ -65,6 +65,31 @@ CHILD = textwrap.dedent(
     sphkit.neighbours(x, 0.01)
     sphkit.spectrum(laplacian(spectrum_rows))
     sphkit.solve(grid, np.ones(grid.shape[0]), solver="sparse_lu")
+    from sphkit import geometry
+    from sphkit.bvp import Condition, Method, Problem
+    disc = geometry.Disc([0.0, 0.0], 1.0)
+    u = lambda p: p[:, 0] ** 2 + p[:, 1]  # lap u = 2
+    ut = lambda p, t: np.exp(-t) * u(p)
+    steady = Problem(2, disc, rhs=lambda p: 2.0 + 0 * p[:, 0], boundary={"outer": Condition("dirichlet", u)}, exact=u)
+    heat = Problem(
+        2, disc, rhs=lambda p, t: -ut(p, t) - 2 * np.exp(-t), boundary={"outer": Condition("dirichlet", ut)},
+        exact=ut, initial=u,
+    )
+
+    def pipelines():
+        # particle generation, a boundary value solve and a time run, each whole
+        done = {"particles": digest(geometry.generate_particles(disc, 0.05).points)}
+        for name, run in (
+            ("bvp", lambda: sphkit.solve_bvp(steady, Method(spacing=0.05), estimate=False)),
+            ("evolve", lambda: sphkit.evolve(heat, Method(spacing=0.05), 0.1, dt=0.02, estimate=False)),
+        ):
+            try:
+                done[name] = {"max error": run().errors["max"]}
+            except MemoryError as exc:
+                done[name] = f"MemoryError: {exc}"
+        return done
+
+    pipelines()
 
     if os.getuid() == 0:
         os.setgroups([])
@@ -86,6 +111,7 @@ CHILD = textwrap.dedent(
         out["solve"] = digest(sphkit.solve(grid, np.ones(grid.shape[0]), solver="sparse_lu").u)
     except MemoryError as exc:
         out["solve"] = f"MemoryError: {exc}"
+    out.update(pipelines())
     print(json.dumps(out))
     """
 )
@@ -134,3 +160,12 @@ def test_worker_calls_run_on_the_calling_thread_when_no_thread_can_start():
     else:
         grid = sp.kronsum(_laplacian(SOLVE_SIDE), _laplacian(SOLVE_SIDE), format="csr")
         assert out["solve"] == _digest(sphkit.solve(grid, np.ones(grid.shape[0]), solver="sparse_lu").u)
+
+    from sphkit import geometry
+
+    assert out["particles"] == _digest(geometry.generate_particles(geometry.Disc([0.0, 0.0], 1.0), 0.05).points)
+    for name in ("bvp", "evolve"):  # a result as accurate as a whole run gives, or the MemoryError
+        if isinstance(out[name], str):
+            assert out[name].startswith("MemoryError") and "worker thread" in out[name], out[name]
+        else:
+            assert out[name]["max error"] < 1e-3, out
