@@ -133,7 +133,7 @@ def _system(config: dict):
 
     from sphkit import bvp
     from sphkit.pipeline.compose import assemble_system
-    from sphkit.pipeline.surrogate import build_surrogate, surrogate_reason
+    from sphkit.pipeline.surrogate import build_surrogate, surrogate_assembly, surrogate_reason
 
     problem = _problem(config["shape"], config["neumann"])
     size = config["size"]
@@ -146,9 +146,12 @@ def _system(config: dict):
     scale = 1.0 / np.asarray(abs(raw).max(axis=1).todense()).ravel()
     A = sp.csr_array(sp.diags_array(scale) @ raw)
     A.sort_indices()
-    surrogate = build_surrogate(plan, placed, raw)
+    # the neighbours stage searches for the surrogate only where the plan will use it; the
+    # grid builds it everywhere, for comparison
+    search = system.surrogate_search or surrogate_assembly(plan, placed)
+    surrogate = build_surrogate(plan, placed, search, raw)
     S = None if surrogate is None else sp.csr_array(sp.diags_array(scale) @ surrogate.matrix)
-    ruled = surrogate_reason(plan, placed, raw) == ""
+    ruled = surrogate_reason(plan, system.surrogate_search, raw) == ""
     ps = placed.particles
     return A, scale * b, ps, problem.exact(ps.points), plan.reach, plan.damping, S, ruled, system
 
@@ -218,7 +221,7 @@ def run_case(name: str) -> dict:
             break
     t = time.perf_counter()
     try:
-        (auto, _), records = solve_system(system.plan, system.placed, (system.A, system.b))
+        (auto, _), records = solve_system(system.plan, system.placed, (system.A, system.b), system.surrogate_search)
         used = bool(records[0].details.get("surrogate"))
         out["auto"] = {
             "solver": auto.solver + (" + surrogate" if used and auto.solver == "gmres" else ""),

@@ -97,7 +97,7 @@ impl Tables {
 /// range has that many.
 fn tables<const D: usize>(m: usize) -> Option<&'static Tables> {
     static BUILT: [[OnceLock<Tables>; MAX_DEGREE + 1]; 2] = [const { [const { OnceLock::new() }; MAX_DEGREE + 1] }; 2];
-    let degree = (LOWEST..=MAX_DEGREE).find(|&p| Basis::new(D, p).len() == m)?;
+    let degree = (LOWEST..=MAX_DEGREE).find(|&p| Basis::size(D, p) == m)?;
     Some(BUILT[D - 2][degree].get_or_init(|| Tables::new(D, degree)))
 }
 

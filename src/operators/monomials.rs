@@ -34,6 +34,12 @@ impl Basis {
         self.exponents.len()
     }
 
+    /// The number of monomials of degree <= `degree` in `dim` variables, C(degree + dim, dim),
+    /// without building the basis.
+    pub fn size(dim: usize, degree: usize) -> usize {
+        (1..=dim).fold(1, |c, i| c * (degree + i) / i)
+    }
+
     /// All monomials at `y`; `powers` is scratch of length dim * (degree + 1).
     #[inline]
     pub fn eval(&self, y: &[f64], powers: &mut [f64], out: &mut [f64]) {
@@ -71,5 +77,10 @@ mod tests {
         sorted.sort();
         sorted.dedup();
         assert_eq!(sorted.len(), b.len());
+        for dim in 1..=3 {
+            for degree in 0..=12 {
+                assert_eq!(Basis::size(dim, degree), Basis::new(dim, degree).len(), "{dim}D degree {degree}");
+            }
+        }
     }
 }

@@ -35,7 +35,7 @@ pub const MAX_DEGREE: usize = 12;
 /// The number of monomials of degree <= `degree` in `dim` variables: the size of each row's
 /// moment system.
 pub fn basis_size(dim: usize, degree: usize) -> usize {
-    Basis::new(dim, degree.min(MAX_DEGREE)).len()
+    Basis::size(dim, degree.min(MAX_DEGREE))
 }
 
 /// The radial kernel derivatives the correction evaluates: the kernel values only.
