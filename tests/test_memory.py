@@ -75,3 +75,34 @@ def test_an_allocation_too_large_for_the_process_is_a_memory_error(case):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.startswith("MemoryError") and "memory" in out.stdout, out.stdout
+
+
+def test_free_cached_memory_hands_the_cores_freed_memory_back_to_the_system():
+    """An operator's memory, freed, stays with sphkit's allocator (for its own reuse, which
+    numpy, scipy and PETSc cannot use) until free_cached_memory hands it back: the process's
+    resident memory falls by most of what the operator and its neighbour lists held."""
+    code = textwrap.dedent(
+        """
+        import numpy as np, sphkit
+        from sphkit.operators import Assembly
+
+        def resident():
+            with open("/proc/self/statm") as f:
+                return int(f.read().split()[1]) * 4096
+
+        n = 600
+        x = (np.arange(n) + 0.5) / n
+        points = np.stack(np.meshgrid(x, x, indexing="ij"), -1).reshape(-1, 2)
+        assembly = Assembly(points, np.full(n * n, 1 / n**2), sphkit.kernels.kernel("wendland_c4", 2), 2.0 / n)
+        L = assembly.reproducing(second=(1.0, 1.0, 1.0), first=np.zeros(3), value=0.0, degree=3)
+        held = 16 * L.nnz
+        del assembly, L
+        before = resident()
+        sphkit.free_cached_memory()
+        print(held, before - resident())
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    held, returned = map(int, out.stdout.split())
+    assert returned > held, (held, returned)

@@ -142,7 +142,9 @@ def _unpickle(points, radius, include_self, periodic, indptr, indices, distances
 
 def free_cached_memory() -> int:
     """Free the buffers of dropped neighbour lists that sphkit keeps for the next search
-    (see the module notes); returns the number of bytes released (0 if none were kept)."""
+    (see the module notes), and hand the memory sphkit's allocator keeps for reuse back to the
+    system, so that numpy, scipy or PETSc can use it; returns the number of bytes of buffers
+    released (0 if none were kept)."""
     return _native.free_cached_memory()
 
 

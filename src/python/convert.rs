@@ -80,6 +80,19 @@ fn parallel_pool() -> Option<&'static rayon::ThreadPool> {
     pool.as_ref().filter(|_| *owner == std::process::id())
 }
 
+/// Hand the memory mimalloc keeps for reuse back to the system, on every thread that allocates:
+/// blocks one thread frees that another allocated wait in their owner's heap until the owner
+/// collects, and the workers of an idle pool never do. Memory the core freed is then free for
+/// what allocates outside it (numpy, scipy, PETSc), which mimalloc's cache is not.
+pub fn release_allocator_memory() {
+    // SAFETY: mi_collect only frees memory no live allocation uses, on the calling thread's heap.
+    let collect = || unsafe { libmimalloc_sys::mi_collect(true) };
+    if let Some(pool) = parallel_pool() {
+        pool.broadcast(|_| collect());
+    }
+    collect();
+}
+
 /// Run `f` with the GIL released: when its estimated serial work (`work_ns`) reaches
 /// [`PARALLEL_MIN_WORK_NS`] on the parallel pool (the loops inside then split over its threads,
 /// one hand-off for the call), else on this thread alone.

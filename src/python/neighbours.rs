@@ -8,7 +8,7 @@ use numpy::ndarray::ArrayView1;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
-use super::convert::{cost, indices_to_numpy, run, run_cancellable};
+use super::convert::{cost, indices_to_numpy, release_allocator_memory, run, run_cancellable};
 use super::errors::to_py;
 use super::particles::PyParticles;
 use super::sparse::PyPattern;
@@ -72,10 +72,13 @@ fn pooled_array<T: PooledElement>(py: Python<'_>, v: Vec<T>) -> PyResult<Bound<'
     Ok(unsafe { PyArray1::borrow_from_array(&ArrayView1::from(values), owner.clone().into_any()) })
 }
 
-/// Free the buffers kept for reuse by the next neighbour search; returns the bytes released.
+/// Free the buffers kept for reuse by the next neighbour search, and hand the memory the
+/// allocator keeps for reuse back to the system; returns the bytes of buffers released.
 #[pyfunction]
-pub fn free_cached_memory() -> usize {
-    POOL.release()
+pub fn free_cached_memory(py: Python<'_>) -> usize {
+    let released = POOL.release();
+    py.detach(release_allocator_memory);
+    released
 }
 
 #[pyclass(name = "NeighbourSearch", module = "sphkit._native", frozen)]

@@ -11,6 +11,7 @@ matrix, KSP GMRES with hypre's BoomerAMG. A failure on any rank raises on every 
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .. import boundary as bc
+from ..neighbour_search import free_cached_memory
 from ..particles import ParticleSet
 from ..pipeline.method import Method
 from ..pipeline.neighbours import find_neighbours
@@ -131,8 +133,14 @@ def solve_bvp(
     nb = collectively(comm, run.stage, "neighbours", find_neighbours, p, placed)
     ops = collectively(comm, run.stage, "operators", assemble_operators, p, placed, nb)
     G, b = collectively(comm, run.stage, "boundary", _owned_system, p, share, ops)
-    del placed, nb, ops  # the operators' memory, before the solve's
-    sol = collectively(comm, run.stage, "solve", _solve, comm, PETSc, p, G, b, checked, how)
+    # the operators' memory, then the rows' once PETSc has copied them, back to the system
+    # before PETSc allocates (outside sphkit's allocator, which would keep them for its own reuse)
+    del placed, nb, ops
+    free_cached_memory()
+    matrix = collectively(comm, run.stage, "solve", _matrix, comm, PETSc, G)
+    del G
+    free_cached_memory()
+    sol = collectively(comm, run.stage, "solve", _solve, comm, PETSc, p, matrix, b, checked, how)
     points = share.points[: share.owned]
     exact = bc.evaluate(problem.exact, points, "exact") if problem.exact is not None else None
     errors = _errors(comm, sol.u, exact, share.volumes[: share.owned])
@@ -255,8 +263,16 @@ def _owned_system(p: Plan, share: Share, ops) -> tuple[tuple[Any, np.ndarray], l
     ]
 
 
-def _solve(comm, PETSc, p: Plan, G, b, options: dict[str, str], how: str):
-    sol = petsc_solve.solve(comm, PETSc, G, b, p.method.solver, p.method.rtol, options)
+def _matrix(comm, PETSc, G) -> tuple[tuple[Any, float], list[Record]]:
+    """The first part of the solve stage: the rows in a PETSc matrix, and the seconds it took."""
+    t0 = time.perf_counter()
+    A = petsc_solve.matrix(comm, PETSc, G)
+    return (A, time.perf_counter() - t0), []
+
+
+def _solve(comm, PETSc, p: Plan, matrix, b, options: dict[str, str], how: str):
+    A, seconds = matrix
+    sol = petsc_solve.solve(comm, PETSc, A, b, p.method.solver, p.method.rtol, options, {"assembly": seconds})
     details = {
         "solver": sol.solver,
         "preconditioner": sol.preconditioner,

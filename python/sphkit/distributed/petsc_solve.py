@@ -94,12 +94,9 @@ def check_solver(solver: str) -> str:
     return solver
 
 
-def solve(comm, PETSc, G: sp.csr_array, b: np.ndarray, solver: str, rtol: float, options: dict[str, str]):
-    """Solve the distributed system whose consecutive rows this rank holds in `G` (global
-    columns; `b` their right-hand side) by `solver` (one of :data:`DISTRIBUTED_SOLVERS`), with
-    `options` (PETSc option names without the dash) over its :data:`SETTINGS`;
-    :class:`sphkit.ConvergenceError` on every rank when it does not converge."""
-    t0 = time.perf_counter()
+def matrix(comm, PETSc, G: sp.csr_array):
+    """The PETSc MPIAIJ matrix whose consecutive rows this rank holds in `G` (global columns),
+    preallocated exactly from them; PETSc copies the values, so `G` may go once it is made."""
     n_own, n_total = G.shape
     index = PETSc.IntType
     if n_total >= np.iinfo(index).max:
@@ -110,9 +107,18 @@ def solve(comm, PETSc, G: sp.csr_array, b: np.ndarray, solver: str, rtol: float,
         comm=comm,
     )
     A.assemble()
+    return A
+
+
+def solve(comm, PETSc, A, b: np.ndarray, solver: str, rtol: float, options: dict[str, str], times: dict[str, float]):
+    """Solve the distributed system `A` (a PETSc matrix from :func:`matrix`, which this
+    destroys; `b` this rank's rows of the right-hand side) by `solver` (one of
+    :data:`DISTRIBUTED_SOLVERS`), with `options` (PETSc option names without the dash) over its
+    :data:`SETTINGS`, adding the setup and solve seconds to `times`;
+    :class:`sphkit.ConvergenceError` on every rank when it does not converge."""
+    n_total = A.getSize()[0]
     x, rhs = A.createVecs()
     rhs.setArray(b)
-    times = {"assembly": time.perf_counter() - t0}
     try:
         first = "gmres" if solver == "auto" else solver
         cap = auto_maxiter(n_total) if solver == "auto" else MAXITER

@@ -10,6 +10,7 @@ import scipy.sparse as sp
 
 from .. import boundary as bc
 from ..linalg import Solution
+from ..neighbour_search import free_cached_memory
 from ..operators import Assembly
 from ..particles import ParticleSet
 from .boundary import apply_boundary
@@ -23,6 +24,11 @@ from .problem import Problem
 from .result import BvpResult
 from .run import Run
 from .solve import solve_system
+
+#: systems of at least this many entries (about 64 MB) hand the memory their stages freed back
+#: to the system before the solve; smaller ones keep it, which spares the next solve's
+#: allocations their page faults
+RELEASE_MIN_ENTRIES = 1 << 22
 
 
 @dataclass(frozen=True)
@@ -73,6 +79,9 @@ def solve_stages(problem: Problem, method: Method, particles: ParticleSet | None
     """The six stages of a boundary value solve, in order, each timed by `run`."""
     system = assemble_system(problem, method, particles, run)
     p, placed = system.plan, system.placed
+    if system.A.nnz >= RELEASE_MIN_ENTRIES:
+        # the stages' memory back to the system: the solve's scipy and numpy arrays cannot reuse it
+        free_cached_memory()
     sol, solve_warnings = run.stage("solve", solve_system, p, placed, (system.A, system.b), system.surrogate_search)
     points = placed.particles.points
     exact = bc.evaluate(problem.exact, points, "exact") if problem.exact is not None else None
