@@ -23,13 +23,19 @@ from ..linalg import auto_maxiter
 
 #: PETSc settings (option names without the dash) per method solver on the distributed path.
 #: The Krylov methods take hypre's BoomerAMG with HMIS coarsening and extended+i
-#: interpolation: on 2D Poisson at 1000^2 over 2 ranks, 8 iterations and 6.7-8.2 s end to end,
-#: against GAMG's 22 and 8.4-9.6 s (its setup alone 2.3-3.0 s; docs/distributed.md)
+#: interpolation, kept sparse: strong connections from 0.5, aggressive coarsening on the finest
+#: level, at most 4 interpolation weights a row. On 2D Poisson at 1000^2, degree 3, end to end,
+#: that takes 17 iterations on 2 ranks where HMIS and ext+i alone take 8, and 0.80x their time
+#: (setup 0.7-0.9 s against 1.8-2.1 s); GAMG took 22 and longer still, its setup alone 2.3-3.0 s
+#: (docs/distributed.md)
 KRYLOV = {
     "pc_type": "hypre",
     "pc_hypre_type": "boomeramg",
     "pc_hypre_boomeramg_coarsen_type": "HMIS",
     "pc_hypre_boomeramg_interp_type": "ext+i",
+    "pc_hypre_boomeramg_strong_threshold": "0.5",
+    "pc_hypre_boomeramg_agg_nl": "1",
+    "pc_hypre_boomeramg_P_max": "4",
     "ksp_gmres_restart": "40",
 }
 SETTINGS: dict[str, dict[str, str]] = {
