@@ -81,6 +81,20 @@ def _axis(lo, hi, n, nodes, layout):
     return x, widths
 
 
+def lattice_axes(domain, n: int, *, nodes="boundary", layout="lattice") -> list[tuple[np.ndarray, np.ndarray]]:
+    """The coordinates and widths of the points along each axis of the box lattice
+    :func:`make_particles` places (before any jitter): the lattice is their tensor product, in
+    'ij' order, and a particle's volume the product of its widths."""
+    return [_axis(lo, hi, n, nodes, layout) for lo, hi in domain]
+
+
+def lattice_spacing(domain, n: int, nodes="boundary") -> float:
+    """The spacing of the box lattice with `n` points per axis: the mean of the box's sides,
+    each over the n - 1 intervals between its points (n cells with cell-centred nodes)."""
+    lengths = [hi - lo for lo, hi in domain]
+    return float(sum(lengths)) / len(domain) / ((n - 1) if nodes == "boundary" else n)
+
+
 def make_particles(domain, n: int, *, nodes="boundary", layout="lattice", jitter=0.1, seed=0) -> ParticleSet:
     """Particles on the box ``domain`` = [[lo, hi], ...] with ``n`` per axis; the jittered
     layout moves each interior coordinate by up to ``jitter / 2`` spacings (``jitter`` in
@@ -94,7 +108,7 @@ def make_particles(domain, n: int, *, nodes="boundary", layout="lattice", jitter
     if not 0 <= float(jitter) <= 1:
         raise ValueError(f"jitter must be in [0, 1] (a fraction of the spacing), got {jitter!r}")
     dim = len(domain)
-    axes = [_axis(lo, hi, n, nodes, layout) for lo, hi in domain]
+    axes = lattice_axes(domain, n, nodes=nodes, layout=layout)
     if dim == 1:
         points, volumes = axes[0][0].reshape(-1, 1), axes[0][1]
     else:
@@ -102,8 +116,7 @@ def make_particles(domain, n: int, *, nodes="boundary", layout="lattice", jitter
         points = np.stack([g.ravel() for g in grids], axis=1)
         wgrids = np.meshgrid(*[a[1] for a in axes], indexing="ij")
         volumes = np.prod(np.stack([g.ravel() for g in wgrids], axis=1), axis=1)
-    lengths = np.array([hi - lo for lo, hi in domain], dtype=float)
-    spacing = float(lengths.sum()) / dim / ((n - 1) if nodes == "boundary" else n)
+    spacing = lattice_spacing(domain, n, nodes)
     lo = np.array([d[0] for d in domain], dtype=float)
     hi = np.array([d[1] for d in domain], dtype=float)
     # lo0, hi0, lo1, hi1, ...: boundary nodes are the first and last along each axis ('ij' order)
@@ -116,7 +129,7 @@ def make_particles(domain, n: int, *, nodes="boundary", layout="lattice", jitter
             on_wall[:, 2 * a + 1] = along == n - 1
     if layout == "jittered" and float(jitter) > 0:
         rng = np.random.default_rng(seed)
-        move = jitter * spacing * rng.uniform(-0.5, 0.5, points.shape)
+        move = float(jitter) * spacing * rng.uniform(-0.5, 0.5, points.shape)
         moved = points + move
         # boundary nodes stay on their walls; nothing leaves the box
         fixed = on_wall.reshape(len(points), dim, 2).any(axis=2)

@@ -1,9 +1,11 @@
 """A boundary value solve over MPI ranks: the serial stages on each rank's share of the
 particles, the system in a PETSc matrix, and a result whose solution is gathered on demand.
 
-Stages, each timed as in the serial pipeline: ``plan`` on every rank; ``particles``: the root
-places every particle (the serial stage), partitions them by recursive coordinate bisection
-with halos as wide as the plan's widest neighbour search, and scatters each rank its share;
+Stages, each timed as in the serial pipeline: ``plan`` on every rank; ``particles``: on a box
+lattice every rank places its own block and halo (:mod:`sphkit.distributed.blocks`); otherwise
+the root places every particle (the serial stage), partitions them by recursive coordinate
+bisection with halos as wide as the plan's widest neighbour search, and scatters each rank its
+share;
 ``neighbours`` and ``operators``: the serial stages on the share, assembling the owned rows;
 ``boundary``: the owned rows of the system; ``solve``: equilibrated rows in a PETSc MPIAIJ
 matrix, KSP GMRES with hypre's BoomerAMG. A failure on any rank raises on every rank.
@@ -24,12 +26,13 @@ from ..particles import ParticleSet
 from ..pipeline.method import Method
 from ..pipeline.neighbours import find_neighbours
 from ..pipeline.operators import assemble_operators
-from ..pipeline.particles import place_particles
+from ..pipeline.particles import place_particles, placement_record
 from ..pipeline.plan import Plan, plan
 from ..pipeline.problem import Problem
 from ..pipeline.result import BvpResult, issue_warnings
 from ..pipeline.run import Record, Run
 from . import petsc_solve
+from .blocks import lattice_share, takes_lattice
 from .comm import collectively, mpi, petsc, resolve
 from .local import Share, halo_width, placed_of, shares
 from .output import write_pieces
@@ -44,7 +47,7 @@ class DistributedBvpResult(BvpResult):
     this rank's. :meth:`gather` makes the whole result on one rank."""
 
     comm: Any = field(default=None, repr=False)
-    #: the index of each owned particle in the set the root placed
+    #: the index of each owned particle in the set the serial particles stage places
     original: np.ndarray | None = None
     ranks: int = 1
 
@@ -63,7 +66,7 @@ class DistributedBvpResult(BvpResult):
 
     def gather(self, root: int = 0) -> BvpResult | None:
         """The whole solution in one serial :class:`BvpResult` on rank `root` (None on the
-        others), its particles in the order the root placed them. Collective: every rank
+        others), its particles in the order of the serial particles stage. Collective: every rank
         calls it."""
         parts = self.comm.gather((self.original, self.points, self.u, self.exact, self.owned.volumes), root=root)
         if self.comm.Get_rank() != root:
@@ -219,8 +222,17 @@ def _disagreement(fingerprints: list) -> str | None:
 
 
 def _scatter(comm, p: Plan, particles: ParticleSet | None) -> tuple[Share, list[Record]]:
-    """The particles stage: the root places and partitions, every rank receives its share."""
+    """The particles stage: on a box lattice every rank places its own block and halo;
+    otherwise the root places and partitions, and every rank receives its share."""
     rank, size = comm.Get_rank(), comm.Get_size()
+    if particles is None and takes_lattice(p):
+        share = collectively(comm, lattice_share, p, rank, size, halo_width(p))
+        halo = comm.allgather(len(share.points) - share.owned)
+        text = (
+            f"partition: {size} lattice block(s), each placed by its rank, halos of {min(halo)}-{max(halo)} particles"
+        )
+        placement = placement_record(p, share.n_total, share.spacing)
+        return share, [placement, Record("particles", {"ranks": size, "halo": halo}, text)]
     found = collectively(comm, _place_and_partition if rank == 0 else _nothing, p, size, particles)
     everything, records = found if found is not None else (None, [])
     share = comm.scatter(everything, root=0)

@@ -1,7 +1,8 @@
 """One rank's share of the particles: its owned particles first, then its halo, with the
 boundary rows of the owned ones, as the serial stages take them.
 
-The root places every particle once (the serial particles stage), partitions them
+On a box lattice each rank places its own share (:mod:`sphkit.distributed.blocks`). Elsewhere
+the root places every particle once (the serial particles stage), partitions them
 (:mod:`sphkit.distributed.partition`) and scatters each rank its :class:`Share`. A rank then runs
 the serial neighbours and operators stages on its share: the rows it assembles are its owned
 particles' alone (:class:`OwnedPlaced`), and the halo supplies their neighbours.
@@ -22,7 +23,7 @@ from .partition import Partition
 
 @dataclass(frozen=True)
 class Share:
-    """What the root sends one rank: ``points``, ``volumes`` (and ``spacings`` where they vary)
+    """One rank's particles: ``points``, ``volumes`` (and ``spacings`` where they vary)
     of its ``owned`` particles followed by its halo, each particle's ``original`` index in the
     placed set and ``global_numbers`` (its row and column of the distributed system), the
     boundary rows of the owned particles (local indices), the placed set's ``spacing`` and

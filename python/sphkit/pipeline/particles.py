@@ -34,7 +34,7 @@ def place_particles(p: Plan, given: ParticleSet | None = None, t: float | None =
     """The particles stage: the layout of the method (or the `given` set), checked for
     coinciding particles; the boundary rows (their values at time `t`, for a time-dependent
     problem), or the ghosts when the treatment wants them."""
-    m, dim = p.method, p.problem.dim
+    m = p.method
     if given is not None:
         ps = given
     elif p.region is not None:
@@ -51,13 +51,7 @@ def place_particles(p: Plan, given: ParticleSet | None = None, t: float | None =
             f"particles: {dup.size} particle(s) coincide with another (first index {int(dup[0])}): "
             "remove duplicated particles; coinciding particles give identical rows and a singular system"
         )
-    n = len(ps.points)
-    details = {"count": n, "layout": p.layout, "nodes": p.nodes, "dim": dim, "spacing": ps.spacing}
-    text = f"particles: {n} ({p.layout}, {p.nodes} nodes, {dim}D)"
-    if ps.report:
-        details.update({k: v for k, v in ps.report.items() if k != "layout"})
-        text = f"particles: {n} ({ps.report['generator']}: {ps.report['boundary']} on the boundary, {dim}D)"
-    records = [Record("particles", details, text)]
+    records = [placement_record(p, len(ps.points), ps.spacing, ps.report)]
     rows = ghosts = None
     if m.boundary == "ghost":
         ghosts = bc.mirror_ghosts(ps.points, p.problem.domain, p.problem.boundary, p.reach)
@@ -65,6 +59,18 @@ def place_particles(p: Plan, given: ParticleSet | None = None, t: float | None =
     else:
         rows = bc.boundary_rows(ps.points, ps.boundary_nodes(p.problem.parts), p.problem.boundary, t)
     return Placed(ps, rows, ghosts), records
+
+
+def placement_record(p: Plan, count: int, spacing: float, report: dict | None = None) -> Record:
+    """The particles stage's record of the `count` particles it placed (`report`: what a
+    generator on a geometry says of them)."""
+    dim = p.problem.dim
+    details = {"count": count, "layout": p.layout, "nodes": p.nodes, "dim": dim, "spacing": spacing}
+    text = f"particles: {count} ({p.layout}, {p.nodes} nodes, {dim}D)"
+    if report:
+        details.update({k: v for k, v in report.items() if k != "layout"})
+        text = f"particles: {count} ({report['generator']}: {report['boundary']} on the boundary, {dim}D)"
+    return Record("particles", details, text)
 
 
 def _duplicates(points: np.ndarray, spacing: float) -> np.ndarray:
