@@ -151,3 +151,11 @@ def test_damping_too_large_for_the_process_is_a_memory_error():
     assert out.returncode == 0, out.stderr
     lines = out.stdout.splitlines()
     assert lines[0] == "True" and lines[1].startswith("MemoryError") and "memory" in lines[1], out.stdout
+
+
+def test_weighted_gram_refuses_base_ncols_without_a_base():
+    from sphkit import _native
+
+    identity = (np.arange(4, dtype=np.int64), np.arange(3, dtype=np.int64), np.ones(3))
+    with pytest.raises(ValueError, match="base_ncols"):
+        _native.weighted_gram(3, *identity, np.ones(3), base_ncols=3)

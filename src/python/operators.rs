@@ -366,6 +366,9 @@ pub fn weighted_gram<'py>(
     let nrows = rows.as_ref().map_or(ncols, Vec::len);
     let base = match &base {
         Some((p, i, d)) => matrix_from_numpy(base_ncols.unwrap_or(ncols), p, i, d)?,
+        None if base_ncols.is_some() => {
+            return Err(to_py(SphError::invalid("base_ncols", "is the column count of base: give base too")));
+        }
         None => CsrMatrix::new(
             Arc::new(Pattern::try_new(ncols, vec![0; nrows + 1], Vec::new()).map_err(to_py)?),
             Vec::new(),
