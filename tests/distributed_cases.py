@@ -65,7 +65,8 @@ def problem(name: str) -> Problem:
 def method(name: str, degree: int) -> Method:
     """A small method for the case; rtol well below the 1e-9 the comparison asks for."""
     if name == "box":
-        return Method(n=40, degree=degree, rtol=1e-13)
+        # degree 7 at the wide h whose multigrid is built from the low-order surrogate
+        return Method(n=40, degree=degree, rtol=1e-13, hdx=3.5 if degree == 7 else None)
     spacing = {"disc": 0.06, "plate": 0.03, "plate_neumann": 0.03, "ball": 0.15}[name]
     return Method(spacing=spacing, degree=degree, rtol=1e-13)
 
@@ -90,6 +91,7 @@ def compare(name: str, degree: int) -> None:
             "serial_error": serial.errors["max"],
             "serial_condition": serial.condition,
             "iterations": whole.iterations,
+            "surrogate": next(r.details["surrogate"] for r in whole.built if r.stage == "solve") is not None,
         }
         print(json.dumps(line), flush=True)
 
@@ -127,6 +129,7 @@ def failures() -> None:
 
 
 CASES = [(name, degree) for name in ("box", "disc", "plate", "plate_neumann", "ball") for degree in (3, 5)]
+CASES.append(("box", 7))
 
 if __name__ == "__main__":
     asked = sys.argv[1:] or ["all"]

@@ -7,10 +7,7 @@ skip, unless ``SPHKIT_REQUIRE_MPI=1`` (CI sets it), where they fail.
 
 from __future__ import annotations
 
-import importlib.util
-import json
 import os
-import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -18,35 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mpi_run import ROOT, json_lines, mpiexec, needs_mpi
 
 from sphkit.distributed.partition import partition
 
-ROOT = Path(__file__).resolve().parent.parent
 CASES = Path(__file__).resolve().parent / "distributed_cases.py"
-MISSING = [m for m in ("mpi4py", "petsc4py") if importlib.util.find_spec(m) is None]
-if shutil.which("mpiexec") is None:
-    MISSING.append("mpiexec")
-REQUIRED = os.environ.get("SPHKIT_REQUIRE_MPI") == "1"
-
-needs_mpi = pytest.mark.skipif(bool(MISSING) and not REQUIRED, reason=f"the mpi extra is missing: {MISSING}")
-
-
-def mpiexec(ranks: int, *args: str, env: dict | None = None, timeout: float = 600) -> subprocess.CompletedProcess:
-    """`args` run by Python under ``mpiexec -n ranks`` (oversubscribed: this machine may have
-    fewer cores), one thread per rank; fails the test on a timeout (a hang)."""
-    assert not MISSING, f"the mpi extra is missing: {MISSING} (pip install '.[mpi]', see docs/distributed.md)"
-    command = ["mpiexec", "--allow-run-as-root", "--oversubscribe", "-n", str(ranks), sys.executable, "-W", "ignore"]
-    environment = {**os.environ, "RAYON_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", **(env or {})}
-    try:
-        return subprocess.run(
-            [*command, *args], capture_output=True, text=True, timeout=timeout, env=environment, cwd=ROOT
-        )
-    except subprocess.TimeoutExpired as exc:
-        pytest.fail(f"mpiexec -n {ranks} {args} did not finish in {timeout} s (a hang): {exc.stdout}")
-
-
-def json_lines(out: str) -> list[dict]:
-    return [json.loads(line) for line in out.splitlines() if line.startswith("{")]
 
 
 @needs_mpi
@@ -55,9 +28,11 @@ def test_distributed_solution_equals_the_serial_one(ranks):
     done = mpiexec(ranks, str(CASES))
     assert done.returncode == 0, done.stderr[-3000:]
     lines = json_lines(done.stdout)
-    assert len(lines) == 10, done.stdout
+    assert len(lines) == 11, done.stdout
     for line in lines:
         assert line["ranks"] == ranks
+        # the degree-7 case's multigrid is the surrogate's, the others' their own
+        assert line["surrogate"] == (line["case"] == "box-d7"), line
         assert line["same_points"], line
         # Both solves are backward stable (the Krylov ones stop at a true relative residual of
         # 1e-13), so they agree to 1e-9 unless the system's conditioning allows less: two

@@ -46,6 +46,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,6 +55,7 @@ import numpy as np
 from . import boundary as bc
 from . import output
 from ._validate import real_array
+from .distributed.comm import resolve as resolve_communicator
 from .estimate import reference_method
 from .integrators import Integrator
 from .integrators import integrator as _integrator
@@ -138,10 +140,12 @@ def _estimate_run(
     """The estimate stage: a reference run (two degrees higher, half the step) on the same
     particles, and the difference at t_end."""
     ref = reference_method(p.method, p.kernel)
+    # serial, like the run it estimates (the distributed path makes no estimate)
+    common = {"integrator": scheme.name, "particles": ps, "estimate": False, "comm": False}
     if scheme.implicit:
-        high = evolve(problem, ref, t_end, dt=dt / 2, integrator=scheme.name, check=False, particles=ps, estimate=False)
+        high = evolve(problem, ref, t_end, dt=dt / 2, check=False, **common)
     else:
-        high = evolve(problem, ref, t_end, cfl=cfl or DEFAULT_CFL, integrator=scheme.name, particles=ps, estimate=False)
+        high = evolve(problem, ref, t_end, cfl=cfl or DEFAULT_CFL, **common)
     largest, l2 = norms(u - high.u, ps.volumes)
     entries = {"estimate": largest, "estimate_l2": l2}
     details = {"estimator": f"difference to degree {ref.degree}, dt {high.dt:.4g}", "degree": ref.degree, "dt": high.dt}
@@ -167,19 +171,26 @@ def _check_estimate_run(problem, p: Plan, ps: ParticleSet, t_end: float, dt: flo
         )
 
 
-def time_independent_exact(problem: Problem, points, u0, u, exact, t_end: float) -> list[str]:
+def _largest(values: np.ndarray) -> float:
+    return float(np.max(values, initial=0.0))
+
+
+def time_independent_exact(
+    problem: Problem, points, u0, u, exact, t_end: float, largest: Callable[[np.ndarray], float] = _largest
+) -> list[str]:
     """The warning for an exact solution that is the same at t = 0 and at `t_end` (one that
     takes no time argument, or ignores it) while the solution `u` moved from `u0` by more than
     :data:`CHANGE_FRACTION` of its size: the errors would compare against a time-independent
-    function. `exact` is its value at `t_end`; an empty list when there is nothing to warn of."""
+    function. `exact` is its value at `t_end`; an empty list when there is nothing to warn of.
+    `largest` is the largest of some values (over every rank, in a distributed run)."""
     if exact is None:
         return []
     takes = bc.takes_time(problem.exact)
     start = bc.evaluate(problem.exact, points, "exact", 0.0) if takes else exact
-    if np.max(np.abs(start - exact), initial=0.0) > 1e-12 * np.max(np.abs(exact), initial=0.0):
+    if largest(np.abs(start - exact)) > 1e-12 * largest(np.abs(exact)):
         return []
-    size = max(np.max(np.abs(u0), initial=0.0), np.max(np.abs(u), initial=0.0))
-    change = float(np.max(np.abs(u - u0), initial=0.0))
+    size = max(largest(np.abs(u0)), largest(np.abs(u)))
+    change = largest(np.abs(u - u0))
     if not change > CHANGE_FRACTION * size:
         return []
     why = "takes no time argument" if not takes else f"gives the same values at t = 0 and at t_end = {t_end:g}"
@@ -201,38 +212,28 @@ def _time(value, name: str, positive: bool = True) -> float | None:
     return v
 
 
-def evolve(
-    problem: Problem,
-    method: Method | None,
-    t_end: float,
-    *,
-    dt: float | None = None,
-    cfl: float | None = None,
-    integrator: str = "bdf2",
-    outputs=None,
-    check: bool | str = "auto",
-    particles: ParticleSet | None = None,
-    estimate="auto",
-    progress=None,
-) -> EvolveResult:
-    """Integrate `problem` (with ``initial``) from t = 0 to `t_end` with `method`'s particles
-    and operators and the ``integrator`` (one of
-    :data:`sphkit.integrators.INTEGRATORS`); see the module docs for dt, cfl, outputs and
-    check. ``estimate`` (True, False, or "auto": when there is no exact solution) adds the
-    error estimate at ``t_end``: the difference to a run two degrees higher on the same
-    particles with half the step (for an explicit integrator, at the same fraction of its own
-    limit), ``errors["estimate"]`` (and ``"effectivity"`` with an exact solution).
-    ``progress``: True prints the step, the time reached and the time left to stderr every
-    few seconds of a long integration; a callable is called as ``progress(step, steps, t)``
-    instead; None (the default) or False for neither. Ctrl-C ends the run with
-    KeyboardInterrupt. Raises ValueError/TypeError for bad input and :class:`sphkit.StabilityError` for
-    an explicit step above the limit or a run that blows up."""
-    method = Method() if method is None else method
+@dataclass(frozen=True)
+class Arguments:
+    """The checked arguments of :func:`evolve`: `t_end`, `dt` and `cfl` (None when not
+    given), the integrator, the output times, the progress callback (None for none) and
+    `check`."""
+
+    t_end: float
+    dt: float | None
+    cfl: float | None
+    scheme: Integrator
+    outputs: np.ndarray
+    progress: Callable[[int, int, float], object] | None
+    check: bool | str
+
+
+def checked_arguments(problem: Problem, method, t_end, dt, cfl, integrator, outputs, check, progress) -> Arguments:
+    """:func:`evolve`'s arguments checked, for the serial and the distributed run alike:
+    TypeError or ValueError naming the first that is wrong."""
     if not isinstance(method, Method):
         raise TypeError(f"method must be a sphkit.Method, got {type(method).__name__}")
     end = _time(t_end, "t_end")
     assert end is not None  # _time refuses None only where it is optional
-    t_end = end
     dt, cfl = _time(dt, "dt"), _time(cfl, "cfl")
     if dt is not None and cfl is not None:
         raise ValueError("give dt or cfl, not both")
@@ -246,10 +247,61 @@ def evolve(
     if not (progress is None or isinstance(progress, bool) or callable(progress)):
         raise TypeError(f"progress must be True, False, None or a callable, got {type(progress).__name__}")
     report = _printed_progress() if progress is True else (progress or None)
+    out_times = np.array([end] if outputs is None else np.atleast_1d(real_array(outputs, "outputs")))
+    if out_times.ndim != 1 or not np.all(np.isfinite(out_times)) or np.any((out_times <= 0) | (out_times > end)):
+        raise ValueError(f"outputs must be times in (0, t_end = {end:g}], got {outputs!r}")
+    return Arguments(end, dt, cfl, scheme, out_times, report, check)
 
-    out_times = np.array([t_end] if outputs is None else np.atleast_1d(real_array(outputs, "outputs")))
-    if out_times.ndim != 1 or not np.all(np.isfinite(out_times)) or np.any((out_times <= 0) | (out_times > t_end)):
-        raise ValueError(f"outputs must be times in (0, t_end = {t_end:g}], got {outputs!r}")
+
+def kept_steps(outputs: np.ndarray, dt: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """The steps after which the solution is kept (those nearest the `outputs` times) and the
+    output times they give, t = 0 first."""
+    keep = np.unique(np.clip(np.rint(outputs / dt).astype(np.int64), 1, steps))
+    return keep, np.concatenate([[0.0], keep * dt])
+
+
+def evolve(
+    problem: Problem,
+    method: Method | None,
+    t_end: float,
+    *,
+    dt: float | None = None,
+    cfl: float | None = None,
+    integrator: str = "bdf2",
+    outputs=None,
+    check: bool | str = "auto",
+    particles: ParticleSet | None = None,
+    estimate="auto",
+    progress=None,
+    comm=None,
+) -> EvolveResult:
+    """Integrate `problem` (with ``initial``) from t = 0 to `t_end` with `method`'s particles
+    and operators and the ``integrator`` (one of
+    :data:`sphkit.integrators.INTEGRATORS`); see the module docs for dt, cfl, outputs and
+    check. ``estimate`` (True, False, or "auto": when there is no exact solution) adds the
+    error estimate at ``t_end``: the difference to a run two degrees higher on the same
+    particles with half the step (for an explicit integrator, at the same fraction of its own
+    limit), ``errors["estimate"]`` (and ``"effectivity"`` with an exact solution).
+    ``progress``: True prints the step, the time reached and the time left to stderr every
+    few seconds of a long integration; a callable is called as ``progress(step, steps, t)``
+    instead; None (the default) or False for neither. Ctrl-C ends the run with
+    KeyboardInterrupt. ``comm`` (an mpi4py communicator) runs over its ranks with PETSc
+    (:func:`sphkit.distributed.evolve`, the ``mpi`` extra); a process started by an MPI
+    launcher uses ``MPI.COMM_WORLD`` without it, and ``comm=False`` keeps it serial; the
+    distributed run makes no error estimate (``estimate=True`` is refused there). Raises
+    ValueError/TypeError for bad input and :class:`sphkit.StabilityError` for an explicit
+    step above the limit or a run that blows up."""
+    method = Method() if method is None else method
+    comm, _ = resolve_communicator(comm)
+    if comm is not None:
+        if estimate is True:
+            raise ValueError("estimate=True is serial only: the distributed path makes no error estimate")
+        from .distributed import evolve as distributed_evolve
+
+        given = {"dt": dt, "cfl": cfl, "integrator": integrator, "outputs": outputs, "check": check}
+        return distributed_evolve(problem, method, t_end, **given, particles=particles, progress=progress, comm=comm)
+    a = checked_arguments(problem, method, t_end, dt, cfl, integrator, outputs, check, progress)
+    t_end, dt, cfl, scheme, out_times, report = a.t_end, a.dt, a.cfl, a.scheme, a.outputs, a.progress
     if estimate not in (True, False, "auto"):
         raise ValueError(f"estimate must be True, False or 'auto', got {estimate!r}")
     estimating = estimate is True or (estimate == "auto" and problem.exact is None)
@@ -262,11 +314,10 @@ def evolve(
     dt, steps, spec, step_warnings = run.stage("spectrum", choose_step, semi, scheme, t_end, dt, cfl, spectrum_wanted)
     if estimating:  # before the main run, not after it
         _check_estimate_run(problem, semi.plan, semi.particles, t_end, dt, scheme)
-    keep = np.unique(np.clip(np.rint(out_times / dt).astype(np.int64), 1, steps))
+    keep, t = kept_steps(out_times, dt, steps)
     ps = semi.particles
     u0 = bc.evaluate(problem.initial, ps.points, "initial", 0.0)
     u, history = run.stage("integrate", integrate, semi, scheme, u0, dt, steps, keep, report)
-    t = np.concatenate([[0.0], keep * dt])
     exact = None if problem.exact is None else bc.evaluate(problem.exact, ps.points, "exact", t_end)
     exact_history = None
     if problem.exact is not None:

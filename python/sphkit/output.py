@@ -187,13 +187,25 @@ def write_series(
             for time, data in zip(t, fields, strict=True):
                 writer.write_data(float(time), point_data=data)
         return target
-    width = max(4, len(str(len(t) - 1)))
+    steps = step_paths(target, len(t), ".vtu")
+    for step, data in zip(steps, fields, strict=True):
+        meshio.Mesh(xyz, cells, point_data=data).write(step)
+    write_collection(target, t, steps)
+    return target
+
+
+def step_paths(target: Path, count: int, suffix: str) -> list[Path]:
+    """The files of a series' `count` steps beside its collection `target`:
+    ``<stem>_0000<suffix>``, ..."""
+    width = max(4, len(str(count - 1)))
+    return [target.with_name(f"{target.stem}_{k:0{width}d}{suffix}") for k in range(count)]
+
+
+def write_collection(target: Path, t: np.ndarray, steps: list[Path]) -> None:
+    """The ``.pvd`` collection `target` of the datasets `steps` (beside it) at the times `t`."""
     collection = ET.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
     datasets = ET.SubElement(collection, "Collection")
-    for k, (time, data) in enumerate(zip(t, fields, strict=True)):
-        step = target.with_name(f"{target.stem}_{k:0{width}d}.vtu")
-        meshio.Mesh(xyz, cells, point_data=data).write(step)
+    for time, step in zip(t, steps, strict=True):
         ET.SubElement(datasets, "DataSet", timestep=repr(float(time)), group="", part="0", file=step.name)
     ET.indent(collection)
     ET.ElementTree(collection).write(target, encoding="utf-8", xml_declaration=True)
-    return target

@@ -23,7 +23,7 @@ import numpy as np
 from . import geometry
 from .boundary import SIDES, Condition
 from .bvp import solve_bvp
-from .distributed import DistributedBvpResult
+from .distributed import DistributedBvpResult, DistributedEvolveResult
 from .distributed import takes as distributed_takes
 from .distributed.comm import resolve as resolve_communicator
 from .evolution import EvolveResult, evolve
@@ -726,21 +726,28 @@ def solve_scene(scene: Scene, *, progress=None):
     :class:`~sphkit.evolution.EvolveResult` when it has a ``[time]`` table (``progress`` as
     :func:`sphkit.evolve` takes it).
 
-    Started under an MPI launcher, a boundary value scene is solved over the ranks
-    (:mod:`sphkit.distributed`) and gathered on rank 0; the scenes the distributed path does
-    not take (a ``[time]`` table, ``solver.tolerance``, ghosts, a serial-only solver) run
-    serially on rank 0. The other ranks get None."""
+    Started under an MPI launcher, a scene is solved over the ranks (:mod:`sphkit.distributed`)
+    and gathered on rank 0; the scenes the distributed path does not take
+    (``solver.tolerance``, ghosts, a serial-only solver) run serially on rank 0. The other
+    ranks get None."""
     comm, _ = resolve_communicator(None)
-    distributed = scene.time is None and scene.tolerance is None and distributed_takes(scene.method)
+    distributed = scene.tolerance is None and distributed_takes(scene.method)
     if comm is not None and distributed:
-        res = solve_bvp(scene.problem, scene.method, particles=scene.particles, comm=comm)
-        return res.gather() if isinstance(res, DistributedBvpResult) else res
+        if scene.time is None:
+            res = solve_bvp(scene.problem, scene.method, particles=scene.particles, comm=comm)
+        else:
+            res = _evolve_scene(scene, progress, comm)
+        return res.gather() if isinstance(res, DistributedBvpResult | DistributedEvolveResult) else res
     if comm is not None and comm.Get_rank() != 0:
         return None
     if scene.time is None:
         if scene.tolerance is not None:
             return solve_bvp(scene.problem, scene.method, tolerance=scene.tolerance, comm=False)
         return solve_bvp(scene.problem, scene.method, particles=scene.particles, comm=False)
+    return _evolve_scene(scene, progress, False)
+
+
+def _evolve_scene(scene: Scene, progress, comm):
     t = scene.time
     return evolve(
         scene.problem,
@@ -753,6 +760,7 @@ def solve_scene(scene: Scene, *, progress=None):
         check=t.check,
         particles=scene.particles,
         progress=progress,
+        comm=comm,
     )
 
 

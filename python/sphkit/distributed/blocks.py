@@ -16,7 +16,7 @@ import numpy as np
 from .. import boundary as bc
 from ..particles import BoundaryNodes, ParticleSet, lattice_axes, lattice_spacing
 from ..pipeline.plan import DEFAULT_N, Plan
-from .local import Share
+from .local import Share, touched
 
 #: the layouts whose particles a rank can place alone (the jittered one draws every particle
 #: from one random stream, which a rank cannot enter at its own particles)
@@ -63,11 +63,11 @@ def blocks(axes: list[np.ndarray], ranks: int) -> list[list[tuple[int, int]]]:
     return out
 
 
-def lattice_share(p: Plan, rank: int, ranks: int, width: float) -> Share:
+def lattice_share(p: Plan, rank: int, ranks: int, width: float, t: float | None = None) -> Share:
     """Rank `rank`'s share of the plan's box lattice: its block's particles (in 'ij' order),
     then its halo (the other blocks' particles within `width` of its block, along every axis),
-    with the boundary rows of its own particles, as :func:`sphkit.distributed.local.shares`
-    makes them from the whole placed set."""
+    with the boundary rows of its own particles (their values at time `t`), as
+    :func:`sphkit.distributed.local.shares` makes them from the whole placed set."""
     domain, parts = p.problem.domain, p.problem.parts
     n = DEFAULT_N if p.method.n is None else p.method.n
     dim = p.problem.dim
@@ -104,7 +104,8 @@ def lattice_share(p: Plan, rank: int, ranks: int, width: float) -> Share:
     mine = ParticleSet(
         points[: len(owned)], volumes[: len(owned)], lattice_spacing(domain, n, p.nodes), on_wall=on_wall
     )
-    rows = _rows(mine.points, mine.boundary_nodes(parts), p.problem.boundary)
+    walls = touched(mine.boundary_nodes(parts))
+    rows = _rows(mine.points, walls, p.problem.boundary, t)
     return Share(
         points=points,
         volumes=volumes,
@@ -113,24 +114,21 @@ def lattice_share(p: Plan, rank: int, ranks: int, width: float) -> Share:
         original=np.ravel_multi_index(tuple(local.T), shape),
         global_numbers=numbers,
         rows=rows,
+        nodes=walls,
         spacing=mine.spacing,
         n_total=int(offsets[-1]),
     )
 
 
-def _rows(points: np.ndarray, nodes: BoundaryNodes, conditions: dict) -> bc.BoundaryRows:
-    """The boundary rows of a block's particles: those of the whole lattice's, as every
-    particle's row depends on its own walls alone. The walls the block does not touch are left
-    out (they are other ranks' rows), their order kept (a corner takes the first Neumann wall's
-    normal)."""
-    touched = np.unique(nodes.part)
-    if touched.size == 0:
+def _rows(points: np.ndarray, walls: BoundaryNodes, conditions: dict, t: float | None) -> bc.BoundaryRows:
+    """The boundary rows of a block's particles on the `walls` they touch: those of the whole
+    lattice's, as every particle's row depends on its own walls alone (their order kept: a
+    corner takes the first Neumann wall's normal)."""
+    if not walls.parts:
         dim = points.shape[1]
         none = np.empty(0, dtype=np.int64)
         return bc.BoundaryRows(none, np.empty(0), none, np.empty((0, dim)), np.empty(0))
-    names = tuple(nodes.parts[k] for k in touched)
-    walls = BoundaryNodes(nodes.index, np.searchsorted(touched, nodes.part), nodes.normals, names)
-    return bc.boundary_rows(points, walls, {name: conditions[name] for name in names})
+    return bc.boundary_rows(points, walls, {name: conditions[name] for name in walls.parts}, t)
 
 
 def _indices(box: list[tuple[int, int]]) -> np.ndarray:

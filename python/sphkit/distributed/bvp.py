@@ -31,12 +31,20 @@ from ..pipeline.plan import Plan, plan
 from ..pipeline.problem import Problem
 from ..pipeline.result import BvpResult, issue_warnings
 from ..pipeline.run import Record, Run
+from ..pipeline.surrogate import SURROGATE_DEGREE, SURROGATE_HDX, SURROGATE_MIN_ENTRIES, build_surrogate
 from . import petsc_solve
 from .blocks import lattice_share, takes_lattice
 from .comm import collectively, mpi, petsc, resolve
 from .local import Share, halo_width, placed_of, shares
 from .output import write_pieces
 from .partition import partition
+
+#: the degree from which a wide system's BoomerAMG is built from the low-order surrogate. On the
+#: 2D box at 200^2 on 2 ranks: degree 7 at h 3.5 takes 26 iterations with it where its own
+#: multigrid does not converge, and at h 5.25 the solve takes 0.7x the time; degree 5 at h 3.75
+#: converges in 131 iterations without it and not with it, and 3D degree 5 at h 2.5 takes 145
+#: iterations with it against 50 (docs/distributed.md)
+SURROGATE_FROM_DEGREE = 7
 
 
 @dataclass
@@ -124,29 +132,30 @@ def solve_bvp(
     comm, how = resolve(comm)
     if comm is None:
         comm, how = mpi().COMM_WORLD, "MPI.COMM_WORLD"
-    checked = {} if options is None else _checked_options(options)
+    checked = {} if options is None else checked_options(options)
     PETSc = petsc()
     run = Run()
-    p = collectively(comm, run.stage, "plan", _plan, comm, problem, method, particles)
-    disagreement = _disagreement(comm.allgather(collectively(comm, _fingerprint, p)))
-    if disagreement is not None:  # every rank sees the same fingerprints, so each raises
-        raise ValueError(disagreement)
-    share = run.stage("particles", _scatter, comm, p, particles)
-    placed = placed_of(share)
-    nb = collectively(comm, run.stage, "neighbours", find_neighbours, p, placed)
-    ops = collectively(comm, run.stage, "operators", assemble_operators, p, placed, nb)
-    G, b = collectively(comm, run.stage, "boundary", _owned_system, p, share, ops)
+    p, share, ops, search = local_operators(comm, run, problem, method, particles, steady=True)
+    # a wide high-order system's multigrid is built from the low-order surrogate, as in the
+    # serial solve (from degree 7 here: :data:`SURROGATE_FROM_DEGREE`), decided from every
+    # rank's rows
+    rows, entries = comm.allreduce(np.array([ops.equation.shape[0], ops.equation.nnz], dtype=np.int64))
+    high = p.method.degree >= SURROGATE_FROM_DEGREE
+    wide = search is not None and high and entries >= SURROGATE_MIN_ENTRIES * max(rows, 1)
+    G, b, S = collectively(comm, run.stage, "boundary", _owned_system, p, share, ops, search if wide else None)
+    if wide and not comm.allreduce(S is not None, op=mpi().LAND):  # a rank's surrogate failed: none
+        S = None
     # the operators' memory, then the rows' once PETSc has copied them, back to the system
     # before PETSc allocates (outside sphkit's allocator, which would keep them for its own reuse)
-    del placed, nb, ops
+    del ops, search
     free_cached_memory()
-    matrix = collectively(comm, run.stage, "solve", _matrix, comm, PETSc, G)
-    del G
+    matrix = collectively(comm, run.stage, "solve", _matrix, comm, PETSc, G, S)
+    del G, S
     free_cached_memory()
     sol = collectively(comm, run.stage, "solve", _solve, comm, PETSc, p, matrix, b, checked, how)
     points = share.points[: share.owned]
     exact = bc.evaluate(problem.exact, points, "exact") if problem.exact is not None else None
-    errors = _errors(comm, sol.u, exact, share.volumes[: share.owned])
+    errors = errors_over(comm, sol.u, exact, share.volumes[: share.owned])
     owned = ParticleSet(points, share.volumes[: share.owned], share.spacing)
     result = DistributedBvpResult(
         points=points,
@@ -169,29 +178,52 @@ def solve_bvp(
     return issue_warnings(result)
 
 
+def local_operators(
+    comm, run: Run, problem: Problem, method: Method, particles: ParticleSet | None, steady: bool
+) -> tuple[Plan, Share, Any, Any]:
+    """The stages every distributed run starts with, each timed in `run`: the plan on every
+    rank (ranks that disagree on it are a ValueError on every rank), this rank's share of the
+    particles, and the neighbours and operators of its owned rows; with the low-order
+    surrogate's neighbours (None when the plan makes no surrogate)."""
+    p = collectively(comm, run.stage, "plan", _plan, comm, problem, method, particles, steady)
+    disagreement = _disagreement(comm.allgather(collectively(comm, _fingerprint, p)))
+    if disagreement is not None:  # every rank sees the same fingerprints, so each raises
+        raise ValueError(disagreement)
+    # a time-dependent run's rows take their conditions' values at t = 0
+    share = run.stage("particles", _scatter, comm, p, particles, None if steady else 0.0)
+    placed = placed_of(share)
+    nb = collectively(comm, run.stage, "neighbours", find_neighbours, p, placed)
+    ops = collectively(comm, run.stage, "operators", assemble_operators, p, placed, nb)
+    return p, share, ops, nb.surrogate
+
+
 def takes(method: Method) -> bool:
     """Whether the distributed path solves with `method`: boundary rows and one of
     :data:`~sphkit.distributed.petsc_solve.DISTRIBUTED_SOLVERS`."""
     return method.boundary == "rows" and method.solver in petsc_solve.DISTRIBUTED_SOLVERS
 
 
-def _checked_options(options) -> dict[str, str]:
+def checked_options(options) -> dict[str, str]:
+    """PETSc `options` as names without the dash to strings; TypeError for anything else."""
     if not isinstance(options, dict) or not all(isinstance(k, str) and k.strip("-") for k in options):
         raise TypeError("options must be a dict of PETSc option names (strings, such as 'pc_type') to values")
     return {k.lstrip("-"): str(v) for k, v in options.items()}
 
 
-def _plan(comm, problem: Problem, method: Method, particles: ParticleSet | None) -> tuple[Plan, list[Record]]:
+def _plan(
+    comm, problem: Problem, method: Method, particles: ParticleSet | None, steady: bool
+) -> tuple[Plan, list[Record]]:
     """The serial plan stage, on every rank, with the distributed path's refusals."""
     if method.boundary == "ghost":
         raise ValueError("method.boundary: the distributed path takes boundary rows; 'ghost' is serial only")
     petsc_solve.check_solver(method.solver)
-    p, records = plan(problem, method, particles)
+    p, records = plan(problem, method, particles, steady=steady)
+    width = halo_width(p, lattice=particles is None and takes_lattice(p))
     records.append(
         Record(
             "plan",
-            {"ranks": comm.Get_size(), "halo": halo_width(p)},
-            f"distributed over {comm.Get_size()} rank(s), halo {halo_width(p) / p.spacing:.3g} spacings",
+            {"ranks": comm.Get_size(), "halo": width},
+            f"distributed over {comm.Get_size()} rank(s), halo {width / p.spacing:.3g} spacings",
         )
     )
     return p, records
@@ -221,19 +253,20 @@ def _disagreement(fingerprints: list) -> str | None:
     return None
 
 
-def _scatter(comm, p: Plan, particles: ParticleSet | None) -> tuple[Share, list[Record]]:
+def _scatter(comm, p: Plan, particles: ParticleSet | None, t: float | None) -> tuple[Share, list[Record]]:
     """The particles stage: on a box lattice every rank places its own block and halo;
-    otherwise the root places and partitions, and every rank receives its share."""
+    otherwise the root places and partitions, and every rank receives its share; the boundary
+    rows take their conditions' values at time `t`."""
     rank, size = comm.Get_rank(), comm.Get_size()
     if particles is None and takes_lattice(p):
-        share = collectively(comm, lattice_share, p, rank, size, halo_width(p))
+        share = collectively(comm, lattice_share, p, rank, size, halo_width(p, lattice=True), t)
         halo = comm.allgather(len(share.points) - share.owned)
         text = (
             f"partition: {size} lattice block(s), each placed by its rank, halos of {min(halo)}-{max(halo)} particles"
         )
         placement = placement_record(p, share.n_total, share.spacing)
         return share, [placement, Record("particles", {"ranks": size, "halo": halo}, text)]
-    found = collectively(comm, _place_and_partition if rank == 0 else _nothing, p, size, particles)
+    found = collectively(comm, _place_and_partition if rank == 0 else _nothing, p, size, particles, t)
     everything, records = found if found is not None else (None, [])
     share = comm.scatter(everything, root=0)
     halo = comm.gather(len(share.points) - share.owned, root=0)
@@ -252,21 +285,32 @@ def _nothing(*args) -> tuple[list[Share], list[Record]] | None:
     return None
 
 
-def _place_and_partition(p: Plan, size: int, particles: ParticleSet | None) -> tuple[list[Share], list[Record]]:
-    placed, records = place_particles(p, particles)
+def _place_and_partition(
+    p: Plan, size: int, particles: ParticleSet | None, t: float | None
+) -> tuple[list[Share], list[Record]]:
+    placed, records = place_particles(p, particles, t)
     part = partition(placed.particles.points, size, halo_width(p))
-    return shares(placed, part), records
+    return shares(placed, part, p.problem.parts), records
 
 
-def _owned_system(p: Plan, share: Share, ops) -> tuple[tuple[Any, np.ndarray], list[Record]]:
-    """The boundary stage on a share: its owned rows of A u = b, columns renumbered globally."""
+def _owned_system(p: Plan, share: Share, ops, search) -> tuple[tuple[Any, np.ndarray, Any], list[Record]]:
+    """The boundary stage on a share: its owned rows of A u = b, equilibrated, columns
+    renumbered globally; with the surrogate's search, also the surrogate's rows (scaled by
+    the system's row scales, as the serial solve scales them), None otherwise."""
     owned = share.points[: share.owned]
     rhs = bc.evaluate(p.problem.rhs, owned, "rhs")
     A, b = bc.system(share.owned, ops.equations, ops.equation, share.rows, ops.neumann, rhs)
-    A, b = petsc_solve.equilibrated(A, b)
-    G = petsc_solve.global_rows(A, share.global_numbers, share.n_total)
+    scale = petsc_solve.row_scales(A)
+    S = None
+    if search is not None:
+        surrogate = build_surrogate(p, placed_of(share), search, A)
+        # (None where the particles leave a surrogate row too few neighbours)
+        if surrogate is not None:
+            S = petsc_solve.scaled_rows(surrogate.matrix, scale)
+            S = petsc_solve.global_rows(S, share.global_numbers, share.n_total)
+    G = petsc_solve.global_rows(petsc_solve.scaled_rows(A, scale), share.global_numbers, share.n_total)
     details = {"rows": share.owned, "dirichlet": len(share.rows.dirichlet), "neumann": len(share.rows.neumann)}
-    return (G, b), [
+    return (G, b * scale, S), [
         Record(
             "boundary",
             details,
@@ -275,16 +319,18 @@ def _owned_system(p: Plan, share: Share, ops) -> tuple[tuple[Any, np.ndarray], l
     ]
 
 
-def _matrix(comm, PETSc, G) -> tuple[tuple[Any, float], list[Record]]:
-    """The first part of the solve stage: the rows in a PETSc matrix, and the seconds it took."""
+def _matrix(comm, PETSc, G, S) -> tuple[tuple[Any, Any, float], list[Record]]:
+    """The first part of the solve stage: the rows in a PETSc matrix (and the surrogate's,
+    when there is one), and the seconds it took."""
     t0 = time.perf_counter()
     A = petsc_solve.matrix(comm, PETSc, G)
-    return (A, time.perf_counter() - t0), []
+    P = None if S is None else petsc_solve.matrix(comm, PETSc, S)
+    return (A, P, time.perf_counter() - t0), []
 
 
 def _solve(comm, PETSc, p: Plan, matrix, b, options: dict[str, str], how: str):
-    A, seconds = matrix
-    sol = petsc_solve.solve(comm, PETSc, A, b, p.method.solver, p.method.rtol, options, {"assembly": seconds})
+    A, P, seconds = matrix
+    sol = petsc_solve.solve(comm, PETSc, A, b, p.method.solver, p.method.rtol, options, {"assembly": seconds}, P)
     details = {
         "solver": sol.solver,
         "preconditioner": sol.preconditioner,
@@ -294,17 +340,20 @@ def _solve(comm, PETSc, p: Plan, matrix, b, options: dict[str, str], how: str):
         "communicator": how,
         "fallback": sol.fallback,
         "times": sol.times,
+        "surrogate": None if P is None else {"degree": SURROGATE_DEGREE, "hdx": SURROGATE_HDX},
     }
     text = (
         f"distributed: PETSc {sol.solver}, preconditioner {sol.preconditioner}, {sol.iterations} iterations to "
         f"relative residual {sol.relative_residual:.1e} ({how})"
     )
+    if P is not None and not sol.fallback:
+        text += f"; multigrid built from the degree-{SURROGATE_DEGREE} surrogate at hdx {SURROGATE_HDX:g}"
     if sol.fallback:
         text += f"; {sol.fallback}"
     return sol, [Record("solve", details, text)]
 
 
-def _errors(comm, u: np.ndarray, exact: np.ndarray | None, volumes: np.ndarray) -> dict:
+def errors_over(comm, u: np.ndarray, exact: np.ndarray | None, volumes: np.ndarray) -> dict:
     """The serial errors (max and volume-weighted l2) by reductions over the ranks."""
     if exact is None:
         return {}

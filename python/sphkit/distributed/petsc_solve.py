@@ -45,6 +45,9 @@ SETTINGS: dict[str, dict[str, str]] = {
     # GMRES on the factors refines the solve to the same true-residual test
     "sparse_lu": {"ksp_type": "gmres", "pc_type": "lu", "pc_factor_mat_solver_type": "superlu_dist"},
 }
+#: over the Krylov settings when the multigrid is built from the low-order surrogate
+#: (:mod:`sphkit.pipeline.surrogate`) rather than the system: V-cycles per application
+SURROGATE = {"pc_hypre_boomeramg_max_iter": "2"}
 #: solvers the distributed path takes (``"auto"``: GMRES, then SuperLU_DIST when small enough)
 DISTRIBUTED_SOLVERS: tuple[str, ...] = ("auto", *SETTINGS)
 #: the largest system ``auto`` factorises when GMRES does not converge
@@ -71,6 +74,13 @@ class DistributedSolution:
 def equilibrated(A: sp.csr_array, b: np.ndarray) -> tuple[sp.csr_array, np.ndarray]:
     """The rows of ``A u = b`` scaled in place so each row's largest entry is 1, as the serial
     solve stage does (an empty or zero row is a :class:`sphkit.SingularSystemError` naming it)."""
+    scale = row_scales(A)
+    return scaled_rows(A, scale), b * scale
+
+
+def row_scales(A: sp.csr_array) -> np.ndarray:
+    """One over the largest magnitude in each row of `A`; an empty or zero row is a
+    :class:`sphkit.SingularSystemError` naming it."""
     counts = np.diff(A.indptr)
     if counts.size and counts.min() == 0:
         raise SingularSystemError(f"row {int(np.argmin(counts))} of this rank's rows is empty: the system is singular")
@@ -78,9 +88,13 @@ def equilibrated(A: sp.csr_array, b: np.ndarray) -> tuple[sp.csr_array, np.ndarr
     zero = np.flatnonzero(largest == 0)
     if zero.size:
         raise SingularSystemError(f"row {int(zero[0])} of this rank's rows is zero: the system is singular")
-    scale = 1.0 / largest
-    A.data *= np.repeat(scale, counts)
-    return A, b * scale
+    return 1.0 / largest
+
+
+def scaled_rows(A: sp.csr_array, scale: np.ndarray) -> sp.csr_array:
+    """`A` with row i scaled by ``scale[i]``, in place."""
+    A.data *= np.repeat(scale, np.diff(A.indptr))
+    return A
 
 
 def global_rows(A: sp.csr_array, columns: np.ndarray, n_total: int) -> sp.csr_array:
@@ -116,40 +130,31 @@ def matrix(comm, PETSc, G: sp.csr_array):
     return A
 
 
-def solve(comm, PETSc, A, b: np.ndarray, solver: str, rtol: float, options: dict[str, str], times: dict[str, float]):
+def solve(
+    comm,
+    PETSc,
+    A,
+    b: np.ndarray,
+    solver: str,
+    rtol: float,
+    options: dict[str, str],
+    times: dict[str, float],
+    surrogate=None,
+):
     """Solve the distributed system `A` (a PETSc matrix from :func:`matrix`, which this
-    destroys; `b` this rank's rows of the right-hand side) by `solver` (one of
-    :data:`DISTRIBUTED_SOLVERS`), with `options` (PETSc option names without the dash) over its
-    :data:`SETTINGS`, adding the setup and solve seconds to `times`;
-    :class:`sphkit.ConvergenceError` on every rank when it does not converge."""
-    n_total = A.getSize()[0]
-    x, rhs = A.createVecs()
-    rhs.setArray(b)
+    destroys, as it does `surrogate`; `b` this rank's rows of the right-hand side) by `solver`
+    (one of :data:`DISTRIBUTED_SOLVERS`), with `options` (PETSc option names without the dash)
+    over its :data:`SETTINGS`, adding the setup and solve seconds to `times`;
+    :class:`sphkit.ConvergenceError` on every rank when it does not converge. A `surrogate`
+    matrix is the one the Krylov methods' multigrid is built from (:data:`SURROGATE`)."""
+    reused = Solver(comm, PETSc, A, solver, rtol, options, times, surrogate)
     try:
-        first = "gmres" if solver == "auto" else solver
-        cap = auto_maxiter(n_total) if solver == "auto" else MAXITER
-        outcome = _attempt(comm, PETSc, A, x, rhs, SETTINGS[first], rtol, cap, options, times)
-        fallback = ""
-        if outcome.reason < 0 and solver == "auto" and n_total <= AUTO_DIRECT_MAX:
-            fallback = (
-                f"gmres did not converge in {outcome.iterations} iterations (relative residual "
-                f"{outcome.relative:.1e}); factorised with superlu_dist instead ({n_total} unknowns)"
-            )
-            x.set(0.0)
-            outcome = _attempt(comm, PETSc, A, x, rhs, SETTINGS["sparse_lu"], rtol, MAXITER, options, times)
-        if outcome.reason < 0:  # the same reason on every rank: each raises
-            raise ConvergenceError(
-                f"PETSc {outcome.solver} with {outcome.preconditioner} did not converge (reason {outcome.reason}) in "
-                f"{outcome.iterations} iterations: relative residual {outcome.relative:.2e}, asked for {rtol:.0e}"
-                + (f" (above the {AUTO_DIRECT_MAX} unknowns auto factorises)" if solver == "auto" else "")
-                + "; try method.solver='sparse_lu', options such as {'pc_type': 'hypre'}, or a lower degree",
-                outcome.iterations,
-                outcome.relative,
-            )
-        u = x.getArray().copy()
+        u, outcome = reused.solve(b)
     finally:
-        for obj in (A, x, rhs):
-            obj.destroy()
+        reused.destroy()
+        A.destroy()
+        if surrogate is not None:
+            surrogate.destroy()
     return DistributedSolution(
         u,
         outcome.iterations,
@@ -157,13 +162,16 @@ def solve(comm, PETSc, A, b: np.ndarray, solver: str, rtol: float, options: dict
         outcome.backward,
         outcome.solver,
         outcome.preconditioner,
-        fallback,
+        reused.fallback,
         times,
     )
 
 
 @dataclass(frozen=True)
-class _Outcome:
+class Outcome:
+    """What one KSP solve reports: PETSc's converged reason (negative: it did not converge),
+    the iterations, the true relative residual and the backward error, the KSP and PC types."""
+
     reason: int
     iterations: int
     relative: float
@@ -172,12 +180,91 @@ class _Outcome:
     preconditioner: str
 
 
-def _attempt(comm, PETSc, A, x, rhs, settings: dict[str, str], rtol: float, maxiter: int, options, times) -> _Outcome:
-    """One KSP solve of ``A x = rhs`` from `x`, with `settings` then `options` then the command
-    line, and its true residual."""
-    t0 = time.perf_counter()
+class Solver:
+    """The solves of one distributed matrix `A` (from :func:`matrix`; the caller destroys it)
+    by `solver`, for any number of right-hand sides: the KSP and its preconditioner are set up
+    at the first solve and reused. ``auto`` runs GMRES and, the first time it does not
+    converge, factorises with SuperLU_DIST for this and every later solve when the system has
+    at most :data:`AUTO_DIRECT_MAX` unknowns (``fallback`` then says why). Setup and solve
+    seconds add to `times`; a solve that does not converge is a
+    :class:`sphkit.ConvergenceError` on every rank."""
+
+    def __init__(
+        self,
+        comm,
+        PETSc,
+        A,
+        solver: str,
+        rtol: float,
+        options: dict[str, str],
+        times: dict[str, float],
+        surrogate=None,
+    ):
+        self.comm, self.PETSc, self.A, self.solver, self.surrogate = comm, PETSc, A, solver, surrogate
+        self.rtol, self.options, self.times = rtol, options, times
+        self.n_total = A.getSize()[0]
+        self.x, self.rhs = A.createVecs()
+        self.ksp = None
+        self.fallback = ""
+        self.settings = SETTINGS["gmres" if solver == "auto" else solver]
+        self.cap = auto_maxiter(self.n_total) if solver == "auto" else MAXITER
+
+    def solve(self, b: np.ndarray) -> tuple[np.ndarray, Outcome]:
+        """This rank's rows of the solution of ``A u = b`` (`b` this rank's rows), from zero,
+        and what the solve reports."""
+        self.rhs.setArray(b)
+        outcome = self._attempt()
+        if outcome.reason < 0 and self.solver == "auto" and not self.fallback and self.n_total <= AUTO_DIRECT_MAX:
+            self.fallback = (
+                f"gmres did not converge in {outcome.iterations} iterations (relative residual "
+                f"{outcome.relative:.1e}); factorised with superlu_dist instead ({self.n_total} unknowns)"
+            )
+            self.ksp.destroy()
+            self.ksp, self.settings, self.cap = None, SETTINGS["sparse_lu"], MAXITER
+            outcome = self._attempt()
+        if outcome.reason < 0:  # the same reason on every rank: each raises
+            raise ConvergenceError(
+                f"PETSc {outcome.solver} with {outcome.preconditioner} did not converge (reason {outcome.reason}) in "
+                f"{outcome.iterations} iterations: relative residual {outcome.relative:.2e}, asked for "
+                f"{self.rtol:.0e}"
+                + (f" (above the {AUTO_DIRECT_MAX} unknowns auto factorises)" if self.solver == "auto" else "")
+                + "; try method.solver='sparse_lu', options such as {'pc_type': 'hypre'}, or a lower degree",
+                outcome.iterations,
+                outcome.relative,
+            )
+        return self.x.getArray().copy(), outcome
+
+    def _attempt(self) -> Outcome:
+        t0 = time.perf_counter()
+        if self.ksp is None:
+            # the multigrid from the surrogate; a factorisation of the system itself
+            direct = self.settings is SETTINGS["sparse_lu"]
+            P = None if direct else self.surrogate
+            settings = self.settings if P is None else {**self.settings, **SURROGATE}
+            self.ksp = configured_ksp(self.comm, self.PETSc, self.A, settings, self.rtol, self.cap, self.options, P)
+        t1 = time.perf_counter()
+        self.x.set(0.0)
+        outcome = solved(self.PETSc, self.ksp, self.A, self.x, self.rhs)
+        t2 = time.perf_counter()
+        self.times["setup"] = self.times.get("setup", 0.0) + (t1 - t0)
+        self.times["solve"] = self.times.get("solve", 0.0) + (t2 - t1)
+        return outcome
+
+    def destroy(self) -> None:
+        """Free the KSP and the vectors (not `A`)."""
+        for obj in (self.ksp, self.x, self.rhs):
+            if obj is not None:
+                obj.destroy()
+
+
+def configured_ksp(
+    comm, PETSc, A, settings: dict[str, str], rtol: float, maxiter: int, options: dict[str, str], P=None
+):
+    """A KSP for `A`, its preconditioner built from `P` (None: `A`) and set up with `settings`,
+    then `options`, then the command line; it solves any number of right-hand sides with
+    :func:`solved`."""
     ksp = PETSc.KSP().create(comm=comm)
-    ksp.setOperators(A)
+    ksp.setOperators(A, A if P is None else P)
     ksp.setTolerances(rtol=rtol, atol=0.0, max_it=maxiter)
     # the serial path's stopping test: the true residual, preconditioned on the right
     ksp.setPCSide(PETSc.PC.Side.RIGHT)
@@ -195,9 +282,13 @@ def _attempt(comm, PETSc, A, x, rhs, settings: dict[str, str], rtol: float, maxi
     finally:
         for key in added:
             database.delValue(key)
-    t1 = time.perf_counter()
+    return ksp
+
+
+def solved(PETSc, ksp, A, x, rhs) -> Outcome:
+    """Solve ``A x = rhs`` from `x` with `ksp` (made by :func:`configured_ksp` for `A`), and
+    measure the true residual."""
     ksp.solve(rhs, x)
-    t2 = time.perf_counter()
     residual = rhs.duplicate()
     A.mult(x, residual)
     residual.aypx(-1.0, rhs)  # b - A x
@@ -206,7 +297,8 @@ def _attempt(comm, PETSc, A, x, rhs, settings: dict[str, str], rtol: float, maxi
     inf = PETSc.NormType.INFINITY
     denominator = A.norm(inf) * x.norm(inf) + rhs.norm(inf)
     backward = residual.norm(inf) / denominator if denominator > 0 else 0.0
-    outcome = _Outcome(
+    residual.destroy()
+    return Outcome(
         ksp.getConvergedReason(),
         ksp.getIterationNumber(),
         relative,
@@ -214,8 +306,3 @@ def _attempt(comm, PETSc, A, x, rhs, settings: dict[str, str], rtol: float, maxi
         ksp.getType(),
         ksp.getPC().getType(),
     )
-    residual.destroy()
-    ksp.destroy()
-    times["setup"] = times.get("setup", 0.0) + (t1 - t0)
-    times["solve"] = times.get("solve", 0.0) + (t2 - t1)
-    return outcome

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -101,14 +102,34 @@ class _Implicit:
         tally[0] += 1
         return solver.solve(scale * rhs)
 
-    def describe(self) -> str:
-        """What solved the steps, for the record."""
+    def describe(self) -> tuple[dict, str]:
+        """What solved the steps, for the record: its details and its text."""
         factorised = sum(1 for solver, _ in self.factors.values() if not isinstance(solver, sp.csr_array))
         parts = [f"{factorised} factorisation(s) reused"] if factorised else []
         for name, (count, iterations) in self.solves.items():
             if name != "factorisation":
                 parts.append(f"{name} on {count} step(s), {iterations / count:.3g} iterations a step")
-        return ", ".join(parts)
+        details = {
+            "factorisations": factorised,
+            "solves": {name: {"steps": c, "iterations": i} for name, (c, i) in self.solves.items()},
+        }
+        return details, ", ".join(parts)
+
+
+@dataclass(frozen=True)
+class Stepping:
+    """What the steps are made of, for one process or for the ranks of a distributed run:
+    ``boundary(semi)`` sets the boundary values (``.project(u, t)``), ``implicit(semi,
+    method)`` solves the implicit steps' systems (``.solve(gamma_dt, rhs)``, ``.describe()``),
+    and ``finite(u)`` says whether the whole solution is finite (on every rank)."""
+
+    boundary: Callable
+    implicit: Callable
+    finite: Callable[[np.ndarray], bool]
+
+
+#: the steps of a run in one process
+SERIAL = Stepping(_Boundary, _Implicit, lambda u: bool(np.all(np.isfinite(u))))
 
 
 def _implicit_step(semi, system: _Implicit, name, u, previous, t, dt) -> np.ndarray:
@@ -136,14 +157,16 @@ def integrate(
     steps: int,
     keep: np.ndarray,
     progress: Callable[[int, int, float], object] | None = None,
+    stepping: Stepping = SERIAL,
 ) -> tuple[tuple[np.ndarray, np.ndarray], list[Record]]:
     """The integrate stage: `steps` steps of `dt` from u0 (its boundary values set from the
     boundary rows at t = 0), keeping the solution after the steps listed in `keep`; with
     `progress`, ``progress(step, steps, t)`` after a step every :data:`PROGRESS_EVERY` seconds
-    and after the last."""
-    bnd = _Boundary(semi)
+    and after the last. `stepping` makes the steps' parts (:data:`SERIAL`, or a distributed
+    run's)."""
+    bnd = stepping.boundary(semi)
     u = bnd.project(u0.copy(), 0.0)
-    system = _Implicit(semi, semi.plan.method) if integrator.implicit else None
+    system = stepping.implicit(semi, semi.plan.method) if integrator.implicit else None
     history = [u.copy()]
     previous = None
     wanted = set(int(s) for s in keep)
@@ -155,7 +178,7 @@ def integrate(
                 u, previous = _implicit_step(semi, system, integrator.name, u, previous, t, dt), u
             else:
                 u = _explicit_step(semi, bnd, integrator.name, u, t, dt)
-        if not np.all(np.isfinite(u)):
+        if not stepping.finite(u):
             raise StabilityError(
                 f"the solution became non-finite at step {step + 1} (t = {t + dt:.4g}) with {integrator.name}, dt = {dt:.4g}: "
                 "the step is above the explicit limit or the operator has a growing mode (see the spectrum stage)",
@@ -169,9 +192,7 @@ def integrate(
     details = {"integrator": integrator.name, "steps": steps, "dt": dt}
     text = f"integrate: {integrator.name}, {steps} steps of {dt:.4g}"
     if system is not None:
-        details["factorisations"] = sum(
-            1 for solver, _ in system.factors.values() if not isinstance(solver, sp.csr_array)
-        )
-        details["solves"] = {name: {"steps": c, "iterations": i} for name, (c, i) in system.solves.items()}
-        text += f", {system.describe()}"
+        solved, described = system.describe()
+        details.update(solved)
+        text += f", {described}"
     return (u, np.array(history)), [Record("integrate", details, text)]

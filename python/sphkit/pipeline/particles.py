@@ -24,9 +24,14 @@ class Placed:
     ghosts: bc.Ghosts | None
 
     @property
+    def row_count(self) -> int:
+        """How many rows of the system the particles carry: the first ``row_count`` (all)."""
+        return len(self.particles.points)
+
+    @property
     def equations(self) -> np.ndarray:
         """The particles whose rows carry the equation (all of them with ghosts)."""
-        n = len(self.particles.points)
+        n = self.row_count
         return np.arange(n) if self.rows is None else self.rows.equations(n)
 
 

@@ -4,6 +4,7 @@ them (growing modes, the explicit limit), and the time step."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from ..errors import StabilityError
 from ..integrators import Integrator
@@ -23,18 +24,28 @@ MAX_STEPS = 10_000_000
 
 
 def choose_step(
-    semi: SemiDiscrete, integrator: Integrator, t_end: float, dt: float | None, cfl: float | None, check: bool
+    semi: SemiDiscrete,
+    integrator: Integrator,
+    t_end: float,
+    dt: float | None,
+    cfl: float | None,
+    check: bool,
+    spectrum_of: Callable[[SemiDiscrete], Spectrum] | None = None,
 ) -> tuple[tuple[float, int, Spectrum | None, list[str]], list[Record]]:
     """The spectrum stage: the operator's eigenvalues (with ``check`` or ``cfl``), its growing
     modes, the explicit limit, and the step: ``dt``, ``cfl`` times the limit, or the default.
-    Raises ValueError, naming dt or t_end, when the run would take more than :data:`MAX_STEPS`
-    steps."""
+    `spectrum_of` finds the eigenvalues (:func:`sphkit.spectrum` of ``semi.S`` with the
+    boundary rows as constraints by default). Raises ValueError, naming dt or t_end, when the
+    run would take more than :data:`MAX_STEPS` steps."""
     warnings: list[str] = []
     spec = None
     limit = math.inf
     details: dict = {}
     if check or cfl is not None or (dt is None and not integrator.implicit):
-        spec = spectrum(semi.S, constraints=semi.boundary, dense_max=SPECTRUM_DENSE_MAX)
+        if spectrum_of is None:
+            spec = spectrum(semi.S, constraints=semi.boundary, dense_max=SPECTRUM_DENSE_MAX)
+        else:
+            spec = spectrum_of(semi)
         reference = "forward_euler" if integrator.implicit else integrator.name
         limit = spec.stable_dt(reference)
         details = {
@@ -45,7 +56,7 @@ def choose_step(
             "growing": len(spec.growing),
             "stable_dt": {name: spec.stable_dt(name) for name in ("forward_euler", "ssp_rk3", "rk4")},
         }
-        if not spec.rightmost_found:
+        if not spec.rightmost_found and semi.plan.damping != "residual":
             warnings.append(
                 f"the operator's sparse spectrum ({spec.algorithm}) did not find its rightmost eigenvalues, so it "
                 "cannot rule out a growing mode: damping 'residual' (the default for time runs) removes them; to see "

@@ -91,10 +91,9 @@ def build_surrogate(p: Plan, placed: Placed, assembly: Assembly, A: sp.csr_array
     :data:`SURROGATE_DEGREE` on `assembly` (the neighbours stage's search at
     :data:`SURROGATE_HDX`), its boundary rows kept as they are. None when the particles leave a
     surrogate row too few neighbours (generated particles at the narrow h)."""
-    ps = placed.particles
-    n = len(ps.points)
+    n = placed.row_count
     equations = placed.equations
-    subset = None if len(equations) == n else equations
+    subset = None if len(equations) == len(placed.particles.points) else equations
     try:
         L, _ = equation_operator(assembly, p.problem.coefficients, "corrected", SURROGATE_DEGREE, 0.1, rows=subset)
     except InsufficientNeighboursError:

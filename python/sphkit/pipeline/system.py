@@ -42,7 +42,7 @@ class SemiDiscrete:
 def semi_discrete(p: Plan, placed: Placed, ops: Operators) -> tuple[SemiDiscrete, list[Record]]:
     """The system stage: S from the operators and the boundary rows, and f(t), g(t)."""
     prob, ps = p.problem, placed.particles
-    n = len(ps.points)
+    n = placed.row_count
     rows = placed.rows
     assert rows is not None  # a time-dependent run has boundary rows (evolve checks the treatment)
     S, _ = bc.system(n, ops.equations, ops.equation, rows, ops.neumann, np.zeros(n))
@@ -65,7 +65,9 @@ def semi_discrete(p: Plan, placed: Placed, ops: Operators) -> tuple[SemiDiscrete
     fixed[rows.dirichlet], fixed[rows.neumann] = rows.dirichlet_values, rows.neumann_values
 
     # the rows each part claims, found once: a step evaluates only the conditions
-    parts = bc.claimed_parts(ps.points, nodes, prob.boundary) if timed else []
+    # (a rank of a distributed run marks only the parts its particles touch)
+    conditions = {name: prob.boundary[name] for name in nodes.parts}
+    parts = bc.claimed_parts(ps.points, nodes, conditions) if timed else []
 
     def values(t: float) -> np.ndarray:
         if not timed:
