@@ -194,15 +194,16 @@ def main() -> None:
         f"| solve | {iterations * per_iteration:.1f} s |",
         f"| total | {total:.1f} s |",
         f"| memory (peak per row at P = 1, times owned + halo) | {memory_per_row * local / 1e9:.2f} GB |",
-        f"| rank 0's placement of every particle, where the particles are not a box lattice | "
+        f"| rank 0's placement of every particle, where the particles are not a lattice (the advancing front, the jittered lattice) | "
         f"{TARGET_PARTICLES * 32 / 1e9:.1f} GB |",
         "",
         f"Assumptions: per-row costs as measured at P = 1 on this machine (one core per rank: the slopes between "
         f"{small['owned']:,} and {rows:,} rows); the iterations grow as log n; each iteration does "
         f"{PRODUCTS_PER_ITERATION} halo exchanges of 8 bytes per halo particle with {NEIGHBOUR_RANKS_3D} neighbours at "
         f"{LATENCY * 1e6:.0f} us latency and {BANDWIDTH / 1e9:.0f} GB/s; the coarse levels' communication and "
-        "the multigrid setup's communication are left out; each rank places its own block of the box lattice (on a "
-        "geometry, rank 0 places and partitions every particle: the memory above, the partition O(N log P)).",
+        "the multigrid setup's communication are left out; each rank places its own block of the box lattice (and of a "
+        "geometry's lattice; on the advancing front, rank 0 places and partitions every particle: the memory above, "
+        "the partition O(N log P)).",
     ]
     table = "\n".join(lines)
     print(table)

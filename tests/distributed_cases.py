@@ -63,7 +63,11 @@ def problem(name: str) -> Problem:
 
 
 def method(name: str, degree: int) -> Method:
-    """A small method for the case; rtol well below the 1e-9 the comparison asks for."""
+    """A small method for the case; rtol well below the 1e-9 the comparison asks for. A name
+    ending in ``_lattice`` fills its region from a lattice, which every rank places its part of."""
+    if name.endswith("_lattice"):
+        base = method(name.removesuffix("_lattice"), degree)
+        return Method(spacing=base.spacing, degree=degree, rtol=base.rtol, layout="lattice")
     if name == "box":
         # degree 7 at the wide h whose multigrid is built from the low-order surrogate
         return Method(n=40, degree=degree, rtol=1e-13, hdx=3.5 if degree == 7 else None)
@@ -72,7 +76,7 @@ def method(name: str, degree: int) -> Method:
 
 
 def compare(name: str, degree: int) -> None:
-    prob, m = problem(name), method(name, degree)
+    prob, m = problem(name.removesuffix("_lattice")), method(name, degree)
     result = distributed_solve(prob, m, comm=COMM)
     whole = result.gather()
     if len(sys.argv) > 2 and sys.argv[1] == "--save":
@@ -92,6 +96,7 @@ def compare(name: str, degree: int) -> None:
             "serial_condition": serial.condition,
             "iterations": whole.iterations,
             "surrogate": next(r.details["surrogate"] for r in whole.built if r.stage == "solve") is not None,
+            "placed_by_ranks": any("each placed by its rank" in r.text for r in whole.built),
         }
         print(json.dumps(line), flush=True)
 
@@ -111,6 +116,17 @@ def failures() -> None:
         "not_converging": lambda: distributed_solve(
             prob, Method(n=40, solver="gmres"), comm=COMM, options={"ksp_max_it": 2}
         ),
+        # two discs far apart: the middle third of the lattice lies outside both
+        "empty_region_rank": lambda: distributed_solve(
+            Problem(
+                2,
+                geometry.Disc([0.0, 0.0], 0.3) | geometry.Disc([3.0, 0.0], 0.3).rename(outer="right"),
+                rhs=1.0,
+                boundary={"outer": Condition("dirichlet", 0.0), "right": Condition("dirichlet", 0.0)},
+            ),
+            Method(spacing=0.05, layout="lattice"),
+            comm=COMM,
+        ),
         # rank 1 asks for another degree
         "disagreeing": lambda: distributed_solve(
             prob, Method(n=30, degree=5 if COMM.Get_rank() == 1 else 3), comm=COMM
@@ -129,7 +145,7 @@ def failures() -> None:
 
 
 CASES = [(name, degree) for name in ("box", "disc", "plate", "plate_neumann", "ball") for degree in (3, 5)]
-CASES.append(("box", 7))
+CASES += [("box", 7), *((f"{name}_lattice", 3) for name in ("disc", "plate_neumann", "ball"))]
 
 if __name__ == "__main__":
     asked = sys.argv[1:] or ["all"]

@@ -28,11 +28,13 @@ def test_distributed_solution_equals_the_serial_one(ranks):
     done = mpiexec(ranks, str(CASES))
     assert done.returncode == 0, done.stderr[-3000:]
     lines = json_lines(done.stdout)
-    assert len(lines) == 11, done.stdout
+    assert len(lines) == 14, done.stdout
     for line in lines:
         assert line["ranks"] == ranks
         # the degree-7 case's multigrid is the surrogate's, the others' their own
         assert line["surrogate"] == (line["case"] == "box-d7"), line
+        # each rank places its part of a box lattice, and of a region's lattice
+        assert line["placed_by_ranks"] == (line["case"].startswith("box") or "_lattice" in line["case"]), line
         assert line["same_points"], line
         # Both solves are backward stable (the Krylov ones stop at a true relative residual of
         # 1e-13), so they agree to 1e-9 unless the system's conditioning allows less: two
@@ -55,6 +57,8 @@ def test_failures_reach_every_rank_without_a_hang():
         assert outcome["ghost"].startswith("ValueError: method.boundary")
         assert outcome["serial_solver"].startswith("ValueError: method.solver: 'band_lu' is serial only")
         assert outcome["empty_rank"].startswith("ValueError") and "a rank would be empty" in outcome["empty_rank"]
+        assert outcome["empty_region_rank"].startswith("ValueError"), outcome
+        assert "would own no particle of the region" in outcome["empty_region_rank"]
         assert outcome["not_converging"].startswith("ConvergenceError: PETSc gmres")
         assert outcome["disagreeing"].startswith("ValueError: the ranks disagree")
         assert "method.degree = 5" in outcome["disagreeing"]

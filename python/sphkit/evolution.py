@@ -49,6 +49,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -141,7 +142,7 @@ def _estimate_run(
     particles, and the difference at t_end."""
     ref = reference_method(p.method, p.kernel)
     # serial, like the run it estimates (the distributed path makes no estimate)
-    common = {"integrator": scheme.name, "particles": ps, "estimate": False, "comm": False}
+    common: dict[str, Any] = {"integrator": scheme.name, "particles": ps, "estimate": False, "comm": False}
     if scheme.implicit:
         high = evolve(problem, ref, t_end, dt=dt / 2, check=False, **common)
     else:

@@ -749,6 +749,7 @@ def solve_scene(scene: Scene, *, progress=None):
 
 def _evolve_scene(scene: Scene, progress, comm):
     t = scene.time
+    assert t is not None  # a time-dependent scene
     return evolve(
         scene.problem,
         scene.method,

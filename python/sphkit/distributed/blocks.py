@@ -105,7 +105,7 @@ def lattice_share(p: Plan, rank: int, ranks: int, width: float, t: float | None 
         points[: len(owned)], volumes[: len(owned)], lattice_spacing(domain, n, p.nodes), on_wall=on_wall
     )
     walls = touched(mine.boundary_nodes(parts))
-    rows = _rows(mine.points, walls, p.problem.boundary, t)
+    rows = rows_on(mine.points, walls, p.problem.boundary, t)
     return Share(
         points=points,
         volumes=volumes,
@@ -120,10 +120,10 @@ def lattice_share(p: Plan, rank: int, ranks: int, width: float, t: float | None 
     )
 
 
-def _rows(points: np.ndarray, walls: BoundaryNodes, conditions: dict, t: float | None) -> bc.BoundaryRows:
-    """The boundary rows of a block's particles on the `walls` they touch: those of the whole
-    lattice's, as every particle's row depends on its own walls alone (their order kept: a
-    corner takes the first Neumann wall's normal)."""
+def rows_on(points: np.ndarray, walls: BoundaryNodes, conditions: dict, t: float | None) -> bc.BoundaryRows:
+    """The boundary rows of a block's particles on the `walls` they touch (the parts some
+    entry is on): those of the whole set's, as every particle's row depends on its own walls
+    alone (their order kept: a corner takes the first Neumann wall's normal)."""
     if not walls.parts:
         dim = points.shape[1]
         none = np.empty(0, dtype=np.int64)

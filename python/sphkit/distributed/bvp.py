@@ -2,7 +2,8 @@
 particles, the system in a PETSc matrix, and a result whose solution is gathered on demand.
 
 Stages, each timed as in the serial pipeline: ``plan`` on every rank; ``particles``: on a box
-lattice every rank places its own block and halo (:mod:`sphkit.distributed.blocks`); otherwise
+lattice, and on a geometry filled from a lattice, every rank places its own block and halo
+(:mod:`sphkit.distributed.blocks`, :mod:`sphkit.distributed.region_blocks`); otherwise
 the root places every particle (the serial stage), partitions them by recursive coordinate
 bisection with halos as wide as the plan's widest neighbour search, and scatters each rank its
 share;
@@ -38,6 +39,7 @@ from .comm import collectively, mpi, petsc, resolve
 from .local import Share, halo_width, placed_of, shares
 from .output import write_pieces
 from .partition import partition
+from .region_blocks import region_share, takes_region_lattice
 
 #: the degree from which a wide system's BoomerAMG is built from the low-order surrogate. On the
 #: 2D box at 200^2 on 2 ranks: degree 7 at h 3.5 takes 26 iterations with it where its own
@@ -254,17 +256,20 @@ def _disagreement(fingerprints: list) -> str | None:
 
 
 def _scatter(comm, p: Plan, particles: ParticleSet | None, t: float | None) -> tuple[Share, list[Record]]:
-    """The particles stage: on a box lattice every rank places its own block and halo;
-    otherwise the root places and partitions, and every rank receives its share; the boundary
-    rows take their conditions' values at time `t`."""
+    """The particles stage: on a box lattice, and on a region filled from a lattice, every
+    rank places its own block and halo; otherwise the root places and partitions, and every
+    rank receives its share; the boundary rows take their conditions' values at time `t`."""
     rank, size = comm.Get_rank(), comm.Get_size()
-    if particles is None and takes_lattice(p):
-        share = collectively(comm, lattice_share, p, rank, size, halo_width(p, lattice=True), t)
+    if particles is None and (takes_lattice(p) or takes_region_lattice(p)):
+        if takes_lattice(p):
+            share = collectively(comm, lattice_share, p, rank, size, halo_width(p, lattice=True), t)
+            report, blocks_of = None, "lattice block(s)"
+        else:
+            share, report = region_share(comm, p, halo_width(p), t)
+            blocks_of = "block(s) of the region's lattice"
         halo = comm.allgather(len(share.points) - share.owned)
-        text = (
-            f"partition: {size} lattice block(s), each placed by its rank, halos of {min(halo)}-{max(halo)} particles"
-        )
-        placement = placement_record(p, share.n_total, share.spacing)
+        text = f"partition: {size} {blocks_of}, each placed by its rank, halos of {min(halo)}-{max(halo)} particles"
+        placement = placement_record(p, share.n_total, share.spacing, report)
         return share, [placement, Record("particles", {"ranks": size, "halo": halo}, text)]
     found = collectively(comm, _place_and_partition if rank == 0 else _nothing, p, size, particles, t)
     everything, records = found if found is not None else (None, [])

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -24,12 +25,12 @@ from ..linalg import auto_maxiter
 #: PETSc settings (option names without the dash) per method solver on the distributed path.
 #: The Krylov methods take hypre's BoomerAMG with HMIS coarsening and extended+i
 #: interpolation, kept sparse: strong connections from 0.5, aggressive coarsening on the finest
-#: level, at most 4 interpolation weights a row; smoothed by one l1 Gauss-Seidel sweep down and
-#: one backward up, where hypre's default sweeps both ways on each. On 2D Poisson at 1000^2,
-#: degree 3, end to end, that takes 18 iterations on 2 ranks where HMIS and ext+i alone take 8,
-#: and about 0.6x their time; the sparse settings took 0.80x, their setup 0.7-0.9 s against
-#: 1.8-2.1 s, and the one sweep each way 0.78x the symmetric sweeps' time (17 iterations);
-#: GAMG took 22 and longer still, its setup alone 2.3-3.0 s (docs/distributed.md)
+#: level, at most 4 interpolation weights a row, smoothed by hypre's symmetric sweeps. On 2D
+#: Poisson at 1000^2, degree 3, end to end, that takes 17 iterations on 2 ranks where HMIS and
+#: ext+i alone take 8, and 0.80x their time (setup 0.7-0.9 s against 1.8-2.1 s); GAMG took 22
+#: and longer still, its setup alone 2.3-3.0 s. One l1 Gauss-Seidel sweep each way took 0.78x
+#: the time on that lattice but 334 iterations where the symmetric sweeps take 104 on a disc's
+#: generated particles at 171,000 (docs/distributed.md)
 KRYLOV = {
     "pc_type": "hypre",
     "pc_hypre_type": "boomeramg",
@@ -38,8 +39,6 @@ KRYLOV = {
     "pc_hypre_boomeramg_strong_threshold": "0.5",
     "pc_hypre_boomeramg_agg_nl": "1",
     "pc_hypre_boomeramg_P_max": "4",
-    "pc_hypre_boomeramg_relax_type_down": "l1-Gauss-Seidel",
-    "pc_hypre_boomeramg_relax_type_up": "backward-l1-Gauss-Seidel",
     "ksp_gmres_restart": "40",
 }
 SETTINGS: dict[str, dict[str, str]] = {
@@ -208,7 +207,7 @@ class Solver:
         self.rtol, self.options, self.times = rtol, options, times
         self.n_total = A.getSize()[0]
         self.x, self.rhs = A.createVecs()
-        self.ksp = None
+        self.ksp: Any = None  # made at the first solve
         self.fallback = ""
         self.settings = SETTINGS["gmres" if solver == "auto" else solver]
         self.cap = auto_maxiter(self.n_total) if solver == "auto" else MAXITER

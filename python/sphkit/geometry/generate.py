@@ -237,34 +237,29 @@ def _merge_boundary(sample, spacing: SpacingField) -> tuple[np.ndarray, Boundary
     return points[kept], nodes
 
 
-def generate_particles(
-    domain: Domain, spacing, *, layout: str = "front", seed: int = 0, candidates: int | None = None
-) -> ParticleSet:
-    """Particles on `domain` about `spacing` apart (a length, or a function of the (N, d) points:
-    see :class:`Refinement`): the boundary particles first, marked by part with their outward
-    normals (:attr:`ParticleSet.boundary`), then the interior (`layout` "front" or "lattice",
-    the module docs). Volumes are the local spacing to the power d, scaled to the domain's
-    measure. Deterministic for a `seed`; `candidates` is how many each particle of the front
-    proposes (default :data:`CANDIDATES`: more pack tighter and take longer). ``report``
-    records the generator and the counts.
+@dataclass(frozen=True)
+class Prepared:
+    """What a generation fixes before its interior: the spacing `field` (and whether it is
+    `uniform`), its `smallest` and `largest` values, the particle `estimate`, the background
+    grid (`grid`, the signed distance `dist` and the spacing `s_nodes` at its nodes) and the
+    boundary particles (`points`, marked by `nodes`)."""
 
-    Raises ValueError for a spacing that is not positive, one too large for the domain (no
-    interior particle would fit) and a lattice with a varying spacing; MemoryError when the
-    particles would number more than :data:`MAX_PARTICLES`.
-    """
-    if not isinstance(domain, Domain):
-        raise TypeError(f"domain must be a sphkit.geometry domain, got {type(domain).__name__}")
-    if layout not in LAYOUTS:
-        raise ValueError(f"layout must be one of {LAYOUTS} on a geometry domain, got {layout!r}")
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
-        raise ValueError(f"seed must be an integer in 0..2^64-1, got {seed!r}")
-    proposals = CANDIDATES[domain.dim] if candidates is None else candidates
-    if (
-        isinstance(proposals, bool)
-        or not isinstance(proposals, numbers.Integral)
-        or not domain.dim <= proposals <= 10_000
-    ):
-        raise ValueError(f"candidates must be an integer in {domain.dim}..10000, got {candidates!r}")
+    field: SpacingField
+    uniform: bool
+    smallest: float
+    largest: float
+    estimate: float
+    grid: _Grid
+    dist: np.ndarray
+    s_nodes: np.ndarray
+    points: np.ndarray
+    nodes: BoundaryNodes
+
+
+def prepare(domain: Domain, spacing) -> Prepared:
+    """The checks and the boundary particles of a generation on `domain` at `spacing`, before
+    its interior (see :func:`generate_particles` for what it raises); deterministic, so every
+    rank of a distributed run prepares the same."""
     field, uniform = spacing_field(spacing, domain.dim)
     lo, hi = domain.bounds()
     smallest, largest, expected, narrow = _probe(domain, field, refinements_of(spacing))
@@ -300,23 +295,70 @@ def generate_particles(
             "keeps each operand's boundary only where it lies strictly outside, or inside, the others)"
         )
     bpoints, nodes = _merge_boundary(sample, field)
+    return Prepared(field, uniform, smallest, largest, estimate, grid, dist, s_nodes, bpoints, nodes)
+
+
+def interior_axes(domain: Domain, g: Prepared) -> list[np.ndarray]:
+    """The coordinates along each axis of the square lattice ``layout="lattice"`` fills the
+    interior from (its points that :func:`interior_kept` keeps); ValueError for a varying
+    spacing."""
+    if not g.uniform:
+        raise ValueError("layout 'lattice' needs a uniform spacing (a number); use layout 'front' to refine")
+    lo, hi = domain.bounds()
+    step = g.smallest
+    return [np.arange(lo[a] + 0.5 * step, hi[a], step) for a in range(domain.dim)]
+
+
+def interior_kept(domain: Domain, g: Prepared, points: np.ndarray) -> np.ndarray:
+    """Which candidate interior `points` a generation keeps: those inside, at least
+    :data:`BOUNDARY_CLEARANCE` local spacings from the boundary."""
+    return domain.distance(points) < -BOUNDARY_CLEARANCE * g.field(points)
+
+
+def generate_particles(
+    domain: Domain, spacing, *, layout: str = "front", seed: int = 0, candidates: int | None = None
+) -> ParticleSet:
+    """Particles on `domain` about `spacing` apart (a length, or a function of the (N, d) points:
+    see :class:`Refinement`): the boundary particles first, marked by part with their outward
+    normals (:attr:`ParticleSet.boundary`), then the interior (`layout` "front" or "lattice",
+    the module docs). Volumes are the local spacing to the power d, scaled to the domain's
+    measure. Deterministic for a `seed`; `candidates` is how many each particle of the front
+    proposes (default :data:`CANDIDATES`: more pack tighter and take longer). ``report``
+    records the generator and the counts.
+
+    Raises ValueError for a spacing that is not positive, one too large for the domain (no
+    interior particle would fit) and a lattice with a varying spacing; MemoryError when the
+    particles would number more than :data:`MAX_PARTICLES`.
+    """
+    if not isinstance(domain, Domain):
+        raise TypeError(f"domain must be a sphkit.geometry domain, got {type(domain).__name__}")
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS} on a geometry domain, got {layout!r}")
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
+        raise ValueError(f"seed must be an integer in 0..2^64-1, got {seed!r}")
+    proposals = CANDIDATES[domain.dim] if candidates is None else candidates
+    if (
+        isinstance(proposals, bool)
+        or not isinstance(proposals, numbers.Integral)
+        or not domain.dim <= proposals <= 10_000
+    ):
+        raise ValueError(f"candidates must be an integer in {domain.dim}..10000, got {candidates!r}")
+    g = prepare(domain, spacing)
+    field, uniform, smallest, largest, bpoints, nodes = g.field, g.uniform, g.smallest, g.largest, g.points, g.nodes
     if layout == "front":
+        grid = g.grid
         corner = grid.lo.tolist()
         top = (grid.lo + grid.cell * (np.array(grid.shape) - 1)).tolist()
         margin = grid.cell * np.sqrt(domain.dim)  # the interpolated distance's error bound
         grow = _native.FrontOptions(
-            margin=margin, candidates=int(proposals), seed=int(seed), max_points=int(3 * estimate) + 10_000
+            margin=margin, candidates=int(proposals), seed=int(seed), max_points=int(3 * g.estimate) + 10_000
         )
         inner = _native.advancing_front(
-            bpoints, (corner, top), (corner, grid.cell, list(grid.shape)), s_nodes, dist, grow
+            bpoints, (corner, top), (corner, grid.cell, list(grid.shape)), g.s_nodes, g.dist, grow
         )
     else:
-        if not uniform:
-            raise ValueError("layout 'lattice' needs a uniform spacing (a number); use layout 'front' to refine")
-        step = smallest
-        axes = [np.arange(lo[a] + 0.5 * step, hi[a], step) for a in range(domain.dim)]
-        inner = lattice(axes)
-    inner = inner[domain.distance(inner) < -BOUNDARY_CLEARANCE * field(inner)] if len(inner) else inner
+        inner = lattice(interior_axes(domain, g))
+    inner = inner[interior_kept(domain, g, inner)] if len(inner) else inner
     if len(inner) == 0:
         raise ValueError(f"spacing {largest:.4g} leaves no interior particle in the domain: use a smaller spacing")
     points = np.ascontiguousarray(np.vstack([bpoints, inner]))
