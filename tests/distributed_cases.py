@@ -101,6 +101,28 @@ def compare(name: str, degree: int) -> None:
         print(json.dumps(line), flush=True)
 
 
+def estimates() -> None:
+    """The error estimate over the ranks against the serial one, on three cases: rank 0
+    prints one JSON line each."""
+    # degree 5 adds the convergence check (degree 3) and a degree-7 reference
+    for name, degree in (("box", 5), ("plate_neumann", 3), ("disc_lattice", 3)):
+        prob, m = problem(name.removesuffix("_lattice")), method(name, degree)
+        whole = distributed_solve(prob, m, comm=COMM, estimate=True).gather()
+        if COMM.Get_rank() == 0:
+            serial = sphkit.solve_bvp(prob, m, estimate=True, comm=False)
+            line = {
+                "case": f"{name}-d{degree}",
+                "ranks": COMM.Get_size(),
+                "errors": whole.errors,
+                "serial_errors": serial.errors,
+                "warnings": len(whole.warnings),
+                "serial_warnings": len(serial.warnings),
+                "record": next(r.details for r in whole.built if r.stage == "estimate"),
+                "serial_record": next(r.details for r in serial.built if r.stage == "estimate"),
+            }
+            print(json.dumps(line), flush=True)
+
+
 def failures() -> None:
     """Bad input raises the same class on every rank, and no rank hangs; rank 0 prints what
     each rank raised."""
@@ -153,6 +175,8 @@ if __name__ == "__main__":
         asked = asked[2:]
     if asked == ["failures"]:
         failures()
+    elif asked == ["estimates"]:
+        estimates()
     else:
         for name, degree in CASES:
             if "all" in asked or f"{name}-d{degree}" in asked:

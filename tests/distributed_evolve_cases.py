@@ -16,6 +16,9 @@ import json
 import sys
 
 import numpy as np
+
+# the boundary value cases' manufactured solutions (this folder is the script's path)
+from distributed_cases import grad_u2, u2, u3
 from mpi4py import MPI
 
 import sphkit
@@ -24,18 +27,6 @@ from sphkit.boundary import Condition
 from sphkit.distributed import evolve as distributed_evolve
 
 COMM = MPI.COMM_WORLD
-
-
-def u2(p):
-    return np.sin(2 * p[:, 0]) * np.cos(p[:, 1])
-
-
-def grad_u2(p):
-    return np.stack([2 * np.cos(2 * p[:, 0]) * np.cos(p[:, 1]), -np.sin(2 * p[:, 0]) * np.sin(p[:, 1])], axis=1)
-
-
-def u3(p):
-    return np.sin(p[:, 0]) * np.cos(p[:, 1]) * np.exp(p[:, 2] / 2)
 
 
 def exact2(p, t):

@@ -41,3 +41,13 @@ def mpiexec(ranks: int, *args: str, env: dict | None = None, timeout: float = 60
 
 def json_lines(out: str) -> list[dict]:
     return [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+
+
+def case_lines(ranks: int, script: Path, count: int, *args: str, timeout: float = 600) -> list[dict]:
+    """The JSON lines a cases `script` prints under ``mpiexec -n ranks`` (it must succeed and
+    print `count` of them)."""
+    done = mpiexec(ranks, str(script), *args, timeout=timeout)
+    assert done.returncode == 0, done.stderr[-3000:]
+    lines = json_lines(done.stdout)
+    assert len(lines) == count, done.stdout
+    return lines

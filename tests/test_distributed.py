@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mpi_run import ROOT, json_lines, mpiexec, needs_mpi
+from mpi_run import ROOT, case_lines, json_lines, mpiexec, needs_mpi
 
 from sphkit.distributed.partition import partition
 
@@ -25,11 +25,7 @@ CASES = Path(__file__).resolve().parent / "distributed_cases.py"
 @needs_mpi
 @pytest.mark.parametrize("ranks", [1, 2, 3])
 def test_distributed_solution_equals_the_serial_one(ranks):
-    done = mpiexec(ranks, str(CASES))
-    assert done.returncode == 0, done.stderr[-3000:]
-    lines = json_lines(done.stdout)
-    assert len(lines) == 14, done.stdout
-    for line in lines:
+    for line in case_lines(ranks, CASES, 14):
         assert line["ranks"] == ranks
         # the degree-7 case's multigrid is the surrogate's, the others' their own
         assert line["surrogate"] == (line["case"] == "box-d7"), line
@@ -44,6 +40,24 @@ def test_distributed_solution_equals_the_serial_one(ranks):
         bound = 1e-9 if not np.isfinite(condition) else max(1e-9, 4 * condition * np.finfo(float).eps)
         assert line["difference"] <= bound, line
         assert line["error"] == pytest.approx(line["serial_error"], rel=1e-4), line
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_the_error_estimate_over_the_ranks_is_the_serial_one(ranks):
+    checked = 0
+    for line in case_lines(ranks, CASES, 3, "estimates"):
+        ours, theirs = line["errors"], line["serial_errors"]
+        # the companion solves agree as the solves do: to 1e-9 of the solution, far below the estimate
+        for key in ("estimate", "estimate_l2", "effectivity"):
+            assert ours[key] == pytest.approx(theirs[key], rel=1e-5), line
+        assert line["warnings"] == line["serial_warnings"], line
+        record, serial = line["record"], line["serial_record"]
+        assert (record["degree"], record.get("check_degree")) == (serial["degree"], serial.get("check_degree")), line
+        if "contraction" in serial:
+            assert record["contraction"] == pytest.approx(serial["contraction"], rel=1e-5), line
+            checked += 1
+    assert checked == 1  # the degree-5 case's convergence check
 
 
 @needs_mpi

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mpi_run import ROOT, json_lines, mpiexec, needs_mpi
+from mpi_run import ROOT, case_lines, json_lines, mpiexec, needs_mpi
 
 CASES = Path(__file__).resolve().parent / "distributed_evolve_cases.py"
 
@@ -18,11 +18,7 @@ CASES = Path(__file__).resolve().parent / "distributed_evolve_cases.py"
 @needs_mpi
 @pytest.mark.parametrize("ranks", [1, 2, 3])
 def test_distributed_run_equals_the_serial_one(ranks):
-    done = mpiexec(ranks, str(CASES))
-    assert done.returncode == 0, done.stderr[-3000:]
-    lines = json_lines(done.stdout)
-    assert len(lines) == 6, done.stdout
-    for line in lines:
+    for line in case_lines(ranks, CASES, 6):
         assert line["ranks"] == ranks
         assert line["same_points"] and line["same_times"], line
         # every rank owns a share and none holds every particle

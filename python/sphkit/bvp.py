@@ -52,9 +52,8 @@ def solve_bvp(
     (:func:`sphkit.distributed.solve_bvp`, the ``mpi`` extra); a process started by an MPI
     launcher (``mpiexec``) uses ``MPI.COMM_WORLD`` without it, and ``comm=False`` keeps it
     serial. Every rank then gets a
-    :class:`~sphkit.distributed.DistributedBvpResult` for the particles it owns; the
-    distributed path makes no error estimate (``estimate=True`` and ``tolerance`` are refused
-    there).
+    :class:`~sphkit.distributed.DistributedBvpResult` for the particles it owns, with the
+    same error estimate; ``tolerance`` is refused there.
     Raises ``ValueError`` for bad input or coinciding particles,
     :class:`sphkit.InsufficientNeighboursError` when a particle's neighbours cannot carry the
     operator and :class:`sphkit.SingularSystemError` when the system cannot be solved. Warnings
@@ -65,13 +64,11 @@ def solve_bvp(
         raise TypeError(f"method must be a sphkit.Method, got {type(method).__name__}")
     comm, _ = resolve_communicator(comm)
     if comm is not None:
-        if estimate is True or tolerance is not None:
-            raise ValueError(
-                "estimate=True and tolerance are serial only: the distributed path makes no error estimate"
-            )
+        if tolerance is not None:
+            raise ValueError("tolerance is serial only: the distributed path solves the method it is given")
         from .distributed import solve_bvp as distributed_solve_bvp
 
-        return distributed_solve_bvp(problem, method, particles=particles, comm=comm)
+        return distributed_solve_bvp(problem, method, particles=particles, comm=comm, estimate=estimate)
     if tolerance is not None:
         if particles is not None:
             raise ValueError("tolerance chooses the particles: give tolerance or particles, not both")

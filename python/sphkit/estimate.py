@@ -153,43 +153,65 @@ def companion_solve(problem, method, particles, role: str) -> BvpResult:
     try:
         return solve_once(problem, method, particles)
     except ConvergenceError as exc:
-        raise ConvergenceError(
-            f"the error estimate's companion solve ({role}: degree {method.degree} at hdx = {method.hdx:.3g}, "
-            f"solver {method.solver!r}) did not converge: {exc}. The solve asked for finished; pass estimate=False "
-            "(or give an exact solution) to skip the estimate, or choose a solver that converges at the higher "
-            "degree: solver='auto' or a factorisation such as 'sparse_lu'",
-            exc.iterations,
-            exc.relative_residual,
-        ) from exc
+        raise companion_failure(exc, method, role) from exc
 
 
-def unresolved_rhs(problem, points: np.ndarray) -> str:
+def companion_failure(exc: ConvergenceError, method, role: str) -> ConvergenceError:
+    """The ConvergenceError of a companion solve (`role`, with `method`) that raised `exc`."""
+    return ConvergenceError(
+        f"the error estimate's companion solve ({role}: degree {method.degree} at hdx = {method.hdx:.3g}, "
+        f"solver {method.solver!r}) did not converge: {exc}. The solve asked for finished; pass estimate=False "
+        "(or give an exact solution) to skip the estimate, or choose a solver that converges at the higher "
+        "degree: solver='auto' or a factorisation such as 'sparse_lu'",
+        exc.iterations,
+        exc.relative_residual,
+    )
+
+
+def unresolved_rhs(problem, points: np.ndarray, queries: int | None = None) -> str:
     """The warning for a right-hand side the particles at `points` do not resolve (see
     :data:`UNRESOLVED_DATA`), or "" (also for a constant one, and one not finite at a midpoint,
-    which the solve itself would refuse)."""
+    which the solve itself would refuse): between each of the first `queries` particles (all
+    when None) and its nearest neighbour among all of them."""
     if not callable(problem.rhs) or len(points) < 2:
         return ""
-    _, pair = cKDTree(points).query(points, k=2)
+    mine = points if queries is None else points[:queries]
+    _, pair = cKDTree(points).query(mine, k=2)
     other = pair[:, 1]
     try:
-        f = bc.evaluate(problem.rhs, points, "rhs")
-        middle = bc.evaluate(problem.rhs, (points + points[other]) / 2, "rhs")
+        f = bc.evaluate(problem.rhs, mine, "rhs")
+        middle = bc.evaluate(problem.rhs, (mine + points[other]) / 2, "rhs")
+        f_other = bc.evaluate(problem.rhs, points[other], "rhs")
     except ValueError:
         return ""
     scale = float(np.abs(f).max())
     if not scale > 0:
         return ""
-    miss = np.abs(middle - (f + f[other]) / 2) / scale
+    miss = np.abs(middle - (f + f_other) / 2) / scale
     k = int(np.argmax(miss))
     if not miss[k] > UNRESOLVED_DATA:
         return ""
-    a, b = (np.round(points[i], 6).tolist() for i in (k, other[k]))
+    a, b = np.round(mine[k], 6).tolist(), np.round(points[other[k]], 6).tolist()
     return (
         f"the error estimate may be too low: the particles do not resolve the right-hand side (between the "
         f"neighbours at {a} and {b} it is {middle[k]:.3g} midway, {miss[k]:.0%} of its largest value off the mean "
         "of their values), and the solves the estimate compares see it only at the particles; refine n or the "
         "spacing there"
     )
+
+
+def not_converging(estimate: float, previous: float, scale: float, low, method, ref) -> list[str]:
+    """The warning for degrees that do not converge (see :data:`CONVERGING`): the solutions of
+    the `low`, `method` and `ref` methods differ by `previous` and then `estimate` (max norms),
+    for a solution of size `scale`; none at the round-off floor."""
+    ratio = estimate / previous if previous > 0 else math.inf
+    if not ratio > CONVERGING or estimate <= 1e-12 * max(scale, 1e-300):
+        return []
+    return [
+        f"the error estimate may be too low: the solutions of degree {low.degree}, {method.degree} and "
+        f"{ref.degree} differ by {previous:.2g} and then {estimate:.2g} (not converging: the "
+        "particles do not resolve the solution, a layer or a singularity); refine n or the spacing"
+    ]
 
 
 def estimate_stage(
@@ -223,13 +245,6 @@ def estimate_stage(
         previous = float(np.abs(low.u - u).max())
         ratio = entries["estimate"] / previous if previous > 0 else math.inf
         details.update(check_degree=low_method.degree, contraction=ratio)
-        scale = float(np.abs(u).max())
-        at_floor = entries["estimate"] <= 1e-12 * max(scale, 1e-300)
-        if ratio > CONVERGING and not at_floor:
-            warnings.append(
-                f"the error estimate may be too low: the solutions of degree {low_method.degree}, {method.degree} and "
-                f"{ref.degree} differ by {previous:.2g} and then {entries['estimate']:.2g} (not converging: the "
-                "particles do not resolve the solution, a layer or a singularity); refine n or the spacing"
-            )
+        warnings += not_converging(entries["estimate"], previous, float(np.abs(u).max()), low_method, method, ref)
     text = f"estimate: difference to degree {ref.degree} at hdx = {ref.hdx:.3g}, {entries['estimate']:.2e}"
     return (entries, warnings, high), [Record("estimate", details, text)]

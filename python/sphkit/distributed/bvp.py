@@ -14,6 +14,7 @@ matrix, KSP GMRES with hypre's BoomerAMG. A failure on any rank raises on every 
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -22,6 +23,8 @@ from typing import Any
 import numpy as np
 
 from .. import boundary as bc
+from ..errors import ConvergenceError
+from ..estimate import companion_failure, lower_method, not_converging, reference_method, unresolved_rhs
 from ..neighbour_search import free_cached_memory
 from ..particles import ParticleSet
 from ..pipeline.method import Method
@@ -114,6 +117,7 @@ def solve_bvp(
     particles: ParticleSet | None = None,
     comm=None,
     options: dict | None = None,
+    estimate="auto",
 ) -> DistributedBvpResult:
     """Solve `problem` with `method` over the ranks of `comm` (an mpi4py communicator;
     ``MPI.COMM_WORLD`` when None): every rank calls it with the same problem and method (a
@@ -123,21 +127,68 @@ def solve_bvp(
     one partitioned). ``options`` are PETSc
     options for the KSP and its preconditioner (``{"pc_type": "hypre"}``; names without the
     dash) over the settings of ``method.solver``; the command line's ``-ksp_*``/``-pc_*``
-    override both.
+    override both. ``estimate`` (True, False, or "auto": when there is no exact solution)
+    adds the serial solve's error estimate (:mod:`sphkit.estimate`): its companion solves on
+    the same shares, whose halo is wide enough for them, and the differences by reductions.
 
-    Boundary rows only (``boundary="ghost"`` is refused), no error estimate or tolerance
-    loop. Raises on every rank what the serial solve raises, and
-    :class:`sphkit.ConvergenceError` when the solve does not converge."""
+    Boundary rows only (``boundary="ghost"`` is refused), no tolerance loop. Raises on every
+    rank what the serial solve raises, and :class:`sphkit.ConvergenceError` when the solve
+    does not converge."""
     method = Method() if method is None else method
     if not isinstance(method, Method):
         raise TypeError(f"method must be a sphkit.Method, got {type(method).__name__}")
+    if estimate not in (True, False, "auto"):
+        raise ValueError(f"estimate must be True, False or 'auto', got {estimate!r}")
     comm, how = resolve(comm)
     if comm is None:
         comm, how = mpi().COMM_WORLD, "MPI.COMM_WORLD"
     checked = {} if options is None else checked_options(options)
     PETSc = petsc()
     run = Run()
-    p, share, ops, search = local_operators(comm, run, problem, method, particles, steady=True)
+    p = planned(comm, run, problem, method, particles, steady=True)
+    estimating = estimate is True or (estimate == "auto" and problem.exact is None)
+    companions = collectively(comm, _companion_plans, problem, p, particles) if estimating else []
+    # the companions' operators reach further: the one share serves every plan
+    share = run.stage("particles", _scatter, comm, [p, *(q for _, q in companions)], particles, None)
+    sol = _solve_share(comm, run, PETSc, p, share, checked, how)
+    points = share.points[: share.owned]
+    volumes = share.volumes[: share.owned]
+    exact = bc.evaluate(problem.exact, points, "exact") if problem.exact is not None else None
+    errors = errors_over(comm, sol.u, exact, volumes)
+    warnings = list(p.warnings)
+    if companions:
+        entries, more = run.stage(
+            "estimate", _estimate, comm, PETSc, problem, p, companions, share, sol.u, checked, how
+        )
+        errors.update(entries)
+        if exact is not None:
+            errors["effectivity"] = entries["estimate"] / errors["max"] if errors["max"] > 0 else math.inf
+        warnings += more
+    result = DistributedBvpResult(
+        points=points,
+        u=sol.u,
+        exact=exact,
+        errors=errors,
+        times=run.finish(),
+        backward_error=sol.backward_error,
+        condition=float("nan"),
+        warnings=warnings,
+        built=run.built,
+        n_unknowns=share.n_total,
+        solver=sol.solver,
+        iterations=sol.iterations,
+        particles=ParticleSet(points, volumes, share.spacing),
+        comm=comm,
+        original=share.original[: share.owned],
+        ranks=comm.Get_size(),
+    )
+    return issue_warnings(result)
+
+
+def _solve_share(comm, run: Run, PETSc, p: Plan, share: Share, checked: dict[str, str], how: str):
+    """The stages after the particles, on this rank's share, for the plan `p`: neighbours,
+    operators, the owned rows and the PETSc solve; this rank's part of the solution."""
+    ops, search = operators_on(comm, run, p, share)
     # a wide high-order system's multigrid is built from the low-order surrogate, as in the
     # serial solve (from degree 7 here: :data:`SURROGATE_FROM_DEGREE`), decided from every
     # rank's rows
@@ -154,49 +205,78 @@ def solve_bvp(
     matrix = collectively(comm, run.stage, "solve", _matrix, comm, PETSc, G, S)
     del G, S
     free_cached_memory()
-    sol = collectively(comm, run.stage, "solve", _solve, comm, PETSc, p, matrix, b, checked, how)
-    points = share.points[: share.owned]
-    exact = bc.evaluate(problem.exact, points, "exact") if problem.exact is not None else None
-    errors = errors_over(comm, sol.u, exact, share.volumes[: share.owned])
-    owned = ParticleSet(points, share.volumes[: share.owned], share.spacing)
-    result = DistributedBvpResult(
-        points=points,
-        u=sol.u,
-        exact=exact,
-        errors=errors,
-        times=run.finish(),
-        backward_error=sol.backward_error,
-        condition=float("nan"),
-        warnings=list(p.warnings),
-        built=run.built,
-        n_unknowns=share.n_total,
-        solver=sol.solver,
-        iterations=sol.iterations,
-        particles=owned,
-        comm=comm,
-        original=share.original[: share.owned],
-        ranks=comm.Get_size(),
-    )
-    return issue_warnings(result)
+    return collectively(comm, run.stage, "solve", _solve, comm, PETSc, p, matrix, b, checked, how)
+
+
+def _companion_plans(problem: Problem, p: Plan, particles: ParticleSet | None) -> list[tuple[str, Plan]]:
+    """The error estimate's solves, as the serial estimate makes them: the reference (two
+    degrees up) and, where there is one, the convergence check (two down), each planned."""
+    methods = [
+        ("reference", reference_method(p.method, p.kernel)),
+        ("convergence check", lower_method(p.method, p.kernel)),
+    ]
+    return [(role, plan(problem, m, particles)[0]) for role, m in methods if m is not None]
+
+
+def _estimate(comm, PETSc, problem: Problem, p: Plan, companions, share: Share, u: np.ndarray, checked, how):
+    """The estimate stage over the ranks: the companion solves on the same share, and the
+    serial estimate's entries, warnings and record from reductions."""
+    volumes = share.volumes[: share.owned]
+    solved = {}
+    for role, q in companions:
+        try:
+            solved[role] = _solve_share(comm, Run(), PETSc, q, share, checked, how).u
+        except ConvergenceError as exc:
+            raise companion_failure(exc, q.method, role) from exc
+    difference = errors_over(comm, u, solved["reference"], volumes)
+    entries = {"estimate": difference["max"], "estimate_l2": difference["l2"]}
+    ref = companions[0][1].method
+    details: dict[str, Any] = {"estimator": f"difference to degree {ref.degree}", "degree": ref.degree, "hdx": ref.hdx}
+    # the right-hand side between each owned particle and its nearest neighbour in the share
+    found = comm.allgather(unresolved_rhs(problem, share.points, share.owned))
+    warnings = [next(w for w in found if w)] if any(found) else []
+    if "convergence check" in solved:
+        low = companions[1][1].method
+        previous = errors_over(comm, u, solved["convergence check"], volumes)["max"]
+        scale = comm.allreduce(float(np.abs(u).max(initial=0.0)), op=mpi().MAX)
+        warnings += not_converging(entries["estimate"], previous, scale, low, p.method, ref)
+        details.update(
+            check_degree=low.degree, contraction=entries["estimate"] / previous if previous > 0 else math.inf
+        )
+    text = f"estimate: difference to degree {ref.degree} at hdx = {ref.hdx:.3g}, {entries['estimate']:.2e}"
+    return (entries, warnings), [Record("estimate", details, text)]
 
 
 def local_operators(
     comm, run: Run, problem: Problem, method: Method, particles: ParticleSet | None, steady: bool
 ) -> tuple[Plan, Share, Any, Any]:
     """The stages every distributed run starts with, each timed in `run`: the plan on every
-    rank (ranks that disagree on it are a ValueError on every rank), this rank's share of the
-    particles, and the neighbours and operators of its owned rows; with the low-order
-    surrogate's neighbours (None when the plan makes no surrogate)."""
+    rank (:func:`planned`), this rank's share of the particles, and the neighbours and
+    operators of its owned rows (:func:`operators_on`); with the low-order surrogate's
+    neighbours (None when the plan makes no surrogate)."""
+    p = planned(comm, run, problem, method, particles, steady)
+    # a time-dependent run's rows take their conditions' values at t = 0
+    share = run.stage("particles", _scatter, comm, [p], particles, None if steady else 0.0)
+    ops, search = operators_on(comm, run, p, share)
+    return p, share, ops, search
+
+
+def planned(comm, run: Run, problem: Problem, method: Method, particles: ParticleSet | None, steady: bool) -> Plan:
+    """The plan stage on every rank; ranks that disagree on it are a ValueError on every rank."""
     p = collectively(comm, run.stage, "plan", _plan, comm, problem, method, particles, steady)
     disagreement = _disagreement(comm.allgather(collectively(comm, _fingerprint, p)))
     if disagreement is not None:  # every rank sees the same fingerprints, so each raises
         raise ValueError(disagreement)
-    # a time-dependent run's rows take their conditions' values at t = 0
-    share = run.stage("particles", _scatter, comm, p, particles, None if steady else 0.0)
+    return p
+
+
+def operators_on(comm, run: Run, p: Plan, share: Share) -> tuple[Any, Any]:
+    """The neighbours and operators stages of the plan `p` on this rank's share: the operators
+    of its owned rows, and the low-order surrogate's neighbours (None without one)."""
     placed = placed_of(share)
     nb = collectively(comm, run.stage, "neighbours", find_neighbours, p, placed)
     ops = collectively(comm, run.stage, "operators", assemble_operators, p, placed, nb)
-    return p, share, ops, nb.surrogate
+    return ops, nb.surrogate
 
 
 def takes(method: Method) -> bool:
@@ -255,23 +335,27 @@ def _disagreement(fingerprints: list) -> str | None:
     return None
 
 
-def _scatter(comm, p: Plan, particles: ParticleSet | None, t: float | None) -> tuple[Share, list[Record]]:
-    """The particles stage: on a box lattice, and on a region filled from a lattice, every
-    rank places its own block and halo; otherwise the root places and partitions, and every
-    rank receives its share; the boundary rows take their conditions' values at time `t`."""
+def _scatter(comm, plans: list[Plan], particles: ParticleSet | None, t: float | None) -> tuple[Share, list[Record]]:
+    """The particles stage of the first of `plans`, with a halo that holds the neighbours of
+    each: on a box lattice, and on a region filled from a lattice, every rank places its own
+    block and halo; otherwise the root places and partitions, and every rank receives its
+    share; the boundary rows take their conditions' values at time `t`."""
+    p = plans[0]
     rank, size = comm.Get_rank(), comm.Get_size()
-    if particles is None and (takes_lattice(p) or takes_region_lattice(p)):
-        if takes_lattice(p):
-            share = collectively(comm, lattice_share, p, rank, size, halo_width(p, lattice=True), t)
+    box = particles is None and takes_lattice(p)
+    width = max(halo_width(q, lattice=box) for q in plans)
+    if particles is None and (box or takes_region_lattice(p)):
+        if box:
+            share = collectively(comm, lattice_share, p, rank, size, width, t)
             report, blocks_of = None, "lattice block(s)"
         else:
-            share, report = region_share(comm, p, halo_width(p), t)
+            share, report = region_share(comm, p, width, t)
             blocks_of = "block(s) of the region's lattice"
         halo = comm.allgather(len(share.points) - share.owned)
         text = f"partition: {size} {blocks_of}, each placed by its rank, halos of {min(halo)}-{max(halo)} particles"
         placement = placement_record(p, share.n_total, share.spacing, report)
         return share, [placement, Record("particles", {"ranks": size, "halo": halo}, text)]
-    found = collectively(comm, _place_and_partition if rank == 0 else _nothing, p, size, particles, t)
+    found = collectively(comm, _place_and_partition if rank == 0 else _nothing, p, size, particles, t, width)
     everything, records = found if found is not None else (None, [])
     share = comm.scatter(everything, root=0)
     halo = comm.gather(len(share.points) - share.owned, root=0)
@@ -291,10 +375,10 @@ def _nothing(*args) -> tuple[list[Share], list[Record]] | None:
 
 
 def _place_and_partition(
-    p: Plan, size: int, particles: ParticleSet | None, t: float | None
+    p: Plan, size: int, particles: ParticleSet | None, t: float | None, width: float
 ) -> tuple[list[Share], list[Record]]:
     placed, records = place_particles(p, particles, t)
-    part = partition(placed.particles.points, size, halo_width(p))
+    part = partition(placed.particles.points, size, width)
     return shares(placed, part, p.problem.parts), records
 
 
