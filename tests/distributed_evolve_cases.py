@@ -120,6 +120,28 @@ def compare(case: str) -> None:
         COMM.gather(len(run.points), root=0)
 
 
+def estimates() -> None:
+    """The error estimate of a run over the ranks against the serial one, implicit and
+    explicit, on the box: rank 0 prints one JSON line each."""
+    prob = problem("box")
+    for integrator, dt in (("bdf2", 0.02), ("rk4", None)):
+        m = Method(n=16, degree=3, rtol=1e-13)
+        run = distributed_evolve(prob, m, T_END, dt=dt, integrator=integrator, estimate=True, comm=COMM)
+        if COMM.Get_rank() == 0:
+            serial = sphkit.evolve(prob, m, T_END, dt=run.dt, integrator=integrator, estimate=True, comm=False)
+            details = next(r.details for r in run.built if r.stage == "estimate")
+            serial_details = next(r.details for r in serial.built if r.stage == "estimate")
+            line = {
+                "integrator": integrator,
+                "ranks": COMM.Get_size(),
+                "errors": run.errors,
+                "serial_errors": serial.errors,
+                "dt": details["dt"],
+                "serial_dt": serial_details["dt"],
+            }
+            print(json.dumps(line), flush=True)
+
+
 def failures() -> None:
     """Refusals and a blow-up raise the same class on every rank, and no rank hangs; rank 0
     prints what each rank raised."""
@@ -133,7 +155,7 @@ def failures() -> None:
 
     partial = Problem(2, [(0, 1), (0, 1)], rhs=failing, boundary=prob.boundary, initial=u2)
     attempts = {
-        "estimate": lambda: sphkit.evolve(prob, m, T_END, estimate=True, comm=COMM),
+        "estimate": lambda: sphkit.evolve(prob, m, T_END, estimate="sometimes", comm=COMM),
         "options": lambda: distributed_evolve(prob, m, T_END, comm=COMM, options=["ksp_type"]),
         "above_limit": lambda: distributed_evolve(prob, m, T_END, dt=0.05, integrator="rk4", comm=COMM),
         "blow_up": lambda: distributed_evolve(prob, m, 5.0, dt=0.05, integrator="rk4", check=False, comm=COMM),
@@ -158,6 +180,8 @@ if __name__ == "__main__":
         asked = asked[2:]
     if asked == ["failures"]:
         failures()
+    elif asked == ["estimates"]:
+        estimates()
     else:
         for case in RUNS:
             if "all" in asked or case in asked:

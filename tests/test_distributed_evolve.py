@@ -36,6 +36,23 @@ def test_distributed_run_equals_the_serial_one(ranks):
 
 
 @needs_mpi
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_the_error_estimate_of_a_run_over_the_ranks_is_the_serial_one(ranks):
+    for line in case_lines(ranks, CASES, 2, "estimates"):
+        ours, theirs = line["errors"], line["serial_errors"]
+        if line["integrator"] == "bdf2":
+            # the same half step: the reference runs agree as the runs do
+            assert line["dt"] == line["serial_dt"], line
+            assert ours["estimate"] == pytest.approx(theirs["estimate"], rel=1e-6), line
+        else:
+            # the explicit reference steps at a fraction of its own limit: the distributed
+            # spectrum's estimate errs safe by under 1%, and the estimate is the spatial error's
+            assert 0.99 * line["serial_dt"] <= line["dt"] <= line["serial_dt"], line
+            assert ours["estimate"] == pytest.approx(theirs["estimate"], rel=1e-3), line
+        assert ours["effectivity"] == pytest.approx(theirs["effectivity"], rel=1e-3), line
+
+
+@needs_mpi
 def test_failures_and_blow_ups_reach_every_rank_without_a_hang():
     done = mpiexec(3, str(CASES), "failures", timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
@@ -43,7 +60,7 @@ def test_failures_and_blow_ups_reach_every_rank_without_a_hang():
     ranks = line["failures"]
     assert len(ranks) == 3
     for outcome in ranks:
-        assert outcome["estimate"].startswith("ValueError: estimate=True is serial only")
+        assert outcome["estimate"].startswith("ValueError: estimate must be True, False or 'auto'")
         assert outcome["options"].startswith("TypeError: options must be a dict")
         assert outcome["above_limit"].startswith("StabilityError: dt = 0.05 exceeds the largest stable step of rk4")
         assert outcome["blow_up"].startswith("StabilityError: the solution became non-finite at step")

@@ -154,7 +154,7 @@ def _estimate_run(
     return entries, [Record("estimate", details, text)]
 
 
-def _check_estimate_run(problem, p: Plan, ps: ParticleSet, t_end: float, dt: float, scheme: Integrator) -> None:
+def check_estimate_run(problem, p: Plan, ps: ParticleSet | None, t_end: float, dt: float, scheme: Integrator) -> None:
     """Refuse, before the main run, an estimate whose reference run (see :func:`_estimate_run`)
     cannot start: its method (two degrees higher, a wider h) must plan on these particles, and
     an implicit reference's half step must stay within :data:`~sphkit.pipeline.step.MAX_STEPS`."""
@@ -288,19 +288,19 @@ def evolve(
     instead; None (the default) or False for neither. Ctrl-C ends the run with
     KeyboardInterrupt. ``comm`` (an mpi4py communicator) runs over its ranks with PETSc
     (:func:`sphkit.distributed.evolve`, the ``mpi`` extra); a process started by an MPI
-    launcher uses ``MPI.COMM_WORLD`` without it, and ``comm=False`` keeps it serial; the
-    distributed run makes no error estimate (``estimate=True`` is refused there). Raises
+    launcher uses ``MPI.COMM_WORLD`` without it, and ``comm=False`` keeps it serial (the
+    error estimate runs there too). Raises
     ValueError/TypeError for bad input and :class:`sphkit.StabilityError` for an explicit
     step above the limit or a run that blows up."""
     method = Method() if method is None else method
     comm, _ = resolve_communicator(comm)
     if comm is not None:
-        if estimate is True:
-            raise ValueError("estimate=True is serial only: the distributed path makes no error estimate")
         from .distributed import evolve as distributed_evolve
 
         given = {"dt": dt, "cfl": cfl, "integrator": integrator, "outputs": outputs, "check": check}
-        return distributed_evolve(problem, method, t_end, **given, particles=particles, progress=progress, comm=comm)
+        return distributed_evolve(
+            problem, method, t_end, **given, particles=particles, estimate=estimate, progress=progress, comm=comm
+        )
     a = checked_arguments(problem, method, t_end, dt, cfl, integrator, outputs, check, progress)
     t_end, dt, cfl, scheme, out_times, report = a.t_end, a.dt, a.cfl, a.scheme, a.outputs, a.progress
     if estimate not in (True, False, "auto"):
@@ -314,7 +314,7 @@ def evolve(
     )
     dt, steps, spec, step_warnings = run.stage("spectrum", choose_step, semi, scheme, t_end, dt, cfl, spectrum_wanted)
     if estimating:  # before the main run, not after it
-        _check_estimate_run(problem, semi.plan, semi.particles, t_end, dt, scheme)
+        check_estimate_run(problem, semi.plan, semi.particles, t_end, dt, scheme)
     keep, t = kept_steps(out_times, dt, steps)
     ps = semi.particles
     u0 = bc.evaluate(problem.initial, ps.points, "initial", 0.0)

@@ -149,7 +149,7 @@ def solve_bvp(
     estimating = estimate is True or (estimate == "auto" and problem.exact is None)
     companions = collectively(comm, _companion_plans, problem, p, particles) if estimating else []
     # the companions' operators reach further: the one share serves every plan
-    share = run.stage("particles", _scatter, comm, [p, *(q for _, q in companions)], particles, None)
+    share = run.stage("particles", particles_stage, comm, [p, *(q for _, q in companions)], particles, None)
     sol = _solve_share(comm, run, PETSc, p, share, checked, how)
     points = share.points[: share.owned]
     volumes = share.volumes[: share.owned]
@@ -247,20 +247,6 @@ def _estimate(comm, PETSc, problem: Problem, p: Plan, companions, share: Share, 
     return (entries, warnings), [Record("estimate", details, text)]
 
 
-def local_operators(
-    comm, run: Run, problem: Problem, method: Method, particles: ParticleSet | None, steady: bool
-) -> tuple[Plan, Share, Any, Any]:
-    """The stages every distributed run starts with, each timed in `run`: the plan on every
-    rank (:func:`planned`), this rank's share of the particles, and the neighbours and
-    operators of its owned rows (:func:`operators_on`); with the low-order surrogate's
-    neighbours (None when the plan makes no surrogate)."""
-    p = planned(comm, run, problem, method, particles, steady)
-    # a time-dependent run's rows take their conditions' values at t = 0
-    share = run.stage("particles", _scatter, comm, [p], particles, None if steady else 0.0)
-    ops, search = operators_on(comm, run, p, share)
-    return p, share, ops, search
-
-
 def planned(comm, run: Run, problem: Problem, method: Method, particles: ParticleSet | None, steady: bool) -> Plan:
     """The plan stage on every rank; ranks that disagree on it are a ValueError on every rank."""
     p = collectively(comm, run.stage, "plan", _plan, comm, problem, method, particles, steady)
@@ -335,7 +321,9 @@ def _disagreement(fingerprints: list) -> str | None:
     return None
 
 
-def _scatter(comm, plans: list[Plan], particles: ParticleSet | None, t: float | None) -> tuple[Share, list[Record]]:
+def particles_stage(
+    comm, plans: list[Plan], particles: ParticleSet | None, t: float | None
+) -> tuple[Share, list[Record]]:
     """The particles stage of the first of `plans`, with a halo that holds the neighbours of
     each: on a box lattice, and on a region filled from a lattice, every rank places its own
     block and halo; otherwise the root places and partitions, and every rank receives its

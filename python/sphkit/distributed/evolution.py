@@ -13,6 +13,7 @@ rank raises on every rank.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,20 +22,21 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import boundary as bc
-from ..evolution import EvolveResult, checked_arguments, kept_steps, time_independent_exact
+from ..estimate import reference_method
+from ..evolution import EvolveResult, check_estimate_run, checked_arguments, kept_steps, time_independent_exact
 from ..output import SERIES_SUFFIXES, checked_path, step_paths, write_collection
 from ..particles import ParticleSet
 from ..pipeline.integrate import Stepping, integrate
 from ..pipeline.method import Method
-from ..pipeline.plan import Plan
+from ..pipeline.plan import Plan, plan
 from ..pipeline.problem import Problem
 from ..pipeline.result import issue_warnings
 from ..pipeline.run import Record, Run
-from ..pipeline.step import choose_step
+from ..pipeline.step import DEFAULT_CFL, choose_step
 from ..pipeline.system import SemiDiscrete, semi_discrete
 from ..spectra import Spectrum
 from . import petsc_solve
-from .bvp import checked_options, errors_over, local_operators
+from .bvp import checked_options, errors_over, operators_on, particles_stage, planned
 from .comm import collectively, mpi, petsc, resolve
 from .local import Share, placed_of
 from .output import write_pieces
@@ -131,6 +133,7 @@ def evolve(
     outputs=None,
     check: bool | str = "auto",
     particles: ParticleSet | None = None,
+    estimate="auto",
     progress=None,
     comm=None,
     options: dict | None = None,
@@ -144,27 +147,39 @@ def evolve(
     ``check="auto"`` estimates the spectrum for an explicit integrator: the largest
     eigenvalues (Arnoldi's iteration, :func:`largest_eigenvalues`), which bound its step; the
     rightmost ones, which show a growing mode, are not searched (the residual damping, the
-    default of time-dependent runs, removes them). No error estimate. ``progress`` reports on
-    rank 0 only. Raises on every rank what the serial run raises."""
+    default of time-dependent runs, removes them). ``estimate`` is the serial run's: the
+    difference to a run two degrees higher with half the step, on the same shares (whose halo
+    serves both). ``progress`` reports on rank 0 only. Raises on every rank what the serial
+    run raises."""
     method = Method() if method is None else method
     a = checked_arguments(problem, method, t_end, dt, cfl, integrator, outputs, check, progress)
+    if estimate not in (True, False, "auto"):
+        raise ValueError(f"estimate must be True, False or 'auto', got {estimate!r}")
+    estimating = estimate is True or (estimate == "auto" and problem.exact is None)
     comm, how = resolve(comm)
     if comm is None:
         comm, how = mpi().COMM_WORLD, "MPI.COMM_WORLD"
-    ranks = Ranks(comm, petsc(), {} if options is None else checked_options(options), method)
+    checked = {} if options is None else checked_options(options)
+    ranks = Ranks(comm, petsc(), checked, method)
     run = Run()
-    p, share, ops, _ = local_operators(comm, run, problem, method, particles, steady=False)
-    semi = run.stage("system", _owned_semi_discrete, ranks, p, share, ops)
-    del ops
-    wanted = a.check if isinstance(a.check, bool) else not a.scheme.implicit
-    step = (semi, a.scheme, a.t_end, a.dt, a.cfl, wanted, ranks.largest_eigenvalues)
-    dt, steps, spec, step_warnings = collectively(comm, run.stage, "spectrum", choose_step, *step)
+    p = planned(comm, run, problem, method, particles, steady=False)
+    reference = None
+    if estimating:
+        ref = reference_method(method, p.kernel)
+        reference = collectively(comm, lambda: plan(problem, ref, particles, steady=False)[0])
+    # a time-dependent run's rows take their conditions' values at t = 0
+    plans = [p] if reference is None else [p, reference]
+    share = run.stage("particles", particles_stage, comm, plans, particles, 0.0)
+    semi, dt, steps, spec, step_warnings = _stepped(comm, run, ranks, p, share, a, a.dt, a.cfl, a.check)
+    if estimating:  # before the main run, not after it
+        collectively(comm, check_estimate_run, problem, p, particles, a.t_end, dt, a.scheme)
     keep, t = kept_steps(a.outputs, dt, steps)
     ps = semi.particles
     u0 = collectively(comm, bc.evaluate, problem.initial, ps.points, "initial", 0.0)
     report = a.progress if comm.Get_rank() == 0 else None
     integrated = (semi, a.scheme, u0, dt, steps, keep, report, ranks.stepping)
     u, history = collectively(comm, run.stage, "integrate", integrate, *integrated)
+    ranks.destroy()
     exact = exact_history = None
     if problem.exact is not None:
         exact_history = collectively(
@@ -173,7 +188,11 @@ def evolve(
         exact = exact_history[-1]
     errors = errors_over(comm, u, exact, ps.volumes)
     exact_warnings = time_independent_exact(problem, ps.points, u0, u, exact, a.t_end, ranks.largest)
-    ranks.destroy()
+    if reference is not None:
+        entries = run.stage("estimate", _estimate, comm, checked, reference, share, a, dt, u0, u)
+        errors.update(entries)
+        if exact is not None:
+            errors["effectivity"] = entries["estimate"] / errors["max"] if errors["max"] > 0 else math.inf
     run.built.append(Record("communicator", {"ranks": comm.Get_size(), "communicator": how}, f"communicator: {how}"))
     return issue_warnings(
         DistributedEvolveResult(
@@ -198,6 +217,36 @@ def evolve(
             n_particles=share.n_total,
         )
     )
+
+
+def _stepped(comm, run: Run, ranks: Ranks, p: Plan, share: Share, a, dt, cfl, check):
+    """The stages from the neighbours to the spectrum, of the plan `p` on this rank's share:
+    the semi-discrete system, the step, the number of steps, the spectrum and its warnings."""
+    ops, _ = operators_on(comm, run, p, share)
+    semi = run.stage("system", _owned_semi_discrete, ranks, p, share, ops)
+    del ops
+    wanted = check if isinstance(check, bool) else not a.scheme.implicit
+    step = (semi, a.scheme, a.t_end, dt, cfl, wanted, ranks.largest_eigenvalues)
+    return semi, *collectively(comm, run.stage, "spectrum", choose_step, *step)
+
+
+def _estimate(comm, options: dict[str, str], reference: Plan, share: Share, a, dt: float, u0, u):
+    """The estimate stage over the ranks: the reference run (two degrees higher, half the
+    step; an explicit one at the same fraction of its own limit) on the same share, and the
+    difference at t_end by reductions."""
+    ranks = Ranks(comm, petsc(), options, reference.method)
+    half, cfl = (dt / 2, None) if a.scheme.implicit else (None, a.cfl or DEFAULT_CFL)
+    sub = Run()
+    semi, high_dt, steps, _, _ = _stepped(comm, sub, ranks, reference, share, a, half, cfl, not a.scheme.implicit)
+    integrated = (semi, a.scheme, u0, high_dt, steps, np.array([steps]), None, ranks.stepping)
+    high, _ = collectively(comm, sub.stage, "integrate", integrate, *integrated)
+    ranks.destroy()
+    difference = errors_over(comm, u, high, semi.particles.volumes)
+    entries = {"estimate": difference["max"], "estimate_l2": difference["l2"]}
+    degree = reference.method.degree
+    details = {"estimator": f"difference to degree {degree}, dt {high_dt:.4g}", "degree": degree, "dt": high_dt}
+    text = f"estimate: difference to degree {degree} at dt = {high_dt:.4g}, {entries['estimate']:.2e}"
+    return entries, [Record("estimate", details, text)]
 
 
 @dataclass(frozen=True)
