@@ -154,6 +154,11 @@ def failures() -> None:
             prob, Method(n=30, degree=5 if COMM.Get_rank() == 1 else 3), comm=COMM
         ),
     }
+    report_failures(attempts)
+
+
+def report_failures(attempts: dict) -> None:
+    """Run each attempt on every rank; rank 0 prints what each rank raised, as one JSON line."""
     outcomes = {}
     for label, attempt in attempts.items():
         try:

@@ -18,7 +18,7 @@ import sys
 import numpy as np
 
 # the boundary value cases' manufactured solutions (this folder is the script's path)
-from distributed_cases import grad_u2, u2, u3
+from distributed_cases import grad_u2, report_failures, u2, u3
 from mpi4py import MPI
 
 import sphkit
@@ -162,16 +162,7 @@ def failures() -> None:
         "one_rank_fails": lambda: distributed_evolve(partial, m, T_END, dt=0.01, comm=COMM),
         "ghost": lambda: distributed_evolve(prob, Method(n=16, boundary="ghost"), T_END, comm=COMM),
     }
-    outcomes = {}
-    for label, attempt in attempts.items():
-        try:
-            attempt()
-            outcomes[label] = "no error"
-        except Exception as exc:  # the test checks the class and the message
-            outcomes[label] = f"{type(exc).__name__}: {exc}"
-    every = COMM.gather(outcomes, root=0)
-    if COMM.Get_rank() == 0:
-        print(json.dumps({"failures": every}), flush=True)
+    report_failures(attempts)
 
 
 if __name__ == "__main__":

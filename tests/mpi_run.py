@@ -51,3 +51,17 @@ def case_lines(ranks: int, script: Path, count: int, *args: str, timeout: float 
     lines = json_lines(done.stdout)
     assert len(lines) == count, done.stdout
     return lines
+
+
+def scene_over_two_ranks(scene: Path) -> tuple[dict, dict]:
+    """`sphkit run scene --json` under ``mpiexec -n 2``: rank 0's report (the one printed; it
+    must say the run was distributed) and the serial run's."""
+    from sphkit.scene import load_scene, run_scene
+
+    code = "import sys; from sphkit.cli import console; sys.exit(console())"
+    done = mpiexec(2, "-c", code, "run", str(scene), "--json", timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    (report,) = json_lines(done.stdout)  # rank 0 reports; rank 1 says nothing
+    texts = [r["text"] for r in report["built"]]
+    assert any(t.startswith("distributed over 2 rank(s)") for t in texts), texts
+    return report, run_scene(load_scene(scene))

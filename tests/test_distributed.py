@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mpi_run import ROOT, case_lines, json_lines, mpiexec, needs_mpi
+from mpi_run import ROOT, case_lines, json_lines, mpiexec, needs_mpi, scene_over_two_ranks
 
 from sphkit.distributed.partition import partition
 
@@ -179,16 +179,7 @@ def test_save_writes_one_dataset_of_every_rank_s_piece(tmp_path):
 
 @needs_mpi
 def test_sphkit_run_solves_a_scene_over_the_ranks_and_reports_once():
-    from sphkit.scene import load_scene, run_scene
-
-    code = "import sys; from sphkit.cli import console; sys.exit(console())"
-    scene = ROOT / "examples" / "plate_hole_2d.toml"
-    done = mpiexec(2, "-c", code, "run", str(scene), "--json", timeout=300)
-    assert done.returncode == 0, done.stderr[-3000:]
-    (report,) = json_lines(done.stdout)  # rank 0 reports; rank 1 says nothing
-    texts = [r["text"] for r in report["built"]]
-    assert any(t.startswith("distributed over 2 rank(s)") for t in texts), texts
-    serial = run_scene(load_scene(scene))
+    report, serial = scene_over_two_ranks(ROOT / "examples" / "plate_hole_2d.toml")
     # the solutions agree to rounding of this ill-conditioned (Neumann, degree 5) system, about
     # 1e-10 of |u| ~ 1, which is 1e-3 of its max error: compare the errors absolutely
     assert report["errors"]["max"] == pytest.approx(serial["errors"]["max"], abs=1e-9)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mpi_run import ROOT, case_lines, json_lines, mpiexec, needs_mpi
+from mpi_run import ROOT, case_lines, json_lines, mpiexec, needs_mpi, scene_over_two_ranks
 
 CASES = Path(__file__).resolve().parent / "distributed_evolve_cases.py"
 
@@ -95,16 +95,7 @@ def test_save_writes_a_series_of_parallel_datasets(tmp_path):
 
 @needs_mpi
 def test_sphkit_run_steps_a_time_scene_over_the_ranks_and_reports_once():
-    from sphkit.scene import load_scene, run_scene
-
-    code = "import sys; from sphkit.cli import console; sys.exit(console())"
-    scene = ROOT / "examples" / "heat_1d.toml"
-    done = mpiexec(2, "-c", code, "run", str(scene), "--json", timeout=300)
-    assert done.returncode == 0, done.stderr[-3000:]
-    (report,) = json_lines(done.stdout)  # rank 0 reports; rank 1 says nothing
-    texts = [r["text"] for r in report["built"]]
-    assert any(t.startswith("distributed over 2 rank(s)") for t in texts), texts
-    serial = run_scene(load_scene(scene))
+    report, serial = scene_over_two_ranks(ROOT / "examples" / "heat_1d.toml")
     assert report["t"] == serial["t"] and report["steps"] == serial["steps"]
     assert report["n_particles"] == serial["n_particles"]
     # the serial run factorises its implicit systems; the distributed one stops GMRES at the

@@ -160,13 +160,11 @@ def _share(
     halo_b = np.flatnonzero(near & (owner != rank))
     position = np.full(len(g.points), -1, dtype=np.int64)
     position[mine_b] = np.arange(len(mine_b))
-    first_b = np.zeros(len(boxes), dtype=np.int64)  # each boundary particle's place among its owner's
-    place = np.empty(len(g.points), dtype=np.int64)
+    place = np.empty(len(g.points), dtype=np.int64)  # each boundary particle's place among its owner's
     for q in range(len(boxes)):
         held = np.flatnonzero(owner == q)
         place[held] = np.arange(len(held))
-        first_b[q] = numbering.offsets[q]
-    b_numbers = first_b[owner] + place
+    b_numbers = numbering.offsets[owner] + place
     # interior points: every box's kept lattice points within reach, each with its numbers
     parts_points, parts_owned, parts_serial, is_mine = [], [], [], []
     for q, box in enumerate(boxes):
