@@ -181,7 +181,8 @@ def unresolved_rhs(problem, points: np.ndarray, queries: int | None = None) -> s
     try:
         f = bc.evaluate(problem.rhs, mine, "rhs")
         middle = bc.evaluate(problem.rhs, (mine + points[other]) / 2, "rhs")
-        f_other = bc.evaluate(problem.rhs, points[other], "rhs")
+        # a neighbour among the queries has its value already
+        f_other = f[other] if queries is None else bc.evaluate(problem.rhs, points[other], "rhs")
     except ValueError:
         return ""
     scale = float(np.abs(f).max())
