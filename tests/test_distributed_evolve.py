@@ -54,9 +54,7 @@ def test_the_error_estimate_of_a_run_over_the_ranks_is_the_serial_one(ranks):
 
 @needs_mpi
 def test_failures_and_blow_ups_reach_every_rank_without_a_hang():
-    done = mpiexec(3, str(CASES), "failures", timeout=300)
-    assert done.returncode == 0, done.stderr[-3000:]
-    (line,) = json_lines(done.stdout)
+    (line,) = case_lines(3, CASES, 1, "failures", timeout=300)
     ranks = line["failures"]
     assert len(ranks) == 3
     for outcome in ranks:
