@@ -83,22 +83,22 @@ def test_started_under_mpi_without_the_extra_is_a_clear_error_on_every_rank(tmp_
     (tmp_path / "mpi4py" / "__init__.py").write_text("raise ImportError('No module named mpi4py')\n")
     script = tmp_path / "solve.py"
     script.write_text(
-        "import sphkit\n"
+        "import os, sphkit\n"
         "from sphkit import Method, Problem\n"
         "from sphkit.boundary import Condition\n"
         "walls = {'left': Condition('dirichlet', 0.0), 'right': Condition('dirichlet', 0.0)}\n"
         "try:\n"
         "    sphkit.solve_bvp(Problem(1, [(0, 1)], rhs=1.0, boundary=walls), Method(n=20))\n"
         "except ImportError as exc:\n"
-        "    print('ImportError:', exc, flush=True)\n"
+        # one file per rank: mpiexec may interleave the ranks' stdout mid-line
+        f"    open(f'{tmp_path}/rank-{{os.environ[\"OMPI_COMM_WORLD_RANK\"]}}.txt', 'w').write(f'{{type(exc).__name__}}: {{exc}}')\n"
     )
     # the shadow first; sphkit as this process found it (installed, or the PYTHONPATH of a dev tree)
     path = os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])
     done = mpiexec(2, str(script), env={"PYTHONPATH": path}, timeout=120)
     assert done.returncode == 0, done.stderr[-3000:]
-    lines = [line for line in done.stdout.splitlines() if line.startswith("ImportError")]
-    assert len(lines) == 2, done.stdout
-    assert all("the distributed path needs the 'mpi' extra" in line for line in lines)
+    reports = [(tmp_path / f"rank-{rank}.txt").read_text() for rank in range(2)]
+    assert all(r.startswith("ImportError") and "the distributed path needs the 'mpi' extra" in r for r in reports)
 
 
 def test_the_serial_package_does_not_import_mpi_or_petsc():
