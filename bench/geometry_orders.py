@@ -7,7 +7,10 @@ uniform and graded spacings.
 
 The order between two spacings is log(e1 / e2) / log(dx1 / dx2) of the largest error at the
 particles. h is 2.0 dx for degree 3 and 2.6 dx for degree 5 (Wendland C4), the defaults the
-README uses; no parameter was chosen on these errors.
+README uses; no parameter was chosen on these errors. The solves stop at a relative residual of
+1e-12 (``Method(rtol=1e-12)``), so that an iterative solve's own error stays below the
+discretisation's: at the default 1e-10 it is about 2e-8 on the 7,784 particles of the plate with
+a hole, above its degree-5 error.
 """
 
 from __future__ import annotations
@@ -20,6 +23,9 @@ from machine import cpu_model, report
 from sphkit import geometry as g
 from sphkit.boundary import Condition
 from sphkit.bvp import Method, Problem, solve_bvp
+
+#: the solves' relative residual: below what would show in the degree-5 errors
+RTOL = 1e-12
 
 
 def u2(p):
@@ -86,7 +92,7 @@ def main():
     for name, dom, neumann, spacings in CASES:
         prob = problem(dom, neumann)
         for degree, h in ((3, 2.0), (5, 2.6)):
-            res = [solve_bvp(prob, Method(spacing=dx, degree=degree, hdx=h)) for dx in spacings]
+            res = [solve_bvp(prob, Method(spacing=dx, degree=degree, hdx=h, rtol=RTOL)) for dx in spacings]
             e = np.array([r.errors["max"] for r in res])
             orders = np.log(e[:-1] / e[1:]) / np.log(np.array(spacings[:-1]) / np.array(spacings[1:]))
             lines.append(

@@ -71,6 +71,29 @@ def test_the_normal_derivative_is_exact_for_polynomials_of_its_degree_one_sided(
         bc.normal_derivative(asm, rows, 2 * normals, degree)
 
 
+def test_closed_neumann_rows_hold_the_equation_and_the_condition_for_polynomials_of_their_degree():
+    ps = make_particles([[0.0, 1.0], [0.0, 1.0]], 21)
+    x, y = ps.points[:, 0], ps.points[:, 1]
+    left = np.flatnonzero((x == 0) & (y > 0) & (y < 1))
+    normals = np.tile([-1.0, 0.0], (len(left), 1))
+    dx = 0.05
+    asm = Assembly(ps.points[left], None, sphkit.kernel("wendland_c4", 2), 2.75 * dx, sources=ps.points,
+                   source_volumes=ps.volumes)  # fmt: skip
+    coefficients = sphkit.operators.Coefficients.of(1.0, 0.0, 2.0, 2)  # lap u + 2 u
+    closed = bc.closed_neumann_rows(asm, ps.volumes, left, normals, np.full(len(left), dx), coefficients, 5)
+    u = (1 + x + 2 * y) ** 4 * (1 - y) + x**5
+    lap = 60 * (1 + x + 2 * y) ** 2 * (1 - y) - 16 * (1 + x + 2 * y) ** 3 + 20 * x**3
+    f = lap + 2 * u
+    g = -(4 * (1 + x + 2 * y) ** 3 * (1 - y) + 5 * x**4)  # along -x
+    assert closed.rows.shape == (len(left), len(x))  # the ghosts leave no column
+    np.testing.assert_allclose(closed.rows @ u, closed.values(f[left], g[left]), rtol=1e-9, atol=1e-6)
+    assert np.all(np.isfinite(closed.beta)) and np.all(closed.beta != 0)
+    with pytest.raises(ValueError, match="distances"):
+        bc.closed_neumann_rows(asm, ps.volumes, left, normals, np.zeros(len(left)), coefficients, 5)
+    with pytest.raises(ValueError, match="normals must have shape"):
+        bc.closed_neumann_rows(asm, ps.volumes, left, normals[:-1], np.full(len(left), dx), coefficients, 5)
+
+
 def test_boundary_rows_and_the_system_in_one_pass_match_the_row_by_row_calls():
     ps = make_particles([[0.0, 1.0], [0.0, 1.0]], 8)
     conditions = {

@@ -171,13 +171,19 @@ def _hole_flux(p):
     return np.sum(_grad2(p) * n, axis=1)
 
 
-def _errors(dom, spacings, degree, h, neumann=None):
+def _problem(dom, neumann=None) -> Problem:
     u, f = U[dom.dim]
     bd = {part: Condition("dirichlet", u) for part in dom.parts}
     if neumann:
         bd[neumann[0]] = Condition("neumann", neumann[1])
-    prob = Problem(dim=dom.dim, domain=dom, rhs=f, boundary=bd, exact=u)
-    return np.array([solve_bvp(prob, Method(spacing=dx, hdx=h, degree=degree)).errors["max"] for dx in spacings])
+    return Problem(dim=dom.dim, domain=dom, rhs=f, boundary=bd, exact=u)
+
+
+def _errors(dom, spacings, degree, h, neumann=None, **options):
+    prob = _problem(dom, neumann)
+    return np.array(
+        [solve_bvp(prob, Method(spacing=dx, hdx=h, degree=degree, **options)).errors["max"] for dx in spacings]
+    )
 
 
 @pytest.mark.parametrize(
@@ -194,6 +200,19 @@ def test_observed_orders_on_generated_particles(name, spacings, neumann, degree,
     e = _errors(DOMAINS[name], spacings, degree, h, neumann)
     observed = np.log(e[0] / e[-1]) / np.log(spacings[0] / spacings[-1])
     assert observed > order, f"errors {e}"
+
+
+def test_a_neumann_hole_at_degree_5_keeps_its_order_to_fine_spacings_and_solves_iteratively():
+    # the one-sided degree-5 rows stalled here near 4e-9 (order 2 from 0.01 to 0.005); the rows
+    # closed through a ghost point keep the interior's order 4
+    spacings, flux = (0.01, 0.0067, 0.005), ("hole", _hole_flux)
+    e = _errors(DOMAINS["hole"], spacings, 5, 2.5, flux, solver="sparse_lu")
+    observed = np.log(e[:-1] / e[1:]) / np.log(np.array(spacings[:-1]) / np.array(spacings[1:]))
+    assert np.all(observed > 3.5), f"errors {e}"
+    # (rtol 1e-12: at 1e-10 the solve's own error, about 2e-8 here, hides the discretisation's)
+    method = Method(spacing=0.01, hdx=2.5, degree=5, solver="gmres", rtol=1e-12)
+    it = solve_bvp(_problem(DOMAINS["hole"], flux), method)
+    assert it.iterations <= 100 and it.errors["max"] < 1.5 * e[0]
 
 
 def test_the_l_shape_converges_at_the_rate_its_corner_allows():

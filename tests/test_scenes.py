@@ -249,8 +249,16 @@ def test_built_neumann_rows_record_their_normal_derivative():
     ops = stage(built, "operators")
     assert [o["form"] for o in ops] == ["corrected", "normal derivative"]
     # the one-sided row's own h: (degree + 2) particles on one side over the support (2 h)
-    assert ops[1] == {"form": "normal derivative", "degree": 3, "hdx": 2.5, "rows": 1, "kernel_orders": [0]}
-    assert stage(built, "boundary") == [{"kind": "dirichlet", "rows": 1}, {"kind": "neumann", "rows": 1, "degree": 3}]
+    assert ops[1] == {
+        "form": "normal derivative",
+        "degree": 3,
+        "hdx": 2.5,
+        "rows": 1,
+        "closed": True,
+        "kernel_orders": [0],
+    }
+    neumann = {"kind": "neumann", "rows": 1, "degree": 3, "closed": True}
+    assert stage(built, "boundary") == [{"kind": "dirichlet", "rows": 1}, neumann]
 
 
 def test_built_2d_ghosts():

@@ -6,7 +6,9 @@ Two treatments (:data:`TREATMENTS`):
 - ``"rows"``: particles on the boundary carry the conditions in their own rows. A Dirichlet row
   is u_i = g_i (:func:`dirichlet_rows`); a Neumann row is the polynomial-reproducing one-sided
   derivative along the outward normal, du/dn(x_i) = g_i (:func:`normal_derivative`,
-  :func:`neumann_rows`). The rows of a system come together in one pass (:func:`system`).
+  :func:`neumann_rows`), or, in a steady solve, the equation collocated there and closed by
+  the condition through a ghost point (:func:`closed_neumann_rows`). The rows of a system come
+  together in one pass (:func:`system`).
 - ``"ghost"``: mirror images of the particles near each straight wall (:func:`mirror_ghosts`),
   odd u_ghost = 2 g - u for Dirichlet, even u_ghost = u + 2 s g for Neumann (s the distance to
   the wall), folded into the operator's columns (:func:`fold_ghosts`). A mirror image of a
@@ -34,6 +36,7 @@ import scipy.sparse as sp
 
 from . import _native
 from ._validate import real_array
+from .errors import InsufficientNeighboursError
 from .operators import Assembly, check_degree, csr
 from .particles import BoundaryNodes
 
@@ -313,10 +316,95 @@ def normal_derivative(asm: Assembly, rows, normals, degree: int) -> sp.csr_array
     return asm.reproducing(degree=check_degree(degree, 1), rows=r, directions=nv)
 
 
-def system(n: int, equations: np.ndarray, L, rows: BoundaryRows, N, rhs: np.ndarray) -> tuple[sp.csr_array, np.ndarray]:
+@dataclass(frozen=True)
+class ClosedRows:
+    """Neumann rows that carry the equation, closed by the condition (:func:`closed_neumann_rows`):
+    ``rows`` (one per Neumann particle, on the particles' columns) and ``beta``, so that the
+    system's value at row k is ``f_k - beta[k] g_k`` (:meth:`values`)."""
+
+    rows: sp.csr_array
+    beta: np.ndarray
+
+    def values(self, rhs: np.ndarray, neumann_values: np.ndarray) -> np.ndarray:
+        """The rows' values from the equation's right-hand side and the condition's values there."""
+        return rhs - self.beta * neumann_values
+
+
+def closed_neumann_rows(
+    asm: Assembly, source_volumes, rows, normals, distances, coefficients, degree: int
+) -> ClosedRows:
+    """The equation at each Neumann particle, closed by its condition through a ghost point.
+
+    ``asm`` is the Neumann rows' assembly: targets the particles ``rows`` (of its sources, whose
+    volumes are ``source_volumes``), their pattern found or findable. Each row fits, on its
+    neighbours and one ghost point ``distances[k]`` outside along its outward unit normal, both
+    the equation's operator E (``coefficients``: a lap u + b . grad u + c u) and the normal
+    derivative D, each reproducing polynomials of `degree`; the ghost's value, eliminated between
+    the two, leaves ``(E_k - beta_k D_k) u = f_k - beta_k g_k`` with ``beta_k = E_kg / D_kg``.
+
+    This is the equation collocated on the boundary (as RBF-FD does it with ghost nodes), with
+    each ghost seen by its own row alone, so the system gains no unknown. A one-sided derivative
+    row of high degree has tiny diagonals and near-null modes along the boundary that amplify
+    its truncation error (docs/boundary.md); the closed row is as well conditioned as the
+    interior's.
+    """
+    from .operators import equation_operator
+
+    r = _rows(rows, len(source_volumes))
+    k = len(r)
+    nv = real_array(normals, "normals")
+    if nv.shape != (k, asm.dim):
+        raise ValueError(f"normals must have shape ({k}, {asm.dim}), got {nv.shape}")
+    d = real_array(distances, "distances")
+    if d.shape != (k,) or not np.all(d > 0):
+        raise ValueError(f"distances must be {k} lengths > 0")
+    asm.find_neighbours()
+    indptr, indices = (np.asarray(a, dtype=np.int64) for a in _pattern_arrays(asm.pattern))
+    n = asm.shape[1]
+    # each row's own ghost, after its neighbours (the columns stay sorted)
+    ghosts = n + np.arange(k, dtype=np.int64)
+    pattern = (indptr + np.arange(k + 1, dtype=np.int64), np.insert(indices, indptr[1:], ghosts))
+    targets = asm.targets.points.reshape(k, asm.dim)
+    sources = np.vstack([asm.sources.points.reshape(n, asm.dim), targets + d[:, None] * nv])
+    volumes = np.concatenate([real_array(source_volumes, "source_volumes"), np.asarray(source_volumes)[r]])
+    h = asm.h if asm.target_h is None else asm.target_h
+    closed = Assembly(targets, None, asm.kernel, h, sources=sources, source_volumes=volumes, pattern=pattern)
+    E, _ = equation_operator(closed, coefficients, "corrected", degree, 0.1)
+    D = closed.reproducing(degree=check_degree(degree, 1), directions=nv)
+    e_ghost, d_ghost = _column_values(E, ghosts), _column_values(D, ghosts)
+    weak = np.abs(d_ghost) <= 1e-8 * np.asarray(abs(D).max(axis=1).todense()).ravel()
+    if np.any(weak):
+        j = int(np.flatnonzero(weak)[0])
+        raise InsufficientNeighboursError(
+            f"the normal derivative at Neumann particle {int(r[j])} does not see its ghost point: its neighbours "
+            "leave the fit no room along the normal",
+            int(r[j]),
+        )
+    beta = e_ghost / d_ghost
+    R = sp.csr_array(E - sp.diags_array(beta) @ D)[:, :n]
+    R.eliminate_zeros()
+    return ClosedRows(sp.csr_array(R), beta)
+
+
+def _pattern_arrays(pattern) -> tuple[np.ndarray, np.ndarray]:
+    """(indptr, indices) of a pattern kept in Rust or given as arrays."""
+    if isinstance(pattern, _native.Pattern):
+        return np.array(pattern.indptr), np.array(pattern.indices)
+    return pattern[0], pattern[1]
+
+
+def _column_values(M: sp.csr_array, columns: np.ndarray) -> np.ndarray:
+    """``M[k, columns[k]]`` for every row k (zero where the row has no such entry)."""
+    return np.asarray(M[np.arange(M.shape[0]), columns]).ravel()
+
+
+def system(
+    n: int, equations: np.ndarray, L, rows: BoundaryRows, N, rhs: np.ndarray, neumann_values: np.ndarray | None = None
+) -> tuple[sp.csr_array, np.ndarray]:
     """The system of `n` rows in one pass: row ``equations[k]`` is row k of ``L`` (the equation
     operator at those rows) with ``rhs`` there, the Neumann rows are ``N``'s (None when there
-    are none) and the Dirichlet rows u_i = g_i."""
+    are none) with the condition's values (or ``neumann_values``: closed rows' own) and the
+    Dirichlet rows u_i = g_i."""
     blocks: list[tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray] | None]] = [
         (np.asarray(equations, dtype=np.int64), _arrays(_matrix(L, "L")))
     ]
@@ -327,7 +415,7 @@ def system(n: int, equations: np.ndarray, L, rows: BoundaryRows, N, rhs: np.ndar
     indptr, indices, data = _native.stack_rows(n, L.shape[1], blocks)
     b = np.zeros(n)
     b[equations] = rhs[equations]
-    b[rows.neumann] = rows.neumann_values
+    b[rows.neumann] = rows.neumann_values if neumann_values is None else neumann_values
     b[rows.dirichlet] = rows.dirichlet_values
     return csr(indptr, indices, data, (n, L.shape[1])), b
 

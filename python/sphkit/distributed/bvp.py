@@ -376,7 +376,9 @@ def _owned_system(p: Plan, share: Share, ops, search) -> tuple[tuple[Any, np.nda
     the system's row scales, as the serial solve scales them), None otherwise."""
     owned = share.points[: share.owned]
     rhs = bc.evaluate(p.problem.rhs, owned, "rhs")
-    A, b = bc.system(share.owned, ops.equations, ops.equation, share.rows, ops.neumann, rhs)
+    A, b = bc.system(
+        share.owned, ops.equations, ops.equation, share.rows, ops.neumann, rhs, ops.neumann_values(share.rows, rhs)
+    )
     scale = petsc_solve.row_scales(A)
     S = None
     if search is not None:

@@ -28,6 +28,15 @@ class Operators:
     equations: np.ndarray
     equation: sp.csr_array
     neumann: sp.csr_array | None
+    #: the Neumann rows closed by their condition (None for the one-sided derivative alone)
+    closed: bc.ClosedRows | None = None
+
+    def neumann_values(self, rows: bc.BoundaryRows, rhs: np.ndarray) -> np.ndarray:
+        """The system's values at the Neumann rows: the condition's, or for closed rows the
+        equation's right-hand side `rhs` (one per particle) closed by it."""
+        if self.closed is None:
+            return rows.neumann_values
+        return self.closed.values(rhs[rows.neumann], rows.neumann_values)
 
 
 def assemble_operators(p: Plan, placed: Placed, nb: Neighbourhoods) -> tuple[Operators, list[Record]]:
@@ -73,12 +82,25 @@ def assemble_operators(p: Plan, placed: Placed, nb: Neighbourhoods) -> tuple[Ope
             f"operator: {form}{damped}; kernel orders {details['kernel_orders']}",
         )
     ]
-    N = None
+    N, closed = None, None
     rows = placed.rows
     if nb.neumann is not None and rows is not None and p.neumann_degree is not None:
         k = len(rows.neumann)
         try:
-            N = bc.normal_derivative(nb.neumann, np.arange(k), rows.normals, p.neumann_degree)
+            if p.neumann_closed:
+                spacing = p.spacing if ps.spacings is None else ps.spacings[rows.neumann]
+                closed = bc.closed_neumann_rows(
+                    nb.neumann,
+                    ps.volumes,
+                    rows.neumann,
+                    rows.normals,
+                    np.broadcast_to(spacing, (k,)),
+                    p.problem.coefficients,
+                    p.neumann_degree,
+                )
+                N = closed.rows
+            else:
+                N = bc.normal_derivative(nb.neumann, np.arange(k), rows.normals, p.neumann_degree)
         except InsufficientNeighboursError as exc:  # name the particle, not the row among the Neumann rows
             particle = int(rows.neumann[exc.particle]) if exc.particle is not None else None
             raise InsufficientNeighboursError(
@@ -94,13 +116,14 @@ def assemble_operators(p: Plan, placed: Placed, nb: Neighbourhoods) -> tuple[Ope
                     "degree": p.neumann_degree,
                     "hdx": p.neumann_hdx,
                     "rows": k,
+                    "closed": p.neumann_closed,
                     "kernel_orders": [0],
                 },
-                f"operator: normal derivative (reproducing degree {p.neumann_degree}, hdx = {p.neumann_hdx:.3g}) at "
-                f"{k} rows",
+                f"operator: {'the equation closed by the ' if p.neumann_closed else ''}normal derivative "
+                f"(reproducing degree {p.neumann_degree}, hdx = {p.neumann_hdx:.3g}) at {k} rows",
             )
         )
-    return Operators(equations, L, N), records
+    return Operators(equations, L, N, closed), records
 
 
 def _wider(p: Plan) -> str:

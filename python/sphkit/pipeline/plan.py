@@ -83,6 +83,10 @@ class Plan:
     #: every neighbour search of the solve, in the order the neighbours stage runs them
     requests: tuple[NeighbourRequest, ...] = ()
     warnings: tuple[str, ...] = field(default=())
+    #: whether the Neumann rows carry the equation closed by the condition through a ghost
+    #: point (steady solves with the corrected form: :func:`sphkit.boundary.closed_neumann_rows`)
+    #: or the one-sided normal derivative alone
+    neumann_closed: bool = False
 
     @property
     def h(self) -> float:
@@ -157,6 +161,7 @@ def plan(
         layout,
         region,
         tuple(requests),
+        neumann_closed=neumann and steady and method.form == "corrected",
     )
     p = replace(p, warnings=tuple(plan_warnings(p, lengths, steady)))
     m = method
@@ -177,6 +182,7 @@ def plan(
         "boundary": m.boundary,
         "neumann_degree": neumann_degree,
         "neumann_hdx": neumann_hdx,
+        "neumann_closed": p.neumann_closed,
         "damping": damping,
         "solver": m.solver,
         "neighbour_requests": [r.describe() for r in requests],
