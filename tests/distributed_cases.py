@@ -71,7 +71,8 @@ def method(name: str, degree: int) -> Method:
     if name == "box":
         # degree 7 at the wide h whose multigrid is built from the low-order surrogate
         return Method(n=40, degree=degree, rtol=1e-13, hdx=3.5 if degree == 7 else None)
-    spacing = {"disc": 0.06, "plate": 0.03, "plate_neumann": 0.03, "ball": 0.15}[name]
+    # the disc at 0.03 has weak rows its operators stage refits wider (the halo must hold them)
+    spacing = {"disc": 0.03, "plate": 0.03, "plate_neumann": 0.03, "ball": 0.15}[name]
     return Method(spacing=spacing, degree=degree, rtol=1e-13)
 
 

@@ -144,6 +144,31 @@ def test_halos_hold_every_neighbour_within_the_width(ranks):
     assert np.array_equal(np.sort(part.global_numbers()), np.arange(len(points)))
 
 
+def test_the_halo_holds_the_reach_of_weak_rows_refitted_wider():
+    from sphkit import Method, geometry
+    from sphkit.boundary import Condition
+    from sphkit.bvp import Problem
+    from sphkit.distributed.local import halo_width
+    from sphkit.pipeline.plan import plan
+
+    disc = geometry.Disc([0.0, 0.0], 1.0)
+    prob = Problem(2, disc, rhs=1.0, boundary={"outer": Condition("dirichlet", 0.0)})
+    narrow, _ = plan(prob, Method(spacing=0.01, degree=3))
+    request = narrow.request("equations")
+    assert request.widenings == 2 and request.widen > 1
+    assert halo_width(narrow) >= narrow.reach * request.widen**request.widenings * (1 - 1e-12)
+    wide, _ = plan(prob, Method(spacing=0.01, degree=5))
+    assert wide.request("equations").widenings == 0
+    box = Problem(
+        2,
+        [(0, 1), (0, 1)],
+        rhs=1.0,
+        boundary={s: Condition("dirichlet", 0.0) for s in ("left", "right", "bottom", "top")},
+    )
+    lattice, _ = plan(box, Method(n=50, degree=3))  # a box lattice's rows are all alike
+    assert lattice.request("equations").widenings == 0
+
+
 def test_one_part_has_no_halo():
     points = np.random.default_rng(5).uniform(0, 1, (50, 3))
     (halo,) = partition(points, 1, 0.5).halos

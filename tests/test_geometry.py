@@ -215,6 +215,18 @@ def test_a_neumann_hole_at_degree_5_keeps_its_order_to_fine_spacings_and_solves_
     assert it.iterations <= 100 and it.errors["max"] < 1.5 * e[0]
 
 
+def test_weak_rows_of_front_particles_are_refitted_and_the_iterations_stay_bounded():
+    # degree 3 at h 1.3 on the front's particles: a few rows whose diagonal holds almost
+    # nothing of the row took GMRES from 18 to 54 iterations between 27k and 110k particles
+    u, f = U[2]
+    disc = g.Disc([0.0, 0.0], 1.0)
+    prob = Problem(dim=2, domain=disc, rhs=f, boundary={"outer": Condition("dirichlet", u)}, exact=u)
+    r = solve_bvp(prob, Method(spacing=0.005, degree=3))
+    (ops,) = [x.details for x in r.built if x.stage == "operators"]
+    assert ops["widened"] > 0 and r.iterations <= 25
+    assert r.errors["max"] < 1e-5
+
+
 def test_the_l_shape_converges_at_the_rate_its_corner_allows():
     """u = r^(2/3) sin(2 theta / 3) about the re-entrant corner: the max error falls like dx^(2/3)."""
 

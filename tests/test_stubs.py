@@ -108,6 +108,7 @@ def _recipes() -> dict:
         "kernel_orders": lambda: _native.kernel_orders("direct", 2),
         "weighted_gram": lambda: _native.weighted_gram(n, *A, np.ones(n)),
         "stack_rows": lambda: _native.stack_rows(n, n, [(np.array([0, n - 1]), None)], base=A),
+        "diagonal_shares": lambda: _native.diagonal_shares(n, A, np.arange(n)),
         "fold_ghosts": lambda: _native.fold_ghosts(A, n, n - 1, np.array([0]), np.array([-1.0]), np.array([0.5])),
         "solve": lambda: _native.solve(
             n, A, rhs, "sparse_lu", _native.SolveOptions(lu=_native.LuOptions(ordering="colamd"), equilibrate=True)

@@ -42,6 +42,7 @@ __all__ = [
     "SolveReport",
     "advancing_front",
     "choose_method",
+    "diagonal_shares",
     "fold_ghosts",
     "free_cached_memory",
     "kernel_orders",
@@ -214,6 +215,9 @@ def weighted_gram(
 ) -> _Matrix:
     """R^T diag(weights) R for the CSR matrix R (its rows `rows`; plus `base` after `scale`),
     as (indptr, indices, data)."""
+
+def diagonal_shares(ncols: int, matrix: _Matrix, columns: _I64) -> _F64:
+    """|a[k, columns[k]]| / sum_j |a[k, j]| for each row k of the CSR matrix (0 when empty)."""
 
 def stack_rows(
     nrows: int,

@@ -380,6 +380,34 @@ class Coefficients:
         return [t for t, on in (("lap", self.a != 0), ("grad", np.any(self.b != 0)), ("identity", self.c != 0)) if on]
 
 
+def diagonal_shares(M: sp.csr_array, columns: np.ndarray) -> np.ndarray:
+    """``|M[k, columns[k]]| / sum_j |M[k, j]|`` for each row k: how much of its row's l1 norm
+    each row's diagonal (the entry at its own particle's column) holds; 0 for an empty row."""
+    M = sp.csr_array(M)
+    return _native.diagonal_shares(M.shape[1], _arrays(M), np.ascontiguousarray(columns, dtype=np.int64))
+
+
+def replaced_rows(M: sp.csr_array, rows: np.ndarray, R: sp.csr_array) -> sp.csr_array:
+    """`M` with row ``rows[k]`` replaced by row k of `R` (the same columns), in one pass."""
+    M, R = sp.csr_array(M), sp.csr_array(R)
+    if R.shape != (len(rows), M.shape[1]):
+        raise ValueError(
+            f"R must have one row per listed row and M's columns: ({len(rows)}, {M.shape[1]}), got {R.shape}"
+        )
+    listed = np.ascontiguousarray(rows, dtype=np.int64)
+    indptr, indices, data = _native.stack_rows(M.shape[0], M.shape[1], [(listed, _arrays(R))], base=_arrays(M))
+    return csr(indptr, indices, data, M.shape)
+
+
+def _arrays(M: sp.csr_array) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A CSR matrix's arrays as the bindings take them: int64 indptr and indices, float64 data."""
+    return (
+        np.ascontiguousarray(M.indptr, dtype=np.int64),
+        np.ascontiguousarray(M.indices, dtype=np.int64),
+        np.ascontiguousarray(M.data, dtype=np.float64),
+    )
+
+
 def equation_operator(asm: Assembly, coef: Coefficients, form: str, degree: int, eta: float, rows=None):
     """a lap u + b . grad u + c u on `asm`, assembling only the non-zero terms, at every target
     or at `rows`; returns the matrix and what was built: the terms and the kernel derivative

@@ -45,6 +45,7 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<operators::PyAssembly>()?;
     m.add_function(wrap_pyfunction!(operators::kernel_orders, m)?)?;
     m.add_function(wrap_pyfunction!(operators::weighted_gram, m)?)?;
+    m.add_function(wrap_pyfunction!(operators::diagonal_shares, m)?)?;
     m.add("MAX_DEGREE", crate::operators::reproducing::MAX_DEGREE)?;
     m.add_function(wrap_pyfunction!(boundary::stack_rows, m)?)?;
     m.add_function(wrap_pyfunction!(boundary::fold_ghosts, m)?)?;

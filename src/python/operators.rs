@@ -12,7 +12,7 @@ use numpy::{IntoPyArray, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyA
 use pyo3::prelude::*;
 
 use super::convert::{
-    copy_of, cost, indices_from_i64, matrix_from_numpy, matrix_to_numpy, pattern_from_numpy, pattern_to_numpy,
+    copy_of, cost, indices_from_i64, matrix_from_numpy, matrix_to_numpy, pattern_from_numpy, pattern_to_numpy, run,
     run_cancellable, MatrixArrays, MatrixIn, PatternArrays,
 };
 use super::errors::to_py;
@@ -24,7 +24,7 @@ use crate::neighbours::{NeighbourOptions, NeighbourSearch};
 use crate::operators::pairwise::PairwiseForm;
 use crate::operators::reproducing::{Smoothing, KERNEL_ORDERS as REPRODUCING_ORDERS};
 use crate::operators::{bonet_lok, Assembly, AssemblyOptions, Functional, ReproducingOptions, RowFunctionals};
-use crate::sparse::{CsrMatrix, Pattern};
+use crate::sparse::{CsrMatrix, CsrRef, Pattern};
 use crate::SphError;
 
 /// A neighbour pattern: one kept in Rust (no copy, no check), or numpy `(indptr, indices)`.
@@ -382,4 +382,23 @@ pub fn weighted_gram<'py>(
         crate::sparse::product::add_weighted_gram(base.csr(), scale, r.csr(), weights, rows.as_deref(), interrupt)
     })?;
     Ok(matrix_to_numpy(py, gram))
+}
+
+/// How much of each row's l1 norm its entry in column `columns[k]` holds, for the CSR arrays
+/// of an `ncols`-column matrix (int64 `indptr`, `indices`, float64 `data`): the diagonal's share
+/// of each operator row (0 for an empty row), computed in parallel with the GIL released.
+#[pyfunction]
+pub fn diagonal_shares<'py>(
+    py: Python<'py>,
+    ncols: usize,
+    matrix: MatrixIn<'py>,
+    columns: PyReadonlyArray1<'py, i64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let (indptr, indices, data) = &matrix;
+    let indptr = indices_from_i64(indptr.as_slice()?, "indptr").map_err(to_py)?;
+    let indices = indices_from_i64(indices.as_slice()?, "indices").map_err(to_py)?;
+    let columns = indices_from_i64(columns.as_slice()?, "columns").map_err(to_py)?;
+    let a = CsrRef::try_new(ncols, &indptr, &indices, data.as_slice()?).map_err(to_py)?;
+    let shares = run(py, a.nnz() as f64 * cost::ROW_ENTRY, || a.diagonal_shares(&columns)).map_err(to_py)?;
+    Ok(shares.into_pyarray(py))
 }

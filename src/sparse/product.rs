@@ -88,6 +88,48 @@ impl<'a> CsrRef<'a> {
     pub fn nnz(&self) -> usize {
         self.indices.len()
     }
+
+    /// How much of each row's l1 norm its entry in column `columns[k]` holds (row k's
+    /// diagonal, for an operator whose row k belongs to particle `columns[k]`): `|a[k,
+    /// columns[k]]| / sum_j |a[k, j]|`, 0 for an empty row. A stencil row whose diagonal holds
+    /// almost nothing is what a multigrid smoother cannot correct.
+    ///
+    /// Errors: `InvalidArgument` when `columns` has not one entry per row; `OutOfMemory`.
+    ///
+    /// ```
+    /// use sphkit::sparse::CsrRef;
+    /// let a = CsrRef::try_new(2, &[0, 2, 3], &[0, 1, 1], &[-3.0, 1.0, 0.0]).unwrap();
+    /// assert_eq!(a.diagonal_shares(&[0, 0]).unwrap(), vec![0.75, 0.0]);
+    /// ```
+    pub fn diagonal_shares(&self, columns: &[usize]) -> Result<Vec<f64>, SphError> {
+        if columns.len() != self.nrows() {
+            return Err(SphError::invalid(
+                "columns",
+                format!("must have one entry per row ({}), got {}", self.nrows(), columns.len()),
+            ));
+        }
+        let mut out = try_vec(self.nrows(), "the diagonal shares")?;
+        (0..self.nrows())
+            .into_par_iter()
+            .with_min_len(ROWS_PER_TASK)
+            .map(|k| {
+                let (lo, hi) = (self.indptr[k], self.indptr[k + 1]);
+                let (mut diagonal, mut norm) = (0.0, 0.0);
+                for (&j, &v) in self.indices[lo..hi].iter().zip(&self.data[lo..hi]) {
+                    norm += v.abs();
+                    if j == columns[k] {
+                        diagonal += v.abs();
+                    }
+                }
+                if norm > 0.0 {
+                    diagonal / norm
+                } else {
+                    0.0
+                }
+            })
+            .collect_into_vec(&mut out);
+        Ok(out)
+    }
 }
 
 impl CsrMatrix {

@@ -132,6 +132,8 @@ def halo_width(p: Plan, lattice: bool = False) -> float:
         if request.needed:
             widenings = _corner_widenings(p, request) if uniform else request.widenings
             reach *= request.widen ** (widenings + 1)
+        else:
+            reach *= request.widen**request.widenings  # weak equation rows refitted wider
         if request.purpose == "damping":
             reach *= 2.0
         width = max(width, reach * p.spacing)

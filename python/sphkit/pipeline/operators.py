@@ -3,6 +3,7 @@ derivatives and the residual damping, each assembled on its pattern from the nei
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,11 +12,11 @@ import scipy.sparse as sp
 from .. import boundary as bc
 from ..damping import damping_strength, residual_damping
 from ..errors import InsufficientNeighboursError
-from ..operators import equation_operator
+from ..operators import Assembly, diagonal_shares, equation_operator, replaced_rows
 from .method import default_hdx
 from .neighbours import Neighbourhoods
 from .particles import Placed
-from .plan import Plan
+from .plan import WEAK_ROW_SHARE, NeighbourRequest, Plan
 from .run import Record
 
 
@@ -51,6 +52,10 @@ def assemble_operators(p: Plan, placed: Placed, nb: Neighbourhoods) -> tuple[Ope
         L, details = equation_operator(nb.equations, p.problem.coefficients, m.form, m.degree, 0.1, rows=subset)
     except InsufficientNeighboursError as exc:
         raise InsufficientNeighboursError(f"{exc}; {_wider(p)}", exc.particle) from None
+    request = p.request("equations")
+    if request is not None and request.widenings and not request.needed:
+        L, widened = _widened_weak_rows(p, placed, L, equations, request)
+        details["widened"] = widened
     if nb.damping is not None:
         spacing = p.spacing if ps.spacings is None else ps.spacings
         gamma = damping_strength(p.kernel, m.degree, p.hdx)
@@ -75,6 +80,8 @@ def assemble_operators(p: Plan, placed: Placed, nb: Neighbourhoods) -> tuple[Ope
         else _pairwise_text(details)
     )
     damped = f", residual damping (gamma {details['damping']['gamma']:.3g})" if "damping" in details else ""
+    if details.get("widened"):
+        damped += f"; {details['widened']} weak rows refitted wider"
     records = [
         Record(
             "operators",
@@ -124,6 +131,54 @@ def assemble_operators(p: Plan, placed: Placed, nb: Neighbourhoods) -> tuple[Ope
             )
         )
     return Operators(equations, L, N, closed), records
+
+
+def _widened_weak_rows(
+    p: Plan, placed: Placed, L: sp.csr_array, equations: np.ndarray, request: NeighbourRequest
+) -> tuple[sp.csr_array, int]:
+    """`L` with its weak rows refitted at a wider h, and how many rows were. A narrow fit on
+    irregular particles (the advancing front's, given ones) leaves a few rows whose diagonal
+    holds almost nothing of the row (1e-4 of its l1 norm, against 0.5 for a lattice row),
+    which no multigrid smoother handles: GMRES took 18 to 84 iterations from 27k to 171k
+    particles on a disc, against 14 to 16 once its 26 to 96 weak rows were refitted. A row is
+    weak below WEAK_ROW_SHARE of an interior lattice row's share (a threshold of the plan, the
+    same on every rank of a distributed run); each pass refits the weak rows at ``request.widen``
+    times the h of the last, at most ``request.widenings`` passes."""
+    ps, m = placed.particles, p.method
+    shares = diagonal_shares(L, equations)
+    threshold = WEAK_ROW_SHARE * _lattice_share(p)
+    spacing = p.spacing if ps.spacings is None else ps.spacings[equations]
+    h = np.broadcast_to(p.hdx * spacing, equations.shape)
+    weak = np.flatnonzero(shares < threshold)
+    refitted = np.zeros(len(equations), dtype=bool)
+    for k in range(1, request.widenings + 1):
+        if len(weak) == 0:
+            break
+        refitted[weak] = True
+        wider = Assembly(
+            ps.points[equations[weak]], None, p.kernel, h[weak] * request.widen**k, sources=ps.points,
+            source_volumes=ps.volumes,
+        )  # fmt: skip
+        R, _ = equation_operator(wider, p.problem.coefficients, m.form, m.degree, 0.1)
+        L = replaced_rows(L, weak, R)
+        weak = weak[diagonal_shares(R, equations[weak]) < threshold]
+    return L, int(refitted.sum())
+
+
+def _lattice_share(p: Plan) -> float:
+    """The share of its l1 norm the diagonal holds in the plan's equation row at an interior
+    particle of the lattice of spacing ``p.spacing``."""
+    dim, reach = p.problem.dim, p.reach / p.spacing
+    side = np.arange(-math.ceil(reach), math.ceil(reach) + 1, dtype=float)
+    points = np.stack(np.meshgrid(*[side] * dim, indexing="ij"), axis=-1).reshape(-1, dim)
+    points = points[np.linalg.norm(points, axis=1) <= reach + 0.5]
+    centre = int(np.flatnonzero(np.all(points == 0, axis=1))[0])
+    points = points * p.spacing
+    row = Assembly(
+        points[[centre]], None, p.kernel, p.h, sources=points, source_volumes=np.full(len(points), p.spacing**dim)
+    )
+    R, _ = equation_operator(row, p.problem.coefficients, p.method.form, p.method.degree, 0.1)
+    return float(diagonal_shares(R, np.array([centre]))[0])
 
 
 def _wider(p: Plan) -> str:

@@ -30,6 +30,15 @@ from .surrogate import SURROGATE_HDX, planned_reason
 DEFAULT_N = 100
 #: a one-sided row's half-ball holds about this many times its monomials (2D/3D)
 ONE_SIDED_OVERSAMPLING = 2.0
+#: a fit whose reach holds fewer lattice neighbours than this many times its monomials is narrow:
+#: on irregular particles some of its rows find too few neighbours in some direction
+NARROW_FIT_OVERSAMPLING = 3.0
+#: an equation row of a narrow fit whose diagonal holds less than this fraction of the median
+#: row's share of its l1 norm is weak; it is refitted at WEAK_ROW_WIDEN times its h, at most
+#: WEAK_ROW_WIDENINGS times (:func:`sphkit.pipeline.operators.assemble_operators`)
+WEAK_ROW_SHARE = 0.5
+WEAK_ROW_WIDEN = 1.15
+WEAK_ROW_WIDENINGS = 2
 
 
 @dataclass(frozen=True)
@@ -39,7 +48,8 @@ class NeighbourRequest:
     sources where the treatment has them). ``needed`` (damping fits) is the number of
     neighbours a row must hold: a row with fewer widens its reach by ``widen``, up to
     ``widenings`` times; the search then keeps a further ``widen`` of slack, for a fit whose
-    neighbours are too few in one direction."""
+    neighbours are too few in one direction. Without ``needed``, ``widenings`` are those of the
+    equation rows the operators stage finds weak (a narrow fit's: :func:`narrow_fit`)."""
 
     purpose: str
     rows: str
@@ -52,7 +62,12 @@ class NeighbourRequest:
     def describe(self) -> str:
         """A short phrase: what the search is for, and its reach."""
         where = "every particle" if self.rows == "all" else f"the {self.rows} rows"
-        grow = f", widened by {self.widen:g} where fewer than {self.needed} are found" if self.needed else ""
+        if self.needed:
+            grow = f", widened by {self.widen:g} where fewer than {self.needed} are found"
+        elif self.widenings:
+            grow = f", widened by {self.widen:g} (at most {self.widenings} times) at weak rows"
+        else:
+            grow = ""
         return f"{self.purpose}: {where} within {self.reach_dx:.3g} spacings{grow}"
 
 
@@ -139,7 +154,16 @@ def plan(
     neumann_degree = (method.degree if method.form == "corrected" else 2) if neumann else None
     neumann_hdx = None if neumann_degree is None else max(hdx, one_sided_hdx(kernel.support, neumann_degree, dim))
     damping = _damping(method, kernel, problem, hdx, steady, layout)
-    requests = [NeighbourRequest("equations", "all", kernel.support * hdx, ghosts=method.boundary == "ghost")]
+    ghosts = method.boundary == "ghost"
+    reach_dx = kernel.support * hdx
+    box_lattice = layout == "lattice" and region is None
+    if method.form == "corrected" and not ghosts and not box_lattice and narrow_fit(reach_dx, method.degree, dim):
+        # weak rows widen (the operators stage; a box lattice's rows are all alike, none weak);
+        # the halo of a distributed run counts it
+        widen, widenings = WEAK_ROW_WIDEN, WEAK_ROW_WIDENINGS
+    else:
+        widen, widenings = 1.0, 0
+    requests = [NeighbourRequest("equations", "all", reach_dx, ghosts=ghosts, widen=widen, widenings=widenings)]
     if neumann_hdx is not None:
         requests.append(NeighbourRequest("neumann", "neumann", kernel.support * neumann_hdx))
     if damping == "residual":
@@ -251,6 +275,16 @@ def _layout(problem: Problem, method: Method, given: ParticleSet | None) -> tupl
             f"layout {layout!r} is for boxes given as [lo, hi] per axis; on a geometry domain use one of {geometry.LAYOUTS}"
         )
     return layout, geo
+
+
+def narrow_fit(reach_dx: float, degree: int, dim: int) -> bool:
+    """Whether a fit of `degree` within `reach_dx` spacings is narrow: in 2D or 3D, fewer
+    lattice neighbours in its reach than NARROW_FIT_OVERSAMPLING times its monomials (degree 3
+    at h 1.3 in 2D: 21 for 10; at h 2, 50). 1D fits are intervals, never short of a direction."""
+    if dim == 1:
+        return False
+    count = math.pi * reach_dx**2 if dim == 2 else 4 / 3 * math.pi * reach_dx**3
+    return count < NARROW_FIT_OVERSAMPLING * math.comb(degree + dim, dim)
 
 
 def one_sided_hdx(support: float, degree: int, dim: int) -> float:
