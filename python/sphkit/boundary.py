@@ -37,7 +37,7 @@ import scipy.sparse as sp
 from . import _native
 from ._validate import real_array
 from .errors import InsufficientNeighboursError
-from .operators import Assembly, check_degree, csr
+from .operators import Assembly, check_degree, csr, equation_operator
 from .particles import BoundaryNodes
 
 TREATMENTS: tuple[str, ...] = ("rows", "ghost")
@@ -348,8 +348,6 @@ def closed_neumann_rows(
     its truncation error (docs/boundary.md); the closed row is as well conditioned as the
     interior's.
     """
-    from .operators import equation_operator
-
     r = _rows(rows, len(source_volumes))
     k = len(r)
     nv = real_array(normals, "normals")
@@ -366,24 +364,25 @@ def closed_neumann_rows(
     pattern = (indptr + np.arange(k + 1, dtype=np.int64), np.insert(indices, indptr[1:], ghosts))
     targets = asm.targets.points.reshape(k, asm.dim)
     sources = np.vstack([asm.sources.points.reshape(n, asm.dim), targets + d[:, None] * nv])
-    volumes = np.concatenate([real_array(source_volumes, "source_volumes"), np.asarray(source_volumes)[r]])
+    own_volumes = real_array(source_volumes, "source_volumes")
+    volumes = np.concatenate([own_volumes, own_volumes[r]])  # a ghost has its particle's volume
     h = asm.h if asm.target_h is None else asm.target_h
     closed = Assembly(targets, None, asm.kernel, h, sources=sources, source_volumes=volumes, pattern=pattern)
     E, _ = equation_operator(closed, coefficients, "corrected", degree, 0.1)
     D = closed.reproducing(degree=check_degree(degree, 1), directions=nv)
     e_ghost, d_ghost = _column_values(E, ghosts), _column_values(D, ghosts)
-    weak = np.abs(d_ghost) <= 1e-8 * np.asarray(abs(D).max(axis=1).todense()).ravel()
-    if np.any(weak):
-        j = int(np.flatnonzero(weak)[0])
+    blind = np.abs(d_ghost) <= 1e-8 * np.asarray(abs(D).max(axis=1).todense()).ravel()
+    if np.any(blind):
+        j = int(np.flatnonzero(blind)[0])
         raise InsufficientNeighboursError(
             f"the normal derivative at Neumann particle {int(r[j])} does not see its ghost point: its neighbours "
             "leave the fit no room along the normal",
             int(r[j]),
         )
     beta = e_ghost / d_ghost
-    R = sp.csr_array(E - sp.diags_array(beta) @ D)[:, :n]
+    R = sp.csr_array(sp.csr_array(E - sp.diags_array(beta) @ D)[:, :n])
     R.eliminate_zeros()
-    return ClosedRows(sp.csr_array(R), beta)
+    return ClosedRows(R, beta)
 
 
 def _pattern_arrays(pattern) -> tuple[np.ndarray, np.ndarray]:

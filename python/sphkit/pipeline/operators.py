@@ -138,7 +138,7 @@ def _widened_weak_rows(
 ) -> tuple[sp.csr_array, int]:
     """`L` with its weak rows refitted at a wider h, and how many rows were. A narrow fit on
     irregular particles (the advancing front's, given ones) leaves a few rows whose diagonal
-    holds almost nothing of the row (1e-4 of its l1 norm, against 0.5 for a lattice row),
+    holds almost nothing of the row (5e-4 of its l1 norm, against 0.5 for a lattice row),
     which no multigrid smoother handles: GMRES took 18 to 84 iterations from 27k to 171k
     particles on a disc, against 14 to 16 once its 26 to 96 weak rows were refitted. A row is
     weak below WEAK_ROW_SHARE of an interior lattice row's share (a threshold of the plan, the
