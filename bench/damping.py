@@ -550,7 +550,7 @@ def run_nd(cases: list[dict], runs: int, *, lu: bool = True, nnz: bool = True) -
                     "error": r.errors["max"],
                     "time": statistics.median(times),
                     "particles": r.n_unknowns,
-                    "solver": r.method,
+                    "solver": r.solver,
                     "warnings": r.warnings,
                     "message": "; ".join(r.warnings),
                 }
